@@ -1,0 +1,82 @@
+"""The ``corridor`` command line: discovers subcommands in ``corridor.service.commands``.
+
+Every subcommand module defines ``register(subparsers)`` which adds a parser whose
+``func(args) -> int`` runs it. Errors that name a field (CorridorError, pydantic and msgspec
+validation errors) are printed as one line and exit non-zero, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+
+from . import commands
+
+
+class CliError(Exception):
+    """An error to print as ``error: <message>`` with exit status 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with every discovered subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="corridor",
+        description="Path planning for non-holonomic vehicles in plants with narrow corridors.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
+        module = importlib.import_module(f"{commands.__name__}.{info.name}")
+        register = getattr(module, "register", None)
+        if register is not None:
+            register(sub)
+    return parser
+
+
+def _format_error(exc: BaseException) -> str | None:
+    from corridor.core.errors import CorridorError
+
+    if isinstance(exc, CorridorError):
+        text = f"{exc.code}: {exc}"
+        problems = getattr(exc, "problems", None)
+        if problems and len(problems) > 1:
+            text += "\n" + "\n".join(f"  - {p}" for p in problems)
+        return text
+    if isinstance(exc, CliError):
+        return str(exc)
+    try:
+        import pydantic
+
+        if isinstance(exc, pydantic.ValidationError):
+            lines = []
+            for err in exc.errors():
+                loc = ".".join(str(p) for p in err["loc"]) or "(root)"
+                lines.append(f"  - {loc}: {err['msg']} (got {err.get('input')!r})")
+            return f"bad_request: {exc.title} is invalid\n" + "\n".join(lines)
+    except ImportError:  # pragma: no cover
+        pass
+    if isinstance(exc, FileNotFoundError):
+        return f"bad_request: file not found: {exc.filename}"
+    return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``corridor`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+    except Exception as exc:  # noqa: BLE001 - one clear line instead of a traceback
+        text = _format_error(exc)
+        if text is None:
+            raise
+        print(f"error: {text}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of the ``corridor`` CLI; each module defines ``register(subparsers)``."""
