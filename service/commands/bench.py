@@ -1,0 +1,33 @@
+"""``corridor bench core|service``: benchmark commands that write ``docs/benchmarks.md``."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def _run_core(args: argparse.Namespace) -> int:
+    from corridor.service.bench_core import run_core_bench
+
+    return run_core_bench(args)
+
+
+def _run_service(args: argparse.Namespace) -> int:
+    from corridor.service.bench_service import run_service_bench
+
+    return run_service_bench(args)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``bench`` with its ``core`` and ``service`` subcommands."""
+    bench = sub.add_parser("bench", help="run a benchmark and record it in docs/benchmarks.md")
+    kinds = bench.add_subparsers(dest="bench_kind", metavar="KIND")
+    kinds.required = True
+    core = kinds.add_parser("core", help="Hybrid A* on generated and public maps")
+    core.add_argument("--quick", action="store_true", help="fewer queries (for smoke tests)")
+    core.add_argument("--no-write", action="store_true", help="print only, do not update docs/benchmarks.md")
+    core.add_argument("--maps-dir", default=None, help="folder of public maps (default ../shared/maps)")
+    core.set_defaults(func=_run_core)
+    service = kinds.add_parser("service", help="Zenoh round trip, cache hits, cold plans, throughput")
+    service.add_argument("--quick", action="store_true", help="fewer queries (for smoke tests)")
+    service.add_argument("--no-write", action="store_true", help="print only, do not update docs/benchmarks.md")
+    service.set_defaults(func=_run_service)
