@@ -1,5 +1,6 @@
 """Wire messages of the planning service (msgspec Structs, schema version ``WIRE_VERSION``).
 
+Every message is a msgspec Struct, encoded as MessagePack (default) or JSON; see docs/wire.md.
 A station-or-pose target is ``int | str | Pose | StationRef``: a bare station id (``13`` and
 ``"13"`` name the same station), ``{"kind": "station", "id": 13}``, or
 ``{"kind": "pose", "x": .., "y": .., "theta": ..}`` (metres, radians, plant frame).
@@ -153,3 +154,201 @@ class PlanReply(msgspec.Struct, omit_defaults=False):
     cache_hit: bool = False
     request_id: str | None = None
     v: int = WIRE_VERSION
+    shared: bool = False
+    instance: str = ""
+
+
+# ---------------------------------------------------------------------------------------------
+# The other queryables: stations, plant, health, telemetry. Every reply carries ``status``
+# ("ok" or "error") and, on error, an ErrorInfo; none of them needs a payload.
+
+
+class StationInfo(msgspec.Struct):
+    """A station: its id, docking pose (plant frame), the zone it lies in and its roadmap node."""
+
+    id: int | str
+    x: float
+    y: float
+    theta: float
+    name: str = ""
+    zone: str = ""
+    node: int | str | None = None
+
+
+class StationsReply(msgspec.Struct, omit_defaults=False):
+    """The answer on ``corridor/<plant>/stations``."""
+
+    status: Literal["ok", "error"]
+    plant: str = ""
+    plant_version: str = ""
+    stations: list[StationInfo] = []
+    error: ErrorInfo | None = None
+    instance: str = ""
+    v: int = WIRE_VERSION
+
+
+class VehicleInfo(msgspec.Struct):
+    """A vehicle profile: footprint polygon in the vehicle frame (x forward, y left, metres,
+    about the planned reference point), minimum turning radius, reverse allowed."""
+
+    name: str
+    footprint: list[tuple[float, float]]
+    min_turning_radius: float
+    allow_reverse: bool = True
+    padding: float = 0.0
+
+
+class PlantSummary(msgspec.Struct, omit_defaults=False):
+    """The answer on ``corridor/<plant>/plant``: what is loaded and its version hash."""
+
+    status: Literal["ok", "error"]
+    plant: str = ""
+    plant_version: str = ""
+    name: str = ""
+    source: str = ""
+    resolution: float = 0.0
+    rows: int = 0
+    cols: int = 0
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    width_m: float = 0.0
+    height_m: float = 0.0
+    vehicles: list[VehicleInfo] = []
+    default_vehicle: str = ""
+    stations: int = 0
+    zones: int = 0
+    algorithms: list[str] = []
+    error: ErrorInfo | None = None
+    instance: str = ""
+    v: int = WIRE_VERSION
+
+
+class HealthReply(msgspec.Struct, omit_defaults=False):
+    """The answer on ``corridor/<plant>/health``. ``healthy`` is true while the instance accepts
+    plan requests (``state`` "serving"); "draining" while it finishes in-flight work on shutdown."""
+
+    status: Literal["ok", "error"]
+    healthy: bool = False
+    state: Literal["starting", "serving", "draining", "stopped"] = "serving"
+    plant: str = ""
+    plant_version: str = ""
+    instance: str = ""
+    uptime_s: float = 0.0
+    workers: int = 0
+    queue_depth: int = 0
+    queue_capacity: int = 0
+    in_flight: int = 0
+    error: ErrorInfo | None = None
+    v: int = WIRE_VERSION
+
+
+class LatencyStats(msgspec.Struct):
+    """Distribution of one duration in milliseconds (percentiles from a log histogram with 2 %
+    relative resolution)."""
+
+    count: int = 0
+    mean_ms: float = 0.0
+    p50_ms: float = 0.0
+    p95_ms: float = 0.0
+    p99_ms: float = 0.0
+    max_ms: float = 0.0
+
+
+class AlgorithmStats(msgspec.Struct):
+    """Counts and latencies of the plan requests of one algorithm since the instance started.
+    ``replies == hits + misses + errors``; ``hits`` includes ``shared`` (single-flight followers)."""
+
+    algorithm: str
+    replies: int = 0
+    hits: int = 0
+    shared: int = 0
+    misses: int = 0
+    errors: int = 0
+    hit_ratio: float = 0.0
+    errors_by_code: dict[str, int] = {}
+    total: LatencyStats = msgspec.field(default_factory=LatencyStats)
+    queue: LatencyStats = msgspec.field(default_factory=LatencyStats)
+    plan: LatencyStats = msgspec.field(default_factory=LatencyStats)
+    hit_total: LatencyStats = msgspec.field(default_factory=LatencyStats)
+    miss_total: LatencyStats = msgspec.field(default_factory=LatencyStats)
+
+
+class CacheStats(msgspec.Struct):
+    """State of the fleet-wide plan cache and the Hybrid A* leg cache of one plant."""
+
+    entries: int = 0
+    bytes: int = 0
+    max_entries: int = 0
+    max_bytes: int = 0
+    hits: int = 0
+    misses: int = 0
+    evictions: int = 0
+    invalidations: int = 0
+    leg_entries: int = 0
+    leg_bytes: int = 0
+    leg_hits: int = 0
+    leg_misses: int = 0
+
+
+class TelemetrySummary(msgspec.Struct, omit_defaults=False):
+    """The answer on ``corridor/<plant>/telemetry``: aggregates since ``started_at`` (Unix time).
+    Plan requests: ``requests == replies + in_flight`` and ``replies == hits + misses + errors``."""
+
+    status: Literal["ok", "error"]
+    plant: str = ""
+    plant_version: str = ""
+    instance: str = ""
+    started_at: float = 0.0
+    uptime_s: float = 0.0
+    requests: int = 0
+    replies: int = 0
+    in_flight: int = 0
+    hits: int = 0
+    shared: int = 0
+    misses: int = 0
+    errors: int = 0
+    hit_ratio: float = 0.0
+    errors_by_code: dict[str, int] = {}
+    algorithms: list[AlgorithmStats] = []
+    cache: CacheStats = msgspec.field(default_factory=CacheStats)
+    queries: dict[str, int] = {}
+    error: ErrorInfo | None = None
+    v: int = WIRE_VERSION
+
+
+class RequestRecord(msgspec.Struct, omit_defaults=False):
+    """One finished plan request, published on ``corridor/<plant>/telemetry/requests``.
+    ``cache`` is "hit", "shared" (joined an identical in-flight request), "miss" (planned) or
+    "off" (``use_cache`` false); ``error_code`` is set when ``status`` is "error"."""
+
+    plant: str
+    algorithm: str
+    status: Literal["ok", "error"]
+    cache: Literal["hit", "shared", "miss", "off"]
+    total_ms: float
+    plant_version: str = ""
+    instance: str = ""
+    request_id: str | None = None
+    vehicle: str = ""
+    start: str = ""
+    goal: str = ""
+    error_code: str | None = None
+    queue_ms: float = 0.0
+    decode_ms: float = 0.0
+    encode_ms: float = 0.0
+    plan_ms: float = 0.0
+    phases: dict[str, float] = {}
+    legs: list[LegTiming] = []
+    poses: int = 0
+    format: Literal["msgpack", "json"] = "msgpack"
+    received_at: float = 0.0
+    v: int = WIRE_VERSION
+
+
+#: Message types by queryable suffix (``corridor/<plant>/<suffix>``).
+REPLY_TYPES: dict[str, type] = {
+    "plan": PlanReply,
+    "stations": StationsReply,
+    "plant": PlantSummary,
+    "health": HealthReply,
+    "telemetry": TelemetrySummary,
+}

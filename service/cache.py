@@ -1,0 +1,264 @@
+"""The fleet-wide plan cache, single-flight, and the Hybrid A* leg cache.
+
+- ``LRUCache``: thread-safe LRU bounded by entries and bytes.
+- ``PlanCache``: whole PlanReplies keyed by plant id and version, vehicle, algorithm, start,
+  goal and obstacles; keeps each reply's path pre-encoded per wire format so a hit costs a
+  small encode, not a re-encode of thousands of poses.
+- ``SingleFlight``: identical concurrent requests compute once; followers wait on the leader.
+- ``LegCache``: what ``plan_route(..., leg_cache=...)`` gets: ``get(key)`` / ``put(key, result)``
+  of SearchResults for legs between fixed roadmap points, one per plant version.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Callable, Hashable, Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import msgspec
+from corridor.schemas.wire import PlanReply
+
+from .codec import Format, encode
+
+
+class LRUCache:
+    """A thread-safe LRU map bounded by ``max_entries`` and ``max_bytes`` (0 entries = off)."""
+
+    def __init__(self, max_entries: int, max_bytes: int) -> None:
+        self.max_entries = max_entries
+        self.max_bytes = max_bytes
+        self._items: OrderedDict[Hashable, tuple[Any, int]] = OrderedDict()
+        self._lock = threading.Lock()
+        self.bytes = 0
+        self.hits = 0
+        self.misses = 0
+        self.evictions = 0
+        self.invalidations = 0
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def get(self, key: Hashable) -> Any | None:
+        """The value under ``key`` (now most recently used) or None."""
+        with self._lock:
+            item = self._items.get(key)
+            if item is None:
+                self.misses += 1
+                return None
+            self._items.move_to_end(key)
+            self.hits += 1
+            return item[0]
+
+    def put(self, key: Hashable, value: Any, nbytes: int) -> bool:
+        """Store ``value`` (``nbytes`` large); evicts least recently used entries to fit.
+        Returns False when the cache is off or the value alone exceeds ``max_bytes``."""
+        if self.max_entries <= 0 or nbytes > self.max_bytes:
+            return False
+        with self._lock:
+            old = self._items.pop(key, None)
+            if old is not None:
+                self.bytes -= old[1]
+            self._items[key] = (value, nbytes)
+            self.bytes += nbytes
+            while len(self._items) > self.max_entries or self.bytes > self.max_bytes:
+                _, (_, size) = self._items.popitem(last=False)
+                self.bytes -= size
+                self.evictions += 1
+        return True
+
+    def remove_if(self, predicate: Callable[[Hashable], bool]) -> int:
+        """Drop every entry whose key satisfies ``predicate``; returns how many."""
+        with self._lock:
+            doomed = [key for key in self._items if predicate(key)]
+            for key in doomed:
+                self.bytes -= self._items.pop(key)[1]
+            self.invalidations += len(doomed)
+        return len(doomed)
+
+    def clear(self) -> int:
+        """Drop everything; returns how many entries were dropped."""
+        return self.remove_if(lambda _key: True)
+
+
+@dataclass(frozen=True)
+class PlanKey:
+    """What makes two plan requests the same question."""
+
+    plant: str
+    plant_version: str
+    vehicle: str
+    algorithm: str
+    start: tuple
+    goal: tuple
+    obstacles: tuple = ()
+
+
+@dataclass
+class CachedPlan:
+    """A successful reply and its path/parts/metrics pre-encoded per format (filled lazily)."""
+
+    reply: PlanReply
+    nbytes: int
+    _raw: dict[str, tuple[msgspec.Raw, msgspec.Raw]] = field(default_factory=dict)
+
+    def raw_parts(self, fmt: Format) -> tuple[msgspec.Raw, msgspec.Raw]:
+        """``(path, parts)`` of the reply as already-encoded ``fmt`` bytes."""
+        raw = self._raw.get(fmt)
+        if raw is None:
+            raw = (msgspec.Raw(encode(self.reply.path, fmt)), msgspec.Raw(encode(self.reply.parts, fmt)))
+            self._raw[fmt] = raw
+        return raw
+
+    def reply_for(self, fmt: Format, **changes: Any) -> PlanReply:
+        """A copy of the reply with ``changes`` applied and the heavy fields as pre-encoded Raw;
+        encode it with ``codec.encode(..., fmt)`` (the same ``fmt``) only."""
+        path, parts = self.raw_parts(fmt)
+        return msgspec.structs.replace(self.reply, path=path, parts=parts, **changes)
+
+
+class PlanCache:
+    """The fleet-wide cache of successful PlanReplies, shared by every plant of an instance."""
+
+    def __init__(self, max_entries: int, max_bytes: int) -> None:
+        self._lru = LRUCache(max_entries, max_bytes)
+
+    @property
+    def lru(self) -> LRUCache:
+        """The underlying LRU (for statistics)."""
+        return self._lru
+
+    def get(self, key: PlanKey) -> CachedPlan | None:
+        """The cached plan for ``key`` or None."""
+        return self._lru.get(key)
+
+    def put(self, key: PlanKey, reply: PlanReply) -> CachedPlan | None:
+        """Cache an ``ok`` reply (stored with ``cache_hit=True`` and without per-request fields)."""
+        if reply.status != "ok" or self._lru.max_entries <= 0:
+            return None
+        stored = msgspec.structs.replace(reply, cache_hit=True, request_id=None, shared=False)
+        entry = CachedPlan(stored, len(encode(stored, "msgpack")))
+        entry.raw_parts("msgpack")
+        return entry if self._lru.put(key, entry, entry.nbytes) else None
+
+    def invalidate_plant(self, plant: str, keep_version: str | None = None) -> int:
+        """Drop the entries of ``plant`` except those of ``keep_version``; other plants stay."""
+        return self._lru.remove_if(
+            lambda key: key.plant == plant and key.plant_version != keep_version  # type: ignore[attr-defined]
+        )
+
+
+class _Flight:
+    __slots__ = ("followers",)
+
+    def __init__(self) -> None:
+        self.followers: list[Any] = []
+
+
+class SingleFlight:
+    """At most one computation per key; later identical requests wait for it."""
+
+    def __init__(self) -> None:
+        self._flights: dict[Hashable, _Flight] = {}
+        self._lock = threading.Lock()
+
+    def join(self, key: Hashable, follower: Any) -> bool:
+        """True if ``key`` is being computed (``follower`` was attached); False if the caller
+        is now the leader and must call ``finish(key)`` when done."""
+        with self._lock:
+            flight = self._flights.get(key)
+            if flight is None:
+                self._flights[key] = _Flight()
+                return False
+            flight.followers.append(follower)
+            return True
+
+    def finish(self, key: Hashable) -> list[Any]:
+        """End the computation of ``key``; returns the followers to answer."""
+        with self._lock:
+            flight = self._flights.pop(key, None)
+        return flight.followers if flight else []
+
+    def __len__(self) -> int:
+        return len(self._flights)
+
+
+def _result_nbytes(result: Any) -> int:
+    path = getattr(result, "path", None)
+    poses = getattr(path, "poses", None)
+    size = int(getattr(poses, "nbytes", 0))
+    return size + 256 + sys.getsizeof(getattr(result, "message", ""))
+
+
+class LegCache:
+    """Cache of Hybrid A* legs between fixed roadmap points, handed to ``plan_route`` as
+    ``leg_cache``. One per plant version: a reload builds a new one. Keys come from the planner."""
+
+    def __init__(self, max_entries: int, max_bytes: int) -> None:
+        self._lru = LRUCache(max_entries, max_bytes)
+
+    @property
+    def lru(self) -> LRUCache:
+        """The underlying LRU (for statistics)."""
+        return self._lru
+
+    def get(self, key: Hashable) -> Any | None:
+        """A cached SearchResult or None."""
+        return self._lru.get(key)
+
+    def put(self, key: Hashable, result: Any) -> None:
+        """Store a SearchResult (only successful legs are worth keeping)."""
+        status = getattr(result, "status", None)
+        if getattr(status, "value", status) != "ok":
+            return
+        self._lru.put(key, result, _result_nbytes(result))
+
+    def clear(self) -> int:
+        """Drop every leg."""
+        return self._lru.clear()
+
+
+def warm_up(
+    pairs: Iterable[tuple[Any, Any]],
+    plan_one: Callable[[Any, Any], Any],
+    *,
+    total: int,
+    workers: int = 1,
+    stream: Any = None,
+    label: str = "warm-up",
+) -> tuple[int, int]:
+    """Run ``plan_one(start, goal)`` for every pair on ``workers`` threads with a progress bar on
+    ``stream`` (stderr by default). Returns (ok, failed) counts; ``plan_one`` returns a PlanReply."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    stream = sys.stderr if stream is None else stream
+    done = ok = 0
+    started = time.perf_counter()
+    lock = threading.Lock()
+
+    def show() -> None:
+        width = 30
+        filled = int(width * done / total) if total else width
+        bar = "#" * filled + "-" * (width - filled)
+        rate = done / max(time.perf_counter() - started, 1e-9)
+        stream.write(f"\r{label} [{bar}] {done}/{total} ({rate:.0f}/s)")
+        stream.flush()
+
+    def run(pair: tuple[Any, Any]) -> None:
+        nonlocal done, ok
+        reply = plan_one(*pair)
+        with lock:
+            done += 1
+            ok += int(getattr(reply, "status", "") == "ok")
+            if done == total or done % max(1, total // 50) == 0:
+                show()
+
+    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+        list(pool.map(run, pairs))
+    if total:
+        stream.write("\n")
+        stream.flush()
+    return ok, done - ok

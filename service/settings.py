@@ -1,0 +1,159 @@
+"""Service settings: pydantic-validated, from defaults < settings file < ``CORRIDOR_*`` env < flags.
+
+The settings file is YAML or JSON (``--settings FILE`` or ``CORRIDOR_SETTINGS``). Every field
+below may be set in the environment as ``CORRIDOR_<FIELD>`` (upper case); list fields take a
+JSON list or a comma-separated string, ``zenoh_options`` a JSON object. Zenoh itself is
+configured only through ``zenoh.Config`` (a JSON5 file and/or ``PATH: value`` options), so TLS,
+access control and router endpoints are configuration, not code.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+ENV_PREFIX = "CORRIDOR_"
+
+
+class ServiceSettings(BaseModel):
+    """Every tunable of ``corridor serve``; the defaults suit the embedded plant on 2 cores."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+    plants: list[str] = Field(default_factory=list, description="plant files; empty = the default plant")
+    mode: Literal["peer", "client", "router"] = Field("peer", description="Zenoh session mode")
+    connect: list[str] = Field(default_factory=list, description="Zenoh endpoints to connect to")
+    listen: list[str] = Field(default_factory=list, description="Zenoh endpoints to listen on")
+    zenoh_config: str | None = Field(None, description="a Zenoh JSON5 configuration file")
+    zenoh_options: dict[str, Any] = Field(
+        default_factory=dict, description="extra Zenoh options as {path: value}, inserted after the file"
+    )
+    multicast_scouting: bool | None = Field(
+        None, description="force scouting/multicast/enabled; None leaves Zenoh's default or the file's value"
+    )
+    instance_id: str | None = Field(None, description="liveliness-token id; default host-pid-random")
+    workers: int = Field(0, ge=0, le=256, description="planning threads; 0 = number of usable cores")
+    queue_size: int = Field(64, ge=1, le=100_000, description="waiting plan requests before 'overloaded'")
+    default_timeout: float = Field(5.0, gt=0, description="deadline (s) when a request gives none")
+    max_timeout: float = Field(30.0, gt=0, description="largest timeout a request may ask for (seconds)")
+    max_payload_bytes: int = Field(1_048_576, ge=64, description="largest accepted request payload")
+    max_obstacles: int = Field(64, ge=0, description="obstacles per request")
+    max_polygon_points: int = Field(64, ge=3, description="points per polygon obstacle")
+    max_poses_per_reply: int = Field(20_000, ge=2, description="poses in one reply path")
+    cache_max_entries: int = Field(4096, ge=0, description="plan cache entries (0 disables the plan cache)")
+    cache_max_bytes: int = Field(256 * 1024 * 1024, ge=0, description="plan cache size (encoded bytes)")
+    leg_cache_max_entries: int = Field(16_384, ge=0, description="leg cache entries (0 disables it)")
+    leg_cache_max_bytes: int = Field(256 * 1024 * 1024, ge=0, description="leg cache size (pose array bytes)")
+    warm_up: bool = Field(False, description="plan every ordered station pair into the cache before 'ready'")
+    publish_records: bool = Field(True, description="publish one RequestRecord per plan request")
+    drain_timeout: float = Field(10.0, ge=0, description="seconds to finish in-flight requests on shutdown")
+    log_level: Literal["debug", "info", "warning", "error"] = Field("info", description="service log level")
+
+    @field_validator("plants", "connect", "listen", mode="before")
+    @classmethod
+    def _split_list(cls, value: Any) -> Any:
+        if isinstance(value, str):
+            text = value.strip()
+            if text.startswith("["):
+                return json.loads(text)
+            return [part.strip() for part in text.split(",") if part.strip()]
+        return value
+
+    @field_validator("zenoh_options", mode="before")
+    @classmethod
+    def _parse_options(cls, value: Any) -> Any:
+        if isinstance(value, str):
+            return json.loads(value) if value.strip() else {}
+        return value
+
+    @model_validator(mode="after")
+    def _check_timeouts(self) -> ServiceSettings:
+        if self.default_timeout > self.max_timeout:
+            raise ValueError(
+                f"default_timeout ({self.default_timeout}) must be <= max_timeout ({self.max_timeout})"
+            )
+        return self
+
+    def worker_count(self) -> int:
+        """Planning threads: ``workers`` or the number of cores this process may use."""
+        if self.workers:
+            return self.workers
+        try:
+            return max(1, len(os.sched_getaffinity(0)))
+        except AttributeError:  # pragma: no cover - not Linux
+            return max(1, os.cpu_count() or 1)
+
+
+def _read_file(path: str | os.PathLike[str]) -> dict[str, Any]:
+    text = Path(path).read_text()
+    if str(path).endswith(".json"):
+        data = json.loads(text)
+    else:
+        import yaml
+
+        data = yaml.safe_load(text) or {}
+    if not isinstance(data, dict):
+        raise ValueError(f"settings file {path} must hold a mapping, got {type(data).__name__}")
+    return data
+
+
+def _from_env(env: Mapping[str, str]) -> dict[str, Any]:
+    values: dict[str, Any] = {}
+    for name in ServiceSettings.model_fields:
+        key = ENV_PREFIX + name.upper()
+        if key in env:
+            values[name] = env[key]
+    return values
+
+
+def load_settings(
+    file: str | os.PathLike[str] | None = None,
+    *,
+    env: Mapping[str, str] | None = None,
+    overrides: Mapping[str, Any] | None = None,
+) -> ServiceSettings:
+    """Merge defaults, the settings file (``file`` or ``$CORRIDOR_SETTINGS``), the environment and
+    ``overrides`` (CLI flags; ``None`` values are ignored) into validated ServiceSettings."""
+    env = os.environ if env is None else env
+    merged: dict[str, Any] = {}
+    file = file or env.get(ENV_PREFIX + "SETTINGS") or None
+    if file:
+        merged.update(_read_file(file))
+    merged.update(_from_env(env))
+    for key, value in (overrides or {}).items():
+        if value is not None:
+            merged[key] = value
+    return ServiceSettings.model_validate(merged)
+
+
+def zenoh_config(settings: ServiceSettings) -> Any:
+    """A ``zenoh.Config`` from the settings: the file, then mode/endpoints, then every option."""
+    import zenoh
+
+    config = zenoh.Config.from_file(settings.zenoh_config) if settings.zenoh_config else zenoh.Config()
+    config.insert_json5("mode", json.dumps(settings.mode))
+    if settings.connect:
+        config.insert_json5("connect/endpoints", json.dumps(settings.connect))
+    if settings.listen:
+        config.insert_json5("listen/endpoints", json.dumps(settings.listen))
+    if settings.multicast_scouting is not None:
+        config.insert_json5("scouting/multicast/enabled", json.dumps(settings.multicast_scouting))
+    for path, value in settings.zenoh_options.items():
+        config.insert_json5(path, json.dumps(value))
+    return config
+
+
+def parse_cfg_option(option: str) -> tuple[str, Any]:
+    """``PATH:VALUE`` (as zenoh-cli's ``--cfg``) -> (path, JSON value or the raw string)."""
+    path, sep, value = option.partition(":")
+    if not sep or not path:
+        raise ValueError(f"--cfg {option!r}: expected PATH:VALUE, e.g. scouting/multicast/enabled:false")
+    try:
+        return path, json.loads(value)
+    except ValueError:
+        return path, value

@@ -1,0 +1,240 @@
+"""Timing telemetry: per-request records, aggregates per plant and algorithm, publishing.
+
+Every plan request is counted once on arrival (``begin``) and once on its reply (``finish``
+with a RequestRecord), so ``requests == replies + in_flight`` and
+``replies == hits + misses + errors`` hold at every snapshot. Percentiles come from a
+logarithmic histogram (2 % relative resolution, bounded memory, since start). Records are
+published by a background thread so the reply path never waits on the network.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from corridor.schemas.wire import AlgorithmStats, CacheStats, LatencyStats, RequestRecord, TelemetrySummary
+
+from .codec import encode
+
+_GROWTH = 1.02
+_LOG_GROWTH = math.log(_GROWTH)
+_MIN_MS = 1e-3
+
+
+class LogHistogram:
+    """Counts of durations (ms) in buckets growing by 2 %; percentiles to within 2 %."""
+
+    def __init__(self) -> None:
+        self._buckets: dict[int, int] = {}
+        self.count = 0
+        self.total = 0.0
+        self.max = 0.0
+
+    def add(self, value_ms: float) -> None:
+        """Count one duration."""
+        value = max(float(value_ms), 0.0)
+        index = 0 if value <= _MIN_MS else 1 + int(math.log(value / _MIN_MS) / _LOG_GROWTH)
+        self._buckets[index] = self._buckets.get(index, 0) + 1
+        self.count += 1
+        self.total += value
+        self.max = max(self.max, value)
+
+    def percentile(self, q: float) -> float:
+        """The ``q``-quantile (0..1): the upper edge of the bucket holding it, capped by the max."""
+        if not self.count:
+            return 0.0
+        rank = max(1, math.ceil(q * self.count))
+        seen = 0
+        for index in sorted(self._buckets):
+            seen += self._buckets[index]
+            if seen >= rank:
+                edge = _MIN_MS if index == 0 else _MIN_MS * _GROWTH**index
+                return min(edge, self.max)
+        return self.max  # pragma: no cover - rank <= count
+
+    def stats(self) -> LatencyStats:
+        """count, mean, p50/p95/p99 and max."""
+        if not self.count:
+            return LatencyStats()
+        return LatencyStats(
+            count=self.count,
+            mean_ms=self.total / self.count,
+            p50_ms=self.percentile(0.50),
+            p95_ms=self.percentile(0.95),
+            p99_ms=self.percentile(0.99),
+            max_ms=self.max,
+        )
+
+
+@dataclass
+class _AlgorithmAggregate:
+    replies: int = 0
+    hits: int = 0
+    shared: int = 0
+    misses: int = 0
+    errors: int = 0
+    errors_by_code: dict[str, int] = field(default_factory=dict)
+    total: LogHistogram = field(default_factory=LogHistogram)
+    queue: LogHistogram = field(default_factory=LogHistogram)
+    plan: LogHistogram = field(default_factory=LogHistogram)
+    hit_total: LogHistogram = field(default_factory=LogHistogram)
+    miss_total: LogHistogram = field(default_factory=LogHistogram)
+
+    def add(self, record: RequestRecord) -> None:
+        self.replies += 1
+        self.total.add(record.total_ms)
+        if record.status == "error":
+            self.errors += 1
+            code = record.error_code or "internal"
+            self.errors_by_code[code] = self.errors_by_code.get(code, 0) + 1
+            return
+        if record.cache in ("hit", "shared"):
+            self.hits += 1
+            self.shared += record.cache == "shared"
+            self.hit_total.add(record.total_ms)
+        else:
+            self.misses += 1
+            self.miss_total.add(record.total_ms)
+            self.queue.add(record.queue_ms)
+            self.plan.add(record.plan_ms)
+
+    def stats(self, algorithm: str) -> AlgorithmStats:
+        answered = self.hits + self.misses
+        return AlgorithmStats(
+            algorithm=algorithm,
+            replies=self.replies,
+            hits=self.hits,
+            shared=self.shared,
+            misses=self.misses,
+            errors=self.errors,
+            hit_ratio=self.hits / answered if answered else 0.0,
+            errors_by_code=dict(self.errors_by_code),
+            total=self.total.stats(),
+            queue=self.queue.stats(),
+            plan=self.plan.stats(),
+            hit_total=self.hit_total.stats(),
+            miss_total=self.miss_total.stats(),
+        )
+
+
+class Telemetry:
+    """Aggregates of one plant on one instance, and the publisher of its RequestRecords.
+
+    ``publish(bytes)`` (e.g. a Zenoh publisher's ``put``) runs on a background thread fed by a
+    bounded queue; when the queue is full records are dropped from publishing (counted in
+    ``dropped``) but still aggregated.
+    """
+
+    def __init__(
+        self,
+        plant: str,
+        instance: str = "",
+        publish: Callable[[bytes], None] | None = None,
+        queue_size: int = 10_000,
+    ) -> None:
+        self.plant = plant
+        self.instance = instance
+        self.started_at = time.time()
+        self._started = time.monotonic()
+        self._lock = threading.Lock()
+        self._requests = 0
+        self._replies = 0
+        self._queries: dict[str, int] = {}
+        self._algorithms: dict[str, _AlgorithmAggregate] = {}
+        self.dropped = 0
+        self.published = 0
+        self._publish = publish
+        self._queue: queue.Queue[bytes | None] = queue.Queue(maxsize=queue_size)
+        self._thread: threading.Thread | None = None
+        if publish is not None:
+            self._thread = threading.Thread(target=self._run, name=f"telemetry-{plant}", daemon=True)
+            self._thread.start()
+
+    def begin(self) -> None:
+        """Count a plan request on arrival."""
+        with self._lock:
+            self._requests += 1
+
+    def finish(self, record: RequestRecord) -> None:
+        """Count the reply of a plan request and queue its record for publishing."""
+        with self._lock:
+            self._replies += 1
+            name = record.algorithm or "unknown"
+            aggregate = self._algorithms.get(name)
+            if aggregate is None:
+                aggregate = self._algorithms[name] = _AlgorithmAggregate()
+            aggregate.add(record)
+        if self._thread is not None:
+            try:
+                self._queue.put_nowait(encode(record, "msgpack"))
+            except queue.Full:
+                with self._lock:
+                    self.dropped += 1
+
+    def count_query(self, name: str) -> None:
+        """Count a query on one of the other queryables (stations, plant, health, telemetry)."""
+        with self._lock:
+            self._queries[name] = self._queries.get(name, 0) + 1
+
+    def in_flight(self) -> int:
+        """Plan requests received and not yet answered."""
+        with self._lock:
+            return self._requests - self._replies
+
+    def summary(self, plant_version: str = "", cache: CacheStats | None = None) -> TelemetrySummary:
+        """A consistent snapshot of the aggregates."""
+        with self._lock:
+            algorithms = [agg.stats(name) for name, agg in sorted(self._algorithms.items())]
+            requests, replies, queries = self._requests, self._replies, dict(self._queries)
+        hits = sum(a.hits for a in algorithms)
+        misses = sum(a.misses for a in algorithms)
+        errors_by_code: dict[str, int] = {}
+        for a in algorithms:
+            for code, n in a.errors_by_code.items():
+                errors_by_code[code] = errors_by_code.get(code, 0) + n
+        return TelemetrySummary(
+            status="ok",
+            plant=self.plant,
+            plant_version=plant_version,
+            instance=self.instance,
+            started_at=self.started_at,
+            uptime_s=time.monotonic() - self._started,
+            requests=requests,
+            replies=replies,
+            in_flight=requests - replies,
+            hits=hits,
+            shared=sum(a.shared for a in algorithms),
+            misses=misses,
+            errors=sum(a.errors for a in algorithms),
+            hit_ratio=hits / (hits + misses) if hits + misses else 0.0,
+            errors_by_code=errors_by_code,
+            algorithms=algorithms,
+            cache=cache or CacheStats(),
+            queries=queries,
+        )
+
+    def _run(self) -> None:
+        assert self._publish is not None
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            try:
+                self._publish(item)
+                self.published += 1
+            except Exception:  # noqa: BLE001 - a closed session must not kill the thread early
+                self.dropped += 1
+
+    def close(self, timeout: float = 2.0) -> None:
+        """Publish what is queued (up to ``timeout`` seconds) and stop the publisher thread."""
+        if self._thread is None:
+            return
+        with contextlib.suppress(queue.Full):
+            self._queue.put(None, timeout=timeout)
+        self._thread.join(timeout)
+        self._thread = None
