@@ -211,3 +211,52 @@ def obstacles_key(obstacles: list) -> tuple:
         elif isinstance(obstacle, PolygonObstacle):
             parts.append(("polygon", tuple((round(x, 6), round(y, 6)) for x, y in obstacle.points)))
     return tuple(parts)
+
+
+def _parameter_target(name: str, text: str) -> Target:
+    if text.count(",") in (1, 2):
+        try:
+            numbers = [float(part) for part in text.split(",")]
+        except ValueError:
+            raise ServiceError(
+                "bad_request", name, f"{name}={text!r}: a pose is x,y[,theta] in metres/radians"
+            ) from None
+        return Pose(*numbers)
+    return text
+
+
+def request_from_parameters(parameters: str) -> PlanRequest:
+    """A PlanRequest from selector parameters, e.g. ``start=13;goal=19;algorithm=waypoint``
+    (poses as ``x,y,theta``); for queries without payload. Keys starting with ``_`` and
+    ``format`` are ignored."""
+    values: dict[str, Any] = {}
+    for item in re.split(r"[;&]", parameters or ""):
+        if not item:
+            continue
+        name, _, text = item.partition("=")
+        name = name.strip()
+        if not name or name.startswith("_") or name == "format":
+            continue
+        values[name] = text.strip()
+    if "start" not in values or "goal" not in values:
+        raise ServiceError(
+            "bad_request",
+            "payload",
+            "a PlanRequest is required: send a payload, or selector parameters start=..;goal=..",
+        )
+    try:
+        request: dict[str, Any] = {}
+        for name, text in values.items():
+            if name in ("start", "goal"):
+                request[name] = _parameter_target(name, text)
+            elif name == "timeout":
+                request[name] = float(text)
+            elif name == "use_cache":
+                request[name] = text.lower() not in ("0", "false", "no", "off")
+            else:
+                request[name] = text
+        return msgspec.convert(request, PlanRequest)
+    except msgspec.ValidationError as exc:
+        raise _error_from_msgspec(exc, "json") from None
+    except ValueError as exc:
+        raise ServiceError("bad_request", "parameters", f"invalid selector parameters: {exc}") from None

@@ -1,0 +1,340 @@
+"""Python clients of the planning service: ``PlannerClient`` (blocking) and
+``AsyncPlannerClient`` (asyncio). They need only ``eclipse-zenoh`` and ``msgspec`` (the
+``corridor[client]`` extra): no numba, no planning core.
+
+Every call returns the service's reply type (PlanReply, StationsReply, PlantSummary,
+HealthReply, TelemetrySummary). Failures are replies too: ``status == "error"`` with
+``error.code``; ``unknown_plant`` when no instance answers for the plant, ``timeout`` when
+instances are alive but none answered in time.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from collections.abc import Iterable, Sequence
+from typing import Any, TypeVar
+
+import msgspec
+import zenoh
+from corridor.schemas.wire import (
+    CircleObstacle,
+    ErrorInfo,
+    HealthReply,
+    Obstacle,
+    PlanReply,
+    PlanRequest,
+    PlantSummary,
+    PolygonObstacle,
+    Pose,
+    StationRef,
+    StationsReply,
+    Target,
+    TelemetrySummary,
+)
+
+MSGPACK_ENCODING = "application/msgpack"
+JSON_ENCODING = "application/json"
+#: Extra seconds the client waits beyond the request's own timeout, so the service's
+#: ``timeout`` reply arrives before the Zenoh query gives up.
+REPLY_MARGIN_S = 1.0
+
+R = TypeVar("R")
+
+
+def make_config(
+    *,
+    connect: Sequence[str] | str | None = None,
+    listen: Sequence[str] | str | None = None,
+    mode: str | None = None,
+    config_file: str | None = None,
+    multicast_scouting: bool | None = None,
+    options: dict[str, Any] | None = None,
+) -> zenoh.Config:
+    """A zenoh.Config: the JSON5 file, then mode (default ``client`` when ``connect`` is given,
+    else ``peer``), endpoints, scouting, then ``options`` as ``{path: value}``."""
+    config = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    connect = [connect] if isinstance(connect, str) else list(connect or [])
+    listen = [listen] if isinstance(listen, str) else list(listen or [])
+    config.insert_json5("mode", json.dumps(mode or ("client" if connect else "peer")))
+    if connect:
+        config.insert_json5("connect/endpoints", json.dumps(connect))
+    if listen:
+        config.insert_json5("listen/endpoints", json.dumps(listen))
+    if multicast_scouting is not None:
+        config.insert_json5("scouting/multicast/enabled", json.dumps(multicast_scouting))
+    for path, value in (options or {}).items():
+        config.insert_json5(path, json.dumps(value))
+    return config
+
+
+def as_target(value: Any) -> Target:
+    """A station id (int or str), ``(x, y, theta)``, Pose, StationRef or their dict form."""
+    if isinstance(value, int | str | Pose | StationRef):
+        return value
+    if isinstance(value, dict):
+        return msgspec.convert(value, Target)  # type: ignore[arg-type]
+    if isinstance(value, Sequence) and len(value) in (2, 3):
+        return Pose(*(float(v) for v in value))
+    raise TypeError(f"not a station id or pose: {value!r}")
+
+
+def as_obstacle(value: Any) -> Obstacle:
+    """A CircleObstacle, PolygonObstacle or their dict form."""
+    if isinstance(value, CircleObstacle | PolygonObstacle):
+        return value
+    return msgspec.convert(value, Obstacle)  # type: ignore[arg-type]
+
+
+class _Base:
+    """Session handling, request building and reply decoding shared by both clients."""
+
+    def __init__(
+        self,
+        plant: str = "default",
+        *,
+        connect: Sequence[str] | str | None = None,
+        listen: Sequence[str] | str | None = None,
+        mode: str | None = None,
+        config: zenoh.Config | str | None = None,
+        multicast_scouting: bool | None = None,
+        timeout: float = 10.0,
+        format: str = "msgpack",
+        session: zenoh.Session | None = None,
+    ) -> None:
+        if format not in ("msgpack", "json"):
+            raise ValueError(f"format={format!r}: use 'msgpack' or 'json'")
+        self.plant_id = plant
+        self.timeout = timeout
+        self.format = format
+        self._own_session = session is None
+        if session is None:
+            if isinstance(config, zenoh.Config):
+                zconfig = config
+            else:
+                zconfig = make_config(
+                    connect=connect,
+                    listen=listen,
+                    mode=mode,
+                    config_file=config,
+                    multicast_scouting=multicast_scouting,
+                )
+            session = zenoh.open(zconfig)
+        self.session = session
+        self._encoding = zenoh.Encoding(JSON_ENCODING if format == "json" else MSGPACK_ENCODING)
+
+    def key(self, name: str) -> str:
+        """``corridor/<plant>/<name>``."""
+        return f"corridor/{self.plant_id}/{name}"
+
+    def _encode(self, message: Any) -> bytes:
+        return msgspec.json.encode(message) if self.format == "json" else msgspec.msgpack.encode(message)
+
+    def _plan_payload(
+        self,
+        start: Any,
+        goal: Any,
+        algorithm: str,
+        vehicle: str | None,
+        obstacles: Iterable[Any],
+        timeout: float | None,
+        use_cache: bool,
+        request_id: str | None,
+    ) -> bytes:
+        request = PlanRequest(
+            start=as_target(start),
+            goal=as_target(goal),
+            algorithm=algorithm,  # type: ignore[arg-type]
+            vehicle=vehicle,
+            obstacles=[as_obstacle(o) for o in obstacles],
+            timeout=timeout,
+            request_id=request_id,
+            use_cache=use_cache,
+        )
+        return self._encode(request)
+
+    def _wait(self, timeout: float | None, margin: float = 0.0) -> float:
+        return (timeout if timeout is not None else self.timeout) + margin
+
+    def _selector(self, name: str) -> str:
+        # payload-less queries say which format they want in the selector
+        return self.key(name) + ("?format=json" if self.format == "json" else "")
+
+    @staticmethod
+    def _decode(reply: Any, kind: type[R]) -> R:
+        if reply.ok is None:
+            message = reply.err.payload.to_bytes().decode("utf-8", "replace")
+            return kind(status="error", error=ErrorInfo(code="internal", message=message))  # type: ignore[call-arg]
+        sample = reply.ok
+        data = sample.payload.to_bytes()
+        encoding = str(sample.encoding) if sample.encoding is not None else ""
+        try:
+            if "json" in encoding:
+                return msgspec.json.decode(data, type=kind)
+            return msgspec.msgpack.decode(data, type=kind)
+        except (msgspec.DecodeError, msgspec.ValidationError) as exc:
+            info = ErrorInfo(code="internal", message=f"undecodable {kind.__name__} reply: {exc}")
+            return kind(status="error", error=info)  # type: ignore[call-arg]
+
+    def _no_reply(self, kind: type[R], waited: float) -> R:
+        instances = self.instances()
+        if not instances:
+            info = ErrorInfo(
+                code="unknown_plant",
+                field="plant",
+                message=f"no running instance serves plant {self.plant_id!r} (no liveliness token "
+                f"on {self.key('service/*')})",
+            )
+        else:
+            info = ErrorInfo(
+                code="timeout",
+                field="timeout",
+                message=f"no reply within {waited:.1f} s from {len(instances)} live instance(s) "
+                f"of plant {self.plant_id!r}",
+            )
+        return kind(status="error", error=info)  # type: ignore[call-arg]
+
+    def instances(self) -> list[str]:
+        """Instance ids with a live token for this plant (``corridor/<plant>/service/<id>``)."""
+        prefix = self.key("service/")
+        found = []
+        for reply in self.session.liveliness().get(self.key("service/*"), timeout=1.0):
+            if reply.ok is not None:
+                found.append(str(reply.ok.key_expr)[len(prefix) :])
+        return sorted(found)
+
+    def close(self) -> None:
+        """Close the session if this client opened it."""
+        if self._own_session and self.session is not None:
+            self.session.close()
+        self.session = None  # type: ignore[assignment]
+
+
+class PlannerClient(_Base):
+    """A blocking client. ``PlannerClient("default", connect="tcp/127.0.0.1:7447").plan(13, 19)``.
+
+    ``plant`` names the plant to ask; ``connect``/``listen``/``mode``/``config`` configure the Zenoh
+    session (or pass ``session``); ``format`` is the request format ("msgpack" or "json");
+    ``timeout`` is the default time to wait for a reply in seconds.
+    """
+
+    def _get(self, name: str, kind: type[R], payload: bytes | None, wait: float) -> R:
+        selector = self.key(name) if payload is not None else self._selector(name)
+        replies = self.session.get(
+            selector,
+            payload=payload,
+            encoding=self._encoding if payload is not None else None,
+            timeout=wait,
+        )
+        for reply in replies:
+            return self._decode(reply, kind)
+        return self._no_reply(kind, wait)
+
+    def plan(
+        self,
+        start: Any,
+        goal: Any,
+        *,
+        algorithm: str = "roadmap",
+        vehicle: str | None = None,
+        obstacles: Iterable[Any] = (),
+        timeout: float | None = None,
+        use_cache: bool = True,
+        request_id: str | None = None,
+    ) -> PlanReply:
+        """Plan from ``start`` to ``goal`` (station ids or ``(x, y, theta)`` poses)."""
+        payload = self._plan_payload(
+            start, goal, algorithm, vehicle, obstacles, timeout, use_cache, request_id
+        )
+        return self._get("plan", PlanReply, payload, self._wait(timeout, REPLY_MARGIN_S))
+
+    def stations(self) -> StationsReply:
+        """The plant's stations and docking poses."""
+        return self._get("stations", StationsReply, None, self._wait(None))
+
+    def plant(self) -> PlantSummary:
+        """The plant summary and version hash."""
+        return self._get("plant", PlantSummary, None, self._wait(None))
+
+    def health(self, timeout: float | None = None) -> HealthReply:
+        """Health of the instance that answers."""
+        return self._get("health", HealthReply, None, self._wait(timeout))
+
+    def telemetry(self) -> TelemetrySummary:
+        """Aggregated timing and cache statistics of the instance that answers."""
+        return self._get("telemetry", TelemetrySummary, None, self._wait(None))
+
+    def __enter__(self) -> PlannerClient:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+
+class AsyncPlannerClient(_Base):
+    """The asyncio client: the same calls as PlannerClient, as coroutines. Replies arrive on
+    Zenoh's threads and resolve futures on the running loop; no thread per request."""
+
+    async def _get(self, name: str, kind: type[R], payload: bytes | None, wait: float) -> R:
+        loop = asyncio.get_running_loop()
+        done: asyncio.Future[list[Any]] = loop.create_future()
+        replies: list[Any] = []
+
+        def on_reply(reply: Any) -> None:
+            replies.append(reply)
+
+        def on_done() -> None:
+            loop.call_soon_threadsafe(lambda: done.done() or done.set_result(replies))
+
+        selector = self.key(name) if payload is not None else self._selector(name)
+        self.session.get(
+            selector,
+            zenoh.handlers.Callback(on_reply, on_done),
+            payload=payload,
+            encoding=self._encoding if payload is not None else None,
+            timeout=wait,
+        )
+        got = await done
+        if got:
+            return self._decode(got[0], kind)
+        return await asyncio.to_thread(self._no_reply, kind, wait)
+
+    async def plan(
+        self,
+        start: Any,
+        goal: Any,
+        *,
+        algorithm: str = "roadmap",
+        vehicle: str | None = None,
+        obstacles: Iterable[Any] = (),
+        timeout: float | None = None,
+        use_cache: bool = True,
+        request_id: str | None = None,
+    ) -> PlanReply:
+        """Plan from ``start`` to ``goal`` (station ids or ``(x, y, theta)`` poses)."""
+        payload = self._plan_payload(
+            start, goal, algorithm, vehicle, obstacles, timeout, use_cache, request_id
+        )
+        return await self._get("plan", PlanReply, payload, self._wait(timeout, REPLY_MARGIN_S))
+
+    async def stations(self) -> StationsReply:
+        """The plant's stations and docking poses."""
+        return await self._get("stations", StationsReply, None, self._wait(None))
+
+    async def plant(self) -> PlantSummary:
+        """The plant summary and version hash."""
+        return await self._get("plant", PlantSummary, None, self._wait(None))
+
+    async def health(self, timeout: float | None = None) -> HealthReply:
+        """Health of the instance that answers."""
+        return await self._get("health", HealthReply, None, self._wait(timeout))
+
+    async def telemetry(self) -> TelemetrySummary:
+        """Aggregated timing and cache statistics of the instance that answers."""
+        return await self._get("telemetry", TelemetrySummary, None, self._wait(None))
+
+    async def __aenter__(self) -> AsyncPlannerClient:
+        return self
+
+    async def __aexit__(self, *_exc: object) -> None:
+        self.close()

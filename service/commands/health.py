@@ -1,0 +1,46 @@
+"""``corridor health``: ask ``corridor/<plant>/health``; exit 0 when healthy, 1 otherwise."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .request import add_connection_arguments, open_client
+
+
+def run_health(args: argparse.Namespace) -> int:
+    """One health query; prints one line (or the reply as JSON with --json)."""
+    import msgspec
+
+    try:
+        client = open_client(args, args.timeout)
+    except Exception as exc:  # noqa: BLE001 - e.g. nothing listens at --connect yet
+        print(f"unhealthy: cannot open a Zenoh session: {exc}", file=sys.stderr)
+        return 1
+    try:
+        reply = client.health(timeout=args.timeout)
+    finally:
+        client.close()
+    if args.json:
+        print(msgspec.json.encode(reply).decode())
+    if reply.status == "ok" and reply.healthy:
+        if not args.json:
+            print(
+                f"healthy: plant {reply.plant} (version {reply.plant_version}) on {reply.instance}, "
+                f"up {reply.uptime_s:.0f} s, {reply.workers} workers, queue {reply.queue_depth}/"
+                f"{reply.queue_capacity}, in flight {reply.in_flight}"
+            )
+        return 0
+    if not args.json:
+        why = reply.error.message if reply.error is not None else f"state {reply.state}"
+        print(f"unhealthy: {why}", file=sys.stderr)
+    return 1
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``health``."""
+    p = sub.add_parser("health", help="exit 0 if the service answers healthy, else 1")
+    p.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for the reply")
+    p.add_argument("--json", action="store_true", help="print the HealthReply as JSON")
+    add_connection_arguments(p)
+    p.set_defaults(func=run_health)

@@ -1,0 +1,129 @@
+"""``corridor request``: ``corridor plan`` through the running service (a Zenoh client)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+
+def add_connection_arguments(p: argparse.ArgumentParser) -> None:
+    """Zenoh options shared by ``request`` and ``health``."""
+    p.add_argument("--plant", default="default", help="plant id to ask (default: default)")
+    p.add_argument(
+        "--connect", action="append", help="Zenoh endpoint of the service or a router (repeatable)"
+    )
+    p.add_argument(
+        "--mode", choices=["peer", "client"], default=None, help="Zenoh mode (client with --connect)"
+    )
+    p.add_argument("--zenoh-config", default=None, help="Zenoh JSON5 configuration file")
+    p.add_argument("--no-multicast", action="store_true", help="disable Zenoh multicast scouting")
+
+
+def open_client(args: argparse.Namespace, timeout: float) -> Any:
+    """A PlannerClient from the connection arguments."""
+    from corridor.clients.client import PlannerClient
+
+    return PlannerClient(
+        args.plant,
+        connect=args.connect,
+        mode=args.mode,
+        config=args.zenoh_config,
+        multicast_scouting=False if args.no_multicast else None,
+        timeout=timeout,
+        format=getattr(args, "format", "msgpack"),
+    )
+
+
+def parse_target(text: str) -> Any:
+    """``13`` -> station 13; ``x,y,theta`` -> a pose."""
+    if "," in text:
+        try:
+            numbers = [float(v) for v in text.split(",")]
+        except ValueError:
+            raise SystemExit(f"error: bad_request: {text!r} is neither a station id nor x,y,theta") from None
+        if len(numbers) not in (2, 3):
+            raise SystemExit(f"error: bad_request: pose {text!r} needs x,y[,theta]")
+        return tuple(numbers)
+    return text
+
+
+def _summary(reply: Any) -> str:
+    lines = [
+        f"{reply.algorithm} {reply.plant} (version {reply.plant_version}) vehicle {reply.vehicle}: "
+        f"{len(reply.path)} poses, answered by {reply.instance}{' from cache' if reply.cache_hit else ''}"
+    ]
+    if reply.metrics is not None:
+        m = reply.metrics
+        lines.append(
+            f"length {m.length:.2f} m, cusps {m.cusps}, max curvature {m.max_curvature:.3f} 1/m, "
+            f"heading change {m.heading_change:.2f} rad, min clearance {m.min_clearance:.3f} m"
+        )
+    for part in reply.parts:
+        lines.append(f"  {part.kind:<12} [{part.start:>5}, {part.end:>5})  {part.label}")
+    t = reply.timing
+    phases = ", ".join(f"{k} {v:.1f}" for k, v in t.phases.items())
+    lines.append(
+        f"time {t.total_ms:.1f} ms (queue {t.queue_ms:.1f}, decode {t.decode_ms:.2f}, "
+        f"encode {t.encode_ms:.2f}{', ' + phases if phases else ''})"
+    )
+    for leg in t.legs:
+        cached = " cached" if leg.cached else ""
+        lines.append(
+            f"  leg {leg.index} {leg.label}: {leg.time_ms:.1f} ms, {leg.expansions} expansions{cached}"
+        )
+    return "\n".join(lines)
+
+
+def run_request(args: argparse.Namespace) -> int:
+    """Send one PlanRequest and print the reply; exit 1 on an error reply."""
+    import msgspec
+
+    client = open_client(args, args.timeout if args.timeout is not None else 10.0)
+    try:
+        reply = client.plan(
+            parse_target(args.start),
+            parse_target(args.goal),
+            algorithm=args.algorithm,
+            vehicle=args.vehicle,
+            timeout=args.timeout,
+            use_cache=not args.no_cache,
+        )
+    finally:
+        client.close()
+    if args.json:
+        sys.stdout.write(msgspec.json.format(msgspec.json.encode(reply), indent=2).decode() + "\n")
+    elif reply.status == "ok":
+        print(_summary(reply))
+    if reply.status != "ok":
+        assert reply.error is not None
+        field = f" ({reply.error.field})" if reply.error.field else ""
+        print(f"error: {reply.error.code}{field}: {reply.error.message}", file=sys.stderr)
+        return 1
+    if args.plot:
+        from corridor.service.plotting import plot_reply
+
+        plot_reply(reply, args.plot, plant_path=args.plant_file)
+        print(f"plot written to {args.plot}", file=sys.stderr)
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``request``."""
+    p = sub.add_parser(
+        "request",
+        help="plan through the running service (like 'corridor plan')",
+        description="Send a PlanRequest to corridor/<plant>/plan and print the PlanReply.",
+    )
+    p.add_argument("--from", dest="start", required=True, help="start: station id or x,y,theta")
+    p.add_argument("--to", dest="goal", required=True, help="goal: station id or x,y,theta")
+    p.add_argument("--algorithm", choices=["roadmap", "waypoint", "hybrid_astar"], default="roadmap")
+    p.add_argument("--vehicle", default=None, help="vehicle profile (default: the plant's)")
+    p.add_argument("--timeout", type=float, default=None, help="request deadline in seconds")
+    p.add_argument("--no-cache", action="store_true", help="ask the service not to use its caches")
+    p.add_argument("--format", choices=["msgpack", "json"], default="msgpack", help="wire format")
+    p.add_argument("--json", action="store_true", help="print the PlanReply as JSON")
+    p.add_argument("--plot", default=None, metavar="FILE.png", help="draw the plant and the path")
+    p.add_argument("--plant-file", default=None, help="plant file for --plot (default: the embedded plant)")
+    add_connection_arguments(p)
+    p.set_defaults(func=run_request)

@@ -1,0 +1,119 @@
+"""``corridor serve``: run the planning service on Zenoh until SIGINT/SIGTERM (SIGHUP reloads)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+import time
+
+
+def _overrides(args: argparse.Namespace) -> dict:
+    values = {
+        "plants": args.plant or None,
+        "mode": args.mode,
+        "connect": args.connect or None,
+        "listen": args.listen or None,
+        "zenoh_config": args.zenoh_config,
+        "workers": args.workers,
+        "queue_size": args.queue_size,
+        "instance_id": args.instance_id,
+        "warm_up": True if args.warm_up else None,
+        "multicast_scouting": False if args.no_multicast else None,
+        "log_level": args.log_level,
+    }
+    return values
+
+
+def _setup_logging(level: str) -> None:
+    handler = logging.StreamHandler(sys.stdout)
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    root = logging.getLogger("corridor")
+    root.handlers[:] = [handler]
+    root.setLevel(level.upper())
+    root.propagate = False
+
+
+def run_serve(args: argparse.Namespace) -> int:
+    """Load settings, start the service, log the ready line, serve until a stop signal."""
+    began = time.perf_counter()
+    import zenoh
+    from corridor.service.server import PlanService
+    from corridor.service.settings import load_settings, parse_cfg_option
+
+    settings = load_settings(args.settings, overrides=_overrides(args))
+    if args.cfg:
+        options = dict(parse_cfg_option(option) for option in args.cfg)
+        settings.zenoh_options = {**settings.zenoh_options, **options}
+    _setup_logging(settings.log_level)
+    log = logging.getLogger("corridor.service")
+    zenoh.init_log_from_env_or("error")
+    stop = threading.Event()
+    reload_requested = threading.Event()
+
+    def on_stop(signum: int, _frame: object) -> None:
+        log.info("signal %s: draining and stopping", signal.Signals(signum).name)
+        stop.set()
+
+    def on_hup(_signum: int, _frame: object) -> None:
+        reload_requested.set()
+
+    previous = {sig: signal.signal(sig, on_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    if hasattr(signal, "SIGHUP"):
+        previous[signal.SIGHUP] = signal.signal(signal.SIGHUP, on_hup)
+    service = PlanService(settings)
+    try:
+        try:
+            service.start()
+        except zenoh.ZError as exc:
+            log.error("zenoh session failed: %s", exc)
+            return 2
+        service.startup_s = time.perf_counter() - began
+        log.info(service.ready_line())
+        for handler in logging.getLogger("corridor").handlers:
+            handler.flush()
+        while not stop.wait(0.5):
+            if reload_requested.is_set():
+                reload_requested.clear()
+                try:
+                    changed = service.reload()
+                    log.info("reload: %s", ", ".join(changed) if changed else "no plant changed")
+                except Exception as exc:  # noqa: BLE001 - a bad reload keeps the old plant
+                    log.error("reload failed, keeping the loaded plants: %s", exc)
+    finally:
+        service.close()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    log.info("stopped")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``serve``."""
+    p = sub.add_parser(
+        "serve",
+        help="run the planning service on Zenoh",
+        description="Serve plan requests on corridor/<plant>/plan (and stations, plant, health, telemetry) "
+        "until SIGINT/SIGTERM; SIGHUP reloads the plant files. Settings: --settings FILE, CORRIDOR_* "
+        "environment variables, then these flags (see docs/service.md).",
+    )
+    p.add_argument(
+        "--plant", action="append", help="plant file to serve (repeat for several; default: embedded)"
+    )
+    p.add_argument("--settings", default=None, help="service settings file (YAML or JSON)")
+    p.add_argument("--zenoh-config", default=None, help="Zenoh JSON5 configuration file")
+    p.add_argument("--connect", action="append", help="Zenoh endpoint to connect to (repeatable)")
+    p.add_argument("--listen", action="append", help="Zenoh endpoint to listen on (repeatable)")
+    p.add_argument("--mode", choices=["peer", "client", "router"], default=None, help="Zenoh session mode")
+    p.add_argument(
+        "--cfg", action="append", metavar="PATH:VALUE", help="any Zenoh option, e.g. transport/..."
+    )
+    p.add_argument("--no-multicast", action="store_true", help="disable Zenoh multicast scouting")
+    p.add_argument("--workers", type=int, default=None, help="planning threads (default: cores)")
+    p.add_argument("--queue-size", type=int, default=None, help="waiting requests before 'overloaded'")
+    p.add_argument("--instance-id", default=None, help="id in the liveliness token")
+    p.add_argument("--warm-up", action="store_true", help="plan every station pair into the cache first")
+    p.add_argument("--log-level", choices=["debug", "info", "warning", "error"], default=None)
+    p.set_defaults(func=run_serve)

@@ -1,0 +1,221 @@
+"""The service's view of one loaded plant: planning through ``corridor.core`` and the static
+replies (stations, plant summary). The only service module that touches the core's Plant.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+from corridor.schemas.wire import (
+    CircleObstacle,
+    ErrorInfo,
+    PlanReply,
+    PlanRequest,
+    PlantSummary,
+    StationInfo,
+    StationsReply,
+    VehicleInfo,
+)
+
+from .codec import ServiceError, core_target
+
+log = logging.getLogger("corridor.service")
+
+ALGORITHMS = ["roadmap", "waypoint", "hybrid_astar"]
+
+
+def _items(collection: Any) -> list[Any]:
+    if collection is None:
+        return []
+    if isinstance(collection, dict):
+        return list(collection.values())
+    return list(collection)
+
+
+def core_obstacles(obstacles: list) -> list[tuple]:
+    """Request obstacles in the core's form: ``("circle", x, y, r)`` / ``("polygon", [[x, y], ...])``."""
+    out: list[tuple] = []
+    for obstacle in obstacles:
+        if isinstance(obstacle, CircleObstacle):
+            out.append(("circle", obstacle.x, obstacle.y, obstacle.radius))
+        else:
+            out.append(("polygon", [list(p) for p in obstacle.points]))
+    return out
+
+
+class PlantBackend:
+    """One prepared plant: ``plan`` (on a worker thread), vehicle names, static replies."""
+
+    def __init__(self, plant: Any, source: str | None = None) -> None:
+        self.plant = plant
+        self.source = source
+        self.id = str(plant.id)
+        self.version = str(plant.version)
+        self._vehicles = self._vehicle_names()
+
+    # -- vehicles ----------------------------------------------------------------------------
+    def _profiles(self) -> list[Any]:
+        for name in ("profiles", "vehicles", "vehicle_profiles"):
+            value = getattr(self.plant, name, None)
+            if value is not None:
+                return _items(value)
+        return []
+
+    def _vehicle_names(self) -> list[str]:
+        names = []
+        for profile in self._profiles():
+            name = getattr(profile, "name", None)
+            if name is None:
+                name = getattr(getattr(profile, "vehicle", None), "name", None)
+            if name is not None:
+                names.append(str(name))
+        return names
+
+    def default_vehicle(self) -> str:
+        """The profile used when a request names none."""
+        name = getattr(self.plant, "default_vehicle", None) or getattr(self.plant, "default_profile", None)
+        if name is not None and not isinstance(name, str):
+            name = getattr(name, "name", None)
+        if name:
+            return str(name)
+        return self._vehicles[0] if self._vehicles else ""
+
+    def vehicle_name(self, requested: str | None) -> str:
+        """The resolved profile name; ServiceError(unknown_vehicle) names the known ones."""
+        if requested is None:
+            return self.default_vehicle()
+        if self._vehicles and requested not in self._vehicles:
+            raise ServiceError(
+                "unknown_vehicle",
+                "vehicle",
+                f"vehicle={requested!r}: plant {self.id} has profiles {', '.join(self._vehicles)}",
+            )
+        return requested
+
+    # -- planning ----------------------------------------------------------------------------
+    def plan(self, request: PlanRequest, deadline: float, leg_cache: Any) -> PlanReply:
+        """Plan ``request`` with the core (blocking; call from a worker thread)."""
+        from corridor.core.errors import CorridorError
+        from corridor.core.planners import plan_route
+        from corridor.service.replies import reply_from_error, reply_from_route
+
+        try:
+            result = plan_route(
+                self.plant,
+                core_target(request.start),
+                core_target(request.goal),
+                request.algorithm,
+                vehicle=request.vehicle,
+                obstacles=core_obstacles(request.obstacles),
+                deadline=deadline,
+                leg_cache=leg_cache if request.use_cache else None,
+            )
+        except CorridorError as exc:
+            return reply_from_error(exc, request.algorithm, self.plant)
+        return reply_from_route(result, self.plant)
+
+    def error_reply(self, error: ErrorInfo, algorithm: str) -> PlanReply:
+        """An error PlanReply of this plant."""
+        return PlanReply(
+            status="error",
+            algorithm=algorithm,
+            plant=self.id,
+            plant_version=self.version,
+            error=error,
+        )
+
+    # -- static replies ----------------------------------------------------------------------
+    def station_ids(self) -> list[Any]:
+        """Every station id."""
+        return [station.id for station in _items(getattr(self.plant, "stations", None))]
+
+    def stations_reply(self) -> StationsReply:
+        """The stations with their docking poses."""
+        stations = []
+        for station in _items(getattr(self.plant, "stations", None)):
+            x, y, theta = (float(v) for v in station.pose[:3])
+            zone = getattr(station, "zone", None)
+            if zone is None:
+                zone = getattr(station, "area", None)
+            stations.append(
+                StationInfo(
+                    id=station.id,
+                    x=x,
+                    y=y,
+                    theta=theta,
+                    name=str(getattr(station, "name", "") or ""),
+                    zone="" if zone is None else str(getattr(zone, "id", zone)),
+                    node=getattr(station, "node", None),
+                )
+            )
+        return StationsReply(status="ok", plant=self.id, plant_version=self.version, stations=stations)
+
+    def summary_reply(self) -> PlantSummary:
+        """What is loaded: grid size and origin, vehicle profiles, counts, version."""
+        grid = getattr(self.plant, "grid", None)
+        rows, cols = (int(n) for n in grid.occupied.shape) if grid is not None else (0, 0)
+        resolution = float(grid.resolution) if grid is not None else 0.0
+        origin = (
+            (float(grid.origin_x), float(grid.origin_y), float(getattr(grid, "origin_yaw", 0.0)))
+            if grid is not None
+            else (0.0, 0.0, 0.0)
+        )
+        vehicles = []
+        for profile in self._profiles():
+            vehicle = getattr(profile, "vehicle", profile)
+            footprint = getattr(vehicle, "footprint", None)
+            vehicles.append(
+                VehicleInfo(
+                    name=str(getattr(profile, "name", getattr(vehicle, "name", ""))),
+                    footprint=[(float(p[0]), float(p[1])) for p in footprint]
+                    if footprint is not None
+                    else [],
+                    min_turning_radius=float(getattr(vehicle, "min_turning_radius", 0.0)),
+                    allow_reverse=bool(getattr(vehicle, "allow_reverse", True)),
+                    padding=float(getattr(vehicle, "padding", 0.0)),
+                )
+            )
+        return PlantSummary(
+            status="ok",
+            plant=self.id,
+            plant_version=self.version,
+            name=str(getattr(self.plant, "name", self.id)),
+            source=self.source or "",
+            resolution=resolution,
+            rows=rows,
+            cols=cols,
+            origin=origin,
+            width_m=cols * resolution,
+            height_m=rows * resolution,
+            vehicles=vehicles,
+            default_vehicle=self.default_vehicle(),
+            stations=len(_items(getattr(self.plant, "stations", None))),
+            zones=len(_items(getattr(self.plant, "zones", None))),
+            algorithms=list(ALGORITHMS),
+        )
+
+    def reloaded(self) -> PlantBackend:
+        """Load and prepare this plant's file again (same backend if it has no file)."""
+        if not self.source:
+            return self
+        return load_backend(self.source)
+
+
+def load_backend(path: str | Path | None) -> PlantBackend:
+    """Load and prepare one plant (``None`` = the embedded default plant)."""
+    from corridor.core.plant import default_plant_path, load_plant
+
+    source = Path(path) if path else Path(default_plant_path())
+    began = time.perf_counter()
+    plant = load_plant(source)
+    plant.prepare()
+    log.info("plant %s loaded and prepared in %.2f s from %s", plant.id, time.perf_counter() - began, source)
+    return PlantBackend(plant, str(source))
+
+
+def load_backends(paths: list[str]) -> list[PlantBackend]:
+    """Every plant of the settings (the default plant when none is given)."""
+    return [load_backend(p) for p in (paths or [None])]
