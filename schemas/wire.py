@@ -352,3 +352,34 @@ REPLY_TYPES: dict[str, type] = {
     "health": HealthReply,
     "telemetry": TelemetrySummary,
 }
+
+#: Every top-level message, in the order docs/wire.schema.json lists them.
+MESSAGES: tuple[type, ...] = (
+    PlanRequest,
+    PlanReply,
+    StationsReply,
+    PlantSummary,
+    HealthReply,
+    TelemetrySummary,
+    RequestRecord,
+)
+
+
+def wire_json_schema() -> dict:
+    """The JSON Schema of every wire message (written to docs/wire.schema.json)."""
+    (refs, components) = msgspec.json.schema_components(MESSAGES, ref_template="#/$defs/{name}")
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": f"corridor wire messages, version {WIRE_VERSION}",
+        "description": "Messages of the corridor planning service (MessagePack or JSON); see docs/wire.md.",
+        "anyOf": refs,
+        "$defs": components,
+    }
+
+
+if __name__ == "__main__":  # python -m corridor.schemas.wire > docs/wire.schema.json
+    import json
+    import sys
+
+    json.dump(wire_json_schema(), sys.stdout, indent=2, sort_keys=True)
+    sys.stdout.write("\n")
