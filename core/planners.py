@@ -1,0 +1,491 @@
+"""The three planners of the paper on a Plant: ``hybrid_astar``, ``roadmap`` (Algorithm 1,
+Roadmap Hybrid A*) and ``waypoint`` (Algorithm 2, Waypoints Hybrid A*). See docs/planners.md.
+
+Every returned path is one continuous (N, 4) pose array with labelled parts, checked at every
+joint, against the vehicle's curvature limit and by the continuous collision checker (with the
+request's obstacles) before it is returned. A failure names the leg that failed and why.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from .collision import CollisionChecker
+from .errors import CorridorError, InputError, require_finite
+from .hybrid_astar import HybridAStar, PlanStatus, SearchResult
+from .path import Path, PathPart, concat_paths, validate_path, wrap_angle
+from .plant import Plant, Station, VehicleProfile
+
+ALGORITHMS = ("roadmap", "waypoint", "hybrid_astar")
+Pose = tuple[float, float, float]
+
+
+class NoPathError(CorridorError):
+    """No collision-free path (a leg's search was exhausted, or zones are not connected)."""
+
+    code = "no_path"
+
+
+class PlanTimeoutError(CorridorError):
+    """A leg ran out of time."""
+
+    code = "timeout"
+
+
+class LegCache(Protocol):
+    """What ``plan_route`` needs from a leg cache (the service shares legs between requests)."""
+
+    def get(self, key: Any) -> SearchResult | None: ...
+
+    def put(self, key: Any, value: SearchResult) -> None: ...
+
+
+@dataclass
+class LegRecord:
+    """One Hybrid A* leg of a route."""
+
+    label: str
+    time_ms: float
+    expansions: int
+    status: str
+    cached: bool = False
+
+
+@dataclass
+class RouteResult:
+    """The outcome of ``plan_route``. ``status`` is ``ok``, ``no_path`` or ``timeout``; ``route``
+    is the zone sequence used, ``waypoints`` the leg goals of Algorithm 2, ``checker`` the
+    collision checker the path was validated with (including request obstacles)."""
+
+    status: str
+    path: Path | None
+    error: CorridorError | None
+    algorithm: str
+    vehicle: str
+    phases: dict[str, float] = field(default_factory=dict)
+    legs: list[LegRecord] = field(default_factory=list)
+    route: list[str] = field(default_factory=list)
+    waypoints: list[Pose] = field(default_factory=list)
+    checker: CollisionChecker | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+# -- inputs ----------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """A resolved start or goal: a station (with its fixed exit/entry path) or a free pose."""
+
+    pose: Pose
+    station: Station | None = None
+
+    @property
+    def label(self) -> str:
+        return f"station {self.station.id}" if self.station else "pose"
+
+
+def resolve_endpoint(plant: Plant, value: Any, role: str) -> Endpoint:
+    """A station id (int or str), a StationRef-like object (``.id``), a pose ``(x, y, theta)``,
+    a Pose-like object (``.x .y .theta``) or a dict of either."""
+    if isinstance(value, dict):
+        if "id" in value:
+            return Endpoint(plant.station(value["id"]).pose, plant.station(value["id"]))
+        value = (value.get("x"), value.get("y"), value.get("theta", 0.0))
+    elif hasattr(value, "x") and hasattr(value, "y"):
+        value = (value.x, value.y, getattr(value, "theta", 0.0))
+    elif hasattr(value, "id") and not isinstance(value, int | str):
+        value = value.id
+    if isinstance(value, int | str) and not isinstance(value, bool):
+        st = plant.station(value)
+        return Endpoint(st.pose, st)
+    try:
+        items = list(value)
+    except TypeError:
+        raise InputError(role, value, "must be a station id or a pose (x, y, theta)") from None
+    if len(items) != 3:
+        raise InputError(role, value, "a pose needs exactly three numbers x, y, theta")
+    x, y, th = (require_finite(f"{role}.{n}", v) for n, v in zip(("x", "y", "theta"), items, strict=True))
+    return Endpoint((x, y, th))
+
+
+def normalize_obstacles(obstacles: Iterable[Any]) -> tuple[list[tuple[float, float, float]], list[list]]:
+    """Circles ``(x, y, r)`` and polygons ``[[x, y], ...]`` from dicts, msgspec/attr objects or tuples."""
+    circles: list[tuple[float, float, float]] = []
+    polygons: list[list] = []
+    for i, ob in enumerate(obstacles or ()):
+        where = f"obstacles[{i}]"
+        if isinstance(ob, dict):
+            kind = ob.get("type", "polygon" if "points" in ob else "circle")
+            get = ob.get
+        else:
+            kind = "polygon" if hasattr(ob, "points") else "circle" if hasattr(ob, "radius") else None
+            get = lambda k, _o=ob: getattr(_o, k, None)  # noqa: E731
+            if kind is None:
+                try:
+                    seq = list(ob)
+                except TypeError:
+                    raise InputError(where, ob, "must be a circle or a polygon") from None
+                if len(seq) == 3 and all(isinstance(v, int | float) for v in seq):
+                    kind, get = "circle", dict(zip(("x", "y", "radius"), seq, strict=True)).get
+                else:
+                    kind, get = "polygon", {"points": seq}.get
+        if kind == "circle":
+            x = require_finite(f"{where}.x", get("x"))
+            y = require_finite(f"{where}.y", get("y"))
+            r = require_finite(f"{where}.radius", get("radius"))
+            if r <= 0:
+                raise InputError(f"{where}.radius", r, "must be > 0")
+            circles.append((x, y, r))
+        elif kind == "polygon":
+            pts = get("points")
+            try:
+                arr = np.asarray(pts, dtype=float)
+            except (TypeError, ValueError):
+                raise InputError(f"{where}.points", pts, "must be a list of [x, y]") from None
+            if arr.ndim != 2 or arr.shape[1] != 2 or len(arr) < 3 or not np.all(np.isfinite(arr)):
+                raise InputError(f"{where}.points", pts, "must be at least 3 finite [x, y] points")
+            polygons.append(arr.tolist())
+        else:
+            raise InputError(f"{where}.type", kind, "must be 'circle' or 'polygon'")
+    return circles, polygons
+
+
+def obstacle_digest(circles: Sequence, polygons: Sequence) -> str:
+    """A short hash of the request obstacles ('' when there are none)."""
+    if not circles and not polygons:
+        return ""
+    text = repr(([tuple(map(float, c)) for c in circles], [[tuple(map(float, p)) for p in poly] for poly in polygons]))
+    return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+# -- the planner context ---------------------------------------------------------------------------
+
+
+@dataclass
+class _Context:
+    plant: Plant
+    profile: VehicleProfile
+    checker: CollisionChecker
+    planner: HybridAStar
+    digest: str
+    deadline: float | None
+    leg_cache: LegCache | None
+    legs: list[LegRecord] = field(default_factory=list)
+    ha_time: float = 0.0
+
+
+@dataclass
+class _LegFailure(Exception):
+    label: str
+    result: SearchResult
+    index: int
+
+
+def _same_pose(a: Sequence[float], b: Sequence[float]) -> bool:
+    return math.hypot(a[0] - b[0], a[1] - b[1]) < 1e-9 and abs(float(wrap_angle(a[2] - b[2]))) < 1e-9
+
+
+def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, index: int) -> Path:
+    """One Hybrid A* leg (or its cached result); raises _LegFailure."""
+    if _same_pose(start, goal):
+        return Path(np.array([[start[0], start[1], start[2], 1.0]]), [PathPart("hybrid_astar", 0, 1, label)])
+    key = ("leg", ctx.plant.version, ctx.profile.name, tuple(start), tuple(goal), float(tol), ctx.digest)
+    t0 = time.perf_counter()
+    result = ctx.leg_cache.get(key) if ctx.leg_cache is not None else None
+    cached = result is not None
+    if result is None:
+        heuristic = ctx.profile.field(goal)
+        result = ctx.planner.plan(
+            start,
+            goal,
+            goal_heading_tolerance=tol,
+            deadline=ctx.deadline,
+            heuristic=heuristic,
+            workspace=ctx.profile.workspace(),
+        )
+        if result.ok and ctx.leg_cache is not None:
+            ctx.leg_cache.put(key, result)
+    elapsed = time.perf_counter() - t0
+    ctx.ha_time += elapsed
+    status = result.status.value if isinstance(result.status, PlanStatus) else str(result.status)
+    ctx.legs.append(LegRecord(label, elapsed * 1000.0, 0 if cached else result.expansions, status, cached))
+    if not result.ok or result.path is None:
+        raise _LegFailure(label, result, index)
+    poses = result.path.poses.copy()
+    return Path(poses, [PathPart("hybrid_astar", 0, len(poses), label)])
+
+
+def _fixed(poses: np.ndarray, kind: str, label: str) -> Path:
+    return Path(poses.copy(), [PathPart(kind, 0, len(poses), label)])
+
+
+def _pose_of(row: np.ndarray) -> Pose:
+    return float(row[0]), float(row[1]), float(row[2])
+
+
+# -- exit / entry ----------------------------------------------------------------------------------
+
+
+def find_exit_path(ctx: _Context, ep: Endpoint, notes: list[str]) -> tuple[Path | None, Pose]:
+    """FindExitPath: the station's fixed exit path and the detachment pose (none for a free pose,
+    or when request obstacles block it: then Hybrid A* starts at the docking pose)."""
+    st = ep.station
+    if st is None or st.exit_poses is None:
+        return None, ep.pose
+    if ctx.digest and not ctx.checker.path_free(st.exit_poses):
+        notes.append(f"exit path of station {st.id} is blocked; Hybrid A* leaves the dock")
+        return None, ep.pose
+    return _fixed(st.exit_poses, "exit", f"exit {st.id}"), st.detachment
+
+
+def find_entry_path(ctx: _Context, ep: Endpoint, notes: list[str]) -> tuple[Path | None, Pose]:
+    """FindEntryPath: the station's fixed (reverse) entry path and the attachment pose."""
+    st = ep.station
+    if st is None or st.entry_poses is None:
+        return None, ep.pose
+    if ctx.digest and not ctx.checker.path_free(st.entry_poses):
+        notes.append(f"entry path of station {st.id} is blocked; Hybrid A* docks directly")
+        return None, ep.pose
+    return _fixed(st.entry_poses, "entry", f"entry {st.id}"), st.attachment
+
+
+# -- the public entry point ------------------------------------------------------------------------
+
+
+def plan_route(
+    plant: Plant,
+    start: Any,
+    goal: Any,
+    algorithm: str = "roadmap",
+    *,
+    vehicle: str | None = None,
+    obstacles: Iterable[Any] = (),
+    deadline: float | None = None,
+    leg_cache: LegCache | None = None,
+) -> RouteResult:
+    """Plan from ``start`` to ``goal`` (station ids or world poses) with ``algorithm``.
+
+    Bad input (unknown station or vehicle, a pose outside the map or in collision, roadmap on a
+    plant without zones) raises a CorridorError; planning failures return a RouteResult whose
+    ``error`` names the failed leg. ``deadline`` is an absolute ``time.perf_counter()`` value."""
+    t_start = time.perf_counter()
+    if algorithm not in ALGORITHMS:
+        raise InputError("algorithm", algorithm, f"must be one of {list(ALGORITHMS)}")
+    phases: dict[str, float] = {}
+    prof = plant.profile(vehicle)
+    circles, polygons = normalize_obstacles(obstacles)
+    digest = obstacle_digest(circles, polygons)
+    checker = prof.checker.with_obstacles(circles, polygons) if digest else prof.checker
+    ctx = _Context(plant, prof, checker, prof.planner_with(checker), digest, deadline, leg_cache)
+    s = resolve_endpoint(plant, start, "start")
+    g = resolve_endpoint(plant, goal, "goal")
+    checker.check_pose("start", s.pose)
+    checker.check_pose("goal", g.pose)
+    if algorithm != "hybrid_astar" and not plant.has_zones:
+        raise InputError(
+            "algorithm", algorithm, "needs a plant with zones and corridor segments; this plant is a bare map: "
+            "use --algorithm hybrid_astar (or give a plant file)"
+        )
+    phases["resolve"] = (time.perf_counter() - t_start) * 1000.0
+    notes: list[str] = []
+    result = RouteResult("ok", None, None, algorithm, prof.name, phases, ctx.legs, checker=checker, notes=notes)
+    try:
+        if algorithm == "hybrid_astar":
+            pieces = [_run_leg(ctx, s.pose, g.pose, 0.0, "start>goal", 0)]
+        else:
+            pieces = _plan_zoned(ctx, s, g, algorithm, result, notes)
+    except _LegFailure as fail:
+        return _failed(result, ctx, fail, t_start)
+    except NoPathError as exc:
+        result.status, result.error = "no_path", exc
+        phases["hybrid_astar"] = ctx.ha_time * 1000.0
+        phases["total"] = (time.perf_counter() - t_start) * 1000.0
+        return result
+    t0 = time.perf_counter()
+    problems = _piece_joints(pieces)
+    path = concat_paths(pieces)
+    phases["assemble"] = (time.perf_counter() - t0) * 1000.0
+    t0 = time.perf_counter()
+    max_step = _max_step(prof)
+    problems += validate_path(path, checker, max_step, heading_tol=max_step * prof.vehicle.max_curvature * 1.05)
+    phases["validate"] = (time.perf_counter() - t0) * 1000.0
+    phases["hybrid_astar"] = ctx.ha_time * 1000.0
+    phases["total"] = (time.perf_counter() - t_start) * 1000.0
+    if problems:
+        result.status = "no_path"
+        result.error = NoPathError("path", algorithm, "the assembled path failed validation: " + "; ".join(problems))
+        return result
+    result.path = path
+    return result
+
+
+def _piece_joints(pieces: list[Path], position_tol: float = 1e-6, heading_tol: float = 1e-6) -> list[str]:
+    """Each piece must start exactly where the previous one ends (position and heading)."""
+    problems = []
+    for prev, nxt in zip(pieces, pieces[1:], strict=False):
+        a, b = prev.poses[-1], nxt.poses[0]
+        gap = math.hypot(b[0] - a[0], b[1] - a[1])
+        turn = abs(float(wrap_angle(b[2] - a[2])))
+        if gap > position_tol or turn > heading_tol:
+            problems.append(
+                f"joint {prev.parts[-1].label or prev.parts[-1].kind} -> {nxt.parts[0].label or nxt.parts[0].kind}: "
+                f"gap {gap:.6f} m, heading jump {turn:.6f} rad"
+            )
+    return problems
+
+
+def _max_step(prof: VehicleProfile) -> float:
+    return max(prof.params.path_spacing, 0.05) * 1.5
+
+
+def _failed(result: RouteResult, ctx: _Context, fail: _LegFailure, t_start: float) -> RouteResult:
+    res = fail.result
+    status = res.status.value if isinstance(res.status, PlanStatus) else str(res.status)
+    if status == "timeout":
+        result.status = "timeout"
+        result.error = PlanTimeoutError("leg", fail.label, f"Hybrid A* leg {fail.label!r} timed out: {res.message}")
+    else:
+        result.status = "no_path"
+        why = res.message or status
+        result.error = NoPathError("leg", fail.label, f"Hybrid A* leg {fail.label!r} failed ({status}): {why}")
+    result.phases["hybrid_astar"] = ctx.ha_time * 1000.0
+    result.phases["total"] = (time.perf_counter() - t_start) * 1000.0
+    return result
+
+
+# -- Algorithms 1 and 2 ----------------------------------------------------------------------------
+
+
+def _blocked_chains(ctx: _Context) -> set[tuple[str, str, str]]:
+    if not ctx.digest:
+        return set()
+    return {key for key, chain in ctx.plant.chains.items() if not ctx.checker.path_free(chain.poses)}
+
+
+def _zone_sequence(route: list[Any]) -> list[str]:
+    return [node[0] if isinstance(node, tuple) else node for node in route]
+
+
+def _plan_zoned(ctx: _Context, s: Endpoint, g: Endpoint, algorithm: str, result: RouteResult, notes: list[str]):
+    plant = ctx.plant
+    phases = result.phases
+    t0 = time.perf_counter()
+    exit_path, detach = find_exit_path(ctx, s, notes)
+    entry_path, attach = find_entry_path(ctx, g, notes)
+    start_area = plant.area_of(detach[0], detach[1])
+    goal_area = plant.area_of(attach[0], attach[1])
+    if start_area is None:
+        raise InputError("start", s.station.id if s.station else s.pose, f"{s.label}: pose {detach} is in no zone")
+    if goal_area is None:
+        raise InputError("goal", g.station.id if g.station else g.pose, f"{g.label}: pose {attach} is in no zone")
+    phases["area_lookup"] = (time.perf_counter() - t0) * 1000.0
+    banned = _blocked_chains(ctx)
+    if banned:
+        notes.append("corridor segments blocked by obstacles: " + ", ".join(f"{c} {a}>{b}" for c, a, b in sorted(banned)))
+    attempts = 4 if ctx.digest else 1
+    last_failure: _LegFailure | None = None
+    for _ in range(attempts):
+        t0 = time.perf_counter()
+        route = plant.route(start_area, goal_area, banned)
+        replace_by_ha: set = set()
+        if route is None and banned:
+            route = plant.route(start_area, goal_area)
+            if route is not None:
+                replace_by_ha = {n for n in route if n in banned}
+                notes.append("no route avoids the blocked corridors; Hybrid A* replaces "
+                             + ", ".join(f"{c} {a}>{b}" for c, a, b in sorted(replace_by_ha)))
+        phases["dijkstra"] = phases.get("dijkstra", 0.0) + (time.perf_counter() - t0) * 1000.0
+        if route is None:
+            if last_failure is not None:
+                raise last_failure
+            raise NoPathError("goal", g.station.id if g.station else g.pose,
+                              f"zone {goal_area} cannot be reached from zone {start_area}")
+        result.route = _zone_sequence(route)
+        try:
+            if algorithm == "roadmap":
+                middle = _roadmap_middle(ctx, route, detach, attach, replace_by_ha)
+            else:
+                middle = _waypoint_middle(ctx, route, detach, attach, result)
+        except _LegFailure as fail:
+            last_failure = fail
+            culprit = _culprit_corridor(fail, route)
+            if not ctx.digest or culprit is None:
+                raise
+            banned |= {key for key in plant.chains if key[0] == culprit}
+            notes.append(f"leg {fail.label!r} failed; re-routing around corridor {culprit}")
+            continue
+        pieces = ([exit_path] if exit_path else []) + middle + ([entry_path] if entry_path else [])
+        return pieces
+    assert last_failure is not None
+    raise last_failure
+
+
+def _culprit_corridor(fail: _LegFailure, route: list[Any]) -> str | None:
+    """The corridor next to a failed leg (the one it enters or leaves), if known."""
+    return getattr(fail, "corridors", None)
+
+
+def _roadmap_middle(ctx: _Context, route: list[Any], detach: Pose, attach: Pose, replace_by_ha: set) -> list[Path]:
+    """Algorithm 1: Hybrid A* from the detachment pose to the first corridor endpoint, corridor
+    chains in order, Hybrid A* from each corridor's end to the next one's start, and from the
+    last endpoint to the attachment pose. Same area: one leg detachment -> attachment."""
+    pieces: list[Path] = []
+    cursor, cursor_name = detach, "detachment"
+    index = 0
+    for node in route:
+        if not isinstance(node, tuple) or node in replace_by_ha:
+            continue
+        chain = ctx.plant.chains[node]
+        label = f"{cursor_name}>{chain.corridor}"
+        pieces.append(_leg_or_fail(ctx, cursor, chain.start_pose, 0.0, label, index, chain.corridor))
+        index += 1
+        pieces.append(_fixed(chain.poses, "corridor", chain.label))
+        cursor, cursor_name = chain.end_pose, chain.corridor
+    label = f"{cursor_name}>attachment"
+    pieces.append(_leg_or_fail(ctx, cursor, attach, 0.0, label, index, None))
+    return pieces
+
+
+def _leg_or_fail(ctx, start, goal, tol, label, index, corridor) -> Path:
+    try:
+        return _run_leg(ctx, start, goal, tol, label, index)
+    except _LegFailure as fail:
+        if corridor is not None:
+            fail.corridors = corridor
+        elif "attachment" in label and label.split(">")[0] in {k[0] for k in ctx.plant.chains}:
+            fail.corridors = label.split(">")[0]
+        raise
+
+
+def _waypoint_middle(ctx: _Context, route: list[Any], detach: Pose, attach: Pose, result: RouteResult) -> list[Path]:
+    """Algorithm 2: Hybrid A* chained through waypoints at the midpoints of the openings between
+    consecutive zones (heading across the opening, into the next zone, within the plant's
+    waypoint heading tolerance), ending exactly at the attachment pose."""
+    zones = _zone_sequence(route)
+    tol = ctx.plant.waypoint_heading_tolerance
+    waypoints = [ctx.plant.waypoint(a, b) for a, b in zip(zones, zones[1:], strict=False)]
+    result.waypoints = waypoints
+    pieces: list[Path] = []
+    cursor, cursor_name = detach, "detachment"
+    for i, (wp, (a, b)) in enumerate(zip(waypoints, zip(zones, zones[1:], strict=False), strict=True)):
+        label = f"{cursor_name}>waypoint {a}|{b}"
+        corridor = b if ctx.plant.zones[b].kind == "corridor" else a if ctx.plant.zones[a].kind == "corridor" else None
+        path = _leg_or_fail(ctx, cursor, wp, tol, label, i, corridor)
+        pieces.append(path)
+        cursor, cursor_name = _pose_of(path.poses[-1]), f"waypoint {a}|{b}"
+    label = f"{cursor_name}>attachment"
+    last_corridor = zones[-2] if len(zones) > 1 and ctx.plant.zones[zones[-2]].kind == "corridor" else None
+    pieces.append(_leg_or_fail(ctx, cursor, attach, 0.0, label, len(waypoints), last_corridor))
+    return pieces

@@ -1,0 +1,301 @@
+"""Generate the embedded default plant (modelled on Figure 2 of Bonetti, Guidetti, Sabattini).
+
+    python maps/generate_default_plant.py [OUT_DIR]
+
+writes ``default_map.pgm``, ``default_map.yaml`` and ``default_plant.yaml`` (default: this folder)
+from the compact description below: six rooms of machine areas in a 3 x 2 block layout, joined by
+seven narrow corridors (2.0 m free width: 0.5 m each side of the 1.0 m wide vehicle) cut through
+6 m and 8 m thick blocks of racking; machines along the outer walls with a reverse entry and a
+forward exit Bezier segment each; an open area with scattered pallets; one S-shaped corridor.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+from corridor.core.grid_map import GridMap, save_ros_map
+
+WIDTH, HEIGHT, RES = 80.0, 50.0, 0.05
+VEHICLE = {"length": 1.8, "width": 1.0, "rear_overhang": 0.4, "min_turning_radius": 1.6}
+CORRIDOR_HALF_WIDTH = 1.0
+CHAIN_EXTENSION = 1.5  # corridor chains reach this far into the rooms
+DOCK_GAP = 0.3  # between the vehicle's rear and the machine face
+MACHINE_W, MACHINE_D = 3.0, 2.0
+TURN = 2.6  # lateral/longitudinal size of the entry/exit quarter turns
+KAPPA = 0.5523  # cubic control-arm factor of a quarter circle
+
+# Rooms (machine areas): id -> (x0, y0, x1, y1) of free space
+ROOMS = {
+    "A1": (0.5, 0.5, 23.0, 21.0),
+    "A2": (29.0, 0.5, 51.0, 21.0),
+    "A3": (57.0, 0.5, 79.5, 21.0),
+    "A4": (0.5, 29.0, 23.0, 49.5),
+    "A5": (29.0, 29.0, 51.0, 49.5),
+    "A6": (57.0, 29.0, 79.5, 49.5),
+}
+# Straight corridors: id -> (room a, room b, mouth at a, mouth at b) along the centre line
+CORRIDORS = {
+    "C1": ("A1", "A2", (23.0, 10.5), (29.0, 10.5)),
+    "C2": ("A2", "A3", (51.0, 10.5), (57.0, 10.5)),
+    "C3": ("A4", "A5", (23.0, 39.0), (29.0, 39.0)),
+    "C4": ("A5", "A6", (51.0, 39.0), (57.0, 39.0)),
+    "C5": ("A1", "A4", (11.0, 21.0), (11.0, 29.0)),
+    "C7": ("A3", "A6", (69.0, 21.0), (69.0, 29.0)),
+}
+# The S-shaped corridor: centre line as one cubic from room a (below) to room b (above)
+S_CORRIDOR = (
+    "C6",
+    "A2",
+    "A5",
+    [(40.0, 19.5), (40.0, 25.0), (41.5, 25.0), (41.5, 30.5)],
+    (38.5, 21.0, 43.0, 29.0),
+)
+# Stations: id -> (room, machine centre x, wall "bottom"/"top", entry side "east"/"west")
+STATIONS = {
+    11: ("A1", 5.5, "bottom", "west"),
+    12: ("A1", 11.0, "bottom", "east"),
+    13: ("A1", 17.0, "bottom", "east"),
+    14: ("A2", 34.0, "bottom", "east"),
+    15: ("A2", 46.0, "bottom", "west"),
+    16: ("A3", 62.0, "bottom", "east"),
+    17: ("A3", 73.0, "bottom", "west"),
+    18: ("A6", 62.0, "top", "east"),
+    19: ("A6", 73.0, "top", "west"),
+    20: ("A5", 34.0, "top", "east"),
+    21: ("A5", 46.0, "top", "west"),
+    22: ("A4", 5.5, "top", "west"),
+    23: ("A4", 12.0, "top", "east"),
+    24: ("A4", 18.0, "top", "east"),
+}
+# Pallets in the open area A5 (centre x, y, size x, size y)
+PALLETS = [
+    (40.0, 38.5, 1.2, 1.0),
+    (34.0, 35.0, 1.0, 1.2),
+    (46.5, 35.5, 1.2, 1.0),
+    (35.5, 41.5, 1.2, 1.0),
+    (45.0, 42.0, 1.0, 1.2),
+    (32.5, 31.5, 1.2, 1.0),
+    (48.0, 31.0, 1.0, 1.2),
+]
+# Extra obstacles: a column in A2 and racks in A3 (x0, y0, x1, y1)
+BLOCKS = [(39.0, 9.0, 41.0, 12.0), (64.5, 12.0, 67.5, 15.0)]
+
+
+def _r(v: float) -> float:
+    return round(float(v), 4)
+
+
+def _pt(p) -> list[float]:
+    return [_r(p[0]), _r(p[1])]
+
+
+class Builder:
+    """Accumulates the grid and the plant description."""
+
+    def __init__(self) -> None:
+        self.rows, self.cols = round(HEIGHT / RES), round(WIDTH / RES)
+        self.occupied = np.ones((self.rows, self.cols), dtype=np.uint8)  # row 0 = lowest y
+        self.zones: list[dict] = []
+        self.connections: list[dict] = []
+        self.nodes: list[dict] = []
+        self.segments: list[dict] = []
+        self.stations: list[dict] = []
+        self._next_node = 70
+
+    def _cells(self, x0: float, y0: float, x1: float, y1: float):
+        c0, c1 = round(x0 / RES), round(x1 / RES)
+        r0, r1 = round(y0 / RES), round(y1 / RES)
+        return slice(max(r0, 0), min(r1, self.rows)), slice(max(c0, 0), min(c1, self.cols))
+
+    def free(self, x0, y0, x1, y1) -> None:
+        self.occupied[self._cells(x0, y0, x1, y1)] = 0
+
+    def block(self, x0, y0, x1, y1) -> None:
+        self.occupied[self._cells(x0, y0, x1, y1)] = 1
+
+    def free_band(self, points: np.ndarray, half: float, clip: tuple[float, float, float, float]) -> None:
+        """Free every cell within ``half`` of the polyline ``points`` inside ``clip``."""
+        rs, cs = self._cells(*clip)
+        yy, xx = np.mgrid[rs, cs]
+        cx, cy = (xx + 0.5) * RES, (yy + 0.5) * RES
+        best = np.full(cx.shape, np.inf)
+        for a, b in zip(points[:-1], points[1:], strict=True):
+            d = b - a
+            t = np.clip(((cx - a[0]) * d[0] + (cy - a[1]) * d[1]) / float(d @ d), 0.0, 1.0)
+            best = np.minimum(best, np.hypot(cx - (a[0] + t * d[0]), cy - (a[1] + t * d[1])))
+        region = self.occupied[rs, cs]
+        region[best <= half] = 0
+
+    def node(self, p, nid: int | None = None) -> int:
+        if nid is None:
+            nid = self._next_node
+            self._next_node += 1
+        self.nodes.append({"id": nid, "x": _r(p[0]), "y": _r(p[1])})
+        return nid
+
+    def segment(self, sid: str, kind: str, direction: str, a: int, b: int, ctrl, zone=None) -> None:
+        seg = {
+            "id": sid,
+            "kind": kind,
+            "direction": direction,
+            "from_node": a,
+            "to_node": b,
+            "control_points": [_pt(p) for p in ctrl],
+        }
+        if zone is not None:
+            seg["zone"] = zone
+        self.segments.append(seg)
+
+
+def _split_cubic(ctrl: np.ndarray, t: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    p = [np.asarray(ctrl, dtype=float)]
+    while len(p[-1]) > 1:
+        q = p[-1]
+        p.append((1 - t) * q[:-1] + t * q[1:])
+    left = np.array([level[0] for level in p])
+    right = np.array([level[-1] for level in reversed(p)])
+    return left, right
+
+
+def _eval_cubic(ctrl: np.ndarray, t: np.ndarray) -> np.ndarray:
+    c = np.asarray(ctrl, dtype=float)
+    t = t[:, None]
+    return (1 - t) ** 3 * c[0] + 3 * (1 - t) ** 2 * t * c[1] + 3 * (1 - t) * t**2 * c[2] + t**3 * c[3]
+
+
+def build() -> Builder:
+    b = Builder()
+    for zid, rect in ROOMS.items():
+        b.free(*rect)
+        b.zones.append({"id": zid, "kind": "machine_area", "rect": [_r(v) for v in rect]})
+    for rect in BLOCKS:
+        b.block(*rect)
+    for x, y, sx, sy in PALLETS:
+        b.block(x - sx / 2, y - sy / 2, x + sx / 2, y + sy / 2)
+    # straight corridors, one chain per direction on the centre line
+    for cid, (ra, rb, pa, pb) in CORRIDORS.items():
+        pa, pb = np.array(pa), np.array(pb)
+        u = (pb - pa) / np.linalg.norm(pb - pa)
+        n = np.array([-u[1], u[0]])
+        corners = np.array(
+            [
+                pa + n * CORRIDOR_HALF_WIDTH,
+                pa - n * CORRIDOR_HALF_WIDTH,
+                pb + n * CORRIDOR_HALF_WIDTH,
+                pb - n * CORRIDOR_HALF_WIDTH,
+            ]
+        )
+        rect = (*corners.min(axis=0), *corners.max(axis=0))
+        b.free(*rect)
+        b.zones.append({"id": cid, "kind": "corridor", "rect": [_r(v) for v in rect]})
+        b.connections += [{"zones": [ra, cid]}, {"zones": [cid, rb]}]
+        for tag, p, q, d in ((f"{ra}>{rb}", pa, pb, u), (f"{rb}>{ra}", pb, pa, -u)):
+            s, e = p - d * CHAIN_EXTENSION, q + d * CHAIN_EXTENSION
+            b.segment(f"{cid}:{tag}", "corridor", "forward", b.node(s), b.node(e), [s, e], cid)
+    # the S corridor: two cubic halves per direction
+    cid, ra, rb, ctrl, rect = S_CORRIDOR
+    ctrl = np.array(ctrl, dtype=float)
+    b.free_band(_eval_cubic(ctrl, np.linspace(0, 1, 400)), CORRIDOR_HALF_WIDTH, rect)
+    b.zones.append({"id": cid, "kind": "corridor", "rect": [_r(v) for v in rect]})
+    b.connections += [{"zones": [ra, cid]}, {"zones": [cid, rb]}]
+    for tag, c in ((f"{ra}>{rb}", ctrl), (f"{rb}>{ra}", ctrl[::-1])):
+        left, right = _split_cubic(c)
+        n0, n1, n2 = b.node(left[0]), b.node(left[-1]), b.node(right[-1])
+        b.segment(f"{cid}:{tag}:1", "corridor", "forward", n0, n1, left, cid)
+        b.segment(f"{cid}:{tag}:2", "corridor", "forward", n1, n2, right, cid)
+    # machines, stations, entry (reverse) and exit (forward) segments
+    for sid, (room, xc, wall, side) in STATIONS.items():
+        x0, y0, x1, y1 = ROOMS[room]
+        if wall == "bottom":
+            b.block(xc - MACHINE_W / 2, y0, xc + MACHINE_W / 2, y0 + MACHINE_D)
+            up, yd = 1.0, y0 + MACHINE_D + DOCK_GAP + VEHICLE["rear_overhang"]
+        else:
+            b.block(xc - MACHINE_W / 2, y1 - MACHINE_D, xc + MACHINE_W / 2, y1)
+            up, yd = -1.0, y1 - MACHINE_D - DOCK_GAP - VEHICLE["rear_overhang"]
+        heading = math.pi / 2 if up > 0 else -math.pi / 2
+        dock = np.array([xc, yd])
+        s = 1.0 if side == "east" else -1.0
+        # entry: the vehicle stands at `approach` heading along +-x (towards `side`) and reverses
+        # through a quarter turn into the dock; exit: forward quarter turn the other way
+        approach = dock + np.array([s * TURN, up * TURN])
+        entry = [
+            approach,
+            approach - np.array([s * KAPPA * TURN, 0.0]),
+            dock + np.array([0.0, up * KAPPA * TURN]),
+            dock,
+        ]
+        depart = dock + np.array([-s * (TURN + 0.4), up * (TURN + 0.8)])
+        exit_ = [
+            dock,
+            dock + np.array([0.0, up * KAPPA * (TURN + 0.8)]),
+            depart + np.array([s * KAPPA * (TURN + 0.4), 0.0]),
+            depart,
+        ]
+        nd = b.node(dock, sid)
+        na = b.node(approach, sid + 20)
+        ne = b.node(depart, sid + 40)
+        b.segment(f"entry{sid}", "entry", "reverse", na, nd, entry)
+        b.segment(f"exit{sid}", "exit", "forward", nd, ne, exit_)
+        b.stations.append(
+            {
+                "id": sid,
+                "pose": [_r(dock[0]), _r(dock[1]), _r(heading)],
+                "node": sid,
+                "name": f"machine {sid}",
+            }
+        )
+    # outer walls stay: re-block a 0.5 m frame in case a room touches the border
+    b.block(0, 0, WIDTH, 0.5)
+    b.block(0, HEIGHT - 0.5, WIDTH, HEIGHT)
+    b.block(0, 0, 0.5, HEIGHT)
+    b.block(WIDTH - 0.5, 0, WIDTH, HEIGHT)
+    return b
+
+
+def _flow_lists(dumper: yaml.SafeDumper, data: list) -> yaml.Node:
+    flow = all(not isinstance(v, dict | list) for v in data) or all(isinstance(v, list) for v in data)
+    return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=flow)
+
+
+def write(out_dir: Path) -> None:
+    b = build()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    grid = GridMap.from_array(b.occupied, RES, (0.0, 0.0, 0.0))
+    save_ros_map(grid, out_dir / "default_map.yaml")
+    plant = {
+        "format": 1,
+        "name": "default",
+        "description": "Embedded default plant (generated by maps/generate_default_plant.py): six machine "
+        "areas joined by seven 2 m corridors, 14 stations with reverse entry and forward exit, pallets in A5.",
+        "map": "default_map.yaml",
+        "vehicles": [
+            {
+                "name": "forklift",
+                "rectangle": {
+                    "length": VEHICLE["length"],
+                    "width": VEHICLE["width"],
+                    "rear_overhang": VEHICLE["rear_overhang"],
+                },
+                "min_turning_radius": VEHICLE["min_turning_radius"],
+            }
+        ],
+        "default_vehicle": "forklift",
+        "zones": b.zones,
+        "connections": b.connections,
+        "nodes": b.nodes,
+        "segments": b.segments,
+        "stations": b.stations,
+    }
+    dumper = yaml.SafeDumper
+    dumper.add_representer(list, _flow_lists)
+    text = "# Generated by maps/generate_default_plant.py: edit the script, not this file.\n"
+    text += yaml.dump(plant, Dumper=dumper, sort_keys=False, width=120)
+    (out_dir / "default_plant.yaml").write_text(text)
+
+
+if __name__ == "__main__":
+    write(Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parent)
