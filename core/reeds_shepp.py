@@ -497,8 +497,8 @@ def rs_sample(x0, y0, th0, types, lengths, nseg, radius, step, out) -> int:
     the start, points at most ``step`` metres apart along the path, every segment boundary and
     the exact end. ``direction`` is the gear used to leave the row (the last row repeats the
     previous one); theta is the heading in (-pi, pi]. Returns the number of rows written."""
-    if not step > 0.0:
-        raise ValueError("step must be > 0")
+    if out.shape[0] < rs_sample_count(lengths, nseg, step) or out.shape[1] < 4:
+        raise ValueError("out is smaller than rs_sample_count(lengths, nseg, step) x 4")
     x = x0
     y = y0
     th = th0

@@ -100,9 +100,8 @@ def check_samples(rows: np.ndarray, start, goal, types, lengths, radius, step) -
     assert np.all(arc <= step + 1e-9) and np.all(chord <= step + 1e-9)
     assert np.all(chord > 0.0)  # no repeated rows
     # curvature: a constant-curvature piece with chord c and turn dth has radius c/(2 sin(dth/2))
-    turning = dth > 1e-9
-    implied_r = chord[turning] / (2.0 * np.sin(0.5 * dth[turning]))
-    assert np.all(implied_r >= radius * (1 - 1e-6))
+    # (written without division: tiny pieces have chords at the rounding level)
+    assert np.all(2.0 * radius * np.sin(0.5 * dth) <= chord * (1 + 1e-6) + 1e-12)
     # non-holonomic: the chord points along the mid heading, forwards or backwards per gear
     mid = rows[:-1, 2] + 0.5 * wrap(np.diff(rows[:, 2]))
     along = d[:, 0] * np.cos(mid) + d[:, 1] * np.sin(mid)
@@ -187,8 +186,14 @@ def dist(a, b, r) -> float:
     return rs_distance(a[0], a[1], a[2], b[0], b[1], b[2], r)
 
 
+# The Reeds-Shepp length is not Lipschitz in the goal: a sideways offset delta costs a path of
+# order sqrt(delta * radius). Rounding the inputs (1e-15 m at 10 m) therefore moves the exact
+# length by up to ~1e-7 m; property checks allow 1e-6 m plus 1e-9 relative.
+ROUNDING_FLOOR = 1e-6
+
+
 def tol(*values: float) -> float:
-    return 1e-9 * (1.0 + max(abs(v) for v in values))
+    return 1e-9 * (1.0 + max(abs(v) for v in values)) + ROUNDING_FLOOR
 
 
 @settings(max_examples=300, deadline=None)
@@ -218,7 +223,7 @@ def test_rigid_motion_and_mirror_invariance(a, b, r, tx, ty, rot) -> None:
         return (p[0], -p[1], -p[2])
 
     d = dist(a, b, r)
-    assert abs(dist(move(a), move(b), r) - d) <= tol(d, tx, ty) * 100
+    assert abs(dist(move(a), move(b), r) - d) <= tol(d, tx, ty, *a, *b)
     assert abs(dist(mirror(a), mirror(b), r) - d) <= tol(d)
 
 
@@ -227,7 +232,31 @@ def test_rigid_motion_and_mirror_invariance(a, b, r, tx, ty, rot) -> None:
 def test_scaling(a, b, r, k) -> None:
     d = dist(a, b, r)
     scaled = dist((a[0] * k, a[1] * k, a[2]), (b[0] * k, b[1] * k, b[2]), r * k)
-    assert abs(scaled - k * d) <= tol(k * d) * 10
+    assert abs(scaled - k * d) <= tol(k * d) * max(1.0, k)
+
+
+special = st.sampled_from([0.0, 0.5 * math.pi, -0.5 * math.pi, math.pi, -math.pi, 1e-9, -1e-9])
+seg_len_st = st.one_of(special, st.floats(-4.0, 4.0, allow_nan=False))
+driven_st = st.lists(st.tuples(st.sampled_from([SEG_S, SEG_L, SEG_R]), seg_len_st), min_size=1, max_size=5)
+
+
+@settings(max_examples=400, deadline=None)
+@given(pose_st, driven_st, radius_st)
+def test_no_longer_than_any_driven_path(a, driven, r) -> None:
+    """Drive an arbitrary sequence of segments (lengths in radii, including the boundary values
+    0, +-pi/2, +-pi of the formulas); the shortest path to where it ends is no longer, and
+    its samples end there."""
+    goal = tuple(a)
+    for seg, length in driven:
+        goal = drive(goal, seg, length * r, r)
+    driven_len = sum(abs(length) for _, length in driven) * r
+    d = dist(a, goal, r)
+    assert d <= driven_len + tol(driven_len, *a)
+    p = shortest_path(a, goal, r)
+    assert p is not None and abs(p.length - d) <= 1e-8 * (1 + d)
+    if p.types:
+        step = 0.25 * r
+        check_samples(sample_path(a, p, r, step), a, goal, p.types, p.lengths, r, step)
 
 
 @settings(max_examples=300, deadline=None)
@@ -287,6 +316,11 @@ def test_sample_count_is_exact_and_step_validated() -> None:
     with pytest.raises(InputError) as err:
         sample_path((0, 0, 0), ReedsSheppPath((SEG_S,), (1.0,), 1.0), 1.0, 0.0)
     assert err.value.field == "step"
+    types = np.array([SEG_L, SEG_S, SEG_R, 0, 0])
+    with pytest.raises(ValueError):
+        rs_sample(0.0, 0.0, 0.0, types, lengths, 3, 1.0, 0.25, np.empty((14, 4)))
+    with pytest.raises(ValueError):
+        rs_sample_count(lengths, 3, 0.0)
 
 
 @pytest.mark.parametrize(
