@@ -10,7 +10,6 @@ from pathlib import Path
 from typing import Any
 
 from corridor.schemas.wire import (
-    CircleObstacle,
     ErrorInfo,
     PlanReply,
     PlanRequest,
@@ -35,24 +34,13 @@ def _items(collection: Any) -> list[Any]:
     return list(collection)
 
 
-def core_obstacles(obstacles: list) -> list[tuple]:
-    """Request obstacles in the core's form: ``("circle", x, y, r)`` / ``("polygon", [[x, y], ...])``."""
-    out: list[tuple] = []
-    for obstacle in obstacles:
-        if isinstance(obstacle, CircleObstacle):
-            out.append(("circle", obstacle.x, obstacle.y, obstacle.radius))
-        else:
-            out.append(("polygon", [list(p) for p in obstacle.points]))
-    return out
-
-
 class PlantBackend:
     """One prepared plant: ``plan`` (on a worker thread), vehicle names, static replies."""
 
     def __init__(self, plant: Any, source: str | None = None) -> None:
         self.plant = plant
         self.source = source
-        self.id = str(plant.id)
+        self.id = str(getattr(plant, "id", None) or plant.name)
         self.version = str(plant.version)
         self._vehicles = self._vehicle_names()
 
@@ -109,7 +97,7 @@ class PlantBackend:
                 core_target(request.goal),
                 request.algorithm,
                 vehicle=request.vehicle,
-                obstacles=core_obstacles(request.obstacles),
+                obstacles=request.obstacles,
                 deadline=deadline,
                 leg_cache=leg_cache if request.use_cache else None,
             )

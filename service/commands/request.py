@@ -101,11 +101,29 @@ def run_request(args: argparse.Namespace) -> int:
         print(f"error: {reply.error.code}{field}: {reply.error.message}", file=sys.stderr)
         return 1
     if args.plot:
-        from corridor.service.plotting import plot_reply
-
-        plot_reply(reply, args.plot, plant_path=args.plant_file)
+        _plot(reply, args.plot, args.plant_file)
         print(f"plot written to {args.plot}", file=sys.stderr)
     return 0
+
+
+def _plot(reply: Any, out: str, plant_file: str | None) -> None:
+    """Draw the plant (loaded locally: the reply carries only the path) and the reply's path."""
+    from types import SimpleNamespace
+
+    import numpy as np
+    from corridor.core.plant import default_plant_path, load_plant
+    from corridor.service.plotting import plot_plant
+
+    plant = load_plant(plant_file or default_plant_path())
+    if str(plant.version) != reply.plant_version:
+        print(
+            f"warning: local plant version {plant.version} != the service's {reply.plant_version}",
+            file=sys.stderr,
+        )
+    poses = np.array([(p.x, p.y, p.theta, p.direction) for p in reply.path], dtype=float)
+    route = SimpleNamespace(path=SimpleNamespace(poses=poses, parts=reply.parts), waypoints=[])
+    title = f"{reply.algorithm} {reply.plant}: {len(reply.path)} poses via the service"
+    plot_plant(plant, out, route, title=title)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
