@@ -1,0 +1,144 @@
+"""``corridor plan``: plan one path on a plant (or a bare ROS map) and print it.
+
+Exit status: 0 path found, 1 planning failed (no_path / timeout: the message names the leg),
+2 bad input (unknown station or vehicle, pose out of map or in collision, malformed plant).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from corridor.core.errors import InputError
+
+
+def add_plant_arguments(p: argparse.ArgumentParser) -> None:
+    """``--plant`` plus the options for a bare ROS map YAML."""
+    p.add_argument("--plant", default=None, help="plant file (YAML/JSON) or a bare ROS map YAML; default: embedded")
+    p.add_argument("--footprint", default=None, help="with a bare map: footprint polygon '[[x, y], ...]' (m)")
+    p.add_argument("--turning-radius", type=float, default=None, help="with a bare map: minimum turning radius (m)")
+
+
+def load_plant_arg(args: argparse.Namespace) -> Any:
+    """The Plant named by ``--plant`` (a plant file, or a bare map with --footprint/--turning-radius)."""
+    from pathlib import Path
+
+    from corridor.core.plant import is_bare_map, load_plant, plant_from_map, read_plant_document
+
+    if args.plant is None:
+        return load_plant()
+    path = Path(args.plant)
+    data = read_plant_document(path)
+    if is_bare_map(data):
+        if args.footprint is None or args.turning_radius is None:
+            raise InputError("plant", args.plant, "is a bare ROS map: give --footprint '[[x,y],...]' and "
+                             "--turning-radius R to plan with hybrid_astar")
+        try:
+            footprint = json.loads(args.footprint)
+        except json.JSONDecodeError:
+            raise InputError("footprint", args.footprint, "must be JSON like [[-0.4,-0.5],[1.4,-0.5],...]") from None
+        return plant_from_map(path, footprint, args.turning_radius)
+    return load_plant(path)
+
+
+def parse_target(text: str, role: str) -> Any:
+    """``13`` -> station '13'; ``x,y,theta`` (or ``x,y``) -> a pose."""
+    if "," in text:
+        try:
+            numbers = [float(v) for v in text.split(",")]
+        except ValueError:
+            raise InputError(role, text, "is neither a station id nor x,y,theta") from None
+        if len(numbers) == 2:
+            numbers.append(0.0)
+        if len(numbers) != 3:
+            raise InputError(role, text, "a pose is x,y,theta (metres, radians)")
+        return tuple(numbers)
+    return text
+
+
+def _parse_obstacles(text: str | None) -> list:
+    if not text:
+        return []
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError:
+        raise InputError("obstacles", text, "must be a JSON list of {type: circle|polygon, ...}") from None
+    if not isinstance(value, list):
+        raise InputError("obstacles", text, "must be a JSON list")
+    return value
+
+
+def summary_text(reply: Any, result: Any) -> str:
+    """A human summary of a PlanReply."""
+    lines = [f"{reply.algorithm} on plant {reply.plant} (version {reply.plant_version}), vehicle {reply.vehicle}"]
+    if getattr(result, "route", None):
+        lines.append("zones: " + " -> ".join(result.route))
+    if reply.metrics is not None:
+        m = reply.metrics
+        lines.append(
+            f"{len(reply.path)} poses, length {m.length:.2f} m, cusps {m.cusps}, max curvature "
+            f"{m.max_curvature:.3f} 1/m, heading change {m.heading_change:.2f} rad, min clearance {m.min_clearance:.3f} m"
+        )
+    for part in reply.parts:
+        lines.append(f"  {part.kind:<12} [{part.start:>5}, {part.end:>5})  {part.label}")
+    t = reply.timing
+    lines.append(f"time {t.total_ms:.1f} ms (" + ", ".join(f"{k} {v:.1f}" for k, v in t.phases.items()
+                                                      if k != "total") + ")")
+    for leg in t.legs:
+        lines.append(f"  leg {leg.index} {leg.label}: {leg.time_ms:.1f} ms, {leg.expansions} expansions, "
+                     f"{leg.status}{' (cached)' if leg.cached else ''}")
+    for note in getattr(result, "notes", []) or []:
+        lines.append(f"note: {note}")
+    return "\n".join(lines)
+
+
+def run_plan(args: argparse.Namespace) -> int:
+    import time
+
+    import msgspec
+
+    from corridor.core.planners import plan_route
+    from corridor.service.replies import reply_from_route
+
+    plant = load_plant_arg(args)
+    start = parse_target(args.start, "from")
+    goal = parse_target(args.goal, "to")
+    deadline = time.perf_counter() + args.timeout if args.timeout else None
+    result = plan_route(plant, start, goal, args.algorithm, vehicle=args.vehicle,
+                        obstacles=_parse_obstacles(args.obstacles), deadline=deadline)
+    reply = reply_from_route(result, plant)
+    if args.plot:
+        from corridor.service.plotting import plot_plant
+
+        length = f", {reply.metrics.length:.1f} m" if reply.metrics else ""
+        title = (f"{args.algorithm}: {args.start} -> {args.goal} ({result.status}{length}, "
+                 f"{reply.timing.total_ms:.0f} ms)")
+        plot_plant(plant, args.plot, result, title=title)
+    if args.json:
+        sys.stdout.write(msgspec.json.encode(reply).decode() + "\n")
+    elif reply.status == "ok":
+        print(summary_text(reply, result))
+    if reply.status != "ok":
+        err = reply.error
+        print(f"error: {err.code}: {err.message}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``plan``."""
+    p = sub.add_parser("plan", help="plan a path between stations or poses on a plant")
+    add_plant_arguments(p)
+    p.add_argument("--from", dest="start", required=True, help="start station id or pose x,y,theta")
+    p.add_argument("--to", dest="goal", required=True, help="goal station id or pose x,y,theta")
+    p.add_argument("--algorithm", choices=["roadmap", "waypoint", "hybrid_astar"], default="roadmap")
+    p.add_argument("--vehicle", default=None, help="vehicle profile (default: the plant's default)")
+    p.add_argument("--obstacles", default=None,
+                   help='extra obstacles, JSON: [{"type": "circle", "x": 1, "y": 2, "radius": 0.5}, '
+                        '{"type": "polygon", "points": [[x, y], ...]}]')
+    p.add_argument("--timeout", type=float, default=None, help="planning time limit in seconds")
+    p.add_argument("--json", action="store_true", help="print the PlanReply as JSON (docs/wire.md)")
+    p.add_argument("--plot", default=None, metavar="FILE.png", help="draw the plant and the path (needs matplotlib)")
+    p.set_defaults(func=run_plan)
