@@ -224,7 +224,9 @@ class PlantSummary(msgspec.Struct, omit_defaults=False):
 
 class HealthReply(msgspec.Struct, omit_defaults=False):
     """The answer on ``corridor/<plant>/health``. ``healthy`` is true while the instance accepts
-    plan requests (``state`` "serving"); "draining" while it finishes in-flight work on shutdown."""
+    plan requests (``state`` "serving"); "draining" while it finishes in-flight work on shutdown.
+    ``prepared`` turns true once every fixed goal's heuristic field is computed (until then the
+    first requests towards a goal compute its field on demand)."""
 
     status: Literal["ok", "error"]
     healthy: bool = False
@@ -237,6 +239,7 @@ class HealthReply(msgspec.Struct, omit_defaults=False):
     queue_depth: int = 0
     queue_capacity: int = 0
     in_flight: int = 0
+    prepared: bool = False
     error: ErrorInfo | None = None
     v: int = WIRE_VERSION
 

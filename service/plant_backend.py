@@ -4,7 +4,9 @@ replies (stations, plant summary). The only service module that touches the core
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -43,6 +45,7 @@ class PlantBackend:
         self.id = str(getattr(plant, "id", None) or plant.name)
         self.version = str(plant.version)
         self._vehicles = self._vehicle_names()
+        self.prepared = False
 
     # -- vehicles ----------------------------------------------------------------------------
     def _profiles(self) -> list[Any]:
@@ -185,23 +188,56 @@ class PlantBackend:
             algorithms=list(ALGORITHMS),
         )
 
+    def prepare(self, threads: int = 1, stop: threading.Event | None = None) -> float:
+        """Compute the 2D heuristic field of every fixed leg goal for every vehicle profile (what
+        ``Plant.prepare`` does) on ``threads`` threads (the kernels release the GIL). Returns the
+        seconds taken. Fields a request needs before this finishes are computed on demand."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        from corridor.core.errors import CorridorError
+
+        began = time.perf_counter()
+        plant = self.plant
+        if not hasattr(plant, "fixed_goals") or not hasattr(plant, "profile"):
+            plant.prepare()
+            self.prepared = True
+            return time.perf_counter() - began
+        goals = plant.fixed_goals()
+        jobs = [(plant.profile(name), goal) for name in self._vehicles or [None] for goal in goals]
+
+        def field(job: tuple[Any, Any]) -> None:
+            profile, goal = job
+            if stop is not None and stop.is_set():
+                return
+            with contextlib.suppress(CorridorError):
+                profile.field(goal)
+
+        if threads <= 1:
+            for job in jobs:
+                field(job)
+        else:
+            with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="prepare") as pool:
+                list(pool.map(field, jobs))
+        self.prepared = stop is None or not stop.is_set()
+        return time.perf_counter() - began
+
     def reloaded(self) -> PlantBackend:
-        """Load and prepare this plant's file again (same backend if it has no file)."""
+        """Load this plant's file again (the same backend if it has no file)."""
         if not self.source:
             return self
         return load_backend(self.source)
 
 
 def load_backend(path: str | Path | None) -> PlantBackend:
-    """Load and prepare one plant (``None`` = the embedded default plant)."""
+    """Load one plant (``None`` = the embedded default plant); ``prepare`` it separately."""
     from corridor.core.plant import default_plant_path, load_plant
 
     source = Path(path) if path else Path(default_plant_path())
     began = time.perf_counter()
     plant = load_plant(source)
-    plant.prepare()
-    log.info("plant %s loaded and prepared in %.2f s from %s", plant.id, time.perf_counter() - began, source)
-    return PlantBackend(plant, str(source))
+    backend = PlantBackend(plant, str(source))
+    log.info("plant %s loaded in %.2f s from %s", backend.id, time.perf_counter() - began, source)
+    return backend
 
 
 def load_backends(paths: list[str]) -> list[PlantBackend]:

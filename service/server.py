@@ -481,6 +481,7 @@ class PlantEndpoint:
             queue_depth=service.pool.depth,
             queue_capacity=service.pool.queue_size,
             in_flight=self.telemetry.in_flight() if self.telemetry else 0,
+            prepared=self.backend.prepared,
         )
 
     def _on_health(self, query: Any) -> None:
@@ -556,6 +557,7 @@ class PlanService:
         self.session: Any = None
         self.startup_s = 0.0
         self._closed = threading.Event()
+        self._preparer: threading.Thread | None = None
 
     def start(self) -> PlanService:
         """Load and prepare the plants (unless given), open the session, declare, warm up."""
@@ -573,6 +575,9 @@ class PlanService:
             for backend in backends:
                 endpoint = PlantEndpoint(self, backend)
                 self.endpoints[backend.id] = endpoint
+            if self.settings.prepare == "before_ready" or self.settings.warm_up:
+                for endpoint in self.endpoints.values():
+                    self._prepare(endpoint.backend, self.pool.workers)
             if self.settings.warm_up:
                 for endpoint in self.endpoints.values():
                     self.warm_up(endpoint)
@@ -583,7 +588,20 @@ class PlanService:
             raise
         self.state = "serving"
         self.startup_s = time.perf_counter() - began
+        pending = [e.backend for e in self.endpoints.values() if not e.backend.prepared]
+        if self.settings.prepare == "background" and pending:
+            self._preparer = threading.Thread(
+                target=lambda: [self._prepare(b, 1) for b in pending], name="prepare", daemon=True
+            )
+            self._preparer.start()
         return self
+
+    def _prepare(self, backend: PlantBackend, threads: int) -> None:
+        seconds = backend.prepare(threads, stop=self._closed)
+        if backend.prepared:
+            log.info(
+                "plant %s prepared (heuristic fields) in %.2f s on %d thread(s)", backend.id, seconds, threads
+            )
 
     def warm_up(self, endpoint: PlantEndpoint) -> tuple[int, int]:
         """Plan every ordered station pair of ``endpoint``'s plant into the caches."""
@@ -623,7 +641,9 @@ class PlanService:
                 + " ".join(keys[name] for name in QUERYABLES)
                 + f" records {keys['records']} liveliness {keys['liveliness']}"
             )
-        parts.append(f"workers {self.pool.workers}, queue {self.pool.queue_size}")
+        parts.append(
+            f"workers {self.pool.workers}, queue {self.pool.queue_size}, prepare {self.settings.prepare}"
+        )
         return "; ".join(parts)
 
     def reload(self, plant_id: str | None = None) -> list[str]:
@@ -633,6 +653,8 @@ class PlanService:
             if plant_id is not None and endpoint.backend.id != plant_id:
                 continue
             backend = endpoint.backend.reloaded()
+            if backend is not endpoint.backend and backend.version != endpoint.backend.version:
+                self._prepare(backend, 1)
             if endpoint.replace_backend(backend):
                 changed.append(backend.id)
         return changed
@@ -650,6 +672,8 @@ class PlanService:
         if expired:
             log.warning("%d queued plan requests were not run before shutdown", expired)
         self.state = "stopped"
+        if self._preparer is not None:
+            self._preparer.join(5.0)  # stops after the field being computed
         for endpoint in self.endpoints.values():
             endpoint.close()
         if self.session is not None:

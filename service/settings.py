@@ -49,6 +49,11 @@ class ServiceSettings(BaseModel):
     cache_max_bytes: int = Field(256 * 1024 * 1024, ge=0, description="plan cache size (encoded bytes)")
     leg_cache_max_entries: int = Field(16_384, ge=0, description="leg cache entries (0 disables it)")
     leg_cache_max_bytes: int = Field(256 * 1024 * 1024, ge=0, description="leg cache size (pose array bytes)")
+    prepare: Literal["before_ready", "background", "lazy"] = Field(
+        "background",
+        description="heuristic fields of every fixed goal: before 'ready' (on all workers), on one "
+        "background thread after 'ready', or only on demand",
+    )
     warm_up: bool = Field(False, description="plan every ordered station pair into the cache before 'ready'")
     publish_records: bool = Field(True, description="publish one RequestRecord per plan request")
     drain_timeout: float = Field(10.0, ge=0, description="seconds to finish in-flight requests on shutdown")
