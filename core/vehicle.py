@@ -14,7 +14,7 @@ def _polygon_area(points: np.ndarray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
-def _pad_polygon(points: np.ndarray, padding: float) -> np.ndarray:
+def pad_polygon(points: np.ndarray, padding: float) -> np.ndarray:
     """Offset a counter-clockwise polygon outwards by ``padding`` (mitred corners, conservative)."""
     if padding <= 0.0:
         return points.copy()
@@ -67,7 +67,7 @@ class Vehicle:
         object.__setattr__(self, "footprint", pts)
         object.__setattr__(self, "min_turning_radius", float(self.min_turning_radius))
         object.__setattr__(self, "padding", pad)
-        object.__setattr__(self, "collision_polygon", _pad_polygon(pts, pad))
+        object.__setattr__(self, "collision_polygon", pad_polygon(pts, pad))
 
     @classmethod
     def rectangle(

@@ -52,12 +52,10 @@ def write_section(name: str, markdown: str, path: Path | None = None) -> Path:
     report = path or default_report_path()
     begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
     block = f"{begin}\n{markdown.rstrip()}\n{end}"
-    text = report.read_text() if report.exists() else "# Benchmarks\n\nWritten by `corridor bench` and `corridor compare`.\n"
+    header = "# Benchmarks\n\nWritten by `corridor bench` and `corridor compare`.\n"
+    text = report.read_text() if report.exists() else header
     pattern = re.compile(re.escape(begin) + r".*?" + re.escape(end), re.DOTALL)
-    if pattern.search(text):
-        text = pattern.sub(lambda _m: block, text)
-    else:
-        text = text.rstrip() + "\n\n" + block + "\n"
+    text = pattern.sub(lambda _m: block, text) if pattern.search(text) else text.rstrip() + "\n\n" + block + "\n"
     report.parent.mkdir(parents=True, exist_ok=True)
     report.write_text(text)
     return report

@@ -1,0 +1,393 @@
+"""Collision checking of a vehicle footprint against an occupancy grid.
+
+The exact test rasterises the (padded) footprint polygon at the continuous pose: for every grid
+row the footprint overlaps, the column intervals it covers are computed from the polygon edges
+clipped to the row band plus the polygon's spans on the band's border lines, and each interval is
+tested in O(1) with per-row prefix sums of occupancy. A cell counts as hit when its square
+intersects the polygon (touching included), and cells outside the grid count as occupied. A
+distance transform gives a quick accept (the footprint's enclosing circle is clear) and a quick
+reject (its inscribed circle holds an obstacle) before the exact test.
+
+The continuous check interpolates between consecutive path poses so that no point of the
+footprint moves more than half a cell between two exact tests.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from .distance import obstacle_distance
+from .errors import InCollisionError, InputError, OutOfMapError, require_finite
+from .grid_map import GridMap
+from .vehicle import Vehicle
+
+SQRT2 = math.sqrt(2.0)
+
+
+@njit(cache=True, nogil=True)
+def _row_prefix(occupied: np.ndarray) -> np.ndarray:
+    rows, cols = occupied.shape
+    prefix = np.zeros((rows, cols + 1), dtype=np.int32)
+    for r in range(rows):
+        acc = 0
+        for c in range(cols):
+            if occupied[r, c] != 0:
+                acc += 1
+            prefix[r, c + 1] = acc
+    return prefix
+
+
+@njit(cache=True, nogil=True)
+def _interval_hit(prefix: np.ndarray, r: int, x0: float, x1: float, inv_res: float, cols: int) -> bool:
+    c0 = int(math.floor(x0 * inv_res))
+    c1 = int(math.floor(x1 * inv_res))
+    if c0 < 0 or c1 >= cols:
+        return True
+    return prefix[r, c1 + 1] - prefix[r, c0] > 0
+
+
+@njit(cache=True, nogil=True)
+def _band_spans_hit(
+    px: np.ndarray, py: np.ndarray, xs: np.ndarray, yline: float, r: int, prefix: np.ndarray,
+    inv_res: float, cols: int,
+) -> bool:
+    """Test the polygon's interior spans along the horizontal line y = yline (``xs`` is scratch)."""
+    k = px.shape[0]
+    n = 0
+    for i in range(k):
+        j = (i + 1) % k
+        yi, yj = py[i], py[j]
+        if (yi <= yline < yj) or (yj <= yline < yi):
+            t = (yline - yi) / (yj - yi)
+            xs[n] = px[i] + t * (px[j] - px[i])
+            n += 1
+    # insertion sort of the crossings
+    for a in range(1, n):
+        key = xs[a]
+        b = a - 1
+        while b >= 0 and xs[b] > key:
+            xs[b + 1] = xs[b]
+            b -= 1
+        xs[b + 1] = key
+    for a in range(0, n - 1, 2):  # noqa: SIM110 - numba has no any() over generators
+        if _interval_hit(prefix, r, xs[a], xs[a + 1], inv_res, cols):
+            return True
+    return False
+
+
+@njit(cache=True, nogil=True)
+def polygon_hits_grid(
+    px: np.ndarray, py: np.ndarray, xs: np.ndarray, prefix: np.ndarray, resolution: float
+) -> bool:
+    """True when the polygon (local-frame vertices) overlaps an occupied or out-of-grid cell.
+    ``xs`` is scratch space of the polygon's size."""
+    rows = prefix.shape[0]
+    cols = prefix.shape[1] - 1
+    inv_res = 1.0 / resolution
+    k = px.shape[0]
+    ymin = py.min()
+    ymax = py.max()
+    r0 = int(math.floor(ymin * inv_res))
+    r1 = int(math.floor(ymax * inv_res))
+    if r0 < 0 or r1 >= rows or px.min() < 0.0 or px.max() >= cols * resolution:
+        return True
+    for r in range(r0, r1 + 1):
+        yb0 = r * resolution
+        yb1 = yb0 + resolution
+        for i in range(k):
+            j = (i + 1) % k
+            xa, ya, xb, yb = px[i], py[i], px[j], py[j]
+            lo_y = min(ya, yb)
+            hi_y = max(ya, yb)
+            if hi_y < yb0 or lo_y > yb1:
+                continue
+            if ya == yb:
+                x0, x1 = min(xa, xb), max(xa, xb)
+            else:
+                t0 = (yb0 - ya) / (yb - ya)
+                t1 = (yb1 - ya) / (yb - ya)
+                if t0 > t1:
+                    t0, t1 = t1, t0
+                t0 = max(t0, 0.0)
+                t1 = min(t1, 1.0)
+                xs0 = xa + t0 * (xb - xa)
+                xs1 = xa + t1 * (xb - xa)
+                x0, x1 = min(xs0, xs1), max(xs0, xs1)
+            if _interval_hit(prefix, r, x0, x1, inv_res, cols):
+                return True
+        if _band_spans_hit(px, py, xs, yb0, r, prefix, inv_res, cols):
+            return True
+        if _band_spans_hit(px, py, xs, yb1 - 1e-12 * resolution, r, prefix, inv_res, cols):
+            return True
+    return False
+
+
+@njit(cache=True, nogil=True)
+def pose_collides(
+    x: float,
+    y: float,
+    theta: float,
+    polygon: np.ndarray,
+    prefix: np.ndarray,
+    dist: np.ndarray,
+    resolution: float,
+    circles: np.ndarray,
+    scratch: np.ndarray,
+) -> bool:
+    """Exact footprint test at a local-frame pose, with distance-transform quick accept/reject.
+
+    ``circles`` (M+1, 3) holds vehicle-frame circles (cx, cy, r): row 0 is inscribed in the
+    polygon (an obstacle inside it is a collision), rows 1.. cover the polygon (all of them
+    clear means no collision); see :func:`footprint_circles`. ``scratch`` is a (3, K) float
+    array for a K-vertex polygon (see :func:`new_scratch`)."""
+    rows, cols = dist.shape
+    c = math.cos(theta)
+    s = math.sin(theta)
+    inv_res = 1.0 / resolution
+    clear = True
+    for i in range(1, circles.shape[0]):
+        ox = x + c * circles[i, 0] - s * circles[i, 1]
+        oy = y + s * circles[i, 0] + c * circles[i, 1]
+        orow = int(math.floor(oy * inv_res))
+        ocol = int(math.floor(ox * inv_res))
+        if not (0 <= orow < rows and 0 <= ocol < cols) or dist[orow, ocol] - SQRT2 * resolution <= circles[i, 2]:
+            clear = False
+            break
+    if clear:
+        return False
+    if circles[0, 2] > 0.0:
+        ix = x + c * circles[0, 0] - s * circles[0, 1]
+        iy = y + s * circles[0, 0] + c * circles[0, 1]
+        irow = int(math.floor(iy * inv_res))
+        icol = int(math.floor(ix * inv_res))
+        if 0 <= irow < rows and 0 <= icol < cols and dist[irow, icol] + 0.5 * SQRT2 * resolution < circles[0, 2]:
+            return True
+    k = polygon.shape[0]
+    px = scratch[0]
+    py = scratch[1]
+    for i in range(k):
+        px[i] = x + c * polygon[i, 0] - s * polygon[i, 1]
+        py[i] = y + s * polygon[i, 0] + c * polygon[i, 1]
+    return polygon_hits_grid(px, py, scratch[2], prefix, resolution)
+
+
+@njit(cache=True, nogil=True)
+def new_scratch(polygon: np.ndarray) -> np.ndarray:
+    """Scratch space for :func:`pose_collides` with this polygon."""
+    return np.empty((3, polygon.shape[0]))
+
+
+@njit(cache=True, nogil=True)
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True, nogil=True)
+def path_segment_collisions(
+    poses: np.ndarray,
+    polygon: np.ndarray,
+    prefix: np.ndarray,
+    dist: np.ndarray,
+    resolution: float,
+    circles: np.ndarray,
+    reach: float,
+) -> np.ndarray:
+    """Flags per pose i: 1 when pose i, or the motion from pose i-1 to pose i interpolated so no
+    footprint point moves more than half a cell between tests, collides. ``reach`` = largest
+    distance of a footprint vertex from the reference point."""
+    n = poses.shape[0]
+    flags = np.zeros(n, dtype=np.uint8)
+    if n == 0:
+        return flags
+    scratch = new_scratch(polygon)
+    if pose_collides(poses[0, 0], poses[0, 1], poses[0, 2], polygon, prefix, dist, resolution, circles, scratch):
+        flags[0] = 1
+    half = 0.5 * resolution
+    for i in range(1, n):
+        x0, y0, t0 = poses[i - 1, 0], poses[i - 1, 1], poses[i - 1, 2]
+        dx = poses[i, 0] - x0
+        dy = poses[i, 1] - y0
+        dt = _wrap(poses[i, 2] - t0)
+        move = math.sqrt(dx * dx + dy * dy) + reach * abs(dt)
+        steps = max(1, int(math.ceil(move / half)))
+        for k in range(1, steps + 1):
+            f = k / steps
+            if pose_collides(
+                x0 + f * dx, y0 + f * dy, t0 + f * dt, polygon, prefix, dist, resolution, circles, scratch
+            ):
+                flags[i] = 1
+                break
+    return flags
+
+
+@njit(cache=True, nogil=True)
+def outline_clearance(
+    poses: np.ndarray, polygon: np.ndarray, dist: np.ndarray, resolution: float
+) -> float:
+    """Smallest distance from the footprint outline (sampled every cell) to an occupied cell
+    centre minus half a cell, over all poses; 0 when the outline touches an obstacle."""
+    rows, cols = dist.shape
+    inv_res = 1.0 / resolution
+    best = 1e18
+    k = polygon.shape[0]
+    for p in range(poses.shape[0]):
+        c = math.cos(poses[p, 2])
+        s = math.sin(poses[p, 2])
+        for i in range(k):
+            j = (i + 1) % k
+            ax, ay = polygon[i, 0], polygon[i, 1]
+            bx, by = polygon[j, 0], polygon[j, 1]
+            length = math.hypot(bx - ax, by - ay)
+            m = max(1, int(math.ceil(length * inv_res)))
+            for q in range(m):
+                f = q / m
+                vx = ax + f * (bx - ax)
+                vy = ay + f * (by - ay)
+                wx = poses[p, 0] + c * vx - s * vy
+                wy = poses[p, 1] + s * vx + c * vy
+                row = int(math.floor(wy * inv_res))
+                col = int(math.floor(wx * inv_res))
+                if row < 0 or col < 0 or row >= rows or col >= cols:
+                    return 0.0
+                d = dist[row, col] - 0.5 * resolution
+                if d < best:
+                    best = d
+    return max(best, 0.0)
+
+
+def footprint_circles(polygon: np.ndarray) -> np.ndarray:
+    """Circles for the quick tests, (M+1, 3) rows (cx, cy, r) in the vehicle frame: row 0 an
+    inscribed circle (at the vertex mean, radius 0 when that point is outside), rows 1..M circles
+    covering the polygon's bounding box cut into M near-square pieces along its long side."""
+    lo, hi = polygon.min(axis=0), polygon.max(axis=0)
+    size = hi - lo
+    long_axis = 0 if size[0] >= size[1] else 1
+    pieces = max(1, math.ceil(size[long_axis] / max(size[1 - long_axis], 1e-9) - 1e-9))
+    rows = []
+    inner = polygon.mean(axis=0)
+    r_in = 0.0
+    if _point_in_polygon(inner, polygon):
+        r_in = min(
+            _point_segment_distance(inner, polygon[i], polygon[(i + 1) % len(polygon)])
+            for i in range(len(polygon))
+        )
+    rows.append([inner[0], inner[1], r_in])
+    piece = size.copy()
+    piece[long_axis] = size[long_axis] / pieces
+    for k in range(pieces):
+        centre = lo + piece / 2.0
+        centre[long_axis] = lo[long_axis] + (k + 0.5) * piece[long_axis]
+        rows.append([centre[0], centre[1], 0.5 * float(np.hypot(*piece)) + 1e-9])
+    return np.array(rows, dtype=np.float64)
+
+
+def _point_in_polygon(point: np.ndarray, polygon: np.ndarray) -> bool:
+    inside = False
+    x, y = point
+    n = len(polygon)
+    for i in range(n):
+        (xa, ya), (xb, yb) = polygon[i], polygon[(i + 1) % n]
+        if (ya > y) != (yb > y) and x < xa + (y - ya) * (xb - xa) / (yb - ya):
+            inside = not inside
+    return inside
+
+
+def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    ab = b - a
+    t = float(np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-18), 0.0, 1.0))
+    return float(np.hypot(*(p - (a + t * ab))))
+
+
+@dataclass(frozen=True)
+class CollisionChecker:
+    """Footprint-vs-grid collision tests for one vehicle on one grid; immutable, thread-safe."""
+
+    grid: GridMap
+    vehicle: Vehicle
+    distance: np.ndarray = field(init=False, repr=False)
+    prefix: np.ndarray = field(init=False, repr=False)
+    circles: np.ndarray = field(init=False, repr=False)
+    polygon: np.ndarray = field(init=False, repr=False)
+    reach: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        occupied = np.ascontiguousarray(self.grid.occupied, dtype=np.uint8)
+        object.__setattr__(self, "distance", obstacle_distance(occupied, self.grid.resolution))
+        object.__setattr__(self, "prefix", _row_prefix(occupied))
+        polygon = np.ascontiguousarray(self.vehicle.collision_polygon, dtype=np.float64)
+        object.__setattr__(self, "polygon", polygon)
+        object.__setattr__(self, "circles", footprint_circles(polygon))
+        object.__setattr__(self, "reach", float(np.max(np.hypot(polygon[:, 0], polygon[:, 1]))))
+
+    # -- single poses -------------------------------------------------------------------------
+    def local_pose_free(self, x: float, y: float, theta: float) -> bool:
+        """Exact test of a pose given in the grid's local frame."""
+        return not pose_collides(
+            x, y, theta, self.polygon, self.prefix, self.distance, self.grid.resolution, self.circles,
+            new_scratch(self.polygon),
+        )
+
+    def pose_free(self, x: float, y: float, theta: float) -> bool:
+        """Exact test of a world-frame pose: True when the footprint touches no occupied cell."""
+        lx, ly, lt = self.grid.world_to_local(x, y, theta)
+        return self.local_pose_free(lx, ly, lt)
+
+    def check_pose(self, field_name: str, pose: tuple[float, float, float]) -> tuple[float, float, float]:
+        """Validate a world pose: finite numbers, inside the map, footprint collision-free.
+
+        Returns the pose as floats; raises InputError, OutOfMapError or InCollisionError."""
+        try:
+            x, y, theta = (float(v) for v in pose)
+        except (TypeError, ValueError):
+            raise InputError(field_name, pose, "must be three numbers x, y, theta") from None
+        for name, value in (("x", x), ("y", y), ("theta", theta)):
+            require_finite(f"{field_name}.{name}", value)
+        if not self.grid.contains(x, y):
+            raise OutOfMapError(
+                field_name, (x, y, theta), f"is outside the map ({self._extent_text()})"
+            )
+        if not self.pose_free(x, y, theta):
+            raise InCollisionError(
+                field_name, (round(x, 3), round(y, 3), round(theta, 3)), "vehicle footprint overlaps an obstacle"
+            )
+        return x, y, theta
+
+    def _extent_text(self) -> str:
+        g = self.grid
+        return f"origin ({g.origin_x:g}, {g.origin_y:g}), {g.width_m:g} m x {g.height_m:g} m"
+
+    # -- paths --------------------------------------------------------------------------------
+    def path_collisions(self, poses: np.ndarray) -> np.ndarray:
+        """Indices i of world-frame poses where pose i, or the motion into it from pose i-1
+        (checked at <= half a cell), collides."""
+        local = self._local(poses)
+        flags = path_segment_collisions(
+            local, self.polygon, self.prefix, self.distance, self.grid.resolution, self.circles, self.reach
+        )
+        return np.flatnonzero(flags)
+
+    def path_free(self, poses: np.ndarray) -> bool:
+        """True when the whole world-frame path is collision-free under the continuous check."""
+        return len(self.path_collisions(poses)) == 0
+
+    def clearance(self, poses: np.ndarray) -> float:
+        """Minimum distance (m, to within a cell) between the unpadded footprint and obstacles."""
+        local = self._local(poses)
+        outline = np.ascontiguousarray(self.vehicle.footprint, dtype=np.float64)
+        return float(outline_clearance(local, outline, self.distance, self.grid.resolution))
+
+    def with_obstacles(self, circles=(), polygons=()) -> CollisionChecker:
+        """A checker on this grid plus extra world-frame discs (x, y, r) and polygons."""
+        if not circles and not polygons:
+            return self
+        return CollisionChecker(self.grid.with_obstacles(circles=circles, polygons=polygons), self.vehicle)
+
+    def _local(self, poses: np.ndarray) -> np.ndarray:
+        arr = np.asarray(poses, dtype=np.float64)
+        if arr.ndim != 2 or arr.shape[1] < 3:
+            raise InputError("poses", arr.shape, "must be an (N, >=3) array of x, y, theta")
+        return np.ascontiguousarray(self.grid.poses_world_to_local(arr[:, :3]))

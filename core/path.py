@@ -1,0 +1,222 @@
+"""Paths: poses (x, y, theta, direction) with labelled parts, metrics and validity checks."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .collision import CollisionChecker
+
+PART_KINDS = ("exit", "corridor", "hybrid_astar", "entry")
+
+
+@dataclass
+class PathPart:
+    """Poses ``start`` (inclusive) to ``end`` (exclusive) of a path, of one ``kind``."""
+
+    kind: str
+    start: int
+    end: int
+    label: str = ""
+
+
+@dataclass
+class Path:
+    """World-frame poses (N, 4): x, y, theta, direction (+1 forward, -1 reverse: the gear used to
+    leave the pose; the last pose repeats the previous one's)."""
+
+    poses: np.ndarray
+    parts: list[PathPart] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.poses = np.ascontiguousarray(self.poses, dtype=np.float64).reshape(-1, 4)
+        if not self.parts and len(self.poses):
+            self.parts = [PathPart("hybrid_astar", 0, len(self.poses))]
+
+    def __len__(self) -> int:
+        return len(self.poses)
+
+    @property
+    def length(self) -> float:
+        """Arc length in metres."""
+        d = np.diff(self.poses[:, :2], axis=0)
+        return float(np.hypot(d[:, 0], d[:, 1]).sum())
+
+
+@dataclass(frozen=True)
+class PathMetrics:
+    """Length (m), cusps (gear changes), max curvature (1/m), total |heading change| (rad) and
+    minimum clearance (m) of a path."""
+
+    length: float
+    cusps: int
+    max_curvature: float
+    heading_change: float
+    min_clearance: float
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
+    """Angle(s) wrapped to [-pi, pi)."""
+    return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def concat_paths(paths: Sequence[Path], join_tol: float = 1e-6) -> Path:
+    """Join paths in driving order into one, dropping each duplicated joint pose (the joint keeps
+    the gear of the path that leaves it) and re-indexing the parts."""
+    chunks: list[np.ndarray] = []
+    parts: list[PathPart] = []
+    count = 0
+    for path in paths:
+        poses = path.poses
+        if len(poses) == 0:
+            continue
+        offset = 0
+        if chunks:
+            last = chunks[-1][-1]
+            gap = math.hypot(poses[0, 0] - last[0], poses[0, 1] - last[1])
+            if gap <= join_tol and abs(float(wrap_angle(poses[0, 2] - last[2]))) <= 1e-6:
+                last[3] = poses[0, 3]
+                offset = 1
+                poses = poses[1:]
+        if len(poses) == 0:
+            continue
+        chunk = poses.copy()
+        chunks.append(chunk)
+        for part in path.parts:
+            start = max(part.start - offset, 0) + count
+            end = part.end - offset + count
+            if end > start:
+                parts.append(PathPart(part.kind, start, end, part.label))
+        count += len(chunk)
+    if not chunks:
+        return Path(np.zeros((0, 4)), [])
+    merged = _merge_adjacent(parts)
+    if merged:
+        merged[0].start = 0
+    return Path(np.vstack(chunks), merged)
+
+
+def _merge_adjacent(parts: list[PathPart]) -> list[PathPart]:
+    out: list[PathPart] = []
+    for part in parts:
+        if out and out[-1].end < part.start:
+            out[-1].end = part.start
+        out.append(part)
+    return out
+
+
+def step_lengths(poses: np.ndarray) -> np.ndarray:
+    """Distances between consecutive poses."""
+    d = np.diff(poses[:, :2], axis=0)
+    return np.hypot(d[:, 0], d[:, 1])
+
+
+def curvatures(poses: np.ndarray, eps: float = 1e-9) -> np.ndarray:
+    """|heading change| / distance between consecutive poses (inf for a turn on the spot)."""
+    ds = step_lengths(poses)
+    dth = np.abs(wrap_angle(np.diff(poses[:, 2])))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kappa = np.where(ds > eps, dth / np.maximum(ds, eps), np.where(dth > 1e-9, np.inf, 0.0))
+    return kappa
+
+
+def count_cusps(poses: np.ndarray) -> int:
+    """Number of gear changes along the path."""
+    if len(poses) < 3:
+        return 0
+    d = poses[:-1, 3]
+    return int(np.count_nonzero(d[1:] != d[:-1]))
+
+
+def path_metrics(poses: np.ndarray, checker: CollisionChecker | None = None) -> PathMetrics:
+    """Metrics of an (N, 4) pose array; clearance needs a checker (else nan)."""
+    poses = np.asarray(poses, dtype=np.float64)
+    if len(poses) < 2:
+        clearance = checker.clearance(poses) if checker is not None and len(poses) else math.nan
+        return PathMetrics(0.0, 0, 0.0, 0.0, clearance)
+    kappa = curvatures(poses)
+    clearance = checker.clearance(poses) if checker is not None else math.nan
+    return PathMetrics(
+        length=float(step_lengths(poses).sum()),
+        cusps=count_cusps(poses),
+        max_curvature=float(kappa.max()),
+        heading_change=float(np.abs(wrap_angle(np.diff(poses[:, 2]))).sum()),
+        min_clearance=clearance,
+    )
+
+
+def motion_problems(
+    poses: np.ndarray, max_step: float, max_curvature: float, curvature_tol: float = 0.02
+) -> list[str]:
+    """Continuity and kinematic problems: steps longer than ``max_step``, curvature above
+    ``max_curvature`` (relative tolerance), direction flags that disagree with the motion."""
+    problems: list[str] = []
+    poses = np.asarray(poses, dtype=np.float64)
+    if len(poses) < 2:
+        return problems
+    ds = step_lengths(poses)
+    bad = np.flatnonzero(ds > max_step * (1.0 + 1e-6) + 1e-9)
+    if len(bad):
+        i = int(bad[0])
+        problems.append(f"gap of {ds[i]:.4f} m between poses {i} and {i + 1} (max step {max_step:g} m)")
+    kappa = curvatures(poses)
+    bad = np.flatnonzero(kappa > max_curvature * (1.0 + curvature_tol) + 1e-9)
+    if len(bad):
+        i = int(bad[0])
+        problems.append(
+            f"curvature {kappa[i]:.4f} 1/m between poses {i} and {i + 1} exceeds the limit "
+            f"{max_curvature:.4f} 1/m"
+        )
+    d = np.diff(poses[:, :2], axis=0)
+    along = d[:, 0] * np.cos(poses[:-1, 2]) + d[:, 1] * np.sin(poses[:-1, 2])
+    moving = ds > 1e-6
+    wrong = np.flatnonzero(moving & (np.sign(along) != np.sign(poses[:-1, 3])) & (np.abs(along) > 1e-6))
+    if len(wrong):
+        i = int(wrong[0])
+        problems.append(f"pose {i} says direction {int(poses[i, 3]):+d} but the vehicle moves the other way")
+    if not np.all(np.isin(poses[:, 3], (-1.0, 1.0))):
+        problems.append("direction values must be +1 or -1")
+    return problems
+
+
+def joint_problems(path: Path, position_tol: float, heading_tol: float) -> list[str]:
+    """Discontinuities at the joints between consecutive parts."""
+    problems: list[str] = []
+    poses = path.poses
+    for prev, part in zip(path.parts, path.parts[1:], strict=False):
+        if prev.end != part.start:
+            problems.append(f"parts {prev.kind}[{prev.start}:{prev.end}] and {part.kind}[{part.start}:{part.end}] "
+                            "do not meet")
+            continue
+        a, b = poses[part.start - 1], poses[part.start]
+        gap = math.hypot(b[0] - a[0], b[1] - a[1])
+        turn = abs(float(wrap_angle(b[2] - a[2])))
+        if gap > position_tol or turn > heading_tol:
+            problems.append(
+                f"joint {prev.kind}->{part.kind} at pose {part.start}: gap {gap:.4f} m, heading jump {turn:.4f} rad"
+            )
+    if path.parts and (path.parts[0].start != 0 or path.parts[-1].end != len(poses)):
+        problems.append("parts do not cover the whole path")
+    return problems
+
+
+def validate_path(
+    path: Path, checker: CollisionChecker, max_step: float, heading_tol: float = 0.2
+) -> list[str]:
+    """Every problem of a path that must not be returned: collisions under the continuous check,
+    curvature over the vehicle's limit, gaps, wrong direction flags, discontinuous joints."""
+    if len(path) == 0:
+        return ["empty path"]
+    problems = motion_problems(path.poses, max_step, checker.vehicle.max_curvature)
+    problems += joint_problems(path, max_step * (1.0 + 1e-6) + 1e-9, heading_tol)
+    hits = checker.path_collisions(path.poses)
+    if len(hits):
+        i = int(hits[0])
+        x, y, th = path.poses[i, :3]
+        problems.append(f"collision at pose {i} ({x:.2f}, {y:.2f}, {th:.2f}) ({len(hits)} poses in collision)")
+    return problems
