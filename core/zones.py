@@ -291,10 +291,14 @@ def _free_run(
     if is_free is None:
         return p0, p1
     length = float(np.hypot(*(p1 - p0)))
-    n = max(2, math.ceil(length / spacing) + 1)
-    s = np.linspace(0.0, 1.0, n)
+    n = max(1, math.ceil(length / spacing))
+    edges = np.linspace(0.0, 1.0, n + 1)
+    s = 0.5 * (edges[:-1] + edges[1:])  # sample the middle of n equal pieces
     pts = p0[None, :] + s[:, None] * (p1 - p0)[None, :]
-    free = np.asarray(is_free(pts), dtype=bool)
+    # free on both sides of the line: a line on a cell boundary must not see one side's free cells only
+    d = (p1 - p0) / max(length, 1e-12)
+    n_off = np.array([-d[1], d[0]]) * (1.5 * spacing)
+    free = np.asarray(is_free(pts + n_off), dtype=bool) & np.asarray(is_free(pts - n_off), dtype=bool)
     best, best_len, start = None, 0, None
     for i, f in enumerate(np.append(free, False)):
         if f and start is None:
@@ -305,7 +309,7 @@ def _free_run(
             start = None
     if best is None:
         return None
-    return pts[best[0]], pts[best[1]]
+    return p0 + edges[best[0]] * (p1 - p0), p0 + edges[best[1] + 1] * (p1 - p0)
 
 
 def derive_opening(

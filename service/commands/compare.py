@@ -1,0 +1,225 @@
+"""``corridor compare``: the paper's comparison of hybrid_astar, roadmap and waypoint over every
+ordered station pair: success rate, median/p95 planning time, median length, cusps, total
+heading change. Prints a table and CSV, shows a progress bar on stderr and writes the table into
+docs/benchmarks.md (section ``compare``)."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+ALGORITHMS = ("hybrid_astar", "roadmap", "waypoint")
+
+
+@dataclass
+class Row:
+    start: str
+    goal: str
+    algorithm: str
+    status: str
+    time_ms: float
+    length: float = float("nan")
+    cusps: int = 0
+    corridor_cusps: int = 0
+    heading_change: float = float("nan")
+    legs: int = 0
+    error: str = ""
+
+
+class Progress:
+    """A one-line progress bar on stderr."""
+
+    def __init__(self, total: int, enabled: bool = True) -> None:
+        self.total, self.done, self.enabled = total, 0, enabled and total > 0
+        self.t0 = time.perf_counter()
+
+    def step(self, text: str) -> None:
+        self.done += 1
+        if not self.enabled:
+            return
+        width = 30
+        filled = int(width * self.done / self.total)
+        elapsed = time.perf_counter() - self.t0
+        eta = elapsed / self.done * (self.total - self.done)
+        sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} "
+                         f"{elapsed:5.0f}s eta {eta:4.0f}s {text[:28]:<28}")
+        sys.stderr.flush()
+        if self.done == self.total:
+            sys.stderr.write("\n")
+
+
+def _corridor_cusps(path: Any) -> int:
+    from corridor.core.path import count_cusps
+
+    return sum(count_cusps(path.poses[p.start:p.end]) for p in path.parts if p.kind == "corridor")
+
+
+def select_pairs(stations: list[str], limit: int | None) -> list[tuple[str, str]]:
+    """Every ordered pair, or ``limit`` of them spread evenly over the list."""
+    pairs = [(a, b) for a in stations for b in stations if a != b]
+    if limit is not None and limit < len(pairs):
+        idx = np.linspace(0, len(pairs) - 1, max(limit, 1)).round().astype(int)
+        pairs = [pairs[i] for i in dict.fromkeys(idx.tolist())]
+    return pairs
+
+
+def run_pairs(plant: Any, pairs, algorithms, vehicle: str | None, timeout: float | None,
+              progress: Progress) -> list[Row]:
+    from corridor.core.path import path_metrics
+    from corridor.core.planners import plan_route
+
+    rows: list[Row] = []
+    for a, b in pairs:
+        for alg in algorithms:
+            deadline = time.perf_counter() + timeout if timeout else None
+            t0 = time.perf_counter()
+            result = plan_route(plant, a, b, alg, vehicle=vehicle, deadline=deadline)
+            dt = (time.perf_counter() - t0) * 1000.0
+            row = Row(a, b, alg, result.status, dt, legs=len(result.legs))
+            if result.ok:
+                m = path_metrics(result.path.poses)
+                row.length, row.cusps, row.heading_change = m.length, m.cusps, m.heading_change
+                row.corridor_cusps = _corridor_cusps(result.path)
+            else:
+                row.error = result.error.message if result.error is not None else result.status
+            rows.append(row)
+            progress.step(f"{alg} {a}->{b}")
+    return rows
+
+
+def summarize(rows: list[Row], algorithms) -> list[dict]:
+    out = []
+    for alg in algorithms:
+        mine = [r for r in rows if r.algorithm == alg]
+        ok = [r for r in mine if r.status == "ok"]
+        times = np.array([r.time_ms for r in mine]) if mine else np.array([np.nan])
+        out.append({
+            "algorithm": alg,
+            "queries": len(mine),
+            "success": len(ok),
+            "success_rate": len(ok) / len(mine) if mine else 0.0,
+            "median_ms": float(np.median(times)),
+            "p95_ms": float(np.percentile(times, 95)),
+            "median_length": float(np.median([r.length for r in ok])) if ok else float("nan"),
+            "median_cusps": float(np.median([r.cusps for r in ok])) if ok else float("nan"),
+            "total_cusps": int(sum(r.cusps for r in ok)),
+            "corridor_cusps": int(sum(r.corridor_cusps for r in ok)),
+            "median_heading_change": float(np.median([r.heading_change for r in ok])) if ok else float("nan"),
+        })
+    return out
+
+
+def markdown_table(summary: list[dict]) -> str:
+    lines = [
+        "| algorithm | success | median ms | p95 ms | median length m | median cusps | total cusps | "
+        "cusps in corridors | median heading change rad |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for s in summary:
+        lines.append(
+            f"| {s['algorithm']} | {s['success']}/{s['queries']} ({100 * s['success_rate']:.0f}%) | "
+            f"{s['median_ms']:.1f} | {s['p95_ms']:.1f} | {s['median_length']:.1f} | {s['median_cusps']:.0f} | "
+            f"{s['total_cusps']} | {s['corridor_cusps']} | {s['median_heading_change']:.2f} |"
+        )
+    return "\n".join(lines)
+
+
+def summary_csv(summary: list[dict]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(summary[0]))
+    w.writeheader()
+    for s in summary:
+        w.writerow({k: (round(v, 3) if isinstance(v, float) else v) for k, v in s.items()})
+    return buf.getvalue()
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    from corridor.service.benchmark_report import machine_description, write_section
+    from corridor.service.commands.plan import load_plant_arg
+
+    plant = load_plant_arg(args)
+    if not plant.has_zones:
+        from corridor.core.errors import InputError
+
+        raise InputError("plant", args.plant, "compare needs a plant with zones and stations")
+    algorithms = [a.strip() for a in args.algorithms.split(",") if a.strip()]
+    stations = sorted(plant.stations, key=lambda s: (0, int(s)) if s.isdigit() else (1, s))
+    limit = args.limit if args.limit is not None else (8 if args.quick else None)
+    pairs = select_pairs(stations, limit)
+    t0 = time.perf_counter()
+    prep = plant.prepare([args.vehicle] if args.vehicle else None)
+    prepare_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    if pairs:  # warm-up: JIT and the first searches, not counted
+        run_pairs(plant, pairs[:1], algorithms, args.vehicle, args.timeout, Progress(0, False))
+    warm_s = time.perf_counter() - t0
+    progress = Progress(len(pairs) * len(algorithms), not args.no_progress)
+    rows = run_pairs(plant, pairs, algorithms, args.vehicle, args.timeout, progress)
+    summary = summarize(rows, algorithms)
+    table = markdown_table(summary)
+    by = {s["algorithm"]: s for s in summary}
+    notes = []
+    if "roadmap" in by and "hybrid_astar" in by and by["roadmap"]["median_ms"] > 0:
+        notes.append(f"hybrid_astar / roadmap median time: {by['hybrid_astar']['median_ms'] / by['roadmap']['median_ms']:.1f}x")
+    if "waypoint" in by and "hybrid_astar" in by and by["waypoint"]["median_ms"] > 0:
+        notes.append(f"hybrid_astar / waypoint median time: {by['hybrid_astar']['median_ms'] / by['waypoint']['median_ms']:.1f}x")
+    failures = [r for r in rows if r.status != "ok"]
+    header = (
+        f"Plant `{plant.name}` (version {plant.version}), {len(stations)} stations, {len(pairs)} ordered pairs"
+        f"{' (subset)' if len(pairs) < len(stations) * (len(stations) - 1) else ''}, vehicle "
+        f"{args.vehicle or plant.default_vehicle}; time limit per query "
+        f"{args.timeout if args.timeout else 'SearchParams.max_planning_time per leg'} s. Planning time is "
+        f"`plan_route` wall time after warm-up (heuristic fields of {len(plant.fixed_goals())} fixed goals "
+        f"precomputed in {prepare_s:.1f} s, JIT warm-up {warm_s:.1f} s), one thread.\n\n"
+        f"Machine: {machine_description()}."
+    )
+    markdown = f"## corridor compare\n\n{header}\n\n{table}\n\n" + "".join(f"- {n}\n" for n in notes)
+    if failures:
+        markdown += f"- failures: {len(failures)}: " + "; ".join(
+            f"{r.algorithm} {r.start}->{r.goal} {r.status}" for r in failures[:10]) + "\n"
+    print(table)
+    print()
+    for n in notes:
+        print(n)
+    for r in failures[:20]:
+        print(f"failed: {r.algorithm} {r.start}->{r.goal}: {r.status}: {r.error}")
+    print()
+    print(summary_csv(summary), end="")
+    if args.csv:
+        with open(args.csv, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["start", "goal", "algorithm", "status", "time_ms", "length", "cusps", "corridor_cusps",
+                        "heading_change", "legs", "error"])
+            for r in rows:
+                w.writerow([r.start, r.goal, r.algorithm, r.status, f"{r.time_ms:.3f}", f"{r.length:.3f}", r.cusps,
+                            r.corridor_cusps, f"{r.heading_change:.3f}", r.legs, r.error])
+        print(f"per-query CSV: {args.csv}")
+    if not args.no_write:
+        path = write_section("compare", markdown)
+        print(f"wrote section 'compare' of {path}")
+    del prep
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``compare``."""
+    from corridor.service.commands.plan import add_plant_arguments
+
+    p = sub.add_parser("compare", help="compare hybrid_astar, roadmap and waypoint over all station pairs")
+    add_plant_arguments(p)
+    p.add_argument("--vehicle", default=None, help="vehicle profile (default: the plant's default)")
+    p.add_argument("--algorithms", default=",".join(ALGORITHMS), help="comma-separated (default: all three)")
+    p.add_argument("--limit", type=int, default=None, help="only N ordered pairs, spread over all of them")
+    p.add_argument("--quick", action="store_true", help="8 pairs (a smoke test)")
+    p.add_argument("--timeout", type=float, default=None, help="time limit per query in seconds")
+    p.add_argument("--csv", default=None, metavar="FILE", help="write every query as CSV")
+    p.add_argument("--no-write", action="store_true", help="do not update docs/benchmarks.md")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run_compare)

@@ -1,0 +1,43 @@
+"""``corridor validate PLANT``: every validation error and warning of a plant file.
+
+Exit status 0 when valid (warnings allowed), 2 with the list of errors otherwise."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def run_validate(args: argparse.Namespace) -> int:
+    from corridor.core.plant import default_plant_path
+    from corridor.core.plant_validation import validate_plant_file
+
+    path = args.plant or str(default_plant_path())
+    report = validate_plant_file(path)
+    if args.json:
+        json.dump({"path": report.path, "ok": report.ok, "errors": report.errors, "warnings": report.warnings,
+                   "summary": report.summary}, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        for w in report.warnings:
+            print(f"warning: {w}")
+        if report.ok:
+            s = report.summary
+            print(f"{path}: valid ({s.get('zones', 0)} zones, {s.get('segments', 0)} segments, "
+                  f"{s.get('corridor_chains', 0)} corridor chains, {s.get('stations', 0)} stations, "
+                  f"vehicles {', '.join(s.get('vehicles', []))})")
+    if not report.ok:
+        print(f"error: bad_request: {path}: {len(report.errors)} problem(s)", file=sys.stderr)
+        for e in report.errors:
+            print(f"  - {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``validate``."""
+    p = sub.add_parser("validate", help="validate a plant file (ids, joins, headings, curvature, sweeps, reach)")
+    p.add_argument("plant", nargs="?", default=None, help="plant file (default: the embedded plant)")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.set_defaults(func=run_validate)
