@@ -1,4 +1,4 @@
-"""Obstacle-aware 2D distance-to-goal field on the search lattice (numba Dijkstra).
+"""Obstacle-aware 2D distance-to-goal field on the search lattice (numba, Dial's algorithm).
 
 The field is computed for the centre of the footprint's inscribed circle: a lattice cell is
 traversable when that circle could fit somewhere in it, so the field never cuts through a gap
@@ -12,8 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-
-from .heap import heap_pop, heap_push
 
 UNREACHABLE = np.inf
 
@@ -39,37 +37,66 @@ def lattice_traversable(
 
 @njit(cache=True, nogil=True)
 def distance_field(traversable: np.ndarray, goal_ix: int, goal_iy: int, lattice: float) -> np.ndarray:
-    """8-connected Dijkstra distances (m) from the goal cell over traversable cells; inf elsewhere."""
+    """8-connected shortest distances (m) from the goal cell over traversable cells, inf elsewhere.
+
+    Dial's bucket queue over integer costs 5 (straight) and 7 (diagonal) in units of lattice / 5:
+    linear time, and 7/5 under-estimates sqrt(2) by 1 %, so the field stays a lower bound."""
     ny, nx = traversable.shape
+    n = ny * nx
+    big = np.int32(2**31 - 1)
+    dist = np.full(n, big, dtype=np.int32)
     field = np.full((ny, nx), np.inf)
     if goal_ix < 0 or goal_iy < 0 or goal_ix >= nx or goal_iy >= ny:
         return field
-    keys = np.empty(1024)
-    items = np.empty(1024, dtype=np.int64)
-    size = 0
-    field[goal_iy, goal_ix] = 0.0
-    keys, items, size = heap_push(keys, items, size, 0.0, goal_iy * nx + goal_ix)
-    diag = lattice * math.sqrt(2.0)
-    while size > 0:
-        d, idx, size = heap_pop(keys, items, size)
-        iy = idx // nx
-        ix = idx - iy * nx
-        if d > field[iy, ix]:
-            continue
-        for dy in range(-1, 2):
-            y2 = iy + dy
-            if y2 < 0 or y2 >= ny:
+    n_buckets = 8
+    cap = 1024
+    buckets = np.empty((n_buckets, cap), dtype=np.int32)
+    counts = np.zeros(n_buckets, dtype=np.int64)
+    start = goal_iy * nx + goal_ix
+    dist[start] = 0
+    buckets[0, 0] = start
+    counts[0] = 1
+    pending = 1
+    current = 0
+    while pending > 0:
+        b = current % n_buckets
+        while counts[b] > 0:
+            counts[b] -= 1
+            pending -= 1
+            idx = buckets[b, counts[b]]
+            if dist[idx] != current:
                 continue
-            for dx in range(-1, 2):
-                if dx == 0 and dy == 0:
+            iy = idx // nx
+            ix = idx - iy * nx
+            for dy in range(-1, 2):
+                y2 = iy + dy
+                if y2 < 0 or y2 >= ny:
                     continue
-                x2 = ix + dx
-                if x2 < 0 or x2 >= nx or traversable[y2, x2] == 0:
-                    continue
-                nd = d + (diag if dx != 0 and dy != 0 else lattice)
-                if nd < field[y2, x2]:
-                    field[y2, x2] = nd
-                    keys, items, size = heap_push(keys, items, size, nd, y2 * nx + x2)
+                for dx in range(-1, 2):
+                    if dx == 0 and dy == 0:
+                        continue
+                    x2 = ix + dx
+                    if x2 < 0 or x2 >= nx or traversable[y2, x2] == 0:
+                        continue
+                    nd = current + (7 if dx != 0 and dy != 0 else 5)
+                    j = y2 * nx + x2
+                    if nd < dist[j]:
+                        dist[j] = nd
+                        nb = nd % n_buckets
+                        if counts[nb] == buckets.shape[1]:
+                            grown = np.empty((n_buckets, 2 * buckets.shape[1]), dtype=np.int32)
+                            grown[:, : buckets.shape[1]] = buckets
+                            buckets = grown
+                        buckets[nb, counts[nb]] = j
+                        counts[nb] += 1
+                        pending += 1
+        current += 1
+    unit = lattice / 5.0
+    for iy in range(ny):
+        for ix in range(nx):
+            d = dist[iy * nx + ix]
+            if d != big:
+                field[iy, ix] = d * unit
     return field
 
 

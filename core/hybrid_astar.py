@@ -48,7 +48,7 @@ from .vehicle import pad_polygon
 
 # The deadline check re-enters the interpreter for a microsecond every 64 expansions; numba
 # warns that this section cannot run in parallel, which is intended.
-warnings.filterwarnings("ignore", category=NumbaWarning, module=__name__)
+warnings.filterwarnings("ignore", message="Code running in object mode", category=NumbaWarning)
 
 TWO_PI = 2.0 * math.pi
 # padding (in cells) of the footprint the search checks primitives with; see _motion_free
