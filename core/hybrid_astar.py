@@ -52,7 +52,7 @@ warnings.filterwarnings("ignore", message="Code running in object mode", categor
 
 TWO_PI = 2.0 * math.pi
 # padding (in cells) of the footprint the search checks primitives with; see _motion_free
-COARSE_PAD_CELLS = 0.5
+COARSE_PAD_CELLS = 1.0
 
 
 class PlanStatus(StrEnum):
@@ -81,7 +81,7 @@ class SearchParams:
     max_planning_time: float = 5.0
     tolerance: float = 0.0
     lattice_resolution: float = 0.1
-    lookup_table_size: float = 20.0
+    lookup_table_size: float = 10.0
     path_spacing: float = 0.05
     allow_reverse: bool = True
     heuristic_weight: float = 1.5

@@ -1,0 +1,245 @@
+"""``corridor bench core``: Hybrid A* planning time, expansions and path metrics on fixed query sets.
+
+Sets: a generated maze (2.5 m corridors, 64 m x 40 m at 0.05 m) and, when the public maps are
+present, TUW warehouse032 and the LGSVL warehouse with vehicles small enough for their aisles.
+Each query's goal field is computed first (as the service does once per station) and timed on
+its own; "plan" is the search given that field. Also measured in fresh processes: first-call
+time with a warm numba cache and the peak memory of one planner on a 1600 x 1000 grid.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from corridor.core.collision import CollisionChecker
+from corridor.core.generated_maps import maze_cell_centre, maze_grid
+from corridor.core.grid_map import GridMap, load_ros_map
+from corridor.core.hybrid_astar import HybridAStar, SearchParams
+from corridor.core.path import path_metrics, validate_path
+from corridor.core.vehicle import Vehicle
+
+from .benchmark_report import machine_description, write_section
+
+
+@dataclass
+class QuerySet:
+    """A named map, vehicle and list of (start, goal) world poses."""
+
+    name: str
+    grid: GridMap
+    vehicle: Vehicle
+    queries: list[tuple[tuple[float, float, float], tuple[float, float, float]]]
+    note: str
+
+
+def default_maps_dir() -> Path:
+    """``../shared/maps`` beside the repository (or ``$CORRIDOR_SHARED_MAPS``)."""
+    env = os.environ.get("CORRIDOR_SHARED_MAPS")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[2] / "shared" / "maps"
+
+
+def maze_set(count: int) -> QuerySet:
+    """Pairs of maze cells 30-60 m apart, headings along the corridors."""
+    grid = maze_grid(64.0, 40.0, corridor_m=2.5, wall_m=0.5, resolution=0.05, seed=7)
+    vehicle = Vehicle.rectangle(1.2, 0.8, 0.3, 1.0, name="amr")
+    rng = np.random.default_rng(11)
+    queries = []
+    while len(queries) < count:
+        a = (int(rng.integers(0, 21)), int(rng.integers(0, 13)))
+        b = (int(rng.integers(0, 21)), int(rng.integers(0, 13)))
+        pa, pb = maze_cell_centre(*a), maze_cell_centre(*b)
+        if 30.0 <= math.dist(pa, pb) <= 60.0:
+            queries.append(((*pa, float(rng.integers(0, 4)) * math.pi / 2),
+                            (*pb, float(rng.integers(0, 4)) * math.pi / 2)))
+    return QuerySet("maze 64x40 m, 2.5 m corridors", grid, vehicle, queries,
+                    "vehicle 1.2 x 0.8 m, R 1.0 m")
+
+
+def _random_free_pairs(checker: CollisionChecker, planner: HybridAStar, count: int, seed: int,
+                       span: tuple[float, float]) -> list:
+    rng = np.random.default_rng(seed)
+    grid = checker.grid
+    free = np.argwhere(checker.distance > checker.circles[0, 2] + 0.15)
+    pairs = []
+    attempts = 0
+    while len(pairs) < count and attempts < 50 * count:
+        attempts += 1
+        picks = free[rng.integers(0, len(free), size=2)]
+        poses = []
+        for r, c in picks:
+            x, y = grid.cell_center(int(r), int(c))
+            poses.append((x, y, float(rng.uniform(-math.pi, math.pi))))
+        a, b = poses
+        if not (span[0] <= math.dist(a[:2], b[:2]) <= span[1]):
+            continue
+        if not (checker.pose_free(*a) and checker.pose_free(*b)):
+            continue
+        field = planner.heuristic_field(b)
+        lx, ly, lt = grid.world_to_local(*a)
+        if math.isinf(field.at(*planner._inscribed_centre(lx, ly, lt))):
+            continue
+        pairs.append((a, b))
+    return pairs
+
+
+def public_sets(maps_dir: Path, count: int) -> list[QuerySet]:
+    """Query sets on the public maps that are present."""
+    sets = []
+    specs = [
+        ("tuw_multi_robot_warehouse/warehouse032/map.yaml", "TUW warehouse032 (40 m, 1.0-1.3 m corridors)",
+         Vehicle.rectangle(0.5, 0.35, 0.1, 0.4, name="mini"), "vehicle 0.5 x 0.35 m, R 0.4 m"),
+        ("lgsvl_warehouse/warehouse.yaml", "LGSVL warehouse (56 x 63 m, 1.45-1.7 m aisles)",
+         Vehicle.rectangle(0.9, 0.6, 0.2, 0.7, name="small"), "vehicle 0.9 x 0.6 m, R 0.7 m"),
+    ]
+    for rel, name, vehicle, note in specs:
+        path = maps_dir / rel
+        if not path.exists():
+            continue
+        grid = load_ros_map(path)
+        checker = CollisionChecker(grid, vehicle)
+        planner = HybridAStar(checker, SearchParams())
+        pairs = _random_free_pairs(checker, planner, count, seed=5, span=(20.0, 45.0))
+        sets.append(QuerySet(name, grid, vehicle, pairs, note + ", unknown cells = obstacles"))
+    return sets
+
+
+def run_set(qs: QuerySet, params: SearchParams) -> dict:
+    """Plan every query of a set; return timing and metric summaries."""
+    checker = CollisionChecker(qs.grid, qs.vehicle)
+    planner = HybridAStar(checker, params)
+    planner.plan(*qs.queries[0])  # warm-up (JIT from cache, workspace allocation)
+    plan_ms, field_ms, expansions, metrics, failures, invalid = [], [], [], [], [], 0
+    for start, goal in qs.queries:
+        t0 = time.perf_counter()
+        field = planner.heuristic_field(goal)
+        field_ms.append((time.perf_counter() - t0) * 1000)
+        result = planner.plan(start, goal, heuristic=field)
+        plan_ms.append(result.time_s * 1000)
+        expansions.append(result.expansions)
+        if result.ok:
+            if validate_path(result.path, checker, params.path_spacing):
+                invalid += 1
+            metrics.append(path_metrics(result.path.poses, checker))
+        else:
+            failures.append(result.status.value)
+    ok = len(metrics)
+
+    def med(values):
+        return float(np.median(values)) if len(values) else math.nan
+
+    return {
+        "name": qs.name, "note": qs.note, "queries": len(qs.queries), "ok": ok, "invalid": invalid,
+        "failures": failures,
+        "plan_p50": med(plan_ms), "plan_p95": float(np.percentile(plan_ms, 95)),
+        "plan_max": float(np.max(plan_ms)), "field_p50": med(field_ms),
+        "exp_p50": med(expansions), "exp_p95": float(np.percentile(expansions, 95)),
+        "length_p50": med([m.length for m in metrics]),
+        "length_min": min((m.length for m in metrics), default=math.nan),
+        "length_max": max((m.length for m in metrics), default=math.nan),
+        "cusps_p50": med([m.cusps for m in metrics]),
+        "kmax": max((m.max_curvature for m in metrics), default=math.nan),
+        "kappa_limit": qs.vehicle.max_curvature,
+        "heading_p50": med([m.heading_change for m in metrics]),
+        "clearance_p50": med([m.min_clearance for m in metrics]),
+    }
+
+
+_PROBE = r"""
+import json, resource, sys, time, math
+t0 = time.perf_counter()
+import numpy as np
+from corridor.core.collision import CollisionChecker
+from corridor.core.generated_maps import maze_grid, maze_cell_centre
+from corridor.core.hybrid_astar import HybridAStar, SearchParams
+from corridor.core.vehicle import Vehicle
+t_import = time.perf_counter() - t0
+grid = maze_grid(80.0, 50.0, corridor_m=2.5, resolution=0.05, seed=3)   # 1600 x 1000 cells
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+t1 = time.perf_counter()
+checker = CollisionChecker(grid, Vehicle.rectangle(1.2, 0.8, 0.3, 1.0))
+planner = HybridAStar(checker, SearchParams(angle_quantization_bins=72))
+result = planner.plan((*maze_cell_centre(0, 0), 0.0), (*maze_cell_centre(4, 3), 0.0))
+t_first = time.perf_counter() - t1
+result = planner.plan((*maze_cell_centre(0, 0), 0.0), (*maze_cell_centre(20, 12), math.pi))
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({"import_s": t_import, "first_call_s": t_first, "rss_before_mb": base / 1024,
+                  "rss_peak_mb": peak / 1024, "status": result.status.value, "expansions": result.expansions,
+                  "grid": list(grid.occupied.shape)}))
+"""
+
+
+def probe_startup_and_memory() -> dict:
+    """First-call time (warm numba cache) and peak RSS of one planner, in a fresh process."""
+    out = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True, timeout=600, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def render(results: list[dict], probe: dict, params: SearchParams) -> str:
+    """The markdown section for docs/benchmarks.md."""
+    lines = [
+        "## `corridor bench core` (Hybrid A*)",
+        "",
+        f"Machine: {machine_description()}. Run {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
+        "one planner thread, after JIT warm-up.",
+        f"Parameters: lattice {params.lattice_resolution} m, {params.angle_quantization_bins} heading bins, "
+        f"heuristic_weight {params.heuristic_weight}, reverse_penalty {params.reverse_penalty}, "
+        f"cusp_penalty {params.cusp_penalty}, cost_penalty {params.cost_penalty}.",
+        "`plan` = search time given the goal's 2D field (the service keeps one per station); "
+        "`field` = computing that field once per goal.",
+        "",
+        "| set | vehicle | ok | plan p50 ms | plan p95 ms | field p50 ms | expansions p50 / p95 | "
+        "length p50 (min-max) m | cusps p50 | max curvature (limit) | heading change p50 rad | "
+        "clearance p50 m |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        lines.append(
+            f"| {r['name']} | {r['note']} | {r['ok']}/{r['queries']}"
+            f"{' (' + str(r['invalid']) + ' invalid)' if r['invalid'] else ''} | {r['plan_p50']:.1f} | "
+            f"{r['plan_p95']:.1f} | {r['field_p50']:.1f} | {r['exp_p50']:.0f} / {r['exp_p95']:.0f} | "
+            f"{r['length_p50']:.1f} ({r['length_min']:.1f}-{r['length_max']:.1f}) | {r['cusps_p50']:.0f} | "
+            f"{r['kmax']:.3f} ({r['kappa_limit']:.3f}) | {r['heading_p50']:.2f} | {r['clearance_p50']:.2f} |"
+        )
+    failures = {r["name"]: r["failures"] for r in results if r["failures"]}
+    if failures:
+        lines += ["", "Failures: " + "; ".join(f"{k}: {', '.join(v)}" for k, v in failures.items())]
+    lines += [
+        "",
+        f"Fresh process, warm numba cache: import {probe['import_s']:.2f} s, first plan call (checker, "
+        f"planner, field, search) {probe['first_call_s']:.2f} s.",
+        f"Peak RSS of one planner on a {probe['grid'][1]} x {probe['grid'][0]} grid with 72 heading bins: "
+        f"{probe['rss_peak_mb']:.0f} MB (process total; {probe['rss_before_mb']:.0f} MB before the "
+        f"planner was built), last query {probe['status']} after {probe['expansions']} expansions.",
+    ]
+    return "\n".join(lines)
+
+
+def run_core_bench(args: argparse.Namespace) -> int:
+    """Run the benchmark, print the table, and record it unless ``--no-write``."""
+    count = 8 if args.quick else 30
+    params = SearchParams()
+    maps_dir = Path(args.maps_dir) if args.maps_dir else default_maps_dir()
+    sets = [maze_set(count)] + public_sets(maps_dir, count)
+    results = []
+    for qs in sets:
+        print(f"bench core: {qs.name}: {len(qs.queries)} queries ...", file=sys.stderr, flush=True)
+        results.append(run_set(qs, params))
+    probe = probe_startup_and_memory()
+    markdown = render(results, probe, params)
+    print(markdown)
+    if not args.no_write:
+        path = write_section("core", markdown)
+        print(f"written to {path}", file=sys.stderr)
+    return 0 if all(r["invalid"] == 0 for r in results) else 1
