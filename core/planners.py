@@ -18,7 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from .collision import CollisionChecker
-from .errors import CorridorError, InputError, require_finite
+from .errors import CorridorError, InputError, UnknownStationError, require_finite
 from .hybrid_astar import HybridAStar, PlanStatus, SearchResult
 from .path import Path, PathPart, concat_paths, validate_path, wrap_angle
 from .plant import Plant, Station, VehicleProfile
@@ -96,19 +96,27 @@ class Endpoint:
         return f"station {self.station.id}" if self.station else "pose"
 
 
+def _station(plant: Plant, value: Any, role: str) -> Station:
+    try:
+        return plant.station(value)
+    except UnknownStationError as exc:
+        raise UnknownStationError(role, value, exc.message) from None
+
+
 def resolve_endpoint(plant: Plant, value: Any, role: str) -> Endpoint:
     """A station id (int or str), a StationRef-like object (``.id``), a pose ``(x, y, theta)``,
     a Pose-like object (``.x .y .theta``) or a dict of either."""
     if isinstance(value, dict):
         if "id" in value:
-            return Endpoint(plant.station(value["id"]).pose, plant.station(value["id"]))
+            st = _station(plant, value["id"], role)
+            return Endpoint(st.pose, st)
         value = (value.get("x"), value.get("y"), value.get("theta", 0.0))
     elif hasattr(value, "x") and hasattr(value, "y"):
         value = (value.x, value.y, getattr(value, "theta", 0.0))
     elif hasattr(value, "id") and not isinstance(value, int | str):
         value = value.id
     if isinstance(value, int | str) and not isinstance(value, bool):
-        st = plant.station(value)
+        st = _station(plant, value, role)
         return Endpoint(st.pose, st)
     try:
         items = list(value)

@@ -1,0 +1,142 @@
+"""``corridor plan / plant show / validate / compare``: outputs, exit codes, messages."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import msgspec
+import pytest
+import yaml
+from corridor.schemas.wire import PlanReply
+from corridor.service.cli import main
+from test_plant_support import small_plant_file
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory) -> Path:
+    return small_plant_file(tmp_path_factory.mktemp("cli"))
+
+
+def test_plan_13_to_19_plots_a_png(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "out.png"
+    assert main(["plan", "--from", "13", "--to", "19", "--plot", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "roadmap on plant default" in text and "corridor" in text and "entry" in text
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 50_000
+
+
+def test_plan_json_is_a_plan_reply(small: Path, capsys) -> None:
+    assert main(["plan", "--plant", str(small), "--from", "1", "--to", "2", "--algorithm", "waypoint", "--json"]) == 0
+    reply = msgspec.json.decode(capsys.readouterr().out, type=PlanReply)
+    assert reply.status == "ok" and reply.algorithm == "waypoint" and reply.plant == "small"
+    assert reply.plant_version and reply.vehicle == "forklift" and reply.error is None
+    assert [p.kind for p in reply.parts][0] == "exit" and reply.parts[-1].kind == "entry"
+    assert reply.parts[-1].end == len(reply.path)
+    assert {p.direction for p in reply.path} == {1, -1}
+    assert reply.metrics.length > 10 and reply.metrics.max_curvature <= 1 / 1.6 * 1.05
+    assert reply.timing.legs and "hybrid_astar" in reply.timing.phases
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "needle"),
+    [
+        (["--from", "1", "--to", "42"], "unknown_station", "goal='42'"),
+        (["--from", "1", "--to", "2", "--vehicle", "truck"], "unknown_vehicle", "truck"),
+        (["--from", "13.0,7.0,0", "--to", "2"], "in_collision", "start"),
+        (["--from=-3,1,0", "--to", "2"], "out_of_map", "start"),
+        (["--from", "1,2,x", "--to", "2"], "bad_request", "from"),
+    ],
+)
+def test_plan_bad_input_exits_2_with_one_line(small: Path, capsys, args, code, needle) -> None:
+    rc = main(["plan", "--plant", str(small), *args])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.startswith(f"error: {code}: ") and needle in err
+    assert "Traceback" not in err and err.count("\n") == 1
+
+
+def test_unknown_station_lists_the_known_ones(small: Path, capsys) -> None:
+    assert main(["plan", "--plant", str(small), "--from", "1", "--to", "42"]) == 2
+    assert "known: 1, 2, 3" in capsys.readouterr().err
+
+
+def test_bare_map_plans_with_hybrid_astar_only(small: Path, capsys) -> None:
+    bare = small.parent / "small_map.yaml"
+    fp = "[[-0.4,-0.5],[1.4,-0.5],[1.4,0.5],[-0.4,0.5]]"
+    args = ["plan", "--plant", str(bare), "--footprint", fp, "--turning-radius", "1.6",
+            "--from", "5,5,0", "--to", "22,7,3.14159"]
+    assert main([*args, "--algorithm", "hybrid_astar", "--json"]) == 0
+    reply = msgspec.json.decode(capsys.readouterr().out, type=PlanReply)
+    assert reply.status == "ok" and reply.parts[0].kind == "hybrid_astar"
+    assert main([*args, "--algorithm", "roadmap"]) == 2
+    assert "needs a plant with zones" in capsys.readouterr().err
+    assert main(["plan", "--plant", str(bare), "--from", "5,5,0", "--to", "22,7,0"]) == 2
+    assert "--footprint" in capsys.readouterr().err
+
+
+def test_no_path_exits_1_naming_the_leg(small: Path, capsys) -> None:
+    obstacles = json.dumps([{"type": "circle", "x": 13.0, "y": 4.0, "radius": 0.3},
+                            {"type": "circle", "x": 13.0, "y": 10.0, "radius": 0.3}])
+    rc = main(["plan", "--plant", str(small), "--from", "1", "--to", "2", "--obstacles", obstacles, "--json"])
+    captured = capsys.readouterr()
+    assert rc == 1
+    reply = msgspec.json.decode(captured.out, type=PlanReply)
+    assert reply.status == "error" and reply.error.code in ("no_path", "timeout") and reply.path == []
+    assert captured.err.startswith("error: ")
+
+
+def test_malformed_plant_file_names_the_element(tmp_path: Path) -> None:
+    path = small_plant_file(tmp_path)
+    doc = yaml.safe_load(path.read_text())
+    doc["zones"][0]["rect"] = [1, 2, "three", 4]
+    path.write_text(yaml.safe_dump(doc))
+    proc = subprocess.run([sys.executable, "-m", "corridor.service.cli", "plan", "--plant", str(path), "--from", "1",
+                           "--to", "2"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "zones[0](id=A).rect" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_validate_reports_every_problem(tmp_path: Path, capsys) -> None:
+    good = small_plant_file(tmp_path / "good")
+    assert main(["validate", str(good)]) == 0
+    assert "valid (4 zones" in capsys.readouterr().out
+
+    def mutate(p: dict) -> None:
+        p["stations"][0]["node"] = 555
+        p["connections"].append({"zones": ["A", "nowhere"]})
+
+    bad = small_plant_file(tmp_path / "bad", mutate)
+    assert main(["validate", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "station 1: unknown node 555" in err and "unknown zone 'nowhere'" in err
+
+
+def test_plant_show_json_resolves_everything(small: Path, capsys) -> None:
+    assert main(["plant", "show", str(small), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert Path(doc["map"]["yaml"]).is_absolute() and Path(doc["map"]["yaml"]).exists()
+    assert doc["map"]["resolution"] == 0.05 and doc["map"]["origin"] == [0.0, 0.0, 0.0]
+    v = doc["vehicles"][0]
+    assert v["min_turning_radius"] == 1.6 and len(v["footprint"]) == 4
+    assert {s["id"] for s in doc["stations"]} == {"1", "2", "3"}
+    st = next(s for s in doc["stations"] if s["id"] == "2")
+    assert st["pose"][:2] == [23.0, 10.8] and st["zone"] == "B" and st["entry"] == ["entry2"]
+    assert {s["direction"] for s in doc["segments"]} == {"forward", "reverse"}
+    assert len(doc["zones"]) == 4 and doc["corridor_chains"]
+
+
+def test_compare_quick_prints_table_and_csv(small: Path, tmp_path: Path, capsys) -> None:
+    csv_path = tmp_path / "rows.csv"
+    rc = main(["compare", "--plant", str(small), "--limit", "3", "--no-write", "--csv", str(csv_path)])
+    captured = capsys.readouterr()
+    assert rc == 0
+    assert "| roadmap | 3/3 (100%)" in captured.out and "| waypoint |" in captured.out
+    assert "| hybrid_astar |" in captured.out
+    assert "algorithm,queries,success" in captured.out
+    assert "9/9" in captured.err  # the progress bar: 3 pairs x 3 algorithms
+    rows = csv_path.read_text().splitlines()
+    assert rows[0].startswith("start,goal,algorithm,status") and len(rows) == 1 + 3 * 3
