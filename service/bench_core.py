@@ -165,17 +165,23 @@ from corridor.core.generated_maps import maze_grid, maze_cell_centre
 from corridor.core.hybrid_astar import HybridAStar, SearchParams
 from corridor.core.vehicle import Vehicle
 t_import = time.perf_counter() - t0
+def rss_mb():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmRSS"):
+            return int(line.split()[1]) / 1024
 grid = maze_grid(80.0, 50.0, corridor_m=2.5, resolution=0.05, seed=3)   # 1600 x 1000 cells
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+base = rss_mb()
 t1 = time.perf_counter()
 checker = CollisionChecker(grid, Vehicle.rectangle(1.2, 0.8, 0.3, 1.0))
 planner = HybridAStar(checker, SearchParams(angle_quantization_bins=72))
 result = planner.plan((*maze_cell_centre(0, 0), 0.0), (*maze_cell_centre(4, 3), 0.0))
 t_first = time.perf_counter() - t1
 result = planner.plan((*maze_cell_centre(0, 0), 0.0), (*maze_cell_centre(20, 12), math.pi))
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({"import_s": t_import, "first_call_s": t_first, "rss_before_mb": base / 1024,
-                  "rss_peak_mb": peak / 1024, "status": result.status.value, "expansions": result.expansions,
+after = rss_mb()
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+print(json.dumps({"import_s": t_import, "first_call_s": t_first, "rss_before_mb": base,
+                  "rss_after_mb": after, "rss_peak_mb": peak, "status": result.status.value,
+                  "expansions": result.expansions,
                   "grid": list(grid.occupied.shape)}))
 """
 
@@ -219,9 +225,11 @@ def render(results: list[dict], probe: dict, params: SearchParams) -> str:
         "",
         f"Fresh process, warm numba cache: import {probe['import_s']:.2f} s, first plan call (checker, "
         f"planner, field, search) {probe['first_call_s']:.2f} s.",
-        f"Peak RSS of one planner on a {probe['grid'][1]} x {probe['grid'][0]} grid with 72 heading bins: "
-        f"{probe['rss_peak_mb']:.0f} MB (process total; {probe['rss_before_mb']:.0f} MB before the "
-        f"planner was built), last query {probe['status']} after {probe['expansions']} expansions.",
+        f"Memory of one planner on a {probe['grid'][1]} x {probe['grid'][0]} grid with 72 heading bins "
+        f"(checker tables, lattice, goal field, workspace, two searches): resident set "
+        f"{probe['rss_after_mb'] - probe['rss_before_mb']:.0f} MB above the {probe['rss_before_mb']:.0f} MB "
+        f"of the process before it (Python, numba, LLVM); process peak {probe['rss_peak_mb']:.0f} MB. Last "
+        f"query {probe['status']} after {probe['expansions']} expansions.",
     ]
     return "\n".join(lines)
 
