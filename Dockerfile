@@ -45,23 +45,42 @@ RUN set -eu; \
 # ---- runtime: the venv, a non-root user, a warm numba cache ------------------------------------
 FROM ${BASE} AS runtime
 ARG UID=10001
-# Numba's on-disk cache, filled at build time by the warm-up below and readable by the user.
+# LLVM CPU model the numba kernels are compiled for. "generic" (x86-64 baseline) makes the cache
+# built here valid on any x86-64 host, so a container is ready in seconds wherever it runs. A CPU
+# name (e.g. znver3, skylake-avx512) tunes the kernels for that model; another model then compiles
+# again at its first start.
+ARG NUMBA_CPU_NAME=generic
 ENV PATH=/opt/corridor/bin:$PATH \
     NUMBA_CACHE_DIR=/opt/corridor/numba-cache \
+    NUMBA_CPU_NAME=${NUMBA_CPU_NAME} \
     PYTHONUNBUFFERED=1 \
-    PYTHONDONTWRITEBYTECODE=1
+    PYTHONDONTWRITEBYTECODE=1 \
+    CORRIDOR_LISTEN=tcp/[::]:7447
 RUN groupadd --system --gid "$UID" corridor \
  && useradd --system --uid "$UID" --gid corridor --home-dir /var/lib/corridor --create-home \
         --shell /usr/sbin/nologin corridor
 COPY --from=build /opt/corridor /opt/corridor
+# Warm-up: compile every numba kernel into NUMBA_CACHE_DIR and byte-compile the sources. The cache
+# stays writable by the service user (a host with another CPU model adds its entries there).
 RUN set -eu; \
     mkdir -p "$NUMBA_CACHE_DIR"; \
-    corridor --help >/dev/null; \
+    corridor plan --from 13 --to 19 >/dev/null; \
     python3 -m compileall -q /opt/corridor >/dev/null; \
     chown -R corridor:corridor "$NUMBA_CACHE_DIR"
 USER corridor
 WORKDIR /var/lib/corridor
 EXPOSE 7447/tcp
+# Healthy while the service answers its health key: `corridor health` on the loopback equivalent
+# of the first CORRIDOR_LISTEN endpoint (or CORRIDOR_HEALTH_CONNECT when set).
+HEALTHCHECK --interval=15s --timeout=10s --start-period=60s --retries=3 \
+    CMD ep="${CORRIDOR_HEALTH_CONNECT:-}"; \
+        if [ -z "$ep" ]; then \
+            l="${CORRIDOR_LISTEN%%,*}"; l="${l#[}"; l="${l#\"}"; l="${l%]}"; l="${l%\"}"; l="${l%%#*}"; \
+            h="${l#*/}"; h="${h%:*}"; \
+            case "$h" in "[::]"|0.0.0.0|"") h=127.0.0.1 ;; esac; \
+            ep="${l%%/*}/$h:${l##*:}"; \
+        fi; \
+        exec corridor health --connect "$ep" --no-multicast --timeout 5
 STOPSIGNAL SIGTERM
-ENTRYPOINT ["corridor"]
-CMD ["--help"]
+ENTRYPOINT ["corridor", "serve"]
+CMD []

@@ -1,0 +1,59 @@
+# EXAMPLE deployment: one Zenoh router (the official eclipse/zenoh image) and two corridor
+# planner instances that connect to it as peers. A fleet manager connects to the router.
+#
+# This file is an example for a normal Docker host; it is not run by CI (the project's machines
+# have no Docker engine - scripts/container-smoke builds and runs the image itself there).
+# See docs/container.md.
+#
+#   docker compose up --build -d
+#   corridor request --connect tcp/127.0.0.1:7447 --from 13 --to 19    # via the router
+#   docker compose logs -f planner-a
+#   docker compose down       # SIGTERM: each planner drains its in-flight requests, then exits
+#
+# Use the same Zenoh version for the router as the eclipse-zenoh Python package in the image.
+
+x-planner: &planner
+  build: .
+  image: corridor:latest
+  restart: unless-stopped
+  depends_on:
+    - zenoh-router
+  # The service drains for up to CORRIDOR_DRAIN_TIMEOUT (10 s) after SIGTERM.
+  stop_grace_period: 20s
+  # To serve your own plant, mount the folder with the plant file and its map, and name it:
+  # volumes:
+  #   - ./plants:/plants:ro
+  # and add CORRIDOR_PLANTS: /plants/line1.yaml to the environment. A Zenoh JSON5 file
+  # (TLS, access control, ...) mounts the same way, named by CORRIDOR_ZENOH_CONFIG.
+
+x-planner-env: &planner-env
+  CORRIDOR_MODE: peer
+  CORRIDOR_CONNECT: tcp/zenoh-router:7447
+  CORRIDOR_LISTEN: tcp/[::]:7447
+  # Docker bridge networks do not carry multicast: everyone names the router instead.
+  CORRIDOR_MULTICAST_SCOUTING: "false"
+  CORRIDOR_LOG_LEVEL: info
+
+services:
+  zenoh-router:
+    image: eclipse/zenoh:${ZENOH_VERSION:-1.10.2}
+    restart: unless-stopped
+    command: ["--config", "/etc/zenoh/router.json5"]
+    volumes:
+      - ./scripts/zenoh-router.json5:/etc/zenoh/router.json5:ro
+    ports:
+      - "7447:7447/tcp"
+    environment:
+      RUST_LOG: info
+
+  planner-a:
+    <<: *planner
+    environment:
+      <<: *planner-env
+      CORRIDOR_INSTANCE_ID: planner-a
+
+  planner-b:
+    <<: *planner
+    environment:
+      <<: *planner-env
+      CORRIDOR_INSTANCE_ID: planner-b
