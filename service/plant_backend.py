@@ -221,6 +221,22 @@ class PlantBackend:
         self.prepared = stop is None or not stop.is_set()
         return time.perf_counter() - began
 
+    def warm_kernels(self) -> float:
+        """Plan one station pair so every numba kernel is compiled or loaded from the cache before
+        the first request (a cold numba cache compiles here, not inside a request's deadline).
+        Returns the seconds taken."""
+        began = time.perf_counter()
+        ids = self.station_ids()
+        if len(ids) >= 2:
+            from corridor.core.planners import plan_route
+
+            algorithm = "roadmap" if getattr(self.plant, "has_zones", True) else "hybrid_astar"
+            try:
+                plan_route(self.plant, ids[0], ids[1], algorithm)
+            except Exception:  # noqa: BLE001 - a warm-up failure must not stop the service
+                log.warning("kernel warm-up plan %s -> %s failed", ids[0], ids[1], exc_info=True)
+        return time.perf_counter() - began
+
     def reloaded(self) -> PlantBackend:
         """Load this plant's file again (the same backend if it has no file)."""
         if not self.source:

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import msgspec
+
 from corridor.schemas.wire import (
     CacheStats,
     ErrorInfo,
@@ -129,9 +130,7 @@ class PlantEndpoint:
             "telemetry": self._on_telemetry,
         }
         for name, handler in handlers.items():
-            self._declared[name] = session.declare_queryable(
-                self.keys[name], _callback(handler), complete=True
-            )
+            self._declared[name] = session.declare_queryable(self.keys[name], _callback(handler), complete=True)
         self._token = session.liveliness().declare_token(self.keys["liveliness"])
 
     def undeclare_plan(self) -> None:
@@ -179,8 +178,7 @@ class PlantEndpoint:
             raise ServiceError(
                 "bad_request",
                 "payload",
-                f"payload of {len(payload)} bytes is over the limit "
-                f"max_payload_bytes={settings.max_payload_bytes}",
+                f"payload of {len(payload)} bytes is over the limit max_payload_bytes={settings.max_payload_bytes}",
             )
         request = decode_plan_request(payload, ctx.fmt) if payload else request_from_parameters(parameters)
         ctx.request = request
@@ -195,9 +193,7 @@ class PlantEndpoint:
         ctx.deadline = ctx.arrived + timeout
         ctx.decode_ms = _ms(time.perf_counter() - ctx.arrived)
         if self.service.state != "serving":
-            raise ServiceError(
-                "overloaded", None, f"instance {self.service.instance_id} is {self.service.state}"
-            )
+            raise ServiceError("overloaded", None, f"instance {self.service.instance_id} is {self.service.state}")
         use_cache = request.use_cache and settings.cache_max_entries > 0
         key = None
         if use_cache:
@@ -261,9 +257,7 @@ class PlantEndpoint:
         entry = self.service.cache.put(key, reply) if key is not None else None
         if entry is None:
             entry = CachedPlan(reply, 0)
-        self._reply_plan(
-            ctx, entry, cache="miss" if key is not None else "off", queue_ms=_ms(waited), plan_ms=plan_ms
-        )
+        self._reply_plan(ctx, entry, cache="miss" if key is not None else "off", queue_ms=_ms(waited), plan_ms=plan_ms)
         self._answer_followers(key, entry, None)
 
     def _expire_job(self, ctx: _Context, key: PlanKey | None, waited: float) -> None:
@@ -278,9 +272,7 @@ class PlantEndpoint:
         self._reply_error(ctx, error, queue_ms=_ms(waited))
         self._answer_followers(key, None, error)
 
-    def _answer_followers(
-        self, key: PlanKey | None, entry: CachedPlan | None, error: ErrorInfo | None
-    ) -> None:
+    def _answer_followers(self, key: PlanKey | None, entry: CachedPlan | None, error: ErrorInfo | None) -> None:
         if key is None:
             return
         for follower in self.service.flights.finish(key):
@@ -317,17 +309,10 @@ class PlantEndpoint:
         timing.encode_ms = _ms(time.perf_counter() - t0)
         timing.total_ms = _ms(time.perf_counter() - ctx.arrived)
         data = encode(shell, ctx.fmt)
-        if not self._send(ctx, data):
-            return
-        self._record(
-            ctx,
-            status="ok",
-            cache=cache,
-            timing=timing,
-            plan_ms=plan_ms,
-            poses=len(entry.reply.path),
-            error_code=None,
+        record = self._record(
+            ctx, status="ok", cache=cache, timing=timing, plan_ms=plan_ms, poses=len(entry.reply.path), error_code=None
         )
+        self._send(ctx, data, record)
 
     def _reply_error(
         self,
@@ -358,18 +343,21 @@ class PlantEndpoint:
         timing.total_ms = _ms(t0 - ctx.arrived)
         data = encode(out, ctx.fmt)
         timing.encode_ms = _ms(time.perf_counter() - t0)
-        if not self._send(ctx, data):
-            return
-        self._record(
+        record = self._record(
             ctx, status="error", cache="miss", timing=timing, plan_ms=plan_ms, poses=0, error_code=error.code
         )
+        self._send(ctx, data, record)
 
-    def _send(self, ctx: _Context, data: bytes) -> bool:
-        """Reply once and finalise the query; False if it was answered already."""
+    def _send(self, ctx: _Context, data: bytes, record: RequestRecord) -> bool:
+        """Reply once (counted in telemetry first), finalise the query, publish the record;
+        False if the query was answered already."""
         with ctx.lock:
             if ctx.done:
                 return False
             ctx.done = True
+        telemetry = self.telemetry
+        assert telemetry is not None
+        telemetry.account(record)
         try:
             ctx.query.reply(self.keys["plan"], data, encoding=zenoh_encoding(ctx.fmt))
         except Exception:  # noqa: BLE001 - the querier may be gone; still account for the reply
@@ -379,6 +367,7 @@ class PlantEndpoint:
                 ctx.query.drop()
             except Exception:  # noqa: BLE001
                 log.debug("query drop failed", exc_info=True)
+        telemetry.publish(record)
         return True
 
     def _record(
@@ -391,35 +380,31 @@ class PlantEndpoint:
         plan_ms: float,
         poses: int,
         error_code: str | None,
-    ) -> None:
-        telemetry = self.telemetry
-        assert telemetry is not None
+    ) -> RequestRecord:
         request = ctx.request
         total_ms = _ms(time.perf_counter() - ctx.arrived)
-        telemetry.finish(
-            RequestRecord(
-                plant=self.backend.id,
-                algorithm=request.algorithm if request is not None else "",
-                status=status,  # type: ignore[arg-type]
-                cache=cache,  # type: ignore[arg-type]
-                total_ms=total_ms,
-                plant_version=self.backend.version,
-                instance=self.service.instance_id,
-                request_id=request.request_id if request is not None else None,
-                vehicle=ctx.vehicle,
-                start=target_text(request.start) if request is not None else "",
-                goal=target_text(request.goal) if request is not None else "",
-                error_code=error_code,
-                queue_ms=timing.queue_ms,
-                decode_ms=timing.decode_ms,
-                encode_ms=timing.encode_ms,
-                plan_ms=plan_ms,
-                phases=timing.phases,
-                legs=timing.legs,
-                poses=poses,
-                format=ctx.fmt,
-                received_at=ctx.received_at,
-            )
+        return RequestRecord(
+            plant=self.backend.id,
+            algorithm=request.algorithm if request is not None else "",
+            status=status,  # type: ignore[arg-type]
+            cache=cache,  # type: ignore[arg-type]
+            total_ms=total_ms,
+            plant_version=self.backend.version,
+            instance=self.service.instance_id,
+            request_id=request.request_id if request is not None else None,
+            vehicle=ctx.vehicle,
+            start=target_text(request.start) if request is not None else "",
+            goal=target_text(request.goal) if request is not None else "",
+            error_code=error_code,
+            queue_ms=timing.queue_ms,
+            decode_ms=timing.decode_ms,
+            encode_ms=timing.encode_ms,
+            plan_ms=plan_ms,
+            phases=timing.phases,
+            legs=timing.legs,
+            poses=poses,
+            format=ctx.fmt,
+            received_at=ctx.received_at,
         )
 
     # -- the other queryables ----------------------------------------------------------------
@@ -445,9 +430,7 @@ class PlantEndpoint:
             if data is None:
                 message: StationsReply | PlantSummary
                 try:
-                    message = (
-                        self.backend.stations_reply() if name == "stations" else self.backend.summary_reply()
-                    )
+                    message = self.backend.stations_reply() if name == "stations" else self.backend.summary_reply()
                 except Exception as exc:  # noqa: BLE001
                     log.exception("building the %s reply failed", name)
                     kind = StationsReply if name == "stations" else PlantSummary
@@ -575,6 +558,10 @@ class PlanService:
             for backend in backends:
                 endpoint = PlantEndpoint(self, backend)
                 self.endpoints[backend.id] = endpoint
+            if self.settings.warm_kernels:
+                for endpoint in self.endpoints.values():
+                    seconds = endpoint.backend.warm_kernels()
+                    log.info("plant %s: numba kernels warm in %.2f s", endpoint.backend.id, seconds)
             if self.settings.prepare == "before_ready" or self.settings.warm_up:
                 for endpoint in self.endpoints.values():
                     self._prepare(endpoint.backend, self.pool.workers)
@@ -599,9 +586,7 @@ class PlanService:
     def _prepare(self, backend: PlantBackend, threads: int) -> None:
         seconds = backend.prepare(threads, stop=self._closed)
         if backend.prepared:
-            log.info(
-                "plant %s prepared (heuristic fields) in %.2f s on %d thread(s)", backend.id, seconds, threads
-            )
+            log.info("plant %s prepared (heuristic fields) in %.2f s on %d thread(s)", backend.id, seconds, threads)
 
     def warm_up(self, endpoint: PlantEndpoint) -> tuple[int, int]:
         """Plan every ordered station pair of ``endpoint``'s plant into the caches."""
@@ -641,9 +626,7 @@ class PlanService:
                 + " ".join(keys[name] for name in QUERYABLES)
                 + f" records {keys['records']} liveliness {keys['liveliness']}"
             )
-        parts.append(
-            f"workers {self.pool.workers}, queue {self.pool.queue_size}, prepare {self.settings.prepare}"
-        )
+        parts.append(f"workers {self.pool.workers}, queue {self.pool.queue_size}, prepare {self.settings.prepare}")
         return "; ".join(parts)
 
     def reload(self, plant_id: str | None = None) -> list[str]:

@@ -54,6 +54,7 @@ class ServiceSettings(BaseModel):
         description="heuristic fields of every fixed goal: before 'ready' (on all workers), on one "
         "background thread after 'ready', or only on demand",
     )
+    warm_kernels: bool = Field(True, description="plan one station pair before 'ready' (numba JIT / cache load)")
     warm_up: bool = Field(False, description="plan every ordered station pair into the cache before 'ready'")
     publish_records: bool = Field(True, description="publish one RequestRecord per plan request")
     drain_timeout: float = Field(10.0, ge=0, description="seconds to finish in-flight requests on shutdown")

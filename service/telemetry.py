@@ -162,6 +162,12 @@ class Telemetry:
 
     def finish(self, record: RequestRecord) -> None:
         """Count the reply of a plan request and queue its record for publishing."""
+        self.account(record)
+        self.publish(record)
+
+    def account(self, record: RequestRecord) -> None:
+        """Count the reply of a plan request (call before sending it, so a client that asks for
+        telemetry right after its reply sees the reply counted)."""
         with self._lock:
             self._replies += 1
             name = record.algorithm or "unknown"
@@ -169,6 +175,9 @@ class Telemetry:
             if aggregate is None:
                 aggregate = self._algorithms[name] = _AlgorithmAggregate()
             aggregate.add(record)
+
+    def publish(self, record: RequestRecord) -> None:
+        """Queue ``record`` for the publisher thread (dropped and counted when the queue is full)."""
         if self._thread is not None:
             try:
                 self._queue.put_nowait(encode(record, "msgpack"))

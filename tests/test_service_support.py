@@ -1,0 +1,80 @@
+"""Shared helpers of the service tests (imported by test_service*.py, test_client*.py,
+test_zenoh_cli.py): the default plant loaded once per test run, free loopback ports, and an
+in-process PlanService on an explicit tcp/127.0.0.1 endpoint with multicast scouting off."""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from typing import Any
+
+from corridor.service.plant_backend import PlantBackend, load_backend
+from corridor.service.server import PlanService
+from corridor.service.settings import ServiceSettings
+
+SERVICE_THREAD_PREFIXES = ("planner-", "telemetry-", "prepare")
+
+
+@functools.lru_cache(maxsize=1)
+def default_backend() -> PlantBackend:
+    """The embedded default plant, loaded once for every test, its numba kernels compiled (or
+    loaded from the cache) by one plan outside any deadline; heuristic fields fill lazily."""
+    backend = load_backend(None)
+    backend.warm_kernels()
+    return backend
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on right now."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def service_threads() -> list[str]:
+    """Names of live threads the service starts."""
+    return [t.name for t in threading.enumerate() if t.name.startswith(SERVICE_THREAD_PREFIXES)]
+
+
+@contextlib.contextmanager
+def running_service(backends: list[PlantBackend] | None = None, **settings: Any) -> Iterator[tuple[PlanService, str]]:
+    """A started PlanService listening on a fresh loopback port; closed (threads joined) on exit."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    values: dict[str, Any] = {
+        "listen": [endpoint],
+        "multicast_scouting": False,
+        "prepare": "lazy",
+        "warm_kernels": False,
+        "workers": 2,
+    }
+    values.update(settings)
+    chosen = backends if backends is not None else [default_backend()]
+    before = set(threading.enumerate())
+    service = PlanService(ServiceSettings(**values), chosen)
+    service.start()
+    try:
+        yield service, endpoint
+    finally:
+        service.close()
+        deadline = time.monotonic() + 5.0
+        while own_threads(before) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert not own_threads(before), f"service threads left running: {own_threads(before)}"
+
+
+def own_threads(before: set[threading.Thread]) -> list[str]:
+    """Service threads started since ``before`` that are still alive."""
+    return [
+        t.name for t in threading.enumerate() if t not in before and t.name.startswith(SERVICE_THREAD_PREFIXES)
+    ]
+
+
+def client_for(endpoint: str, plant: str = "default", **kwargs: Any) -> Any:
+    """A PlannerClient in client mode connected to ``endpoint`` only."""
+    from corridor.clients.client import PlannerClient
+
+    return PlannerClient(plant, connect=endpoint, mode="client", multicast_scouting=False, **kwargs)
