@@ -64,9 +64,7 @@ class Bezier:
     def __post_init__(self) -> None:
         pts = np.asarray(self.control_points, dtype=np.float64)
         if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
-            raise InputError(
-                "control_points", self.control_points, "need at least 2 points [x, y] (degree >= 1)"
-            )
+            raise InputError("control_points", self.control_points, "need at least 2 points [x, y] (degree >= 1)")
         if not np.all(np.isfinite(pts)):
             raise InputError("control_points", self.control_points, "must be finite numbers")
         if self.direction not in (1, -1):

@@ -195,7 +195,7 @@ class _Context:
 
 
 @dataclass
-class _LegFailure(Exception):
+class _LegFailedError(Exception):
     label: str
     result: SearchResult
     index: int
@@ -206,7 +206,7 @@ def _same_pose(a: Sequence[float], b: Sequence[float]) -> bool:
 
 
 def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, index: int) -> Path:
-    """One Hybrid A* leg (or its cached result); raises _LegFailure."""
+    """One Hybrid A* leg (or its cached result); raises _LegFailedError."""
     if _same_pose(start, goal):
         return Path(np.array([[start[0], start[1], start[2], 1.0]]), [PathPart("hybrid_astar", 0, 1, label)])
     key = ("leg", ctx.plant.version, ctx.profile.name, tuple(start), tuple(goal), float(tol), ctx.digest)
@@ -230,7 +230,7 @@ def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, ind
     status = result.status.value if isinstance(result.status, PlanStatus) else str(result.status)
     ctx.legs.append(LegRecord(label, elapsed * 1000.0, 0 if cached else result.expansions, status, cached))
     if not result.ok or result.path is None:
-        raise _LegFailure(label, result, index)
+        raise _LegFailedError(label, result, index)
     poses = result.path.poses.copy()
     return Path(poses, [PathPart("hybrid_astar", 0, len(poses), label)])
 
@@ -303,8 +303,10 @@ def plan_route(
     checker.check_pose("goal", g.pose)
     if algorithm != "hybrid_astar" and not plant.has_zones:
         raise InputError(
-            "algorithm", algorithm, "needs a plant with zones and corridor segments; this plant is a bare map: "
-            "use --algorithm hybrid_astar (or give a plant file)"
+            "algorithm",
+            algorithm,
+            "needs a plant with zones and corridor segments; this plant is a bare map: "
+            "use --algorithm hybrid_astar (or give a plant file)",
         )
     phases["resolve"] = (time.perf_counter() - t_start) * 1000.0
     notes: list[str] = []
@@ -314,7 +316,7 @@ def plan_route(
             pieces = [_run_leg(ctx, s.pose, g.pose, 0.0, "start>goal", 0)]
         else:
             pieces = _plan_zoned(ctx, s, g, algorithm, result, notes)
-    except _LegFailure as fail:
+    except _LegFailedError as fail:
         return _failed(result, ctx, fail, t_start)
     except NoPathError as exc:
         result.status, result.error = "no_path", exc
@@ -358,7 +360,7 @@ def _max_step(prof: VehicleProfile) -> float:
     return max(prof.params.path_spacing, 0.05) * 1.5
 
 
-def _failed(result: RouteResult, ctx: _Context, fail: _LegFailure, t_start: float) -> RouteResult:
+def _failed(result: RouteResult, ctx: _Context, fail: _LegFailedError, t_start: float) -> RouteResult:
     res = fail.result
     status = res.status.value if isinstance(res.status, PlanStatus) else str(res.status)
     if status == "timeout":
@@ -392,8 +394,14 @@ def _plan_zoned(ctx: _Context, s: Endpoint, g: Endpoint, algorithm: str, result:
     t0 = time.perf_counter()
     exit_path, detach = find_exit_path(ctx, s, notes)
     entry_path, attach = find_entry_path(ctx, g, notes)
-    start_area = plant.area_of(detach[0], detach[1])
-    goal_area = plant.area_of(attach[0], attach[1])
+    if s.station is not None and exit_path is not None:
+        start_area = s.station.start_area
+    else:
+        start_area = plant.area_of(detach[0], detach[1])
+    if g.station is not None and entry_path is not None:
+        goal_area = g.station.goal_area
+    else:
+        goal_area = plant.area_of(attach[0], attach[1])
     if start_area is None:
         raise InputError("start", s.station.id if s.station else s.pose, f"{s.label}: pose {detach} is in no zone")
     if goal_area is None:
@@ -401,9 +409,11 @@ def _plan_zoned(ctx: _Context, s: Endpoint, g: Endpoint, algorithm: str, result:
     phases["area_lookup"] = (time.perf_counter() - t0) * 1000.0
     banned = _blocked_chains(ctx)
     if banned:
-        notes.append("corridor segments blocked by obstacles: " + ", ".join(f"{c} {a}>{b}" for c, a, b in sorted(banned)))
+        notes.append(
+            "corridor segments blocked by obstacles: " + ", ".join(f"{c} {a}>{b}" for c, a, b in sorted(banned))
+        )
     attempts = 4 if ctx.digest else 1
-    last_failure: _LegFailure | None = None
+    last_failure: _LegFailedError | None = None
     for _ in range(attempts):
         t0 = time.perf_counter()
         route = plant.route(start_area, goal_area, banned)
@@ -412,21 +422,26 @@ def _plan_zoned(ctx: _Context, s: Endpoint, g: Endpoint, algorithm: str, result:
             route = plant.route(start_area, goal_area)
             if route is not None:
                 replace_by_ha = {n for n in route if n in banned}
-                notes.append("no route avoids the blocked corridors; Hybrid A* replaces "
-                             + ", ".join(f"{c} {a}>{b}" for c, a, b in sorted(replace_by_ha)))
+                notes.append(
+                    "no route avoids the blocked corridors; Hybrid A* replaces "
+                    + ", ".join(f"{c} {a}>{b}" for c, a, b in sorted(replace_by_ha))
+                )
         phases["dijkstra"] = phases.get("dijkstra", 0.0) + (time.perf_counter() - t0) * 1000.0
         if route is None:
             if last_failure is not None:
                 raise last_failure
-            raise NoPathError("goal", g.station.id if g.station else g.pose,
-                              f"zone {goal_area} cannot be reached from zone {start_area}")
+            raise NoPathError(
+                "goal",
+                g.station.id if g.station else g.pose,
+                f"zone {goal_area} cannot be reached from zone {start_area}",
+            )
         result.route = _zone_sequence(route)
         try:
             if algorithm == "roadmap":
                 middle = _roadmap_middle(ctx, route, detach, attach, replace_by_ha)
             else:
                 middle = _waypoint_middle(ctx, route, detach, attach, result)
-        except _LegFailure as fail:
+        except _LegFailedError as fail:
             last_failure = fail
             culprit = _culprit_corridor(fail, route)
             if not ctx.digest or culprit is None:
@@ -440,7 +455,7 @@ def _plan_zoned(ctx: _Context, s: Endpoint, g: Endpoint, algorithm: str, result:
     raise last_failure
 
 
-def _culprit_corridor(fail: _LegFailure, route: list[Any]) -> str | None:
+def _culprit_corridor(fail: _LegFailedError, route: list[Any]) -> str | None:
     """The corridor next to a failed leg (the one it enters or leaves), if known."""
     return getattr(fail, "corridors", None)
 
@@ -469,7 +484,7 @@ def _roadmap_middle(ctx: _Context, route: list[Any], detach: Pose, attach: Pose,
 def _leg_or_fail(ctx, start, goal, tol, label, index, corridor) -> Path:
     try:
         return _run_leg(ctx, start, goal, tol, label, index)
-    except _LegFailure as fail:
+    except _LegFailedError as fail:
         if corridor is not None:
             fail.corridors = corridor
         elif "attachment" in label and label.split(">")[0] in {k[0] for k in ctx.plant.chains}:

@@ -25,6 +25,7 @@ from typing import Any
 import networkx as nx
 import numpy as np
 import yaml
+
 from corridor.schemas.plant_file import PlantFile
 
 from .bezier import Bezier
@@ -166,6 +167,8 @@ class Station:
     entry_poses: np.ndarray | None = field(default=None, repr=False)
     exit_poses: np.ndarray | None = field(default=None, repr=False)
     zone: str | None = None
+    start_area: str | None = None  # zone of the detachment pose (even-odd rule)
+    goal_area: str | None = None  # zone of the attachment pose
 
 
 # -- the plant -----------------------------------------------------------------------------------
@@ -244,9 +247,7 @@ class Plant:
         return float(mid[0]), float(mid[1]), op.heading_into(b)
 
     # -- routing ---------------------------------------------------------------------------
-    def route(
-        self, start_area: str, goal_area: str, banned: Iterable[tuple[str, str, str]] = ()
-    ) -> list[Any] | None:
+    def route(self, start_area: str, goal_area: str, banned: Iterable[tuple[str, str, str]] = ()) -> list[Any] | None:
         """Dijkstra from ``start_area`` to ``goal_area`` on the route graph: a list of area ids
         and chain keys ``(corridor, from, to)``, or None when they are not connected. A start or
         goal inside a corridor that has chains enters the graph at that corridor's neighbours."""
@@ -459,8 +460,7 @@ def load_plant(path: str | FsPath | None = None, *, validate: bool = True) -> Pl
         raise PlantError(
             "plant",
             str(plant_path),
-            "is a bare ROS map YAML, not a plant file; use "
-            "plant_from_map() with a footprint and turning radius",
+            "is a bare ROS map YAML, not a plant file; use plant_from_map() with a footprint and turning radius",
         )
     model = parse_plant_model(data, str(plant_path))
     problems = structure_problems(model)
@@ -549,10 +549,7 @@ def _build_roadmap(plant: Plant, model: PlantFile) -> None:
     """Zones, openings, topology, segments, segment graph, chains, stations and route graph."""
     spacing = plant.profile().params.path_spacing
     for z in model.zones:
-        if z.rect is not None:
-            rings = (rect_ring(*z.rect),)
-        else:
-            rings = (np.array(z.polygon, dtype=float),)
+        rings = (rect_ring(*z.rect),) if z.rect is not None else (np.array(z.polygon, dtype=float),)
         rings += tuple(np.array(h, dtype=float) for h in z.holes)
         plant.zones[_sid(z.id)] = Zone(_sid(z.id), z.kind, rings, z.name)
         plant.topology.add_node(_sid(z.id), kind=z.kind)
@@ -666,6 +663,8 @@ def _build_stations(plant: Plant, model: PlantFile) -> None:
             _concat_poses(entry) if entry else None,
             _concat_poses(exit_) if exit_ else None,
             zone,
+            plant.area_of(detachment[0], detachment[1]),
+            plant.area_of(attachment[0], attachment[1]),
         )
 
 
@@ -690,9 +689,7 @@ def _build_chains(plant: Plant) -> None:
             while sub.out_degree(node) > 0:
                 edges = list(sub.out_edges(node, keys=True))
                 if len(edges) > 1:
-                    plant.problems.append(
-                        f"corridor {cid}: segments {[k for _, _, k in edges]} branch at node {node}"
-                    )
+                    plant.problems.append(f"corridor {cid}: segments {[k for _, _, k in edges]} branch at node {node}")
                     ok = False
                     break
                 seg = plant.segments[edges[0][2]]

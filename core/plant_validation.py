@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 
 import networkx as nx
 import numpy as np
+
 from corridor.schemas.plant_file import PlantFile
 
 from .errors import CorridorError, PlantError
@@ -86,12 +87,11 @@ def structure_problems(model: PlantFile) -> list[str]:
                 i, j = hits[0]
                 n = len(pts)
                 out.append(
-                    f"zone {z.id}: {label} is self-intersecting: edge {i} {pts[i].tolist()}-{pts[(i + 1) % n].tolist()} "
-                    f"crosses edge {j} {pts[j].tolist()}-{pts[(j + 1) % n].tolist()}"
+                    f"zone {z.id}: {label} is self-intersecting: edge {i} "
+                    f"{pts[i].tolist()}-{pts[(i + 1) % n].tolist()} crosses edge {j} "
+                    f"{pts[j].tolist()}-{pts[(j + 1) % n].tolist()}"
                 )
-            area = 0.5 * float(
-                np.dot(pts[:, 0], np.roll(pts[:, 1], -1)) - np.dot(pts[:, 1], np.roll(pts[:, 0], -1))
-            )
+            area = 0.5 * float(np.dot(pts[:, 0], np.roll(pts[:, 1], -1)) - np.dot(pts[:, 1], np.roll(pts[:, 0], -1)))
             if abs(area) < 1e-9:
                 out.append(f"zone {z.id}: {label} has zero area")
     return out
@@ -167,9 +167,7 @@ def geometry_problems(plant: Plant) -> tuple[list[str], list[str]]:
                 errors.append(f"station {st.id}: docking pose {_fmt(st.pose)} is outside the map")
                 break
             if not prof.checker.pose_free(*st.pose):
-                errors.append(
-                    f"station {st.id}: vehicle {prof.name} collides at the docking pose {_fmt(st.pose)}"
-                )
+                errors.append(f"station {st.id}: vehicle {prof.name} collides at the docking pose {_fmt(st.pose)}")
         if st.node is not None and st.node in plant.nodes:
             node = plant.nodes[st.node]
             gap = math.hypot(st.pose[0] - node[0], st.pose[1] - node[1])
@@ -183,9 +181,7 @@ def geometry_problems(plant: Plant) -> tuple[list[str], list[str]]:
                 ("exit", st.exit, lambda s: s.start_pose),
             ):
                 if not ids:
-                    warnings.append(
-                        f"station {st.id}: no {label} segment at node {st.node}; Hybrid A* docks directly"
-                    )
+                    warnings.append(f"station {st.id}: no {label} segment at node {st.node}; Hybrid A* docks directly")
                     continue
                 seg = plant.segments[ids[-1] if label == "entry" else ids[0]]
                 diff = abs(_wrap(pick(seg)[2] - st.pose[2]))

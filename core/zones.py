@@ -102,10 +102,7 @@ def self_intersections(ring: np.ndarray) -> list[tuple[int, int]]:
                 shared = a2 if j == i + 1 else a1
                 other_a = a1 if j == i + 1 else a2
                 b_far = pts[(j + 1) % n] if j == i + 1 else pts[j]
-                if (
-                    abs(_orient(other_a, shared, b_far)) <= 1e-12
-                    and np.dot(other_a - shared, b_far - shared) > 0
-                ):
+                if abs(_orient(other_a, shared, b_far)) <= 1e-12 and np.dot(other_a - shared, b_far - shared) > 0:
                     found.append((i, j))
                 continue
             if segments_intersect(a1, a2, pts[j], pts[(j + 1) % n]):

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+
 from corridor.core.grid_map import GridMap, save_ros_map
 
 WIDTH, HEIGHT, RES = 80.0, 50.0, 0.05

@@ -16,9 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 PLANT_FORMAT_VERSION = 1
 
 Point = tuple[float, float]
-Ring = Annotated[
-    list[Point], Field(min_length=3, description="polygon vertices [x, y], not repeated at the end")
-]
+Ring = Annotated[list[Point], Field(min_length=3, description="polygon vertices [x, y], not repeated at the end")]
 Id = Annotated[str | int, Field(description="an identifier; 13 and '13' name the same element")]
 
 
@@ -64,9 +62,7 @@ class Zone(_Model):
     id: Id
     kind: Literal["machine_area", "corridor"]
     name: str = ""
-    rect: tuple[float, float, float, float] | None = Field(
-        default=None, description="[x_min, y_min, x_max, y_max]"
-    )
+    rect: tuple[float, float, float, float] | None = Field(default=None, description="[x_min, y_min, x_max, y_max]")
     polygon: Ring | None = None
     holes: list[Ring] = Field(default_factory=list, description="rings cut out of the zone (even-odd rule)")
 
@@ -130,13 +126,9 @@ class Planning(_Model):
     waypoint_heading_tolerance: float = Field(
         default=0.35, ge=0, le=3.1416, description="rad: goal-heading tolerance at waypoints (Algorithm 2)"
     )
-    join_position_tolerance: float = Field(
-        default=0.02, gt=0, description="m: segment ends vs node positions"
-    )
+    join_position_tolerance: float = Field(default=0.02, gt=0, description="m: segment ends vs node positions")
     join_heading_tolerance: float = Field(default=0.05, gt=0, description="rad: headings at a shared node")
-    curvature_margin: float = Field(
-        default=1.0, gt=0, le=1.0, description="segments need kappa <= margin/R_min"
-    )
+    curvature_margin: float = Field(default=1.0, gt=0, le=1.0, description="segments need kappa <= margin/R_min")
 
 
 class PlantFile(_Model):

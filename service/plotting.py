@@ -28,9 +28,7 @@ def _pyplot():
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        raise InputError(
-            "plot", "matplotlib", "plotting needs matplotlib: pip install 'corridor[plot]'"
-        ) from None
+        raise InputError("plot", "matplotlib", "plotting needs matplotlib: pip install 'corridor[plot]'") from None
     return plt
 
 
@@ -57,46 +55,86 @@ def plot_plant(plant: Any, out: str | FsPath, result: Any = None, *, title: str 
 
     grid = plant.grid
     fig, ax = plt.subplots(figsize=(16, 10.5))
-    extent = (grid.origin_x, grid.origin_x + grid.cols * grid.resolution,
-              grid.origin_y, grid.origin_y + grid.rows * grid.resolution)
-    img = ax.imshow(np.where(grid.occupied != 0, 0.25, 1.0), cmap="gray", vmin=0, vmax=1, origin="lower",
-                    extent=extent, interpolation="nearest", zorder=0)
+    extent = (
+        grid.origin_x,
+        grid.origin_x + grid.cols * grid.resolution,
+        grid.origin_y,
+        grid.origin_y + grid.rows * grid.resolution,
+    )
+    img = ax.imshow(
+        np.where(grid.occupied != 0, 0.25, 1.0),
+        cmap="gray",
+        vmin=0,
+        vmax=1,
+        origin="lower",
+        extent=extent,
+        interpolation="nearest",
+        zorder=0,
+    )
     if grid.origin_yaw:
-        img.set_transform(transforms.Affine2D().rotate_around(grid.origin_x, grid.origin_y, grid.origin_yaw)
-                          + ax.transData)
+        img.set_transform(
+            transforms.Affine2D().rotate_around(grid.origin_x, grid.origin_y, grid.origin_yaw) + ax.transData
+        )
     handles = []
     for zone in plant.zones.values():
         colour = "#2ca02c" if zone.kind == "machine_area" else "#ff69b4"
-        ax.add_patch(PathPatch(_ring_path(list(zone.rings)), facecolor=colour, alpha=0.22 if zone.kind ==
-                               "machine_area" else 0.45, edgecolor=colour, lw=0.8, zorder=1))
+        ax.add_patch(
+            PathPatch(
+                _ring_path(list(zone.rings)),
+                facecolor=colour,
+                alpha=0.22 if zone.kind == "machine_area" else 0.45,
+                edgecolor=colour,
+                lw=0.8,
+                zorder=1,
+            )
+        )
         c = zone.centroid
-        ax.text(c[0], c[1], zone.id, fontsize=9, color="#225522" if zone.kind == "machine_area" else "#aa2266",
-                ha="center", va="center", alpha=0.8, zorder=2)
+        ax.text(
+            c[0],
+            c[1],
+            zone.id,
+            fontsize=9,
+            color="#225522" if zone.kind == "machine_area" else "#aa2266",
+            ha="center",
+            va="center",
+            alpha=0.8,
+            zorder=2,
+        )
     if plant.zones:
         handles += [
-            PathPatch(_ring_path([np.array([[0, 0], [1, 0], [1, 1]])]), facecolor="#2ca02c", alpha=0.3,
-                      label="machine area"),
-            PathPatch(_ring_path([np.array([[0, 0], [1, 0], [1, 1]])]), facecolor="#ff69b4", alpha=0.5,
-                      label="corridor"),
+            PathPatch(
+                _ring_path([np.array([[0, 0], [1, 0], [1, 1]])]), facecolor="#2ca02c", alpha=0.3, label="machine area"
+            ),
+            PathPatch(
+                _ring_path([np.array([[0, 0], [1, 0], [1, 1]])]), facecolor="#ff69b4", alpha=0.5, label="corridor"
+            ),
         ]
     for seg in plant.segments.values():
         colour = "#d62728" if seg.direction > 0 else "#1f3fdf"
         ax.plot(seg.poses[:, 0], seg.poses[:, 1], color=colour, lw=1.0, zorder=3, alpha=0.9)
         mid = seg.poses[len(seg.poses) // 2]
         dx, dy = np.cos(mid[2]) * mid[3], np.sin(mid[2]) * mid[3]
-        ax.annotate("", xy=(mid[0] + 0.35 * dx, mid[1] + 0.35 * dy), xytext=(mid[0], mid[1]),
-                    arrowprops={"arrowstyle": "->", "color": colour, "lw": 0.9}, zorder=3)
+        ax.annotate(
+            "",
+            xy=(mid[0] + 0.35 * dx, mid[1] + 0.35 * dy),
+            xytext=(mid[0], mid[1]),
+            arrowprops={"arrowstyle": "->", "color": colour, "lw": 0.9},
+            zorder=3,
+        )
     if plant.segments:
-        handles += [Line2D([], [], color="#d62728", lw=1.2, label="forward segment"),
-                    Line2D([], [], color="#1f3fdf", lw=1.2, label="reverse segment")]
+        handles += [
+            Line2D([], [], color="#d62728", lw=1.2, label="forward segment"),
+            Line2D([], [], color="#1f3fdf", lw=1.2, label="reverse segment"),
+        ]
     for nid, (x, y) in plant.nodes.items():
         ax.plot(x, y, "o", ms=2.2, color="#333333", zorder=4)
         ax.text(x + 0.15, y + 0.15, str(nid), fontsize=5.5, color="#333333", zorder=4)
     for st in plant.stations.values():
         x, y, th = st.pose
         ax.plot(x, y, "s", ms=5, mfc="none", mec="#000000", zorder=5)
-        ax.text(x, y - 1.0 if np.sin(th) > 0 else y + 0.6, f"S{st.id}", fontsize=8, weight="bold",
-                ha="center", zorder=5)
+        ax.text(
+            x, y - 1.0 if np.sin(th) > 0 else y + 0.6, f"S{st.id}", fontsize=8, weight="bold", ha="center", zorder=5
+        )
     if result is not None and getattr(result, "path", None) is not None:
         poses = result.path.poses
         seen = set()
@@ -105,15 +143,27 @@ def plot_plant(plant: Any, out: str | FsPath, result: Any = None, *, title: str 
             lo, hi = part.start, min(part.end + 1, len(poses))
             seg = poses[lo:hi]
             rev = seg[:, 3] < 0
-            ax.plot(seg[:, 0], seg[:, 1], color=colour, lw=2.6, alpha=0.85, zorder=6,
-                    ls="-" if not rev.all() else (0, (3, 1.5)))
+            ax.plot(
+                seg[:, 0],
+                seg[:, 1],
+                color=colour,
+                lw=2.6,
+                alpha=0.85,
+                zorder=6,
+                ls="-" if not rev.all() else (0, (3, 1.5)),
+            )
             if part.kind not in seen:
                 handles.append(Line2D([], [], color=colour, lw=2.6, label=name))
                 seen.add(part.kind)
         for wp in getattr(result, "waypoints", []) or []:
             ax.plot(wp[0], wp[1], "*", ms=11, color="#ffd700", mec="#000000", zorder=7)
-            ax.annotate("", xy=(wp[0] + 0.9 * np.cos(wp[2]), wp[1] + 0.9 * np.sin(wp[2])), xytext=(wp[0], wp[1]),
-                        arrowprops={"arrowstyle": "->", "color": "#000000", "lw": 1.0}, zorder=7)
+            ax.annotate(
+                "",
+                xy=(wp[0] + 0.9 * np.cos(wp[2]), wp[1] + 0.9 * np.sin(wp[2])),
+                xytext=(wp[0], wp[1]),
+                arrowprops={"arrowstyle": "->", "color": "#000000", "lw": 1.0},
+                zorder=7,
+            )
         if getattr(result, "waypoints", None):
             handles.append(Line2D([], [], marker="*", ls="", ms=11, color="#ffd700", mec="#000000", label="waypoint"))
         start, end = poses[0], poses[-1]
@@ -127,8 +177,14 @@ def plot_plant(plant: Any, out: str | FsPath, result: Any = None, *, title: str 
     if title:
         ax.set_title(title)
     if handles:
-        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.06), ncol=min(len(handles), 8),
-                  fontsize=9, frameon=False)
+        ax.legend(
+            handles=handles,
+            loc="upper center",
+            bbox_to_anchor=(0.5, -0.06),
+            ncol=min(len(handles), 8),
+            fontsize=9,
+            frameon=False,
+        )
     fig.tight_layout()
     out = FsPath(out)
     out.parent.mkdir(parents=True, exist_ok=True)

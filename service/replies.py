@@ -57,8 +57,14 @@ def reply_from_route(result: Any, plant: Any) -> PlanReply:
 
     pid, version = _plant_id(plant)
     legs = [
-        LegTiming(index=i, label=leg.label, time_ms=leg.time_ms, expansions=leg.expansions, status=leg.status,
-                  cached=leg.cached)
+        LegTiming(
+            index=i,
+            label=leg.label,
+            time_ms=leg.time_ms,
+            expansions=leg.expansions,
+            status=leg.status,
+            cached=leg.cached,
+        )
         for i, leg in enumerate(result.legs)
     ]
     timing = Timing(total_ms=float(result.phases.get("total", 0.0)), phases=dict(result.phases), legs=legs)
@@ -69,12 +75,24 @@ def reply_from_route(result: Any, plant: Any) -> PlanReply:
             if err is not None
             else ErrorInfo(code="no_path" if result.status != "timeout" else "timeout", message=result.status)
         )
-        return PlanReply(status="error", algorithm=result.algorithm, plant=pid, plant_version=version,
-                         vehicle=result.vehicle, error=info, timing=timing)
+        return PlanReply(
+            status="error",
+            algorithm=result.algorithm,
+            plant=pid,
+            plant_version=version,
+            vehicle=result.vehicle,
+            error=info,
+            timing=timing,
+        )
     poses = result.path.poses
     m = path_metrics(poses, result.checker)
-    metrics = PathMetrics(length=_finite(m.length), cusps=int(m.cusps), max_curvature=_finite(m.max_curvature),
-                          heading_change=_finite(m.heading_change), min_clearance=_finite(m.min_clearance))
+    metrics = PathMetrics(
+        length=_finite(m.length),
+        cusps=int(m.cusps),
+        max_curvature=_finite(m.max_curvature),
+        heading_change=_finite(m.heading_change),
+        min_clearance=_finite(m.min_clearance),
+    )
     return PlanReply(
         status="ok",
         algorithm=result.algorithm,

@@ -6,10 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from corridor.core.bezier import Bezier, curvature, evaluate
-from corridor.core.errors import InputError
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
+from corridor.core.bezier import Bezier, curvature, evaluate
+from corridor.core.errors import InputError
 
 
 def de_casteljau(ctrl: np.ndarray, t: float) -> np.ndarray:

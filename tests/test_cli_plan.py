@@ -10,9 +10,10 @@ from pathlib import Path
 import msgspec
 import pytest
 import yaml
+from test_plant_support import small_plant_file
+
 from corridor.schemas.wire import PlanReply
 from corridor.service.cli import main
-from test_plant_support import small_plant_file
 
 
 @pytest.fixture(scope="module")
@@ -67,8 +68,19 @@ def test_unknown_station_lists_the_known_ones(small: Path, capsys) -> None:
 def test_bare_map_plans_with_hybrid_astar_only(small: Path, capsys) -> None:
     bare = small.parent / "small_map.yaml"
     fp = "[[-0.4,-0.5],[1.4,-0.5],[1.4,0.5],[-0.4,0.5]]"
-    args = ["plan", "--plant", str(bare), "--footprint", fp, "--turning-radius", "1.6",
-            "--from", "5,5,0", "--to", "22,7,3.14159"]
+    args = [
+        "plan",
+        "--plant",
+        str(bare),
+        "--footprint",
+        fp,
+        "--turning-radius",
+        "1.6",
+        "--from",
+        "5,5,0",
+        "--to",
+        "22,7,3.14159",
+    ]
     assert main([*args, "--algorithm", "hybrid_astar", "--json"]) == 0
     reply = msgspec.json.decode(capsys.readouterr().out, type=PlanReply)
     assert reply.status == "ok" and reply.parts[0].kind == "hybrid_astar"
@@ -79,8 +91,12 @@ def test_bare_map_plans_with_hybrid_astar_only(small: Path, capsys) -> None:
 
 
 def test_no_path_exits_1_naming_the_leg(small: Path, capsys) -> None:
-    obstacles = json.dumps([{"type": "circle", "x": 13.0, "y": 4.0, "radius": 0.3},
-                            {"type": "circle", "x": 13.0, "y": 10.0, "radius": 0.3}])
+    obstacles = json.dumps(
+        [
+            {"type": "circle", "x": 13.0, "y": 4.0, "radius": 0.3},
+            {"type": "circle", "x": 13.0, "y": 10.0, "radius": 0.3},
+        ]
+    )
     rc = main(["plan", "--plant", str(small), "--from", "1", "--to", "2", "--obstacles", obstacles, "--json"])
     captured = capsys.readouterr()
     assert rc == 1
@@ -94,8 +110,12 @@ def test_malformed_plant_file_names_the_element(tmp_path: Path) -> None:
     doc = yaml.safe_load(path.read_text())
     doc["zones"][0]["rect"] = [1, 2, "three", 4]
     path.write_text(yaml.safe_dump(doc))
-    proc = subprocess.run([sys.executable, "-m", "corridor.service.cli", "plan", "--plant", str(path), "--from", "1",
-                           "--to", "2"], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "corridor.service.cli", "plan", "--plant", str(path), "--from", "1", "--to", "2"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert "zones[0](id=A).rect" in proc.stderr and "Traceback" not in proc.stderr
 

@@ -8,11 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_plant_support import small_plant_file
+
 from corridor.core.errors import InCollisionError, InputError, OutOfMapError, UnknownStationError
 from corridor.core.path import validate_path, wrap_angle
 from corridor.core.planners import plan_route
 from corridor.core.plant import load_plant
-from test_plant_support import small_plant_file
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +40,7 @@ def assert_valid(result, plant) -> None:
 
 
 def part_poses(result, kind):
-    return [result.path.poses[p.start:p.end] for p in result.path.parts if p.kind == kind]
+    return [result.path.poses[p.start : p.end] for p in result.path.parts if p.kind == kind]
 
 
 def test_roadmap_pairs_the_corridor_endpoints(plant) -> None:
@@ -59,8 +60,8 @@ def test_roadmap_pairs_the_corridor_endpoints(plant) -> None:
     assert P[-1, :3] == pytest.approx(s2.pose, abs=1e-6)
     assert P[0, :3] == pytest.approx(s1.pose, abs=1e-6)
     # fixed parts are driven as designed: forward in the corridor, reverse into the dock
-    assert np.all(P[corridor.start:corridor.end - 1, 3] == 1)
-    assert np.all(P[entry.start:-1, 3] == -1) and np.all(P[exit_.start:exit_.end - 1, 3] == 1)
+    assert np.all(P[corridor.start : corridor.end - 1, 3] == 1)
+    assert np.all(P[entry.start : -1, 3] == -1) and np.all(P[exit_.start : exit_.end - 1, 3] == 1)
     assert [leg.label for leg in r.legs] == [f"detachment>{chain.corridor}", f"{chain.corridor}>attachment"]
 
 
@@ -131,8 +132,10 @@ def test_blocked_corridor_is_avoided(plant, algorithm) -> None:
 
 @pytest.mark.parametrize("algorithm", ["roadmap", "waypoint"])
 def test_every_corridor_blocked_gives_no_path(plant, algorithm) -> None:
-    obstacles = [{"type": "circle", "x": 13.0, "y": 4.0, "radius": 0.3}, {"type": "polygon",
-                 "points": [[12.8, 9.0], [13.2, 9.0], [13.2, 11.0], [12.8, 11.0]]}]
+    obstacles = [
+        {"type": "circle", "x": 13.0, "y": 4.0, "radius": 0.3},
+        {"type": "polygon", "points": [[12.8, 9.0], [13.2, 9.0], [13.2, 11.0], [12.8, 11.0]]},
+    ]
     r = plan_route(plant, 1, 2, algorithm, obstacles=obstacles)
     assert r.status in ("no_path", "timeout") and r.path is None
     assert r.error is not None and r.error.code in ("no_path", "timeout")

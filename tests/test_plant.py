@@ -13,8 +13,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from corridor.core.plant import default_plant_path, load_plant
 from test_plant_support import small_plant_file
+
+from corridor.core.plant import default_plant_path, load_plant
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -90,9 +91,9 @@ def test_station_entry_and_exit_paths(tmp_path: Path) -> None:
 
 def test_graphs_and_chains(tmp_path: Path) -> None:
     p = load_plant(small_plant_file(tmp_path))
-    assert set(p.topology.edges) == {("A", "C1"), ("A", "C2"), ("C1", "B"), ("C2", "B")} or \
-        {frozenset(e) for e in p.topology.edges} == {frozenset(e) for e in (("A", "C1"), ("A", "C2"),
-                                                                             ("C1", "B"), ("C2", "B"))}
+    assert set(p.topology.edges) == {("A", "C1"), ("A", "C2"), ("C1", "B"), ("C2", "B")} or {
+        frozenset(e) for e in p.topology.edges
+    } == {frozenset(e) for e in (("A", "C1"), ("A", "C2"), ("C1", "B"), ("C2", "B"))}
     assert set(p.chains) == {("C1", "A", "B"), ("C1", "B", "A"), ("C2", "A", "B"), ("C2", "B", "A")}
     chain = p.chains[("C1", "A", "B")]
     assert chain.start_pose[2] == pytest.approx(0.0) and chain.end_pose[0] > chain.start_pose[0]

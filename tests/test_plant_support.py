@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+
 from corridor.core.grid_map import GridMap, save_ros_map
 
 RES = 0.05
@@ -58,8 +59,17 @@ def build(desc: dict) -> tuple[np.ndarray, dict]:
         connections += [{"zones": ["A", cid]}, {"zones": [cid, "B"]}]
         for tag, xs, xe in (("A>B", 8.5, 17.5), ("B>A", 17.5, 8.5)):
             nodes += [{"id": nid, "x": xs, "y": yc}, {"id": nid + 1, "x": xe, "y": yc}]
-            segments.append({"id": f"{cid}:{tag}", "kind": "corridor", "direction": "forward", "from_node": nid,
-                             "to_node": nid + 1, "control_points": [[xs, yc], [xe, yc]], "zone": cid})
+            segments.append(
+                {
+                    "id": f"{cid}:{tag}",
+                    "kind": "corridor",
+                    "direction": "forward",
+                    "from_node": nid,
+                    "to_node": nid + 1,
+                    "control_points": [[xs, yc], [xe, yc]],
+                    "zone": cid,
+                }
+            )
             nid += 2
     for sid, (room, xc, wall, side) in desc["stations"].items():
         x0, y0, x1, y1 = desc["rooms"][room]
@@ -75,12 +85,31 @@ def build(desc: dict) -> tuple[np.ndarray, dict]:
         depart = dock + np.array([-s * (TURN + 0.4), up * (TURN + 0.8)])
         entry = [approach, approach - [s * K * TURN, 0.0], dock + [0.0, up * K * TURN], dock]
         exit_ = [dock, dock + [0.0, up * K * (TURN + 0.8)], depart + [s * K * (TURN + 0.4), 0.0], depart]
-        nodes += [{"id": sid, "x": xc, "y": round(yd, 4)}, {"id": sid + 20, **dict(zip("xy", _pt(approach)))},
-                  {"id": sid + 40, **dict(zip("xy", _pt(depart)))}]
-        segments.append({"id": f"entry{sid}", "kind": "entry", "direction": "reverse", "from_node": sid + 20,
-                         "to_node": sid, "control_points": [_pt(p) for p in entry]})
-        segments.append({"id": f"exit{sid}", "kind": "exit", "direction": "forward", "from_node": sid,
-                         "to_node": sid + 40, "control_points": [_pt(p) for p in exit_]})
+        nodes += [
+            {"id": sid, "x": xc, "y": round(yd, 4)},
+            {"id": sid + 20, **dict(zip("xy", _pt(approach), strict=True))},
+            {"id": sid + 40, **dict(zip("xy", _pt(depart), strict=True))},
+        ]
+        segments.append(
+            {
+                "id": f"entry{sid}",
+                "kind": "entry",
+                "direction": "reverse",
+                "from_node": sid + 20,
+                "to_node": sid,
+                "control_points": [_pt(p) for p in entry],
+            }
+        )
+        segments.append(
+            {
+                "id": f"exit{sid}",
+                "kind": "exit",
+                "direction": "forward",
+                "from_node": sid,
+                "to_node": sid + 40,
+                "control_points": [_pt(p) for p in exit_],
+            }
+        )
         stations.append({"id": sid, "pose": [xc, round(yd, 4), math.pi / 2 * up], "node": sid})
     for extra in desc.get("blocks", []):
         occ[cells(*extra)] = 1
@@ -89,8 +118,14 @@ def build(desc: dict) -> tuple[np.ndarray, dict]:
     plant = {
         "name": "small",
         "map": "small_map.yaml",
-        "vehicles": [{"name": "forklift", "rectangle": {"length": 1.8, "width": 1.0, "rear_overhang": REAR},
-                      "min_turning_radius": 1.6, "search": {"max_planning_time": 10.0}}],
+        "vehicles": [
+            {
+                "name": "forklift",
+                "rectangle": {"length": 1.8, "width": 1.0, "rear_overhang": REAR},
+                "min_turning_radius": 1.6,
+                "search": {"max_planning_time": 10.0},
+            }
+        ],
         "zones": zones,
         "connections": connections,
         "nodes": nodes,

@@ -5,10 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from test_plant_support import segment, small_plant_file
+
 from corridor.core.errors import PlantError
 from corridor.core.plant import load_plant
 from corridor.core.plant_validation import validate_plant_file
-from test_plant_support import segment, small_plant_file
 
 
 def errors_of(tmp_path: Path, mutate, **kw) -> list[str]:
@@ -64,8 +65,13 @@ def test_heading_mismatch_at_a_shared_node(tmp_path: Path) -> None:
         exit1["control_points"][1] = [x + 1.5, y]
 
     errs = errors_of(tmp_path, mutate)
-    assert any(e.startswith("node 1: heading mismatch: segment entry1 arrives with heading -1.571 rad, segment exit1 "
-                            "leaves with 0.000 rad") for e in errs), errs
+    assert any(
+        e.startswith(
+            "node 1: heading mismatch: segment entry1 arrives with heading -1.571 rad, segment exit1 "
+            "leaves with 0.000 rad"
+        )
+        for e in errs
+    ), errs
 
 
 def test_curvature_over_the_limit(tmp_path: Path) -> None:

@@ -6,6 +6,9 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from corridor.core.zones import (
     Zone,
     derive_opening,
@@ -13,8 +16,6 @@ from corridor.core.zones import (
     rect_ring,
     self_intersections,
 )
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 U_SHAPE = np.array([[0, 0], [6, 0], [6, 5], [4, 5], [4, 2], [2, 2], [2, 5], [0, 5]], dtype=float)
 

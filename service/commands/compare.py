@@ -48,8 +48,10 @@ class Progress:
         filled = int(width * self.done / self.total)
         elapsed = time.perf_counter() - self.t0
         eta = elapsed / self.done * (self.total - self.done)
-        sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} "
-                         f"{elapsed:5.0f}s eta {eta:4.0f}s {text[:28]:<28}")
+        sys.stderr.write(
+            f"\r[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} "
+            f"{elapsed:5.0f}s eta {eta:4.0f}s {text[:28]:<28}"
+        )
         sys.stderr.flush()
         if self.done == self.total:
             sys.stderr.write("\n")
@@ -58,7 +60,7 @@ class Progress:
 def _corridor_cusps(path: Any) -> int:
     from corridor.core.path import count_cusps
 
-    return sum(count_cusps(path.poses[p.start:p.end]) for p in path.parts if p.kind == "corridor")
+    return sum(count_cusps(path.poses[p.start : p.end]) for p in path.parts if p.kind == "corridor")
 
 
 def select_pairs(stations: list[str], limit: int | None) -> list[tuple[str, str]]:
@@ -70,8 +72,9 @@ def select_pairs(stations: list[str], limit: int | None) -> list[tuple[str, str]
     return pairs
 
 
-def run_pairs(plant: Any, pairs, algorithms, vehicle: str | None, timeout: float | None,
-              progress: Progress) -> list[Row]:
+def run_pairs(
+    plant: Any, pairs, algorithms, vehicle: str | None, timeout: float | None, progress: Progress
+) -> list[Row]:
     from corridor.core.path import path_metrics
     from corridor.core.planners import plan_route
 
@@ -100,19 +103,21 @@ def summarize(rows: list[Row], algorithms) -> list[dict]:
         mine = [r for r in rows if r.algorithm == alg]
         ok = [r for r in mine if r.status == "ok"]
         times = np.array([r.time_ms for r in mine]) if mine else np.array([np.nan])
-        out.append({
-            "algorithm": alg,
-            "queries": len(mine),
-            "success": len(ok),
-            "success_rate": len(ok) / len(mine) if mine else 0.0,
-            "median_ms": float(np.median(times)),
-            "p95_ms": float(np.percentile(times, 95)),
-            "median_length": float(np.median([r.length for r in ok])) if ok else float("nan"),
-            "median_cusps": float(np.median([r.cusps for r in ok])) if ok else float("nan"),
-            "total_cusps": int(sum(r.cusps for r in ok)),
-            "corridor_cusps": int(sum(r.corridor_cusps for r in ok)),
-            "median_heading_change": float(np.median([r.heading_change for r in ok])) if ok else float("nan"),
-        })
+        out.append(
+            {
+                "algorithm": alg,
+                "queries": len(mine),
+                "success": len(ok),
+                "success_rate": len(ok) / len(mine) if mine else 0.0,
+                "median_ms": float(np.median(times)),
+                "p95_ms": float(np.percentile(times, 95)),
+                "median_length": float(np.median([r.length for r in ok])) if ok else float("nan"),
+                "median_cusps": float(np.median([r.cusps for r in ok])) if ok else float("nan"),
+                "total_cusps": int(sum(r.cusps for r in ok)),
+                "corridor_cusps": int(sum(r.corridor_cusps for r in ok)),
+                "median_heading_change": float(np.median([r.heading_change for r in ok])) if ok else float("nan"),
+            }
+        )
     return out
 
 
@@ -167,9 +172,13 @@ def run_compare(args: argparse.Namespace) -> int:
     by = {s["algorithm"]: s for s in summary}
     notes = []
     if "roadmap" in by and "hybrid_astar" in by and by["roadmap"]["median_ms"] > 0:
-        notes.append(f"hybrid_astar / roadmap median time: {by['hybrid_astar']['median_ms'] / by['roadmap']['median_ms']:.1f}x")
+        notes.append(
+            f"hybrid_astar / roadmap median time: {by['hybrid_astar']['median_ms'] / by['roadmap']['median_ms']:.1f}x"
+        )
     if "waypoint" in by and "hybrid_astar" in by and by["waypoint"]["median_ms"] > 0:
-        notes.append(f"hybrid_astar / waypoint median time: {by['hybrid_astar']['median_ms'] / by['waypoint']['median_ms']:.1f}x")
+        notes.append(
+            f"hybrid_astar / waypoint median time: {by['hybrid_astar']['median_ms'] / by['waypoint']['median_ms']:.1f}x"
+        )
     failures = [r for r in rows if r.status != "ok"]
     header = (
         f"Plant `{plant.name}` (version {plant.version}), {len(stations)} stations, {len(pairs)} ordered pairs"
@@ -182,8 +191,11 @@ def run_compare(args: argparse.Namespace) -> int:
     )
     markdown = f"## corridor compare\n\n{header}\n\n{table}\n\n" + "".join(f"- {n}\n" for n in notes)
     if failures:
-        markdown += f"- failures: {len(failures)}: " + "; ".join(
-            f"{r.algorithm} {r.start}->{r.goal} {r.status}" for r in failures[:10]) + "\n"
+        markdown += (
+            f"- failures: {len(failures)}: "
+            + "; ".join(f"{r.algorithm} {r.start}->{r.goal} {r.status}" for r in failures[:10])
+            + "\n"
+        )
     print(table)
     print()
     for n in notes:
@@ -195,11 +207,37 @@ def run_compare(args: argparse.Namespace) -> int:
     if args.csv:
         with open(args.csv, "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(["start", "goal", "algorithm", "status", "time_ms", "length", "cusps", "corridor_cusps",
-                        "heading_change", "legs", "error"])
+            w.writerow(
+                [
+                    "start",
+                    "goal",
+                    "algorithm",
+                    "status",
+                    "time_ms",
+                    "length",
+                    "cusps",
+                    "corridor_cusps",
+                    "heading_change",
+                    "legs",
+                    "error",
+                ]
+            )
             for r in rows:
-                w.writerow([r.start, r.goal, r.algorithm, r.status, f"{r.time_ms:.3f}", f"{r.length:.3f}", r.cusps,
-                            r.corridor_cusps, f"{r.heading_change:.3f}", r.legs, r.error])
+                w.writerow(
+                    [
+                        r.start,
+                        r.goal,
+                        r.algorithm,
+                        r.status,
+                        f"{r.time_ms:.3f}",
+                        f"{r.length:.3f}",
+                        r.cusps,
+                        r.corridor_cusps,
+                        f"{r.heading_change:.3f}",
+                        r.legs,
+                        r.error,
+                    ]
+                )
         print(f"per-query CSV: {args.csv}")
     if not args.no_write:
         path = write_section("compare", markdown)

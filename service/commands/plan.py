@@ -33,8 +33,11 @@ def load_plant_arg(args: argparse.Namespace) -> Any:
     data = read_plant_document(path)
     if is_bare_map(data):
         if args.footprint is None or args.turning_radius is None:
-            raise InputError("plant", args.plant, "is a bare ROS map: give --footprint '[[x,y],...]' and "
-                             "--turning-radius R to plan with hybrid_astar")
+            raise InputError(
+                "plant",
+                args.plant,
+                "is a bare ROS map: give --footprint '[[x,y],...]' and --turning-radius R to plan with hybrid_astar",
+            )
         try:
             footprint = json.loads(args.footprint)
         except json.JSONDecodeError:
@@ -79,16 +82,20 @@ def summary_text(reply: Any, result: Any) -> str:
         m = reply.metrics
         lines.append(
             f"{len(reply.path)} poses, length {m.length:.2f} m, cusps {m.cusps}, max curvature "
-            f"{m.max_curvature:.3f} 1/m, heading change {m.heading_change:.2f} rad, min clearance {m.min_clearance:.3f} m"
+            f"{m.max_curvature:.3f} 1/m, heading change {m.heading_change:.2f} rad, "
+            f"min clearance {m.min_clearance:.3f} m"
         )
     for part in reply.parts:
         lines.append(f"  {part.kind:<12} [{part.start:>5}, {part.end:>5})  {part.label}")
     t = reply.timing
-    lines.append(f"time {t.total_ms:.1f} ms (" + ", ".join(f"{k} {v:.1f}" for k, v in t.phases.items()
-                                                      if k != "total") + ")")
+    lines.append(
+        f"time {t.total_ms:.1f} ms (" + ", ".join(f"{k} {v:.1f}" for k, v in t.phases.items() if k != "total") + ")"
+    )
     for leg in t.legs:
-        lines.append(f"  leg {leg.index} {leg.label}: {leg.time_ms:.1f} ms, {leg.expansions} expansions, "
-                     f"{leg.status}{' (cached)' if leg.cached else ''}")
+        lines.append(
+            f"  leg {leg.index} {leg.label}: {leg.time_ms:.1f} ms, {leg.expansions} expansions, "
+            f"{leg.status}{' (cached)' if leg.cached else ''}"
+        )
     for note in getattr(result, "notes", []) or []:
         lines.append(f"note: {note}")
     return "\n".join(lines)
@@ -106,15 +113,23 @@ def run_plan(args: argparse.Namespace) -> int:
     start = parse_target(args.start, "from")
     goal = parse_target(args.goal, "to")
     deadline = time.perf_counter() + args.timeout if args.timeout else None
-    result = plan_route(plant, start, goal, args.algorithm, vehicle=args.vehicle,
-                        obstacles=_parse_obstacles(args.obstacles), deadline=deadline)
+    result = plan_route(
+        plant,
+        start,
+        goal,
+        args.algorithm,
+        vehicle=args.vehicle,
+        obstacles=_parse_obstacles(args.obstacles),
+        deadline=deadline,
+    )
     reply = reply_from_route(result, plant)
     if args.plot:
         from corridor.service.plotting import plot_plant
 
         length = f", {reply.metrics.length:.1f} m" if reply.metrics else ""
-        title = (f"{args.algorithm}: {args.start} -> {args.goal} ({result.status}{length}, "
-                 f"{reply.timing.total_ms:.0f} ms)")
+        title = (
+            f"{args.algorithm}: {args.start} -> {args.goal} ({result.status}{length}, {reply.timing.total_ms:.0f} ms)"
+        )
         plot_plant(plant, args.plot, result, title=title)
     if args.json:
         sys.stdout.write(msgspec.json.encode(reply).decode() + "\n")
@@ -135,9 +150,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--to", dest="goal", required=True, help="goal station id or pose x,y,theta")
     p.add_argument("--algorithm", choices=["roadmap", "waypoint", "hybrid_astar"], default="roadmap")
     p.add_argument("--vehicle", default=None, help="vehicle profile (default: the plant's default)")
-    p.add_argument("--obstacles", default=None,
-                   help='extra obstacles, JSON: [{"type": "circle", "x": 1, "y": 2, "radius": 0.5}, '
-                        '{"type": "polygon", "points": [[x, y], ...]}]')
+    p.add_argument(
+        "--obstacles",
+        default=None,
+        help='extra obstacles, JSON: [{"type": "circle", "x": 1, "y": 2, "radius": 0.5}, '
+        '{"type": "polygon", "points": [[x, y], ...]}]',
+    )
     p.add_argument("--timeout", type=float, default=None, help="planning time limit in seconds")
     p.add_argument("--json", action="store_true", help="print the PlanReply as JSON (docs/wire.md)")
     p.add_argument("--plot", default=None, metavar="FILE.png", help="draw the plant and the path (needs matplotlib)")

@@ -42,21 +42,31 @@ def plant_document(plant: Any) -> dict:
             for prof in plant.profiles.values()
         ],
         "zones": [
-            {"id": z.id, "kind": z.kind, "name": z.name,
-             "rings": [[[_r(x), _r(y)] for x, y in ring] for ring in z.rings]}
+            {
+                "id": z.id,
+                "kind": z.kind,
+                "name": z.name,
+                "rings": [[[_r(x), _r(y)] for x, y in ring] for ring in z.rings],
+            }
             for z in plant.zones.values()
         ],
         "connections": [
-            {"zones": sorted(key), "opening": [[_r(v) for v in op.p0], [_r(v) for v in op.p1]],
-             "source": op.source}
+            {"zones": sorted(key), "opening": [[_r(v) for v in op.p0], [_r(v) for v in op.p1]], "source": op.source}
             for key, op in plant.openings.items()
         ],
         "nodes": [{"id": nid, "x": _r(x), "y": _r(y)} for nid, (x, y) in plant.nodes.items()],
         "segments": [
-            {"id": s.id, "kind": s.kind, "direction": "forward" if s.direction > 0 else "reverse",
-             "from_node": s.from_node, "to_node": s.to_node, "zone": s.zone,
-             "control_points": [[_r(x), _r(y)] for x, y in s.curve.control_points],
-             "length": _r(s.curve.length), "max_curvature": _r(s.curve.max_curvature())}
+            {
+                "id": s.id,
+                "kind": s.kind,
+                "direction": "forward" if s.direction > 0 else "reverse",
+                "from_node": s.from_node,
+                "to_node": s.to_node,
+                "zone": s.zone,
+                "control_points": [[_r(x), _r(y)] for x, y in s.curve.control_points],
+                "length": _r(s.curve.length),
+                "max_curvature": _r(s.curve.max_curvature()),
+            }
             for s in plant.segments.values()
         ],
         "corridor_chains": [
@@ -64,9 +74,17 @@ def plant_document(plant: Any) -> dict:
             for c in plant.chains.values()
         ],
         "stations": [
-            {"id": st.id, "name": st.name, "pose": [_r(v) for v in st.pose], "node": st.node, "zone": st.zone,
-             "entry": list(st.entry), "exit": list(st.exit),
-             "attachment": [_r(v) for v in st.attachment], "detachment": [_r(v) for v in st.detachment]}
+            {
+                "id": st.id,
+                "name": st.name,
+                "pose": [_r(v) for v in st.pose],
+                "node": st.node,
+                "zone": st.zone,
+                "entry": list(st.entry),
+                "exit": list(st.exit),
+                "attachment": [_r(v) for v in st.attachment],
+                "detachment": [_r(v) for v in st.detachment],
+            }
             for st in plant.stations.values()
         ],
         "warnings": list(plant.warnings),
@@ -89,8 +107,10 @@ def run_show(args: argparse.Namespace) -> int:
     print(f"map {m['yaml']}: {m['cols']}x{m['rows']} cells at {m['resolution']} m, origin {m['origin']}")
     for v in doc["vehicles"]:
         print(f"vehicle {v['name']}: R_min {v['min_turning_radius']} m, footprint {v['footprint']}")
-    print(f"{len(doc['zones'])} zones, {len(doc['connections'])} connections, {len(doc['nodes'])} nodes, "
-          f"{len(doc['segments'])} segments, {len(doc['corridor_chains'])} corridor chains")
+    print(
+        f"{len(doc['zones'])} zones, {len(doc['connections'])} connections, {len(doc['nodes'])} nodes, "
+        f"{len(doc['segments'])} segments, {len(doc['corridor_chains'])} corridor chains"
+    )
     for st in doc["stations"]:
         print(f"station {st['id']:>4} in {st['zone']}: pose {st['pose']}, node {st['node']}")
     for w in doc["warnings"]:

@@ -16,17 +16,28 @@ def run_validate(args: argparse.Namespace) -> int:
     path = args.plant or str(default_plant_path())
     report = validate_plant_file(path)
     if args.json:
-        json.dump({"path": report.path, "ok": report.ok, "errors": report.errors, "warnings": report.warnings,
-                   "summary": report.summary}, sys.stdout, indent=2)
+        json.dump(
+            {
+                "path": report.path,
+                "ok": report.ok,
+                "errors": report.errors,
+                "warnings": report.warnings,
+                "summary": report.summary,
+            },
+            sys.stdout,
+            indent=2,
+        )
         sys.stdout.write("\n")
     else:
         for w in report.warnings:
             print(f"warning: {w}")
         if report.ok:
             s = report.summary
-            print(f"{path}: valid ({s.get('zones', 0)} zones, {s.get('segments', 0)} segments, "
-                  f"{s.get('corridor_chains', 0)} corridor chains, {s.get('stations', 0)} stations, "
-                  f"vehicles {', '.join(s.get('vehicles', []))})")
+            print(
+                f"{path}: valid ({s.get('zones', 0)} zones, {s.get('segments', 0)} segments, "
+                f"{s.get('corridor_chains', 0)} corridor chains, {s.get('stations', 0)} stations, "
+                f"vehicles {', '.join(s.get('vehicles', []))})"
+            )
     if not report.ok:
         print(f"error: bad_request: {path}: {len(report.errors)} problem(s)", file=sys.stderr)
         for e in report.errors:
