@@ -17,6 +17,7 @@ from typing import Any, TypeVar
 
 import msgspec
 import zenoh
+
 from corridor.schemas.wire import (
     CircleObstacle,
     ErrorInfo,

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import msgspec
+
 from corridor.schemas.wire import PlanReply
 
 from .codec import Format, encode

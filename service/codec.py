@@ -13,6 +13,7 @@ import re
 from typing import Any, Literal
 
 import msgspec
+
 from corridor.schemas.wire import (
     CircleObstacle,
     ErrorInfo,

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import msgspec
 import numpy as np
 import pytest
+
 from corridor.schemas.wire import PathPart, PathPose, PlanReply, Timing
 from corridor.service.cache import LegCache, LRUCache, PlanCache, PlanKey, SingleFlight, warm_up
 from corridor.service.codec import encode

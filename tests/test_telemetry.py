@@ -7,6 +7,7 @@ import threading
 
 import msgspec
 import numpy as np
+
 from corridor.schemas.wire import RequestRecord
 from corridor.service.telemetry import LogHistogram, Telemetry
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import msgspec
 import pytest
+
 from corridor.schemas import wire
 from corridor.schemas.wire import (
     CircleObstacle,

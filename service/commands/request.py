@@ -111,6 +111,7 @@ def _plot(reply: Any, out: str, plant_file: str | None) -> None:
     from types import SimpleNamespace
 
     import numpy as np
+
     from corridor.core.plant import default_plant_path, load_plant
     from corridor.service.plotting import plot_plant
 

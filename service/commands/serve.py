@@ -40,6 +40,7 @@ def run_serve(args: argparse.Namespace) -> int:
     """Load settings, start the service, log the ready line, serve until a stop signal."""
     began = time.perf_counter()
     import zenoh
+
     from corridor.service.server import PlanService
     from corridor.service.settings import load_settings, parse_cfg_option
 
