@@ -1,0 +1,109 @@
+"""``corridor serve`` as a real process: one ready line with the key expressions, ``corridor
+health`` exit codes, ``corridor request``, settings from the environment, SIGTERM drain."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import msgspec
+import pytest
+from test_service_support import free_port
+
+from corridor.schemas.wire import PlanReply
+
+CORRIDOR = Path(sys.executable).with_name("corridor")
+
+
+def _corridor(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
+    return subprocess.run([str(CORRIDOR), *args], capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def served():
+    """``corridor serve`` on a free port, endpoints and queue size from CORRIDOR_* variables."""
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    env = dict(os.environ, CORRIDOR_LISTEN=endpoint, CORRIDOR_QUEUE_SIZE="17", CORRIDOR_INSTANCE_ID="cli-test")
+    began = time.perf_counter()
+    proc = subprocess.Popen(
+        [str(CORRIDOR), "serve", "--no-multicast"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env
+    )
+    lines: list[str] = []
+    ready = threading.Event()
+
+    def pump() -> None:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            lines.append(line)
+            if " ready in " in line:
+                ready.set()
+
+    reader = threading.Thread(target=pump, daemon=True)
+    reader.start()
+    try:
+        assert ready.wait(120), "".join(lines)[-3000:]
+        startup = time.perf_counter() - began
+        yield {"endpoint": endpoint, "proc": proc, "lines": lines, "startup": startup}
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait(30)
+        reader.join(5)
+
+
+def test_ready_line_names_every_key_expression(served):
+    ready = [line for line in served["lines"] if " ready in " in line]
+    assert len(ready) == 1
+    line = ready[0]
+    for key in ("plan", "stations", "plant", "health", "telemetry"):
+        assert f"corridor/default/{key} " in line
+    assert "corridor/default/telemetry/requests" in line
+    assert "corridor/default/service/cli-test" in line
+    assert "queue 17" in line
+    print(f"corridor serve: spawn to ready line {served['startup']:.2f} s; {line.strip()}")
+
+
+def test_health_and_request_commands(served):
+    endpoint = served["endpoint"]
+    health = _corridor("health", "--connect", endpoint, "--no-multicast")
+    assert health.returncode == 0, health.stderr
+    assert health.stdout.startswith("healthy: plant default") and "cli-test" in health.stdout
+    reply = _corridor("request", "--from", "13", "--to", "19", "--connect", endpoint, "--no-multicast", "--json")
+    assert reply.returncode == 0, reply.stderr
+    plan = msgspec.json.decode(reply.stdout, type=PlanReply)
+    assert plan.status == "ok" and plan.instance == "cli-test" and len(plan.path) > 100
+    text = _corridor("request", "--from", "13", "--to", "19", "--connect", endpoint, "--no-multicast")
+    assert text.returncode == 0 and "from cache" in text.stdout and "entry 19" in text.stdout
+    bad = _corridor("request", "--from", "13", "--to", "999", "--connect", endpoint, "--no-multicast")
+    assert bad.returncode == 1 and "unknown_station" in bad.stderr
+    other = _corridor("health", "--connect", endpoint, "--no-multicast", "--plant", "nowhere", "--timeout", "1")
+    assert other.returncode == 1 and "unknown_plant" not in other.stdout and "no running instance" in other.stderr
+
+
+def test_sigterm_drains_and_exits_cleanly(served):
+    proc = served["proc"]
+    endpoint = served["endpoint"]
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(30) == 0
+    assert any("draining" in line for line in served["lines"])
+    assert served["lines"][-1].rstrip().endswith("stopped")
+    after = _corridor("health", "--connect", endpoint, "--no-multicast", "--timeout", "1")
+    assert after.returncode == 1
+
+
+def test_health_exits_1_when_nothing_listens():
+    result = _corridor("health", "--connect", f"tcp/127.0.0.1:{free_port()}", "--no-multicast", "--timeout", "1")
+    assert result.returncode == 1 and "unhealthy" in result.stderr
+
+
+def test_bad_settings_exit_non_zero_with_one_line():
+    env = dict(os.environ, CORRIDOR_QUEUE_SIZE="0")
+    result = subprocess.run([str(CORRIDOR), "serve"], capture_output=True, text=True, timeout=60, env=env)
+    assert result.returncode == 2
+    assert "queue_size" in result.stderr and "Traceback" not in result.stderr
