@@ -95,9 +95,25 @@ def polygon_hits_grid(
     r1 = int(math.floor(ymax * inv_res))
     if r0 < 0 or r1 >= rows or px.min() < 0.0 or px.max() >= cols * resolution:
         return True
+    # convex polygons (the usual footprint) cover one column interval per row: the hull of the
+    # edge pieces inside the row band; others also need the interior spans on the band borders
+    sign = 0.0
+    convex = True
+    for i in range(k):
+        j = (i + 1) % k
+        m = (i + 2) % k
+        cross = (px[j] - px[i]) * (py[m] - py[j]) - (py[j] - py[i]) * (px[m] - px[j])
+        if cross != 0.0:
+            if sign == 0.0:
+                sign = cross
+            elif cross * sign < 0.0:
+                convex = False
+                break
     for r in range(r0, r1 + 1):
         yb0 = r * resolution
         yb1 = yb0 + resolution
+        row_lo = math.inf
+        row_hi = -math.inf
         for i in range(k):
             j = (i + 1) % k
             xa, ya, xb, yb = px[i], py[i], px[j], py[j]
@@ -117,8 +133,15 @@ def polygon_hits_grid(
                 xs0 = xa + t0 * (xb - xa)
                 xs1 = xa + t1 * (xb - xa)
                 x0, x1 = min(xs0, xs1), max(xs0, xs1)
-            if _interval_hit(prefix, r, x0, x1, inv_res, cols):
+            if convex:
+                row_lo = min(row_lo, x0)
+                row_hi = max(row_hi, x1)
+            elif _interval_hit(prefix, r, x0, x1, inv_res, cols):
                 return True
+        if convex:
+            if row_lo <= row_hi and _interval_hit(prefix, r, row_lo, row_hi, inv_res, cols):
+                return True
+            continue
         if _band_spans_hit(px, py, xs, yb0, r, prefix, inv_res, cols):
             return True
         if _band_spans_hit(px, py, xs, yb1 - 1e-12 * resolution, r, prefix, inv_res, cols):
