@@ -290,7 +290,7 @@ class AsyncPlannerClient(_Base):
         selector = self.key(name) if payload is not None else self._selector(name)
         self.session.get(
             selector,
-            zenoh.handlers.Callback(on_reply, on_done),
+            zenoh.handlers.Callback(on_reply, on_done, indirect=False),
             payload=payload,
             encoding=self._encoding if payload is not None else None,
             timeout=wait,

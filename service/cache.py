@@ -105,6 +105,7 @@ class CachedPlan:
     reply: PlanReply
     nbytes: int
     _raw: dict[str, tuple[msgspec.Raw, msgspec.Raw]] = field(default_factory=dict)
+    shell_ms: float = 0.0  # the last encoding time of the reply around the pre-encoded parts
 
     def raw_parts(self, fmt: Format) -> tuple[msgspec.Raw, msgspec.Raw]:
         """``(path, parts)`` of the reply as already-encoded ``fmt`` bytes."""

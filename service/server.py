@@ -297,6 +297,7 @@ class PlantEndpoint:
         request = ctx.request
         assert request is not None
         t0 = time.perf_counter()
+        entry.raw_parts(ctx.fmt)  # the path's encoding: done once per cached plan and format
         shell = entry.reply_for(
             ctx.fmt,
             cache_hit=not computed,
@@ -305,14 +306,26 @@ class PlantEndpoint:
             instance=self.service.instance_id,
             timing=timing,
         )
-        encode(shell, ctx.fmt)
-        timing.encode_ms = _ms(time.perf_counter() - t0)
-        timing.total_ms = _ms(time.perf_counter() - ctx.arrived)
+        t1 = time.perf_counter()
+        # the reply cannot hold its own encoding time: it reports the path's (and the shell's
+        # previous) encoding; the telemetry record gets the exact figure
+        timing.encode_ms = _ms(t1 - t0) + entry.shell_ms
+        timing.total_ms = _ms(t1 - ctx.arrived)
         data = encode(shell, ctx.fmt)
-        record = self._record(
-            ctx, status="ok", cache=cache, timing=timing, plan_ms=plan_ms, poses=len(entry.reply.path), error_code=None
+        t2 = time.perf_counter()
+        entry.shell_ms = _ms(t2 - t1)
+        exact = Timing(queue_ms=queue_ms, decode_ms=ctx.decode_ms, encode_ms=_ms(t2 - t0), phases=timing.phases)
+        exact.legs = timing.legs
+        self._send(
+            ctx,
+            data,
+            "ok",
+            cache,
+            queue_ms,
+            plan_ms,
+            None,
+            lambda: self._record(ctx, "ok", cache, exact, plan_ms, len(entry.reply.path), None, t2),
         )
-        self._send(ctx, data, record)
 
     def _reply_error(
         self,
@@ -342,22 +355,42 @@ class PlantEndpoint:
         t0 = time.perf_counter()
         timing.total_ms = _ms(t0 - ctx.arrived)
         data = encode(out, ctx.fmt)
-        timing.encode_ms = _ms(time.perf_counter() - t0)
-        record = self._record(
-            ctx, status="error", cache="miss", timing=timing, plan_ms=plan_ms, poses=0, error_code=error.code
+        t1 = time.perf_counter()
+        timing.encode_ms = _ms(t1 - t0)
+        self._send(
+            ctx,
+            data,
+            "error",
+            "miss",
+            queue_ms,
+            plan_ms,
+            error.code,
+            lambda: self._record(ctx, "error", "miss", timing, plan_ms, 0, error.code, t1),
         )
-        self._send(ctx, data, record)
 
-    def _send(self, ctx: _Context, data: bytes, record: RequestRecord) -> bool:
-        """Reply once (counted in telemetry first), finalise the query, publish the record;
-        False if the query was answered already."""
+    def _send(
+        self,
+        ctx: _Context,
+        data: bytes,
+        status: str,
+        cache: str,
+        queue_ms: float,
+        plan_ms: float,
+        error_code: str | None,
+        record: Callable[[], RequestRecord],
+    ) -> bool:
+        """Reply once (counted in telemetry first), finalise the query, queue the record (built
+        on the telemetry thread); False if the query was answered already."""
         with ctx.lock:
             if ctx.done:
                 return False
             ctx.done = True
         telemetry = self.telemetry
         assert telemetry is not None
-        telemetry.account(record)
+        algorithm = ctx.request.algorithm if ctx.request is not None else ""
+        telemetry.account(
+            algorithm, status, cache, _ms(time.perf_counter() - ctx.arrived), queue_ms, plan_ms, error_code
+        )
         try:
             ctx.query.reply(self.keys["plan"], data, encoding=zenoh_encoding(ctx.fmt))
         except Exception:  # noqa: BLE001 - the querier may be gone; still account for the reply
@@ -373,16 +406,18 @@ class PlantEndpoint:
     def _record(
         self,
         ctx: _Context,
-        *,
         status: str,
         cache: str,
         timing: Timing,
         plan_ms: float,
         poses: int,
         error_code: str | None,
+        replied: float,
     ) -> RequestRecord:
+        """The RequestRecord of a finished request (``replied`` = perf_counter when its reply was
+        encoded); built on the telemetry thread."""
         request = ctx.request
-        total_ms = _ms(time.perf_counter() - ctx.arrived)
+        total_ms = _ms(replied - ctx.arrived)
         return RequestRecord(
             plant=self.backend.id,
             algorithm=request.algorithm if request is not None else "",

@@ -85,23 +85,25 @@ class _AlgorithmAggregate:
     hit_total: LogHistogram = field(default_factory=LogHistogram)
     miss_total: LogHistogram = field(default_factory=LogHistogram)
 
-    def add(self, record: RequestRecord) -> None:
+    def add(
+        self, status: str, cache: str, total_ms: float, queue_ms: float, plan_ms: float, error_code: str | None
+    ) -> None:
         self.replies += 1
-        self.total.add(record.total_ms)
-        if record.status == "error":
+        self.total.add(total_ms)
+        if status == "error":
             self.errors += 1
-            code = record.error_code or "internal"
+            code = error_code or "internal"
             self.errors_by_code[code] = self.errors_by_code.get(code, 0) + 1
             return
-        if record.cache in ("hit", "shared"):
+        if cache in ("hit", "shared"):
             self.hits += 1
-            self.shared += record.cache == "shared"
-            self.hit_total.add(record.total_ms)
+            self.shared += cache == "shared"
+            self.hit_total.add(total_ms)
         else:
             self.misses += 1
-            self.miss_total.add(record.total_ms)
-            self.queue.add(record.queue_ms)
-            self.plan.add(record.plan_ms)
+            self.miss_total.add(total_ms)
+            self.queue.add(queue_ms)
+            self.plan.add(plan_ms)
 
     def stats(self, algorithm: str) -> AlgorithmStats:
         answered = self.hits + self.misses
@@ -149,7 +151,7 @@ class Telemetry:
         self.dropped = 0
         self.published = 0
         self._publish = publish
-        self._queue: queue.Queue[bytes | None] = queue.Queue(maxsize=queue_size)
+        self._queue: queue.Queue[Callable[[], RequestRecord] | None] = queue.Queue(maxsize=queue_size)
         self._thread: threading.Thread | None = None
         if publish is not None:
             self._thread = threading.Thread(target=self._run, name=f"telemetry-{plant}", daemon=True)
@@ -162,25 +164,43 @@ class Telemetry:
 
     def finish(self, record: RequestRecord) -> None:
         """Count the reply of a plan request and queue its record for publishing."""
-        self.account(record)
-        self.publish(record)
+        self.account(
+            record.algorithm,
+            record.status,
+            record.cache,
+            record.total_ms,
+            record.queue_ms,
+            record.plan_ms,
+            record.error_code,
+        )
+        self.publish(lambda: record)
 
-    def account(self, record: RequestRecord) -> None:
+    def account(
+        self,
+        algorithm: str,
+        status: str,
+        cache: str,
+        total_ms: float,
+        queue_ms: float = 0.0,
+        plan_ms: float = 0.0,
+        error_code: str | None = None,
+    ) -> None:
         """Count the reply of a plan request (call before sending it, so a client that asks for
         telemetry right after its reply sees the reply counted)."""
         with self._lock:
             self._replies += 1
-            name = record.algorithm or "unknown"
+            name = algorithm or "unknown"
             aggregate = self._algorithms.get(name)
             if aggregate is None:
                 aggregate = self._algorithms[name] = _AlgorithmAggregate()
-            aggregate.add(record)
+            aggregate.add(status, cache, total_ms, queue_ms, plan_ms, error_code)
 
-    def publish(self, record: RequestRecord) -> None:
-        """Queue ``record`` for the publisher thread (dropped and counted when the queue is full)."""
+    def publish(self, build: Callable[[], RequestRecord]) -> None:
+        """Queue a record for the publisher thread, which calls ``build`` (so building and
+        encoding the record stay off the reply path). Dropped and counted when the queue is full."""
         if self._thread is not None:
             try:
-                self._queue.put_nowait(encode(record, "msgpack"))
+                self._queue.put_nowait(build)
             except queue.Full:
                 with self._lock:
                     self.dropped += 1
@@ -234,7 +254,7 @@ class Telemetry:
             if item is None:
                 return
             try:
-                self._publish(item)
+                self._publish(encode(item(), "msgpack"))
                 self.published += 1
             except Exception:  # noqa: BLE001 - a closed session must not kill the thread early
                 self.dropped += 1

@@ -30,4 +30,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     service = kinds.add_parser("service", help="Zenoh round trip, cache hits, cold plans, throughput")
     service.add_argument("--quick", action="store_true", help="fewer queries (for smoke tests)")
     service.add_argument("--no-write", action="store_true", help="print only, do not update docs/benchmarks.md")
+    service.add_argument("--round-trips", type=int, default=None, help="round trips per latency row (default 3000)")
+    service.add_argument("--seconds", type=float, default=None, help="seconds per throughput row (default 4)")
     service.set_defaults(func=_run_service)
