@@ -69,9 +69,8 @@ def _percentile(values: list[float], q: float) -> float:
 
 
 def _row(name: str, values_ms: list[float], note: str = "") -> Row:
-    return Row(
-        name, len(values_ms), _percentile(values_ms, 0.5), _percentile(values_ms, 0.95), _percentile(values_ms, 0.99), note
-    )
+    p50, p95, p99 = (_percentile(values_ms, q) for q in (0.5, 0.95, 0.99))
+    return Row(name, len(values_ms), p50, p95, p99, note)
 
 
 def _free_port() -> int:
@@ -162,9 +161,8 @@ def _start_service(endpoint: str) -> tuple[subprocess.Popen, float, str]:
 
 
 def _start_echo(endpoint: str, size: int) -> subprocess.Popen:
-    proc = subprocess.Popen(
-        [sys.executable, "-c", ECHO_SCRIPT % endpoint, str(size)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
-    )
+    command = [sys.executable, "-c", ECHO_SCRIPT % endpoint, str(size)]
+    proc = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     assert proc.stdout is not None
     if proc.stdout.readline().strip() != "ready":
         raise RuntimeError("the empty queryable did not start")
@@ -303,7 +301,8 @@ def run_service_bench(args: argparse.Namespace) -> int:
         lines.append(f"| {in_flight} | {rate:,.0f} | {errors} |")
     if road is not None:
         notes.append(
-            f"Service-side (telemetry): cache-hit p50 {road.hit_total.p50_ms:.3f} ms, p99 {road.hit_total.p99_ms:.3f} ms "
+            f"Service-side (telemetry): cache-hit p50 {road.hit_total.p50_ms:.3f} ms, "
+            f"p99 {road.hit_total.p99_ms:.3f} ms "
             f"over {road.hit_total.count} hits; misses p50 {road.miss_total.p50_ms:.1f} ms."
         )
     lines += ["", "| target | met | measured |", "|---|---|---|"]
