@@ -165,26 +165,26 @@ nodes:
   x: 2.9
   y: 5.8
 - id: 51
-  x: 8.5
-  y: 6.6
+  x: 6.5
+  y: 7.7
 - id: 12
   x: 11.0
   y: 3.2
 - id: 32
-  x: 13.6
+  x: 8.4
   y: 5.8
 - id: 52
-  x: 8.0
-  y: 6.6
+  x: 12.0
+  y: 7.7
 - id: 13
   x: 17.0
   y: 3.2
 - id: 33
-  x: 19.6
+  x: 14.4
   y: 5.8
 - id: 53
-  x: 14.0
-  y: 6.6
+  x: 18.0
+  y: 7.7
 - id: 14
   x: 34.0
   y: 3.2
@@ -192,8 +192,8 @@ nodes:
   x: 36.6
   y: 5.8
 - id: 54
-  x: 31.0
-  y: 6.6
+  x: 33.0
+  y: 7.7
 - id: 15
   x: 46.0
   y: 3.2
@@ -201,8 +201,8 @@ nodes:
   x: 43.4
   y: 5.8
 - id: 55
-  x: 49.0
-  y: 6.6
+  x: 47.0
+  y: 7.7
 - id: 16
   x: 62.0
   y: 3.2
@@ -210,17 +210,17 @@ nodes:
   x: 64.6
   y: 5.8
 - id: 56
-  x: 59.0
-  y: 6.6
+  x: 61.0
+  y: 7.7
 - id: 17
   x: 73.0
   y: 3.2
 - id: 37
-  x: 70.4
+  x: 75.6
   y: 5.8
 - id: 57
-  x: 76.0
-  y: 6.6
+  x: 72.0
+  y: 7.7
 - id: 18
   x: 62.0
   y: 46.8
@@ -228,17 +228,17 @@ nodes:
   x: 64.6
   y: 44.2
 - id: 58
-  x: 59.0
-  y: 43.4
+  x: 61.0
+  y: 42.3
 - id: 19
   x: 73.0
   y: 46.8
 - id: 39
-  x: 70.4
+  x: 75.6
   y: 44.2
 - id: 59
-  x: 76.0
-  y: 43.4
+  x: 72.0
+  y: 42.3
 - id: 20
   x: 34.0
   y: 46.8
@@ -246,8 +246,8 @@ nodes:
   x: 36.6
   y: 44.2
 - id: 60
-  x: 31.0
-  y: 43.4
+  x: 33.0
+  y: 42.3
 - id: 21
   x: 46.0
   y: 46.8
@@ -255,8 +255,8 @@ nodes:
   x: 43.4
   y: 44.2
 - id: 61
-  x: 49.0
-  y: 43.4
+  x: 47.0
+  y: 42.3
 - id: 22
   x: 5.5
   y: 46.8
@@ -264,26 +264,26 @@ nodes:
   x: 2.9
   y: 44.2
 - id: 62
-  x: 8.5
-  y: 43.4
+  x: 6.5
+  y: 42.3
 - id: 23
   x: 12.0
   y: 46.8
 - id: 43
-  x: 14.6
+  x: 9.4
   y: 44.2
 - id: 63
-  x: 9.0
-  y: 43.4
+  x: 13.0
+  y: 42.3
 - id: 24
   x: 18.0
   y: 46.8
 - id: 44
-  x: 20.6
+  x: 15.4
   y: 44.2
 - id: 64
-  x: 15.0
-  y: 43.4
+  x: 19.0
+  y: 42.3
 segments:
 - id: C1:A1>A2
   kind: corridor
@@ -408,31 +408,31 @@ segments:
   direction: forward
   from_node: 11
   to_node: 51
-  control_points: [[5.5, 3.2], [5.5, 5.0778], [6.8431, 6.6], [8.5, 6.6]]
+  control_points: [[5.5, 3.2], [5.5, 5.45], [6.5, 5.45], [6.5, 7.7]]
 - id: entry12
   kind: entry
   direction: reverse
   from_node: 32
   to_node: 12
-  control_points: [[13.6, 5.8], [12.164, 5.8], [11.0, 4.636], [11.0, 3.2]]
+  control_points: [[8.4, 5.8], [9.836, 5.8], [11.0, 4.636], [11.0, 3.2]]
 - id: exit12
   kind: exit
   direction: forward
   from_node: 12
   to_node: 52
-  control_points: [[11.0, 3.2], [11.0, 5.0778], [9.6569, 6.6], [8.0, 6.6]]
+  control_points: [[11.0, 3.2], [11.0, 5.45], [12.0, 5.45], [12.0, 7.7]]
 - id: entry13
   kind: entry
   direction: reverse
   from_node: 33
   to_node: 13
-  control_points: [[19.6, 5.8], [18.164, 5.8], [17.0, 4.636], [17.0, 3.2]]
+  control_points: [[14.4, 5.8], [15.836, 5.8], [17.0, 4.636], [17.0, 3.2]]
 - id: exit13
   kind: exit
   direction: forward
   from_node: 13
   to_node: 53
-  control_points: [[17.0, 3.2], [17.0, 5.0778], [15.6569, 6.6], [14.0, 6.6]]
+  control_points: [[17.0, 3.2], [17.0, 5.45], [18.0, 5.45], [18.0, 7.7]]
 - id: entry14
   kind: entry
   direction: reverse
@@ -444,7 +444,7 @@ segments:
   direction: forward
   from_node: 14
   to_node: 54
-  control_points: [[34.0, 3.2], [34.0, 5.0778], [32.6569, 6.6], [31.0, 6.6]]
+  control_points: [[34.0, 3.2], [34.0, 5.45], [33.0, 5.45], [33.0, 7.7]]
 - id: entry15
   kind: entry
   direction: reverse
@@ -456,7 +456,7 @@ segments:
   direction: forward
   from_node: 15
   to_node: 55
-  control_points: [[46.0, 3.2], [46.0, 5.0778], [47.3431, 6.6], [49.0, 6.6]]
+  control_points: [[46.0, 3.2], [46.0, 5.45], [47.0, 5.45], [47.0, 7.7]]
 - id: entry16
   kind: entry
   direction: reverse
@@ -468,19 +468,19 @@ segments:
   direction: forward
   from_node: 16
   to_node: 56
-  control_points: [[62.0, 3.2], [62.0, 5.0778], [60.6569, 6.6], [59.0, 6.6]]
+  control_points: [[62.0, 3.2], [62.0, 5.45], [61.0, 5.45], [61.0, 7.7]]
 - id: entry17
   kind: entry
   direction: reverse
   from_node: 37
   to_node: 17
-  control_points: [[70.4, 5.8], [71.836, 5.8], [73.0, 4.636], [73.0, 3.2]]
+  control_points: [[75.6, 5.8], [74.164, 5.8], [73.0, 4.636], [73.0, 3.2]]
 - id: exit17
   kind: exit
   direction: forward
   from_node: 17
   to_node: 57
-  control_points: [[73.0, 3.2], [73.0, 5.0778], [74.3431, 6.6], [76.0, 6.6]]
+  control_points: [[73.0, 3.2], [73.0, 5.45], [72.0, 5.45], [72.0, 7.7]]
 - id: entry18
   kind: entry
   direction: reverse
@@ -492,19 +492,19 @@ segments:
   direction: forward
   from_node: 18
   to_node: 58
-  control_points: [[62.0, 46.8], [62.0, 44.9222], [60.6569, 43.4], [59.0, 43.4]]
+  control_points: [[62.0, 46.8], [62.0, 44.55], [61.0, 44.55], [61.0, 42.3]]
 - id: entry19
   kind: entry
   direction: reverse
   from_node: 39
   to_node: 19
-  control_points: [[70.4, 44.2], [71.836, 44.2], [73.0, 45.364], [73.0, 46.8]]
+  control_points: [[75.6, 44.2], [74.164, 44.2], [73.0, 45.364], [73.0, 46.8]]
 - id: exit19
   kind: exit
   direction: forward
   from_node: 19
   to_node: 59
-  control_points: [[73.0, 46.8], [73.0, 44.9222], [74.3431, 43.4], [76.0, 43.4]]
+  control_points: [[73.0, 46.8], [73.0, 44.55], [72.0, 44.55], [72.0, 42.3]]
 - id: entry20
   kind: entry
   direction: reverse
@@ -516,7 +516,7 @@ segments:
   direction: forward
   from_node: 20
   to_node: 60
-  control_points: [[34.0, 46.8], [34.0, 44.9222], [32.6569, 43.4], [31.0, 43.4]]
+  control_points: [[34.0, 46.8], [34.0, 44.55], [33.0, 44.55], [33.0, 42.3]]
 - id: entry21
   kind: entry
   direction: reverse
@@ -528,7 +528,7 @@ segments:
   direction: forward
   from_node: 21
   to_node: 61
-  control_points: [[46.0, 46.8], [46.0, 44.9222], [47.3431, 43.4], [49.0, 43.4]]
+  control_points: [[46.0, 46.8], [46.0, 44.55], [47.0, 44.55], [47.0, 42.3]]
 - id: entry22
   kind: entry
   direction: reverse
@@ -540,31 +540,31 @@ segments:
   direction: forward
   from_node: 22
   to_node: 62
-  control_points: [[5.5, 46.8], [5.5, 44.9222], [6.8431, 43.4], [8.5, 43.4]]
+  control_points: [[5.5, 46.8], [5.5, 44.55], [6.5, 44.55], [6.5, 42.3]]
 - id: entry23
   kind: entry
   direction: reverse
   from_node: 43
   to_node: 23
-  control_points: [[14.6, 44.2], [13.164, 44.2], [12.0, 45.364], [12.0, 46.8]]
+  control_points: [[9.4, 44.2], [10.836, 44.2], [12.0, 45.364], [12.0, 46.8]]
 - id: exit23
   kind: exit
   direction: forward
   from_node: 23
   to_node: 63
-  control_points: [[12.0, 46.8], [12.0, 44.9222], [10.6569, 43.4], [9.0, 43.4]]
+  control_points: [[12.0, 46.8], [12.0, 44.55], [13.0, 44.55], [13.0, 42.3]]
 - id: entry24
   kind: entry
   direction: reverse
   from_node: 44
   to_node: 24
-  control_points: [[20.6, 44.2], [19.164, 44.2], [18.0, 45.364], [18.0, 46.8]]
+  control_points: [[15.4, 44.2], [16.836, 44.2], [18.0, 45.364], [18.0, 46.8]]
 - id: exit24
   kind: exit
   direction: forward
   from_node: 24
   to_node: 64
-  control_points: [[18.0, 46.8], [18.0, 44.9222], [16.6569, 43.4], [15.0, 43.4]]
+  control_points: [[18.0, 46.8], [18.0, 44.55], [19.0, 44.55], [19.0, 42.3]]
 stations:
 - id: 11
   pose: [5.5, 3.2, 1.5708]

@@ -6,7 +6,9 @@ writes ``default_map.pgm``, ``default_map.yaml`` and ``default_plant.yaml`` (def
 from the compact description below: six rooms of machine areas in a 3 x 2 block layout, joined by
 seven narrow corridors (2.0 m free width: 0.5 m each side of the 1.0 m wide vehicle) cut through
 6 m and 8 m thick blocks of racking; machines along the outer walls with a reverse entry and a
-forward exit Bezier segment each; an open area with scattered pallets; one S-shaped corridor.
+forward exit Bezier segment each (the exit leaves straight out into the room, so Hybrid A* can
+turn either way from its end without reversing); an open area with scattered pallets; one
+S-shaped corridor.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ DOCK_GAP = 0.3  # between the vehicle's rear and the machine face
 MACHINE_W, MACHINE_D = 3.0, 2.0
 TURN = 2.6  # lateral/longitudinal size of the entry/exit quarter turns
 KAPPA = 0.5523  # cubic control-arm factor of a quarter circle
+EXIT_SHIFT, EXIT_LENGTH = 1.0, 4.5  # exit S-curve: lateral shift and length
 
 # Rooms (machine areas): id -> (x0, y0, x1, y1) of free space
 ROOMS = {
@@ -58,19 +61,19 @@ S_CORRIDOR = (
 # Stations: id -> (room, machine centre x, wall "bottom"/"top", entry side "east"/"west")
 STATIONS = {
     11: ("A1", 5.5, "bottom", "west"),
-    12: ("A1", 11.0, "bottom", "east"),
-    13: ("A1", 17.0, "bottom", "east"),
+    12: ("A1", 11.0, "bottom", "west"),
+    13: ("A1", 17.0, "bottom", "west"),
     14: ("A2", 34.0, "bottom", "east"),
     15: ("A2", 46.0, "bottom", "west"),
     16: ("A3", 62.0, "bottom", "east"),
-    17: ("A3", 73.0, "bottom", "west"),
+    17: ("A3", 73.0, "bottom", "east"),
     18: ("A6", 62.0, "top", "east"),
-    19: ("A6", 73.0, "top", "west"),
+    19: ("A6", 73.0, "top", "east"),
     20: ("A5", 34.0, "top", "east"),
     21: ("A5", 46.0, "top", "west"),
     22: ("A4", 5.5, "top", "west"),
-    23: ("A4", 12.0, "top", "east"),
-    24: ("A4", 18.0, "top", "east"),
+    23: ("A4", 12.0, "top", "west"),
+    24: ("A4", 18.0, "top", "west"),
 }
 # Pallets in the open area A5 (centre x, y, size x, size y)
 PALLETS = [
@@ -220,8 +223,8 @@ def build() -> Builder:
         heading = math.pi / 2 if up > 0 else -math.pi / 2
         dock = np.array([xc, yd])
         s = 1.0 if side == "east" else -1.0
-        # entry: the vehicle stands at `approach` heading along +-x (towards `side`) and reverses
-        # through a quarter turn into the dock; exit: forward quarter turn the other way
+        # entry: the vehicle stands at `approach` heading along +-x (towards `side`, the way it
+        # arrived along the machines) and reverses through a quarter turn into the dock
         approach = dock + np.array([s * TURN, up * TURN])
         entry = [
             approach,
@@ -229,13 +232,11 @@ def build() -> Builder:
             dock + np.array([0.0, up * KAPPA * TURN]),
             dock,
         ]
-        depart = dock + np.array([-s * (TURN + 0.4), up * (TURN + 0.8)])
-        exit_ = [
-            dock,
-            dock + np.array([0.0, up * KAPPA * (TURN + 0.8)]),
-            depart + np.array([s * KAPPA * (TURN + 0.4), 0.0]),
-            depart,
-        ]
+        # exit: forward out of the dock, shifting EXIT_SHIFT away from the entry side, ending
+        # EXIT_LENGTH into the room heading straight out (free to turn either way)
+        depart = dock + np.array([-s * EXIT_SHIFT, up * EXIT_LENGTH])
+        arm = EXIT_LENGTH / 2
+        exit_ = [dock, dock + np.array([0.0, up * arm]), depart - np.array([0.0, up * arm]), depart]
         nd = b.node(dock, sid)
         na = b.node(approach, sid + 20)
         ne = b.node(depart, sid + 40)
