@@ -180,11 +180,16 @@ def run_compare(args: argparse.Namespace) -> int:
             f"hybrid_astar / waypoint median time: {by['hybrid_astar']['median_ms'] / by['waypoint']['median_ms']:.1f}x"
         )
     failures = [r for r in rows if r.status != "ok"]
+    prof = plant.profile(args.vehicle)
+    limit_text = (
+        f"{args.timeout:g} s per query"
+        if args.timeout
+        else f"{prof.params.max_planning_time:g} s per Hybrid A* leg (SearchParams.max_planning_time)"
+    )
     header = (
         f"Plant `{plant.name}` (version {plant.version}), {len(stations)} stations, {len(pairs)} ordered pairs"
         f"{' (subset)' if len(pairs) < len(stations) * (len(stations) - 1) else ''}, vehicle "
-        f"{args.vehicle or plant.default_vehicle}; time limit per query "
-        f"{args.timeout if args.timeout else 'SearchParams.max_planning_time per leg'} s. Planning time is "
+        f"{args.vehicle or plant.default_vehicle}; time limit {limit_text}. Planning time is "
         f"`plan_route` wall time after warm-up (heuristic fields of {len(plant.fixed_goals())} fixed goals "
         f"precomputed in {prepare_s:.1f} s, JIT warm-up {warm_s:.1f} s), one thread.\n\n"
         f"Machine: {machine_description()}."
