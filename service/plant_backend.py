@@ -45,6 +45,7 @@ class PlantBackend:
         self.id = str(getattr(plant, "id", None) or plant.name)
         self.version = str(plant.version)
         self._vehicles = self._vehicle_names()
+        self._station_ids = {str(i) for i in self.station_ids()}
         self.prepared = False
 
     # -- vehicles ----------------------------------------------------------------------------
@@ -85,6 +86,15 @@ class PlantBackend:
                 f"vehicle={requested!r}: plant {self.id} has profiles {', '.join(self._vehicles)}",
             )
         return requested
+
+    def check_stations(self, request: PlanRequest) -> None:
+        """ServiceError(unknown_station) naming ``start`` or ``goal`` for a station id the plant
+        does not define (decided on the Zenoh thread, before any planning)."""
+        for name in ("start", "goal"):
+            target = core_target(getattr(request, name))
+            if not isinstance(target, tuple) and str(target) not in self._station_ids:
+                known = ", ".join(str(i) for i in self.station_ids())
+                raise ServiceError("unknown_station", name, f"{name}={target!r}: unknown station; known: {known}")
 
     # -- planning ----------------------------------------------------------------------------
     def plan(self, request: PlanRequest, deadline: float, leg_cache: Any) -> PlanReply:

@@ -162,7 +162,7 @@ class PlantEndpoint:
         telemetry.begin()
         payload = query.payload.to_bytes() if query.payload is not None else None
         encoding = str(query.encoding) if query.encoding is not None else None
-        parameters = str(query.parameters)
+        parameters = "" if payload else str(query.parameters)
         ctx = _Context(query, detect_format(payload, encoding, parameters), arrived, time.time())
         try:
             self._accept(ctx, payload, parameters)
@@ -189,6 +189,7 @@ class PlantEndpoint:
             max_timeout=settings.max_timeout,
         )
         ctx.vehicle = self.backend.vehicle_name(request.vehicle)
+        self.backend.check_stations(request)
         timeout = request.timeout if request.timeout is not None else settings.default_timeout
         ctx.deadline = ctx.arrived + timeout
         ctx.decode_ms = _ms(time.perf_counter() - ctx.arrived)

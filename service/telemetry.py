@@ -4,7 +4,8 @@ Every plan request is counted once on arrival (``begin``) and once on its reply 
 with a RequestRecord), so ``requests == replies + in_flight`` and
 ``replies == hits + misses + errors`` hold at every snapshot. Percentiles come from a
 logarithmic histogram (2 % relative resolution, bounded memory, since start). Records are
-published by a background thread so the reply path never waits on the network.
+built and published by a background thread, in bursts every ``batch_interval`` (50 ms), so the
+reply path neither waits on the network nor fights that thread for the GIL on every request.
 """
 
 from __future__ import annotations
@@ -138,6 +139,7 @@ class Telemetry:
         instance: str = "",
         publish: Callable[[bytes], None] | None = None,
         queue_size: int = 10_000,
+        batch_interval: float = 0.05,
     ) -> None:
         self.plant = plant
         self.instance = instance
@@ -151,6 +153,8 @@ class Telemetry:
         self.dropped = 0
         self.published = 0
         self._publish = publish
+        self.batch_interval = batch_interval
+        self._wake = threading.Event()  # set by close() to cut the pause short
         self._queue: queue.Queue[Callable[[], RequestRecord] | None] = queue.Queue(maxsize=queue_size)
         self._thread: threading.Thread | None = None
         if publish is not None:
@@ -248,21 +252,31 @@ class Telemetry:
         )
 
     def _run(self) -> None:
+        """Publish queued records in bursts: after each burst the thread sleeps ``batch_interval``
+        so it wakes (and takes the GIL) a few times a second, not once per request."""
         assert self._publish is not None
         while True:
-            item = self._queue.get()
-            if item is None:
-                return
-            try:
-                self._publish(encode(item(), "msgpack"))
-                self.published += 1
-            except Exception:  # noqa: BLE001 - a closed session must not kill the thread early
-                self.dropped += 1
+            batch = [self._queue.get()]
+            while True:
+                try:
+                    batch.append(self._queue.get_nowait())
+                except queue.Empty:
+                    break
+            for item in batch:
+                if item is None:
+                    return
+                try:
+                    self._publish(encode(item(), "msgpack"))
+                    self.published += 1
+                except Exception:  # noqa: BLE001 - a closed session must not kill the thread early
+                    self.dropped += 1
+            self._wake.wait(self.batch_interval)
 
     def close(self, timeout: float = 2.0) -> None:
         """Publish what is queued (up to ``timeout`` seconds) and stop the publisher thread."""
         if self._thread is None:
             return
+        self._wake.set()
         with contextlib.suppress(queue.Full):
             self._queue.put(None, timeout=timeout)
         self._thread.join(timeout)
