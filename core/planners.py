@@ -20,7 +20,7 @@ import numpy as np
 from .collision import CollisionChecker
 from .errors import CorridorError, InputError, UnknownStationError, require_finite
 from .hybrid_astar import HybridAStar, PlanStatus, SearchResult
-from .path import Path, PathPart, concat_paths, validate_path, wrap_angle
+from .path import Path, PathPart, concat_paths, joint_problems, motion_problems, validate_path, wrap_angle
 from .plant import Plant, Station, VehicleProfile
 
 ALGORITHMS = ("roadmap", "waypoint", "hybrid_astar")
@@ -329,7 +329,7 @@ def plan_route(
     phases["assemble"] = (time.perf_counter() - t0) * 1000.0
     t0 = time.perf_counter()
     max_step = _max_step(prof)
-    problems += validate_path(path, checker, max_step, heading_tol=max_step * prof.vehicle.max_curvature * 1.05)
+    problems += _validate(plant, path, checker, max_step, max_step * prof.vehicle.max_curvature * 1.05, bool(digest))
     phases["validate"] = (time.perf_counter() - t0) * 1000.0
     phases["hybrid_astar"] = ctx.ha_time * 1000.0
     phases["total"] = (time.perf_counter() - t_start) * 1000.0
@@ -339,6 +339,30 @@ def plan_route(
         return result
     result.path = path
     return result
+
+
+def _validate(
+    plant: Plant, path: Path, checker: CollisionChecker, max_step: float, heading_tol: float, obstacles: bool
+) -> list[str]:
+    """Every problem of the assembled path. The fixed parts (exit, corridor, entry) of a plant that
+    passed validation were swept with this very checker at load, so without request obstacles the
+    continuous collision check covers the Hybrid A* legs and every joint (one pose either side);
+    with obstacles, or on an unvalidated plant, it covers the whole path."""
+    if obstacles or plant.problems or not plant.validated:
+        return validate_path(path, checker, max_step, heading_tol)
+    problems = motion_problems(path.poses, max_step, checker.vehicle.max_curvature)
+    problems += joint_problems(path, max_step * (1.0 + 1e-6) + 1e-9, heading_tol)
+    n = len(path.poses)
+    for part in path.parts:
+        if part.kind != "hybrid_astar":
+            continue
+        lo, hi = max(part.start - 1, 0), min(part.end + 1, n)
+        hits = checker.path_collisions(path.poses[lo:hi])
+        if len(hits):
+            i = lo + int(hits[0])
+            x, y, th = path.poses[i, :3]
+            problems.append(f"collision at pose {i} ({x:.2f}, {y:.2f}, {th:.2f}) in leg {part.label!r}")
+    return problems
 
 
 def _piece_joints(pieces: list[Path], position_tol: float = 1e-6, heading_tol: float = 1e-6) -> list[str]:

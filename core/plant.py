@@ -201,6 +201,7 @@ class Plant:
     warnings: list[str] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
     load_time_s: float = 0.0
+    validated: bool = False  # geometry validation ran at load (fixed segments swept by each checker)
 
     # -- lookups ---------------------------------------------------------------------------
     @property
@@ -487,6 +488,7 @@ def load_plant(path: str | FsPath | None = None, *, validate: bool = True) -> Pl
     _build_roadmap(plant, model)
     errors, warnings = geometry_problems(plant)
     plant.problems, plant.warnings = plant.problems + errors, plant.warnings + warnings
+    plant.validated = True
     if validate and plant.problems:
         raise PlantError(
             "plant", str(plant_path), f"{len(plant.problems)} problem(s): {plant.problems[0]}", plant.problems
