@@ -190,3 +190,17 @@ def test_bad_input_raises_clear_errors(plant) -> None:
         plan_route(plant, 1, 2, obstacles=[{"type": "circle", "x": 1, "y": 2, "radius": -1}])
     with pytest.raises(InCollisionError):  # the goal dock covered by a request obstacle
         plan_route(plant, 1, 2, obstacles=[{"type": "circle", "x": 23.0, "y": 10.8, "radius": 0.3}])
+
+
+def test_unvalidated_plant_with_a_colliding_segment_never_returns_it(tmp_path: Path) -> None:
+    def mutate(p: dict) -> None:
+        p["segments"] = [s for s in p["segments"] if s["id"] != "C1:A>B"]  # A>B only through C2
+        seg = next(s for s in p["segments"] if s["id"] == "C2:A>B")
+        seg["control_points"] = [[8.5, 10.0], [12.0, 10.0], [14.0, 10.6], [17.5, 10.6]]
+        next(n for n in p["nodes"] if n["id"] == seg["to_node"]).update(y=10.6)
+
+    p = load_plant(small_plant_file(tmp_path, mutate), validate=False)
+    assert any("C2:A>B: swept footprint" in e for e in p.problems)
+    r = plan_route(p, 1, 2, "roadmap")
+    assert r.status == "no_path" and r.path is None
+    assert "collision" in r.error.message
