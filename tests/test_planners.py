@@ -204,3 +204,14 @@ def test_unvalidated_plant_with_a_colliding_segment_never_returns_it(tmp_path: P
     r = plan_route(p, 1, 2, "roadmap")
     assert r.status == "no_path" and r.path is None
     assert "collision" in r.error.message
+
+
+def test_concurrent_threads_plan_the_same_paths(plant) -> None:
+    from concurrent.futures import ThreadPoolExecutor
+
+    queries = [(1, 2, "roadmap"), (2, 1, "waypoint"), (3, 1, "hybrid_astar"), (2, 3, "roadmap")] * 2
+    sequential = [plan_route(plant, a, b, alg).path.poses for a, b, alg in queries]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        parallel = list(pool.map(lambda q: plan_route(plant, *q).path.poses, queries))
+    for s, p in zip(sequential, parallel, strict=True):
+        assert np.array_equal(s, p)
