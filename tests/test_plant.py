@@ -144,3 +144,25 @@ def test_waypoints_are_opening_midpoints(tmp_path: Path) -> None:
     assert (x, y) == pytest.approx((10.0, 4.0)) and th == pytest.approx(0.0)
     x, y, th = p.waypoint("C1", "A")
     assert (x, y) == pytest.approx((10.0, 4.0)) and abs(th) == pytest.approx(math.pi)
+
+
+def test_json_plant_file_loads_like_yaml(tmp_path: Path) -> None:
+    import json
+
+    import yaml
+
+    path = small_plant_file(tmp_path)
+    as_json = tmp_path / "small_plant.json"
+    as_json.write_text(json.dumps(yaml.safe_load(path.read_text())))
+    a, b = load_plant(path), load_plant(as_json)
+    assert a.stations.keys() == b.stations.keys() and a.chains.keys() == b.chains.keys()
+    assert a.station(2).attachment == b.station(2).attachment
+
+
+def test_committed_json_schema_is_current() -> None:
+    import json
+
+    from corridor.schemas.plant_file import plant_json_schema
+
+    committed = json.loads((ROOT / "docs" / "plant.schema.json").read_text())
+    assert committed == json.loads(json.dumps(plant_json_schema()))
