@@ -8,7 +8,8 @@ process and the measuring client in this one:
 - cache hit: the same station pair again and again through ``corridor/default/plan``;
 - cold ``roadmap``: every ordered station pair with ``use_cache: false`` (no plan cache, no leg
   cache), and each pair's first request with the caches on (leg cache warm from earlier pairs);
-- throughput: cached replies per second with 1, 4 and 16 queries in flight.
+- throughput: cached replies per second with 1, 4 and 16 concurrent clients (one Zenoh session
+  each, one query in flight each), next to the same for the bare queryable with a reply as large.
 
 Round trips are timed from ``get`` to the final reply with the payload as bytes (what any
 client pays); the Python client's decode of a PlanReply is reported on its own row.
@@ -112,8 +113,11 @@ def _timed_gets(session: Any, key: str, payload: bytes | None, count: int, warmu
     return out
 
 
-def _throughput(session: Any, key: str, payload: bytes, in_flight: int, seconds: float) -> tuple[float, int]:
-    """Replies per second with ``in_flight`` queries outstanding (callbacks, no thread per query)."""
+def _throughput(
+    sessions: list[Any], key: str, payload: bytes | None, in_flight: int, seconds: float
+) -> tuple[float, int]:
+    """Replies per second with ``in_flight`` queries outstanding, spread round-robin over
+    ``sessions`` (one per client; callbacks, no thread per query)."""
     import zenoh
 
     permits = threading.Semaphore(in_flight)
@@ -138,6 +142,7 @@ def _throughput(session: Any, key: str, payload: bytes, in_flight: int, seconds:
     sent = 0
     while time.perf_counter() < end:
         permits.acquire()
+        session = sessions[sent % len(sessions)]
         session.get(key, zenoh.handlers.Callback(on_reply, on_done, indirect=False), payload=payload, timeout=30)
         sent += 1
     for _ in range(in_flight):
@@ -146,8 +151,8 @@ def _throughput(session: Any, key: str, payload: bytes, in_flight: int, seconds:
     return done / elapsed, errors
 
 
-def _start_service(endpoint: str) -> tuple[subprocess.Popen, float, str]:
-    env = dict(os.environ, CORRIDOR_PREPARE="before_ready", CORRIDOR_INSTANCE_ID="bench")
+def _start_service(endpoint: str, prepare: str = "before_ready") -> tuple[subprocess.Popen, float, str]:
+    env = dict(os.environ, CORRIDOR_PREPARE=prepare, CORRIDOR_INSTANCE_ID="bench")
     command = [sys.executable, "-m", "corridor.service.cli", "serve", "--listen", endpoint, "--no-multicast"]
     t0 = time.perf_counter()
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
@@ -188,6 +193,9 @@ def run_service_bench(args: argparse.Namespace) -> int:
     quick = bool(getattr(args, "quick", False))
     n_rt = getattr(args, "round_trips", None) or (300 if quick else 3000)
     seconds = getattr(args, "seconds", None) or (1.0 if quick else 4.0)
+    print("startup of corridor serve with default settings ...", file=sys.stderr)
+    default_proc, default_startup, _ = _start_service(f"tcp/127.0.0.1:{_free_port()}", "background")
+    _stop(default_proc)
     service_ep = f"tcp/127.0.0.1:{_free_port()}"
     print("starting corridor serve (prepare before ready) ...", file=sys.stderr)
     service, startup, ready_line = _start_service(service_ep)
@@ -261,10 +269,15 @@ def run_service_bench(args: argparse.Namespace) -> int:
         rows.append(_row("new pair, plan cache miss, leg cache warm", first_time, ""))
 
         print("throughput ...", file=sys.stderr)
-        rates: list[tuple[int, float, int]] = []
-        for in_flight in (1, 4, 16):
-            rate, errors = _throughput(session, plan_key, request, in_flight, seconds)
-            rates.append((in_flight, rate, errors))
+        rates: list[tuple[int, float, int, float]] = []
+        clients = [session] + [_session(service_ep) for _ in range(15)]
+        echo_clients = [echo_big_session] + [_session(echo_big_ep) for _ in range(15)]
+        for n in (1, 4, 16):
+            rate, errors = _throughput(clients[:n], plan_key, request, n, seconds)
+            bare_rate, _ = _throughput(echo_clients[:n], "bench/echo", None, n, seconds / 2)
+            rates.append((n, rate, errors, bare_rate))
+        for extra in clients[1:] + echo_clients[1:]:
+            extra.close()
         tele_raw = next(iter(session.get("corridor/default/telemetry", timeout=10))).ok.payload.to_bytes()
         telemetry = msgspec.msgpack.decode(tele_raw, type=TelemetrySummary)
         road = next((a for a in telemetry.algorithms if a.algorithm == "roadmap"), None)
@@ -277,7 +290,7 @@ def run_service_bench(args: argparse.Namespace) -> int:
     bare_p50, bare_p99 = rows[0].p50_ms, rows[0].p99_ms
     hit = rows[2]
     cold_p50 = rows[4].p50_ms
-    best_rate = max(rate for _, rate, _ in rates)
+    best_rate = max(rate for _, rate, _, _ in rates)
     checks = [
         ("cache-hit p50 <= 2x bare p50", hit.p50_ms <= 2 * bare_p50, f"{hit.p50_ms / bare_p50:.2f}x"),
         ("cache-hit p99 <= 3x bare p99", hit.p99_ms <= 3 * bare_p99, f"{hit.p99_ms / bare_p99:.2f}x"),
@@ -289,16 +302,23 @@ def run_service_bench(args: argparse.Namespace) -> int:
         "",
         f"Machine: {machine_description()}. {'Quick run. ' if quick else ''}Service, empty queryable and client "
         "in separate processes on one machine, Zenoh TCP on loopback, multicast scouting off.",
-        f"Startup of `corridor serve` (spawn to the ready line, heuristic fields before ready): {startup:.2f} s.",
+        f"Startup of `corridor serve`, spawn to the ready line: {default_startup:.2f} s with default settings "
+        f"(heuristic fields in the background after ready); {startup:.2f} s with `prepare: before_ready` "
+        "(the service measured below).",
         "",
         "| measurement | n | p50 ms | p95 ms | p99 ms | note |",
         "|---|---:|---:|---:|---:|---|",
     ]
     for r in rows:
         lines.append(f"| {r.name} | {r.count} | {r.p50_ms:.3f} | {r.p95_ms:.3f} | {r.p99_ms:.3f} | {r.note} |")
-    lines += ["", "| queries in flight | cached replies/s | errors |", "|---:|---:|---:|"]
-    for in_flight, rate, errors in rates:
-        lines.append(f"| {in_flight} | {rate:,.0f} | {errors} |")
+    lines += [
+        "",
+        "| concurrent clients (sessions, one query in flight each) | cached plan replies/s | errors "
+        f"| bare {reply_size / 1024:.0f} KiB replies/s |",
+        "|---:|---:|---:|---:|",
+    ]
+    for n, rate, errors, bare_rate in rates:
+        lines.append(f"| {n} | {rate:,.0f} | {errors} | {bare_rate:,.0f} |")
     if road is not None:
         notes.append(
             f"Service-side (telemetry): cache-hit p50 {road.hit_total.p50_ms:.3f} ms, "
