@@ -583,13 +583,14 @@ class PlanService:
         began = time.perf_counter()
         import zenoh
 
+        config = zenoh_config(self.settings)  # a bad Zenoh configuration fails before any loading
         backends = self._backends if self._backends is not None else load_backends(self.settings.plants)
         seen: set[str] = set()
         for backend in backends:
             if backend.id in seen:
                 raise ServiceError("bad_request", "plants", f"plant id {backend.id!r} is served twice")
             seen.add(backend.id)
-        self.session = zenoh.open(zenoh_config(self.settings))
+        self.session = zenoh.open(config)
         try:
             for backend in backends:
                 endpoint = PlantEndpoint(self, backend)

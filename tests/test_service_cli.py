@@ -107,3 +107,15 @@ def test_bad_settings_exit_non_zero_with_one_line():
     result = subprocess.run([str(CORRIDOR), "serve"], capture_output=True, text=True, timeout=60, env=env)
     assert result.returncode == 2
     assert "queue_size" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_bad_zenoh_config_fails_fast_with_one_line(tmp_path):
+    bad = tmp_path / "zenoh.json5"
+    bad.write_text("{not json5")
+    began = time.perf_counter()
+    result = _corridor("serve", "--zenoh-config", str(bad))
+    assert result.returncode == 2
+    errors = [line for line in result.stdout.splitlines() if "ERROR" in line]
+    assert len(errors) == 1 and "zenoh session failed" in errors[0]
+    assert "plant default loaded" not in result.stdout  # checked before loading the plant
+    assert time.perf_counter() - began < 30

@@ -69,7 +69,7 @@ def run_serve(args: argparse.Namespace) -> int:
         try:
             service.start()
         except zenoh.ZError as exc:
-            log.error("zenoh session failed: %s", exc)
+            log.error("zenoh session failed: %s", " ".join(str(exc).split()))
             return 2
         service.startup_s = time.perf_counter() - began
         log.info(service.ready_line())
