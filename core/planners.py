@@ -214,7 +214,11 @@ def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, ind
     result = ctx.leg_cache.get(key) if ctx.leg_cache is not None else None
     cached = result is not None
     if result is None:
-        heuristic = ctx.profile.field(goal)
+        # With request obstacles the planner computes the field on its own (obstacle-aware)
+        # lattice: a leg the obstacles cut off is then proven unreachable at once instead of
+        # exhausting its time limit, and the search is guided around the obstacles.
+        prof = ctx.profile
+        heuristic = prof.obstacle_field(ctx.digest, ctx.planner, goal) if ctx.digest else prof.field(goal)
         result = ctx.planner.plan(
             start,
             goal,
@@ -295,8 +299,8 @@ def plan_route(
     prof = plant.profile(vehicle)
     circles, polygons = normalize_obstacles(obstacles)
     digest = obstacle_digest(circles, polygons)
-    checker = prof.checker.with_obstacles(circles, polygons) if digest else prof.checker
-    ctx = _Context(plant, prof, checker, prof.planner_with(checker), digest, deadline, leg_cache)
+    checker, planner = prof.with_obstacles(digest, circles, polygons)
+    ctx = _Context(plant, prof, checker, planner, digest, deadline, leg_cache)
     s = resolve_endpoint(plant, start, "start")
     g = resolve_endpoint(plant, goal, "goal")
     checker.check_pose("start", s.pose)

@@ -17,6 +17,7 @@ import json
 import math
 import threading
 import time
+from collections import OrderedDict
 from collections.abc import Iterable
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path as FsPath
@@ -38,6 +39,8 @@ from .vehicle import Vehicle
 from .zones import Opening, Zone, derive_opening, rect_ring
 
 Pose = tuple[float, float, float]
+OBSTACLE_SETS_KEPT = 4  # checkers/planners with request obstacles kept per profile
+OBSTACLE_FIELDS_KEPT = 32  # heuristic fields on obstacle lattices kept per profile
 
 
 def default_plant_path() -> FsPath:
@@ -69,6 +72,8 @@ class VehicleProfile:
         self._local = threading.local()
         self._fields: dict[Pose, HeuristicField] = {}
         self._lock = threading.Lock()
+        self._obstacle_sets: OrderedDict[str, tuple[CollisionChecker, HybridAStar]] = OrderedDict()
+        self._obstacle_fields: OrderedDict[tuple, HeuristicField] = OrderedDict()
 
     def workspace(self) -> SearchWorkspace:
         """This thread's search workspace (created on first use)."""
@@ -94,6 +99,39 @@ class VehicleProfile:
     def planner_with(self, checker: CollisionChecker) -> HybridAStar:
         """A planner on another checker (e.g. with request obstacles), same parameters."""
         return self.planner if checker is self.checker else HybridAStar(checker, self.params)
+
+    def with_obstacles(self, digest: str, circles, polygons) -> tuple[CollisionChecker, HybridAStar]:
+        """Checker and planner with request obstacles, kept for the last few obstacle sets (by
+        digest) so repeated requests with the same obstacles skip rebuilding them."""
+        if not digest:
+            return self.checker, self.planner
+        with self._lock:
+            found = self._obstacle_sets.get(digest)
+            if found is not None:
+                self._obstacle_sets.move_to_end(digest)
+                return found
+        checker = self.checker.with_obstacles(circles, polygons)
+        built = (checker, HybridAStar(checker, self.params))
+        with self._lock:
+            built = self._obstacle_sets.setdefault(digest, built)
+            while len(self._obstacle_sets) > OBSTACLE_SETS_KEPT:
+                self._obstacle_sets.popitem(last=False)
+        return built
+
+    def obstacle_field(self, digest: str, planner: HybridAStar, goal: Pose) -> HeuristicField:
+        """The heuristic field towards ``goal`` on an obstacle planner's lattice (small LRU)."""
+        key = (digest, float(goal[0]), float(goal[1]), float(goal[2]))
+        with self._lock:
+            found = self._obstacle_fields.get(key)
+            if found is not None:
+                self._obstacle_fields.move_to_end(key)
+                return found
+        found = planner.heuristic_field(key[1:])
+        with self._lock:
+            found = self._obstacle_fields.setdefault(key, found)
+            while len(self._obstacle_fields) > OBSTACLE_FIELDS_KEPT:
+                self._obstacle_fields.popitem(last=False)
+        return found
 
 
 # -- roadmap elements ----------------------------------------------------------------------------
