@@ -86,6 +86,16 @@ def test_health_and_request_commands(served):
     assert other.returncode == 1 and "unknown_plant" not in other.stdout and "no running instance" in other.stderr
 
 
+def test_request_plot_draws_the_reply(served, tmp_path):
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "request.png"
+    result = _corridor(
+        "request", "--from", "13", "--to", "19", "--connect", served["endpoint"], "--no-multicast", "--plot", str(out)
+    )
+    assert result.returncode == 0, result.stderr
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
+
+
 def test_sigterm_drains_and_exits_cleanly(served):
     proc = served["proc"]
     endpoint = served["endpoint"]
