@@ -10,7 +10,8 @@
 #   WHEELHOUSE folder in the build context holding every wheel (the project's and its
 #              dependencies'); when set, the build installs from it with --no-index and needs no
 #              network. When empty, the build stage downloads dependencies from the package index
-#              (PIP_INDEX_URL / PIP_EXTRA_INDEX_URL are passed through as build arguments).
+#              (PIP_INDEX_URL, PIP_EXTRA_INDEX_URL and PIP_CERT are passed through as build
+#              arguments, for a mirror or a TLS-intercepting proxy).
 ARG BASE=python:3.12-slim
 
 # ---- build: wheels for the project and its dependencies, installed into a venv ----------------
@@ -18,6 +19,7 @@ FROM ${BASE} AS build
 ARG WHEELHOUSE=""
 ARG PIP_INDEX_URL
 ARG PIP_EXTRA_INDEX_URL
+ARG PIP_CERT
 ENV PIP_NO_CACHE_DIR=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1 \
     PIP_ROOT_USER_ACTION=ignore \
@@ -56,7 +58,9 @@ ENV PATH=/opt/corridor/bin:$PATH \
     PYTHONUNBUFFERED=1 \
     PYTHONDONTWRITEBYTECODE=1 \
     CORRIDOR_LISTEN=tcp/[::]:7447
-RUN groupadd --system --gid "$UID" corridor \
+# (python3 here is still the base image's: an official Python image's pip goes, the runtime has no use for it)
+RUN (python3 -m pip uninstall --yes --root-user-action=ignore pip setuptools wheel >/dev/null 2>&1 || true) \
+ && groupadd --system --gid "$UID" corridor \
  && useradd --system --uid "$UID" --gid corridor --home-dir /var/lib/corridor --create-home \
         --shell /usr/sbin/nologin corridor
 COPY --from=build /opt/corridor /opt/corridor
