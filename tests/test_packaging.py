@@ -1,0 +1,56 @@
+"""Packaging: every source package is installed under the corridor namespace, with its data."""
+
+from __future__ import annotations
+
+import ast
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+FOLDERS = {"core": "corridor.core", "service": "corridor.service", "schemas": "corridor.schemas",
+           "clients": "corridor.clients", "maps": "corridor.maps"}
+
+
+def _config() -> dict:
+    return tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+
+
+def test_every_source_package_is_listed() -> None:
+    config = _config()
+    assert config["package-dir"] == {name: folder for folder, name in FOLDERS.items()}
+    expected = set()
+    for folder, name in FOLDERS.items():
+        for init in (ROOT / folder).rglob("__init__.py"):
+            rel = init.parent.relative_to(ROOT / folder)
+            expected.add(".".join([name, *rel.parts]))
+    assert expected == set(config["packages"])
+
+
+def test_default_plant_files_are_package_data() -> None:
+    patterns = _config()["package-data"]["corridor.maps"]
+    for path in (ROOT / "maps").iterdir():
+        if path.suffix in {".yaml", ".pgm", ".png", ".json"}:
+            assert f"*{path.suffix}" in patterns, path.name
+
+
+def _imports(folder: str) -> set[str]:
+    found = set()
+    for path in (ROOT / folder).rglob("*.py"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                found.update(alias.name for alias in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                found.add(node.module)
+    return found
+
+
+def test_imports_go_one_way() -> None:
+    """clients -> schemas <- service -> core; core knows nothing of zenoh or the service."""
+    core = _imports("core")
+    assert not any(m.startswith(("zenoh", "corridor.service", "corridor.clients", "corridor.schemas.wire"))
+                   for m in core)
+    schemas = _imports("schemas")
+    assert not any(m.startswith(("corridor.core", "corridor.service", "zenoh", "numba")) for m in schemas)
+    clients = _imports("clients")
+    assert not any(m.startswith(("corridor.core", "corridor.service", "numba")) for m in clients)
