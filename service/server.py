@@ -106,6 +106,8 @@ class PlantEndpoint:
         self.leg_cache = LegCache(self.settings.leg_cache_max_entries, self.settings.leg_cache_max_bytes)
         self.telemetry: Telemetry | None = None
         self._static: dict[tuple[str, Format], bytes] = {}
+        self._reply_keys: dict[str, Any] = {}
+        self._encodings: dict[str, Any] = {}
         self._declared: dict[str, Any] = {}
         self._publisher: Any = None
         self._token: Any = None
@@ -115,6 +117,9 @@ class PlantEndpoint:
         """Declare the queryables, the records publisher and the liveliness token."""
         import zenoh
 
+        # parsed once: every reply reuses them
+        self._reply_keys = {name: zenoh.KeyExpr(self.keys[name]) for name in QUERYABLES}
+        self._encodings = {fmt: zenoh.Encoding(zenoh_encoding(fmt)) for fmt in ("msgpack", "json")}
         publish = None
         if self.settings.publish_records:
             self._publisher = session.declare_publisher(
@@ -393,7 +398,7 @@ class PlantEndpoint:
             algorithm, status, cache, _ms(time.perf_counter() - ctx.arrived), queue_ms, plan_ms, error_code
         )
         try:
-            ctx.query.reply(self.keys["plan"], data, encoding=zenoh_encoding(ctx.fmt))
+            ctx.query.reply(self._reply_keys["plan"], data, encoding=self._encodings[ctx.fmt])
         except Exception:  # noqa: BLE001 - the querier may be gone; still account for the reply
             log.debug("reply failed (querier gone?)", exc_info=True)
         finally:
@@ -451,7 +456,7 @@ class PlantEndpoint:
 
     def _reply_simple(self, query: Any, name: str, message: Any, fmt: Format) -> None:
         try:
-            query.reply(self.keys[name], encode(message, fmt), encoding=zenoh_encoding(fmt))
+            query.reply(self._reply_keys[name], encode(message, fmt), encoding=self._encodings[fmt])
         except Exception:  # noqa: BLE001
             log.debug("reply failed (querier gone?)", exc_info=True)
         finally:
@@ -476,7 +481,7 @@ class PlantEndpoint:
                 if message.status == "ok":
                     self._static[(name, fmt)] = data
             try:
-                query.reply(self.keys[name], data, encoding=zenoh_encoding(fmt))
+                query.reply(self._reply_keys[name], data, encoding=self._encodings[fmt])
             except Exception:  # noqa: BLE001
                 log.debug("reply failed (querier gone?)", exc_info=True)
             finally:
