@@ -52,7 +52,10 @@ warnings.filterwarnings("ignore", message="Code running in object mode", categor
 
 TWO_PI = 2.0 * math.pi
 # padding (in cells) of the footprint the search checks primitives with; see _motion_free
-COARSE_PAD_CELLS = 1.0
+COARSE_PAD_CELLS = 2.0
+# within this many footprint reaches of the start or goal (in cost / heuristic), a primitive or
+# analytic expansion the padded test rejects is retried with exact tests, so tight docking works
+FINE_RADIUS_REACH = 3.0
 
 
 class PlanStatus(StrEnum):
@@ -144,8 +147,8 @@ class SearchWorkspace:
 _P_RADIUS, _P_PRIM_LEN, _P_PRIM_DTH, _P_REV, _P_CHANGE, _P_NONSTRAIGHT, _P_CUSP = 0, 1, 2, 3, 4, 5, 6
 _P_ANA_RATIO, _P_ANA_MAX, _P_MAX_ITER, _P_DEADLINE, _P_GOAL_POS_TOL, _P_GOAL_HEAD_TOL = 7, 8, 9, 10, 11, 12
 _P_LOOKUP, _P_REVERSE_OK, _P_LATTICE, _P_BINS, _P_ANA_K, _P_TOL, _P_INX, _P_INY = 13, 14, 15, 16, 17, 18, 19, 20
-_P_NX, _P_NY, _P_HWEIGHT, _P_COST_PEN, _P_INFL = 21, 22, 23, 24, 25
-_N_PARAMS = 26
+_P_NX, _P_NY, _P_HWEIGHT, _P_COST_PEN, _P_INFL, _P_FINE_RADIUS = 21, 22, 23, 24, 25, 26
+_N_PARAMS = 27
 
 # Kernel status codes
 _S_ANALYTIC, _S_REGION, _S_EXHAUSTED, _S_TIMEOUT, _S_ITERATIONS, _S_APPROX = 0, 1, 2, 3, 4, 5
@@ -369,6 +372,7 @@ def search_kernel(start, goal, P, field, polygon, prefix, dist, res, circles, re
     node_prim = np.empty(cap, dtype=np.int8)
     node_state = np.empty(cap, dtype=np.int64)
     node_closed = np.zeros(cap, dtype=np.uint8)
+    node_fine = np.zeros(cap, dtype=np.uint8)  # 1: pose verified only unpadded
     heap_keys = np.empty(4096)
     heap_items = np.empty(4096, dtype=np.int64)
     heap_size = 0
@@ -381,6 +385,7 @@ def search_kernel(start, goal, P, field, polygon, prefix, dist, res, circles, re
     node_g[0] = 0.0
     node_parent[0] = -1
     node_prim[0] = -1
+    node_fine[0] = 1 if pose_collides(sx, sy, st, coarse_polygon, prefix, dist, res, coarse_circles, scratch) else 0
     node_state[0] = (int(sy / lattice) * nx + int(sx / lattice)) * bins + int(round(st / binw)) % bins
     state_node[node_state[0]] = 0
     h0 = _h_cost(sx, sy, st, gx, gy, gt, field, P)
@@ -414,13 +419,14 @@ def search_kernel(start, goal, P, field, polygon, prefix, dist, res, circles, re
         # analytic expansion, attempted more often as the goal gets closer (Nav2's ratio rule)
         h = f - g
         if analytic_countdown <= 0 or h < 2.0 * lattice:
-            if cur == 0:
-                nseg, rs_cost = _try_analytic(x, y, th, arrive_dir, gx, gy, gt, P, polygon, circles, prefix,
-                                              dist, res, scratch, reach, 0.5 * res, rs_types, rs_lengths)
-            else:
+            nseg = 0
+            if node_fine[cur] == 0:
                 nseg, rs_cost = _try_analytic(x, y, th, arrive_dir, gx, gy, gt, P, coarse_polygon,
                                               coarse_circles, prefix, dist, res, scratch, coarse_reach,
                                               coarse_spacing, rs_types, rs_lengths)
+            if nseg == 0 and (node_fine[cur] != 0 or h < P[_P_FINE_RADIUS]):
+                nseg, rs_cost = _try_analytic(x, y, th, arrive_dir, gx, gy, gt, P, polygon, circles, prefix,
+                                              dist, res, scratch, reach, 0.5 * res, rs_types, rs_lengths)
             if nseg > 0:
                 status = _S_ANALYTIC
                 goal_node = cur
@@ -461,12 +467,20 @@ def search_kernel(start, goal, P, field, polygon, prefix, dist, res, circles, re
             hn = _h_cost(nxp, nyp, ntp, gx, gy, gt, field, P)
             if hn == math.inf:
                 continue
-            if cur == 0:  # leaving the start (checked unpadded): exact tests every half cell
-                free = _motion_free(x, y, th, turn, s, radius, polygon, circles, prefix, dist, res, scratch,
-                                    reach, 0.5 * res)
-            else:
+            # padded sparse tests are valid only from a pose that is free when padded; from other
+            # poses (the start, tight spots near start and goal) exact tests every half cell
+            child_fine = 0
+            if node_fine[cur] == 0:
                 free = _motion_free(x, y, th, turn, s, radius, coarse_polygon, coarse_circles, prefix, dist,
                                     res, scratch, coarse_reach, coarse_spacing)
+            else:
+                free = False
+            if not free and (node_fine[cur] != 0 or hn < P[_P_FINE_RADIUS] or g < P[_P_FINE_RADIUS]):
+                free = _motion_free(x, y, th, turn, s, radius, polygon, circles, prefix, dist, res, scratch,
+                                    reach, 0.5 * res)
+                if free and pose_collides(nxp, nyp, ntp, coarse_polygon, prefix, dist, res, coarse_circles,
+                                          scratch):
+                    child_fine = 1
             if not free:
                 continue
             if existing >= 0:
@@ -483,6 +497,7 @@ def search_kernel(start, goal, P, field, polygon, prefix, dist, res, circles, re
                     closed = np.zeros(2 * n_nodes, dtype=np.uint8)
                     closed[:n_nodes] = node_closed
                     node_closed = closed
+                    node_fine = _grow(node_fine)
                 idx = n_nodes
                 n_nodes += 1
                 node_state[idx] = sid
@@ -493,6 +508,7 @@ def search_kernel(start, goal, P, field, polygon, prefix, dist, res, circles, re
             node_g[idx] = ng
             node_parent[idx] = cur
             node_prim[idx] = p
+            node_fine[idx] = child_fine
             d_goal = math.hypot(gx - nxp, gy - nyp)
             if d_goal < best_dist:
                 best_dist = d_goal
@@ -705,6 +721,7 @@ class HybridAStar:
         P[_P_HWEIGHT] = params.heuristic_weight
         P[_P_COST_PEN] = params.cost_penalty
         P[_P_INFL] = params.inflation_radius
+        P[_P_FINE_RADIUS] = FINE_RADIUS_REACH * self.checker.reach
         ws = workspace or self._own_workspace
         state_node = ws.ensure(lat.nx * lat.ny * lat.bins)
         if heuristic.at(*self._inscribed_centre(*ls)) == math.inf:
