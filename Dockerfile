@@ -75,7 +75,8 @@ USER corridor
 WORKDIR /var/lib/corridor
 EXPOSE 7447/tcp
 # Healthy while the service answers its health key: `corridor health` on the loopback equivalent
-# of the first CORRIDOR_LISTEN endpoint (or CORRIDOR_HEALTH_CONNECT when set).
+# of the first CORRIDOR_LISTEN endpoint (or CORRIDOR_HEALTH_CONNECT when set), for any plant it
+# serves (or CORRIDOR_HEALTH_PLANT).
 HEALTHCHECK --interval=15s --timeout=10s --start-period=60s --retries=3 \
     CMD ep="${CORRIDOR_HEALTH_CONNECT:-}"; \
         if [ -z "$ep" ]; then \
@@ -84,7 +85,7 @@ HEALTHCHECK --interval=15s --timeout=10s --start-period=60s --retries=3 \
             case "$h" in "[::]"|0.0.0.0|"") h=127.0.0.1 ;; esac; \
             ep="${l%%/*}/$h:${l##*:}"; \
         fi; \
-        exec corridor health --connect "$ep" --no-multicast --timeout 5
+        exec corridor health --connect "$ep" --plant "${CORRIDOR_HEALTH_PLANT:-*}" --no-multicast --timeout 5
 STOPSIGNAL SIGTERM
 ENTRYPOINT ["corridor", "serve"]
 CMD []
