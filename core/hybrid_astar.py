@@ -74,7 +74,7 @@ class SearchParams:
 
     angle_quantization_bins: int = 72
     reverse_penalty: float = 2.0
-    change_penalty: float = 0.0
+    change_penalty: float = 0.3
     non_straight_penalty: float = 1.2
     cusp_penalty: float = 3.0
     analytic_expansion_ratio: float = 3.5
@@ -87,7 +87,7 @@ class SearchParams:
     lookup_table_size: float = 10.0
     path_spacing: float = 0.05
     allow_reverse: bool = True
-    heuristic_weight: float = 1.5
+    heuristic_weight: float = 2.0
     cost_penalty: float = 2.0
     inflation_radius: float = 0.6
 
@@ -638,8 +638,9 @@ class HybridAStar:
         bins = int(self.params.angle_quantization_bins)
         binw = TWO_PI / bins
         radius = self.checker.vehicle.min_turning_radius
-        # primitive long enough to leave the lattice cell (as Nav2 does): a whole number of bins
-        k = max(1, math.ceil(math.sqrt(2.0) * size / (radius * binw) - 1e-9))
+        # primitive a whole number of bins long, at least one lattice cell (Nav2 asks sqrt(2) cells,
+        # which at 72 bins doubles the turn per primitive to 10 degrees and makes zig-zag paths)
+        k = max(1, math.ceil(1.0 * size / (radius * binw) - 1e-9))
         prim_dth = k * binw
         prim_len = prim_dth * radius
         circles = self.checker.circles
