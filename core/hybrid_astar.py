@@ -642,7 +642,8 @@ class HybridAStar:
         # which at 72 bins doubles the turn per primitive to 10 degrees and makes zig-zag paths)
         k = max(1, math.ceil(1.0 * size / (radius * binw) - 1e-9))
         prim_dth = k * binw
-        prim_len = prim_dth * radius
+        # the straight keeps its heading bin, so it must leave the cell even diagonally
+        prim_len = max(prim_dth * radius, math.sqrt(2.0) * size + 1e-9)
         circles = self.checker.circles
         threshold = circles[0, 2] - math.sqrt(2.0) * res - 1e-9
         traversable = lattice_traversable(self.checker.distance, res, size, nx, ny, threshold)
