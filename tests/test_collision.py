@@ -6,13 +6,14 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from corridor.core.collision import CollisionChecker
 from corridor.core.distance import obstacle_distance
 from corridor.core.errors import InCollisionError, InputError, OutOfMapError
 from corridor.core.grid_map import GridMap
 from corridor.core.vehicle import Vehicle
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 RES = 0.1
 

@@ -12,11 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from corridor.core.errors import InputError, MapLoadError, OutOfMapError
 from corridor.core.grid_map import GridMap, load_movingai_map, load_ros_map, save_ros_map
 from corridor.core.image_io import read_image, write_pgm, write_png
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 SHARED_MAPS = Path(
     os.environ.get("CORRIDOR_SHARED_MAPS") or Path(__file__).resolve().parents[2] / "shared" / "maps"

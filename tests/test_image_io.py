@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from corridor.core.errors import MapLoadError
 from corridor.core.image_io import (
     decode_png,

@@ -8,6 +8,10 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numba import njit
+
 from corridor.core.errors import InputError
 from corridor.core.reeds_shepp import (
     MAX_CANDIDATES,
@@ -25,9 +29,6 @@ from corridor.core.reeds_shepp import (
     sample_path,
     shortest_path,
 )
-from hypothesis import given, settings
-from hypothesis import strategies as st
-from numba import njit
 
 RADII = (0.5, 1.0, 1.6, 3.0)
 
