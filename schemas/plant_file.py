@@ -135,7 +135,12 @@ class PlantFile(_Model):
     """The whole plant file."""
 
     format: int = Field(default=PLANT_FORMAT_VERSION, description="plant file format version")
-    name: str = Field(min_length=1)
+    name: str = Field(
+        min_length=1,
+        max_length=64,
+        pattern=r"^[A-Za-z0-9_-]+$",
+        description="plant id, used in Zenoh key expressions corridor/<name>/...: letters, digits, '_' and '-'",
+    )
     description: str = ""
     map: str = Field(min_length=1, description="ROS map_server YAML, relative to the plant file")
     unknown_is_obstacle: bool = True
