@@ -51,6 +51,18 @@ class UnknownVehicleError(InputError):
     code = "unknown_vehicle"
 
 
+class NoPathError(CorridorError):
+    """No collision-free path (a leg's search was exhausted, or zones are not connected)."""
+
+    code = "no_path"
+
+
+class PlanTimeoutError(CorridorError):
+    """A leg ran out of time."""
+
+    code = "timeout"
+
+
 class PlantError(InputError):
     """A plant file that fails validation; ``problems`` lists every finding."""
 

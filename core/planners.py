@@ -18,25 +18,13 @@ from typing import Any, Protocol
 import numpy as np
 
 from .collision import CollisionChecker
-from .errors import CorridorError, InputError, UnknownStationError, require_finite
+from .errors import CorridorError, InputError, NoPathError, PlanTimeoutError, UnknownStationError, require_finite
 from .hybrid_astar import HybridAStar, PlanStatus, SearchResult
 from .path import Path, PathPart, concat_paths, joint_problems, motion_problems, validate_path, wrap_angle
 from .plant import Plant, Station, VehicleProfile
 
 ALGORITHMS = ("roadmap", "waypoint", "hybrid_astar")
 Pose = tuple[float, float, float]
-
-
-class NoPathError(CorridorError):
-    """No collision-free path (a leg's search was exhausted, or zones are not connected)."""
-
-    code = "no_path"
-
-
-class PlanTimeoutError(CorridorError):
-    """A leg ran out of time."""
-
-    code = "timeout"
 
 
 class LegCache(Protocol):
