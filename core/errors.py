@@ -75,6 +75,8 @@ def require_finite(field: str, value: float) -> float:
     """Return ``value`` as float, raising InputError if it is NaN, infinite or not a number."""
     import math
 
+    if isinstance(value, bool):
+        raise InputError(field, value, "must be a number")
     try:
         number = float(value)
     except (TypeError, ValueError):

@@ -16,7 +16,7 @@ import numpy as np
 import yaml
 from numba import njit
 
-from .errors import InputError, MapLoadError, OutOfMapError
+from .errors import InputError, MapLoadError, OutOfMapError, require_finite
 from .image_io import Image, read_image, write_pgm
 
 MODES = ("trinary", "scale", "raw")
@@ -206,16 +206,7 @@ class GridMap:
         return replace(self, occupied=occupied, unknown=unknown)
 
 
-def _finite(field: str, value: Any) -> float:
-    if isinstance(value, bool):
-        raise InputError(field, value, "must be a number")
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise InputError(field, value, "must be a number") from None
-    if not math.isfinite(number):
-        raise InputError(field, value, "must be a finite number")
-    return number
+_finite = require_finite
 
 
 def _origin(field: str, value: Any) -> tuple[float, float, float]:

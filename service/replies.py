@@ -4,22 +4,20 @@ what the service sends)."""
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, get_args
 
-from corridor.schemas.wire import ErrorInfo, LegTiming, PathMetrics, PathPart, PathPose, PlanReply, Timing
+from corridor.schemas.wire import (
+    ErrorCode,
+    ErrorInfo,
+    LegTiming,
+    PathMetrics,
+    PathPart,
+    PathPose,
+    PlanReply,
+    Timing,
+)
 
-_CODES = {
-    "bad_request",
-    "unknown_plant",
-    "unknown_station",
-    "unknown_vehicle",
-    "out_of_map",
-    "in_collision",
-    "no_path",
-    "timeout",
-    "overloaded",
-    "internal",
-}
+_CODES = frozenset(get_args(ErrorCode))
 
 
 def _code(exc: Any) -> str:
