@@ -141,7 +141,12 @@ def zenoh_config(settings: ServiceSettings) -> Any:
     """A ``zenoh.Config`` from the settings: the file, then mode/endpoints, then every option."""
     import zenoh
 
-    config = zenoh.Config.from_file(settings.zenoh_config) if settings.zenoh_config else zenoh.Config()
+    config = zenoh.Config()
+    if settings.zenoh_config:
+        try:
+            config = zenoh.Config.from_file(settings.zenoh_config)
+        except zenoh.ZError as exc:
+            raise zenoh.ZError(f"zenoh_config {settings.zenoh_config!s}: {_zenoh_error_text(exc)}") from None
     config.insert_json5("mode", json.dumps(settings.mode))
     if settings.connect:
         config.insert_json5("connect/endpoints", json.dumps(settings.connect))
@@ -152,6 +157,18 @@ def zenoh_config(settings: ServiceSettings) -> Any:
     for path, value in settings.zenoh_options.items():
         config.insert_json5(path, json.dumps(value))
     return config
+
+
+def _zenoh_error_text(exc: Exception) -> str:
+    """zenoh's error text in one line: position and reason, without the Rust source location."""
+    import re
+
+    text = re.sub(r"\s+at \S+\.rs:\d+\.?\s*$", "", str(exc).strip())
+    lines = [line.strip(" |^-=") for line in text.splitlines()]
+    where = next((line.strip("> ").strip() for line in lines if line.startswith(">")), "")
+    reason = [line for line in lines if line and not line.startswith(">") and not line[0].isdigit()]
+    summary = reason[-1] if reason else (lines[0] if lines else "unreadable")
+    return f"{summary} (at {where})" if where else summary
 
 
 def parse_cfg_option(option: str) -> tuple[str, Any]:

@@ -127,5 +127,6 @@ def test_bad_zenoh_config_fails_fast_with_one_line(tmp_path):
     assert result.returncode == 2
     errors = [line for line in result.stdout.splitlines() if "ERROR" in line]
     assert len(errors) == 1 and "zenoh session failed" in errors[0]
+    assert str(bad) in errors[0] and ".rs:" not in errors[0]  # names the file, no Rust source path
     assert "plant default loaded" not in result.stdout  # checked before loading the plant
     assert time.perf_counter() - began < 30
