@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numba import njit
 
 if TYPE_CHECKING:  # pragma: no cover
     from .collision import CollisionChecker
@@ -150,36 +151,55 @@ def path_metrics(poses: np.ndarray, checker: CollisionChecker | None = None) -> 
     )
 
 
+@njit(cache=True, nogil=True)
+def _first_motion_faults(poses: np.ndarray, step_limit: float, kappa_limit: float) -> tuple:
+    """One pass over the poses: the first index (or -1) of a step over ``step_limit``, of a
+    curvature over ``kappa_limit``, of a direction flag against the motion, of a flag not +-1."""
+    gap = bend = wrong = flag = -1
+    n = poses.shape[0]
+    for i in range(n):
+        if flag < 0 and poses[i, 3] != 1.0 and poses[i, 3] != -1.0:
+            flag = i
+        if i + 1 >= n:
+            break
+        dx = poses[i + 1, 0] - poses[i, 0]
+        dy = poses[i + 1, 1] - poses[i, 1]
+        ds = math.sqrt(dx * dx + dy * dy)
+        if gap < 0 and ds > step_limit:
+            gap = i
+        dth = abs((poses[i + 1, 2] - poses[i, 2] + math.pi) % (2.0 * math.pi) - math.pi)
+        if bend < 0 and ((ds > 1e-9 and dth / ds > kappa_limit) or (ds <= 1e-9 and dth > 1e-9)):
+            bend = i
+        along = dx * math.cos(poses[i, 2]) + dy * math.sin(poses[i, 2])
+        if wrong < 0 and ds > 1e-6 and abs(along) > 1e-6 and (along > 0.0) != (poses[i, 3] > 0.0):
+            wrong = i
+    return gap, bend, wrong, flag
+
+
 def motion_problems(
     poses: np.ndarray, max_step: float, max_curvature: float, curvature_tol: float = 0.02
 ) -> list[str]:
     """Continuity and kinematic problems: steps longer than ``max_step``, curvature above
     ``max_curvature`` (relative tolerance), direction flags that disagree with the motion."""
     problems: list[str] = []
-    poses = np.asarray(poses, dtype=np.float64)
+    poses = np.ascontiguousarray(poses, dtype=np.float64)
     if len(poses) < 2:
         return problems
-    ds = step_lengths(poses)
-    bad = np.flatnonzero(ds > max_step * (1.0 + 1e-6) + 1e-9)
-    if len(bad):
-        i = int(bad[0])
-        problems.append(f"gap of {ds[i]:.4f} m between poses {i} and {i + 1} (max step {max_step:g} m)")
-    kappa = curvatures(poses)
-    bad = np.flatnonzero(kappa > max_curvature * (1.0 + curvature_tol) + 1e-9)
-    if len(bad):
-        i = int(bad[0])
+    gap, bend, wrong, flag = _first_motion_faults(
+        poses, max_step * (1.0 + 1e-6) + 1e-9, max_curvature * (1.0 + curvature_tol) + 1e-9
+    )
+    if gap >= 0:
+        ds = step_lengths(poses[gap : gap + 2])[0]
+        problems.append(f"gap of {ds:.4f} m between poses {gap} and {gap + 1} (max step {max_step:g} m)")
+    if bend >= 0:
+        kappa = curvatures(poses[bend : bend + 2])[0]
         problems.append(
-            f"curvature {kappa[i]:.4f} 1/m between poses {i} and {i + 1} exceeds the limit "
+            f"curvature {kappa:.4f} 1/m between poses {bend} and {bend + 1} exceeds the limit "
             f"{max_curvature:.4f} 1/m"
         )
-    d = np.diff(poses[:, :2], axis=0)
-    along = d[:, 0] * np.cos(poses[:-1, 2]) + d[:, 1] * np.sin(poses[:-1, 2])
-    moving = ds > 1e-6
-    wrong = np.flatnonzero(moving & (np.sign(along) != np.sign(poses[:-1, 3])) & (np.abs(along) > 1e-6))
-    if len(wrong):
-        i = int(wrong[0])
-        problems.append(f"pose {i} says direction {int(poses[i, 3]):+d} but the vehicle moves the other way")
-    if not np.all(np.isin(poses[:, 3], (-1.0, 1.0))):
+    if wrong >= 0:
+        problems.append(f"pose {wrong} says direction {int(poses[wrong, 3]):+d} but the vehicle moves the other way")
+    if flag >= 0:
         problems.append("direction values must be +1 or -1")
     return problems
 
