@@ -146,7 +146,7 @@ def zenoh_config(settings: ServiceSettings) -> Any:
         try:
             config = zenoh.Config.from_file(settings.zenoh_config)
         except zenoh.ZError as exc:
-            raise zenoh.ZError(f"zenoh_config {settings.zenoh_config!s}: {_zenoh_error_text(exc)}") from None
+            raise zenoh.ZError(f"zenoh_config {settings.zenoh_config!s}: {zenoh_error_text(exc)}") from None
     config.insert_json5("mode", json.dumps(settings.mode))
     if settings.connect:
         config.insert_json5("connect/endpoints", json.dumps(settings.connect))
@@ -159,11 +159,11 @@ def zenoh_config(settings: ServiceSettings) -> Any:
     return config
 
 
-def _zenoh_error_text(exc: Exception) -> str:
-    """zenoh's error text in one line: position and reason, without the Rust source location."""
+def zenoh_error_text(exc: Exception) -> str:
+    """zenoh's error text in one line: position and reason, without Rust source locations."""
     import re
 
-    text = re.sub(r"\s+at \S+\.rs:\d+\.?\s*$", "", str(exc).strip())
+    text = re.sub(r"\s+at \S+\.rs:\d+\.?", "", str(exc).strip())
     lines = [line.strip(" |^-=") for line in text.splitlines()]
     where = next((line.strip("> ").strip() for line in lines if line.startswith(">")), "")
     reason = [line for line in lines if line and not line.startswith(">") and not line[0].isdigit()]

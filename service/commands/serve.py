@@ -42,7 +42,7 @@ def run_serve(args: argparse.Namespace) -> int:
     import zenoh
 
     from corridor.service.server import PlanService
-    from corridor.service.settings import load_settings, parse_cfg_option
+    from corridor.service.settings import load_settings, parse_cfg_option, zenoh_error_text
 
     settings = load_settings(args.settings, overrides=_overrides(args))
     if args.cfg:
@@ -69,7 +69,7 @@ def run_serve(args: argparse.Namespace) -> int:
         try:
             service.start()
         except zenoh.ZError as exc:
-            log.error("zenoh session failed: %s", " ".join(str(exc).split()))
+            log.error("zenoh session failed: %s", zenoh_error_text(exc))
             return 2
         service.startup_s = time.perf_counter() - began
         log.info(service.ready_line())
