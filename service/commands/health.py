@@ -15,7 +15,9 @@ def run_health(args: argparse.Namespace) -> int:
     try:
         client = open_client(args, args.timeout)
     except Exception as exc:  # noqa: BLE001 - e.g. nothing listens at --connect yet
-        print(f"unhealthy: cannot open a Zenoh session: {exc}", file=sys.stderr)
+        from corridor.service.settings import zenoh_error_text
+
+        print(f"unhealthy: cannot open a Zenoh session: {zenoh_error_text(exc)}", file=sys.stderr)
         return 1
     try:
         reply = client.health(timeout=args.timeout)
