@@ -13,8 +13,6 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-UNREACHABLE = np.inf
-
 
 @njit(cache=True, nogil=True)
 def lattice_traversable(

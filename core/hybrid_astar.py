@@ -421,11 +421,11 @@ def search_kernel(start, goal, P, field, polygon, prefix, dist, res, circles, re
         if analytic_countdown <= 0 or h < 2.0 * lattice:
             nseg = 0
             if node_fine[cur] == 0:
-                nseg, rs_cost = _try_analytic(x, y, th, arrive_dir, gx, gy, gt, P, coarse_polygon,
+                nseg, _cost = _try_analytic(x, y, th, arrive_dir, gx, gy, gt, P, coarse_polygon,
                                               coarse_circles, prefix, dist, res, scratch, coarse_reach,
                                               coarse_spacing, rs_types, rs_lengths)
             if nseg == 0 and (node_fine[cur] != 0 or h < P[_P_FINE_RADIUS]):
-                nseg, rs_cost = _try_analytic(x, y, th, arrive_dir, gx, gy, gt, P, polygon, circles, prefix,
+                nseg, _cost = _try_analytic(x, y, th, arrive_dir, gx, gy, gt, P, polygon, circles, prefix,
                                               dist, res, scratch, reach, 0.5 * res, rs_types, rs_lengths)
             if nseg > 0:
                 status = _S_ANALYTIC
