@@ -46,7 +46,7 @@ def distance_field(traversable: np.ndarray, goal_ix: int, goal_iy: int, lattice:
     field = np.full((ny, nx), np.inf)
     if goal_ix < 0 or goal_iy < 0 or goal_ix >= nx or goal_iy >= ny:
         return field
-    n_buckets = 8
+    n_buckets = 8  # > the largest edge cost, a power of two
     cap = 1024
     buckets = np.empty((n_buckets, cap), dtype=np.int32)
     counts = np.zeros(n_buckets, dtype=np.int64)
@@ -57,7 +57,7 @@ def distance_field(traversable: np.ndarray, goal_ix: int, goal_iy: int, lattice:
     pending = 1
     current = 0
     while pending > 0:
-        b = current % n_buckets
+        b = current & (n_buckets - 1)
         while counts[b] > 0:
             counts[b] -= 1
             pending -= 1
@@ -80,7 +80,7 @@ def distance_field(traversable: np.ndarray, goal_ix: int, goal_iy: int, lattice:
                     j = y2 * nx + x2
                     if nd < dist[j]:
                         dist[j] = nd
-                        nb = nd % n_buckets
+                        nb = nd & (n_buckets - 1)
                         if counts[nb] == buckets.shape[1]:
                             grown = np.empty((n_buckets, 2 * buckets.shape[1]), dtype=np.int32)
                             grown[:, : buckets.shape[1]] = buckets

@@ -56,6 +56,8 @@ COARSE_PAD_CELLS = 2.0
 # within this many footprint reaches of the start or goal (in cost / heuristic), a primitive or
 # analytic expansion the padded test rejects is retried with exact tests, so tight docking works
 FINE_RADIUS_REACH = 3.0
+# the 2D heuristic field's cells are this many lattice cells wide (4x fewer cells to fill per goal)
+FIELD_CELL_LATTICES = 2
 
 
 class PlanStatus(StrEnum):
@@ -147,8 +149,8 @@ class SearchWorkspace:
 _P_RADIUS, _P_PRIM_LEN, _P_PRIM_DTH, _P_REV, _P_CHANGE, _P_NONSTRAIGHT, _P_CUSP = 0, 1, 2, 3, 4, 5, 6
 _P_ANA_RATIO, _P_ANA_MAX, _P_MAX_ITER, _P_DEADLINE, _P_GOAL_POS_TOL, _P_GOAL_HEAD_TOL = 7, 8, 9, 10, 11, 12
 _P_LOOKUP, _P_REVERSE_OK, _P_LATTICE, _P_BINS, _P_ANA_K, _P_TOL, _P_INX, _P_INY = 13, 14, 15, 16, 17, 18, 19, 20
-_P_NX, _P_NY, _P_HWEIGHT, _P_COST_PEN, _P_INFL, _P_FINE_RADIUS = 21, 22, 23, 24, 25, 26
-_N_PARAMS = 27
+_P_NX, _P_NY, _P_HWEIGHT, _P_COST_PEN, _P_INFL, _P_FINE_RADIUS, _P_FIELD_CELL = 21, 22, 23, 24, 25, 26, 27
+_N_PARAMS = 28
 
 # Kernel status codes
 _S_ANALYTIC, _S_REGION, _S_EXHAUSTED, _S_TIMEOUT, _S_ITERATIONS, _S_APPROX = 0, 1, 2, 3, 4, 5
@@ -216,13 +218,12 @@ def _motion_free(x, y, th, turn, s, radius, polygon, circles, prefix, dist, res,
 @njit(cache=True, nogil=True)
 def _h_cost(x, y, th, gx, gy, gt, field, P) -> float:
     """max(obstacle-aware 2D field at the inscribed-circle centre, Reeds-Shepp length)."""
-    lattice = P[_P_LATTICE]
-    nx = int(P[_P_NX])
-    ny = int(P[_P_NY])
+    cell = P[_P_FIELD_CELL]
+    ny, nx = field.shape
     cx = x + math.cos(th) * P[_P_INX] - math.sin(th) * P[_P_INY]
     cy = y + math.sin(th) * P[_P_INX] + math.cos(th) * P[_P_INY]
-    ix = int(cx / lattice)
-    iy = int(cy / lattice)
+    ix = int(cx / cell)
+    iy = int(cy / cell)
     if ix < 0 or iy < 0 or ix >= nx or iy >= ny:
         return math.inf
     h2 = field[iy, ix]
@@ -607,6 +608,7 @@ class _Lattice:
     bins: int
     prim_dth: float
     prim_len: float
+    field_size: float
     traversable: np.ndarray = field(repr=False)
 
 
@@ -646,8 +648,12 @@ class HybridAStar:
         prim_len = max(prim_dth * radius, math.sqrt(2.0) * size + 1e-9)
         circles = self.checker.circles
         threshold = circles[0, 2] - math.sqrt(2.0) * res - 1e-9
-        traversable = lattice_traversable(self.checker.distance, res, size, nx, ny, threshold)
-        return _Lattice(size, nx, ny, bins, prim_dth, prim_len, traversable)
+        field_size = FIELD_CELL_LATTICES * size
+        traversable = lattice_traversable(
+            self.checker.distance, res, field_size, math.ceil(nx / FIELD_CELL_LATTICES),
+            math.ceil(ny / FIELD_CELL_LATTICES), threshold,
+        )
+        return _Lattice(size, nx, ny, bins, prim_dth, prim_len, field_size, traversable)
 
     # -- heuristics ---------------------------------------------------------------------------
     def heuristic_field(self, goal: tuple[float, float, float]) -> HeuristicField:
@@ -655,8 +661,9 @@ class HybridAStar:
         gx, gy, gt = self.checker.grid.world_to_local(*(float(v) for v in goal))
         cx, cy = self._inscribed_centre(gx, gy, gt)
         lat = self.lattice
-        values = distance_field(lat.traversable, int(cx / lat.size), int(cy / lat.size), lat.size)
-        return HeuristicField((float(goal[0]), float(goal[1]), float(goal[2])), lat.size, values)
+        cell = lat.field_size
+        values = distance_field(lat.traversable, int(cx / cell), int(cy / cell), cell)
+        return HeuristicField((float(goal[0]), float(goal[1]), float(goal[2])), cell, values)
 
     def _inscribed_centre(self, x: float, y: float, th: float) -> tuple[float, float]:
         circles = self.checker.circles
@@ -691,7 +698,7 @@ class HybridAStar:
         grid = self.checker.grid
         ls = np.array(grid.world_to_local(*start))
         lg = np.array(grid.world_to_local(*goal))
-        if heuristic is None or heuristic.goal != goal or heuristic.lattice != self.lattice.size:
+        if heuristic is None or heuristic.goal != goal or heuristic.lattice != self.lattice.field_size:
             heuristic = self.heuristic_field(goal)
         lat = self.lattice
         limit = t0 + params.max_planning_time
@@ -713,6 +720,7 @@ class HybridAStar:
         P[_P_LOOKUP] = params.lookup_table_size
         P[_P_REVERSE_OK] = 1.0 if params.allow_reverse else 0.0
         P[_P_LATTICE] = lat.size
+        P[_P_FIELD_CELL] = lat.field_size
         P[_P_BINS] = lat.bins
         P[_P_ANA_K] = params.analytic_candidates
         P[_P_TOL] = params.tolerance
