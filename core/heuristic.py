@@ -1,4 +1,4 @@
-"""Obstacle-aware 2D distance-to-goal field on the search lattice (numba, Dial's algorithm).
+"""Obstacle-aware 2D distance-to-goal field on a grid aligned with the search lattice (numba, Dial's algorithm).
 
 The field is computed for the centre of the footprint's inscribed circle: a lattice cell is
 traversable when that circle could fit somewhere in it, so the field never cuts through a gap
@@ -100,7 +100,7 @@ def distance_field(traversable: np.ndarray, goal_ix: int, goal_iy: int, lattice:
 
 @dataclass(frozen=True)
 class HeuristicField:
-    """Distances (m) from every lattice cell to the goal for the inscribed-circle centre.
+    """Distances (m) from every field cell (``lattice`` m wide) to the goal for the inscribed-circle centre.
 
     Reusable by every search towards the same goal pose on the same checker and lattice."""
 
