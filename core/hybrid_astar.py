@@ -532,6 +532,16 @@ def search_kernel(start, goal, P, field, polygon, prefix, dist, res, circles, re
 
 
 @njit(cache=True, nogil=True)
+def _append_samples(out: np.ndarray, rows: int, samples: np.ndarray, m: int) -> int:
+    """Append samples[1:m] after row ``rows - 1`` (which equals samples[0] and takes its gear)."""
+    out[rows - 1, 3] = samples[0, 3]
+    for q in range(1, m):
+        out[rows, :] = samples[q, :]
+        rows += 1
+    return rows
+
+
+@njit(cache=True, nogil=True)
 def trace_path(goal_node, node_pose, node_parent, node_prim, prim_len, prim_dth, radius,
                rs_types, rs_lengths, rs_nseg, spacing):
     """Sample the primitives from the start to ``goal_node`` and the analytic tail at
@@ -567,13 +577,7 @@ def trace_path(goal_node, node_pose, node_parent, node_prim, prim_len, prim_dth,
         lengths[0] = gear * (prim_len if turn == 0 else prim_dth * radius)
         m = rs_sample(node_pose[parent, 0], node_pose[parent, 1], node_pose[parent, 2], types, lengths, 1,
                       radius, spacing, piece)
-        out[rows - 1, 3] = piece[0, 3]
-        for q in range(1, m):
-            out[rows, 0] = piece[q, 0]
-            out[rows, 1] = piece[q, 1]
-            out[rows, 2] = piece[q, 2]
-            out[rows, 3] = piece[q, 3]
-            rows += 1
+        rows = _append_samples(out, rows, piece, m)
         # snap to the stored node pose (identical up to rounding)
         out[rows - 1, 0] = node_pose[node, 0]
         out[rows - 1, 1] = node_pose[node, 1]
@@ -588,13 +592,7 @@ def trace_path(goal_node, node_pose, node_parent, node_prim, prim_len, prim_dth,
                 bigger = np.empty((rows + m, 4))
                 bigger[:rows] = out[:rows]
                 out = bigger
-            out[rows - 1, 3] = tail[0, 3]
-            for q in range(1, m):
-                out[rows, 0] = tail[q, 0]
-                out[rows, 1] = tail[q, 1]
-                out[rows, 2] = tail[q, 2]
-                out[rows, 3] = tail[q, 3]
-                rows += 1
+            rows = _append_samples(out, rows, tail, m)
     if rows >= 2:
         out[rows - 1, 3] = out[rows - 2, 3]
     return out[:rows].copy()
