@@ -18,6 +18,7 @@ from typing import Any, TypeVar
 import msgspec
 import zenoh
 
+from corridor.schemas.keys import encoding_of, liveliness_key, plant_key
 from corridor.schemas.wire import (
     CircleObstacle,
     ErrorInfo,
@@ -34,8 +35,6 @@ from corridor.schemas.wire import (
     TelemetrySummary,
 )
 
-MSGPACK_ENCODING = "application/msgpack"
-JSON_ENCODING = "application/json"
 #: Extra seconds the client waits beyond the request's own timeout, so the service's
 #: ``timeout`` reply arrives before the Zenoh query gives up.
 REPLY_MARGIN_S = 1.0
@@ -122,11 +121,11 @@ class _Base:
                 )
             session = zenoh.open(zconfig)
         self.session = session
-        self._encoding = zenoh.Encoding(JSON_ENCODING if format == "json" else MSGPACK_ENCODING)
+        self._encoding = zenoh.Encoding(encoding_of(format))
 
     def key(self, name: str) -> str:
         """``corridor/<plant>/<name>``."""
-        return f"corridor/{self.plant_id}/{name}"
+        return plant_key(self.plant_id, name)
 
     def _encode(self, message: Any) -> bytes:
         return msgspec.json.encode(message) if self.format == "json" else msgspec.msgpack.encode(message)
@@ -199,7 +198,7 @@ class _Base:
         """Instance ids with a live token for this plant (``corridor/<plant>/service/<id>``)."""
         prefix = self.key("service/")
         found = []
-        for reply in self.session.liveliness().get(self.key("service/*"), timeout=1.0):
+        for reply in self.session.liveliness().get(liveliness_key(self.plant_id, "*"), timeout=1.0):
             if reply.ok is not None:
                 found.append(str(reply.ok.key_expr)[len(prefix) :])
         return sorted(found)

@@ -8,23 +8,22 @@ request's obstacles) before it is returned. A failure names the leg that failed 
 
 from __future__ import annotations
 
-import hashlib
 import math
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
 from .collision import CollisionChecker
-from .errors import CorridorError, InputError, NoPathError, PlanTimeoutError, UnknownStationError, require_finite
+from .errors import CorridorError, InputError, NoPathError, PlanTimeoutError, UnknownStationError
 from .hybrid_astar import HybridAStar, PlanStatus, SearchResult
 from .path import Path, PathPart, concat_paths, joint_problems, motion_problems, validate_path, wrap_angle
 from .plant import Plant, Station, VehicleProfile
+from .request import ALGORITHMS, Algorithm, Pose, RouteRequest, Target, route_request
 
-ALGORITHMS = ("roadmap", "waypoint", "hybrid_astar")
-Pose = tuple[float, float, float]
+__all__ = ["ALGORITHMS", "Algorithm", "LegRecord", "RouteRequest", "RouteResult", "plan_route", "route_request"]
 
 
 class LegCache(Protocol):
@@ -42,20 +41,20 @@ class LegRecord:
     label: str
     time_ms: float
     expansions: int
-    status: str
+    status: PlanStatus
     cached: bool = False
 
 
 @dataclass
 class RouteResult:
-    """The outcome of ``plan_route``. ``status`` is ``ok``, ``no_path`` or ``timeout``; ``route``
-    is the zone sequence used, ``waypoints`` the leg goals of Algorithm 2, ``checker`` the
-    collision checker the path was validated with (including request obstacles)."""
+    """The outcome of ``plan_route``. ``status`` is OK, NO_PATH or TIMEOUT (then ``error`` says
+    why); ``route`` is the zone sequence used, ``waypoints`` the leg goals of Algorithm 2,
+    ``checker`` the collision checker the path was validated with (including request obstacles)."""
 
-    status: str
+    status: PlanStatus
     path: Path | None
     error: CorridorError | None
-    algorithm: str
+    algorithm: Algorithm
     vehicle: str
     phases: dict[str, float] = field(default_factory=dict)
     legs: list[LegRecord] = field(default_factory=list)
@@ -66,7 +65,7 @@ class RouteResult:
 
     @property
     def ok(self) -> bool:
-        return self.status == "ok"
+        return self.status is PlanStatus.OK
 
 
 # -- inputs ----------------------------------------------------------------------------------------
@@ -84,86 +83,15 @@ class Endpoint:
         return f"station {self.station.id}" if self.station else "pose"
 
 
-def _station(plant: Plant, value: Any, role: str) -> Station:
-    try:
-        return plant.station(value)
-    except UnknownStationError as exc:
-        raise UnknownStationError(role, value, exc.message) from None
-
-
-def resolve_endpoint(plant: Plant, value: Any, role: str) -> Endpoint:
-    """A station id (int or str), a StationRef-like object (``.id``), a pose ``(x, y, theta)``,
-    a Pose-like object (``.x .y .theta``) or a dict of either."""
-    if isinstance(value, dict):
-        if "id" in value:
-            st = _station(plant, value["id"], role)
-            return Endpoint(st.pose, st)
-        value = (value.get("x"), value.get("y"), value.get("theta", 0.0))
-    elif hasattr(value, "x") and hasattr(value, "y"):
-        value = (value.x, value.y, getattr(value, "theta", 0.0))
-    elif hasattr(value, "id") and not isinstance(value, int | str):
-        value = value.id
-    if isinstance(value, int | str) and not isinstance(value, bool):
-        st = _station(plant, value, role)
+def resolve_endpoint(plant: Plant, target: Target, role: str) -> Endpoint:
+    """The station a canonical station id names (UnknownStationError naming ``role``), or a pose."""
+    if isinstance(target, str):
+        try:
+            st = plant.station(target)
+        except UnknownStationError as exc:
+            raise UnknownStationError(role, target, exc.message) from None
         return Endpoint(st.pose, st)
-    try:
-        items = list(value)
-    except TypeError:
-        raise InputError(role, value, "must be a station id or a pose (x, y, theta)") from None
-    if len(items) != 3:
-        raise InputError(role, value, "a pose needs exactly three numbers x, y, theta")
-    x, y, th = (require_finite(f"{role}.{n}", v) for n, v in zip(("x", "y", "theta"), items, strict=True))
-    return Endpoint((x, y, th))
-
-
-def normalize_obstacles(obstacles: Iterable[Any]) -> tuple[list[tuple[float, float, float]], list[list]]:
-    """Circles ``(x, y, r)`` and polygons ``[[x, y], ...]`` from dicts, msgspec/attr objects or tuples."""
-    circles: list[tuple[float, float, float]] = []
-    polygons: list[list] = []
-    for i, ob in enumerate(obstacles or ()):
-        where = f"obstacles[{i}]"
-        if isinstance(ob, dict):
-            kind = ob.get("type", "polygon" if "points" in ob else "circle")
-            get = ob.get
-        else:
-            kind = "polygon" if hasattr(ob, "points") else "circle" if hasattr(ob, "radius") else None
-            get = lambda k, _o=ob: getattr(_o, k, None)  # noqa: E731
-            if kind is None:
-                try:
-                    seq = list(ob)
-                except TypeError:
-                    raise InputError(where, ob, "must be a circle or a polygon") from None
-                if len(seq) == 3 and all(isinstance(v, int | float) for v in seq):
-                    kind, get = "circle", dict(zip(("x", "y", "radius"), seq, strict=True)).get
-                else:
-                    kind, get = "polygon", {"points": seq}.get
-        if kind == "circle":
-            x = require_finite(f"{where}.x", get("x"))
-            y = require_finite(f"{where}.y", get("y"))
-            r = require_finite(f"{where}.radius", get("radius"))
-            if r <= 0:
-                raise InputError(f"{where}.radius", r, "must be > 0")
-            circles.append((x, y, r))
-        elif kind == "polygon":
-            pts = get("points")
-            try:
-                arr = np.asarray(pts, dtype=float)
-            except (TypeError, ValueError):
-                raise InputError(f"{where}.points", pts, "must be a list of [x, y]") from None
-            if arr.ndim != 2 or arr.shape[1] != 2 or len(arr) < 3 or not np.all(np.isfinite(arr)):
-                raise InputError(f"{where}.points", pts, "must be at least 3 finite [x, y] points")
-            polygons.append(arr.tolist())
-        else:
-            raise InputError(f"{where}.type", kind, "must be 'circle' or 'polygon'")
-    return circles, polygons
-
-
-def obstacle_digest(circles: Sequence, polygons: Sequence) -> str:
-    """A short hash of the request obstacles ('' when there are none)."""
-    if not circles and not polygons:
-        return ""
-    text = repr(([tuple(map(float, c)) for c in circles], [[tuple(map(float, p)) for p in poly] for poly in polygons]))
-    return hashlib.sha1(text.encode()).hexdigest()[:16]
+    return Endpoint(target)
 
 
 # -- the planner context ---------------------------------------------------------------------------
@@ -219,8 +147,7 @@ def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, ind
             ctx.leg_cache.put(key, result)
     elapsed = time.perf_counter() - t0
     ctx.ha_time += elapsed
-    status = result.status.value if isinstance(result.status, PlanStatus) else str(result.status)
-    ctx.legs.append(LegRecord(label, elapsed * 1000.0, 0 if cached else result.expansions, status, cached))
+    ctx.legs.append(LegRecord(label, elapsed * 1000.0, 0 if cached else result.expansions, result.status, cached))
     if not result.ok or result.path is None:
         raise _LegFailedError(label, result, index)
     poses = result.path.poses.copy()
@@ -264,54 +191,45 @@ def find_entry_path(ctx: _Context, ep: Endpoint, notes: list[str]) -> tuple[Path
 # -- the public entry point ------------------------------------------------------------------------
 
 
-def plan_route(
-    plant: Plant,
-    start: Any,
-    goal: Any,
-    algorithm: str = "roadmap",
-    *,
-    vehicle: str | None = None,
-    obstacles: Iterable[Any] = (),
-    deadline: float | None = None,
-    leg_cache: LegCache | None = None,
-) -> RouteResult:
-    """Plan from ``start`` to ``goal`` (station ids or world poses) with ``algorithm``.
+def plan_route(plant: Plant, request: RouteRequest, *, leg_cache: LegCache | None = None) -> RouteResult:
+    """Plan ``request`` (see ``corridor.core.request``) on ``plant``.
 
     Bad input (unknown station or vehicle, a pose outside the map or in collision, roadmap on a
     plant without zones) raises a CorridorError; planning failures return a RouteResult whose
-    ``error`` names the failed leg. ``deadline`` is an absolute ``time.perf_counter()`` value."""
+    ``error`` names the failed leg."""
     t_start = time.perf_counter()
-    if algorithm not in ALGORITHMS:
-        raise InputError("algorithm", algorithm, f"must be one of {list(ALGORITHMS)}")
+    algorithm = request.algorithm
     phases: dict[str, float] = {}
-    prof = plant.profile(vehicle)
-    circles, polygons = normalize_obstacles(obstacles)
-    digest = obstacle_digest(circles, polygons)
-    checker, planner = prof.with_obstacles(digest, circles, polygons)
-    ctx = _Context(plant, prof, checker, planner, digest, deadline, leg_cache)
-    s = resolve_endpoint(plant, start, "start")
-    g = resolve_endpoint(plant, goal, "goal")
+    prof = plant.profile(request.vehicle)
+    obstacles = request.obstacles
+    digest = obstacles.digest
+    checker, planner = prof.with_obstacles(digest, obstacles.circles, obstacles.polygons)
+    ctx = _Context(plant, prof, checker, planner, digest, request.deadline, leg_cache)
+    s = resolve_endpoint(plant, request.start, "start")
+    g = resolve_endpoint(plant, request.goal, "goal")
     checker.check_pose("start", s.pose)
     checker.check_pose("goal", g.pose)
-    if algorithm != "hybrid_astar" and not plant.has_zones:
+    if algorithm is not Algorithm.HYBRID_ASTAR and not plant.has_zones:
         raise InputError(
             "algorithm",
-            algorithm,
+            algorithm.value,
             "needs a plant with zones and corridor segments; this plant is a bare map: "
             "use --algorithm hybrid_astar (or give a plant file)",
         )
     phases["resolve"] = (time.perf_counter() - t_start) * 1000.0
     notes: list[str] = []
-    result = RouteResult("ok", None, None, algorithm, prof.name, phases, ctx.legs, checker=checker, notes=notes)
+    result = RouteResult(
+        PlanStatus.OK, None, None, algorithm, prof.name, phases, ctx.legs, checker=checker, notes=notes
+    )
     try:
-        if algorithm == "hybrid_astar":
+        if algorithm is Algorithm.HYBRID_ASTAR:
             pieces = [_run_leg(ctx, s.pose, g.pose, 0.0, "start>goal", 0)]
         else:
             pieces = _plan_zoned(ctx, s, g, algorithm, result, notes)
     except _LegFailedError as fail:
         return _failed(result, ctx, fail, t_start)
     except NoPathError as exc:
-        result.status, result.error = "no_path", exc
+        result.status, result.error = PlanStatus.NO_PATH, exc
         phases["hybrid_astar"] = ctx.ha_time * 1000.0
         phases["total"] = (time.perf_counter() - t_start) * 1000.0
         return result
@@ -326,8 +244,9 @@ def plan_route(
     phases["hybrid_astar"] = ctx.ha_time * 1000.0
     phases["total"] = (time.perf_counter() - t_start) * 1000.0
     if problems:
-        result.status = "no_path"
-        result.error = NoPathError("path", algorithm, "the assembled path failed validation: " + "; ".join(problems))
+        result.status = PlanStatus.NO_PATH
+        why = "the assembled path failed validation: " + "; ".join(problems)
+        result.error = NoPathError("path", algorithm.value, why)
         return result
     result.path = path
     return result
@@ -378,13 +297,13 @@ def _max_step(prof: VehicleProfile) -> float:
 
 def _failed(result: RouteResult, ctx: _Context, fail: _LegFailedError, t_start: float) -> RouteResult:
     res = fail.result
-    status = res.status.value if isinstance(res.status, PlanStatus) else str(res.status)
-    if status == "timeout":
-        result.status = "timeout"
+    status = res.status
+    if status is PlanStatus.TIMEOUT:
+        result.status = PlanStatus.TIMEOUT
         result.error = PlanTimeoutError("leg", fail.label, f"Hybrid A* leg {fail.label!r} timed out: {res.message}")
     else:
-        result.status = "no_path"
-        why = res.message or status
+        result.status = PlanStatus.NO_PATH
+        why = res.message or status.value
         result.error = NoPathError("leg", fail.label, f"Hybrid A* leg {fail.label!r} failed ({status}): {why}")
     result.phases["hybrid_astar"] = ctx.ha_time * 1000.0
     result.phases["total"] = (time.perf_counter() - t_start) * 1000.0
@@ -404,7 +323,7 @@ def _zone_sequence(route: list[Any]) -> list[str]:
     return [node[0] if isinstance(node, tuple) else node for node in route]
 
 
-def _plan_zoned(ctx: _Context, s: Endpoint, g: Endpoint, algorithm: str, result: RouteResult, notes: list[str]):
+def _plan_zoned(ctx: _Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, result: RouteResult, notes: list[str]):
     plant = ctx.plant
     phases = result.phases
     t0 = time.perf_counter()
@@ -453,7 +372,7 @@ def _plan_zoned(ctx: _Context, s: Endpoint, g: Endpoint, algorithm: str, result:
             )
         result.route = _zone_sequence(route)
         try:
-            if algorithm == "roadmap":
+            if algorithm is Algorithm.ROADMAP:
                 middle = _roadmap_middle(ctx, route, detach, attach, replace_by_ha)
             else:
                 middle = _waypoint_middle(ctx, route, detach, attach, result)

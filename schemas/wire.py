@@ -8,13 +8,15 @@ A station-or-pose target is ``int | str | Pose | StationRef``: a bare station id
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, get_args
 
 import msgspec
 
 WIRE_VERSION = 1
 
 Algorithm = Literal["roadmap", "waypoint", "hybrid_astar"]
+#: Every algorithm name, default first (``corridor.core.request.Algorithm`` holds the same names).
+ALGORITHMS: tuple[str, ...] = get_args(Algorithm)
 ErrorCode = Literal[
     "bad_request",
     "unknown_plant",

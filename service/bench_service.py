@@ -28,6 +28,7 @@ from typing import Any
 
 import msgspec
 
+from corridor.schemas.keys import plant_key
 from corridor.schemas.wire import PlanReply, StationsReply, TelemetrySummary
 
 ECHO_SCRIPT = """
@@ -204,7 +205,7 @@ def run_service_bench(args: argparse.Namespace) -> int:
     notes: list[str] = []
     try:
         session = _session(service_ep)
-        plan_key = "corridor/default/plan"
+        plan_key = plant_key("default", "plan")
         request = msgspec.msgpack.encode({"start": 13, "goal": 19})
         first = next(iter(session.get(plan_key, payload=request, timeout=60))).ok.payload.to_bytes()
         reply = msgspec.msgpack.decode(first, type=PlanReply)
@@ -241,7 +242,7 @@ def run_service_bench(args: argparse.Namespace) -> int:
             t_dec.append((time.perf_counter() - t0) * 1000.0)
         rows.append(_row("client decode of that PlanReply", t_dec, "msgspec, in the client"))
 
-        stations_raw = next(iter(session.get("corridor/default/stations", timeout=10))).ok.payload.to_bytes()
+        stations_raw = next(iter(session.get(plant_key("default", "stations"), timeout=10))).ok.payload.to_bytes()
         ids = [s.id for s in msgspec.msgpack.decode(stations_raw, type=StationsReply).stations]
         pairs = [(a, b) for a in ids for b in ids if a != b]
         if quick:
@@ -278,7 +279,7 @@ def run_service_bench(args: argparse.Namespace) -> int:
             rates.append((n, rate, errors, bare_rate))
         for extra in clients[1:] + echo_clients[1:]:
             extra.close()
-        tele_raw = next(iter(session.get("corridor/default/telemetry", timeout=10))).ok.payload.to_bytes()
+        tele_raw = next(iter(session.get(plant_key("default", "telemetry"), timeout=10))).ok.payload.to_bytes()
         telemetry = msgspec.msgpack.decode(tele_raw, type=TelemetrySummary)
         road = next((a for a in telemetry.algorithms if a.algorithm == "roadmap"), None)
         for s in (session, echo_session, echo_big_session):

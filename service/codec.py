@@ -1,5 +1,5 @@
-"""Wire codec of the service: format detection, decoding with field-naming errors, encoding,
-request limits, and station-or-pose normalisation.
+"""Wire codec of the service: format detection, decoding with field-naming errors (payloads and
+selector parameters), encoding. Checking and converting a decoded request: ``adapter``.
 
 A query is JSON when its Zenoh encoding says JSON, when its payload's first non-blank byte is
 ``{`` (the zenoh CLI sends bare bytes), or, without payload, when its selector has
@@ -8,25 +8,14 @@ A query is JSON when its Zenoh encoding says JSON, when its payload's first non-
 
 from __future__ import annotations
 
-import math
 import re
 from typing import Any, Literal
 
 import msgspec
 
-from corridor.schemas.wire import (
-    CircleObstacle,
-    ErrorInfo,
-    PlanRequest,
-    PolygonObstacle,
-    Pose,
-    StationRef,
-    Target,
-)
+from corridor.schemas.wire import ErrorInfo, PlanRequest, Pose, Target
 
 Format = Literal["msgpack", "json"]
-MSGPACK_ENCODING = "application/msgpack"
-JSON_ENCODING = "application/json"
 
 _msgpack_encoder = msgspec.msgpack.Encoder()
 _json_encoder = msgspec.json.Encoder()
@@ -68,11 +57,6 @@ def detect_format(payload: bytes | None, encoding: str | None = None, parameters
     return "msgpack"
 
 
-def zenoh_encoding(fmt: Format) -> str:
-    """The Zenoh encoding string of a reply in ``fmt``."""
-    return JSON_ENCODING if fmt == "json" else MSGPACK_ENCODING
-
-
 def encode(message: Any, fmt: Format) -> bytes:
     """Encode a wire message (msgspec Struct, possibly holding msgspec.Raw parts)."""
     return _json_encoder.encode(message) if fmt == "json" else _msgpack_encoder.encode(message)
@@ -106,112 +90,6 @@ def decode_plan_request(payload: bytes | None, fmt: Format) -> PlanRequest:
         return _request_decoders[fmt].decode(payload)
     except (msgspec.ValidationError, msgspec.DecodeError) as exc:
         raise _error_from_msgspec(exc, fmt) from None
-
-
-def _finite(field: str, value: float) -> None:
-    if not math.isfinite(value):
-        raise ServiceError("bad_request", field, f"{field}={value!r} must be a finite number")
-
-
-def check_request(
-    request: PlanRequest,
-    *,
-    max_obstacles: int,
-    max_polygon_points: int,
-    max_timeout: float,
-) -> None:
-    """Check limits and numbers before any planning; raises ServiceError(bad_request) naming the
-    field and the limit."""
-    if request.v != 1:
-        raise ServiceError("bad_request", "v", f"unsupported wire version {request.v}; this service speaks 1")
-    for name in ("start", "goal"):
-        target = getattr(request, name)
-        if isinstance(target, Pose):
-            for axis in ("x", "y", "theta"):
-                _finite(f"{name}.{axis}", getattr(target, axis))
-        elif isinstance(target, str | StationRef) and not str(station_id(target)).strip():
-            raise ServiceError("bad_request", name, f"{name}: empty station id")
-    if request.timeout is not None:
-        _finite("timeout", request.timeout)
-        if request.timeout <= 0:
-            raise ServiceError("bad_request", "timeout", f"timeout={request.timeout} must be > 0 seconds")
-        if request.timeout > max_timeout:
-            raise ServiceError(
-                "bad_request",
-                "timeout",
-                f"timeout={request.timeout} s is over the limit max_timeout={max_timeout} s",
-            )
-    if len(request.obstacles) > max_obstacles:
-        raise ServiceError(
-            "bad_request",
-            "obstacles",
-            f"{len(request.obstacles)} obstacles is over the limit max_obstacles={max_obstacles}",
-        )
-    for i, obstacle in enumerate(request.obstacles):
-        where = f"obstacles[{i}]"
-        if isinstance(obstacle, CircleObstacle):
-            for axis in ("x", "y", "radius"):
-                _finite(f"{where}.{axis}", getattr(obstacle, axis))
-            if obstacle.radius <= 0:
-                raise ServiceError(
-                    "bad_request", f"{where}.radius", f"{where}.radius={obstacle.radius} must be > 0"
-                )
-        else:
-            if len(obstacle.points) < 3:
-                raise ServiceError("bad_request", f"{where}.points", f"{where}: a polygon needs >= 3 points")
-            if len(obstacle.points) > max_polygon_points:
-                raise ServiceError(
-                    "bad_request",
-                    f"{where}.points",
-                    f"{where}: {len(obstacle.points)} points is over the limit "
-                    f"max_polygon_points={max_polygon_points}",
-                )
-            for j, (px, py) in enumerate(obstacle.points):
-                _finite(f"{where}.points[{j}]", px)
-                _finite(f"{where}.points[{j}]", py)
-
-
-def station_id(target: int | str | StationRef) -> int | str:
-    """Canonical station id: ``13``, ``"13"`` and ``{"kind": "station", "id": "13"}`` -> ``13``."""
-    value = target.id if isinstance(target, StationRef) else target
-    if isinstance(value, str):
-        text = value.strip()
-        if text.lstrip("-").isdigit():
-            return int(text)
-        return text
-    return value
-
-
-def core_target(target: Target) -> int | str | tuple[float, float, float]:
-    """The value ``plan_route`` takes: a station id or an ``(x, y, theta)`` pose."""
-    if isinstance(target, Pose):
-        return (float(target.x), float(target.y), float(target.theta))
-    return station_id(target)
-
-
-def target_key(target: Target) -> tuple:
-    """A hashable cache-key part for a target (poses rounded to 1 micrometre / microradian)."""
-    if isinstance(target, Pose):
-        return ("pose", round(target.x, 6), round(target.y, 6), round(target.theta, 6))
-    return ("station", str(station_id(target)))
-
-
-def target_text(target: Target) -> str:
-    """A short human form of a target for telemetry records."""
-    if isinstance(target, Pose):
-        return f"{target.x:.3f},{target.y:.3f},{target.theta:.4f}"
-    return str(station_id(target))
-
-
-def obstacles_key(obstacles: list) -> tuple:
-    """A hashable cache-key part for request obstacles (order kept: it is the caller's)."""
-    parts: list[tuple] = []
-    for obstacle in obstacles:
-        if isinstance(obstacle, CircleObstacle):
-            parts.append(("circle", round(obstacle.x, 6), round(obstacle.y, 6), round(obstacle.radius, 6)))
-        elif isinstance(obstacle, PolygonObstacle):
-            parts.append(("polygon", tuple((round(x, 6), round(y, 6)) for x, y in obstacle.points)))
-    return tuple(parts)
 
 
 def _parameter_target(name: str, text: str) -> Target:

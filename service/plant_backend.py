@@ -1,119 +1,79 @@
-"""The service's view of one loaded plant: planning through ``corridor.core`` and the static
-replies (stations, plant summary). The only service module that touches the core's Plant.
+"""The service's view of one loaded ``corridor.core.plant.Plant``: planning through
+``corridor.core``, vehicle and station checks, and the static replies (stations, plant summary).
+The only service module that touches the core's Plant.
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
+import re
 import threading
 import time
 from pathlib import Path
-from typing import Any
 
+from corridor.core.errors import CorridorError
+from corridor.core.planners import LegCache, plan_route
+from corridor.core.plant import Plant, VehicleProfile, load_plant
+from corridor.core.request import Algorithm, Pose, RouteRequest, StationId, Target
 from corridor.schemas.wire import (
+    ALGORITHMS,
     ErrorInfo,
     PlanReply,
-    PlanRequest,
     PlantSummary,
     StationInfo,
     StationsReply,
     VehicleInfo,
 )
 
-from .codec import ServiceError, core_target
+from .codec import ServiceError
+from .replies import reply_from_error, reply_from_route
 
 log = logging.getLogger("corridor.service")
 
-ALGORITHMS = ["roadmap", "waypoint", "hybrid_astar"]
-
-
-def _items(collection: Any) -> list[Any]:
-    if collection is None:
-        return []
-    if isinstance(collection, dict):
-        return list(collection.values())
-    return list(collection)
+_DECIMAL = re.compile(r"-?[0-9]+")
 
 
 class PlantBackend:
     """One prepared plant: ``plan`` (on a worker thread), vehicle names, static replies."""
 
-    def __init__(self, plant: Any, source: str | None = None) -> None:
+    def __init__(self, plant: Plant, source: str | None = None) -> None:
         self.plant = plant
         self.source = source
-        self.id = str(getattr(plant, "id", None) or plant.name)
-        self.version = str(plant.version)
-        self._vehicles = self._vehicle_names()
-        self._station_ids = {str(i) for i in self.station_ids()}
+        self.id = plant.name
+        self.version = plant.version
         self.prepared = False
 
     # -- vehicles ----------------------------------------------------------------------------
-    def _profiles(self) -> list[Any]:
-        for name in ("profiles", "vehicles", "vehicle_profiles"):
-            value = getattr(self.plant, name, None)
-            if value is not None:
-                return _items(value)
-        return []
-
-    def _vehicle_names(self) -> list[str]:
-        names = []
-        for profile in self._profiles():
-            name = getattr(profile, "name", None)
-            if name is None:
-                name = getattr(getattr(profile, "vehicle", None), "name", None)
-            if name is not None:
-                names.append(str(name))
-        return names
-
     def default_vehicle(self) -> str:
         """The profile used when a request names none."""
-        name = getattr(self.plant, "default_vehicle", None) or getattr(self.plant, "default_profile", None)
-        if name is not None and not isinstance(name, str):
-            name = getattr(name, "name", None)
-        if name:
-            return str(name)
-        return self._vehicles[0] if self._vehicles else ""
+        return self.plant.default_vehicle
 
     def vehicle_name(self, requested: str | None) -> str:
         """The resolved profile name; ServiceError(unknown_vehicle) names the known ones."""
         if requested is None:
             return self.default_vehicle()
-        if self._vehicles and requested not in self._vehicles:
+        if requested not in self.plant.profiles:
             raise ServiceError(
                 "unknown_vehicle",
                 "vehicle",
-                f"vehicle={requested!r}: plant {self.id} has profiles {', '.join(self._vehicles)}",
+                f"vehicle={requested!r}: plant {self.id} has profiles {', '.join(self.plant.profiles)}",
             )
         return requested
 
-    def check_stations(self, request: PlanRequest) -> None:
-        """ServiceError(unknown_station) naming ``start`` or ``goal`` for a station id the plant
-        does not define (decided on the Zenoh thread, before any planning)."""
-        for name in ("start", "goal"):
-            target = core_target(getattr(request, name))
-            if not isinstance(target, tuple) and str(target) not in self._station_ids:
-                known = ", ".join(str(i) for i in self.station_ids())
-                raise ServiceError("unknown_station", name, f"{name}={target!r}: unknown station; known: {known}")
+    def check_station(self, role: str, target: Target) -> None:
+        """ServiceError(unknown_station) naming ``role`` (start or goal) for a station id the
+        plant does not define (decided on the Zenoh thread, before any planning)."""
+        if isinstance(target, str) and target not in self.plant.stations:
+            shown = target if _DECIMAL.fullmatch(target) else repr(target)
+            known = ", ".join(self.station_ids())
+            raise ServiceError("unknown_station", role, f"{role}={shown}: unknown station; known: {known}")
 
     # -- planning ----------------------------------------------------------------------------
-    def plan(self, request: PlanRequest, deadline: float, leg_cache: Any) -> PlanReply:
+    def plan(self, request: RouteRequest, leg_cache: LegCache | None) -> PlanReply:
         """Plan ``request`` with the core (blocking; call from a worker thread)."""
-        from corridor.core.errors import CorridorError
-        from corridor.core.planners import plan_route
-        from corridor.service.replies import reply_from_error, reply_from_route
-
         try:
-            result = plan_route(
-                self.plant,
-                core_target(request.start),
-                core_target(request.goal),
-                request.algorithm,
-                vehicle=request.vehicle,
-                obstacles=request.obstacles,
-                deadline=deadline,
-                leg_cache=leg_cache if request.use_cache else None,
-            )
+            result = plan_route(self.plant, request, leg_cache=leg_cache)
         except CorridorError as exc:
             return reply_from_error(exc, request.algorithm, self.plant)
         return reply_from_route(result, self.plant)
@@ -129,72 +89,48 @@ class PlantBackend:
         )
 
     # -- static replies ----------------------------------------------------------------------
-    def station_ids(self) -> list[Any]:
-        """Every station id."""
-        return [station.id for station in _items(getattr(self.plant, "stations", None))]
+    def station_ids(self) -> list[StationId]:
+        """Every station id, in plant order."""
+        return [station.id for station in self.plant.stations.values()]
 
     def stations_reply(self) -> StationsReply:
         """The stations with their docking poses."""
-        stations = []
-        for station in _items(getattr(self.plant, "stations", None)):
-            x, y, theta = (float(v) for v in station.pose[:3])
-            zone = getattr(station, "zone", None)
-            if zone is None:
-                zone = getattr(station, "area", None)
-            stations.append(
-                StationInfo(
-                    id=station.id,
-                    x=x,
-                    y=y,
-                    theta=theta,
-                    name=str(getattr(station, "name", "") or ""),
-                    zone="" if zone is None else str(getattr(zone, "id", zone)),
-                    node=getattr(station, "node", None),
-                )
+        stations = [
+            StationInfo(
+                id=station.id,
+                x=float(station.pose[0]),
+                y=float(station.pose[1]),
+                theta=float(station.pose[2]),
+                name=station.name or "",
+                zone=station.zone or "",
+                node=station.node,
             )
+            for station in self.plant.stations.values()
+        ]
         return StationsReply(status="ok", plant=self.id, plant_version=self.version, stations=stations)
 
     def summary_reply(self) -> PlantSummary:
         """What is loaded: grid size and origin, vehicle profiles, counts, version."""
-        grid = getattr(self.plant, "grid", None)
-        rows, cols = (int(n) for n in grid.occupied.shape) if grid is not None else (0, 0)
-        resolution = float(grid.resolution) if grid is not None else 0.0
-        origin = (
-            (float(grid.origin_x), float(grid.origin_y), float(getattr(grid, "origin_yaw", 0.0)))
-            if grid is not None
-            else (0.0, 0.0, 0.0)
-        )
-        vehicles = []
-        for profile in self._profiles():
-            vehicle = getattr(profile, "vehicle", profile)
-            footprint = getattr(vehicle, "footprint", None)
-            vehicles.append(
-                VehicleInfo(
-                    name=str(getattr(profile, "name", getattr(vehicle, "name", ""))),
-                    footprint=[(float(p[0]), float(p[1])) for p in footprint]
-                    if footprint is not None
-                    else [],
-                    min_turning_radius=float(getattr(vehicle, "min_turning_radius", 0.0)),
-                    allow_reverse=bool(getattr(vehicle, "allow_reverse", True)),
-                    padding=float(getattr(vehicle, "padding", 0.0)),
-                )
-            )
+        plant = self.plant
+        grid = plant.grid
+        rows, cols = (int(n) for n in grid.occupied.shape)
+        resolution = float(grid.resolution)
         return PlantSummary(
             status="ok",
             plant=self.id,
             plant_version=self.version,
-            name=str(getattr(self.plant, "name", self.id)),
+            name=plant.name,
             source=self.source or "",
             resolution=resolution,
             rows=rows,
             cols=cols,
-            origin=origin,
+            origin=(float(grid.origin_x), float(grid.origin_y), float(grid.origin_yaw)),
             width_m=cols * resolution,
             height_m=rows * resolution,
-            vehicles=vehicles,
+            vehicles=[_vehicle_info(profile) for profile in plant.profiles.values()],
             default_vehicle=self.default_vehicle(),
-            stations=len(_items(getattr(self.plant, "stations", None))),
-            zones=len(_items(getattr(self.plant, "zones", None))),
+            stations=len(plant.stations),
+            zones=len(plant.zones),
             algorithms=list(ALGORITHMS),
         )
 
@@ -204,18 +140,12 @@ class PlantBackend:
         seconds taken. Fields a request needs before this finishes are computed on demand."""
         from concurrent.futures import ThreadPoolExecutor
 
-        from corridor.core.errors import CorridorError
-
         began = time.perf_counter()
         plant = self.plant
-        if not hasattr(plant, "fixed_goals") or not hasattr(plant, "profile"):
-            plant.prepare()
-            self.prepared = True
-            return time.perf_counter() - began
         goals = plant.fixed_goals()
-        jobs = [(plant.profile(name), goal) for name in self._vehicles or [None] for goal in goals]
+        jobs = [(profile, goal) for profile in plant.profiles.values() for goal in goals]
 
-        def field(job: tuple[Any, Any]) -> None:
+        def field(job: tuple[VehicleProfile, Pose]) -> None:
             profile, goal = job
             if stop is not None and stop.is_set():
                 return
@@ -238,11 +168,9 @@ class PlantBackend:
         began = time.perf_counter()
         ids = self.station_ids()
         if len(ids) >= 2:
-            from corridor.core.planners import plan_route
-
-            algorithm = "roadmap" if getattr(self.plant, "has_zones", True) else "hybrid_astar"
+            algorithm = Algorithm.ROADMAP if self.plant.has_zones else Algorithm.HYBRID_ASTAR
             try:
-                plan_route(self.plant, ids[0], ids[1], algorithm)
+                plan_route(self.plant, RouteRequest(ids[0], ids[1], algorithm))
             except Exception:  # noqa: BLE001 - a warm-up failure must not stop the service
                 log.warning("kernel warm-up plan %s -> %s failed", ids[0], ids[1], exc_info=True)
         return time.perf_counter() - began
@@ -256,7 +184,7 @@ class PlantBackend:
 
 def load_backend(path: str | Path | None) -> PlantBackend:
     """Load one plant (``None`` = the embedded default plant); ``prepare`` it separately."""
-    from corridor.core.plant import default_plant_path, load_plant
+    from corridor.core.plant import default_plant_path
 
     source = Path(path) if path else Path(default_plant_path())
     began = time.perf_counter()
@@ -269,3 +197,14 @@ def load_backend(path: str | Path | None) -> PlantBackend:
 def load_backends(paths: list[str]) -> list[PlantBackend]:
     """Every plant of the settings (the default plant when none is given)."""
     return [load_backend(p) for p in (paths or [None])]
+
+
+def _vehicle_info(profile: VehicleProfile) -> VehicleInfo:
+    vehicle = profile.vehicle
+    return VehicleInfo(
+        name=profile.name,
+        footprint=[(float(p[0]), float(p[1])) for p in vehicle.footprint],
+        min_turning_radius=float(vehicle.min_turning_radius),
+        allow_reverse=bool(vehicle.allow_reverse),
+        padding=float(vehicle.padding),
+    )

@@ -1,11 +1,22 @@
-"""PlanReply from a core RouteResult or a CorridorError (what ``corridor plan --json`` prints and
-what the service sends)."""
+"""Reply building. The core's RouteResult (or CorridorError) becomes a wire PlanReply in
+``reply_from_route`` / ``reply_from_error`` (what ``corridor plan --json`` prints); an answered
+plan query is one ``PlanOutcome``, from which ``encode_outcome`` builds the reply bytes and
+``request_record`` the telemetry record."""
 
 from __future__ import annotations
 
 import math
-from typing import Any, get_args
+import time
+from dataclasses import dataclass
+from typing import Literal, get_args
 
+import msgspec
+
+from corridor.core.errors import CorridorError
+from corridor.core.hybrid_astar import PlanStatus
+from corridor.core.path import path_metrics
+from corridor.core.planners import LegRecord, RouteResult
+from corridor.core.plant import Plant
 from corridor.schemas.wire import (
     ErrorCode,
     ErrorInfo,
@@ -14,70 +25,81 @@ from corridor.schemas.wire import (
     PathPart,
     PathPose,
     PlanReply,
+    RequestRecord,
     Timing,
 )
 
+from .adapter import core_target, target_text
+from .cache import CachedPlan
+from .codec import encode
+from .plan_query import PlanQuery
+
 _CODES = frozenset(get_args(ErrorCode))
+#: How a reply was produced: served from the cache, shared with an identical in-flight request,
+#: planned (and cached), or planned with ``use_cache`` false. Error replies count as "miss".
+CacheUse = Literal["hit", "shared", "miss", "off"]
 
 
-def _code(exc: Any) -> str:
-    code = getattr(exc, "code", "internal")
-    return code if code in _CODES else "internal"
-
-
-def _plant_id(plant: Any) -> tuple[str, str]:
-    if plant is None:
-        return "", ""
-    return str(getattr(plant, "id", None) or getattr(plant, "name", "")), str(getattr(plant, "version", ""))
+def _ms(seconds: float) -> float:
+    return seconds * 1000.0
 
 
 def _finite(v: float) -> float:
     return float(v) if math.isfinite(v) else 0.0
 
 
+# -- core -> wire --------------------------------------------------------------------------------
+
+
 def error_info(exc: BaseException) -> ErrorInfo:
     """ErrorInfo of an exception: CorridorError code, its message, the field at fault."""
-    message = getattr(exc, "message", None)
-    field = getattr(exc, "field", None)
-    text = str(exc) if message is None else f"{field}={exc.value!r}: {message}" if field else message
-    return ErrorInfo(code=_code(exc), message=text, field=None if field is None else str(field))
+    if not isinstance(exc, CorridorError):
+        return ErrorInfo(code="internal", message=str(exc))
+    code = exc.code if exc.code in _CODES else "internal"
+    text = f"{exc.field}={exc.value!r}: {exc.message}" if exc.field else exc.message
+    return ErrorInfo(code=code, message=text, field=None if exc.field is None else str(exc.field))  # type: ignore[arg-type]
 
 
-def reply_from_error(exc: BaseException, algorithm: str, plant: Any) -> PlanReply:
+def status_code(status: PlanStatus) -> str:
+    """The wire error code of a failed planning status."""
+    return "timeout" if status is PlanStatus.TIMEOUT else "no_path"
+
+
+def reply_from_error(exc: BaseException, algorithm: str, plant: Plant) -> PlanReply:
     """An error PlanReply for an exception raised by ``plan_route`` (bad input)."""
-    pid, version = _plant_id(plant)
-    return PlanReply(status="error", algorithm=algorithm, plant=pid, plant_version=version, error=error_info(exc))
+    return PlanReply(
+        status="error", algorithm=str(algorithm), plant=plant.name, plant_version=plant.version, error=error_info(exc)
+    )
 
 
-def reply_from_route(result: Any, plant: Any) -> PlanReply:
+def _leg_timing(index: int, leg: LegRecord) -> LegTiming:
+    return LegTiming(
+        index=index,
+        label=leg.label,
+        time_ms=leg.time_ms,
+        expansions=leg.expansions,
+        status=leg.status.value,
+        cached=leg.cached,
+    )
+
+
+def reply_from_route(result: RouteResult, plant: Plant) -> PlanReply:
     """A PlanReply for a RouteResult: the path, parts, metrics and timing, or the leg failure."""
-    from corridor.core.path import path_metrics
-
-    pid, version = _plant_id(plant)
-    legs = [
-        LegTiming(
-            index=i,
-            label=leg.label,
-            time_ms=leg.time_ms,
-            expansions=leg.expansions,
-            status=leg.status,
-            cached=leg.cached,
-        )
-        for i, leg in enumerate(result.legs)
-    ]
+    legs = [_leg_timing(i, leg) for i, leg in enumerate(result.legs)]
     timing = Timing(total_ms=float(result.phases.get("total", 0.0)), phases=dict(result.phases), legs=legs)
+    algorithm = result.algorithm.value
     if not result.ok or result.path is None:
         err = result.error
         info = (
             error_info(err)
             if err is not None
-            else ErrorInfo(code="no_path" if result.status != "timeout" else "timeout", message=result.status)
+            else ErrorInfo(code=status_code(result.status), message=result.status.value)  # type: ignore[arg-type]
         )
         return PlanReply(
             status="error",
-            algorithm=result.algorithm,
-            plant=pid,
-            plant_version=version,
+            algorithm=algorithm,
+            plant=plant.name,
+            plant_version=plant.version,
             vehicle=result.vehicle,
             error=info,
             timing=timing,
@@ -93,12 +115,147 @@ def reply_from_route(result: Any, plant: Any) -> PlanReply:
     )
     return PlanReply(
         status="ok",
-        algorithm=result.algorithm,
-        plant=pid,
-        plant_version=version,
+        algorithm=algorithm,
+        plant=plant.name,
+        plant_version=plant.version,
         vehicle=result.vehicle,
         path=[PathPose(float(p[0]), float(p[1]), float(p[2]), int(p[3])) for p in poses],
         parts=[PathPart(kind=p.kind, start=int(p.start), end=int(p.end), label=p.label) for p in result.path.parts],
         metrics=metrics,
         timing=timing,
+    )
+
+
+# -- one answered plan query ---------------------------------------------------------------------
+
+
+@dataclass
+class PlanOutcome:
+    """How one plan query is answered: a plan (``plan``) or an error reply (``failure``: its
+    ``error`` set, with the planner's phases and legs when it planned), the cache use, and the
+    service's timing. ``encode_outcome`` fills ``timing`` (exact, for the record) and ``replied``."""
+
+    cache: CacheUse
+    plan: CachedPlan | None = None
+    failure: PlanReply | None = None
+    queue_ms: float = 0.0
+    plan_ms: float = 0.0
+    timing: Timing | None = None
+    replied: float = 0.0
+
+    @classmethod
+    def planned(cls, plan: CachedPlan, cache: CacheUse, queue_ms: float = 0.0, plan_ms: float = 0.0) -> PlanOutcome:
+        """A successful answer."""
+        return cls(cache, plan=plan, queue_ms=queue_ms, plan_ms=plan_ms)
+
+    @classmethod
+    def failed(cls, reply: PlanReply, queue_ms: float = 0.0, plan_ms: float = 0.0) -> PlanOutcome:
+        """An error answer (``reply.error`` is set)."""
+        assert reply.error is not None
+        return cls("miss", failure=reply, queue_ms=queue_ms, plan_ms=plan_ms)
+
+    @property
+    def status(self) -> Literal["ok", "error"]:
+        return "ok" if self.plan is not None else "error"
+
+    @property
+    def error(self) -> ErrorInfo | None:
+        return self.failure.error if self.failure is not None else None
+
+    @property
+    def error_code(self) -> str | None:
+        error = self.error
+        return error.code if error is not None else None
+
+    @property
+    def poses(self) -> int:
+        return len(self.plan.reply.path) if self.plan is not None else 0
+
+
+def _timing(pq: PlanQuery, outcome: PlanOutcome, source: Timing | None) -> Timing:
+    """The service's Timing of a reply: its queue wait and decoding, the planner's phases and legs
+    (``source``; none for a reply it did not plan)."""
+    return Timing(
+        queue_ms=outcome.queue_ms,
+        decode_ms=pq.decode_ms,
+        phases=dict(source.phases) if source is not None else {},
+        legs=list(source.legs) if source is not None else [],
+    )
+
+
+def encode_outcome(pq: PlanQuery, outcome: PlanOutcome, instance: str) -> bytes:
+    """The reply bytes of ``outcome`` in the query's format. A plan's heavy parts are encoded once
+    per cached plan and format; its reply cannot hold its own encoding time, so it reports the
+    path's (and the shell's previous) encoding, while ``outcome.timing`` gets the exact figure."""
+    if outcome.plan is None:
+        return _encode_failure(pq, outcome, instance)
+    entry = outcome.plan
+    computed = outcome.cache in ("miss", "off")
+    timing = _timing(pq, outcome, entry.reply.timing if computed else None)
+    t0 = time.perf_counter()
+    entry.raw_parts(pq.fmt)
+    shell = entry.reply_for(
+        pq.fmt,
+        cache_hit=not computed,
+        shared=outcome.cache == "shared",
+        request_id=pq.request_id,
+        instance=instance,
+        timing=timing,
+    )
+    t1 = time.perf_counter()
+    timing.encode_ms = _ms(t1 - t0) + entry.shell_ms
+    timing.total_ms = _ms(t1 - pq.arrived)
+    data = encode(shell, pq.fmt)
+    t2 = time.perf_counter()
+    entry.shell_ms = _ms(t2 - t1)
+    outcome.timing = Timing(
+        queue_ms=timing.queue_ms, decode_ms=timing.decode_ms, encode_ms=_ms(t2 - t0), phases=timing.phases
+    )
+    outcome.timing.legs = timing.legs
+    outcome.replied = t2
+    return data
+
+
+def _encode_failure(pq: PlanQuery, outcome: PlanOutcome, instance: str) -> bytes:
+    base = outcome.failure
+    assert base is not None
+    timing = _timing(pq, outcome, base.timing)
+    reply = msgspec.structs.replace(base, request_id=pq.request_id, instance=instance, timing=timing)
+    t0 = time.perf_counter()
+    timing.total_ms = _ms(t0 - pq.arrived)
+    data = encode(reply, pq.fmt)
+    t1 = time.perf_counter()
+    timing.encode_ms = _ms(t1 - t0)  # after encoding: the record's figure only
+    outcome.timing = timing
+    outcome.replied = t1
+    return data
+
+
+def request_record(pq: PlanQuery, outcome: PlanOutcome, plant: str, plant_version: str, instance: str) -> RequestRecord:
+    """The RequestRecord of an answered plan query (after ``encode_outcome``); built on the
+    telemetry thread."""
+    timing = outcome.timing or Timing()
+    request = pq.request
+    return RequestRecord(
+        plant=plant,
+        algorithm=pq.algorithm,
+        status=outcome.status,
+        cache=outcome.cache,
+        total_ms=_ms(outcome.replied - pq.arrived),
+        plant_version=plant_version,
+        instance=instance,
+        request_id=pq.request_id,
+        vehicle=(pq.route.vehicle or "") if pq.route is not None else "",
+        start=target_text(core_target(request.start)) if request is not None else "",
+        goal=target_text(core_target(request.goal)) if request is not None else "",
+        error_code=outcome.error_code,
+        queue_ms=timing.queue_ms,
+        decode_ms=timing.decode_ms,
+        encode_ms=timing.encode_ms,
+        plan_ms=outcome.plan_ms,
+        phases=timing.phases,
+        legs=timing.legs,
+        poses=outcome.poses,
+        format=pq.fmt,
+        received_at=pq.received_at,
     )

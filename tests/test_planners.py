@@ -12,7 +12,7 @@ from test_plant_support import small_plant_file
 
 from corridor.core.errors import InCollisionError, InputError, OutOfMapError, UnknownStationError
 from corridor.core.path import validate_path, wrap_angle
-from corridor.core.planners import plan_route
+from corridor.core.planners import plan_route, route_request
 from corridor.core.plant import load_plant
 
 
@@ -44,7 +44,7 @@ def part_poses(result, kind):
 
 
 def test_roadmap_pairs_the_corridor_endpoints(plant) -> None:
-    r = plan_route(plant, 1, 2, "roadmap")
+    r = plan_route(plant, route_request(1, 2, "roadmap"))
     assert_valid(r, plant)
     assert [p.kind for p in r.path.parts] == ["exit", "hybrid_astar", "corridor", "hybrid_astar", "entry"]
     assert r.route in (["A", "C1", "B"], ["A", "C2", "B"])
@@ -66,7 +66,7 @@ def test_roadmap_pairs_the_corridor_endpoints(plant) -> None:
 
 
 def test_waypoints_at_opening_midpoints_heading_into_the_next_zone(plant) -> None:
-    r = plan_route(plant, 1, 2, "waypoint")
+    r = plan_route(plant, route_request(1, 2, "waypoint"))
     assert_valid(r, plant)
     c = r.route[1]
     assert r.route == ["A", c, "B"]
@@ -86,8 +86,8 @@ def test_waypoints_at_opening_midpoints_heading_into_the_next_zone(plant) -> Non
 
 
 def test_same_area_waypoint_equals_roadmap(plant) -> None:
-    a = plan_route(plant, 2, 3, "roadmap")
-    b = plan_route(plant, 2, 3, "waypoint")
+    a = plan_route(plant, route_request(2, 3, "roadmap"))
+    b = plan_route(plant, route_request(2, 3, "waypoint"))
     assert_valid(a, plant)
     assert a.route == b.route == ["B"]
     assert [p.kind for p in a.path.parts] == ["exit", "hybrid_astar", "entry"]
@@ -95,7 +95,7 @@ def test_same_area_waypoint_equals_roadmap(plant) -> None:
 
 
 def test_hybrid_astar_alone(plant) -> None:
-    r = plan_route(plant, 1, 3, "hybrid_astar")
+    r = plan_route(plant, route_request(1, 3, "hybrid_astar"))
     assert_valid(r, plant)
     assert [p.kind for p in r.path.parts] == ["hybrid_astar"]
     assert r.path.poses[0, :3] == pytest.approx(plant.station(1).pose)
@@ -103,7 +103,7 @@ def test_hybrid_astar_alone(plant) -> None:
 
 @pytest.mark.parametrize("algorithm", ["roadmap", "waypoint"])
 def test_free_poses_have_no_exit_or_entry(plant, algorithm) -> None:
-    r = plan_route(plant, (5.0, 5.0, 0.0), (22.0, 7.0, math.pi), algorithm)
+    r = plan_route(plant, route_request((5.0, 5.0, 0.0), (22.0, 7.0, math.pi), algorithm))
     assert_valid(r, plant)
     kinds = {p.kind for p in r.path.parts}
     assert "exit" not in kinds and "entry" not in kinds
@@ -114,12 +114,12 @@ def test_free_poses_have_no_exit_or_entry(plant, algorithm) -> None:
 
 @pytest.mark.parametrize("algorithm", ["roadmap", "waypoint", "hybrid_astar"])
 def test_blocked_corridor_is_avoided(plant, algorithm) -> None:
-    free = plan_route(plant, 1, 2, algorithm)
+    free = plan_route(plant, route_request(1, 2, algorithm))
     used = free.route[1] if algorithm != "hybrid_astar" else None
     # block whichever corridor the free plan uses (hybrid_astar: block C1)
     y = {"C1": 4.0, "C2": 10.0}[used or "C1"]
     obstacle = [{"type": "circle", "x": 13.0, "y": y, "radius": 0.3}]
-    r = plan_route(plant, 1, 2, algorithm, obstacles=obstacle)
+    r = plan_route(plant, route_request(1, 2, algorithm, obstacles=obstacle))
     assert_valid(r, plant)
     assert not r.checker.pose_free(13.0, y, 0.0)  # the checker includes the request obstacle
     other = "C2" if y == 4.0 else "C1"
@@ -136,7 +136,7 @@ def test_every_corridor_blocked_gives_no_path(plant, algorithm) -> None:
         {"type": "circle", "x": 13.0, "y": 4.0, "radius": 0.3},
         {"type": "polygon", "points": [[12.8, 9.0], [13.2, 9.0], [13.2, 11.0], [12.8, 11.0]]},
     ]
-    r = plan_route(plant, 1, 2, algorithm, obstacles=obstacles)
+    r = plan_route(plant, route_request(1, 2, algorithm, obstacles=obstacles))
     assert r.status in ("no_path", "timeout") and r.path is None
     assert r.error is not None and r.error.code in ("no_path", "timeout")
     assert "leg" in r.error.message or "cannot be reached" in r.error.message
@@ -146,7 +146,7 @@ def test_blocked_chain_replaced_by_hybrid_astar(tmp_path: Path) -> None:
     # one 4 m wide corridor: an obstacle on its centre line blocks the fixed chain, not the vehicle
     p = load_plant(small_plant_file(tmp_path, corridor_width=4.0, corridors=("C1",)))
     ob = [{"type": "circle", "x": 13.0, "y": 4.0, "radius": 0.25}]
-    r = plan_route(p, 1, 2, "roadmap", obstacles=ob)
+    r = plan_route(p, route_request(1, 2, "roadmap", obstacles=ob))
     assert_valid(r, p)
     assert "corridor" not in {q.kind for q in r.path.parts}
     assert any("Hybrid A* replaces C1 A>B" in n for n in r.notes)
@@ -166,30 +166,30 @@ def test_leg_cache_hook_shares_legs(plant) -> None:
             self.data[key] = value
 
     cache = Cache()
-    first = plan_route(plant, 1, 2, "roadmap", leg_cache=cache)
+    first = plan_route(plant, route_request(1, 2, "roadmap"), leg_cache=cache)
     assert len(cache.data) == 2 and not any(leg.cached for leg in first.legs)
     key = next(iter(cache.data))
     assert plant.version in key and "forklift" in key
-    second = plan_route(plant, 1, 3, "roadmap", leg_cache=cache)  # shares detachment -> corridor
+    second = plan_route(plant, route_request(1, 3, "roadmap"), leg_cache=cache)  # shares detachment -> corridor
     assert second.legs[0].cached and not second.legs[-1].cached
     assert_valid(second, plant)
-    blocked = plan_route(plant, 1, 2, "roadmap", leg_cache=cache, obstacles=[(20.0, 12.5, 0.2)])
+    blocked = plan_route(plant, route_request(1, 2, "roadmap", obstacles=[(20.0, 12.5, 0.2)]), leg_cache=cache)
     assert not any(leg.cached for leg in blocked.legs)  # the obstacle digest is part of the key
 
 
 def test_bad_input_raises_clear_errors(plant) -> None:
     with pytest.raises(UnknownStationError, match="known: 1, 2, 3"):
-        plan_route(plant, 1, 99)
+        plan_route(plant, route_request(1, 99))
     with pytest.raises(OutOfMapError):
-        plan_route(plant, (-5.0, 1.0, 0.0), 2)
+        plan_route(plant, route_request((-5.0, 1.0, 0.0), 2))
     with pytest.raises(InCollisionError):
-        plan_route(plant, (13.0, 7.0, 0.0), 2)
+        plan_route(plant, route_request((13.0, 7.0, 0.0), 2))
     with pytest.raises(InputError, match="must be one of"):
-        plan_route(plant, 1, 2, "dijkstra")
+        plan_route(plant, route_request(1, 2, "dijkstra"))
     with pytest.raises(InputError):
-        plan_route(plant, 1, 2, obstacles=[{"type": "circle", "x": 1, "y": 2, "radius": -1}])
+        plan_route(plant, route_request(1, 2, obstacles=[{"type": "circle", "x": 1, "y": 2, "radius": -1}]))
     with pytest.raises(InCollisionError):  # the goal dock covered by a request obstacle
-        plan_route(plant, 1, 2, obstacles=[{"type": "circle", "x": 23.0, "y": 10.8, "radius": 0.3}])
+        plan_route(plant, route_request(1, 2, obstacles=[{"type": "circle", "x": 23.0, "y": 10.8, "radius": 0.3}]))
 
 
 def test_unvalidated_plant_with_a_colliding_segment_never_returns_it(tmp_path: Path) -> None:
@@ -201,7 +201,7 @@ def test_unvalidated_plant_with_a_colliding_segment_never_returns_it(tmp_path: P
 
     p = load_plant(small_plant_file(tmp_path, mutate), validate=False)
     assert any("C2:A>B: swept footprint" in e for e in p.problems)
-    r = plan_route(p, 1, 2, "roadmap")
+    r = plan_route(p, route_request(1, 2, "roadmap"))
     assert r.status == "no_path" and r.path is None
     assert "collision" in r.error.message
 
@@ -210,8 +210,8 @@ def test_concurrent_threads_plan_the_same_paths(plant) -> None:
     from concurrent.futures import ThreadPoolExecutor
 
     queries = [(1, 2, "roadmap"), (2, 1, "waypoint"), (3, 1, "hybrid_astar"), (2, 3, "roadmap")] * 2
-    sequential = [plan_route(plant, a, b, alg).path.poses for a, b, alg in queries]
+    sequential = [plan_route(plant, route_request(a, b, alg)).path.poses for a, b, alg in queries]
     with ThreadPoolExecutor(max_workers=2) as pool:
-        parallel = list(pool.map(lambda q: plan_route(plant, *q).path.poses, queries))
+        parallel = list(pool.map(lambda q: plan_route(plant, route_request(*q)).path.poses, queries))
     for s, p in zip(sequential, parallel, strict=True):
         assert np.array_equal(s, p)

@@ -12,8 +12,8 @@ import time
 from collections.abc import Iterator
 from typing import Any
 
+from corridor.service.lifecycle import PlanService
 from corridor.service.plant_backend import PlantBackend, load_backend
-from corridor.service.server import PlanService
 from corridor.service.settings import ServiceSettings
 
 SERVICE_THREAD_PREFIXES = ("planner-", "telemetry-", "prepare")

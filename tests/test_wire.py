@@ -18,15 +18,13 @@ from corridor.schemas.wire import (
     Pose,
     StationRef,
 )
+from corridor.service.adapter import check_request, core_target, target_key
 from corridor.service.codec import (
     ServiceError,
-    check_request,
-    core_target,
     decode_plan_request,
     detect_format,
     encode,
     request_from_parameters,
-    target_key,
 )
 
 LIMITS = {"max_obstacles": 4, "max_polygon_points": 8, "max_timeout": 30.0}
@@ -55,9 +53,9 @@ def test_station_ids_as_number_string_or_ref_name_the_same_station():
         b'{"start": {"kind": "station", "id": "13"}, "goal": {"kind": "station", "id": 19}}',
     ]
     decoded = [decode_plan_request(data, "json") for data in forms]
-    assert {core_target(r.start) for r in decoded} == {13}
-    assert {core_target(r.goal) for r in decoded} == {19}
-    assert len({(target_key(r.start), target_key(r.goal)) for r in decoded}) == 1
+    assert {core_target(r.start) for r in decoded} == {"13"}  # the one canonical form: text
+    assert {core_target(r.goal) for r in decoded} == {"19"}
+    assert len({(target_key(core_target(r.start)), target_key(core_target(r.goal))) for r in decoded}) == 1
     assert isinstance(decoded[2].start, StationRef)
 
 
@@ -131,7 +129,7 @@ def test_selector_parameters_make_a_request():
     request = request_from_parameters(
         "start=13;goal=1.5,2,0.3;algorithm=waypoint;timeout=2;_time=x;format=json"
     )
-    assert request.start == "13" and core_target(request.start) == 13
+    assert request.start == "13" and core_target(request.start) == "13"
     assert request.goal == Pose(x=1.5, y=2.0, theta=0.3)
     assert request.algorithm == "waypoint" and request.timeout == 2.0
     with pytest.raises(ServiceError) as info:

@@ -15,7 +15,10 @@ from typing import Any
 
 import numpy as np
 
-ALGORITHMS = ("hybrid_astar", "roadmap", "waypoint")
+from corridor.schemas.wire import ALGORITHMS as WIRE_ALGORITHMS
+
+#: The baseline (plain Hybrid A*) first, then the paper's two planners.
+ALGORITHMS = ("hybrid_astar", *(a for a in WIRE_ALGORITHMS if a != "hybrid_astar"))
 
 
 @dataclass
@@ -76,22 +79,22 @@ def run_pairs(
     plant: Any, pairs, algorithms, vehicle: str | None, timeout: float | None, progress: Progress
 ) -> list[Row]:
     from corridor.core.path import path_metrics
-    from corridor.core.planners import plan_route
+    from corridor.core.planners import plan_route, route_request
 
     rows: list[Row] = []
     for a, b in pairs:
         for alg in algorithms:
             deadline = time.perf_counter() + timeout if timeout else None
             t0 = time.perf_counter()
-            result = plan_route(plant, a, b, alg, vehicle=vehicle, deadline=deadline)
+            result = plan_route(plant, route_request(a, b, alg, vehicle=vehicle, deadline=deadline))
             dt = (time.perf_counter() - t0) * 1000.0
-            row = Row(a, b, alg, result.status, dt, legs=len(result.legs))
+            row = Row(a, b, alg, result.status.value, dt, legs=len(result.legs))
             if result.ok:
                 m = path_metrics(result.path.poses)
                 row.length, row.cusps, row.heading_change = m.length, m.cusps, m.heading_change
                 row.corridor_cusps = _corridor_cusps(result.path)
             else:
-                row.error = result.error.message if result.error is not None else result.status
+                row.error = result.error.message if result.error is not None else result.status.value
             rows.append(row)
             progress.step(f"{alg} {a}->{b}")
     return rows

@@ -12,6 +12,7 @@ import sys
 from typing import Any
 
 from corridor.core.errors import InputError
+from corridor.schemas.wire import ALGORITHMS
 
 
 def add_plant_arguments(p: argparse.ArgumentParser) -> None:
@@ -106,15 +107,14 @@ def run_plan(args: argparse.Namespace) -> int:
 
     import msgspec
 
-    from corridor.core.planners import plan_route
+    from corridor.core.planners import plan_route, route_request
     from corridor.service.replies import reply_from_route
 
     plant = load_plant_arg(args)
     start = parse_target(args.start, "from")
     goal = parse_target(args.goal, "to")
     deadline = time.perf_counter() + args.timeout if args.timeout else None
-    result = plan_route(
-        plant,
+    request = route_request(
         start,
         goal,
         args.algorithm,
@@ -122,6 +122,7 @@ def run_plan(args: argparse.Namespace) -> int:
         obstacles=_parse_obstacles(args.obstacles),
         deadline=deadline,
     )
+    result = plan_route(plant, request)
     reply = reply_from_route(result, plant)
     if args.plot:
         from corridor.service.plotting import plot_plant
@@ -148,7 +149,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_plant_arguments(p)
     p.add_argument("--from", dest="start", required=True, help="start station id or pose x,y,theta")
     p.add_argument("--to", dest="goal", required=True, help="goal station id or pose x,y,theta")
-    p.add_argument("--algorithm", choices=["roadmap", "waypoint", "hybrid_astar"], default="roadmap")
+    p.add_argument("--algorithm", choices=list(ALGORITHMS), default=ALGORITHMS[0])
     p.add_argument("--vehicle", default=None, help="vehicle profile (default: the plant's default)")
     p.add_argument(
         "--obstacles",

@@ -6,6 +6,8 @@ import argparse
 import sys
 from typing import Any
 
+from corridor.schemas.wire import ALGORITHMS
+
 
 def add_connection_arguments(p: argparse.ArgumentParser) -> None:
     """Zenoh options shared by ``request`` and ``health``."""
@@ -136,7 +138,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--from", dest="start", required=True, help="start: station id or x,y,theta")
     p.add_argument("--to", dest="goal", required=True, help="goal: station id or x,y,theta")
-    p.add_argument("--algorithm", choices=["roadmap", "waypoint", "hybrid_astar"], default="roadmap")
+    p.add_argument("--algorithm", choices=list(ALGORITHMS), default=ALGORITHMS[0])
     p.add_argument("--vehicle", default=None, help="vehicle profile (default: the plant's)")
     p.add_argument("--timeout", type=float, default=None, help="request deadline in seconds")
     p.add_argument("--no-cache", action="store_true", help="ask the service not to use its caches")

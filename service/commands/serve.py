@@ -41,7 +41,7 @@ def run_serve(args: argparse.Namespace) -> int:
     began = time.perf_counter()
     import zenoh
 
-    from corridor.service.server import PlanService
+    from corridor.service.lifecycle import PlanService
     from corridor.service.settings import load_settings, parse_cfg_option, zenoh_error_text
 
     settings = load_settings(args.settings, overrides=_overrides(args))

@@ -1,0 +1,194 @@
+"""The planning service's lifecycle: ``PlanService(settings).start()`` loads and prepares the
+plants, opens the Zenoh session, warms up and declares every plant's endpoint; ``reload`` swaps
+in changed plant files; ``close`` drains and undeclares. One session, one worker pool, one
+fleet-wide plan cache and single-flight table shared by every plant (docs/service.md).
+
+Threads: Zenoh calls the queryable callbacks (``queryables``, ``admission``); planning runs on
+the WorkerPool, never on a Zenoh thread.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import secrets
+import socket
+import threading
+import time
+from typing import Any
+
+from corridor.core.request import Algorithm, RouteRequest
+from corridor.schemas.keys import QUERYABLES
+
+from .admission import plan_key
+from .cache import PlanCache, SingleFlight, warm_up
+from .codec import ServiceError
+from .plant_backend import PlantBackend, load_backends
+from .queryables import PlantEndpoint, new_leg_cache
+from .settings import ServiceSettings, zenoh_config
+from .workers import WorkerPool
+
+log = logging.getLogger("corridor.service")
+
+
+def default_instance_id() -> str:
+    """``<host>-<pid>-<random>`` with characters safe in a key expression."""
+    host = "".join(c if c.isalnum() or c in "-_." else "-" for c in socket.gethostname()) or "host"
+    return f"{host}-{os.getpid()}-{secrets.token_hex(2)}"
+
+
+class PlanService:
+    """A running planning service: ``PlanService(settings).start()`` ... ``close()``."""
+
+    def __init__(self, settings: ServiceSettings, backends: list[PlantBackend] | None = None) -> None:
+        self.settings = settings
+        self.instance_id = settings.instance_id or default_instance_id()
+        self.state = "starting"
+        self.started_monotonic = time.monotonic()
+        self.cache = PlanCache(settings.cache_max_entries, settings.cache_max_bytes)
+        self.flights = SingleFlight()
+        self.pool = WorkerPool(settings.worker_count(), settings.queue_size)
+        self._backends = backends
+        self.endpoints: dict[str, PlantEndpoint] = {}
+        self.session: Any = None
+        self.startup_s = 0.0
+        self._closed = threading.Event()
+        self._preparer: threading.Thread | None = None
+
+    def start(self) -> PlanService:
+        """Load and prepare the plants (unless given), open the session, declare, warm up."""
+        began = time.perf_counter()
+        import zenoh
+
+        config = zenoh_config(self.settings)  # a bad Zenoh configuration fails before any loading
+        backends = self._backends if self._backends is not None else load_backends(self.settings.plants)
+        seen: set[str] = set()
+        for backend in backends:
+            if backend.id in seen:
+                raise ServiceError("bad_request", "plants", f"plant id {backend.id!r} is served twice")
+            seen.add(backend.id)
+        self.session = zenoh.open(config)
+        try:
+            for backend in backends:
+                endpoint = PlantEndpoint(self, backend)
+                self.endpoints[backend.id] = endpoint
+            if self.settings.warm_kernels:
+                for endpoint in self.endpoints.values():
+                    seconds = endpoint.backend.warm_kernels()
+                    log.info("plant %s: numba kernels warm in %.2f s", endpoint.backend.id, seconds)
+            if self.settings.prepare == "before_ready" or self.settings.warm_up:
+                for endpoint in self.endpoints.values():
+                    self._prepare(endpoint.backend, self.pool.workers)
+            if self.settings.warm_up:
+                for endpoint in self.endpoints.values():
+                    self.warm_up(endpoint)
+            for endpoint in self.endpoints.values():
+                endpoint.declare(self.session)
+        except BaseException:
+            self.close()
+            raise
+        self.state = "serving"
+        self.startup_s = time.perf_counter() - began
+        pending = [e.backend for e in self.endpoints.values() if not e.backend.prepared]
+        if self.settings.prepare == "background" and pending:
+            self._preparer = threading.Thread(
+                target=lambda: [self._prepare(b, 1) for b in pending], name="prepare", daemon=True
+            )
+            self._preparer.start()
+        return self
+
+    def _prepare(self, backend: PlantBackend, threads: int) -> None:
+        seconds = backend.prepare(threads, stop=self._closed)
+        if backend.prepared:
+            log.info("plant %s prepared (heuristic fields) in %.2f s on %d thread(s)", backend.id, seconds, threads)
+
+    def warm_up(self, endpoint: PlantEndpoint) -> tuple[int, int]:
+        """Plan every ordered station pair of ``endpoint``'s plant into the caches."""
+        backend = endpoint.backend
+        ids = backend.station_ids()
+        pairs = [(a, b) for a in ids for b in ids if a != b]
+
+        def plan_one(start: str, goal: str) -> Any:
+            deadline = time.perf_counter() + self.settings.max_timeout
+            route = RouteRequest(start, goal, Algorithm.ROADMAP, backend.default_vehicle(), deadline=deadline)
+            reply = backend.plan(route, endpoint.leg_cache)
+            self.cache.put(plan_key(backend, route), reply)
+            return reply
+
+        ok, failed = warm_up(
+            pairs, plan_one, total=len(pairs), workers=self.pool.workers, label=f"warm-up {backend.id}"
+        )
+        log.info("warm-up of %s: %d station pairs cached, %d failed", backend.id, ok, failed)
+        return ok, failed
+
+    def ready_line(self) -> str:
+        """The one log line that says the service is up, with every key expression."""
+        parts = [f"ready in {self.startup_s:.2f} s: instance {self.instance_id}"]
+        for plant, endpoint in self.endpoints.items():
+            keys = endpoint.keys
+            parts.append(
+                f"plant {plant} (version {endpoint.backend.version}): "
+                + " ".join(keys[name] for name in QUERYABLES)
+                + f" records {keys['records']} liveliness {keys['liveliness']}"
+            )
+        parts.append(f"workers {self.pool.workers}, queue {self.pool.queue_size}, prepare {self.settings.prepare}")
+        return "; ".join(parts)
+
+    def reload(self, plant_id: str | None = None) -> list[str]:
+        """Reload plant files from disk; returns the ids whose version changed."""
+        changed = []
+        for endpoint in list(self.endpoints.values()):
+            if plant_id is not None and endpoint.backend.id != plant_id:
+                continue
+            backend = endpoint.backend.reloaded()
+            if backend is not endpoint.backend and backend.version != endpoint.backend.version:
+                self._prepare(backend, 1)
+            if self._replace_backend(endpoint, backend):
+                changed.append(backend.id)
+        return changed
+
+    def _replace_backend(self, endpoint: PlantEndpoint, backend: PlantBackend) -> bool:
+        """Swap a reloaded plant into ``endpoint``; a new version drops this plant's cached plans
+        and legs (other plants keep theirs). Returns True when the version changed."""
+        old = endpoint.backend
+        endpoint.backend = backend
+        if backend.version == old.version:
+            return False
+        endpoint.clear_static()
+        endpoint.leg_cache = new_leg_cache(self)
+        dropped = self.cache.invalidate_plant(backend.id, keep_version=backend.version)
+        log.info(
+            "plant %s: version %s -> %s, %d cached plans dropped",
+            backend.id,
+            old.version,
+            backend.version,
+            dropped,
+        )
+        return True
+
+    def close(self) -> None:
+        """Drain: stop taking plan queries, finish in-flight work (``drain_timeout``), then
+        undeclare everything and close the session. Safe to call twice."""
+        if self._closed.is_set():
+            return
+        self._closed.set()
+        self.state = "draining"
+        for endpoint in self.endpoints.values():
+            endpoint.undeclare_plan()
+        expired = self.pool.close(self.settings.drain_timeout)
+        if expired:
+            log.warning("%d queued plan requests were not run before shutdown", expired)
+        self.state = "stopped"
+        if self._preparer is not None:
+            self._preparer.join(5.0)  # stops after the field being computed
+        for endpoint in self.endpoints.values():
+            endpoint.close()
+        if self.session is not None:
+            self.session.close()
+            self.session = None
+
+    def __enter__(self) -> PlanService:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
