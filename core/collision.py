@@ -22,10 +22,9 @@ from numba import njit
 
 from .distance import obstacle_distance
 from .errors import InCollisionError, InputError, OutOfMapError, require_finite
+from .geometry import SQRT2, covering_circles_clear, point_segment_distance, wrap_angle_scalar
 from .grid_map import GridMap
 from .vehicle import Vehicle
-
-SQRT2 = math.sqrt(2.0)
 
 
 @njit(cache=True, nogil=True)
@@ -171,16 +170,7 @@ def pose_collides(
     c = math.cos(theta)
     s = math.sin(theta)
     inv_res = 1.0 / resolution
-    clear = True
-    for i in range(1, circles.shape[0]):
-        ox = x + c * circles[i, 0] - s * circles[i, 1]
-        oy = y + s * circles[i, 0] + c * circles[i, 1]
-        orow = int(math.floor(oy * inv_res))
-        ocol = int(math.floor(ox * inv_res))
-        if not (0 <= orow < rows and 0 <= ocol < cols) or dist[orow, ocol] - SQRT2 * resolution <= circles[i, 2]:
-            clear = False
-            break
-    if clear:
+    if covering_circles_clear(x, y, c, s, circles, dist, inv_res, resolution, 0.0, 0.0):
         return False
     if circles[0, 2] > 0.0:
         ix = x + c * circles[0, 0] - s * circles[0, 1]
@@ -202,11 +192,6 @@ def pose_collides(
 def new_scratch(polygon: np.ndarray) -> np.ndarray:
     """Scratch space for :func:`pose_collides` with this polygon."""
     return np.empty((3, polygon.shape[0]))
-
-
-@njit(cache=True, nogil=True)
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @njit(cache=True, nogil=True)
@@ -234,7 +219,7 @@ def path_segment_collisions(
         x0, y0, t0 = poses[i - 1, 0], poses[i - 1, 1], poses[i - 1, 2]
         dx = poses[i, 0] - x0
         dy = poses[i, 1] - y0
-        dt = _wrap(poses[i, 2] - t0)
+        dt = wrap_angle_scalar(poses[i, 2] - t0)
         move = math.sqrt(dx * dx + dy * dy) + reach * abs(dt)
         steps = max(1, int(math.ceil(move / half)))
         for k in range(1, steps + 1):
@@ -295,7 +280,7 @@ def footprint_circles(polygon: np.ndarray) -> np.ndarray:
     r_in = 0.0
     if _point_in_polygon(inner, polygon):
         r_in = min(
-            _point_segment_distance(inner, polygon[i], polygon[(i + 1) % len(polygon)])
+            point_segment_distance(inner, polygon[i], polygon[(i + 1) % len(polygon)])
             for i in range(len(polygon))
         )
     rows.append([inner[0], inner[1], r_in])
@@ -318,11 +303,6 @@ def _point_in_polygon(point: np.ndarray, polygon: np.ndarray) -> bool:
             inside = not inside
     return inside
 
-
-def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    ab = b - a
-    t = float(np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-18), 0.0, 1.0))
-    return float(np.hypot(*(p - (a + t * ab))))
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,7 @@ from .collision import (
     pose_collides,
 )
 from .errors import CorridorError, InCollisionError, InputError, OutOfMapError, require_finite
+from .geometry import covering_circles_clear, wrap_angle_scalar
 from .heap import heap_pop, heap_push
 from .heuristic import HeuristicField, distance_field, lattice_traversable
 from .path import Path, PathPart
@@ -164,12 +165,6 @@ def _now() -> float:
 
 
 @njit(cache=True, nogil=True)
-def _wrap(a: float) -> float:
-    a = (a + math.pi) % TWO_PI - math.pi
-    return a
-
-
-@njit(cache=True, nogil=True)
 def _advance(x: float, y: float, th: float, turn: int, s: float, radius: float):
     """Pose after signed arc length ``s`` with turn -1 (right), 0 (straight), +1 (left)."""
     if turn == 0:
@@ -187,24 +182,11 @@ def _motion_free(x, y, th, turn, s, radius, polygon, circles, prefix, dist, res,
     circles, else exact tests of ``polygon`` at sub-steps where no footprint point moves more than
     ``spacing``. The search passes its footprint padded by spacing / 2, which makes the sub-step
     tests cover the whole sweep of the unpadded footprint."""
-    rows, cols = dist.shape
     c = math.cos(th)
     sn = math.sin(th)
     a = abs(s)
     dth = a / radius if turn != 0 else 0.0
-    clear = True
-    for i in range(1, circles.shape[0]):
-        ox = x + c * circles[i, 0] - sn * circles[i, 1]
-        oy = y + sn * circles[i, 0] + c * circles[i, 1]
-        orow = int(math.floor(oy / res))
-        ocol = int(math.floor(ox / res))
-        move_i = a + math.hypot(circles[i, 0], circles[i, 1]) * dth
-        if not (0 <= orow < rows and 0 <= ocol < cols) or (
-            dist[orow, ocol] - 1.4142135623730951 * res <= circles[i, 2] + move_i
-        ):
-            clear = False
-            break
-    if clear:
+    if covering_circles_clear(x, y, c, sn, circles, dist, 1.0 / res, res, a, dth):
         return True
     move = a + reach * dth
     steps = max(1, int(math.ceil(move / spacing)))
@@ -378,7 +360,7 @@ def search_kernel(start, goal, P, field, polygon, prefix, dist, res, circles, re
     heap_items = np.empty(4096, dtype=np.int64)
     heap_size = 0
 
-    sx, sy, st = start[0], start[1], _wrap(start[2])
+    sx, sy, st = start[0], start[1], wrap_angle_scalar(start[2])
     n_nodes = 1
     node_pose[0, 0] = sx
     node_pose[0, 1] = sy
@@ -441,7 +423,7 @@ def search_kernel(start, goal, P, field, polygon, prefix, dist, res, circles, re
             gear = 1 if p < 3 else -1
             s = gear * (prim_len if turn == 0 else P[_P_PRIM_DTH] * radius)
             nxp, nyp, ntp = _advance(x, y, th, turn, s, radius)
-            ntp = _wrap(ntp)
+            ntp = wrap_angle_scalar(ntp)
             ixp = int(nxp / lattice)
             iyp = int(nyp / lattice)
             if nxp < 0.0 or nyp < 0.0 or ixp >= nx or iyp >= int(P[_P_NY]):
@@ -514,7 +496,7 @@ def search_kernel(start, goal, P, field, polygon, prefix, dist, res, circles, re
             if d_goal < best_dist:
                 best_dist = d_goal
                 best_node = idx
-            if region and d_goal <= P[_P_GOAL_POS_TOL] and abs(_wrap(ntp - gt)) <= P[_P_GOAL_HEAD_TOL]:
+            if region and d_goal <= P[_P_GOAL_POS_TOL] and abs(wrap_angle_scalar(ntp - gt)) <= P[_P_GOAL_HEAD_TOL]:
                 status = _S_REGION
                 goal_node = idx
                 break

@@ -10,6 +10,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
+from .geometry import wrap_angle, wrap_angle_scalar
+
 if TYPE_CHECKING:  # pragma: no cover
     from .collision import CollisionChecker
 
@@ -59,11 +61,6 @@ class PathMetrics:
     max_curvature: float
     heading_change: float
     min_clearance: float
-
-
-def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
-    """Angle(s) wrapped to [-pi, pi)."""
-    return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def concat_paths(paths: Sequence[Path], join_tol: float = 1e-6) -> Path:
@@ -167,7 +164,7 @@ def _first_motion_faults(poses: np.ndarray, step_limit: float, kappa_limit: floa
         ds = math.sqrt(dx * dx + dy * dy)
         if gap < 0 and ds > step_limit:
             gap = i
-        dth = abs((poses[i + 1, 2] - poses[i, 2] + math.pi) % (2.0 * math.pi) - math.pi)
+        dth = abs(wrap_angle_scalar(poses[i + 1, 2] - poses[i, 2]))
         if bend < 0 and ((ds > 1e-9 and dth / ds > kappa_limit) or (ds <= 1e-9 and dth > 1e-9)):
             bend = i
         along = dx * math.cos(poses[i, 2]) + dy * math.sin(poses[i, 2])

@@ -19,8 +19,9 @@ import numpy as np
 
 from .collision import CollisionChecker
 from .errors import CorridorError, InputError, NoPathError, PlanTimeoutError, UnknownStationError, require_finite
+from .geometry import wrap_angle
 from .hybrid_astar import HybridAStar, PlanStatus, SearchResult
-from .path import Path, PathPart, concat_paths, joint_problems, motion_problems, validate_path, wrap_angle
+from .path import Path, PathPart, concat_paths, joint_problems, motion_problems, validate_path
 from .plant import Plant, Station, VehicleProfile
 
 ALGORITHMS = ("roadmap", "waypoint", "hybrid_astar")

@@ -22,13 +22,13 @@ import numpy as np
 from numba import njit
 
 from .errors import InputError, require_finite, require_positive
+from .geometry import wrap_angle_upper
 
 SEG_S, SEG_L, SEG_R = 0, 1, 2
 MAX_SEGMENTS = 5
 MAX_CANDIDATES = 64
 
 _PI = math.pi
-_TWO_PI = 2.0 * math.pi
 _HALF_PI = 0.5 * math.pi
 _TOL = 1e-10  # slack on the sign constraints and zero-length test (unit-radius units)
 _TIE = 1e-9  # lengths closer than this (unit radius) are ties; fewer segments win
@@ -57,26 +57,13 @@ _WORD_BACKWARDS = (False, False, True, False, False, True, True, False)
 
 
 @njit(cache=True, nogil=True)
-def _wrap(a: float) -> float:
-    """Angle normalised to (-pi, pi]."""
-    if -_PI < a <= _PI:
-        return a
-    v = a - _TWO_PI * math.ceil((a - _PI) / _TWO_PI)
-    if v > _PI:
-        v -= _TWO_PI
-    elif v <= -_PI:
-        v += _TWO_PI
-    return v
-
-
-@njit(cache=True, nogil=True)
 def _to_unit_frame(x0, y0, th0, x1, y1, th1, radius):
     """Goal pose in the start frame, positions divided by the radius."""
     c = math.cos(th0)
     s = math.sin(th0)
     dx = x1 - x0
     dy = y1 - y0
-    return (c * dx + s * dy) / radius, (-s * dx + c * dy) / radius, _wrap(th1 - th0)
+    return (c * dx + s * dy) / radius, (-s * dx + c * dy) / radius, wrap_angle_upper(th1 - th0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -95,7 +82,7 @@ def _lsl(x, y, phi, sp, cp, bound):
     t = math.atan2(b, a)
     if t < -_TOL:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
-    v = _wrap(phi - t)
+    v = wrap_angle_upper(phi - t)
     if v < -_TOL:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     return True, t, u, v, 0.0, 0.0
@@ -113,7 +100,7 @@ def _lsr(x, y, phi, sp, cp, bound):
     if u + abs(phi) >= bound:  # t - v = phi (mod 2 pi)
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     t = math.atan2(b * u + 2.0 * a, a * u - 2.0 * b)  # atan2(b, a) + atan2(2, u)
-    v = _wrap(t - phi)
+    v = wrap_angle_upper(t - phi)
     if t < -_TOL or v < -_TOL:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     return True, t, u, v, 0.0, 0.0
@@ -128,10 +115,10 @@ def _lrl(x, y, phi, sp, cp, bound):
     if d2 > 16.0 or d2 >= 4.0 * bound * bound:  # |u| = 2 asin(d / 4) >= d / 2
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     u = -2.0 * math.asin(0.25 * math.sqrt(d2))
-    if abs(_wrap(phi + u)) - u >= bound:  # t + v = phi + u (mod 2 pi)
+    if abs(wrap_angle_upper(phi + u)) - u >= bound:  # t + v = phi + u (mod 2 pi)
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
-    t = _wrap(math.atan2(b, a) + 0.5 * u + _PI)
-    v = _wrap(phi - t + u)
+    t = wrap_angle_upper(math.atan2(b, a) + 0.5 * u + _PI)
+    v = wrap_angle_upper(phi - t + u)
     if t < -_TOL or u > _TOL:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     return True, t, u, v, 0.0, 0.0
@@ -140,13 +127,13 @@ def _lrl(x, y, phi, sp, cp, bound):
 @njit(cache=True, nogil=True)
 def _tau_omega(u, v, a, b, phi):
     """First and last arc of the CCCC words given the two middle arcs ``u`` and ``v``."""
-    delta = _wrap(u - v)
+    delta = wrap_angle_upper(u - v)
     A = math.sin(u) - math.sin(delta)
     B = math.cos(u) - math.cos(delta) - 1.0
     t1 = math.atan2(b * A - a * B, a * A + b * B)
     t2 = 2.0 * (math.cos(delta) - math.cos(v) - math.cos(u)) + 3.0
-    tau = _wrap(t1 + _PI) if t2 < 0.0 else _wrap(t1)
-    omega = _wrap(tau - u + v - phi)
+    tau = wrap_angle_upper(t1 + _PI) if t2 < 0.0 else wrap_angle_upper(t1)
+    omega = wrap_angle_upper(tau - u + v - phi)
     return tau, omega
 
 
@@ -162,7 +149,7 @@ def _lrlr_a(x, y, phi, sp, cp, bound):
     if rho > 1.0:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     u = math.acos(rho)
-    if 2.0 * u + abs(_wrap(phi + 2.0 * u)) >= bound:  # t - v = phi + 2u (mod 2 pi)
+    if 2.0 * u + abs(wrap_angle_upper(phi + 2.0 * u)) >= bound:  # t - v = phi + 2u (mod 2 pi)
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     t, v = _tau_omega(u, -u, a, b, phi)
     if t < -_TOL or v > _TOL:
@@ -197,10 +184,10 @@ def _lrsl(x, y, phi, sp, cp, bound):
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     r = math.sqrt(rho2 - 4.0)
     u = 2.0 - r
-    if u > _TOL or _HALF_PI - u + abs(_wrap(phi - _HALF_PI)) >= bound:  # t + v = phi - pi/2
+    if u > _TOL or _HALF_PI - u + abs(wrap_angle_upper(phi - _HALF_PI)) >= bound:  # t + v = phi - pi/2
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     t = math.atan2(a * r - 2.0 * b, -2.0 * a - b * r)  # atan2(b, a) + atan2(r, -2)
-    v = _wrap(phi - _HALF_PI - t)
+    v = wrap_angle_upper(phi - _HALF_PI - t)
     if t < -_TOL or u > _TOL or v > _TOL:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     return True, t, -_HALF_PI, u, v, 0.0
@@ -216,10 +203,10 @@ def _lrsr(x, y, phi, sp, cp, bound):
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     rho = math.sqrt(rho2)
     u = 2.0 - rho
-    if _HALF_PI - u + abs(_wrap(phi - _HALF_PI)) >= bound:  # t - v = phi - pi/2
+    if _HALF_PI - u + abs(wrap_angle_upper(phi - _HALF_PI)) >= bound:  # t - v = phi - pi/2
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     t = math.atan2(a, -b)
-    v = _wrap(t + _HALF_PI - phi)
+    v = wrap_angle_upper(t + _HALF_PI - phi)
     if t < -_TOL or u > _TOL or v > _TOL:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     return True, t, -_HALF_PI, u, v, 0.0
@@ -236,8 +223,8 @@ def _lrslr(x, y, phi, sp, cp, bound):
     u = 4.0 - math.sqrt(rho2 - 4.0)
     if u > _TOL or _PI - u + abs(phi) >= bound:  # t - v = phi
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
-    t = _wrap(math.atan2((4.0 - u) * a - 2.0 * b, -2.0 * a + (u - 4.0) * b))
-    v = _wrap(t - phi)
+    t = wrap_angle_upper(math.atan2((4.0 - u) * a - 2.0 * b, -2.0 * a + (u - 4.0) * b))
+    v = wrap_angle_upper(t - phi)
     if t < -_TOL or v < -_TOL:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     return True, t, -_HALF_PI, u, -_HALF_PI, v
@@ -504,7 +491,7 @@ def rs_sample(x0, y0, th0, types, lengths, nseg, radius, step, out) -> int:
     th = th0
     out[0, 0] = x
     out[0, 1] = y
-    out[0, 2] = _wrap(th)
+    out[0, 2] = wrap_angle_upper(th)
     out[0, 3] = 1.0
     row = 1
     for k in range(nseg):
@@ -520,7 +507,7 @@ def rs_sample(x0, y0, th0, types, lengths, nseg, radius, step, out) -> int:
             px, py, pth = _advance(x, y, th, seg, s, radius)
             out[row, 0] = px
             out[row, 1] = py
-            out[row, 2] = _wrap(pth)
+            out[row, 2] = wrap_angle_upper(pth)
             out[row, 3] = gear
             row += 1
         x, y, th = _advance(x, y, th, seg, length, radius)

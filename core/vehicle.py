@@ -7,11 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InputError, require_finite, require_positive
-
-
-def _polygon_area(points: np.ndarray) -> float:
-    x, y = points[:, 0], points[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+from .geometry import polygon_area
 
 
 def pad_polygon(points: np.ndarray, padding: float) -> np.ndarray:
@@ -55,7 +51,7 @@ class Vehicle:
             raise InputError("footprint", self.footprint, "must be a list of at least 3 [x, y] points")
         if not np.all(np.isfinite(pts)):
             raise InputError("footprint", self.footprint, "must contain finite numbers")
-        area = _polygon_area(pts)
+        area = polygon_area(pts)
         if abs(area) < 1e-9:
             raise InputError("footprint", self.footprint, "polygon has zero area")
         if area < 0:

@@ -15,18 +15,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .geometry import polygon_area
+
 ZONE_KINDS = ("machine_area", "corridor")
 
 
 def rect_ring(x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
     """Counter-clockwise ring of an axis-aligned rectangle."""
     return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=np.float64)
-
-
-def ring_area(ring: np.ndarray) -> float:
-    """Signed area (positive when counter-clockwise)."""
-    x, y = ring[:, 0], ring[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
 def ring_centroid(ring: np.ndarray) -> np.ndarray:
@@ -124,7 +120,7 @@ def is_convex(ring: np.ndarray) -> bool:
 def clip_convex(subject: np.ndarray, clip: np.ndarray) -> np.ndarray:
     """Sutherland-Hodgman: the part of ``subject`` inside the convex polygon ``clip``."""
     clip = np.asarray(clip, dtype=np.float64)
-    if ring_area(clip) < 0:
+    if polygon_area(clip) < 0:
         clip = clip[::-1]
     out = [np.asarray(p, dtype=np.float64) for p in subject]
     for i in range(len(clip)):
@@ -165,7 +161,7 @@ class Zone:
 
     @property
     def area(self) -> float:
-        return abs(ring_area(self.rings[0])) - sum(abs(ring_area(h)) for h in self.rings[1:])
+        return abs(polygon_area(self.rings[0])) - sum(abs(polygon_area(h)) for h in self.rings[1:])
 
     @property
     def centroid(self) -> np.ndarray:
@@ -245,7 +241,7 @@ def _overlap_segment(za: Zone, zb: Zone) -> tuple[np.ndarray, np.ndarray] | None
         region = clip_convex(zb.outer, za.outer)
     else:
         return None
-    if len(region) < 3 or abs(ring_area(region)) < 1e-9:
+    if len(region) < 3 or abs(polygon_area(region)) < 1e-9:
         return None
     c = ring_centroid(region)
     cov = np.cov((region - c).T)

@@ -11,7 +11,8 @@ import pytest
 from test_plant_support import small_plant_file
 
 from corridor.core.errors import InCollisionError, InputError, OutOfMapError, UnknownStationError
-from corridor.core.path import validate_path, wrap_angle
+from corridor.core.geometry import wrap_angle
+from corridor.core.path import validate_path
 from corridor.core.planners import plan_route
 from corridor.core.plant import load_plant
 
