@@ -1,6 +1,6 @@
 """The fleet-wide plan cache, single-flight, and the Hybrid A* leg cache.
 
-- ``LRUCache``: thread-safe LRU bounded by entries and bytes.
+- ``LRUCache``: thread-safe LRU bounded by entries and bytes (``corridor.core.lru``, re-exported).
 - ``PlanCache``: whole PlanReplies keyed by plant id and version, vehicle, algorithm, start,
   goal and obstacles; keeps each reply's path pre-encoded per wire format so a hit costs a
   small encode, not a re-encode of thousands of poses.
@@ -14,75 +14,16 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from collections import OrderedDict
 from collections.abc import Callable, Hashable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
 import msgspec
 
+from corridor.core.lru import LRUCache
 from corridor.schemas.wire import PlanReply
 
 from .codec import Format, encode
-
-
-class LRUCache:
-    """A thread-safe LRU map bounded by ``max_entries`` and ``max_bytes`` (0 entries = off)."""
-
-    def __init__(self, max_entries: int, max_bytes: int) -> None:
-        self.max_entries = max_entries
-        self.max_bytes = max_bytes
-        self._items: OrderedDict[Hashable, tuple[Any, int]] = OrderedDict()
-        self._lock = threading.Lock()
-        self.bytes = 0
-        self.hits = 0
-        self.misses = 0
-        self.evictions = 0
-        self.invalidations = 0
-
-    def __len__(self) -> int:
-        return len(self._items)
-
-    def get(self, key: Hashable) -> Any | None:
-        """The value under ``key`` (now most recently used) or None."""
-        with self._lock:
-            item = self._items.get(key)
-            if item is None:
-                self.misses += 1
-                return None
-            self._items.move_to_end(key)
-            self.hits += 1
-            return item[0]
-
-    def put(self, key: Hashable, value: Any, nbytes: int) -> bool:
-        """Store ``value`` (``nbytes`` large); evicts least recently used entries to fit.
-        Returns False when the cache is off or the value alone exceeds ``max_bytes``."""
-        if self.max_entries <= 0 or nbytes > self.max_bytes:
-            return False
-        with self._lock:
-            old = self._items.pop(key, None)
-            if old is not None:
-                self.bytes -= old[1]
-            self._items[key] = (value, nbytes)
-            self.bytes += nbytes
-            while len(self._items) > self.max_entries or self.bytes > self.max_bytes:
-                _, (_, size) = self._items.popitem(last=False)
-                self.bytes -= size
-                self.evictions += 1
-        return True
-
-    def remove_if(self, predicate: Callable[[Hashable], bool]) -> int:
-        """Drop every entry whose key satisfies ``predicate``; returns how many."""
-        with self._lock:
-            doomed = [key for key in self._items if predicate(key)]
-            for key in doomed:
-                self.bytes -= self._items.pop(key)[1]
-            self.invalidations += len(doomed)
-        return len(doomed)
-
-    def clear(self) -> int:
-        """Drop everything; returns how many entries were dropped."""
-        return self.remove_if(lambda _key: True)
 
 
 @dataclass(frozen=True)
