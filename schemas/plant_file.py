@@ -3,7 +3,7 @@
 A plant is a grid map plus the paper's roadmap: zones (machine areas and narrow corridors) joined
 by connections (the topological graph), numbered nodes, Bezier segments between nodes (the
 segment graph) and stations (docking poses). Geometry is in metres and radians, in the map frame.
-Cross-references (ids) and geometry are checked by ``corridor.core.plant_validation``; this model
+Cross-references (ids) and geometry are checked by ``corridor.core.plant.validation``; this model
 checks types and shapes only. See docs/plant-file.md; the JSON Schema is docs/plant.schema.json.
 """
 

@@ -8,8 +8,7 @@ import pytest
 from test_plant_support import segment, small_plant_file
 
 from corridor.core.errors import PlantError
-from corridor.core.plant import load_plant
-from corridor.core.plant_validation import validate_plant_file
+from corridor.core.plant import load_plant, validate_plant_file
 
 
 def errors_of(tmp_path: Path, mutate, **kw) -> list[str]:

@@ -10,8 +10,7 @@ import sys
 
 
 def run_validate(args: argparse.Namespace) -> int:
-    from corridor.core.plant import default_plant_path
-    from corridor.core.plant_validation import validate_plant_file
+    from corridor.core.plant import default_plant_path, validate_plant_file
 
     path = args.plant or str(default_plant_path())
     report = validate_plant_file(path)

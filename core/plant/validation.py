@@ -1,35 +1,26 @@
-"""Plant validation: every finding names the element and the numbers.
+"""Plant validation checks: every finding names the element and the numbers.
 
 ``structure_problems`` checks ids and references on the parsed file (before anything is built);
 ``geometry_problems`` checks the built plant: segment joins, headings at shared nodes, Bezier
 curvature against each profile's 1/R_min, the swept footprint of every segment against the grid
 (the vehicle's footprint swept along the sampled curve, checked by the continuous collision
 checker), stations inside zones and reachable, openings. ``validate_plant_file`` runs both and
-collects errors and warnings without raising (``corridor validate``).
+collects errors and warnings without raising (``corridor validate``; in ``.report``).
 """
 
 from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import dataclass, field
-from pathlib import Path as FsPath
-from typing import TYPE_CHECKING
 
 import networkx as nx
 import numpy as np
 
 from corridor.schemas.plant_file import PlantFile
 
-from .errors import CorridorError, PlantError
-from .zones import self_intersections
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .plant import Plant
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+from ..geometry import polygon_area, wrap_angle
+from ..zones import self_intersections
+from .model import Plant
 
 
 def _dupes(label: str, ids) -> list[str]:
@@ -91,7 +82,7 @@ def structure_problems(model: PlantFile) -> list[str]:
                     f"{pts[i].tolist()}-{pts[(i + 1) % n].tolist()} crosses edge {j} "
                     f"{pts[j].tolist()}-{pts[(j + 1) % n].tolist()}"
                 )
-            area = 0.5 * float(np.dot(pts[:, 0], np.roll(pts[:, 1], -1)) - np.dot(pts[:, 1], np.roll(pts[:, 0], -1)))
+            area = polygon_area(pts)
             if abs(area) < 1e-9:
                 out.append(f"zone {z.id}: {label} has zero area")
     return out
@@ -132,7 +123,7 @@ def geometry_problems(plant: Plant) -> tuple[list[str], list[str]]:
         for a in ins:
             for b in outs:
                 h1, h2 = a.end_pose[2], b.start_pose[2]
-                diff = abs(_wrap(h2 - h1))
+                diff = abs(wrap_angle(h2 - h1))
                 if diff > head_tol:
                     errors.append(
                         f"node {nid}: heading mismatch: segment {a.id} arrives with heading {h1:.3f} rad, segment "
@@ -184,7 +175,7 @@ def geometry_problems(plant: Plant) -> tuple[list[str], list[str]]:
                     warnings.append(f"station {st.id}: no {label} segment at node {st.node}; Hybrid A* docks directly")
                     continue
                 seg = plant.segments[ids[-1] if label == "entry" else ids[0]]
-                diff = abs(_wrap(pick(seg)[2] - st.pose[2]))
+                diff = abs(wrap_angle(pick(seg)[2] - st.pose[2]))
                 if diff > head_tol:
                     errors.append(
                         f"station {st.id}: heading {st.pose[2]:.3f} rad differs from the {label} segment {seg.id} "
@@ -231,45 +222,3 @@ def _reachability(plant: Plant) -> list[str]:
                 "zone connections and corridor directions"
             )
     return out
-
-
-@dataclass
-class ValidationReport:
-    """What ``corridor validate`` prints."""
-
-    path: str
-    errors: list[str] = field(default_factory=list)
-    warnings: list[str] = field(default_factory=list)
-    summary: dict = field(default_factory=dict)
-
-    @property
-    def ok(self) -> bool:
-        return not self.errors
-
-
-def validate_plant_file(path: str | FsPath) -> ValidationReport:
-    """Load and validate a plant file, collecting every error and warning (never raises for
-    plant problems; a missing file is an error in the report)."""
-    from .plant import load_plant
-
-    report = ValidationReport(str(path))
-    try:
-        plant = load_plant(path, validate=False)
-    except PlantError as exc:
-        report.errors += exc.problems
-        return report
-    except CorridorError as exc:
-        report.errors.append(str(exc))
-        return report
-    report.errors += plant.problems
-    report.warnings += plant.warnings
-    report.summary = {
-        "zones": len(plant.zones),
-        "connections": plant.topology.number_of_edges(),
-        "nodes": len(plant.nodes),
-        "segments": len(plant.segments),
-        "corridor_chains": len(plant.chains),
-        "stations": len(plant.stations),
-        "vehicles": sorted(plant.profiles),
-    }
-    return report

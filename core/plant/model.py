@@ -1,0 +1,249 @@
+"""The plant model: roadmap elements (Segment, CorridorChain, Station) and the Plant that holds
+the grid, vehicle profiles, zones, graphs and stations, with lookups, routing and warm-up.
+
+Graphs (networkx):
+- ``topology``: undirected, zones as nodes, connections as edges (with the derived opening).
+- ``segment_graph``: a MultiDiGraph over the numbered nodes, one edge per Bezier segment; two
+  segments are joined when one's ``to_node`` is the other's ``from_node``.
+- ``route_graph``: the directed graph Dijkstra runs on: areas (machine areas and corridors
+  without fixed segments) plus one node per corridor *traversal* ``(corridor, from, to)`` that
+  has a Bezier chain, so a corridor is only crossed in a direction it has a chain for.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path as FsPath
+from typing import Any
+
+import networkx as nx
+import numpy as np
+
+from corridor.schemas.plant_file import PlantFile
+
+from ..bezier import Bezier
+from ..errors import CorridorError, UnknownStationError, UnknownVehicleError
+from ..grid_map import GridMap
+from ..lru import LRUStats
+from ..zones import Opening, Zone
+from .profiles import CacheLimits, VehicleProfile
+from .routing import area_edge_weight, zone_route
+
+Pose = tuple[float, float, float]
+
+
+def canonical_id(value: Any) -> str:
+    """Canonical id text: 13 and '13' name the same element."""
+    return str(value)
+
+
+def id_sort_key(text: str) -> tuple[int, Any]:
+    """Numeric ids in numeric order first, then the others alphabetically."""
+    return (0, int(text)) if text.lstrip("-").isdigit() else (1, text)
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A fixed Bezier segment; ``direction`` +1 forward, -1 reverse (heading = tangent + pi)."""
+
+    id: str
+    kind: str
+    direction: int
+    from_node: int
+    to_node: int
+    curve: Bezier
+    zone: str | None
+    poses: np.ndarray = field(repr=False)
+
+    @property
+    def start_pose(self) -> Pose:
+        return self.curve.start_pose()
+
+    @property
+    def end_pose(self) -> Pose:
+        return self.curve.end_pose()
+
+
+@dataclass(frozen=True)
+class CorridorChain:
+    """The Bezier chain through ``corridor`` from zone ``a`` to zone ``b``."""
+
+    corridor: str
+    a: str
+    b: str
+    segments: tuple[str, ...]
+    poses: np.ndarray = field(repr=False)
+    length: float = 0.0
+
+    @property
+    def key(self) -> tuple[str, str, str]:
+        return (self.corridor, self.a, self.b)
+
+    @property
+    def start_pose(self) -> Pose:
+        p = self.poses[0]
+        return float(p[0]), float(p[1]), float(p[2])
+
+    @property
+    def end_pose(self) -> Pose:
+        p = self.poses[-1]
+        return float(p[0]), float(p[1]), float(p[2])
+
+    @property
+    def label(self) -> str:
+        return f"{self.corridor} {self.a}>{self.b}"
+
+
+@dataclass(frozen=True)
+class Station:
+    """A docking station. ``entry``/``exit`` are segment ids in driving order; ``attachment`` is
+    where the entry path starts, ``detachment`` where the exit path ends (both = pose if none)."""
+
+    id: str
+    pose: Pose
+    node: int | None
+    name: str
+    entry: tuple[str, ...]
+    exit: tuple[str, ...]
+    attachment: Pose
+    detachment: Pose
+    entry_poses: np.ndarray | None = field(default=None, repr=False)
+    exit_poses: np.ndarray | None = field(default=None, repr=False)
+    zone: str | None = None
+    start_area: str | None = None  # zone of the detachment pose (even-odd rule)
+    goal_area: str | None = None  # zone of the attachment pose
+
+
+@dataclass
+class Plant:
+    """A loaded plant. Immutable after load except for the profiles' bounded caches."""
+
+    name: str
+    path: FsPath | None
+    version: str
+    grid: GridMap
+    profiles: dict[str, VehicleProfile]
+    default_vehicle: str
+    model: PlantFile | None = None
+    zones: dict[str, Zone] = field(default_factory=dict)
+    openings: dict[frozenset, Opening] = field(default_factory=dict)
+    nodes: dict[int, tuple[float, float]] = field(default_factory=dict)
+    segments: dict[str, Segment] = field(default_factory=dict)
+    stations: dict[str, Station] = field(default_factory=dict)
+    chains: dict[tuple[str, str, str], CorridorChain] = field(default_factory=dict)
+    topology: nx.Graph = field(default_factory=nx.Graph)
+    segment_graph: nx.MultiDiGraph = field(default_factory=nx.MultiDiGraph)
+    route_graph: nx.DiGraph = field(default_factory=nx.DiGraph)
+    waypoint_heading_tolerance: float = 0.35
+    join_position_tolerance: float = 0.02
+    join_heading_tolerance: float = 0.05
+    curvature_margin: float = 1.0
+    warnings: list[str] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)
+    load_time_s: float = 0.0
+    validated: bool = False  # geometry validation ran at load (fixed segments swept by each checker)
+    cache_limits: CacheLimits = field(default_factory=CacheLimits)  # per profile
+
+    # -- lookups ---------------------------------------------------------------------------
+    @property
+    def has_zones(self) -> bool:
+        return bool(self.zones)
+
+    def profile(self, name: str | None = None) -> VehicleProfile:
+        """The named vehicle profile (default profile when None)."""
+        key = self.default_vehicle if name is None else str(name)
+        try:
+            return self.profiles[key]
+        except KeyError:
+            raise UnknownVehicleError(
+                "vehicle", name, f"unknown vehicle profile; this plant has {sorted(self.profiles)}"
+            ) from None
+
+    def station(self, station_id: Any) -> Station:
+        """The station with this id (13 and '13' are the same)."""
+        try:
+            return self.stations[canonical_id(station_id)]
+        except KeyError:
+            known = ", ".join(sorted(self.stations, key=id_sort_key)) or "none"
+            raise UnknownStationError("station", station_id, f"unknown station; known: {known}") from None
+
+    def areas_at(self, x: float, y: float) -> list[str]:
+        """Zones containing the point by the even-odd rule, machine areas first."""
+        found = [z for z in self.zones.values() if z.contains(x, y)]
+        found.sort(key=lambda z: z.kind != "machine_area")
+        return [z.id for z in found]
+
+    def area_of(self, x: float, y: float) -> str | None:
+        """The zone of a point (even-odd rule), preferring machine areas where zones overlap."""
+        found = self.areas_at(x, y)
+        return found[0] if found else None
+
+    def opening(self, a: str, b: str) -> Opening:
+        return self.openings[frozenset((a, b))]
+
+    def waypoint(self, a: str, b: str) -> Pose:
+        """Algorithm 2's waypoint between consecutive zones a -> b: the midpoint of their free
+        opening, heading across the opening into b."""
+        op = self.opening(a, b)
+        mid = op.midpoint
+        return float(mid[0]), float(mid[1]), op.heading_into(b)
+
+    # -- routing (see .routing) ------------------------------------------------------------
+    def route(self, start_area: str, goal_area: str, banned: Iterable[tuple[str, str, str]] = ()) -> list[Any] | None:
+        """Dijkstra from ``start_area`` to ``goal_area`` on the route graph: a list of area ids
+        and chain keys ``(corridor, from, to)``, or None when they are not connected. A start or
+        goal inside a corridor that has chains enters the graph at that corridor's neighbours."""
+        return zone_route(
+            self.route_graph, self.topology, self.openings, self.chains, self.zones, start_area, goal_area, banned
+        )
+
+    def area_edge_weight(self, a: str, b: str) -> float:
+        """Weight of the route-graph edge between areas ``a`` and ``b``."""
+        return area_edge_weight(self.zones, self.openings, a, b)
+
+    # -- warm-up and caches ----------------------------------------------------------------
+    def fixed_goals(self) -> list[Pose]:
+        """Every fixed leg goal: station docking and attachment poses, corridor chain starts and
+        waypoints (both directions of every opening)."""
+        goals: list[Pose] = []
+        for st in self.stations.values():
+            goals += [st.pose, st.attachment]
+        for chain in self.chains.values():
+            goals.append(chain.start_pose)
+        for key in self.openings:
+            a, b = sorted(key)
+            goals += [self.waypoint(a, b), self.waypoint(b, a)]
+        seen: dict[Pose, None] = {}
+        for g in goals:
+            seen.setdefault((float(g[0]), float(g[1]), float(g[2])), None)
+        return list(seen)
+
+    def pin_fixed_goals(self) -> None:
+        """Register the fixed goals with every profile, so their fields live in the cache that
+        fields towards other goals cannot evict."""
+        goals = self.fixed_goals()
+        for prof in self.profiles.values():
+            prof.pin_goals(goals)
+
+    def prepare(self, vehicles: Iterable[str] | None = None) -> dict[str, float]:
+        """Precompute the heuristic fields of every fixed goal for the given (default: all)
+        profiles, so the first requests pay no field cost. Returns seconds per profile."""
+        out: dict[str, float] = {}
+        goals = self.fixed_goals()
+        for name in vehicles or list(self.profiles):
+            prof = self.profile(name)
+            prof.pin_goals(goals)
+            t0 = time.perf_counter()
+            for goal in goals:
+                try:
+                    prof.field(goal)
+                except CorridorError:
+                    continue
+            out[prof.name] = time.perf_counter() - t0
+        return out
+
+    def cache_stats(self) -> dict[str, dict[str, LRUStats]]:
+        """Per vehicle profile, the statistics of each of its caches (see ``VehicleProfile.cache_stats``)."""
+        return {name: prof.cache_stats() for name, prof in self.profiles.items()}

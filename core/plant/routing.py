@@ -1,0 +1,74 @@
+"""Zone routing: Dijkstra over the route graph, with the graph augmented for a start or goal
+inside a chained corridor, and the area-to-area edge weight.
+
+The functions take the plant's graphs and maps as arguments (no Plant import), so ``model`` can
+delegate ``Plant.route`` here and ``build`` can weigh edges without a cycle."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import networkx as nx
+import numpy as np
+
+from ..zones import Opening, Zone
+
+ChainKey = tuple[str, str, str]
+
+
+def area_edge_weight(zones: Mapping[str, Zone], openings: Mapping[frozenset, Opening], a: str, b: str) -> float:
+    """Centroid of ``a`` -> midpoint of the a-b opening -> centroid of ``b`` (through the centroid
+    midpoint when there is no opening)."""
+    op = openings.get(frozenset((a, b)))
+    mid = op.midpoint if op is not None else 0.5 * (zones[a].centroid + zones[b].centroid)
+    return float(np.hypot(*(zones[a].centroid - mid)) + np.hypot(*(mid - zones[b].centroid)))
+
+
+def zone_route(
+    route_graph: nx.DiGraph,
+    topology: nx.Graph,
+    openings: Mapping[frozenset, Opening],
+    chains: Iterable[ChainKey],
+    zones: Mapping[str, Zone],
+    start_area: str,
+    goal_area: str,
+    banned: Iterable[ChainKey] = (),
+) -> list[Any] | None:
+    """Dijkstra from ``start_area`` to ``goal_area``: a list of area ids and chain keys
+    ``(corridor, from, to)``, or None when they are not connected. A start or goal inside a
+    corridor that has chains enters the graph at that corridor's neighbours; ``banned`` nodes
+    are not used."""
+    if start_area == goal_area:
+        return [start_area]
+    banned = set(banned)
+    graph = route_graph
+    extra = [z for z in (start_area, goal_area) if z not in graph]
+    if extra:
+        graph = graph.copy()
+        chain_keys = list(chains)
+        for zid in extra:
+            for nb in topology.neighbors(zid):
+                if frozenset((zid, nb)) not in openings:
+                    continue
+                w = area_edge_weight(zones, openings, zid, nb)
+                if nb in route_graph:
+                    if zid == start_area:
+                        graph.add_edge(zid, nb, weight=w)
+                    if zid == goal_area:
+                        graph.add_edge(nb, zid, weight=w)
+                for key in chain_keys:
+                    if key[0] == nb and zid == start_area and key[1] == zid:
+                        graph.add_edge(zid, key, weight=w)
+                    if key[0] == nb and zid == goal_area and key[2] == zid:
+                        graph.add_edge(key, zid, weight=w)
+
+    def weight(u, v, data):
+        if v in banned or u in banned:
+            return None
+        return data["weight"]
+
+    try:
+        return nx.dijkstra_path(graph, start_area, goal_area, weight=weight)
+    except (nx.NetworkXNoPath, nx.NodeNotFound):
+        return None
