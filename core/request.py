@@ -8,7 +8,6 @@ for Python callers (CLI, benchmarks, tests) by ``route_request``, which checks l
 from __future__ import annotations
 
 import hashlib
-import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 from enum import StrEnum
@@ -18,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError, require_finite
+from .plant.model import canonical_id
 
 
 class Algorithm(StrEnum):
@@ -39,19 +39,7 @@ Target = StationId | Pose
 Circle = tuple[float, float, float]
 Polygon = tuple[tuple[float, float], ...]
 
-_DECIMAL = re.compile(r"-?[0-9]+")  # ASCII digits only: other Unicode digits name no station
-
-
-def station_id(value: int | str) -> StationId:
-    """The canonical id of a station: an integer or decimal text becomes its decimal text
-    (``13``, ``"13"``, ``" 013 "`` -> ``"13"``), other text is stripped."""
-    if isinstance(value, int) and not isinstance(value, bool):
-        return str(value)
-    text = str(value).strip()
-    if not _DECIMAL.fullmatch(text):
-        return text
-    digits = text.lstrip("-").lstrip("0") or "0"
-    return "-" + digits if text.startswith("-") and digits != "0" else digits
+station_id = canonical_id  # the one canonical station id of the core (corridor.core.plant.model)
 
 
 @dataclass(frozen=True)
