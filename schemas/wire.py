@@ -277,6 +277,30 @@ class AlgorithmStats(msgspec.Struct):
     miss_total: LatencyStats = msgspec.field(default_factory=LatencyStats)
 
 
+class CacheUse(msgspec.Struct):
+    """Size, limits and counters of one bounded cache."""
+
+    entries: int = 0
+    bytes: int = 0
+    max_entries: int = 0
+    max_bytes: int = 0
+    hits: int = 0
+    misses: int = 0
+    evictions: int = 0
+
+
+class ProfileCacheStats(msgspec.Struct):
+    """The caches a vehicle profile keeps: heuristic fields of request goals (``fields``) and of
+    the plant's fixed goals (``fixed_fields``), collision checkers per request obstacle set
+    (``obstacle_sets``) and heuristic fields on those (``obstacle_fields``)."""
+
+    vehicle: str
+    fields: CacheUse = msgspec.field(default_factory=CacheUse)
+    fixed_fields: CacheUse = msgspec.field(default_factory=CacheUse)
+    obstacle_sets: CacheUse = msgspec.field(default_factory=CacheUse)
+    obstacle_fields: CacheUse = msgspec.field(default_factory=CacheUse)
+
+
 class CacheStats(msgspec.Struct):
     """State of the fleet-wide plan cache and the Hybrid A* leg cache of one plant."""
 
@@ -292,6 +316,10 @@ class CacheStats(msgspec.Struct):
     leg_bytes: int = 0
     leg_hits: int = 0
     leg_misses: int = 0
+    leg_max_entries: int = 0
+    leg_max_bytes: int = 0
+    leg_evictions: int = 0
+    profiles: list[ProfileCacheStats] = []
 
 
 class TelemetrySummary(msgspec.Struct, omit_defaults=False):

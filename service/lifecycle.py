@@ -61,7 +61,9 @@ class PlanService:
         import zenoh
 
         config = zenoh_config(self.settings)  # a bad Zenoh configuration fails before any loading
-        backends = self._backends if self._backends is not None else load_backends(self.settings.plants)
+        backends = self._backends
+        if backends is None:
+            backends = load_backends(self.settings.plants, self.settings.cache_limits())
         seen: set[str] = set()
         for backend in backends:
             if backend.id in seen:

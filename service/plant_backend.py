@@ -14,7 +14,7 @@ from pathlib import Path
 
 from corridor.core.errors import CorridorError
 from corridor.core.planners import LegCache, plan_route
-from corridor.core.plant import Plant, VehicleProfile, load_plant
+from corridor.core.plant import CacheLimits, Plant, VehicleProfile, load_plant
 from corridor.core.request import Algorithm, Pose, RouteRequest, StationId, Target
 from corridor.schemas.wire import (
     ALGORITHMS,
@@ -179,24 +179,25 @@ class PlantBackend:
         """Load this plant's file again (the same backend if it has no file)."""
         if not self.source:
             return self
-        return load_backend(self.source)
+        return load_backend(self.source, self.plant.cache_limits)
 
 
-def load_backend(path: str | Path | None) -> PlantBackend:
-    """Load one plant (``None`` = the embedded default plant); ``prepare`` it separately."""
+def load_backend(path: str | Path | None, cache_limits: CacheLimits | None = None) -> PlantBackend:
+    """Load one plant (``None`` = the embedded default plant) with ``cache_limits`` per vehicle
+    profile (default ``CacheLimits()``); ``prepare`` it separately."""
     from corridor.core.plant import default_plant_path
 
     source = Path(path) if path else Path(default_plant_path())
     began = time.perf_counter()
-    plant = load_plant(source)
+    plant = load_plant(source, cache_limits=cache_limits)
     backend = PlantBackend(plant, str(source))
     log.info("plant %s loaded in %.2f s from %s", backend.id, time.perf_counter() - began, source)
     return backend
 
 
-def load_backends(paths: list[str]) -> list[PlantBackend]:
+def load_backends(paths: list[str], cache_limits: CacheLimits | None = None) -> list[PlantBackend]:
     """Every plant of the settings (the default plant when none is given)."""
-    return [load_backend(p) for p in (paths or [None])]
+    return [load_backend(p, cache_limits) for p in (paths or [None])]
 
 
 def _vehicle_info(profile: VehicleProfile) -> VehicleInfo:

@@ -12,8 +12,17 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
+from corridor.core.lru import LRUStats
 from corridor.schemas.keys import QUERYABLES, encoding_of, key_expressions
-from corridor.schemas.wire import CacheStats, ErrorInfo, HealthReply, PlantSummary, StationsReply
+from corridor.schemas.wire import (
+    CacheStats,
+    CacheUse,
+    ErrorInfo,
+    HealthReply,
+    PlantSummary,
+    ProfileCacheStats,
+    StationsReply,
+)
 
 from .admission import PlanAdmission
 from .cache import LegCache
@@ -36,6 +45,18 @@ def _callback(handler: Callable[[Any], None]) -> Any:
     import zenoh
 
     return zenoh.handlers.Callback(handler, indirect=False)
+
+
+def _cache_use(stats: LRUStats) -> CacheUse:
+    return CacheUse(
+        entries=stats.entries,
+        bytes=stats.bytes,
+        max_entries=stats.max_entries,
+        max_bytes=stats.max_bytes,
+        hits=stats.hits,
+        misses=stats.misses,
+        evictions=stats.evictions,
+    )
 
 
 def _query_format(query: Any) -> Format:
@@ -195,6 +216,13 @@ class PlantEndpoint:
             leg_bytes=legs.bytes,
             leg_hits=legs.hits,
             leg_misses=legs.misses,
+            leg_max_entries=legs.max_entries,
+            leg_max_bytes=legs.max_bytes,
+            leg_evictions=legs.evictions,
+            profiles=[
+                ProfileCacheStats(vehicle, **{name: _cache_use(stats) for name, stats in caches.items()})
+                for vehicle, caches in self.backend.plant.cache_stats().items()
+            ],
         )
 
     def _on_telemetry(self, query: Any) -> None:

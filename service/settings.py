@@ -13,9 +13,12 @@ import json
 import os
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+if TYPE_CHECKING:
+    from corridor.core.plant import CacheLimits
 
 ENV_PREFIX = "CORRIDOR_"
 
@@ -49,6 +52,25 @@ class ServiceSettings(BaseModel):
     cache_max_bytes: int = Field(256 * 1024 * 1024, ge=0, description="plan cache size (encoded bytes)")
     leg_cache_max_entries: int = Field(16_384, ge=0, description="leg cache entries (0 disables it)")
     leg_cache_max_bytes: int = Field(256 * 1024 * 1024, ge=0, description="leg cache size (pose array bytes)")
+    field_cache_max_entries: int = Field(4096, ge=0, description="heuristic fields of request goals kept per vehicle")
+    field_cache_max_bytes: int = Field(
+        256 * 1024 * 1024, ge=0, description="bytes of heuristic fields of request goals kept per vehicle"
+    )
+    fixed_field_cache_max_bytes: int = Field(
+        512 * 1024 * 1024, ge=0, description="bytes of heuristic fields of the plant's fixed goals kept per vehicle"
+    )
+    obstacle_sets_max_entries: int = Field(
+        4, ge=0, description="collision checkers for request obstacle sets kept per vehicle"
+    )
+    obstacle_sets_max_bytes: int = Field(
+        512 * 1024 * 1024, ge=0, description="bytes of collision checkers for request obstacle sets kept per vehicle"
+    )
+    obstacle_field_cache_max_entries: int = Field(
+        32, ge=0, description="heuristic fields on obstacle lattices kept per vehicle"
+    )
+    obstacle_field_cache_max_bytes: int = Field(
+        128 * 1024 * 1024, ge=0, description="bytes of heuristic fields on obstacle lattices kept per vehicle"
+    )
     prepare: Literal["before_ready", "background", "lazy"] = Field(
         "background",
         description="heuristic fields of every fixed goal: before 'ready' (on all workers), on one "
@@ -84,6 +106,19 @@ class ServiceSettings(BaseModel):
                 f"default_timeout ({self.default_timeout}) must be <= max_timeout ({self.max_timeout})"
             )
         return self
+
+    def cache_limits(self) -> CacheLimits:
+        """The per-vehicle cache limits of every plant this service loads."""
+        from corridor.core.plant import CacheLimits  # lazily: the planning core loads numba
+        return CacheLimits(
+            field_entries=self.field_cache_max_entries,
+            field_bytes=self.field_cache_max_bytes,
+            fixed_field_bytes=self.fixed_field_cache_max_bytes,
+            obstacle_sets=self.obstacle_sets_max_entries,
+            obstacle_set_bytes=self.obstacle_sets_max_bytes,
+            obstacle_fields=self.obstacle_field_cache_max_entries,
+            obstacle_field_bytes=self.obstacle_field_cache_max_bytes,
+        )
 
     def worker_count(self) -> int:
         """Planning threads: ``workers`` or the number of cores this process may use."""
