@@ -17,6 +17,12 @@ def _run_service(args: argparse.Namespace) -> int:
     return run_service_bench(args)
 
 
+def _run_soak(args: argparse.Namespace) -> int:
+    from corridor.service.bench_soak import run_soak_bench
+
+    return run_soak_bench(args)
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``bench`` with its ``core`` and ``service`` subcommands."""
     bench = sub.add_parser("bench", help="run a benchmark and record it in docs/benchmarks.md")
@@ -33,3 +39,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     service.add_argument("--round-trips", type=int, default=None, help="round trips per latency row (default 3000)")
     service.add_argument("--seconds", type=float, default=None, help="seconds per throughput row (default 4)")
     service.set_defaults(func=_run_service)
+    soak = kinds.add_parser("soak", help="memory under distinct goals; replies and deadlines under 1-128 clients")
+    soak.add_argument("--quick", action="store_true", help="200 goals, 1 and 8 clients for 3 s")
+    soak.add_argument("--no-write", action="store_true", help="print only, do not update docs/benchmarks.md")
+    soak.add_argument("--goals", type=int, default=None, help="distinct goal poses of the memory phase (default 5000)")
+    soak.add_argument("--seconds", type=float, default=None, help="seconds per client count (default 60)")
+    soak.add_argument("--clients", default=None, help="comma-separated client counts (default 1,8,32,128)")
+    soak.add_argument("--seed", type=int, default=7, help="seed of the goal poses and traffic")
+    soak.set_defaults(func=_run_soak)
