@@ -10,15 +10,15 @@ from pathlib import Path
 import msgspec
 import pytest
 import yaml
-from test_plant_support import small_plant_file
+from support.small_plant import small_plant_file
 
 from corridor.schemas.wire import PlanReply
 from corridor.service.cli import main
 
 
 @pytest.fixture(scope="module")
-def small(tmp_path_factory) -> Path:
-    return small_plant_file(tmp_path_factory.mktemp("cli"))
+def small(small_plant_path) -> Path:
+    return small_plant_path
 
 
 def test_plan_13_to_19_plots_a_png(tmp_path: Path, capsys) -> None:

@@ -7,7 +7,7 @@ import subprocess
 import sys
 import textwrap
 
-from test_service_support import running_service
+from support.service import running_service
 
 SCRIPT = textwrap.dedent(
     """

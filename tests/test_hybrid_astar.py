@@ -56,6 +56,32 @@ def test_paths_on_cluttered_maps_are_valid(seed: int) -> None:
         assert result.path is None and result.message
 
 
+# A perfect maze (a spanning tree of cells, plus extra openings) joins every cell to every other:
+# any two cell centres, at any heading, are connected, so the planner must find a path.
+MAZE_CELLS = (9, 6)  # cells of maze_grid(28, 19) with 2.5 m corridors and 0.5 m walls
+CONNECTED_PARAMS = SearchParams(max_planning_time=20.0, path_spacing=0.05)
+HEADINGS = st.sampled_from([0.0, math.pi / 2, -math.pi, -math.pi / 2, math.pi / 4, -3 * math.pi / 4])  # in [-pi, pi)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 100_000),
+    start_cell=st.tuples(st.integers(0, MAZE_CELLS[0] - 1), st.integers(0, MAZE_CELLS[1] - 1)),
+    goal_cell=st.tuples(st.integers(0, MAZE_CELLS[0] - 1), st.integers(0, MAZE_CELLS[1] - 1)),
+    start_heading=HEADINGS,
+    goal_heading=HEADINGS,
+)
+def test_connected_poses_in_a_maze_are_always_found(seed, start_cell, goal_cell, start_heading, goal_heading) -> None:
+    grid = maze_grid(28.0, 19.0, corridor_m=2.5, seed=seed)
+    checker = CollisionChecker(grid, VEHICLE)
+    start = (*maze_cell_centre(*start_cell), start_heading)
+    goal = (*maze_cell_centre(*goal_cell), goal_heading)
+    assert checker.pose_free(*start) and checker.pose_free(*goal)
+    result = HybridAStar(checker, CONNECTED_PARAMS).plan(start, goal)
+    assert result.ok, f"{result.status}: {result.message}"
+    assert_valid(result, checker, start, goal, CONNECTED_PARAMS)
+
+
 def test_maze_paths_are_valid_and_reuse_the_goal_field() -> None:
     grid = maze_grid(30.0, 21.0, corridor_m=2.5, seed=4)
     checker = CollisionChecker(grid, VEHICLE)

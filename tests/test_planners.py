@@ -1,5 +1,6 @@
 """The planners on the small generated plant: Algorithm 1 endpoint pairing, Algorithm 2
-waypoints, part continuity, free poses, obstacle-blocked corridors, every path valid."""
+waypoints, part continuity, free poses, obstacle-blocked corridors, every path valid; on the
+default plant: sampled station pairs (all connected) always give a valid path."""
 
 from __future__ import annotations
 
@@ -8,7 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_plant_support import small_plant_file
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from support.service import default_backend
+from support.small_plant import small_plant_file
 
 from corridor.core.errors import InCollisionError, InputError, OutOfMapError, UnknownStationError
 from corridor.core.path import validate_path, wrap_angle
@@ -17,8 +21,8 @@ from corridor.core.plant import load_plant
 
 
 @pytest.fixture(scope="module")
-def plant(tmp_path_factory):
-    p = load_plant(small_plant_file(tmp_path_factory.mktemp("small")))
+def plant(small_plant_path):
+    p = load_plant(small_plant_path)
     p.prepare()
     return p
 
@@ -215,3 +219,30 @@ def test_concurrent_threads_plan_the_same_paths(plant) -> None:
         parallel = list(pool.map(lambda q: plan_route(plant, *q).path.poses, queries))
     for s, p in zip(sequential, parallel, strict=True):
         assert np.array_equal(s, p)
+
+
+# -- the default plant: every station pair is connected (docs/benchmarks.md: 182/182 with each
+# algorithm), so a sampled pair must always give a valid path ------------------------------------
+
+DEFAULT_STATIONS = [str(i) for i in range(11, 25)]  # maps/default_plant.yaml
+
+
+def test_default_station_list_is_the_plant_s(default_plant) -> None:
+    assert sorted(str(s) for s in default_plant.stations) == sorted(DEFAULT_STATIONS)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    pair=st.lists(st.sampled_from(DEFAULT_STATIONS), min_size=2, max_size=2, unique=True),
+    algorithm=st.sampled_from(["roadmap", "waypoint", "hybrid_astar"]),
+)
+def test_sampled_default_station_pairs_are_always_connected(pair, algorithm) -> None:
+    default_plant = default_backend().plant  # (not a fixture argument: hypothesis would print the plant)
+    start, goal = pair
+    result = plan_route(default_plant, start, goal, algorithm)
+    assert result.ok, f"{algorithm} {start} -> {goal}: {result.status}: {result.error}"
+    poses = result.path.poses
+    assert validate_path(result.path, result.checker, 0.08) == []
+    for pose, station in ((poses[0], default_plant.station(start)), (poses[-1], default_plant.station(goal))):
+        assert pose[:2] == pytest.approx(station.pose[:2], abs=1e-6)
+        assert abs(wrap_angle(pose[2] - station.pose[2])) < 1e-3  # the file's headings have 4 decimals

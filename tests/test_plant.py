@@ -13,16 +13,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_plant_support import small_plant_file
+import yaml
+from support.small_plant import small_plant_file
 
 from corridor.core.plant import default_plant_path, load_plant
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture(scope="module")
-def default_plant():
-    return load_plant()
 
 
 def test_default_plant_is_package_data_and_realistic(default_plant) -> None:
@@ -166,3 +162,16 @@ def test_committed_json_schema_is_current() -> None:
 
     committed = json.loads((ROOT / "docs" / "plant.schema.json").read_text())
     assert committed == json.loads(json.dumps(plant_json_schema()))
+
+
+def test_builder_writes_a_loadable_ros_map(tmp_path: Path) -> None:
+    """The small generated plant of tests/support/small_plant.py: its map loads and is what it says."""
+    from corridor.core.grid_map import load_ros_map
+
+    path = small_plant_file(tmp_path)
+    grid = load_ros_map(tmp_path / "small_map.yaml")
+    assert grid.occupied.shape == (280, 600)
+    assert grid.occupied[grid.cell_of(5.0, 5.0)] == 0  # room A is free
+    assert grid.occupied[grid.cell_of(13.0, 7.0)] == 1  # the block between the corridors
+    assert grid.occupied[grid.cell_of(13.0, 4.0)] == 0  # corridor C1
+    assert yaml.safe_load(path.read_text())["name"] == "small"

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from test_plant_support import segment, small_plant_file
+from support.small_plant import segment, small_plant_file
 
 from corridor.core.errors import PlantError
 from corridor.core.plant import load_plant

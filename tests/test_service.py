@@ -13,7 +13,7 @@ from pathlib import Path
 
 import msgspec
 import pytest
-from test_service_support import client_for, default_backend, running_service, service_threads
+from support.service import client_for, default_backend, running_service, service_threads
 
 from corridor.clients.client import AsyncPlannerClient
 from corridor.schemas.wire import (

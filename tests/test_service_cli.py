@@ -13,7 +13,7 @@ from pathlib import Path
 
 import msgspec
 import pytest
-from test_service_support import free_port
+from support.service import free_port
 
 from corridor.schemas.wire import PlanReply
 

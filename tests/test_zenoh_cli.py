@@ -11,7 +11,7 @@ from pathlib import Path
 
 import msgspec
 import pytest
-from test_service_support import running_service
+from support.service import running_service
 
 from corridor.clients.zenoh_cli_codec import decode_msgpack, encode_msgpack
 from corridor.schemas.wire import PlanReply, StationsReply

@@ -1,5 +1,5 @@
-"""A small generated plant for the plant/planner tests (imported by test_plant*.py,
-test_planners*.py, test_cli_plan.py), plus tests of the builder itself.
+"""A small generated plant for the plant/planner tests (test_plant*.py, test_planners.py,
+test_cli_plan.py; the builder's own test is in test_plant.py).
 
 Layout (30 m x 14 m at 0.05 m): room A (x 0.5..10) and room B (x 16..29.5) joined by two 2 m
 corridors C1 (y 3..5) and C2 (y 9..11) with a forward chain in each direction; station 1 on A's
@@ -155,18 +155,3 @@ def small_plant_file(folder: Path, mutate=None, **desc_kwargs) -> Path:
 
 def segment(plant: dict, sid: str) -> dict:
     return next(s for s in plant["segments"] if s["id"] == sid)
-
-
-# -- tests of the builder ------------------------------------------------------------------------
-
-
-def test_builder_writes_a_loadable_ros_map(tmp_path: Path) -> None:
-    from corridor.core.grid_map import load_ros_map
-
-    path = small_plant_file(tmp_path)
-    grid = load_ros_map(tmp_path / "small_map.yaml")
-    assert grid.occupied.shape == (280, 600)
-    assert grid.occupied[grid.cell_of(5.0, 5.0)] == 0  # room A is free
-    assert grid.occupied[grid.cell_of(13.0, 7.0)] == 1  # the block between the corridors
-    assert grid.occupied[grid.cell_of(13.0, 4.0)] == 0  # corridor C1
-    assert yaml.safe_load(path.read_text())["name"] == "small"

@@ -1,6 +1,7 @@
-"""Shared helpers of the service tests (imported by test_service*.py, test_client*.py,
-test_zenoh_cli.py): the default plant loaded once per test run, free loopback ports, and an
-in-process PlanService on an explicit tcp/127.0.0.1 endpoint with multicast scouting off."""
+"""Helpers of the service tests (test_service*.py, test_client*.py, test_zenoh_cli.py, and
+tests/conftest.py): the default plant loaded once per test run with its kernels compiled, free
+loopback ports, and an in-process PlanService on an explicit tcp/127.0.0.1 endpoint with
+multicast scouting off."""
 
 from __future__ import annotations
 
@@ -17,14 +18,24 @@ from corridor.service.server import PlanService
 from corridor.service.settings import ServiceSettings
 
 SERVICE_THREAD_PREFIXES = ("planner-", "telemetry-", "prepare")
+# A request obstacle for the warm-up (the Dockerfile's): it compiles the obstacle kernels; the
+# warm-up plans' outcomes do not matter.
+WARM_OBSTACLE = {"type": "circle", "x": 40.0, "y": 39.0, "radius": 0.3}
 
 
 @functools.lru_cache(maxsize=1)
 def default_backend() -> PlantBackend:
     """The embedded default plant, loaded once for every test, its numba kernels compiled (or
-    loaded from the cache) by one plan outside any deadline; heuristic fields fill lazily."""
+    loaded from the cache) outside any deadline: the service's own warm-up plan, then the other
+    algorithms and a request obstacle (as the Dockerfile's warm-up does); heuristic fields fill
+    lazily."""
+    from corridor.core.planners import plan_route
+
     backend = load_backend(None)
     backend.warm_kernels()
+    start, goal = backend.station_ids()[:2]
+    for algorithm, obstacles in (("waypoint", []), ("hybrid_astar", []), ("roadmap", [WARM_OBSTACLE])):
+        plan_route(backend.plant, start, goal, algorithm, obstacles=obstacles)
     return backend
 
 
