@@ -160,3 +160,32 @@ def test_compare_quick_prints_table_and_csv(small: Path, tmp_path: Path, capsys)
     assert "9/9" in captured.err  # the progress bar: 3 pairs x 3 algorithms
     rows = csv_path.read_text().splitlines()
     assert rows[0].startswith("start,goal,algorithm,status") and len(rows) == 1 + 3 * 3
+
+
+NO_MATPLOTLIB = """
+import sys
+
+class Refuse:
+    def find_spec(self, name, path=None, target=None):
+        if name == "matplotlib" or name.startswith("matplotlib."):
+            raise ImportError(f"{name} is blocked in this test")
+        return None
+
+sys.meta_path.insert(0, Refuse())
+from corridor.service.cli import main
+code = main(sys.argv[1:])
+assert not any(m == "matplotlib" or m.startswith("matplotlib.") for m in sys.modules), "matplotlib imported"
+sys.exit(code)
+"""
+
+
+def test_plot_extra_is_optional(tmp_path: Path) -> None:
+    """Without matplotlib (the ``plot`` extra) ``plan`` works; ``--plot`` says what to install."""
+    run = [sys.executable, "-c", NO_MATPLOTLIB, "plan", "--from", "13", "--to", "19"]
+    plain = subprocess.run([*run, "--json"], capture_output=True, text=True, timeout=300)
+    assert plain.returncode == 0, plain.stderr
+    assert msgspec.json.decode(plain.stdout, type=PlanReply).status == "ok"
+    plot = subprocess.run([*run, "--plot", str(tmp_path / "out.png")], capture_output=True, text=True, timeout=300)
+    assert plot.returncode == 2 and "Traceback" not in plot.stderr
+    assert "pip install 'corridor[plot]'" in plot.stderr
+    assert not (tmp_path / "out.png").exists()

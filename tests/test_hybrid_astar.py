@@ -11,11 +11,11 @@ from hypothesis import strategies as st
 
 from corridor.core.collision import CollisionChecker
 from corridor.core.errors import InputError
-from corridor.core.generated_maps import clutter_grid, maze_cell_centre, maze_grid
 from corridor.core.grid_map import GridMap
 from corridor.core.hybrid_astar import HybridAStar, PlanStatus, SearchParams
 from corridor.core.path import curvatures, path_metrics, step_lengths, validate_path
 from corridor.core.vehicle import Vehicle
+from corridor.tools.generated_maps import clutter_grid, maze_cell_centre, maze_grid
 
 VEHICLE = Vehicle.rectangle(0.8, 0.5, 0.2, 0.8)
 PARAMS = SearchParams(max_planning_time=3.0, path_spacing=0.05)

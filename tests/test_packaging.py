@@ -8,7 +8,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 FOLDERS = {"core": "corridor.core", "service": "corridor.service", "schemas": "corridor.schemas",
-           "clients": "corridor.clients", "maps": "corridor.maps"}
+           "clients": "corridor.clients", "maps": "corridor.maps", "tools": "corridor.tools"}
 
 
 def _config() -> dict:

@@ -6,13 +6,13 @@ import argparse
 
 
 def _run_core(args: argparse.Namespace) -> int:
-    from corridor.service.bench_core import run_core_bench
+    from corridor.tools.bench_core import run_core_bench
 
     return run_core_bench(args)
 
 
 def _run_service(args: argparse.Namespace) -> int:
-    from corridor.service.bench_service import run_service_bench
+    from corridor.tools.bench_service import run_service_bench
 
     return run_service_bench(args)
 

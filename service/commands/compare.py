@@ -146,8 +146,8 @@ def summary_csv(summary: list[dict]) -> str:
 
 
 def run_compare(args: argparse.Namespace) -> int:
-    from corridor.service.benchmark_report import machine_description, write_section
     from corridor.service.commands.plan import load_plant_arg
+    from corridor.tools.benchmark_report import machine_description, write_section
 
     plant = load_plant_arg(args)
     if not plant.has_zones:

@@ -124,7 +124,7 @@ def run_plan(args: argparse.Namespace) -> int:
     )
     reply = reply_from_route(result, plant)
     if args.plot:
-        from corridor.service.plotting import plot_plant
+        from corridor.tools.plotting import plot_plant
 
         length = f", {reply.metrics.length:.1f} m" if reply.metrics else ""
         title = (

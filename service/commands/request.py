@@ -113,7 +113,7 @@ def _plot(reply: Any, out: str, plant_file: str | None) -> None:
     import numpy as np
 
     from corridor.core.plant import default_plant_path, load_plant
-    from corridor.service.plotting import plot_plant
+    from corridor.tools.plotting import plot_plant
 
     plant = load_plant(plant_file or default_plant_path())
     if str(plant.version) != reply.plant_version:

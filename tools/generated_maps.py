@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .grid_map import GridMap
+from corridor.core.grid_map import GridMap
 
 
 def maze_grid(

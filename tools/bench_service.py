@@ -188,7 +188,7 @@ def _stop(proc: subprocess.Popen, stdin: bool = False) -> None:
 
 def run_service_bench(args: argparse.Namespace) -> int:
     """Run the benchmark, print the table, write it to docs/benchmarks.md unless ``--no-write``."""
-    from corridor.service.benchmark_report import machine_description, write_section
+    from corridor.tools.benchmark_report import machine_description, write_section
 
     quick = bool(getattr(args, "quick", False))
     n_rt = getattr(args, "round_trips", None) or (300 if quick else 3000)
@@ -339,7 +339,7 @@ def run_service_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _main() -> int:  # pragma: no cover - ``python -m corridor.service.bench_service``
+def _main() -> int:  # pragma: no cover - ``python -m corridor.tools.bench_service``
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--no-write", action="store_true")

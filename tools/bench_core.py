@@ -22,11 +22,11 @@ from pathlib import Path
 import numpy as np
 
 from corridor.core.collision import CollisionChecker
-from corridor.core.generated_maps import maze_cell_centre, maze_grid
 from corridor.core.grid_map import GridMap, load_ros_map
 from corridor.core.hybrid_astar import HybridAStar, SearchParams
 from corridor.core.path import path_metrics, validate_path
 from corridor.core.vehicle import Vehicle
+from corridor.tools.generated_maps import maze_cell_centre, maze_grid
 
 from .benchmark_report import machine_description, write_section
 
@@ -161,7 +161,7 @@ import json, resource, sys, time, math
 t0 = time.perf_counter()
 import numpy as np
 from corridor.core.collision import CollisionChecker
-from corridor.core.generated_maps import maze_grid, maze_cell_centre
+from corridor.tools.generated_maps import maze_grid, maze_cell_centre
 from corridor.core.hybrid_astar import HybridAStar, SearchParams
 from corridor.core.vehicle import Vehicle
 t_import = time.perf_counter() - t0
