@@ -54,3 +54,17 @@ def test_imports_go_one_way() -> None:
     assert not any(m.startswith(("corridor.core", "corridor.service", "zenoh", "numba")) for m in schemas)
     clients = _imports("clients")
     assert not any(m.startswith(("corridor.core", "corridor.service", "numba")) for m in clients)
+
+
+def test_tools_stay_outside_the_service() -> None:
+    """core, schemas and clients never import corridor.tools; in the service only the CLI commands
+    do; tools never import the service (benchmarks start it as a process)."""
+    for folder in ("core", "schemas", "clients"):
+        assert not any(m.startswith("corridor.tools") for m in _imports(folder)), folder
+    assert not any(m.startswith("corridor.service") for m in _imports("tools"))
+    for path in (ROOT / "service").rglob("*.py"):
+        if path.parent.name == "commands":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                assert not node.module.startswith("corridor.tools"), path
