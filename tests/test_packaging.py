@@ -66,5 +66,7 @@ def test_tools_stay_outside_the_service() -> None:
         if path.parent.name == "commands":
             continue
         for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
             if isinstance(node, ast.ImportFrom) and node.module:
-                assert not node.module.startswith("corridor.tools"), path
+                names.append(node.module)
+            assert not any(n.startswith("corridor.tools") for n in names), path
