@@ -6,7 +6,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from test_service_support import default_backend
+from support.service import default_backend
 
 from corridor.core.planners import plan_route
 from corridor.core.request import ALGORITHMS as CORE_ALGORITHMS

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from test_service_support import client_for, running_service
+from support.service import client_for, running_service
 
 from corridor.service.plant_backend import load_backend
 from corridor.service.settings import ServiceSettings

@@ -8,7 +8,7 @@ import weakref
 from pathlib import Path
 
 import pytest
-from test_plant_support import small_plant_file
+from support.small_plant import small_plant_file
 
 from corridor.core.lru import LRUCache
 from corridor.core.plant import CacheLimits, load_plant

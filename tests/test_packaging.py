@@ -8,7 +8,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 FOLDERS = {"core": "corridor.core", "service": "corridor.service", "schemas": "corridor.schemas",
-           "clients": "corridor.clients", "maps": "corridor.maps"}
+           "clients": "corridor.clients", "maps": "corridor.maps", "tools": "corridor.tools"}
 
 
 def _config() -> dict:
@@ -54,3 +54,19 @@ def test_imports_go_one_way() -> None:
     assert not any(m.startswith(("corridor.core", "corridor.service", "zenoh", "numba")) for m in schemas)
     clients = _imports("clients")
     assert not any(m.startswith(("corridor.core", "corridor.service", "numba")) for m in clients)
+
+
+def test_tools_stay_outside_the_service() -> None:
+    """core, schemas and clients never import corridor.tools; in the service only the CLI commands
+    do; tools never import the service (benchmarks start it as a process)."""
+    for folder in ("core", "schemas", "clients"):
+        assert not any(m.startswith("corridor.tools") for m in _imports(folder)), folder
+    assert not any(m.startswith("corridor.service") for m in _imports("tools"))
+    for path in (ROOT / "service").rglob("*.py"):
+        if path.parent.name == "commands":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names.append(node.module)
+            assert not any(n.startswith("corridor.tools") for n in names), path

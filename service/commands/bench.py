@@ -6,19 +6,19 @@ import argparse
 
 
 def _run_core(args: argparse.Namespace) -> int:
-    from corridor.service.bench_core import run_core_bench
+    from corridor.tools.bench_core import run_core_bench
 
     return run_core_bench(args)
 
 
 def _run_service(args: argparse.Namespace) -> int:
-    from corridor.service.bench_service import run_service_bench
+    from corridor.tools.bench_service import run_service_bench
 
     return run_service_bench(args)
 
 
 def _run_soak(args: argparse.Namespace) -> int:
-    from corridor.service.bench_soak import run_soak_bench
+    from corridor.tools.bench_soak import run_soak_bench
 
     return run_soak_bench(args)
 

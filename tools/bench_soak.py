@@ -29,7 +29,7 @@ from typing import Any
 import msgspec
 
 from corridor.schemas.keys import plant_key
-from corridor.schemas.wire import PlanReply
+from corridor.schemas.wire import PlanReply, TelemetrySummary
 
 from .bench_service import _free_port, _percentile, _session, _start_service, _stop
 
@@ -148,8 +148,6 @@ def _mixed_payloads(poses: list[tuple[float, float, float]], client_tag: str) ->
 
 def memory_phase(goals: int, seed: int) -> dict[str, Any]:
     """RSS of a default ``corridor serve`` before and while it plans to ``goals`` distinct poses."""
-    from corridor.service.settings import ServiceSettings
-
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     proc, _startup, _line = _start_service(endpoint, "background")
     try:
@@ -184,13 +182,12 @@ def memory_phase(goals: int, seed: int) -> dict[str, Any]:
             _drive_list([session], key, chunk, tally)
             samples.append((begin + len(chunk), _rss(proc.pid)))
             print(f"  {begin + len(chunk)} goals: RSS {samples[-1][1] / MB:.0f} MB", file=sys.stderr)
+        raw = next(iter(session.get(plant_key("default", "telemetry"), timeout=10))).ok.payload.to_bytes()
+        caches = msgspec.msgpack.decode(raw, type=TelemetrySummary).cache.profiles
     finally:
         _stop(proc)
-    settings = ServiceSettings()
-    from corridor.core.plant import load_plant
-
-    profiles = len(load_plant().profiles)
-    configured = profiles * settings.field_cache_max_bytes
+    profiles = len(caches)
+    configured = sum(p.fields.max_bytes for p in caches)
     return {
         "goals": goals,
         "warm_rss": warm,
@@ -297,7 +294,7 @@ def report(memory: dict[str, Any] | None, clients: list[tuple[int, Tally]]) -> t
 
 def run_soak_bench(args: argparse.Namespace) -> int:
     """Run the soak benchmark, print it, write it to docs/benchmarks.md unless ``--no-write``."""
-    from corridor.service.benchmark_report import machine_description, write_section
+    from corridor.tools.benchmark_report import machine_description, write_section
 
     quick = bool(getattr(args, "quick", False))
     goals = args.goals or (200 if quick else 5000)
