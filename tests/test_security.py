@@ -19,16 +19,12 @@ from pathlib import Path
 
 import msgspec
 import pytest
+import yaml
 import zenoh
 from test_service_support import free_port
 
 from corridor.clients.client import PlannerClient
 from corridor.schemas.wire import PathPose, PlanReply, RequestRecord
-
-pytestmark = pytest.mark.skipif(
-    shutil.which("openssl") is None,
-    reason="openssl is not installed: scripts/make-test-certs needs it (apt-get install -y openssl)",
-)
 
 ROOT = Path(__file__).resolve().parents[1]
 DEPLOY = ROOT / "deploy" / "secure"
@@ -73,8 +69,25 @@ def open_as(identity: str, certs: Path, endpoint: str) -> zenoh.Session:
     return zenoh.open(secure_config("client.json5", certs, endpoint, identity))
 
 
+def ask_everyone(session: zenoh.Session, key: str, payload: bytes | None, timeout: float = 5) -> list:
+    """Every reply from every matching queryable: target ALL, and no consolidation (Zenoh's
+    default keeps one reply per key expression, which would hide a second answer on the same key)."""
+    encoding = zenoh.Encoding("application/msgpack") if payload is not None else None
+    replies = session.get(
+        key,
+        payload=payload,
+        encoding=encoding,
+        target=zenoh.QueryTarget.ALL,
+        consolidation=zenoh.ConsolidationMode.NONE,
+        timeout=timeout,
+    )
+    return list(replies)
+
+
 @pytest.fixture(scope="module")
 def certs(tmp_path_factory) -> Path:
+    if shutil.which("openssl") is None:
+        pytest.skip("openssl is not installed: scripts/make-test-certs needs it (apt-get install -y openssl)")
     folder = tmp_path_factory.mktemp("certs")
     done = subprocess.run(
         ["bash", str(ROOT / "scripts" / "make-test-certs"), str(folder)], capture_output=True, text=True, timeout=60
@@ -178,12 +191,7 @@ def test_good_client_gets_every_plan_from_the_real_instance(client, rogue):
     assert all(path == paths[0] for path in paths)
     # Asking every queryable (not only the best matching one): still only the real instance.
     payload = msgspec.msgpack.encode({"start": 13, "goal": 19})
-    replies = list(
-        client.session.get(
-            PLAN_KEY, payload=payload, encoding=zenoh.Encoding("application/msgpack"),
-            target=zenoh.QueryTarget.ALL, timeout=5,
-        )
-    )
+    replies = ask_everyone(client.session, PLAN_KEY, payload)
     decoded = [msgspec.msgpack.decode(r.ok.payload.to_bytes(), type=PlanReply) for r in replies if r.ok]
     assert len(decoded) == len(replies) == 1
     assert decoded[0].path != FORGED_PATH and decoded[0].instance == INSTANCE
@@ -240,7 +248,7 @@ def test_request_records_reach_only_allowed_subscribers(client, certs, endpoint,
 
 def test_rogue_cannot_query_the_service(rogue):
     for key in ("corridor/default/health", PLAN_KEY, "corridor/default/stations"):
-        replies = list(rogue["session"].get(key, target=zenoh.QueryTarget.ALL, timeout=2))
+        replies = ask_everyone(rogue["session"], key, None, timeout=2)
         # it hears only its own queryables (the forged reply), never the real instance
         assert replies and all(r.ok and r.ok.payload.to_bytes() == FORGED_REPLY for r in replies)
 
@@ -255,7 +263,7 @@ def test_a_client_identity_cannot_answer_or_announce(client, certs, endpoint):
         time.sleep(0.5)
         assert client.instances() == [INSTANCE]
         payload = msgspec.msgpack.encode({"start": 13, "goal": 19})
-        replies = list(client.session.get(PLAN_KEY, payload=payload, target=zenoh.QueryTarget.ALL, timeout=5))
+        replies = ask_everyone(client.session, PLAN_KEY, payload)
         assert len(replies) == 1 and asked == []
         token.undeclare()
         queryable.undeclare()
@@ -270,10 +278,14 @@ def test_the_checks_see_a_second_service_identity(client, certs, endpoint):
     try:
         token = second.liveliness().declare_token("corridor/default/service/second")
         queryable = second.declare_queryable(PLAN_KEY, lambda query: query.reply(query.key_expr, b"second"))
-        time.sleep(0.5)
-        assert client.instances() == sorted([INSTANCE, "second"])
-        replies = list(client.session.get(PLAN_KEY, payload=b"{}", target=zenoh.QueryTarget.ALL, timeout=5))
-        assert b"second" in [r.ok.payload.to_bytes() for r in replies if r.ok]
+        expected = sorted([INSTANCE, "second"])
+        deadline = time.monotonic() + 5  # a positive check may wait for the declarations to spread
+        while (seen := client.instances()) != expected and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert seen == expected
+        payload = msgspec.msgpack.encode({"start": 13, "goal": 19})
+        answers = [r.ok.payload.to_bytes() for r in ask_everyone(client.session, PLAN_KEY, payload) if r.ok]
+        assert len(answers) == 2 and b"second" in answers
         queryable.undeclare()
         token.undeclare()
     finally:
@@ -293,3 +305,28 @@ def test_connections_without_a_valid_client_certificate_are_refused(certs, endpo
     plain.insert_json5("scouting/multicast/enabled", "false")
     with pytest.raises(zenoh.ZError):
         zenoh.open(plain)
+
+
+def test_compose_secure_mounts_every_file_its_configs_name():
+    """compose.secure.yaml: each container mounts the Zenoh files it names and every certificate
+    those files name; the planners run in client mode with no listener and reach the router by
+    the name its certificate carries."""
+    compose = yaml.safe_load((ROOT / "compose.secure.yaml").read_text())["services"]
+    for name, service in compose.items():
+        mounts = dict(reversed(volume.rsplit(":", 2)[:2]) for volume in service["volumes"])
+        configs = [target for target in mounts if target.endswith(".json5")]
+        assert configs, name
+        for target in configs:
+            source = ROOT / mounts[target]
+            assert source.parent == DEPLOY and source.is_file(), (name, target)
+            tls = json.loads(zenoh.Config.from_file(str(source)).get_json("transport/link/tls"))
+            named = {value for key, value in tls.items() if key.endswith(("_certificate", "_private_key")) and value}
+            assert named, (name, target)
+            for path in named:
+                assert mounts.get(path) == f"./certs/{Path(path).name}", (name, path)
+        if name != "zenoh-router":
+            env = service["environment"]
+            assert env["CORRIDOR_MODE"] == "client" and env["CORRIDOR_LISTEN"] == ""
+            assert mounts[env["CORRIDOR_ZENOH_CONFIG"]] == "./deploy/secure/service.json5"
+            connect = json.loads(zenoh.Config.from_file(str(DEPLOY / "service.json5")).get_json("connect/endpoints"))
+            assert connect == ["tls/zenoh-router:7447"] and "zenoh-router" in compose
