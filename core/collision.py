@@ -28,6 +28,15 @@ from .vehicle import Vehicle
 SQRT2 = math.sqrt(2.0)
 
 
+def on_grid(grid: GridMap, x: float, y: float) -> bool:
+    """``grid.contains(x, y)`` for any finite point: a point far off the grid (``x = 1e308``,
+    whose cell index overflows) is simply outside."""
+    lx, ly, _ = grid.world_to_local(x, y)
+    if not (abs(lx) <= 2.0 * grid.width_m + 1.0 and abs(ly) <= 2.0 * grid.height_m + 1.0):
+        return False  # also catches inf/nan after the frame change
+    return grid.contains(x, y)
+
+
 @njit(cache=True, nogil=True)
 def _row_prefix(occupied: np.ndarray) -> np.ndarray:
     rows, cols = occupied.shape
@@ -369,7 +378,7 @@ class CollisionChecker:
             raise InputError(field_name, pose, "must be three numbers x, y, theta") from None
         for name, value in (("x", x), ("y", y), ("theta", theta)):
             require_finite(f"{field_name}.{name}", value)
-        if not self.grid.contains(x, y):
+        if not on_grid(self.grid, x, y):
             raise OutOfMapError(
                 field_name, (x, y, theta), f"is outside the map ({self._extent_text()})"
             )

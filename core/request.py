@@ -8,6 +8,7 @@ for Python callers (CLI, benchmarks, tests) by ``route_request``, which checks l
 from __future__ import annotations
 
 import hashlib
+import math
 import re
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -32,7 +33,7 @@ ALGORITHMS: tuple[str, ...] = tuple(a.value for a in Algorithm)
 
 #: A station id in its one canonical form: text, ``13``, ``"13"``, ``" 13"`` -> ``"13"``.
 StationId = str
-#: A world pose ``(x, y, theta)``, finite.
+#: A world pose ``(x, y, theta)``, finite, ``theta`` wrapped into [-pi, pi] (``canonical_pose``).
 Pose = tuple[float, float, float]
 #: A start or goal: a station id or a free pose.
 Target = StationId | Pose
@@ -52,6 +53,12 @@ def station_id(value: int | str) -> StationId:
         return text
     digits = text.lstrip("-").lstrip("0") or "0"
     return "-" + digits if text.startswith("-") and digits != "0" else digits
+
+
+def canonical_pose(x: float, y: float, theta: float) -> Pose:
+    """A finite pose as floats with its heading wrapped exactly into [-pi, pi] (``math.remainder``
+    is exact: ``theta = 1e308`` names one definite heading, and every later step agrees on it)."""
+    return (float(x), float(y), math.remainder(float(theta), math.tau))
 
 
 @dataclass(frozen=True)
@@ -133,7 +140,7 @@ def target(value: Any, role: str) -> Target:
     if len(items) != 3:
         raise InputError(role, value, "a pose needs exactly three numbers x, y, theta")
     x, y, th = (require_finite(f"{role}.{n}", v) for n, v in zip(("x", "y", "theta"), items, strict=True))
-    return (x, y, th)
+    return canonical_pose(x, y, th)
 
 
 def obstacles_from(obstacles: Iterable[Any]) -> Obstacles:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from corridor.core.request import Algorithm, Obstacles, RouteRequest, Target, station_id
+from corridor.core.request import Algorithm, Obstacles, RouteRequest, Target, canonical_pose, station_id
 from corridor.schemas.wire import CircleObstacle, Obstacle, PlanRequest, Pose
 from corridor.schemas.wire import Target as WireTarget
 
@@ -113,9 +113,10 @@ def check_request(
 
 def core_target(target: WireTarget) -> Target:
     """The core form of a wire target: a canonical station id (``13``, ``"13"`` and
-    ``{"kind": "station", "id": "13"}`` -> ``"13"``) or an ``(x, y, theta)`` pose. No checks."""
+    ``{"kind": "station", "id": "13"}`` -> ``"13"``) or an ``(x, y, theta)`` pose, heading
+    wrapped into [-pi, pi]. No checks (a pose must be finite)."""
     if isinstance(target, Pose):
-        return (float(target.x), float(target.y), float(target.theta))
+        return canonical_pose(target.x, target.y, target.theta)
     return station_id(target if isinstance(target, int | str) else target.id)
 
 

@@ -1,9 +1,13 @@
 """Wire codec of the service: format detection, decoding with field-naming errors (payloads and
 selector parameters), encoding. Checking and converting a decoded request: ``adapter``.
 
-A query is JSON when its Zenoh encoding says JSON, when its payload's first non-blank byte is
-``{`` (the zenoh CLI sends bare bytes), or, without payload, when its selector has
-``format=json``; otherwise MessagePack. Replies use the request's format.
+A query is JSON when its Zenoh encoding says JSON, when its payload's first byte after an
+optional UTF-8 byte order mark and any blanks is ``{`` (the zenoh CLI sends bare bytes; a
+MessagePack PlanRequest, a map, never starts with those bytes), or, without payload, when its
+selector has ``format=json``; otherwise MessagePack. Replies use the request's format.
+
+Decoding errors name the field: also a value nested too deep for the decoder and, in JSON, a key
+given twice in one object (``payload_scan``).
 """
 
 from __future__ import annotations
@@ -14,6 +18,8 @@ from typing import Any, Literal
 import msgspec
 
 from corridor.schemas.wire import ErrorInfo, PlanRequest, Pose, Target
+
+from .payload_scan import WIRE_NESTING, deep_json_field, deep_msgpack_field, duplicate_key
 
 Format = Literal["msgpack", "json"]
 
@@ -26,6 +32,8 @@ _request_decoders = {
 _FIELD_RE = re.compile(r" - at `\$\.?([^`]*)`")
 _UNKNOWN_RE = re.compile(r"unknown field `([^`]*)`")
 _MISSING_RE = re.compile(r"missing required field `([^`]*)`")
+_UTF8_BOM = b"\xef\xbb\xbf"
+_JSON_LEAD = re.compile(rb"(?:\xef\xbb\xbf)?[ \t\r\n]*")  # what may precede a JSON payload's '{'
 
 
 class ServiceError(Exception):
@@ -47,11 +55,9 @@ def detect_format(payload: bytes | None, encoding: str | None = None, parameters
     if encoding and "json" in encoding.lower():
         return "json"
     if payload:
-        for byte in payload[:64]:
-            if byte in b" \t\r\n":
-                continue
-            return "json" if byte == 0x7B else "msgpack"  # '{'
-        return "msgpack"
+        lead = _JSON_LEAD.match(payload)
+        first = lead.end() if lead is not None else 0
+        return "json" if payload[first : first + 1] == b"{" else "msgpack"
     if parameters and re.search(r"(^|[;&])format=json($|[;&])", parameters):
         return "json"
     return "msgpack"
@@ -63,10 +69,14 @@ def encode(message: Any, fmt: Format) -> bytes:
 
 
 def decode(data: bytes, kind: type, fmt: Format) -> Any:
-    """Decode ``data`` as wire type ``kind``."""
+    """Decode ``data`` as wire type ``kind`` (JSON may start with a UTF-8 byte order mark)."""
     if fmt == "json":
-        return msgspec.json.decode(data, type=kind)
+        return msgspec.json.decode(_without_bom(data), type=kind)
     return msgspec.msgpack.decode(data, type=kind)
+
+
+def _without_bom(data: bytes) -> bytes | memoryview:
+    return memoryview(data)[len(_UTF8_BOM) :] if data.startswith(_UTF8_BOM) else data
 
 
 def _error_from_msgspec(exc: Exception, fmt: Format) -> ServiceError:
@@ -86,10 +96,25 @@ def decode_plan_request(payload: bytes | None, fmt: Format) -> PlanRequest:
     """Decode a PlanRequest, raising ServiceError(bad_request) that names the wrong field."""
     if not payload:
         raise ServiceError("bad_request", "payload", "a PlanRequest payload is required (start and goal)")
+    data = _without_bom(payload) if fmt == "json" else payload
     try:
-        return _request_decoders[fmt].decode(payload)
+        request = _request_decoders[fmt].decode(data)
     except (msgspec.ValidationError, msgspec.DecodeError) as exc:
         raise _error_from_msgspec(exc, fmt) from None
+    except RecursionError:
+        raw = bytes(data)
+        field = deep_json_field(raw) if fmt == "json" else deep_msgpack_field(raw)
+        raise ServiceError(
+            "bad_request",
+            field or "payload",
+            f"{field or 'payload'}: nested deeper than the decoder allows (a PlanRequest nests at most "
+            f"{WIRE_NESTING} levels)",
+        ) from None
+    if fmt == "json":
+        repeated = duplicate_key(bytes(data))
+        if repeated is not None:
+            raise ServiceError("bad_request", repeated, f"{repeated}: key given twice in one JSON object")
+    return request
 
 
 def _parameter_target(name: str, text: str) -> Target:
