@@ -135,12 +135,26 @@ class PlanService:
         return "; ".join(parts)
 
     def reload(self, plant_id: str | None = None) -> list[str]:
-        """Reload plant files from disk; returns the ids whose version changed."""
+        """Reload plant files from disk; returns the ids whose version changed. A file that now
+        names another plant is refused (logged as an error; the loaded plant keeps serving): the
+        name is every key expression of the plant, so renaming needs a restart."""
         changed = []
         for endpoint in list(self.endpoints.values()):
             if plant_id is not None and endpoint.backend.id != plant_id:
                 continue
             backend = endpoint.backend.reloaded()
+            if backend.id != endpoint.backend.id:
+                log.error(
+                    "reload of plant %s refused: %s now names plant %r; a plant keeps its name (its key "
+                    "expressions corridor/%s/...) while the service runs: restart to rename. "
+                    "Keeping version %s",
+                    endpoint.backend.id,
+                    backend.source,
+                    backend.id,
+                    endpoint.backend.id,
+                    endpoint.backend.version,
+                )
+                continue
             if backend is not endpoint.backend and backend.version != endpoint.backend.version:
                 self._prepare(backend, 1)
             if self._replace_backend(endpoint, backend):
