@@ -117,10 +117,17 @@ def decode_plan_request(payload: bytes | None, fmt: Format) -> PlanRequest:
     return request
 
 
+def _parameter_number(text: str) -> float:
+    """``float`` of ASCII text only (Python's ``float`` also reads ``"١٣"`` and ``"1_0"``)."""
+    if not text.isascii() or "_" in text:
+        raise ValueError(f"{text!r} is not an ASCII decimal number")
+    return float(text)
+
+
 def _parameter_target(name: str, text: str) -> Target:
     if text.count(",") in (1, 2):
         try:
-            numbers = [float(part) for part in text.split(",")]
+            numbers = [_parameter_number(part) for part in text.split(",")]
         except ValueError:
             raise ServiceError(
                 "bad_request", name, f"{name}={text!r}: a pose is x,y[,theta] in metres/radians"
@@ -141,6 +148,8 @@ def request_from_parameters(parameters: str) -> PlanRequest:
         name = name.strip()
         if not name or name.startswith("_") or name == "format":
             continue
+        if name in values:
+            raise ServiceError("bad_request", name, f"selector parameter {name} given twice")
         values[name] = text.strip()
     if "start" not in values or "goal" not in values:
         raise ServiceError(
@@ -154,7 +163,10 @@ def request_from_parameters(parameters: str) -> PlanRequest:
             if name in ("start", "goal"):
                 request[name] = _parameter_target(name, text)
             elif name == "timeout":
-                request[name] = float(text)
+                try:
+                    request[name] = _parameter_number(text)
+                except ValueError:
+                    raise ServiceError("bad_request", name, f"timeout={text!r}: seconds, a number") from None
             elif name == "use_cache":
                 request[name] = text.lower() not in ("0", "false", "no", "off")
             else:

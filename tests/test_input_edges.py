@@ -192,3 +192,23 @@ def test_a_health_get_needs_consolidation_none_for_one_reply_per_instance():
             assert time.monotonic() < deadline, "the second instance never answered"
             time.sleep(0.1)
         assert len(instances()) == 1  # default consolidation: one reply per key expression
+
+
+# -- selector parameters ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("parameters", "field"),
+    [
+        ("start=١,١٣;goal=19", "start"),  # Python's float reads Arabic-Indic digits; the wire does not
+        ("start=1_0,10;goal=19", "start"),
+        ("start=13;goal=19;timeout=١", "timeout"),
+        ("start=13;goal=19;start=12", "start"),
+    ],
+)
+def test_selector_parameters_take_ascii_numbers_and_each_name_once(parameters, field):
+    from corridor.service.codec import request_from_parameters
+
+    with pytest.raises(ServiceError) as caught:
+        request_from_parameters(parameters)
+    assert (caught.value.code, caught.value.field) == ("bad_request", field)
