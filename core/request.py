@@ -8,6 +8,7 @@ for Python callers (CLI, benchmarks, tests) by ``route_request``, which checks l
 from __future__ import annotations
 
 import hashlib
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from enum import StrEnum
@@ -32,7 +33,7 @@ ALGORITHMS: tuple[str, ...] = tuple(a.value for a in Algorithm)
 
 #: A station id in its one canonical form: text, ``13``, ``"13"``, ``" 13"`` -> ``"13"``.
 StationId = str
-#: A world pose ``(x, y, theta)``, finite.
+#: A world pose ``(x, y, theta)``, finite, ``theta`` wrapped into [-pi, pi] (``canonical_pose``).
 Pose = tuple[float, float, float]
 #: A start or goal: a station id or a free pose.
 Target = StationId | Pose
@@ -40,6 +41,12 @@ Circle = tuple[float, float, float]
 Polygon = tuple[tuple[float, float], ...]
 
 station_id = canonical_id  # the one canonical station id of the core (corridor.core.plant.model)
+
+
+def canonical_pose(x: float, y: float, theta: float) -> Pose:
+    """A finite pose as floats with its heading wrapped exactly into [-pi, pi] (``math.remainder``
+    is exact: ``theta = 1e308`` names one definite heading, and every later step agrees on it)."""
+    return (float(x), float(y), math.remainder(float(theta), math.tau))
 
 
 @dataclass(frozen=True)
@@ -121,7 +128,7 @@ def target(value: Any, role: str) -> Target:
     if len(items) != 3:
         raise InputError(role, value, "a pose needs exactly three numbers x, y, theta")
     x, y, th = (require_finite(f"{role}.{n}", v) for n, v in zip(("x", "y", "theta"), items, strict=True))
-    return (x, y, th)
+    return canonical_pose(x, y, th)
 
 
 def obstacles_from(obstacles: Iterable[Any]) -> Obstacles:

@@ -21,7 +21,7 @@ import msgspec
 import pytest
 import yaml
 import zenoh
-from test_service_support import free_port
+from support.service import free_port
 
 from corridor.clients.client import PlannerClient
 from corridor.schemas.wire import PathPose, PlanReply, RequestRecord
