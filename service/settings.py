@@ -29,7 +29,9 @@ class ServiceSettings(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True)
 
     plants: list[str] = Field(default_factory=list, description="plant files; empty = the default plant")
-    mode: Literal["peer", "client", "router"] = Field("peer", description="Zenoh session mode")
+    mode: Literal["peer", "client", "router"] | None = Field(
+        None, description="Zenoh session mode; unset: the Zenoh config file's mode, else peer"
+    )
     connect: list[str] = Field(default_factory=list, description="Zenoh endpoints to connect to")
     listen: list[str] = Field(default_factory=list, description="Zenoh endpoints to listen on")
     zenoh_config: str | None = Field(None, description="a Zenoh JSON5 configuration file")
@@ -173,16 +175,20 @@ def load_settings(
 
 
 def zenoh_config(settings: ServiceSettings) -> Any:
-    """A ``zenoh.Config`` from the settings: the file, then mode/endpoints, then every option."""
+    """A ``zenoh.Config`` from the settings: the file (``zenoh_config``, else Zenoh's own
+    ``ZENOH_CONFIG`` variable), then mode (only when set, or ``peer`` without a file),
+    endpoints, scouting, then every option."""
     import zenoh
 
     config = zenoh.Config()
-    if settings.zenoh_config:
+    config_file = settings.zenoh_config or os.environ.get("ZENOH_CONFIG") or None
+    if config_file:
         try:
-            config = zenoh.Config.from_file(settings.zenoh_config)
+            config = zenoh.Config.from_file(config_file)
         except zenoh.ZError as exc:
-            raise zenoh.ZError(f"zenoh_config {settings.zenoh_config!s}: {zenoh_error_text(exc)}") from None
-    config.insert_json5("mode", json.dumps(settings.mode))
+            raise zenoh.ZError(f"zenoh_config {config_file!s}: {zenoh_error_text(exc)}") from None
+    if settings.mode is not None or not config_file:  # a config file's own mode wins over our default
+        config.insert_json5("mode", json.dumps(settings.mode or "peer"))
     if settings.connect:
         config.insert_json5("connect/endpoints", json.dumps(settings.connect))
     if settings.listen:

@@ -3,6 +3,7 @@ health`` exit codes, ``corridor request``, settings from the environment, SIGTER
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -130,3 +131,18 @@ def test_bad_zenoh_config_fails_fast_with_one_line(tmp_path):
     assert str(bad) in errors[0] and ".rs:" not in errors[0]  # names the file, no Rust source path
     assert "plant default loaded" not in result.stdout  # checked before loading the plant
     assert time.perf_counter() - began < 30
+
+
+def test_a_zenoh_config_files_mode_wins_over_our_default(tmp_path, monkeypatch):
+    from corridor.clients.client import make_config
+    from corridor.service.settings import ServiceSettings, zenoh_config
+
+    path = tmp_path / "zenoh.json5"
+    path.write_text('{ mode: "client", connect: { endpoints: ["tcp/127.0.0.1:1"] } }')
+    assert json.loads(zenoh_config(ServiceSettings(zenoh_config=str(path))).get_json("mode")) == "client"
+    assert json.loads(zenoh_config(ServiceSettings(zenoh_config=str(path), mode="peer")).get_json("mode")) == "peer"
+    assert json.loads(zenoh_config(ServiceSettings()).get_json("mode")) == "peer"
+    assert json.loads(make_config(config_file=str(path)).get_json("mode")) == "client"
+    monkeypatch.setenv("ZENOH_CONFIG", str(path))  # Zenoh's own variable
+    assert json.loads(zenoh_config(ServiceSettings()).get_json("mode")) == "client"
+    assert json.loads(make_config().get_json("mode")) == "client"
