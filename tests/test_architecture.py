@@ -68,3 +68,79 @@ def test_the_import_graph_sees_the_kinds_of_imports() -> None:
 def test_corridor_core_has_no_import_cycle() -> None:
     cycles = sorted(sorted(c) for c in nx.simple_cycles(import_graph()))
     assert cycles == [], f"import cycles in corridor.core: {cycles}"
+
+
+# --- the layer rules of docs/architecture.md ---------------------------------------------------
+ROOT = CORE.parent
+FOLDERS = {"core": "corridor.core", "schemas": "corridor.schemas", "clients": "corridor.clients",
+           "service": "corridor.service", "tools": "corridor.tools", "maps": "corridor.maps"}
+#: What each layer may import of ours (prefixes), exactly as docs/architecture.md draws it.
+ALLOWED = {
+    "corridor.core": ("corridor.core", "corridor.schemas.plant_file"),
+    "corridor.schemas": ("corridor.schemas",),
+    "corridor.clients": ("corridor.clients", "corridor.schemas"),
+    "corridor.service": ("corridor.service", "corridor.core", "corridor.schemas"),
+    "corridor.service.commands": (
+        "corridor.service", "corridor.core", "corridor.schemas", "corridor.clients", "corridor.tools"
+    ),
+    "corridor.tools": ("corridor.tools", "corridor.core", "corridor.schemas", "corridor.clients"),
+    "corridor.maps": ("corridor.maps", "corridor.core", "corridor.schemas"),
+}
+#: Third-party packages a layer must never import.
+FORBIDDEN = {
+    "corridor.core": ("zenoh", "msgspec"),
+    "corridor.schemas": ("zenoh", "numba", "numpy"),
+    "corridor.clients": ("numba", "numpy", "networkx"),
+}
+
+
+def layer_imports() -> list[tuple[str, str, str]]:
+    """(layer, module, imported name) for every import statement anywhere in our packages,
+    relative imports resolved; the layer is the longest ALLOWED key the module falls under."""
+    found = []
+    for folder, package in FOLDERS.items():
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            parts = list(path.relative_to(ROOT / folder).with_suffix("").parts)
+            module = ".".join([package, *parts[:-1]] if parts[-1] == "__init__" else [package, *parts])
+            base = module if path.name == "__init__.py" else module.rpartition(".")[0]
+            layer = max((k for k in ALLOWED if module == k or module.startswith(k + ".")), key=len)
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if isinstance(node, ast.Import):
+                    found += [(layer, module, alias.name) for alias in node.names]
+                elif isinstance(node, ast.ImportFrom):
+                    if node.level:
+                        origin = base.split(".")
+                        origin = origin[: len(origin) - (node.level - 1)]
+                        name = ".".join(origin + ([node.module] if node.module else []))
+                    else:
+                        name = node.module or ""
+                    found.append((layer, module, name))
+    return found
+
+
+def _under(name: str, prefixes: tuple[str, ...]) -> bool:
+    return any(name == p or name.startswith(p + ".") for p in prefixes)
+
+
+def test_every_import_follows_the_drawn_layer_rules() -> None:
+    broken = [
+        f"{module} imports {name}"
+        for layer, module, name in layer_imports()
+        if (name.startswith("corridor.") and not _under(name, ALLOWED[layer]))
+        or _under(name, FORBIDDEN.get(layer.rpartition(".commands")[0] or layer, ()))
+    ]
+    assert broken == []
+
+
+def test_the_layer_rules_see_every_kind_of_import() -> None:
+    imports = {(module, name) for _layer, module, name in layer_imports()}
+    assert ("corridor.core.planners", "corridor.core.plant") in imports  # relative
+    assert ("corridor.service.commands.request", "corridor.clients.client") in imports  # inside a function
+    assert any(m.startswith("corridor.core.plant") and n == "corridor.schemas.plant_file" for m, n in imports)
+
+
+def test_architecture_doc_draws_these_rules() -> None:
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    for layer, allowed in ALLOWED.items():
+        line = f"`{layer}` → " + ", ".join(f"`{a}`" for a in allowed if a != layer)
+        assert line in text, f"docs/architecture.md should say: {line}"
