@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from corridor.core.errors import InputError
+from corridor.core.geometry import polygon_area
 
 PART_STYLE = {
     "exit": ("#ff8c00", "exit path"),
@@ -38,7 +39,7 @@ def _ring_path(rings: list[np.ndarray]):
     verts, codes = [], []
     for k, ring in enumerate(rings):
         r = np.asarray(ring, dtype=float)
-        area = 0.5 * float(np.dot(r[:, 0], np.roll(r[:, 1], -1)) - np.dot(r[:, 1], np.roll(r[:, 0], -1)))
+        area = polygon_area(r)
         if (k == 0) != (area > 0):  # outer counter-clockwise, holes clockwise
             r = r[::-1]
         verts += r.tolist() + [r[0].tolist()]
