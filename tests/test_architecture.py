@@ -32,29 +32,35 @@ def _resolve(name: str, modules: dict[str, Path]) -> str | None:
     return None
 
 
+def imported_names(path: Path, module: str) -> list[str]:
+    """Every name an import statement anywhere in ``path`` (module ``module``) imports: modules,
+    and ``module.attribute`` for ``from`` imports; relative imports resolved."""
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    names: list[str] = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            names += [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - (node.level - 1)]
+                origin = ".".join(base + ([node.module] if node.module else []))
+            else:
+                origin = node.module or ""
+            names += [origin] + [f"{origin}.{alias.name}" for alias in node.names]
+    return names
+
+
 def import_graph() -> nx.DiGraph:
     """Directed graph: module -> every corridor.core module it imports anywhere in its body."""
     modules = core_modules()
     graph = nx.DiGraph()
     graph.add_nodes_from(modules)
     for mod, path in modules.items():
-        package = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            targets: list[str] = []
-            if isinstance(node, ast.Import):
-                targets = [alias.name for alias in node.names]
-            elif isinstance(node, ast.ImportFrom):
-                if node.level:
-                    base = package.split(".")
-                    base = base[: len(base) - (node.level - 1)]
-                    origin = ".".join(base + ([node.module] if node.module else []))
-                else:
-                    origin = node.module or ""
-                targets = [f"{origin}.{alias.name}" for alias in node.names] + [origin]
-            for target in targets:
-                found = _resolve(target, modules)
-                if found is not None and found != mod:
-                    graph.add_edge(mod, found)
+        for target in imported_names(path, mod):
+            found = _resolve(target, modules)
+            if found is not None and found != mod:
+                graph.add_edge(mod, found)
     return graph
 
 
@@ -95,26 +101,15 @@ FORBIDDEN = {
 
 
 def layer_imports() -> list[tuple[str, str, str]]:
-    """(layer, module, imported name) for every import statement anywhere in our packages,
+    """(layer, module, imported module) for every import statement anywhere in our packages,
     relative imports resolved; the layer is the longest ALLOWED key the module falls under."""
     found = []
     for folder, package in FOLDERS.items():
         for path in sorted((ROOT / folder).rglob("*.py")):
             parts = list(path.relative_to(ROOT / folder).with_suffix("").parts)
             module = ".".join([package, *parts[:-1]] if parts[-1] == "__init__" else [package, *parts])
-            base = module if path.name == "__init__.py" else module.rpartition(".")[0]
             layer = max((k for k in ALLOWED if module == k or module.startswith(k + ".")), key=len)
-            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-                if isinstance(node, ast.Import):
-                    found += [(layer, module, alias.name) for alias in node.names]
-                elif isinstance(node, ast.ImportFrom):
-                    if node.level:
-                        origin = base.split(".")
-                        origin = origin[: len(origin) - (node.level - 1)]
-                        name = ".".join(origin + ([node.module] if node.module else []))
-                    else:
-                        name = node.module or ""
-                    found.append((layer, module, name))
+            found += [(layer, module, name) for name in imported_names(path, module)]
     return found
 
 
