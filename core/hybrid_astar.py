@@ -14,8 +14,10 @@ inside the search.
 from __future__ import annotations
 
 import math
+import threading
 import time
 import warnings
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
 
@@ -154,6 +156,34 @@ _N_PARAMS = 28
 
 # Kernel status codes
 _S_ANALYTIC, _S_REGION, _S_EXHAUSTED, _S_TIMEOUT, _S_ITERATIONS, _S_APPROX = 0, 1, 2, 3, 4, 5
+
+
+# The parameter arrays of the searches running now, by thread, and deadlines imposed on threads
+# from outside (``cut_searches``): a shutting-down service stops its workers' kernels with them.
+_searches_lock = threading.Lock()
+_searches: dict[int, np.ndarray] = {}
+_cutoffs: dict[int, float] = {}
+
+
+def cut_searches(thread_ids: Iterable[int], at: float) -> int:
+    """Make every Hybrid A* search on the threads ``thread_ids`` (running now or started later)
+    end by ``at`` (a ``time.perf_counter()`` value) with a timeout. Returns how many running
+    searches were cut. ``release_cut`` lifts it for a thread."""
+    cut = 0
+    with _searches_lock:
+        for ident in thread_ids:
+            _cutoffs[ident] = min(at, _cutoffs.get(ident, math.inf))
+            P = _searches.get(ident)
+            if P is not None and P[_P_DEADLINE] > at:
+                P[_P_DEADLINE] = at
+                cut += 1
+    return cut
+
+
+def release_cut(thread_id: int) -> None:
+    """Forget the cut of ``thread_id`` (call when that thread ends: thread ids are reused)."""
+    with _searches_lock:
+        _cutoffs.pop(thread_id, None)
 
 
 @njit(cache=True, nogil=True)
@@ -359,7 +389,6 @@ def search_kernel(start, goal, P, field, polygon, prefix, dist, res, circles, re
     prim_len = P[_P_PRIM_LEN]
     n_prims = 6 if P[_P_REVERSE_OK] != 0.0 else 3
     max_iter = int(P[_P_MAX_ITER])
-    deadline = P[_P_DEADLINE]
     gx, gy, gt = goal[0], goal[1], goal[2]
     region = P[_P_GOAL_POS_TOL] > 0.0
     rs_types = np.zeros(MAX_SEGMENTS, dtype=np.int64)
@@ -408,7 +437,7 @@ def search_kernel(start, goal, P, field, polygon, prefix, dist, res, circles, re
         if expansions > max_iter:
             status = _S_ITERATIONS
             break
-        if (expansions & 63) == 0 and _now() > deadline:
+        if (expansions & 63) == 0 and _now() > P[_P_DEADLINE]:  # re-read: cut_searches may lower it
             status = _S_TIMEOUT
             break
         x, y, th = node_pose[cur, 0], node_pose[cur, 1], node_pose[cur, 2]
@@ -701,6 +730,7 @@ class HybridAStar:
         lat = self.lattice
         limit = t0 + params.max_planning_time
         deadline = limit if deadline is None else min(deadline, limit)
+        ident = threading.get_ident()
         P = np.zeros(_N_PARAMS)
         P[_P_RADIUS] = self.checker.vehicle.min_turning_radius
         P[_P_PRIM_LEN] = lat.prim_len
@@ -737,10 +767,18 @@ class HybridAStar:
                                 "goal unreachable: no free corridor wide enough for the vehicle connects "
                                 "start and goal")
         ck = self.checker
-        status, goal_node, expansions, node_pose, node_parent, node_prim, _n, rs_types, rs_lengths = search_kernel(
-            ls, lg, P, heuristic.values, ck.polygon, ck.prefix, ck.distance, grid.resolution, ck.circles,
-            ck.reach, self._coarse_polygon, self._coarse_circles, self._coarse_reach, 2.0 * self._coarse_pad,
-            state_node)
+        with _searches_lock:
+            _searches[ident] = P
+            P[_P_DEADLINE] = min(P[_P_DEADLINE], _cutoffs.get(ident, math.inf))
+        try:
+            status, goal_node, expansions, node_pose, node_parent, node_prim, _n, rs_types, rs_lengths = (
+                search_kernel(
+                    ls, lg, P, heuristic.values, ck.polygon, ck.prefix, ck.distance, grid.resolution, ck.circles,
+                    ck.reach, self._coarse_polygon, self._coarse_circles, self._coarse_reach,
+                    2.0 * self._coarse_pad, state_node))
+        finally:
+            with _searches_lock:
+                _searches.pop(ident, None)
         elapsed = time.perf_counter() - t0
         if goal_node < 0:
             message = {

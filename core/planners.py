@@ -129,6 +129,8 @@ def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, ind
     t0 = time.perf_counter()
     result = ctx.leg_cache.get(key) if ctx.leg_cache is not None else None
     cached = result is not None
+    if result is None and _past(ctx.deadline):  # no heuristic field for a request already late
+        result = SearchResult(PlanStatus.TIMEOUT, None, 0, 0.0, "the request's deadline passed before this leg")
     if result is None:
         # With request obstacles the planner computes the field on its own (obstacle-aware)
         # lattice: a leg the obstacles cut off is then proven unreachable at once instead of
@@ -203,7 +205,11 @@ def plan_route(plant: Plant, request: RouteRequest, *, leg_cache: LegCache | Non
     prof = plant.profile(request.vehicle)
     obstacles = request.obstacles
     digest = obstacles.digest
+    if _past(request.deadline):
+        return _deadline_passed(algorithm, prof.name, "before planning", t_start)
     checker, planner = prof.with_obstacles(digest, obstacles.circles, obstacles.polygons)
+    if digest and _past(request.deadline):
+        return _deadline_passed(algorithm, prof.name, "while the obstacle set was built", t_start)
     ctx = _Context(plant, prof, checker, planner, digest, request.deadline, leg_cache)
     s = resolve_endpoint(plant, request.start, "start")
     g = resolve_endpoint(plant, request.goal, "goal")
@@ -250,6 +256,17 @@ def plan_route(plant: Plant, request: RouteRequest, *, leg_cache: LegCache | Non
         return result
     result.path = path
     return result
+
+
+def _past(deadline: float | None) -> bool:
+    return deadline is not None and time.perf_counter() >= deadline
+
+
+def _deadline_passed(algorithm: Algorithm, vehicle: str, when: str, t_start: float) -> RouteResult:
+    """A TIMEOUT result without planning: the request's deadline passed ``when``."""
+    error = PlanTimeoutError("timeout", "expired", f"the request's deadline passed {when}")
+    phases = {"total": (time.perf_counter() - t_start) * 1000.0}
+    return RouteResult(PlanStatus.TIMEOUT, None, error, algorithm, vehicle, phases)
 
 
 def _validate(

@@ -1,10 +1,16 @@
 """Plan admission for one plant: a plan query is decoded and checked (the adapter builds its
 RouteRequest), answered from the cache, joined to an identical request in flight
-(single-flight), or submitted to the worker pool; the job plans, or expires when its deadline
-passed in the queue. Every path ends in ``answer`` with one PlanOutcome.
+(single-flight), or submitted to the worker pool under its client's fair share. Every path ends
+in ``answer`` with one PlanOutcome, at most once per query (``PlanQuery.claim``).
 
-Threads: ``on_plan`` runs on a Zenoh thread (short: no planning); ``_run`` and ``_expire`` on a
-worker thread.
+Deadlines: the pool's timer answers a job ``timeout`` at its deadline, waiting or running; a
+single-flight follower has its own timer entry. When a leader ends without a plan for a reason
+of its own (its deadline, its queue place given to another client, a refused submit), followers
+with time left are admitted again (one becomes the new leader); a plan or a planning error is
+shared. Draining answers waiting jobs ``overloaded`` at once and running ones at the drain end.
+
+Threads: ``on_plan`` runs on a Zenoh thread (short: no planning); ``_run`` on a worker thread;
+``_stop`` and ``_follower_deadline`` on the timer thread (or the closing thread).
 """
 
 from __future__ import annotations
@@ -21,7 +27,7 @@ from .cache import CachedPlan, PlanKey
 from .codec import ServiceError, decode_plan_request, detect_format, request_from_parameters
 from .plan_query import PlanQuery
 from .replies import PlanOutcome, encode_outcome, request_record
-from .workers import Job
+from .workers import Job, StopReason
 
 if TYPE_CHECKING:
     from .lifecycle import PlanService
@@ -91,30 +97,68 @@ class PlanAdmission:
         pq.decode_ms = _ms(time.perf_counter() - pq.arrived)
         if service.state != "serving":
             raise ServiceError("overloaded", None, f"instance {service.instance_id} is {service.state}")
+        self._admit(pq)
+
+    def _admit(self, pq: PlanQuery) -> None:
+        """Answer from the cache, follow an identical request in flight, or submit a job."""
+        settings = self.settings
+        service = self.service
+        request, route = pq.request, pq.route
+        assert request is not None and route is not None
         key = None
         if request.use_cache and settings.cache_max_entries > 0:
-            key = plan_key(backend, pq.route)
+            key = plan_key(self.endpoint.backend, route)
             entry = service.cache.get(key)
             if entry is not None:
                 self.answer(pq, PlanOutcome.planned(entry, "hit"))
                 return
             if service.flights.join(key, pq):
+                service.timer.schedule(pq.deadline, lambda: self._follower_deadline(pq))
                 return
         job = Job(
             run=lambda waited: self._run(pq, key, waited),
-            expire=lambda waited: self._expire(pq, key, waited),
+            stop=lambda reason, waited, running: self._stop(pq, key, reason, waited, running),
             deadline=pq.deadline,
-            enqueued_at=time.perf_counter(),
+            client=pq.client,
         )
-        if not service.pool.submit(job):
-            error = ServiceError(
-                "overloaded",
-                None,
-                f"{service.pool.depth} plan requests already wait (queue_size={settings.queue_size}); "
-                "retry later or ask another instance",
-            ).info()
-            self.fail(pq, error)
-            self._answer_followers(key, None, error)
+        refused = service.pool.submit(job)
+        if refused is not None:
+            self.fail(pq, ErrorInfo(code="overloaded", message=f"{refused}; retry later or ask another instance"))
+            self._readmit_followers(key)
+
+    def _readmit(self, pq: PlanQuery) -> None:
+        """Admit a follower again whose leader ended without a plan for the leader's own reason."""
+        if pq.answered:
+            return
+        if time.perf_counter() >= pq.deadline:
+            self.fail(pq, self._timeout(time.perf_counter() - pq.arrived, "waiting for an identical request"))
+            return
+        try:
+            if self.service.state != "serving":
+                raise ServiceError("overloaded", None, f"instance {self.service.instance_id} is {self.service.state}")
+            self._admit(pq)
+        except ServiceError as exc:
+            self.fail(pq, exc.info())
+        except Exception as exc:  # noqa: BLE001
+            log.exception("internal error re-admitting a plan query")
+            self.fail(pq, ErrorInfo(code="internal", message=f"{type(exc).__name__}: {exc}"))
+
+    def _readmit_followers(self, key: PlanKey | None) -> None:
+        if key is None:
+            return
+        for follower in sorted(self.service.flights.finish(key), key=lambda f: f.deadline, reverse=True):
+            self._readmit(follower)
+
+    def _follower_deadline(self, pq: PlanQuery) -> None:
+        """On the timer thread: a follower's own deadline passed before its leader finished."""
+        if not pq.answered:
+            self.fail(pq, self._timeout(time.perf_counter() - pq.arrived, "waiting for an identical request"))
+
+    @staticmethod
+    def _timeout(seconds: float, doing: str) -> ErrorInfo:
+        return ErrorInfo(
+            code="timeout", field="timeout", message=f"the request's deadline passed after {seconds:.3f} s {doing}"
+        )
 
     # -- on a worker -------------------------------------------------------------------------
     def _run(self, pq: PlanQuery, key: PlanKey | None, waited: float) -> None:
@@ -151,20 +195,38 @@ class PlanAdmission:
         self.answer(pq, PlanOutcome.planned(entry, "miss" if key is not None else "off", _ms(waited), plan_ms))
         self._answer_followers(key, entry, None)
 
-    def _expire(self, pq: PlanQuery, key: PlanKey | None, waited: float) -> None:
-        if self.service.state == "serving":
+    def _stop(self, pq: PlanQuery, key: PlanKey | None, reason: StopReason, waited: float, running: bool) -> None:
+        """A job ends without its own result (workers.StopReason). A running job's worker goes on
+        (its result may still fill the cache and serve the followers); a waiting one is gone."""
+        service = self.service
+        if reason == "deadline":
+            doing = "planning" if running else "waiting for a worker"
+            self.fail(pq, self._timeout(time.perf_counter() - pq.arrived, doing), queue_ms=_ms(waited))
+            if not running:
+                self._readmit_followers(key)
+            return
+        if reason == "evicted":
             error = ErrorInfo(
-                code="timeout",
-                field="timeout",
-                message=f"the request's deadline passed after {waited:.3f} s waiting for a worker",
+                code="overloaded",
+                message=f"client {pq.client!r} holds more than its share of the queue and another client "
+                f"needed the place (queue_size={self.settings.queue_size}); retry later or ask another instance",
             )
+            self.fail(pq, error, queue_ms=_ms(waited))
+            self._readmit_followers(key)
+            return
+        if reason == "draining":
+            message = f"instance {service.instance_id} is shutting down; retry another instance"
         else:
-            error = ErrorInfo(code="overloaded", message=f"instance {self.service.instance_id} shut down")
+            message = f"instance {service.instance_id} shut down before the plan finished; retry another instance"
+        error = ErrorInfo(code="overloaded", message=message)
         self.fail(pq, error, queue_ms=_ms(waited))
         self._answer_followers(key, None, error)
 
     def _answer_followers(self, key: PlanKey | None, entry: CachedPlan | None, error: ErrorInfo | None) -> None:
         if key is None:
+            return
+        if error is not None and error.code == "timeout":
+            self._readmit_followers(key)  # the leader's deadline is not theirs
             return
         for follower in self.service.flights.finish(key):
             if entry is not None:
@@ -184,6 +246,8 @@ class PlanAdmission:
         the telemetry thread); False if the query was answered already."""
         service = self.service
         endpoint = self.endpoint
+        if pq.answered:
+            return False
         data = encode_outcome(pq, outcome, service.instance_id)
         if not pq.claim():
             return False

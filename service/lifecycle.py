@@ -25,6 +25,7 @@ from .cache import PlanCache, SingleFlight, warm_up
 from .codec import ServiceError
 from .plant_backend import PlantBackend, load_backends
 from .queryables import PlantEndpoint, new_leg_cache
+from .scheduler import DeadlineTimer
 from .settings import ServiceSettings, zenoh_config
 from .workers import WorkerPool
 
@@ -47,7 +48,10 @@ class PlanService:
         self.started_monotonic = time.monotonic()
         self.cache = PlanCache(settings.cache_max_entries, settings.cache_max_bytes)
         self.flights = SingleFlight()
-        self.pool = WorkerPool(settings.worker_count(), settings.queue_size)
+        self.timer = DeadlineTimer("planner-timer")
+        self.pool = WorkerPool(
+            settings.worker_count(), settings.queue_size, queue_per_client=settings.queue_per_client, timer=self.timer
+        )
         self._backends = backends
         self.endpoints: dict[str, PlantEndpoint] = {}
         self.session: Any = None
@@ -167,17 +171,24 @@ class PlanService:
         return True
 
     def close(self) -> None:
-        """Drain: stop taking plan queries, finish in-flight work (``drain_timeout``), then
-        undeclare everything and close the session. Safe to call twice."""
+        """Drain: stop taking plan queries, answer waiting ones ``overloaded`` at once, give
+        running plans ``drain_timeout`` seconds (then answer them ``overloaded`` and cut their
+        kernels), then undeclare everything and close the session. Every accepted request is
+        answered before the session closes. Safe to call twice."""
         if self._closed.is_set():
             return
         self._closed.set()
         self.state = "draining"
         for endpoint in self.endpoints.values():
             endpoint.undeclare_plan()
-        expired = self.pool.close(self.settings.drain_timeout)
-        if expired:
-            log.warning("%d queued plan requests were not run before shutdown", expired)
+        waiting, running = self.pool.close(self.settings.drain_timeout)
+        if waiting or running:
+            log.warning(
+                "drain: %d waiting plan requests answered 'overloaded' at once, %d still running at the end",
+                waiting,
+                running,
+            )
+        self.timer.close()
         self.state = "stopped"
         if self._preparer is not None:
             self._preparer.join(5.0)  # stops after the field being computed

@@ -1,5 +1,6 @@
 """One plan query on its way through the service: the Zenoh query, its format and arrival times,
-the decoded wire request and its core RouteRequest. It is answered at most once (``claim``)."""
+the decoded wire request and its core RouteRequest, and the client it is counted against for
+fair admission (``client_key``). It is answered at most once (``claim``)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,9 @@ from corridor.core.request import RouteRequest
 from corridor.schemas.wire import PlanRequest
 
 from .codec import Format
+
+#: The bucket of requests that name no client (see ``client_key``).
+ANONYMOUS = "anonymous"
 
 
 @dataclass(eq=False)
@@ -44,6 +48,16 @@ class PlanQuery:
         route = self.route
         return route.deadline if route is not None and route.deadline is not None else self.arrived
 
+    @property
+    def answered(self) -> bool:
+        """True once some caller claimed the reply."""
+        return self._done
+
+    @property
+    def client(self) -> str:
+        """The key this request is admitted under (see ``client_key``)."""
+        return client_key(self.query, self.request)
+
     def claim(self) -> bool:
         """True exactly once: the caller answers the query; later callers must not."""
         with self._lock:
@@ -51,3 +65,23 @@ class PlanQuery:
                 return False
             self._done = True
             return True
+
+
+def client_key(query: Any, request: PlanRequest | None) -> str:
+    """Who a plan request counts against for fair admission: the querier's ``source_info``
+    when it set one (a plain zenoh 1.x ``session.get`` leaves it None), else the ``request_id``
+    prefix before the first ':' or '/' (``"agv7:1234"`` -> ``"id:agv7"``), else the vehicle
+    profile (``"vehicle:forklift"``), else one shared ``"anonymous"`` bucket. Not authenticated:
+    a client choosing ids freely can spread over buckets (docs/service.md)."""
+    source = getattr(query, "source_info", None)
+    source_id = getattr(source, "source_id", None) if source is not None else None
+    if source_id is not None:
+        return f"source:{getattr(source_id, 'zid', source_id)}"
+    if request is not None:
+        rid = request.request_id or ""
+        cut = min((i for i in (rid.find(":"), rid.find("/")) if i > 0), default=-1)
+        if cut > 0:
+            return "id:" + rid[:cut]
+        if request.vehicle:
+            return "vehicle:" + request.vehicle
+    return ANONYMOUS

@@ -39,6 +39,12 @@ class ServiceSettings(BaseModel):
     instance_id: str | None = Field(None, description="liveliness-token id; default host-pid-random")
     workers: int = Field(0, ge=0, le=256, description="planning threads; 0 = number of usable cores")
     queue_size: int = Field(64, ge=1, le=100_000, description="waiting plan requests before 'overloaded'")
+    queue_per_client: int = Field(
+        0,
+        ge=0,
+        le=100_000,
+        description="waiting plan requests one client may hold; 0 = an equal share of queue_size per active client",
+    )
     default_timeout: float = Field(5.0, gt=0, description="deadline (s) when a request gives none")
     max_timeout: float = Field(30.0, gt=0, description="largest timeout a request may ask for (seconds)")
     max_payload_bytes: int = Field(1_048_576, ge=64, description="largest accepted request payload")

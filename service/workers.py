@@ -1,117 +1,194 @@
-"""The planning worker pool: a bounded queue feeding threads sized to the cores.
+"""The planning worker pool: a fair, bounded queue feeding threads sized to the cores, and a
+deadline timer.
 
-Numba kernels release the GIL, so threads plan in parallel. ``submit`` never blocks: a full
-queue returns False at once and the caller answers ``overloaded``. A job whose deadline has
-passed while it waited is not run; its ``expire`` callback answers ``timeout`` instead.
-Deadlines are ``time.perf_counter()`` values (the clock ``plan_route`` deadlines use).
+Numba kernels release the GIL, so threads plan in parallel. ``submit`` never blocks: a refused
+job returns the reason at once and the caller answers ``overloaded``. Waiting jobs are kept per
+client (``FairQueue``): a worker takes the next job of the client with the fewest running jobs,
+and one client holds at most its share of the queue. Every job's deadline is on the
+``DeadlineTimer``: when it passes, the job's ``stop("deadline", ...)`` answers ``timeout`` at
+once, whether the job is waiting (it is dropped) or running (the worker's late result is then a
+no-op for the reply). Deadlines are ``time.perf_counter()`` values (the clock ``plan_route``
+deadlines use).
+
+``close(drain_timeout)`` answers every job: waiting ones at once (``stop("draining")``), running
+ones at the drain end if still running (``stop("drained")``), after which their Hybrid A*
+kernels are cut to stop within milliseconds; then it joins the (non-daemon) worker threads.
 """
 
 from __future__ import annotations
 
 import logging
-import queue
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Literal
+
+from corridor.core.hybrid_astar import cut_searches, release_cut
+
+from .scheduler import DeadlineTimer, FairQueue, TimerEntry
 
 log = logging.getLogger("corridor.service")
 
+#: Why a job ends without its own reply: its deadline passed (waiting or running), another
+#: client needed its queue place, the pool began draining (waiting) or the drain ended (running).
+StopReason = Literal["deadline", "evicted", "draining", "drained"]
 
-@dataclass
+#: Seconds ``close`` waits for a worker whose kernel was cut to leave before abandoning it.
+JOIN_GRACE_S = 3.0
+
+
+@dataclass(eq=False)
 class Job:
-    """Work for one plan request. ``run(queue_wait_s)`` plans and replies; ``expire(queue_wait_s)``
-    replies ``timeout`` when the deadline passed before a worker took the job, or ``overloaded``
-    when the pool shut down first. Neither may raise (errors are replies)."""
+    """Work for one plan request of ``client``. ``run(queue_wait_s)`` plans and replies;
+    ``stop(reason, queue_wait_s, running)`` replies without a plan (see StopReason). Neither
+    may raise (errors are replies); both must tolerate the other having replied."""
 
     run: Callable[[float], None]
-    expire: Callable[[float], None]
+    stop: Callable[[StopReason, float, bool], None]
     deadline: float
+    client: str = "anonymous"
     enqueued_at: float = field(default_factory=time.perf_counter)
+    state: Literal["waiting", "running", "done"] = "waiting"
+    timer: TimerEntry | None = None
 
 
 class WorkerPool:
-    """``workers`` planning threads behind a queue of at most ``queue_size`` waiting jobs."""
+    """``workers`` planning threads behind a fair queue of at most ``queue_size`` waiting jobs
+    (``queue_per_client`` each if > 0, else an equal share per active client)."""
 
-    def __init__(self, workers: int, queue_size: int, name: str = "planner") -> None:
+    def __init__(
+        self,
+        workers: int,
+        queue_size: int,
+        name: str = "planner",
+        *,
+        queue_per_client: int = 0,
+        timer: DeadlineTimer | None = None,
+    ) -> None:
         self.workers = workers
         self.queue_size = queue_size
-        self._queue: queue.Queue[Job | None] = queue.Queue(maxsize=queue_size)
+        self._queue: FairQueue[Job] = FairQueue(queue_size, queue_per_client)
+        self._running: dict[int, Job] = {}  # thread ident -> job
+        self._cond = threading.Condition()
         self._accepting = True
-        self._busy = 0
-        self._lock = threading.Lock()
-        self._threads = [
-            threading.Thread(target=self._loop, name=f"{name}-{i}", daemon=True) for i in range(workers)
-        ]
+        self._stopping = False
+        self._own_timer = timer is None
+        self.timer = timer if timer is not None else DeadlineTimer(f"{name}-timer")
+        self._threads = [threading.Thread(target=self._loop, name=f"{name}-{i}") for i in range(workers)]
         for thread in self._threads:
             thread.start()
 
     @property
     def depth(self) -> int:
         """Jobs waiting for a worker."""
-        return self._queue.qsize()
+        return len(self._queue)
 
     @property
     def busy(self) -> int:
         """Jobs being run right now."""
-        return self._busy
+        return len(self._running)
 
     @property
     def accepting(self) -> bool:
         """False once ``close`` started."""
         return self._accepting
 
-    def submit(self, job: Job) -> bool:
-        """Queue ``job``; False (at once) when the queue is full or the pool is closing."""
-        if not self._accepting:
-            return False
+    def submit(self, job: Job) -> str | None:
+        """Queue ``job``; None when queued, else why not (at once: the queue or the client's
+        share is full, or the pool is closing). A job evicted to make room is stopped."""
+        with self._cond:
+            if not self._accepting:
+                return "the instance is shutting down"
+            admitted, evicted, why = self._queue.admit(job.client, job)
+            if not admitted:
+                return why
+            job.enqueued_at = time.perf_counter()
+            job.timer = self.timer.schedule(job.deadline, lambda: self._on_deadline(job))
+            if evicted is not None:
+                evicted.state = "done"
+                if evicted.timer is not None:
+                    evicted.timer.cancel()
+            self._cond.notify()
+        if evicted is not None:
+            self._stop(evicted, "evicted", running=False)
+        return None
+
+    def _stop(self, job: Job, reason: StopReason, *, running: bool) -> None:
         try:
-            self._queue.put_nowait(job)
-        except queue.Full:
-            return False
-        return True
+            job.stop(reason, time.perf_counter() - job.enqueued_at, running)
+        except Exception:  # noqa: BLE001 - the job owns its reply
+            log.exception("stopping a planning job failed")
+
+    def _on_deadline(self, job: Job) -> None:
+        """On the timer thread: a waiting job leaves the queue; both kinds answer ``timeout``."""
+        with self._cond:
+            if job.state == "done":
+                return
+            running = job.state == "running"
+            if not running:
+                self._queue.remove(job.client, job)
+                job.state = "done"
+        self._stop(job, "deadline", running=running)
 
     def _loop(self) -> None:
-        while True:
-            job = self._queue.get()
-            if job is None:
-                return
-            waited = time.perf_counter() - job.enqueued_at
-            with self._lock:
-                self._busy += 1
-            try:
-                if time.perf_counter() >= job.deadline:
-                    job.expire(waited)
-                else:
-                    job.run(waited)
-            except Exception:  # noqa: BLE001 - a worker never dies; the job owns its reply
-                log.exception("planning job failed outside its own error handling")
-            finally:
-                with self._lock:
-                    self._busy -= 1
-
-    def close(self, drain_timeout: float = 10.0) -> int:
-        """Stop accepting, let workers finish queued and running jobs for up to
-        ``drain_timeout`` seconds, expire what is left, stop the threads. Returns the number of
-        jobs expired without running."""
-        self._accepting = False
-        end = time.perf_counter() + drain_timeout
-        while (self._queue.qsize() or self._busy) and time.perf_counter() < end:
-            time.sleep(0.005)
-        expired = 0
-        while True:
-            try:
-                job = self._queue.get_nowait()
-            except queue.Empty:
-                break
-            if job is not None:
-                expired += 1
+        ident = threading.get_ident()
+        try:
+            while True:
+                with self._cond:
+                    while not len(self._queue) and not self._stopping:
+                        self._cond.wait()
+                    if self._stopping:
+                        return
+                    taken = self._queue.pop()
+                    assert taken is not None
+                    _client, job = taken
+                    job.state = "running"
+                    self._running[ident] = job
                 try:
-                    job.expire(time.perf_counter() - job.enqueued_at)
-                except Exception:  # noqa: BLE001
-                    log.exception("expiring a job failed")
-        for _ in self._threads:
-            self._queue.put(None)
+                    job.run(time.perf_counter() - job.enqueued_at)
+                except Exception:  # noqa: BLE001 - a worker never dies; the job owns its reply
+                    log.exception("planning job failed outside its own error handling")
+                finally:
+                    with self._cond:
+                        job.state = "done"
+                        if job.timer is not None:
+                            job.timer.cancel()
+                        self._running.pop(ident, None)
+                        self._queue.finished(job.client)
+                        self._cond.notify_all()
+        finally:
+            release_cut(ident)
+
+    def close(self, drain_timeout: float = 10.0) -> tuple[int, int]:
+        """Stop accepting; answer waiting jobs at once (``draining``); give running jobs up to
+        ``drain_timeout`` seconds, then answer those left (``drained``) and cut their kernels;
+        join the workers (abandoning, with a warning, one that does not leave within
+        ``JOIN_GRACE_S``: it can no longer reply). Returns (waiting, running) jobs stopped."""
+        with self._cond:
+            self._accepting = False
+            waiting = self._queue.clear()
+            for job in waiting:
+                job.state = "done"
+                if job.timer is not None:
+                    job.timer.cancel()
+        for job in waiting:
+            self._stop(job, "draining", running=False)
+        end = time.perf_counter() + drain_timeout
+        with self._cond:
+            while self._running and time.perf_counter() < end:
+                self._cond.wait(max(0.0, end - time.perf_counter()))
+            left = dict(self._running)
+            self._stopping = True
+            self._cond.notify_all()
+        for job in left.values():
+            self._stop(job, "drained", running=True)
+        if left:
+            cut_searches(left, time.perf_counter())
         for thread in self._threads:
-            thread.join(max(0.0, end - time.perf_counter()) + 1.0)
-        return expired
+            thread.join(JOIN_GRACE_S)
+            if thread.is_alive():
+                log.warning("worker %s still busy after the drain; abandoned (it cannot reply)", thread.name)
+        if self._own_timer:
+            self.timer.close()
+        return len(waiting), len(left)
