@@ -34,17 +34,22 @@ class LoadResult:
 
     clients: int
     lateness_ms: list[float] = field(default_factory=list)
+    server_lateness_ms: list[float] = field(default_factory=list)
     codes: dict[str, int] = field(default_factory=dict)
     no_reply: int = 0
 
     def line(self) -> str:
-        late = self.lateness_ms or [0.0]
         codes = ", ".join(f"{k} {v}" for k, v in sorted(self.codes.items()))
         return (
-            f"{self.clients:4d} clients: timeout lateness p50 {_percentile(late, 0.5):7.1f} ms, "
-            f"p99 {_percentile(late, 0.99):7.1f} ms, max {max(late):7.1f} ms over {len(self.lateness_ms)} "
-            f"timeouts; {codes}; no reply {self.no_reply}"
+            f"{self.clients:4d} clients, {len(self.lateness_ms)} timeouts: lateness seen by the client "
+            f"{_spread(self.lateness_ms)}; by the service {_spread(self.server_lateness_ms)}; "
+            f"{codes}; no reply {self.no_reply}"
         )
+
+
+def _spread(values: list[float]) -> str:
+    values = values or [0.0]
+    return f"p50 {_percentile(values, 0.5):.1f} / p99 {_percentile(values, 0.99):.1f} / max {max(values):.1f} ms"
 
 
 def _request(rng: random.Random, client: int, n: int) -> tuple[bytes, float]:
@@ -90,6 +95,7 @@ def run_load(endpoint: str, clients: int, seconds: float, seed: int = 1) -> Load
                 result.codes[code] = result.codes.get(code, 0) + 1
                 if code == "timeout":
                     result.lateness_ms.append((elapsed - timeout) * 1000.0)
+                    result.server_lateness_ms.append(reply.timing.total_ms - timeout * 1000.0)
 
     threads = [threading.Thread(target=client, args=(i,)) for i in range(clients)]
     for thread in threads:

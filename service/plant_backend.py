@@ -170,7 +170,8 @@ class PlantBackend:
         if len(ids) >= 2:
             algorithm = Algorithm.ROADMAP if self.plant.has_zones else Algorithm.HYBRID_ASTAR
             try:
-                plan_route(self.plant, RouteRequest(ids[0], ids[1], algorithm))
+                # the reply too: its path metrics kernels would otherwise load inside a request
+                reply_from_route(plan_route(self.plant, RouteRequest(ids[0], ids[1], algorithm)), self.plant)
             except Exception:  # noqa: BLE001 - a warm-up failure must not stop the service
                 log.warning("kernel warm-up plan %s -> %s failed", ids[0], ids[1], exc_info=True)
         return time.perf_counter() - began

@@ -131,9 +131,13 @@ class FairQueue(Generic[T]):
         share = self.share(client)
         mine = self.waiting(client)
         if mine >= share:
-            return False, None, (
-                f"client {client!r} already has {mine} plan requests waiting, its share of the queue "
-                f"(queue_size={self.size}, {self._share_rule()})"
+            return (
+                False,
+                None,
+                (
+                    f"client {client!r} already has {mine} plan requests waiting, its share of the queue "
+                    f"(queue_size={self.size}, {self._share_rule()})"
+                ),
             )
         evicted: T | None = None
         if self._count >= self.size:

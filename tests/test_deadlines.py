@@ -1,6 +1,6 @@
 """Honest deadlines and a drain that answers everything, over real Zenoh sessions on loopback
 with the real default plant: every ``timeout`` reply comes at its deadline (the test allows
-+150 ms for a loaded 2-core machine; ``python -m corridor.service.bench_deadlines`` measures the
++150 ms for a loaded 2-core machine; ``corridor bench deadlines`` measures the
 real distribution), single-flight followers keep their own deadlines, and a drain with plans
 still running answers every accepted request."""
 
@@ -73,7 +73,7 @@ def test_single_flight_followers_keep_their_own_deadlines():
         with running_service(workers=2) as (_svc, endpoint), client_for(endpoint) as c:
             replies: dict[float, tuple[PlanReply, float]] = {}
 
-            def ask(timeout: float) -> None:
+            def ask(timeout: float, replies: dict = replies) -> None:
                 replies[timeout] = _timed_plan(
                     c, start=SLOW_START, goal=SLOW_GOAL, algorithm="hybrid_astar", timeout=timeout
                 )

@@ -26,7 +26,11 @@ def test_a_flooding_client_cannot_starve_another():
             n = 0
             while not stop.is_set():
                 reply = flooder.plan(
-                    SLOW_START, SLOW_GOAL, algorithm="hybrid_astar", timeout=2.0, use_cache=False,
+                    SLOW_START,
+                    SLOW_GOAL,
+                    algorithm="hybrid_astar",
+                    timeout=2.0,
+                    use_cache=False,
                     request_id=f"flood:{index}-{n}",
                 )
                 n += 1
@@ -43,8 +47,9 @@ def test_a_flooding_client_cannot_starve_another():
         calm_replies: list[tuple[PlanReply, float]] = []
         for n, (start, goal) in enumerate([(13, 19), (11, 24), (16, 22), (12, 23)]):
             t0 = time.perf_counter()
-            reply = calm.plan(start, goal, algorithm="hybrid_astar", use_cache=False, timeout=10.0,
-                              request_id=f"calm:{n}")
+            reply = calm.plan(
+                start, goal, algorithm="hybrid_astar", use_cache=False, timeout=10.0, request_id=f"calm:{n}"
+            )
             calm_replies.append((reply, time.perf_counter() - t0))
         stop.set()
         for t in threads:

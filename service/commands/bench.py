@@ -1,4 +1,5 @@
-"""``corridor bench core|service``: benchmark commands that write ``docs/benchmarks.md``."""
+"""``corridor bench core|service|deadlines``: benchmark commands (``core`` and ``service`` write
+``docs/benchmarks.md``; ``deadlines`` prints how late ``timeout`` replies come under load)."""
 
 from __future__ import annotations
 
@@ -17,6 +18,12 @@ def _run_service(args: argparse.Namespace) -> int:
     return run_service_bench(args)
 
 
+def _run_deadlines(args: argparse.Namespace) -> int:
+    from corridor.service.bench_deadlines import run_deadline_bench
+
+    return run_deadline_bench(args)
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``bench`` with its ``core`` and ``service`` subcommands."""
     bench = sub.add_parser("bench", help="run a benchmark and record it in docs/benchmarks.md")
@@ -33,3 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     service.add_argument("--round-trips", type=int, default=None, help="round trips per latency row (default 3000)")
     service.add_argument("--seconds", type=float, default=None, help="seconds per throughput row (default 4)")
     service.set_defaults(func=_run_service)
+    deadlines = kinds.add_parser("deadlines", help="lateness of 'timeout' replies with N concurrent clients")
+    deadlines.add_argument("--clients", default="1,8,32,128", help="comma-separated client counts")
+    deadlines.add_argument("--seconds", type=float, default=20.0, help="seconds per client count")
+    deadlines.set_defaults(func=_run_deadlines)
