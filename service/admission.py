@@ -95,7 +95,7 @@ class PlanAdmission:
         pq.request = request
         pq.route = route_request(request, backend, settings, pq.arrived)
         pq.decode_ms = _ms(time.perf_counter() - pq.arrived)
-        if service.state != "serving":
+        if not self.service.taking_plans:
             raise ServiceError("overloaded", None, f"instance {service.instance_id} is {service.state}")
         self._admit(pq)
 
@@ -134,7 +134,7 @@ class PlanAdmission:
             self.fail(pq, self._timeout(time.perf_counter() - pq.arrived, "waiting for an identical request"))
             return
         try:
-            if self.service.state != "serving":
+            if not self.service.taking_plans:
                 raise ServiceError("overloaded", None, f"instance {self.service.instance_id} is {self.service.state}")
             self._admit(pq)
         except ServiceError as exc:

@@ -31,6 +31,9 @@ from .workers import WorkerPool
 
 log = logging.getLogger("corridor.service")
 
+#: Seconds a draining instance still plans queries routed to it before routers saw its hand-over.
+HANDOVER_S = 0.2
+
 
 def default_instance_id() -> str:
     """``<host>-<pid>-<random>`` with characters safe in a key expression."""
@@ -186,8 +189,14 @@ class PlanService:
         )
         return True
 
+    @property
+    def taking_plans(self) -> bool:
+        """Plan queries are admitted: serving, or in the hand-over moment of a drain before the
+        pool closes (queries a router sent here before it saw the hand-over)."""
+        return self.state != "starting" and self.pool.accepting
+
     def close(self) -> None:
-        """Drain: stop taking plan queries, answer waiting ones ``overloaded`` at once, give
+        """Drain: hand plan queries over to other instances (``hand_over_plan``), stop taking plan queries, answer waiting ones ``overloaded`` at once, give
         running plans ``drain_timeout`` seconds (then answer them ``overloaded`` and cut their
         kernels), then undeclare everything and close the session. Every accepted request is
         answered before the session closes. Safe to call twice."""
@@ -195,9 +204,14 @@ class PlanService:
             return
         self._closed.set()
         self.state = "draining"
-        for endpoint in self.endpoints.values():
-            endpoint.undeclare_plan()
-        waiting, running = self.pool.close(self.settings.drain_timeout)
+        handover = 0.0
+        if self.session is not None:
+            for endpoint in self.endpoints.values():
+                endpoint.hand_over_plan(self.session)
+            # plan queries a router sent here before it saw the hand-over are still planned
+            handover = min(HANDOVER_S, self.settings.drain_timeout)
+            time.sleep(handover)
+        waiting, running = self.pool.close(self.settings.drain_timeout - handover)
         if waiting or running:
             log.warning(
                 "drain: %d waiting plan requests answered 'overloaded' at once, %d still running at the end",

@@ -111,21 +111,33 @@ class PlantEndpoint:
             )
         self._token = session.liveliness().declare_token(self.keys["liveliness"])
 
-    def undeclare_plan(self) -> None:
-        """Stop receiving plan queries (shutdown: other instances take them)."""
-        queryable = self._declared.pop("plan", None)
-        if queryable is not None:
-            queryable.undeclare()
+    def hand_over_plan(self, session: Any) -> None:
+        """Shutdown: make routers send new plan queries to the other instances.
+
+        A zenoh 1.x router does not drop its cached query routes when one of two ``complete``
+        queryables on a key is undeclared (the merged queryable info is unchanged), so it kept
+        sending every plan query here; any queryable *declaration* on the key drops them, and
+        BEST_MATCHING prefers a complete queryable. So: an incomplete stand-in (same handler) is
+        declared, the complete one undeclared, and a second stand-in declared (routes dropped
+        again, now without this instance's complete queryable) before the first goes. Queries
+        routed here meanwhile still reach a handler; later ones reach this instance only when no
+        other serves the plant (answered ``overloaded``). See docs/service.md, *Drain and failover*."""
+        complete = self._declared.pop("plan", None)
+        if complete is None:
+            return
+        handler = _callback(self.admission.on_plan)
+        first = session.declare_queryable(self.keys["plan"], handler, complete=False)
+        complete.undeclare()
+        self._declared["plan"] = session.declare_queryable(self.keys["plan"], handler, complete=False)
+        first.undeclare()
 
     def close(self) -> None:
-        """Undeclare everything and stop the telemetry publisher."""
-        self.undeclare_plan()
+        """Undeclare the token, stop the telemetry publisher. The queryables stay declared until
+        the session closes: closing the session removes them from the routers' routes; undeclaring
+        them one by one would leave stale routes to this instance (see ``hand_over_plan``)."""
         if self._token is not None:
             self._token.undeclare()
             self._token = None
-        for queryable in self._declared.values():
-            queryable.undeclare()
-        self._declared.clear()
         if self.telemetry is not None:
             self.telemetry.close()
         if self._publisher is not None:
