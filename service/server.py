@@ -58,6 +58,8 @@ from .workers import Job, WorkerPool
 log = logging.getLogger("corridor.service")
 
 QUERYABLES = ("plan", "stations", "plant", "health", "telemetry")
+#: Seconds a draining instance still plans queries routed to it before routers saw its hand-over.
+HANDOVER_S = 0.2
 RECORDS_SUFFIX = "telemetry/requests"
 
 
@@ -138,21 +140,33 @@ class PlantEndpoint:
             self._declared[name] = session.declare_queryable(self.keys[name], _callback(handler), complete=True)
         self._token = session.liveliness().declare_token(self.keys["liveliness"])
 
-    def undeclare_plan(self) -> None:
-        """Stop receiving plan queries (shutdown: other instances take them)."""
-        queryable = self._declared.pop("plan", None)
-        if queryable is not None:
-            queryable.undeclare()
+    def hand_over_plan(self, session: Any) -> None:
+        """Shutdown: make routers send new plan queries to the other instances.
+
+        A zenoh 1.x router does not drop its cached query routes when one of two ``complete``
+        queryables on a key is undeclared (the merged queryable info is unchanged), so it kept
+        sending every plan query here; any queryable *declaration* on the key drops them, and
+        BEST_MATCHING prefers a complete queryable. So: an incomplete stand-in (same handler)
+        is declared, the complete one undeclared, and a second stand-in declared (routes dropped
+        again, now without this instance's complete queryable) before the first goes. Queries
+        routed here meanwhile still reach a handler; later ones reach this instance only when
+        no other serves the plant (answered ``overloaded``). See docs/service.md, *Drain*."""
+        complete = self._declared.pop("plan", None)
+        if complete is None:
+            return
+        handler = _callback(self._on_plan)
+        first = session.declare_queryable(self.keys["plan"], handler, complete=False)
+        complete.undeclare()
+        self._declared["plan"] = session.declare_queryable(self.keys["plan"], handler, complete=False)
+        first.undeclare()
 
     def close(self) -> None:
-        """Undeclare everything and stop the telemetry publisher."""
-        self.undeclare_plan()
+        """Undeclare the token, stop the telemetry publisher. The queryables stay declared until
+        the session closes: closing the session removes them from the routers' routes, undeclaring
+        them one by one would leave stale routes to this instance (see ``hand_over_plan``)."""
         if self._token is not None:
             self._token.undeclare()
             self._token = None
-        for queryable in self._declared.values():
-            queryable.undeclare()
-        self._declared.clear()
         if self.telemetry is not None:
             self.telemetry.close()
         if self._publisher is not None:
@@ -198,7 +212,7 @@ class PlantEndpoint:
         timeout = request.timeout if request.timeout is not None else settings.default_timeout
         ctx.deadline = ctx.arrived + timeout
         ctx.decode_ms = _ms(time.perf_counter() - ctx.arrived)
-        if self.service.state != "serving":
+        if self.service.state == "starting" or not self.service.pool.accepting:
             raise ServiceError("overloaded", None, f"instance {self.service.instance_id} is {self.service.state}")
         use_cache = request.use_cache and settings.cache_max_entries > 0
         key = None
@@ -685,17 +699,23 @@ class PlanService:
         return changed
 
     def close(self) -> None:
-        """Drain: stop taking plan queries, finish in-flight work (``drain_timeout``), then
-        undeclare everything and close the session. Safe to call twice."""
+        """Drain: hand plan queries over to other instances, answer every accepted request
+        (planned within ``drain_timeout``, else ``overloaded``), close the session, wait for
+        the planning threads. Safe to call twice."""
         if self._closed.is_set():
             return
         self._closed.set()
         self.state = "draining"
-        for endpoint in self.endpoints.values():
-            endpoint.undeclare_plan()
-        expired = self.pool.close(self.settings.drain_timeout)
+        handover = 0.0
+        if self.session is not None:
+            for endpoint in self.endpoints.values():
+                endpoint.hand_over_plan(self.session)
+            # plan queries a router sent here before it saw the hand-over are still planned
+            handover = min(HANDOVER_S, self.settings.drain_timeout)
+            time.sleep(handover)
+        expired = self.pool.close(self.settings.drain_timeout - handover)
         if expired:
-            log.warning("%d queued plan requests were not run before shutdown", expired)
+            log.warning("%d plan requests were answered 'overloaded' (drain_timeout reached)", expired)
         self.state = "stopped"
         if self._preparer is not None:
             self._preparer.join(5.0)  # stops after the field being computed
@@ -704,6 +724,9 @@ class PlanService:
         if self.session is not None:
             self.session.close()
             self.session = None
+        # no worker may be left inside a plan (or a zenoh call) when the interpreter exits
+        if not self.pool.join():
+            log.warning("a planning thread is still running after its deadline")
 
     def __enter__(self) -> PlanService:
         return self

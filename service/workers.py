@@ -39,6 +39,7 @@ class WorkerPool:
         self._queue: queue.Queue[Job | None] = queue.Queue(maxsize=queue_size)
         self._accepting = True
         self._busy = 0
+        self._running: dict[int, Job] = {}  # thread ident -> the job it runs
         self._lock = threading.Lock()
         self._threads = [
             threading.Thread(target=self._loop, name=f"{name}-{i}", daemon=True) for i in range(workers)
@@ -79,6 +80,7 @@ class WorkerPool:
             waited = time.perf_counter() - job.enqueued_at
             with self._lock:
                 self._busy += 1
+                self._running[threading.get_ident()] = job
             try:
                 if time.perf_counter() >= job.deadline:
                     job.expire(waited)
@@ -89,11 +91,13 @@ class WorkerPool:
             finally:
                 with self._lock:
                     self._busy -= 1
+                    del self._running[threading.get_ident()]
 
     def close(self, drain_timeout: float = 10.0) -> int:
         """Stop accepting, let workers finish queued and running jobs for up to
-        ``drain_timeout`` seconds, expire what is left, stop the threads. Returns the number of
-        jobs expired without running."""
+        ``drain_timeout`` seconds, then expire what is left: queued jobs and the jobs still
+        running (their own reply comes too late and is dropped), and tell the threads to stop
+        (``join`` waits for them). Returns the number of jobs expired."""
         self._accepting = False
         end = time.perf_counter() + drain_timeout
         while (self._queue.qsize() or self._busy) and time.perf_counter() < end:
@@ -110,8 +114,23 @@ class WorkerPool:
                     job.expire(time.perf_counter() - job.enqueued_at)
                 except Exception:  # noqa: BLE001
                     log.exception("expiring a job failed")
+        with self._lock:
+            running = list(self._running.values())
+        for job in running:
+            expired += 1
+            try:
+                job.expire(time.perf_counter() - job.enqueued_at)
+            except Exception:  # noqa: BLE001
+                log.exception("expiring a job failed")
         for _ in self._threads:
             self._queue.put(None)
-        for thread in self._threads:
-            thread.join(max(0.0, end - time.perf_counter()) + 1.0)
         return expired
+
+    def join(self, grace: float = 1.0) -> bool:
+        """After ``close``: wait for the threads to end; a job still running stops at its own
+        deadline, so this waits until the latest one plus ``grace``. True when all ended."""
+        with self._lock:
+            latest = max((job.deadline for job in self._running.values()), default=time.perf_counter())
+        for thread in self._threads:
+            thread.join(max(0.0, latest - time.perf_counter()) + grace)
+        return not any(thread.is_alive() for thread in self._threads)
