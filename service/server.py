@@ -150,7 +150,7 @@ class PlantEndpoint:
         is declared, the complete one undeclared, and a second stand-in declared (routes dropped
         again, now without this instance's complete queryable) before the first goes. Queries
         routed here meanwhile still reach a handler; later ones reach this instance only when
-        no other serves the plant (answered ``overloaded``). See docs/service.md, *Drain*."""
+        no other serves the plant (answered ``overloaded``). See docs/service.md, *Drain and failover*."""
         complete = self._declared.pop("plan", None)
         if complete is None:
             return
