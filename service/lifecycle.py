@@ -196,10 +196,11 @@ class PlanService:
         return self.state != "starting" and self.pool.accepting
 
     def close(self) -> None:
-        """Drain: hand plan queries over to other instances (``hand_over_plan``), stop taking plan queries, answer waiting ones ``overloaded`` at once, give
-        running plans ``drain_timeout`` seconds (then answer them ``overloaded`` and cut their
-        kernels), then undeclare everything and close the session. Every accepted request is
-        answered before the session closes. Safe to call twice."""
+        """Drain: hand plan queries over to other instances (``hand_over_plan``), answer waiting
+        ones ``overloaded`` at once, give running plans ``drain_timeout`` seconds (then answer them
+        ``overloaded`` and cut their kernels), then undeclare the token and close the session (the
+        queryables with it). Every accepted request is answered before the session closes. Safe
+        to call twice."""
         if self._closed.is_set():
             return
         self._closed.set()

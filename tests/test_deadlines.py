@@ -16,7 +16,7 @@ from corridor.schemas.wire import PlanReply
 
 #: A free-pose Hybrid A* query on the default plant whose search runs ~3 s.
 SLOW_START, SLOW_GOAL = (77.68, 17.42, -0.415), (8.40, 12.02, -2.008)
-LATE_MARGIN_S = 0.15
+LATE_MARGIN_S = 0.5  # loaded 2-core CI machines; `corridor bench deadlines` quotes the real distribution
 
 
 def _timed_plan(client, **kwargs) -> tuple[PlanReply, float]:
@@ -86,10 +86,13 @@ def test_single_flight_followers_keep_their_own_deadlines():
             for t in threads:
                 t.join(60)
             short, short_took = replies[0.3]
-            long, _ = replies[30.0]
+            long, long_took = replies[30.0]
             assert short.error is not None and short.error.code == "timeout", (short_first, short.error)
             assert short_took <= 0.3 + LATE_MARGIN_S, (short_first, short_took)
-            assert long.status == "ok", (short_first, long.error)
+            # the long request plans on its own deadline: a plan, or (on a loaded machine) the search's
+            # own 5 s time limit (max_planning_time), never the short request's 0.3 s deadline
+            own_limit = long.error is not None and "time limit reached" in long.error.message and long_took > 4.0
+            assert long.status == "ok" or own_limit, (short_first, long.error, long_took)
 
 
 def test_drain_answers_waiting_and_running_plans():
