@@ -11,9 +11,13 @@ instances are alive but none answered in time.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import os
-from collections.abc import Iterable, Sequence
+import queue
+import threading
+import time
+from collections.abc import Iterable, Iterator, Sequence
 from typing import Any, TypeVar
 
 import msgspec
@@ -209,9 +213,49 @@ class _Base:
 
     def close(self) -> None:
         """Close the session if this client opened it."""
+        watch = getattr(self, "_watch", None)
+        if watch is not None:
+            watch.close()
+            self._watch = None
         if self._own_session and self.session is not None:
             self.session.close()
         self.session = None  # type: ignore[assignment]
+
+
+_DONE = object()  # a query's replies are complete
+_LOST = object()  # an instance of the plant dropped
+
+
+class _InstanceWatch:
+    """A liveliness subscriber on a plant's instance tokens: when one goes, every inbox being
+    watched gets ``_LOST``."""
+
+    def __init__(self, session: zenoh.Session, key: str) -> None:
+        self._inboxes: set[queue.Queue[Any]] = set()
+        self._lock = threading.Lock()
+        self._subscriber = session.liveliness().declare_subscriber(key, self._on_token)
+
+    def _on_token(self, sample: Any) -> None:
+        if sample.kind == zenoh.SampleKind.DELETE:
+            with self._lock:
+                inboxes = list(self._inboxes)
+            for inbox in inboxes:
+                inbox.put(_LOST)
+
+    def close(self) -> None:
+        """Stop watching."""
+        self._subscriber.undeclare()
+
+    @contextlib.contextmanager
+    def watching(self, inbox: queue.Queue[Any]) -> Iterator[None]:
+        """Deliver ``_LOST`` to ``inbox`` while the block runs."""
+        with self._lock:
+            self._inboxes.add(inbox)
+        try:
+            yield
+        finally:
+            with self._lock:
+                self._inboxes.discard(inbox)
 
 
 class PlannerClient(_Base):
@@ -221,6 +265,8 @@ class PlannerClient(_Base):
     session (or pass ``session``); ``format`` is the request format ("msgpack" or "json");
     ``timeout`` is the default time to wait for a reply in seconds.
     """
+
+    _watch: _InstanceWatch | None = None
 
     def _get(self, name: str, kind: type[R], payload: bytes | None, wait: float) -> R:
         selector = self.key(name) if payload is not None else self._selector(name)
@@ -233,6 +279,44 @@ class PlannerClient(_Base):
         for reply in replies:
             return self._decode(reply, kind)
         return self._no_reply(kind, wait)
+
+    def _get_once_more(self, name: str, kind: type[R], payload: bytes, wait: float) -> R:
+        """A query sent again, once, within ``wait``, when an instance of the plant drops while
+        it is in flight (its liveliness token goes: a crashed or killed instance never answers
+        the queries routed to it) or when it ends without any reply."""
+        if self._watch is None:
+            self._watch = _InstanceWatch(self.session, liveliness_key(self.plant_id, "*"))
+        inbox: queue.Queue[Any] = queue.Queue()
+        end = time.monotonic() + wait
+        sent = pending = 0
+        send = True
+        with self._watch.watching(inbox):
+            while True:
+                if send and sent < 2:
+                    self.session.get(
+                        self.key(name),
+                        zenoh.handlers.Callback(inbox.put, lambda: inbox.put(_DONE)),
+                        payload=payload,
+                        encoding=self._encoding,
+                        timeout=max(0.01, end - time.monotonic()),
+                    )
+                    sent += 1
+                    pending += 1
+                send = False
+                try:
+                    item = inbox.get(timeout=max(0.0, end - time.monotonic()))
+                except queue.Empty:
+                    return self._no_reply(kind, wait)
+                if item is _LOST:
+                    send = True  # a late reply to the first query still counts
+                elif item is _DONE:
+                    pending -= 1
+                    if pending == 0:
+                        if sent >= 2 or end - time.monotonic() < 0.05:
+                            return self._no_reply(kind, wait)
+                        send = True
+                else:
+                    return self._decode(item, kind)
 
     def plan(
         self,
@@ -250,7 +334,7 @@ class PlannerClient(_Base):
         payload = self._plan_payload(
             start, goal, algorithm, vehicle, obstacles, timeout, use_cache, request_id
         )
-        return self._get("plan", PlanReply, payload, self._wait(timeout, REPLY_MARGIN_S))
+        return self._get_once_more("plan", PlanReply, payload, self._wait(timeout, REPLY_MARGIN_S))
 
     def stations(self) -> StationsReply:
         """The plant's stations and docking poses."""

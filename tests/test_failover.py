@@ -177,11 +177,11 @@ def test_kill_behind_a_router_fails_over(pair):
     replies, victim, other, gone = _failover(pair, lambda proc: proc.kill())
     assert _stop(victim)[0] == -signal.SIGKILL
     unanswered = [round(t - gone, 3) for t, r in replies if not r.instance]
-    # Lost, and no instance can help it: a query the router had already sent to the killed
-    # process (at most one per client thread, sent just before its link was seen closed). The
-    # client library does not retry, so such a query waits for its own timeout.
-    assert len(unanswered) <= 2, f"{len(unanswered)} of {len(replies)} plan queries got no reply: {unanswered}"
-    assert all(-1.0 < sent < 0.5 for sent in unanswered), unanswered
+    # The router had already sent a query or two to the killed process; the client sends such a
+    # query once more when the instance's liveliness token goes, and the other instance answers.
+    assert unanswered == [], f"{len(unanswered)} of {len(replies)} plan queries got no reply: {unanswered}"
+    slowest = max(t2 - t1 for (t1, _), (t2, _) in zip(replies, replies[2:], strict=False))
+    print(f"kill -9: the slowest reply came {slowest:.2f} s after the one two before it")
     after = [r for t, r in replies if t > gone]
     assert after and all(r.status == "ok" and r.instance == other.name for r in after)
     print(f"kill -9 failover: {len(replies)} plan queries, {len(unanswered)} without a reply")
