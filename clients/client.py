@@ -5,7 +5,10 @@
 Every call returns the service's reply type (PlanReply, StationsReply, PlantSummary,
 HealthReply, TelemetrySummary). Failures are replies too: ``status == "error"`` with
 ``error.code``; ``unknown_plant`` when no instance answers for the plant, ``timeout`` when
-instances are alive but none answered in time.
+instances are alive but none answered in time. ``PlannerClient.plan`` sends its query once
+more, within the same wait, when an instance of the plant drops (its liveliness token goes)
+while the query is in flight, or when the query ends without any reply: a killed instance never
+answers the queries a router had already sent it.
 """
 
 from __future__ import annotations
