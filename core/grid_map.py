@@ -18,6 +18,7 @@ from numba import njit
 
 from .errors import InputError, MapLoadError, OutOfMapError, require_finite
 from .image_io import Image, read_image, write_pgm
+from .obstacle_clip import HUGE_CELLS, ExactFrame, clip_polygon, disc_row_spans
 
 MODES = ("trinary", "scale", "raw")
 
@@ -191,19 +192,26 @@ class GridMap:
         """A copy with extra world-frame obstacles: discs ``(x, y, r)`` and polygons ``[[x, y], ...]``.
 
         A cell becomes occupied when its square touches the shape (conservative); those cells stop
-        being unknown. Shapes off the grid are ignored."""
-        discs = _discs_local(self, circles)
+        being unknown. Any finite shape is honoured: one covering the grid marks every cell, parts off
+        the grid are ignored; shapes larger than the grid by far are clipped to it exactly first."""
+        discs, spans = _discs_local(self, circles)
         vertices, offsets = _polygons_local(self, polygons)
-        if len(discs) == 0 and len(offsets) == 1:
+        if len(discs) == 0 and not spans and len(offsets) == 1:
             return self
         marks = np.zeros(self.occupied.shape, dtype=np.uint8)
         if len(discs):
             _raster_discs(discs, marks)
+        for row, c0, c1 in spans:
+            marks[row, c0 : c1 + 1] = 1
         if len(offsets) > 1:
             _raster_polygons(vertices, offsets, marks)
         occupied = self.occupied | marks
         unknown = None if self.unknown is None else self.unknown & (marks ^ np.uint8(1))
         return replace(self, occupied=occupied, unknown=unknown)
+
+    def exact_frame(self) -> ExactFrame:
+        """The world -> cell transform in exact rationals (for clipping huge shapes)."""
+        return ExactFrame.of(self.origin_x, self.origin_y, self.origin_yaw, self.resolution)
 
 
 _finite = require_finite
@@ -225,8 +233,17 @@ def _pose_array(poses: np.ndarray) -> np.ndarray:
 # -- obstacle rasterisation ----------------------------------------------------------------------------
 
 
-def _discs_local(grid: GridMap, circles: Iterable[Sequence[float]]) -> np.ndarray:
-    out = []
+def _is_moderate(values: np.ndarray) -> bool:
+    """True when float64 cell coordinates are finite and small enough for the float rasteriser."""
+    return bool(np.all(np.abs(values) <= HUGE_CELLS))  # False for inf and NaN
+
+
+def _discs_local(
+    grid: GridMap, circles: Iterable[Sequence[float]]
+) -> tuple[np.ndarray, list[tuple[int, int, int]]]:
+    """Discs in cell units for the float rasteriser, and exact (row, c0, c1) spans of huge discs."""
+    out, spans = [], []
+    frame = None
     for i, circle in enumerate(circles):
         field = f"circles[{i}]"
         if isinstance(circle, (str, bytes)) or len(circle) != 3:
@@ -234,30 +251,55 @@ def _discs_local(grid: GridMap, circles: Iterable[Sequence[float]]) -> np.ndarra
         x, y, r = (_finite(field, v) for v in circle)
         if r <= 0.0:
             raise InputError(field, circle, "radius must be > 0")
-        lx, ly, _ = grid.world_to_local(x, y)
-        out.append((lx / grid.resolution, ly / grid.resolution, r / grid.resolution))
-    return np.array(out, dtype=np.float64).reshape(-1, 3)
+        with np.errstate(over="ignore", invalid="ignore"):
+            lx, ly, _ = grid.world_to_local(x, y)
+            local = np.array([lx, ly, r], dtype=np.float64) / grid.resolution
+        if _is_moderate(local):
+            out.append(local)
+        else:
+            frame = frame or grid.exact_frame()
+            spans.extend(disc_row_spans(frame, x, y, r, _EPS, grid.rows, grid.cols))
+    return np.array(out, dtype=np.float64).reshape(-1, 3), spans
 
 
 def _polygons_local(
     grid: GridMap, polygons: Iterable[Sequence[Sequence[float]]]
 ) -> tuple[np.ndarray, np.ndarray]:
     chunks, offsets = [], [0]
+    frame = None
     for i, polygon in enumerate(polygons):
         field = f"polygons[{i}]"
         try:
             pts = np.array(polygon, dtype=np.float64)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise InputError(field, polygon, "must be a list of [x, y] points") from None
         if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 3:
             raise InputError(field, polygon, "must be a list of at least 3 [x, y] points")
         if not np.all(np.isfinite(pts)):
             raise InputError(field, polygon, "must contain finite numbers")
-        local = grid.poses_world_to_local(np.column_stack([pts, np.zeros(len(pts))]))[:, :2]
-        chunks.append(local / grid.resolution)
-        offsets.append(offsets[-1] + len(pts))
+        with np.errstate(over="ignore", invalid="ignore"):
+            local = grid.poses_world_to_local(np.column_stack([pts, np.zeros(len(pts))]))[:, :2] / grid.resolution
+        if not _is_moderate(local):
+            frame = frame or grid.exact_frame()
+            local = clip_polygon(frame, pts, grid.rows, grid.cols)
+            if len(local) == 0:
+                continue
+        chunks.append(local)
+        offsets.append(offsets[-1] + len(local))
     vertices = np.concatenate(chunks) if chunks else np.zeros((0, 2))
     return np.ascontiguousarray(vertices), np.array(offsets, dtype=np.int64)
+
+
+@njit(cache=True, nogil=True)
+def _index(value: float, top: int) -> int:
+    """floor(value) clamped to [-1, top + 1] in float before the integer conversion (no overflow)."""
+    return int(min(max(math.floor(value), -1.0), top + 1.0))
+
+
+@njit(cache=True, nogil=True)
+def _index_up(value: float, top: int) -> int:
+    """ceil(value) clamped like :func:`_index`."""
+    return int(min(max(math.ceil(value), -1.0), top + 1.0))
 
 
 @njit(cache=True, nogil=True)
@@ -266,15 +308,15 @@ def _raster_discs(discs: np.ndarray, marks: np.ndarray) -> None:
     rows, cols = marks.shape
     for k in range(discs.shape[0]):
         cx, cy, r = discs[k, 0], discs[k, 1], discs[k, 2] + _EPS
-        r0 = max(0, int(math.floor(cy - r)))
-        r1 = min(rows - 1, int(math.floor(cy + r)))
+        r0 = max(0, _index(cy - r, rows))
+        r1 = min(rows - 1, _index(cy + r, rows))
         for row in range(r0, r1 + 1):
             dy = max(0.0, row - cy, cy - (row + 1.0))
             if dy > r:
                 continue
-            half = math.sqrt(r * r - dy * dy)
-            c0 = max(0, int(math.floor(cx - half)))
-            c1 = min(cols - 1, int(math.floor(cx + half)))
+            half = math.sqrt((r - dy) * (r + dy))
+            c0 = max(0, _index(cx - half, cols))
+            c1 = min(cols - 1, _index(cx + half, cols))
             for col in range(c0, c1 + 1):
                 marks[row, col] = 1
 
@@ -283,8 +325,8 @@ def _raster_discs(discs: np.ndarray, marks: np.ndarray) -> None:
 def _mark_rows(marks: np.ndarray, col: int, ya: float, yb: float) -> None:
     rows = marks.shape[0]
     lo, hi = (ya, yb) if ya <= yb else (yb, ya)
-    r0 = max(0, int(math.floor(lo - _EPS)))
-    r1 = min(rows - 1, int(math.floor(hi + _EPS)))
+    r0 = max(0, _index(lo - _EPS, rows))
+    r1 = min(rows - 1, _index(hi + _EPS, rows))
     for row in range(r0, r1 + 1):
         marks[row, col] = 1
 
@@ -295,8 +337,8 @@ def _raster_edge(marks: np.ndarray, xa: float, ya: float, xb: float, yb: float) 
     cols = marks.shape[1]
     if xa > xb:
         xa, ya, xb, yb = xb, yb, xa, ya
-    c0 = max(0, int(math.floor(xa - _EPS)))
-    c1 = min(cols - 1, int(math.floor(xb + _EPS)))
+    c0 = max(0, _index(xa - _EPS, cols))
+    c1 = min(cols - 1, _index(xb + _EPS, cols))
     dx = xb - xa
     for col in range(c0, c1 + 1):
         lo = max(xa, col - _EPS)
@@ -327,8 +369,8 @@ def _raster_polygons(vertices: np.ndarray, offsets: np.ndarray, marks: np.ndarra
             _raster_edge(marks, vertices[a, 0], vertices[a, 1], vertices[b, 0], vertices[b, 1])
             ymin = min(ymin, vertices[a, 1])
             ymax = max(ymax, vertices[a, 1])
-        r0 = max(0, int(math.floor(ymin)))
-        r1 = min(rows - 1, int(math.floor(ymax)))
+        r0 = max(0, _index(ymin, rows))
+        r1 = min(rows - 1, _index(ymax, rows))
         for row in range(r0, r1 + 1):
             yc = row + 0.5
             m = 0
@@ -344,8 +386,8 @@ def _raster_polygons(vertices: np.ndarray, offsets: np.ndarray, marks: np.ndarra
                 continue
             xs = np.sort(crossings[:m])
             for j in range(0, m - 1, 2):
-                c0 = max(0, int(math.ceil(xs[j] - 0.5)))
-                c1 = min(cols - 1, int(math.floor(xs[j + 1] - 0.5)))
+                c0 = max(0, _index_up(xs[j] - 0.5, cols))
+                c1 = min(cols - 1, _index(xs[j + 1] - 0.5, cols))
                 for col in range(c0, c1 + 1):
                     marks[row, col] = 1
 
