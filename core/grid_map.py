@@ -233,11 +233,6 @@ def _pose_array(poses: np.ndarray) -> np.ndarray:
 # -- obstacle rasterisation ----------------------------------------------------------------------------
 
 
-def _is_moderate(values: np.ndarray) -> bool:
-    """True when float64 cell coordinates are finite and small enough for the float rasteriser."""
-    return bool(np.all(np.abs(values) <= HUGE_CELLS))  # False for inf and NaN
-
-
 def _discs_local(
     grid: GridMap, circles: Iterable[Sequence[float]]
 ) -> tuple[np.ndarray, list[tuple[int, int, int]]]:
@@ -251,10 +246,9 @@ def _discs_local(
         x, y, r = (_finite(field, v) for v in circle)
         if r <= 0.0:
             raise InputError(field, circle, "radius must be > 0")
-        with np.errstate(over="ignore", invalid="ignore"):
-            lx, ly, _ = grid.world_to_local(x, y)
-            local = np.array([lx, ly, r], dtype=np.float64) / grid.resolution
-        if _is_moderate(local):
+        lx, ly, _ = grid.world_to_local(x, y)  # Python floats: overflow gives inf, never a warning
+        local = (lx / grid.resolution, ly / grid.resolution, r / grid.resolution)
+        if all(abs(v) <= HUGE_CELLS for v in local):  # False for inf and NaN
             out.append(local)
         else:
             frame = frame or grid.exact_frame()
@@ -262,9 +256,21 @@ def _discs_local(
     return np.array(out, dtype=np.float64).reshape(-1, 3), spans
 
 
+def _points_to_cells(grid: GridMap, pts: np.ndarray) -> np.ndarray:
+    """(N, 2) world points -> grid-local points in cell units (the transform of poses_world_to_local)."""
+    c, s = math.cos(grid.origin_yaw), math.sin(grid.origin_yaw)
+    dx, dy = pts[:, 0] - grid.origin_x, pts[:, 1] - grid.origin_y
+    local = np.empty_like(pts)
+    local[:, 0] = c * dx + s * dy
+    local[:, 1] = -s * dx + c * dy
+    local /= grid.resolution
+    return local
+
+
 def _polygons_local(
     grid: GridMap, polygons: Iterable[Sequence[Sequence[float]]]
 ) -> tuple[np.ndarray, np.ndarray]:
+    """Polygon vertices in cell units (huge polygons clipped to the grid first) and their offsets."""
     chunks, offsets = [], [0]
     frame = None
     for i, polygon in enumerate(polygons):
@@ -277,9 +283,9 @@ def _polygons_local(
             raise InputError(field, polygon, "must be a list of at least 3 [x, y] points")
         if not np.all(np.isfinite(pts)):
             raise InputError(field, polygon, "must contain finite numbers")
-        with np.errstate(over="ignore", invalid="ignore"):
-            local = grid.poses_world_to_local(np.column_stack([pts, np.zeros(len(pts))]))[:, :2] / grid.resolution
-        if not _is_moderate(local):
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow to inf sends it to the exact clip
+            local = _points_to_cells(grid, pts)
+        if not np.abs(local).max() <= HUGE_CELLS:  # also true for inf and NaN (NaN <= x is False)
             frame = frame or grid.exact_frame()
             local = clip_polygon(frame, pts, grid.rows, grid.cols)
             if len(local) == 0:
