@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 from corridor.core.errors import InCollisionError, InputError
 from corridor.core.grid_map import GridMap
-from corridor.core.planners import plan_route
+from corridor.core.planners import plan_route, route_request
 from corridor.core.plant import load_plant
 
 HUGE = [5e17, 1e18, 1e19, 1e100, 1e300, 1.7e308]
@@ -39,24 +39,27 @@ def _square(extent: float) -> dict:
 @pytest.mark.parametrize("radius", HUGE)
 def test_a_circle_covering_the_map_blocks_the_start(plant, radius: float) -> None:
     with pytest.raises(InCollisionError) as info:
-        plan_route(plant, 13, 19, obstacles=[{"type": "circle", "x": 40, "y": 25, "radius": radius}])
+        plan_route(plant, route_request(13, 19, obstacles=[{"type": "circle", "x": 40, "y": 25, "radius": radius}]))
     assert info.value.field == "start"
 
 
 @pytest.mark.parametrize("extent", HUGE)
 def test_a_polygon_covering_the_map_blocks_the_start(plant, extent: float) -> None:
     with pytest.raises(InCollisionError) as info:
-        plan_route(plant, 13, 19, obstacles=[_square(extent)])
+        plan_route(plant, route_request(13, 19, obstacles=[_square(extent)]))
     assert info.value.field == "start"
 
 
 def test_the_wire_reproduction_answers_in_collision(plant) -> None:
+    from corridor.service.adapter import route_request as wire_route_request
     from corridor.service.codec import decode_plan_request
     from corridor.service.plant_backend import PlantBackend
+    from corridor.service.settings import ServiceSettings
 
     payload = b'{"start":13,"goal":19,"obstacles":[{"type":"circle","x":40,"y":25,"radius":1e18}]}'
-    request = decode_plan_request(payload, "json")
-    reply = PlantBackend(plant).plan(request, time.perf_counter() + 10.0, None)
+    backend = PlantBackend(plant)
+    route = wire_route_request(decode_plan_request(payload, "json"), backend, ServiceSettings(), time.perf_counter())
+    reply = backend.plan(route, None)
     assert reply.status == "error" and not reply.path
     assert reply.error.code == "in_collision" and reply.error.field == "start"
 
@@ -73,7 +76,7 @@ def test_bad_obstacle_numbers_are_rejected_naming_the_field(plant) -> None:
     ]
     for obstacle, field in cases:
         with pytest.raises(InputError) as info:
-            plan_route(plant, 13, 19, obstacles=[obstacle])
+            plan_route(plant, route_request(13, 19, obstacles=[obstacle]))
         assert info.value.field == field, obstacle
 
 
@@ -189,7 +192,7 @@ def test_an_obstacle_covering_start_or_goal_gives_in_collision(
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
         with pytest.raises(InCollisionError) as info:
-            plan_route(plant, 13, 19, obstacles=obstacles)
+            plan_route(plant, route_request(13, 19, obstacles=obstacles))
     assert info.value.field == target or info.value.field == "start"
 
 
