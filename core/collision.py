@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -197,6 +198,61 @@ def pose_collides(
     return polygon_hits_grid(px, py, scratch[2], prefix, resolution)
 
 
+class Footprint(NamedTuple):
+    """A footprint as the kernels use it (numba passes it as one tuple): the polygon (K, 2), its
+    circles (see :func:`footprint_circles`), ``reach`` (largest vertex distance from the reference
+    point) and ``spacing``, the most any footprint point may move between two exact tests."""
+
+    polygon: np.ndarray
+    circles: np.ndarray
+    reach: float
+    spacing: float
+
+
+class GridTables(NamedTuple):
+    """The grid as the kernels use it: row prefix sums of occupancy, the obstacle distance
+    transform (m) and the cell size (m)."""
+
+    prefix: np.ndarray
+    distance: np.ndarray
+    resolution: float
+
+
+@njit(cache=True, nogil=True)
+def advance(x: float, y: float, th: float, turn: int, s: float, radius: float):
+    """Pose after signed arc length ``s`` with turn -1 (right), 0 (straight), +1 (left) at ``radius``."""
+    if turn == 0:
+        return x + s * math.cos(th), y + s * math.sin(th), th
+    kappa = turn / radius
+    dth = kappa * s
+    chord = 2.0 * math.sin(0.5 * dth) / kappa
+    mid = th + 0.5 * dth
+    return x + chord * math.cos(mid), y + chord * math.sin(mid), th + dth
+
+
+@njit(cache=True, nogil=True)
+def motion_free(x: float, y: float, th: float, turn: int, s: float, radius: float, fp: Footprint,
+                grid: GridTables, scratch: np.ndarray) -> bool:
+    """Continuous test of one arc or straight from local pose (x, y, th) (see :func:`advance`):
+    a quick accept of the whole sweep by the covering circles, else exact tests of the polygon
+    at sub-steps where no footprint point moves more than ``fp.spacing``. A footprint padded by
+    spacing / 2 thus covers the whole sweep of the unpadded one (the padded search footprint)."""
+    res = grid.resolution
+    c = math.cos(th)
+    sn = math.sin(th)
+    a = abs(s)
+    dth = a / radius if turn != 0 else 0.0
+    if covering_circles_clear(x, y, c, sn, fp.circles, grid.distance, 1.0 / res, res, a, dth):
+        return True
+    move = a + fp.reach * dth
+    steps = max(1, int(math.ceil(move / fp.spacing)))
+    for k in range(1, steps + 1):
+        px, py, pt = advance(x, y, th, turn, s * k / steps, radius)
+        if pose_collides(px, py, pt, fp.polygon, grid.prefix, grid.distance, res, fp.circles, scratch):
+            return False
+    return True
+
+
 @njit(cache=True, nogil=True)
 def new_scratch(polygon: np.ndarray) -> np.ndarray:
     """Scratch space for :func:`pose_collides` with this polygon."""
@@ -334,6 +390,15 @@ class CollisionChecker:
         object.__setattr__(self, "polygon", polygon)
         object.__setattr__(self, "circles", footprint_circles(polygon))
         object.__setattr__(self, "reach", float(np.max(np.hypot(polygon[:, 0], polygon[:, 1]))))
+
+    def tables(self) -> GridTables:
+        """The grid tables the kernels take."""
+        return GridTables(self.prefix, self.distance, float(self.grid.resolution))
+
+    def footprint(self, spacing: float | None = None) -> Footprint:
+        """The exact footprint for the kernels; ``spacing`` defaults to half a cell."""
+        step = 0.5 * self.grid.resolution if spacing is None else spacing
+        return Footprint(self.polygon, self.circles, float(self.reach), float(step))
 
     # -- single poses -------------------------------------------------------------------------
     def local_pose_free(self, x: float, y: float, theta: float) -> bool:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -201,3 +202,17 @@ def test_goal_region_ends_within_tolerance() -> None:
     assert math.hypot(end[0] - goal[0], end[1] - goal[1]) <= 0.3 + 1e-9
     assert abs((end[2] - goal[2] + math.pi) % (2 * math.pi) - math.pi) <= 0.3 + 1e-9
     assert checker.path_free(result.path.poses)
+
+
+def test_tolerance_gives_an_approximate_status_with_a_valid_path() -> None:
+    checker = CollisionChecker(_walled(True), VEHICLE)
+    params = SearchParams(max_iterations=50, tolerance=10.0, analytic_expansion_max_length=1.0)
+    start, goal = (2.0, 1.0, 0.0), (8.0, 1.0, 0.0)  # the wall's gap is at y 2..3
+    result = HybridAStar(checker, params).plan(start, goal)
+    assert result.status is PlanStatus.APPROXIMATE and result.ok
+    assert 0.0 < result.goal_error <= params.tolerance
+    assert f"{result.goal_error:.3f} m from the goal" in result.message
+    assert validate_path(result.path, checker, params.path_spacing) == []
+    assert np.allclose(result.path.poses[0, :3], start, atol=1e-9)
+    exact = HybridAStar(checker, replace(params, tolerance=0.0)).plan(start, goal)
+    assert exact.status is PlanStatus.NO_PATH and not exact.ok

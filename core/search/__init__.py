@@ -1,0 +1,20 @@
+"""Hybrid A* (Dolgov et al.) for car-like vehicles that drive forward and in reverse, as a
+package by concept (after Nav2 Smac's layout):
+
+- ``params``: SearchParams, PlanStatus, SearchResult and the kernel's KernelParams tuple;
+- ``kernel``: the search loop (pop, goal test, analytic shot, expand, cost, push);
+- ``nodes``: the node arrays; ``costs``: primitive, proximity and Reeds-Shepp costs;
+- ``heuristics``: the search heuristic; ``analytic``: the analytic Reeds-Shepp expansion;
+- ``trace``: sampling the found path; ``planner``: the HybridAStar facade.
+
+States are continuous poses kept one per (x, y, heading-bin) cell of a lattice; motion
+primitives are a straight and two arcs at the minimum turning radius, forward and (when
+allowed) reverse. Every primitive and analytic expansion is tested with
+:func:`corridor.core.collision.motion_free` (no footprint point moves more than the test spacing
+between exact tests), and the time limit is a deadline checked inside the search.
+"""
+
+from .params import KernelParams, PlanStatus, SearchParams, SearchResult
+from .planner import HybridAStar, SearchWorkspace
+
+__all__ = ["HybridAStar", "KernelParams", "PlanStatus", "SearchParams", "SearchResult", "SearchWorkspace"]

@@ -1,0 +1,66 @@
+"""Analytic expansion: try to finish the search with an obstacle-free Reeds-Shepp path from the
+expanded node to the goal, checked like a primitive; attempted more often near the goal."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..collision import advance, motion_free
+from ..reeds_shepp import MAX_CANDIDATES, MAX_SEGMENTS, SEG_L, SEG_S, rs_candidates
+from .costs import reeds_shepp_cost
+
+
+@njit(cache=True, nogil=True)
+def analytic_completion(x, y, th, arrive_dir, gx, gy, gt, kp, fp, grid, scratch, out_types, out_lengths):
+    """The cheapest collision-free Reeds-Shepp completion among the ``analytic_candidates``
+    cheapest words, each segment checked with :func:`motion_free` for footprint ``fp``. Writes
+    the word into ``out_types`` / ``out_lengths``; returns (nseg, cost), nseg 0 if none."""
+    types = np.empty((MAX_CANDIDATES, MAX_SEGMENTS), dtype=np.int64)
+    lengths = np.empty((MAX_CANDIDATES, MAX_SEGMENTS), dtype=np.float64)
+    nsegs = np.empty(MAX_CANDIDATES, dtype=np.int64)
+    count = rs_candidates(x, y, th, gx, gy, gt, kp.radius, types, lengths, nsegs)
+    costs = np.empty(count)
+    for i in range(count):
+        total = 0.0
+        reverse = False
+        for k in range(nsegs[i]):
+            total += abs(lengths[i, k])
+            if lengths[i, k] < 0.0:
+                reverse = True
+        if total > kp.analytic_max_length or (reverse and not kp.allow_reverse):
+            costs[i] = math.inf
+        else:
+            costs[i] = reeds_shepp_cost(types[i], lengths[i], nsegs[i], arrive_dir, kp)
+    order = np.argsort(costs)
+    tries = min(count, kp.analytic_candidates)
+    for t in range(tries):
+        i = order[t]
+        if costs[i] == math.inf:
+            break
+        if _word_free(x, y, th, types[i], lengths[i], nsegs[i], kp.radius, fp, grid, scratch):
+            for k in range(MAX_SEGMENTS):
+                out_types[k] = types[i, k]
+                out_lengths[k] = lengths[i, k]
+            return nsegs[i], costs[i]
+    return 0, math.inf
+
+
+@njit(cache=True, nogil=True)
+def _word_free(x, y, th, types, lengths, nseg, radius, fp, grid, scratch) -> bool:
+    """True when every segment of a Reeds-Shepp word from (x, y, th) passes :func:`motion_free`."""
+    for k in range(nseg):
+        turn = 0 if types[k] == SEG_S else (1 if types[k] == SEG_L else -1)
+        if not motion_free(x, y, th, turn, lengths[k], radius, fp, grid, scratch):
+            return False
+        x, y, th = advance(x, y, th, turn, lengths[k], radius)
+    return True
+
+
+@njit(cache=True, nogil=True)
+def analytic_countdown(h, kp) -> int:
+    """Expansions until the next analytic attempt: fewer as the heuristic ``h`` shrinks (Nav2's
+    ``analytic_expansion_ratio`` rule), at least ceil(ratio)."""
+    return max(int(math.ceil(kp.analytic_ratio)), int(h / kp.lattice / kp.analytic_ratio))

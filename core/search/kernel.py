@@ -1,0 +1,210 @@
+"""The Hybrid A* loop (numba): pop, goal test, analytic shot, expand, cost, push.
+
+Two footprints: ``coarse`` is the exact one padded by two cells, tested every two cells along a
+motion (cheap, valid because the padding covers the sweep between tests); ``exact`` is tested
+every half cell. A motion the coarse test rejects is retried exactly from poses that are free
+only for the exact footprint, and within ``fine_radius`` of the start or goal, so tight docking
+works. Every test goes through :func:`corridor.core.collision.motion_free`."""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+
+import numpy as np
+from numba import njit, objmode
+from numba.core.errors import NumbaWarning
+
+from ..collision import advance, motion_free, new_scratch, pose_collides
+from ..geometry import TWO_PI, wrap_angle_scalar
+from ..heap import heap_pop, heap_push
+from ..reeds_shepp import MAX_SEGMENTS
+from .analytic import analytic_completion, analytic_countdown
+from .costs import primitive_cost, proximity
+from .heuristics import heuristic_cost
+from .nodes import grown, new_nodes, primitive_of
+from .params import S_ANALYTIC, S_APPROX, S_EXHAUSTED, S_ITERATIONS, S_REGION, S_TIMEOUT
+
+# The deadline check re-enters the interpreter for a microsecond every 64 expansions; numba
+# warns that this section cannot run in parallel, which is intended.
+warnings.filterwarnings("ignore", message="Code running in object mode", category=NumbaWarning)
+
+
+@njit(cache=True, nogil=True)
+def _now() -> float:
+    with objmode(t="float64"):
+        t = time.perf_counter()
+    return t
+
+
+@njit(cache=True, nogil=True)
+def _state_id(x, y, th, kp) -> int:
+    """Lattice state (x cell, y cell, heading bin) of a local pose inside the lattice."""
+    binw = TWO_PI / kp.bins
+    return (int(y / kp.lattice) * kp.nx + int(x / kp.lattice)) * kp.bins + int(round(th / binw)) % kp.bins
+
+
+@njit(cache=True, nogil=True)
+def _in_lattice(x, y, kp) -> bool:
+    return not (x < 0.0 or y < 0.0 or int(x / kp.lattice) >= kp.nx or int(y / kp.lattice) >= kp.ny)
+
+
+@njit(cache=True, nogil=True)
+def _primitive_free(x, y, th, turn, s, cx, cy, ct, fine, near_ends, kp, exact, coarse, grid, scratch):
+    """Motion test of one primitive from a node to child pose (cx, cy, ct): (free, child_fine). Coarse first from a pose
+    free for the padded footprint; exact when the node is ``fine`` or the coarse test failed
+    ``near_ends`` (of the start or goal). child_fine is 1 when the end pose is free only exactly."""
+    free = False
+    if fine == 0:
+        free = motion_free(x, y, th, turn, s, kp.radius, coarse, grid, scratch)
+    if free:
+        return True, 0
+    if (fine != 0 or near_ends) and motion_free(x, y, th, turn, s, kp.radius, exact, grid, scratch):
+        ends_fine = pose_collides(cx, cy, ct, coarse.polygon, grid.prefix, grid.distance, grid.resolution,
+                                  coarse.circles, scratch)
+        return True, 1 if ends_fine else 0
+    return False, 0
+
+
+@njit(cache=True, nogil=True)
+def search_kernel(start, goal, kp, field, exact, coarse, grid, state_node):
+    """The Hybrid A* search in the grid's local frame towards ``goal`` with the 2D heuristic
+    ``field``. ``state_node`` (lattice state -> node id, all -1) is left all -1. Returns (status,
+    goal_node, expansions, node poses (n, 3), parents, primitives, n, rs_types, rs_lengths)."""
+    gx, gy, gt = goal[0], goal[1], goal[2]
+    region = kp.goal_position_tolerance > 0.0
+    n_prims = 6 if kp.allow_reverse else 3
+    arc_len = kp.prim_dth * kp.radius
+    rs_types = np.zeros(MAX_SEGMENTS, dtype=np.int64)
+    rs_lengths = np.zeros(MAX_SEGMENTS)
+    scratch = new_scratch(exact.polygon)
+    nodes = new_nodes(4096)
+    heap_keys = np.empty(4096)
+    heap_items = np.empty(4096, dtype=np.int64)
+    heap_size = 0
+
+    # the start node
+    sx, sy, st = start[0], start[1], wrap_angle_scalar(start[2])
+    n_nodes = 1
+    nodes.pose[0, 0] = sx
+    nodes.pose[0, 1] = sy
+    nodes.pose[0, 2] = st
+    nodes.g[0] = 0.0
+    nodes.parent[0] = -1
+    nodes.prim[0] = -1
+    nodes.fine[0] = 1 if pose_collides(sx, sy, st, coarse.polygon, grid.prefix, grid.distance, grid.resolution,
+                                       coarse.circles, scratch) else 0
+    nodes.state[0] = _state_id(sx, sy, st, kp)
+    state_node[nodes.state[0]] = 0
+    h0 = heuristic_cost(sx, sy, st, gx, gy, gt, field, kp)
+    heap_keys, heap_items, heap_size = heap_push(heap_keys, heap_items, heap_size, h0, 0)
+
+    status = S_EXHAUSTED
+    goal_node = -1
+    expansions = 0
+    countdown = 0
+    best_node = 0
+    best_dist = math.hypot(gx - sx, gy - sy)
+
+    while heap_size > 0:
+        # 1. pop the cheapest open node
+        f, cur, heap_size = heap_pop(heap_keys, heap_items, heap_size)
+        if nodes.closed[cur] != 0:
+            continue
+        nodes.closed[cur] = 1
+        expansions += 1
+        if expansions > kp.max_iterations:
+            status = S_ITERATIONS
+            break
+        if (expansions & 63) == 0 and _now() > kp.deadline:
+            status = S_TIMEOUT
+            break
+        x, y, th = nodes.pose[cur, 0], nodes.pose[cur, 1], nodes.pose[cur, 2]
+        g = nodes.g[cur]
+        fine = nodes.fine[cur]
+        arrive_turn, arrive_dir = primitive_of(nodes.prim[cur])
+
+        # 2. goal test for an exact goal = 3. analytic shot: a collision-free Reeds-Shepp path
+        # to the goal ends the search; tried more often as the goal gets closer
+        h = f - g
+        if countdown <= 0 or h < 2.0 * kp.lattice:
+            nseg = 0
+            if fine == 0:
+                nseg, _cost = analytic_completion(x, y, th, arrive_dir, gx, gy, gt, kp, coarse, grid, scratch,
+                                                  rs_types, rs_lengths)
+            if nseg == 0 and (fine != 0 or h < kp.fine_radius):
+                nseg, _cost = analytic_completion(x, y, th, arrive_dir, gx, gy, gt, kp, exact, grid, scratch,
+                                                  rs_types, rs_lengths)
+            if nseg > 0:
+                status = S_ANALYTIC
+                goal_node = cur
+                break
+            countdown = analytic_countdown(h, kp)
+        countdown -= 1
+
+        # 4. expand: the three (six with reverse) primitives
+        for p in range(n_prims):
+            turn, gear = primitive_of(p)
+            s = gear * (kp.prim_len if turn == 0 else arc_len)
+            cx, cy, ct = advance(x, y, th, turn, s, kp.radius)
+            ct = wrap_angle_scalar(ct)
+            if not _in_lattice(cx, cy, kp):
+                continue
+            sid = _state_id(cx, cy, ct, kp)
+            existing = state_node[sid]
+            if existing >= 0 and nodes.closed[existing] != 0:
+                continue
+            # 5. cost: keep the child only if it improves its lattice state and can reach the goal
+            closeness = 0.0
+            if kp.cost_penalty > 0.0:
+                closeness = proximity(cx, cy, ct, exact.circles, grid.distance, grid.resolution, kp.inflation_radius)
+            cg = g + primitive_cost(abs(s), turn, gear, arrive_turn, arrive_dir, closeness, kp)
+            if existing >= 0 and cg >= nodes.g[existing]:
+                continue
+            ch = heuristic_cost(cx, cy, ct, gx, gy, gt, field, kp)
+            if ch == math.inf:
+                continue
+            near_ends = ch < kp.fine_radius or g < kp.fine_radius
+            free, child_fine = _primitive_free(x, y, th, turn, s, cx, cy, ct, fine, near_ends, kp, exact, coarse,
+                                               grid, scratch)
+            if not free:
+                continue
+            # 6. push: store (or re-open) the child's node
+            if existing >= 0:
+                idx = existing
+            else:
+                if n_nodes == nodes.g.shape[0]:
+                    nodes = grown(nodes, n_nodes)
+                idx = n_nodes
+                n_nodes += 1
+                nodes.state[idx] = sid
+                state_node[sid] = idx
+            nodes.pose[idx, 0] = cx
+            nodes.pose[idx, 1] = cy
+            nodes.pose[idx, 2] = ct
+            nodes.g[idx] = cg
+            nodes.parent[idx] = cur
+            nodes.prim[idx] = p
+            nodes.fine[idx] = child_fine
+            d_goal = math.hypot(gx - cx, gy - cy)
+            if d_goal < best_dist:
+                best_dist = d_goal
+                best_node = idx
+            # goal test for a goal region: any child inside it ends the search
+            if region and d_goal <= kp.goal_position_tolerance and \
+                    abs(wrap_angle_scalar(ct - gt)) <= kp.goal_heading_tolerance:
+                status = S_REGION
+                goal_node = idx
+                break
+            heap_keys, heap_items, heap_size = heap_push(heap_keys, heap_items, heap_size, cg + ch, idx)
+        if status == S_REGION:
+            break
+
+    if goal_node < 0 and kp.tolerance > 0.0 and best_dist <= kp.tolerance:
+        status = S_APPROX
+        goal_node = best_node
+    for i in range(n_nodes):
+        state_node[nodes.state[i]] = -1
+    return (status, goal_node, expansions, nodes.pose[:n_nodes].copy(), nodes.parent[:n_nodes].copy(),
+            nodes.prim[:n_nodes].copy(), n_nodes, rs_types, rs_lengths)

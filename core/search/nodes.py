@@ -1,0 +1,57 @@
+"""The search nodes: parallel arrays indexed by node id (one node per visited lattice state),
+grown by doubling. A primitive index p encodes turn = p % 3 - 1 and gear = +1 (p < 3) or -1."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+
+class Nodes(NamedTuple):
+    """Node arrays: pose (n, 3) local frame, cost so far, parent id, primitive that reached the
+    node (-1 at the start), lattice state id, closed flag, and ``fine`` (1: the pose is free only
+    for the exact footprint, so motions from it are tested exactly)."""
+
+    pose: np.ndarray
+    g: np.ndarray
+    parent: np.ndarray
+    prim: np.ndarray
+    state: np.ndarray
+    closed: np.ndarray
+    fine: np.ndarray
+
+
+@njit(cache=True, nogil=True)
+def new_nodes(capacity: int) -> Nodes:
+    """Empty node arrays for ``capacity`` nodes."""
+    return Nodes(np.empty((capacity, 3)), np.empty(capacity), np.empty(capacity, dtype=np.int32),
+                 np.empty(capacity, dtype=np.int8), np.empty(capacity, dtype=np.int64),
+                 np.zeros(capacity, dtype=np.uint8), np.zeros(capacity, dtype=np.uint8))
+
+
+@njit(cache=True, nogil=True)
+def _grow(a: np.ndarray) -> np.ndarray:
+    b = np.empty(a.shape[0] * 2, dtype=a.dtype)
+    b[: a.shape[0]] = a
+    return b
+
+
+@njit(cache=True, nogil=True)
+def grown(nodes: Nodes, used: int) -> Nodes:
+    """Node arrays of twice the capacity holding the first ``used`` nodes."""
+    pose = np.empty((2 * used, 3))
+    pose[:used] = nodes.pose
+    closed = np.zeros(2 * used, dtype=np.uint8)
+    closed[:used] = nodes.closed
+    return Nodes(pose, _grow(nodes.g), _grow(nodes.parent), _grow(nodes.prim), _grow(nodes.state), closed,
+                 _grow(nodes.fine))
+
+
+@njit(cache=True, nogil=True)
+def primitive_of(p: int):
+    """(turn, gear) of primitive index ``p``; (0, 0) for -1 (the start node)."""
+    if p < 0:
+        return 0, 0
+    return (p % 3) - 1, (1 if p < 3 else -1)

@@ -1,0 +1,241 @@
+"""The Python facade of the search: ``HybridAStar`` builds the lattice once per collision
+checker, validates a request, runs the kernel and turns its arrays into a world-frame Path."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..collision import CollisionChecker, Footprint, footprint_circles
+from ..errors import InCollisionError, InputError, OutOfMapError, require_finite
+from ..geometry import TWO_PI
+from ..heuristic import HeuristicField, distance_field, lattice_traversable
+from ..path import Path, PathPart
+from ..vehicle import pad_polygon
+from .kernel import search_kernel
+from .params import (
+    S_ANALYTIC,
+    S_APPROX,
+    S_EXHAUSTED,
+    S_ITERATIONS,
+    S_TIMEOUT,
+    KernelParams,
+    PlanStatus,
+    SearchParams,
+    SearchResult,
+)
+from .trace import trace_path
+
+# padding (in cells) of the footprint the search checks primitives with (see kernel)
+COARSE_PAD_CELLS = 2.0
+# within this many footprint reaches of the start or goal (in cost / heuristic), a primitive or
+# analytic expansion the padded test rejects is retried with exact tests, so tight docking works
+FINE_RADIUS_REACH = 3.0
+# the 2D heuristic field's cells are this many lattice cells wide (4x fewer cells to fill per goal)
+FIELD_CELL_LATTICES = 2
+
+
+class SearchWorkspace:
+    """The big per-search arrays (state -> node index). Not thread-safe: one per thread."""
+
+    def __init__(self) -> None:
+        self.state_node = np.full(0, -1, dtype=np.int32)
+
+    def ensure(self, size: int) -> np.ndarray:
+        """An all -1 int32 array of ``size`` (the kernel leaves it all -1 after every search)."""
+        if self.state_node.shape[0] != size:
+            self.state_node = np.full(size, -1, dtype=np.int32)
+        return self.state_node
+
+
+@dataclass
+class _Lattice:
+    size: float
+    nx: int
+    ny: int
+    bins: int
+    prim_dth: float
+    prim_len: float
+    field_size: float
+    traversable: np.ndarray = field(repr=False)
+
+
+class HybridAStar:
+    """Hybrid A* planner for one collision checker (grid + vehicle). Cheap to build; keeps the
+    lattice and traversability tables; thread-safe when each thread passes its own workspace."""
+
+    def __init__(self, checker: CollisionChecker, params: SearchParams | None = None) -> None:
+        params = (params or SearchParams()).validated()
+        if not checker.vehicle.allow_reverse and params.allow_reverse:
+            params = replace(params, allow_reverse=False)
+        self.checker = checker
+        self.params = params
+        self.lattice = self._build_lattice()
+        self._own_workspace = SearchWorkspace()
+        self._tables = checker.tables()
+        self._exact = checker.footprint()
+        # the footprint used for primitives, padded so sparse sub-step tests cover the sweep
+        pad = COARSE_PAD_CELLS * checker.grid.resolution
+        polygon = np.ascontiguousarray(pad_polygon(checker.polygon, pad))
+        reach = float(np.max(np.hypot(polygon[:, 0], polygon[:, 1])))
+        self._coarse = Footprint(polygon, footprint_circles(polygon), reach, 2.0 * pad)
+
+    def _build_lattice(self) -> _Lattice:
+        grid = self.checker.grid
+        res = grid.resolution
+        factor = max(1, round(self.params.lattice_resolution / res))
+        size = factor * res
+        nx = int(math.ceil(grid.cols / factor))
+        ny = int(math.ceil(grid.rows / factor))
+        bins = int(self.params.angle_quantization_bins)
+        binw = TWO_PI / bins
+        radius = self.checker.vehicle.min_turning_radius
+        # primitive a whole number of bins long, at least one lattice cell (Nav2 asks sqrt(2) cells,
+        # which at 72 bins doubles the turn per primitive to 10 degrees and makes zig-zag paths)
+        k = max(1, math.ceil(1.0 * size / (radius * binw) - 1e-9))
+        prim_dth = k * binw
+        # the straight keeps its heading bin, so it must leave the cell even diagonally
+        prim_len = max(prim_dth * radius, math.sqrt(2.0) * size + 1e-9)
+        circles = self.checker.circles
+        threshold = circles[0, 2] - math.sqrt(2.0) * res - 1e-9
+        field_size = FIELD_CELL_LATTICES * size
+        traversable = lattice_traversable(
+            self.checker.distance, res, field_size, math.ceil(nx / FIELD_CELL_LATTICES),
+            math.ceil(ny / FIELD_CELL_LATTICES), threshold,
+        )
+        return _Lattice(size, nx, ny, bins, prim_dth, prim_len, field_size, traversable)
+
+    # -- heuristics ---------------------------------------------------------------------------
+    def heuristic_field(self, goal: tuple[float, float, float]) -> HeuristicField:
+        """The obstacle-aware 2D distance field towards a world-frame goal pose."""
+        gx, gy, gt = self.checker.grid.world_to_local(*(float(v) for v in goal))
+        cx, cy = self._inscribed_centre(gx, gy, gt)
+        lat = self.lattice
+        cell = lat.field_size
+        values = distance_field(lat.traversable, int(cx / cell), int(cy / cell), cell)
+        return HeuristicField((float(goal[0]), float(goal[1]), float(goal[2])), cell, values)
+
+    def _inscribed_centre(self, x: float, y: float, th: float) -> tuple[float, float]:
+        circles = self.checker.circles
+        c, s = math.cos(th), math.sin(th)
+        return x + c * circles[0, 0] - s * circles[0, 1], y + s * circles[0, 0] + c * circles[0, 1]
+
+    def _kernel_params(self, deadline: float, goal_heading_tolerance: float,
+                       goal_position_tolerance: float) -> KernelParams:
+        params, lat, ck = self.params, self.lattice, self.checker
+        return KernelParams(
+            radius=float(ck.vehicle.min_turning_radius),
+            prim_len=float(lat.prim_len),
+            prim_dth=float(lat.prim_dth),
+            reverse_penalty=float(params.reverse_penalty),
+            change_penalty=float(params.change_penalty),
+            non_straight_penalty=float(params.non_straight_penalty),
+            cusp_penalty=float(params.cusp_penalty),
+            analytic_ratio=float(params.analytic_expansion_ratio),
+            analytic_max_length=float(params.analytic_expansion_max_length),
+            analytic_candidates=int(params.analytic_candidates),
+            max_iterations=int(params.max_iterations),
+            deadline=float(deadline),
+            goal_position_tolerance=float(goal_position_tolerance),
+            goal_heading_tolerance=float(goal_heading_tolerance),
+            tolerance=float(params.tolerance),
+            lookup_table_size=float(params.lookup_table_size),
+            allow_reverse=bool(params.allow_reverse),
+            lattice=float(lat.size),
+            nx=int(lat.nx),
+            ny=int(lat.ny),
+            bins=int(lat.bins),
+            field_cell=float(lat.field_size),
+            inscribed_x=float(ck.circles[0, 0]),
+            inscribed_y=float(ck.circles[0, 1]),
+            heuristic_weight=float(params.heuristic_weight),
+            cost_penalty=float(params.cost_penalty),
+            inflation_radius=float(params.inflation_radius),
+            fine_radius=float(FINE_RADIUS_REACH * ck.reach),
+        )
+
+    # -- search -------------------------------------------------------------------------------
+    def plan(
+        self,
+        start: tuple[float, float, float],
+        goal: tuple[float, float, float],
+        *,
+        goal_heading_tolerance: float = 0.0,
+        goal_position_tolerance: float = 0.0,
+        deadline: float | None = None,
+        heuristic: HeuristicField | None = None,
+        workspace: SearchWorkspace | None = None,
+    ) -> SearchResult:
+        """Plan from ``start`` to ``goal`` (world poses). With a heading (and position) tolerance
+        the goal is a region: any pose within it ends the search. ``deadline`` is an absolute
+        ``time.perf_counter()`` value; the earlier of it and ``max_planning_time`` applies."""
+        t0 = time.perf_counter()
+        params = self.params
+        start = tuple(require_finite(f"start.{n}", v) for n, v in zip("xyt", _triple("start", start), strict=True))
+        goal = tuple(require_finite(f"goal.{n}", v) for n, v in zip("xyt", _triple("goal", goal), strict=True))
+        checks = (("start", start, PlanStatus.INVALID_START), ("goal", goal, PlanStatus.INVALID_GOAL))
+        for label, pose, status in checks:
+            try:
+                self.checker.check_pose(label, pose)
+            except (OutOfMapError, InCollisionError) as exc:
+                return SearchResult(status, None, 0, time.perf_counter() - t0, str(exc), exc)
+        grid = self.checker.grid
+        ls = np.array(grid.world_to_local(*start))
+        lg = np.array(grid.world_to_local(*goal))
+        if heuristic is None or heuristic.goal != goal or heuristic.lattice != self.lattice.field_size:
+            heuristic = self.heuristic_field(goal)
+        lat = self.lattice
+        limit = t0 + params.max_planning_time
+        deadline = limit if deadline is None else min(deadline, limit)
+        kp = self._kernel_params(deadline, goal_heading_tolerance, goal_position_tolerance)
+        ws = workspace or self._own_workspace
+        state_node = ws.ensure(lat.nx * lat.ny * lat.bins)
+        if heuristic.at(*self._inscribed_centre(*ls)) == math.inf:
+            return SearchResult(PlanStatus.NO_PATH, None, 0, time.perf_counter() - t0,
+                                "goal unreachable: no free corridor wide enough for the vehicle connects "
+                                "start and goal")
+        status, goal_node, expansions, node_pose, node_parent, node_prim, _n, rs_types, rs_lengths = search_kernel(
+            ls, lg, kp, heuristic.values, self._exact, self._coarse, self._tables, state_node)
+        elapsed = time.perf_counter() - t0
+        if goal_node < 0:
+            message = {
+                S_EXHAUSTED: "search exhausted: goal unreachable",
+                S_TIMEOUT: f"time limit reached after {expansions} expansions",
+                S_ITERATIONS: f"iteration limit {params.max_iterations} reached",
+            }[status]
+            final = PlanStatus.TIMEOUT if status == S_TIMEOUT else PlanStatus.NO_PATH
+            return SearchResult(final, None, expansions, elapsed, message)
+        rs_nseg = _nseg_of(rs_lengths) if status == S_ANALYTIC else 0
+        local = trace_path(goal_node, node_pose, node_parent, node_prim, lat.prim_len, lat.prim_dth,
+                           kp.radius, rs_types, rs_lengths, rs_nseg, params.path_spacing)
+        if status == S_ANALYTIC:
+            local[-1, :3] = lg  # exact goal (sampling already ends there up to rounding)
+        poses = grid.poses_local_to_world(local)
+        path = Path(poses, [PathPart("hybrid_astar", 0, len(poses))])
+        goal_error = math.hypot(poses[-1, 0] - goal[0], poses[-1, 1] - goal[1])
+        if status == S_APPROX:
+            return SearchResult(PlanStatus.APPROXIMATE, path, expansions, time.perf_counter() - t0,
+                                f"ended {goal_error:.3f} m from the goal (tolerance {params.tolerance:g} m)",
+                                goal_error=goal_error)
+        return SearchResult(PlanStatus.OK, path, expansions, time.perf_counter() - t0, goal_error=goal_error)
+
+
+def _nseg_of(lengths: np.ndarray) -> int:
+    n = 0
+    for k, value in enumerate(lengths):
+        if value != 0.0:
+            n = k + 1
+    return n
+
+
+def _triple(field_name: str, pose) -> tuple:
+    try:
+        values = tuple(pose)
+    except TypeError:
+        raise InputError(field_name, pose, "must be a pose (x, y, theta)") from None
+    if len(values) != 3:
+        raise InputError(field_name, pose, "must have exactly three numbers x, y, theta")
+    return values
