@@ -1,7 +1,11 @@
 """``corridor bench core``: Hybrid A* planning time, expansions and path metrics on fixed query sets.
 
 Sets: a generated maze (2.5 m corridors, 64 m x 40 m at 0.05 m) and, when the public maps are
-present, TUW warehouse032 and the LGSVL warehouse with vehicles small enough for their aisles.
+present, TUW warehouse032 and the LGSVL warehouse with vehicles small enough for their aisles,
+and the ``narrow`` sets: the three TUW warehouses (1.0-1.3 m corridors) with a 0.6 x 0.4 m,
+R 0.6 m vehicle, poses drawn uniformly over free space with random headings, goals at least
+40 % of the map diagonal from the start (seeded; the seed and queries are printed). With
+``--peer ompl`` OMPL RRTConnect answers the same queries in the same run (tools/ompl_peer.py).
 Each query's goal field is computed first (as the service does once per station) and timed on
 its own; "plan" is the search given that field. Also measured in fresh processes: first-call
 time with a warm numba cache and the peak memory of one planner on a 1600 x 1000 grid.
@@ -94,6 +98,60 @@ def _random_free_pairs(checker: CollisionChecker, planner: HybridAStar, count: i
     return pairs
 
 
+NARROW_MAPS = ("warehouse008", "warehouse032", "warehouse200")
+NARROW_VEHICLE = dict(length=0.6, width=0.4, rear_overhang=0.1, min_turning_radius=0.6)
+NARROW_SEED = 2026
+
+
+def _uniform_far_pairs(checker: CollisionChecker, planner: HybridAStar, count: int, seed: int,
+                       min_fraction: float) -> list:
+    """``count`` (start, goal) pairs: positions uniform over free cells, headings uniform, both
+    poses collision-free, goal >= ``min_fraction`` of the map diagonal from the start and reachable
+    by the 2D field (the inscribed circle can get there)."""
+    rng = np.random.default_rng(seed)
+    grid = checker.grid
+    free = np.argwhere(checker.distance >= checker.circles[0, 2])
+    min_dist = min_fraction * math.hypot(grid.width_m, grid.height_m)
+
+    def draw():
+        while True:
+            r, c = free[rng.integers(0, len(free))]
+            x, y = grid.cell_center(int(r), int(c))
+            pose = (round(x, 3), round(y, 3), round(float(rng.uniform(-math.pi, math.pi)), 3))
+            if checker.pose_free(*pose):
+                return pose
+
+    pairs = []
+    for _ in range(200 * count):
+        if len(pairs) == count:
+            break
+        a, b = draw(), draw()
+        if math.dist(a[:2], b[:2]) < min_dist:
+            continue
+        field = planner.heuristic_field(b)
+        if math.isinf(field.at(*planner._inscribed_centre(*grid.world_to_local(*a)))):
+            continue
+        pairs.append((a, b))
+    return pairs
+
+
+def narrow_sets(maps_dir: Path, count: int, seed: int = NARROW_SEED) -> list[QuerySet]:
+    """The ``narrow`` sets on the TUW warehouses that are present (seed + map index per map)."""
+    sets = []
+    vehicle = Vehicle.rectangle(**NARROW_VEHICLE, name="narrow")
+    for i, name in enumerate(NARROW_MAPS):
+        path = maps_dir / "tuw_multi_robot_warehouse" / name / "map.yaml"
+        if not path.exists():
+            continue
+        grid = load_ros_map(path)
+        checker = CollisionChecker(grid, vehicle)
+        planner = HybridAStar(checker, SearchParams())
+        pairs = _uniform_far_pairs(checker, planner, count, seed + i, 0.4)
+        sets.append(QuerySet(f"narrow: TUW {name}", grid, vehicle, pairs,
+                             f"vehicle 0.6 x 0.4 m, R 0.6 m, seed {seed + i}"))
+    return sets
+
+
 def public_sets(maps_dir: Path, count: int) -> list[QuerySet]:
     """Query sets on the public maps that are present."""
     sets = []
@@ -115,8 +173,9 @@ def public_sets(maps_dir: Path, count: int) -> list[QuerySet]:
     return sets
 
 
-def run_set(qs: QuerySet, params: SearchParams) -> dict:
-    """Plan every query of a set; return timing and metric summaries."""
+def run_set(qs: QuerySet, params: SearchParams, peer_budget: float | None = None) -> dict:
+    """Plan every query of a set; return timing and metric summaries (and OMPL's on the same
+    queries when ``peer_budget`` is given)."""
     checker = CollisionChecker(qs.grid, qs.vehicle)
     planner = HybridAStar(checker, params)
     planner.plan(*qs.queries[0])  # warm-up (JIT from cache, workspace allocation)
@@ -153,6 +212,23 @@ def run_set(qs: QuerySet, params: SearchParams) -> dict:
         "kappa_limit": qs.vehicle.max_curvature,
         "heading_p50": med([m.heading_change for m in metrics]),
         "clearance_p50": med([m.min_clearance for m in metrics]),
+        "peer": run_peer(qs, checker, peer_budget) if peer_budget else None,
+    }
+
+
+def run_peer(qs: QuerySet, checker: CollisionChecker, budget: float) -> dict:
+    """OMPL RRTConnect on the set's queries: solved count, solve and simplify times, lengths."""
+    from .ompl_peer import OmplPeer
+
+    peer = OmplPeer(checker, budget)
+    results = [peer.solve(start, goal) for start, goal in qs.queries]
+    solved = [r for r in results if r.solved]
+    solve_ms = [r.solve_ms for r in results]  # unsolved queries count with the whole budget
+    return {
+        "ok": len(solved), "valid": sum(r.valid for r in solved), "budget_s": budget,
+        "solve_p50": float(np.median(solve_ms)), "solve_p95": float(np.percentile(solve_ms, 95)),
+        "simplify_p50": float(np.median([r.simplify_ms for r in solved])) if solved else math.nan,
+        "length_p50": float(np.median([r.length for r in solved])) if solved else math.nan,
     }
 
 
@@ -218,6 +294,26 @@ def render(results: list[dict], probe: dict, params: SearchParams) -> str:
             f"{r['length_p50']:.1f} ({r['length_min']:.1f}-{r['length_max']:.1f}) | {r['cusps_p50']:.0f} | "
             f"{r['kmax']:.3f} ({r['kappa_limit']:.3f}) | {r['heading_p50']:.2f} | {r['clearance_p50']:.2f} |"
         )
+    peers = [r for r in results if r.get("peer")]
+    if peers:
+        lines += [
+            "",
+            f"OMPL RRTConnect (pip `ompl`, Reeds-Shepp space, same footprint test called from Python, "
+            f"{peers[0]['peer']['budget_s']:g} s budget, motions checked every half cell) on the same queries "
+            "in the same run; `solve` = time to the first solution (an unsolved query counts as the budget), "
+            "lengths of the simplified paths:",
+            "",
+            "| set | corridor ok | OMPL ok (valid) | corridor p50 ms | OMPL solve p50 / p95 ms | OMPL simplify p50 ms "
+            "| ratio of medians (OMPL / corridor) | length p50 corridor / OMPL m |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for r in peers:
+            p = r["peer"]
+            lines.append(
+                f"| {r['name']} | {r['ok']}/{r['queries']} | {p['ok']}/{r['queries']} ({p['valid']}) | "
+                f"{r['plan_p50']:.1f} | {p['solve_p50']:.1f} / {p['solve_p95']:.1f} | {p['simplify_p50']:.1f} | "
+                f"{p['solve_p50'] / r['plan_p50']:.1f}x | {r['length_p50']:.1f} / {p['length_p50']:.1f} |"
+            )
     failures = {r["name"]: r["failures"] for r in results if r["failures"]}
     if failures:
         lines += ["", "Failures: " + "; ".join(f"{k}: {', '.join(v)}" for k, v in failures.items())]
@@ -237,13 +333,25 @@ def render(results: list[dict], probe: dict, params: SearchParams) -> str:
 def run_core_bench(args: argparse.Namespace) -> int:
     """Run the benchmark, print the table, and record it unless ``--no-write``."""
     count = 8 if args.quick else 30
+    narrow_count = 12 if args.quick else 60
     params = SearchParams()
     maps_dir = Path(args.maps_dir) if args.maps_dir else default_maps_dir()
-    sets = [maze_set(count)] + public_sets(maps_dir, count)
+    peer = getattr(args, "peer", None)
+    if peer == "ompl":
+        from .ompl_peer import ompl_available
+
+        if not ompl_available():
+            print("bench core: --peer ompl needs the ompl bindings: pip install -e '.[ompl]'", file=sys.stderr)
+            return 2
+    budget = float(getattr(args, "peer_budget", 10.0)) if peer else None
+    sets = [maze_set(count)] + public_sets(maps_dir, count) + narrow_sets(maps_dir, narrow_count)
     results = []
     for qs in sets:
-        print(f"bench core: {qs.name}: {len(qs.queries)} queries ...", file=sys.stderr, flush=True)
-        results.append(run_set(qs, params))
+        print(f"bench core: {qs.name}: {len(qs.queries)} queries ({qs.note})", file=sys.stderr, flush=True)
+        if qs.name.startswith("narrow"):
+            for i, (a, b) in enumerate(qs.queries):
+                print(f"  {i}: {a} -> {b}", file=sys.stderr)
+        results.append(run_set(qs, params, budget if qs.name.startswith("narrow") else None))
     probe = probe_startup_and_memory()
     markdown = render(results, probe, params)
     print(markdown)

@@ -32,6 +32,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     core.add_argument("--quick", action="store_true", help="fewer queries (for smoke tests)")
     core.add_argument("--no-write", action="store_true", help="print only, do not update docs/benchmarks.md")
     core.add_argument("--maps-dir", default=None, help="folder of public maps (default ../shared/maps)")
+    core.add_argument("--peer", choices=["ompl"], default=None,
+                      help="also run OMPL RRTConnect on the narrow sets' queries (dev extra ompl)")
+    core.add_argument("--peer-budget", type=float, default=10.0, help="seconds per OMPL query (default 10)")
     core.set_defaults(func=_run_core)
     service = kinds.add_parser("service", help="Zenoh round trip, cache hits, cold plans, throughput")
     service.add_argument("--quick", action="store_true", help="fewer queries (for smoke tests)")
