@@ -2,7 +2,9 @@
 
 The field is computed for the centre of the footprint's inscribed circle: a lattice cell is
 traversable when that circle could fit somewhere in it, so the field never cuts through a gap
-the vehicle cannot pass and a goal walled off from the start is proven unreachable.
+the vehicle cannot pass and a goal walled off from the start is proven unreachable. Distances
+are weighted by the search's proximity cost (a metre in a 1 m corridor costs what a primitive
+there costs), so the field does not under-estimate narrow passages by a factor of the cost.
 """
 
 from __future__ import annotations
@@ -13,41 +15,66 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+# cell weights are integers in units of 1 / WEIGHT_SCALE (weight 1 = open space)
+WEIGHT_SCALE = 4
+
 
 @njit(cache=True, nogil=True)
-def lattice_traversable(
-    dist: np.ndarray, resolution: float, lattice: float, nx: int, ny: int, threshold: float
+def lattice_weights(
+    dist: np.ndarray, resolution: float, lattice: float, nx: int, ny: int, threshold: float,
+    inscribed: float, inflation: float, cost_penalty: float,
 ) -> np.ndarray:
-    """uint8 (ny, nx): 1 where some fine cell inside the lattice cell has clearance >= threshold."""
+    """uint16 (ny, nx) cost weights of the field cells, 0 where not traversable.
+
+    A cell is traversable when some fine cell inside it has clearance >= ``threshold`` (the
+    inscribed circle fits). Its weight is the search's proximity multiplier 1 + cost_penalty *
+    lack at the best fine cell of the cell (lack = 1 - (clearance - inscribed) / inflation,
+    clamped to 0..1), rounded down to 1 / WEIGHT_SCALE: never more than a primitive there costs
+    per metre, so the field stays an optimistic estimate while it knows narrow passages are dear."""
     rows, cols = dist.shape
-    out = np.zeros((ny, nx), dtype=np.uint8)
+    best = np.full((ny, nx), -1.0)
     for r in range(rows):
         iy = int((r + 0.5) * resolution / lattice)
         if iy >= ny:
             continue
         for c in range(cols):
-            if dist[r, c] >= threshold:
-                ix = int((c + 0.5) * resolution / lattice)
-                if ix < nx:
-                    out[iy, ix] = 1
+            ix = int((c + 0.5) * resolution / lattice)
+            if ix < nx and dist[r, c] > best[iy, ix]:
+                best[iy, ix] = dist[r, c]
+    out = np.zeros((ny, nx), dtype=np.uint16)
+    for iy in range(ny):
+        for ix in range(nx):
+            clear = best[iy, ix]
+            if clear < threshold:
+                continue
+            lack = 0.0
+            if inflation > 0.0 and cost_penalty > 0.0:
+                lack = min(max(1.0 - (clear - inscribed) / inflation, 0.0), 1.0)
+            out[iy, ix] = int(math.floor(WEIGHT_SCALE * (1.0 + cost_penalty * lack) + 1e-9))
     return out
 
 
 @njit(cache=True, nogil=True)
-def distance_field(traversable: np.ndarray, goal_ix: int, goal_iy: int, lattice: float) -> np.ndarray:
-    """8-connected shortest distances (m) from the goal cell over traversable cells, inf elsewhere.
+def distance_field(weights: np.ndarray, goal_ix: int, goal_iy: int, lattice: float) -> np.ndarray:
+    """8-connected shortest weighted distances (m) from the goal cell over cells of weight > 0
+    (see :func:`lattice_weights`), inf elsewhere; a step between two cells costs its length times
+    the smaller of their weights.
 
-    Dial's bucket queue over integer costs 5 (straight) and 7 (diagonal) in units of lattice / 5:
-    linear time, and 7/5 under-estimates sqrt(2) by 1 %, so the field stays a lower bound."""
-    ny, nx = traversable.shape
+    Dial's bucket queue over integer costs 5 (straight) and 7 (diagonal) times the weight, in
+    units of lattice / (5 * WEIGHT_SCALE): linear time, and 7/5 under-estimates sqrt(2) by 1 %,
+    so the field stays a lower bound of the weighted length."""
+    ny, nx = weights.shape
     n = ny * nx
-    big = np.int32(2**31 - 1)
-    dist = np.full(n, big, dtype=np.int32)
+    big = np.int64(2**62)
+    dist = np.full(n, big, dtype=np.int64)
     field = np.full((ny, nx), np.inf)
     if goal_ix < 0 or goal_iy < 0 or goal_ix >= nx or goal_iy >= ny:
         return field
+    max_edge = 7 * int(weights.max())
     n_buckets = 8  # > the largest edge cost, a power of two
-    cap = 1024
+    while n_buckets <= max_edge:
+        n_buckets *= 2
+    cap = 256
     buckets = np.empty((n_buckets, cap), dtype=np.int32)
     counts = np.zeros(n_buckets, dtype=np.int64)
     start = goal_iy * nx + goal_ix
@@ -66,6 +93,7 @@ def distance_field(traversable: np.ndarray, goal_ix: int, goal_iy: int, lattice:
                 continue
             iy = idx // nx
             ix = idx - iy * nx
+            w0 = np.int64(weights[iy, ix])
             for dy in range(-1, 2):
                 y2 = iy + dy
                 if y2 < 0 or y2 >= ny:
@@ -74,9 +102,14 @@ def distance_field(traversable: np.ndarray, goal_ix: int, goal_iy: int, lattice:
                     if dx == 0 and dy == 0:
                         continue
                     x2 = ix + dx
-                    if x2 < 0 or x2 >= nx or traversable[y2, x2] == 0:
+                    if x2 < 0 or x2 >= nx:
                         continue
-                    nd = current + (7 if dx != 0 and dy != 0 else 5)
+                    w = np.int64(weights[y2, x2])
+                    if w == 0:
+                        continue
+                    if w0 > 0 and w0 < w:
+                        w = w0
+                    nd = current + (7 if dx != 0 and dy != 0 else 5) * w
                     j = y2 * nx + x2
                     if nd < dist[j]:
                         dist[j] = nd
@@ -89,7 +122,7 @@ def distance_field(traversable: np.ndarray, goal_ix: int, goal_iy: int, lattice:
                         counts[nb] += 1
                         pending += 1
         current += 1
-    unit = lattice / 5.0
+    unit = lattice / (5.0 * WEIGHT_SCALE)
     for iy in range(ny):
         for ix in range(nx):
             d = dist[iy * nx + ix]

@@ -12,7 +12,7 @@ import numpy as np
 from ..collision import CollisionChecker, Footprint, footprint_circles
 from ..errors import InCollisionError, InputError, OutOfMapError, require_finite
 from ..geometry import TWO_PI
-from ..heuristic import HeuristicField, distance_field, lattice_traversable
+from ..heuristic import HeuristicField, distance_field, lattice_weights
 from ..path import Path, PathPart
 from ..vehicle import pad_polygon
 from .kernel import search_kernel
@@ -60,7 +60,7 @@ class _Lattice:
     prim_dth: float
     prim_len: float
     field_size: float
-    traversable: np.ndarray = field(repr=False)
+    weights: np.ndarray = field(repr=False)  # field cell weights, 0 = not traversable
 
 
 class HybridAStar:
@@ -102,11 +102,12 @@ class HybridAStar:
         circles = self.checker.circles
         threshold = circles[0, 2] - math.sqrt(2.0) * res - 1e-9
         field_size = FIELD_CELL_LATTICES * size
-        traversable = lattice_traversable(
+        weights = lattice_weights(
             self.checker.distance, res, field_size, math.ceil(nx / FIELD_CELL_LATTICES),
-            math.ceil(ny / FIELD_CELL_LATTICES), threshold,
+            math.ceil(ny / FIELD_CELL_LATTICES), threshold, float(circles[0, 2]),
+            float(self.params.inflation_radius), float(self.params.cost_penalty),
         )
-        return _Lattice(size, nx, ny, bins, prim_dth, prim_len, field_size, traversable)
+        return _Lattice(size, nx, ny, bins, prim_dth, prim_len, field_size, weights)
 
     # -- heuristics ---------------------------------------------------------------------------
     def heuristic_field(self, goal: tuple[float, float, float]) -> HeuristicField:
@@ -115,7 +116,7 @@ class HybridAStar:
         cx, cy = self._inscribed_centre(gx, gy, gt)
         lat = self.lattice
         cell = lat.field_size
-        values = distance_field(lat.traversable, int(cx / cell), int(cy / cell), cell)
+        values = distance_field(lat.weights, int(cx / cell), int(cy / cell), cell)
         return HeuristicField((float(goal[0]), float(goal[1]), float(goal[2])), cell, values)
 
     def _inscribed_centre(self, x: float, y: float, th: float) -> tuple[float, float]:
