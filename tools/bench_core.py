@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from corridor.core.collision import CollisionChecker
+from corridor.core.collision import CollisionChecker, motion_free, new_scratch
 from corridor.core.grid_map import GridMap, load_ros_map
 from corridor.core.hybrid_astar import HybridAStar, SearchParams
 from corridor.core.path import path_metrics, validate_path
@@ -106,8 +106,8 @@ NARROW_SEED = 2026
 def _uniform_far_pairs(checker: CollisionChecker, planner: HybridAStar, count: int, seed: int,
                        min_fraction: float) -> list:
     """``count`` (start, goal) pairs: positions uniform over free cells, headings uniform, both
-    poses collision-free, goal >= ``min_fraction`` of the map diagonal from the start and reachable
-    by the 2D field (the inscribed circle can get there)."""
+    poses collision-free and not pinned (see :func:`_movable`), goal >= ``min_fraction`` of the map
+    diagonal from the start and reachable by the 2D field (the inscribed circle can get there)."""
     rng = np.random.default_rng(seed)
     grid = checker.grid
     free = np.argwhere(checker.distance >= checker.circles[0, 2])
@@ -118,7 +118,7 @@ def _uniform_far_pairs(checker: CollisionChecker, planner: HybridAStar, count: i
             r, c = free[rng.integers(0, len(free))]
             x, y = grid.cell_center(int(r), int(c))
             pose = (round(x, 3), round(y, 3), round(float(rng.uniform(-math.pi, math.pi)), 3))
-            if checker.pose_free(*pose):
+            if checker.pose_free(*pose) and _movable(checker, pose):
                 return pose
 
     pairs = []
@@ -133,6 +133,18 @@ def _uniform_far_pairs(checker: CollisionChecker, planner: HybridAStar, count: i
             continue
         pairs.append((a, b))
     return pairs
+
+
+def _movable(checker: CollisionChecker, pose, length: float = 0.2) -> bool:
+    """True when the vehicle can drive ``length`` m from ``pose`` straight or on a full-lock arc,
+    forward or in reverse (exact continuous test). A pose boxed in tighter than that is pinned:
+    neither planner can leave it (OMPL's 10 s budget runs out too), so such draws are redrawn."""
+    x, y, th = checker.grid.world_to_local(*pose)
+    fp, tables = checker.footprint(), checker.tables()
+    scratch = new_scratch(fp.polygon)
+    radius = checker.vehicle.min_turning_radius
+    return any(motion_free(x, y, th, turn, gear * length, radius, fp, tables, scratch)
+               for gear in (1, -1) for turn in (-1, 0, 1))
 
 
 def narrow_sets(maps_dir: Path, count: int, seed: int = NARROW_SEED) -> list[QuerySet]:

@@ -31,6 +31,8 @@ from .trace import trace_path
 
 # padding (in cells) of the footprint the search checks primitives with (see kernel)
 COARSE_PAD_CELLS = 2.0
+# padding (in cells) of the search's exact footprint, tested every half cell
+SWEEP_PAD_CELLS = 0.25
 # within this many footprint reaches of the start or goal (in cost / heuristic), a primitive or
 # analytic expansion the padded test rejects is retried with exact tests, so tight docking works
 FINE_RADIUS_REACH = 3.0
@@ -76,12 +78,14 @@ class HybridAStar:
         self.lattice = self._build_lattice()
         self._own_workspace = SearchWorkspace()
         self._tables = checker.tables()
+        # the exact footprint, tested every half cell as the path validator does; its samples can
+        # still miss a cell a corner clips between two of them, which the validator's own samples
+        # may catch: such a path is re-planned with ``_sweep``, padded by a quarter cell so that
+        # its tests cover the whole sweep
         self._exact = checker.footprint()
+        self._sweep = _padded(checker, SWEEP_PAD_CELLS * checker.grid.resolution)
         # the footprint used for primitives, padded so sparse sub-step tests cover the sweep
-        pad = COARSE_PAD_CELLS * checker.grid.resolution
-        polygon = np.ascontiguousarray(pad_polygon(checker.polygon, pad))
-        reach = float(np.max(np.hypot(polygon[:, 0], polygon[:, 1])))
-        self._coarse = Footprint(polygon, footprint_circles(polygon), reach, 2.0 * pad)
+        self._coarse = _padded(checker, COARSE_PAD_CELLS * checker.grid.resolution)
 
     def _build_lattice(self) -> _Lattice:
         grid = self.checker.grid
@@ -198,8 +202,24 @@ class HybridAStar:
             return SearchResult(PlanStatus.NO_PATH, None, 0, time.perf_counter() - t0,
                                 "goal unreachable: no free corridor wide enough for the vehicle connects "
                                 "start and goal")
+        result = self._search(ls, lg, goal, kp, heuristic, state_node, self._exact, t0)
+        if result.path is not None and len(self.checker.path_collisions(result.path.poses)):
+            retry = self._search(ls, lg, goal, kp, heuristic, state_node, self._sweep, t0)
+            retry.expansions += result.expansions
+            if retry.path is not None and len(self.checker.path_collisions(retry.path.poses)):
+                retry = SearchResult(PlanStatus.NO_PATH, None, retry.expansions, retry.time_s, "")
+            if retry.path is None:
+                retry.message = ("the path found touches an obstacle between collision samples and the re-plan "
+                                 f"with a footprint padded by {self._sweep.spacing / 2:.4f} m found none: "
+                                 f"{retry.message or retry.status.value}")
+            result = retry
+        return result
+
+    def _search(self, ls, lg, goal, kp, heuristic, state_node, exact: Footprint, t0: float) -> SearchResult:
+        """One kernel run with ``exact`` as the fine footprint, and its result in the world frame."""
+        params, lat, grid = self.params, self.lattice, self.checker.grid
         status, goal_node, expansions, node_pose, node_parent, node_prim, _n, rs_types, rs_lengths = search_kernel(
-            ls, lg, kp, heuristic.values, self._exact, self._coarse, self._tables, state_node)
+            ls, lg, kp, heuristic.values, exact, self._coarse, self._tables, state_node)
         elapsed = time.perf_counter() - t0
         if goal_node < 0:
             message = {
@@ -222,6 +242,13 @@ class HybridAStar:
                                 f"ended {goal_error:.3f} m from the goal (tolerance {params.tolerance:g} m)",
                                 goal_error=goal_error)
         return SearchResult(PlanStatus.OK, path, expansions, time.perf_counter() - t0, goal_error=goal_error)
+
+
+def _padded(checker: CollisionChecker, pad: float) -> Footprint:
+    """The checker's footprint padded by ``pad``, tested every ``2 * pad`` (covers the sweep)."""
+    polygon = np.ascontiguousarray(pad_polygon(checker.polygon, pad))
+    reach = float(np.max(np.hypot(polygon[:, 0], polygon[:, 1])))
+    return Footprint(polygon, footprint_circles(polygon), reach, 2.0 * pad)
 
 
 def _nseg_of(lengths: np.ndarray) -> int:
