@@ -31,7 +31,9 @@ from .trace import trace_path
 
 # padding (in cells) of the footprint the search checks primitives with (see kernel)
 COARSE_PAD_CELLS = 2.0
-# padding (in cells) of the search's exact footprint, tested every half cell
+# re-plans of a path that fails the validator's samples: exact tests every FINE_SPACING_CELLS,
+# then a footprint padded by SWEEP_PAD_CELLS tested every half cell (which covers the sweep)
+FINE_SPACING_CELLS = 0.125
 SWEEP_PAD_CELLS = 0.25
 # within this many footprint reaches of the start or goal (in cost / heuristic), a primitive or
 # analytic expansion the padded test rejects is retried with exact tests, so tight docking works
@@ -80,10 +82,12 @@ class HybridAStar:
         self._tables = checker.tables()
         # the exact footprint, tested every half cell as the path validator does; its samples can
         # still miss a cell a corner clips between two of them, which the validator's own samples
-        # may catch: such a path is re-planned with ``_sweep``, padded by a quarter cell so that
-        # its tests cover the whole sweep
+        # may catch: such a path is re-planned with tests every eighth of a cell, then with the
+        # footprint padded by a quarter cell (its tests cover the whole sweep); no path that fails
+        # the validator's test is returned
         self._exact = checker.footprint()
-        self._sweep = _padded(checker, SWEEP_PAD_CELLS * checker.grid.resolution)
+        self._fallbacks = (checker.footprint(FINE_SPACING_CELLS * checker.grid.resolution),
+                           _padded(checker, SWEEP_PAD_CELLS * checker.grid.resolution))
         # the footprint used for primitives, padded so sparse sub-step tests cover the sweep
         self._coarse = _padded(checker, COARSE_PAD_CELLS * checker.grid.resolution)
 
@@ -203,16 +207,17 @@ class HybridAStar:
                                 "goal unreachable: no free corridor wide enough for the vehicle connects "
                                 "start and goal")
         result = self._search(ls, lg, goal, kp, heuristic, state_node, self._exact, t0)
-        if result.path is not None and len(self.checker.path_collisions(result.path.poses)):
-            retry = self._search(ls, lg, goal, kp, heuristic, state_node, self._sweep, t0)
+        for fallback in self._fallbacks:
+            if result.path is None or not len(self.checker.path_collisions(result.path.poses)):
+                break
+            retry = self._search(ls, lg, goal, kp, heuristic, state_node, fallback, t0)
             retry.expansions += result.expansions
-            if retry.path is not None and len(self.checker.path_collisions(retry.path.poses)):
-                retry = SearchResult(PlanStatus.NO_PATH, None, retry.expansions, retry.time_s, "")
-            if retry.path is None:
-                retry.message = ("the path found touches an obstacle between collision samples and the re-plan "
-                                 f"with a footprint padded by {self._sweep.spacing / 2:.4f} m found none: "
-                                 f"{retry.message or retry.status.value}")
             result = retry
+        if result.path is not None and len(self.checker.path_collisions(result.path.poses)):
+            result = SearchResult(PlanStatus.NO_PATH, None, result.expansions, time.perf_counter() - t0,
+                                  "every path found touches an obstacle between collision samples, also with "
+                                  f"tests every {self._fallbacks[0].spacing:.4f} m and with a footprint padded by "
+                                  f"{self._fallbacks[1].spacing / 2:.4f} m")
         return result
 
     def _search(self, ls, lg, goal, kp, heuristic, state_node, exact: Footprint, t0: float) -> SearchResult:
