@@ -216,3 +216,30 @@ def test_tolerance_gives_an_approximate_status_with_a_valid_path() -> None:
     assert np.allclose(result.path.poses[0, :3], start, atol=1e-9)
     exact = HybridAStar(checker, replace(params, tolerance=0.0)).plan(start, goal)
     assert exact.status is PlanStatus.NO_PATH and not exact.ok
+
+
+# The same property in 1.2 m corridors (walls 0.3 m) for the 0.6 x 0.4 m, R 0.6 m vehicle of the
+# narrow benchmark: the vehicle can turn round in any cell, so every pair of cells is connected.
+NARROW_VEHICLE = Vehicle.rectangle(0.6, 0.4, 0.1, 0.6)
+NARROW_MAZE = dict(width_m=12.3, height_m=9.3, corridor_m=1.2, wall_m=0.3)
+AXIS_HEADINGS = st.sampled_from([0.0, math.pi / 2, -math.pi, -math.pi / 2])
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 100_000),
+    start_cell=st.tuples(st.integers(0, 7), st.integers(0, 5)),
+    goal_cell=st.tuples(st.integers(0, 7), st.integers(0, 5)),
+    start_heading=AXIS_HEADINGS,
+    goal_heading=AXIS_HEADINGS,
+)
+def test_connected_poses_in_a_narrow_maze_are_always_found(seed, start_cell, goal_cell, start_heading,
+                                                           goal_heading) -> None:
+    grid = maze_grid(**NARROW_MAZE, seed=seed)
+    checker = CollisionChecker(grid, NARROW_VEHICLE)
+    start = (*maze_cell_centre(*start_cell, corridor_m=1.2, wall_m=0.3), start_heading)
+    goal = (*maze_cell_centre(*goal_cell, corridor_m=1.2, wall_m=0.3), goal_heading)
+    assert checker.pose_free(*start) and checker.pose_free(*goal)
+    result = HybridAStar(checker, CONNECTED_PARAMS).plan(start, goal)
+    assert result.ok, f"{result.status}: {result.message}"
+    assert_valid(result, checker, start, goal, CONNECTED_PARAMS)
