@@ -1,5 +1,7 @@
-"""Compatibility name for the search: everything lives in :mod:`corridor.core.search`."""
+"""Compatibility name for the search: everything lives in :mod:`corridor.core.search`; the motion
+validator it uses (formerly a copy here) is :func:`corridor.core.collision.motion_free`."""
 
+from .collision import motion_free
 from .search import HybridAStar, PlanStatus, SearchParams, SearchResult, SearchWorkspace
 
-__all__ = ["HybridAStar", "PlanStatus", "SearchParams", "SearchResult", "SearchWorkspace"]
+__all__ = ["HybridAStar", "PlanStatus", "SearchParams", "SearchResult", "SearchWorkspace", "motion_free"]

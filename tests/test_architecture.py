@@ -63,6 +63,7 @@ def test_the_import_graph_sees_the_kinds_of_imports() -> None:
     assert graph.number_of_nodes() >= 15
     assert graph.has_edge("corridor.core.planners", "corridor.core.plant")  # relative "from .plant import"
     assert graph.has_edge("corridor.core.hybrid_astar", "corridor.core.collision")
+    assert graph.has_edge("corridor.core.search.kernel", "corridor.core.collision")  # from a subpackage
 
 
 def test_corridor_core_has_no_import_cycle() -> None:
