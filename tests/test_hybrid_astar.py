@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -201,3 +202,44 @@ def test_goal_region_ends_within_tolerance() -> None:
     assert math.hypot(end[0] - goal[0], end[1] - goal[1]) <= 0.3 + 1e-9
     assert abs((end[2] - goal[2] + math.pi) % (2 * math.pi) - math.pi) <= 0.3 + 1e-9
     assert checker.path_free(result.path.poses)
+
+
+def test_tolerance_gives_an_approximate_status_with_a_valid_path() -> None:
+    checker = CollisionChecker(_walled(True), VEHICLE)
+    params = SearchParams(max_iterations=50, tolerance=10.0, analytic_expansion_max_length=1.0)
+    start, goal = (2.0, 1.0, 0.0), (8.0, 1.0, 0.0)  # the wall's gap is at y 2..3
+    result = HybridAStar(checker, params).plan(start, goal)
+    assert result.status is PlanStatus.APPROXIMATE and result.ok
+    assert 0.0 < result.goal_error <= params.tolerance
+    assert f"{result.goal_error:.3f} m from the goal" in result.message
+    assert validate_path(result.path, checker, params.path_spacing) == []
+    assert np.allclose(result.path.poses[0, :3], start, atol=1e-9)
+    exact = HybridAStar(checker, replace(params, tolerance=0.0)).plan(start, goal)
+    assert exact.status is PlanStatus.NO_PATH and not exact.ok
+
+
+# The same property in 1.2 m corridors (walls 0.3 m) for the 0.6 x 0.4 m, R 0.6 m vehicle of the
+# narrow benchmark: the vehicle can turn round in any cell, so every pair of cells is connected.
+NARROW_VEHICLE = Vehicle.rectangle(0.6, 0.4, 0.1, 0.6)
+NARROW_MAZE = dict(width_m=12.3, height_m=9.3, corridor_m=1.2, wall_m=0.3)
+AXIS_HEADINGS = st.sampled_from([0.0, math.pi / 2, -math.pi, -math.pi / 2])
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 100_000),
+    start_cell=st.tuples(st.integers(0, 7), st.integers(0, 5)),
+    goal_cell=st.tuples(st.integers(0, 7), st.integers(0, 5)),
+    start_heading=AXIS_HEADINGS,
+    goal_heading=AXIS_HEADINGS,
+)
+def test_connected_poses_in_a_narrow_maze_are_always_found(seed, start_cell, goal_cell, start_heading,
+                                                           goal_heading) -> None:
+    grid = maze_grid(**NARROW_MAZE, seed=seed)
+    checker = CollisionChecker(grid, NARROW_VEHICLE)
+    start = (*maze_cell_centre(*start_cell, corridor_m=1.2, wall_m=0.3), start_heading)
+    goal = (*maze_cell_centre(*goal_cell, corridor_m=1.2, wall_m=0.3), goal_heading)
+    assert checker.pose_free(*start) and checker.pose_free(*goal)
+    result = HybridAStar(checker, CONNECTED_PARAMS).plan(start, goal)
+    assert result.ok, f"{result.status}: {result.message}"
+    assert_valid(result, checker, start, goal, CONNECTED_PARAMS)
