@@ -1,9 +1,10 @@
 """Wire messages of the planning service (msgspec Structs, schema version ``WIRE_VERSION``).
 
 Every message is a msgspec Struct, encoded as MessagePack (default) or JSON; see docs/wire.md.
-A station-or-pose target is ``int | str | Pose | StationRef``: a bare station id (``13`` and
-``"13"`` name the same station), ``{"kind": "station", "id": 13}``, or
-``{"kind": "pose", "x": .., "y": .., "theta": ..}`` (metres, radians, plant frame).
+A station-or-pose target is ``int | str | [x, y, theta] | Pose | StationRef``: a bare station id
+(``13`` and ``"13"`` name the same station), ``{"kind": "station", "id": 13}``, a pose
+``{"kind": "pose", "x": .., "y": .., "theta": ..}`` (metres, radians, plant frame) or the same pose
+as ``[x, y, theta]``. The service also reads a pose object without ``kind`` (``service.codec``).
 """
 
 from __future__ import annotations
@@ -46,7 +47,9 @@ class StationRef(msgspec.Struct, tag_field="kind", tag="station", forbid_unknown
     id: int | str
 
 
-Target = int | str | Pose | StationRef
+#: ``[x, y, theta]``: a pose as a plain array (the service turns it into a Pose on decoding).
+PoseArray = tuple[float, float, float]
+Target = int | str | PoseArray | Pose | StationRef
 
 
 class CircleObstacle(msgspec.Struct, tag_field="type", tag="circle", forbid_unknown_fields=True):

@@ -66,6 +66,8 @@ def check_request(
         raise ServiceError("bad_request", "v", f"unsupported wire version {request.v}; this service speaks 1")
     for name in ("start", "goal"):
         target = getattr(request, name)
+        if isinstance(target, tuple):  # a pose array not yet turned into a Pose
+            target = Pose(*target)
         if isinstance(target, Pose):
             for axis in ("x", "y", "theta"):
                 _finite(f"{name}.{axis}", getattr(target, axis))
@@ -117,6 +119,8 @@ def core_target(target: WireTarget) -> Target:
     wrapped into [-pi, pi]. No checks (a pose must be finite)."""
     if isinstance(target, Pose):
         return canonical_pose(target.x, target.y, target.theta)
+    if isinstance(target, tuple):
+        return canonical_pose(*target)
     return station_id(target if isinstance(target, int | str) else target.id)
 
 

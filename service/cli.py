@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
+import re
 import sys
 
 from . import commands
@@ -19,12 +21,45 @@ class CliError(Exception):
     """An error to print as ``error: <message>`` with exit status 2."""
 
 
+#: A pose or number list that starts with a minus sign, e.g. ``-14.07,0.52,2.23`` or ``-3,-1``.
+_NEGATIVE_VALUE = re.compile(r"^-[0-9.][0-9.eE+-]*(,[-+]?[0-9.][0-9.eE+-]*)*$")
+
+
+def join_negative_values(argv: list[str]) -> list[str]:
+    """``--to -14.07,0.52,2.23`` -> ``--to=-14.07,0.52,2.23``: argparse takes a value starting with
+    ``-`` for an option unless it is attached with ``=``."""
+    joined: list[str] = []
+    for token in argv:
+        previous = joined[-1] if joined else ""
+        if (
+            _NEGATIVE_VALUE.match(token)
+            and previous.startswith("--")
+            and "=" not in previous
+            and previous != "--"
+        ):
+            joined[-1] = f"{previous}={token}"
+        else:
+            joined.append(token)
+    return joined
+
+
+def package_version() -> str:
+    """The installed corridor distribution's version."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("corridor")
+    except PackageNotFoundError:  # pragma: no cover - run from a source tree without installing
+        return "unknown"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every discovered subcommand."""
     parser = argparse.ArgumentParser(
         prog="corridor",
         description="Path planning for non-holonomic vehicles in plants with narrow corridors.",
     )
+    parser.add_argument("--version", action="version", version=f"corridor {package_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
@@ -65,17 +100,30 @@ def _format_error(exc: BaseException) -> str | None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``corridor`` console script."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(join_negative_values(sys.argv[1:] if argv is None else list(argv)))
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        return _closed_pipe()
     except Exception as exc:  # noqa: BLE001 - one clear line instead of a traceback
         text = _format_error(exc)
         if text is None:
             raise
         print(f"error: {text}", file=sys.stderr)
         return 2
+
+
+def _closed_pipe() -> int:
+    """The reader of stdout went away (``corridor ... | head``): exit quietly, as a shell tool does.
+    stdout is pointed at /dev/null so that the interpreter's final flush does not fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # pragma: no cover - stdout without a file descriptor
+        pass
+    return 141  # 128 + SIGPIPE, what a shell reports for a tool killed by a closed pipe
 
 
 if __name__ == "__main__":  # pragma: no cover

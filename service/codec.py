@@ -6,6 +6,10 @@ optional UTF-8 byte order mark and any blanks is ``{`` (the zenoh CLI sends bare
 MessagePack PlanRequest, a map, never starts with those bytes), or, without payload, when its
 selector has ``format=json``; otherwise MessagePack. Replies use the request's format.
 
+Targets: a pose array ``[x, y, theta]`` becomes a Pose, and a pose object without the ``kind`` tag
+(``{"x": .., "y": .., "theta": ..}``; an object with ``id`` and no tag is a station) is read in a
+second pass that adds the tag, so the decoded PlanRequest always holds Pose or StationRef objects.
+
 Decoding errors name the field: also a value nested too deep for the decoder and, in JSON, a key
 given twice in one object (``payload_scan``).
 """
@@ -92,13 +96,45 @@ def _error_from_msgspec(exc: Exception, fmt: Format) -> ServiceError:
     return ServiceError("bad_request", "payload", f"payload is not valid {fmt}: {text}")
 
 
+_UNTAGGED_RE = re.compile(r"missing required field `kind` - at `\$\.(start|goal)`")
+
+
+def _tag_targets(data: bytes | memoryview, fmt: Format) -> PlanRequest | None:
+    """The PlanRequest of a payload whose start or goal is an object without ``kind``: the tag is
+    added (``station`` when it has ``id``, else ``pose``) and the request converted again; None
+    when the payload is not an object with such a target."""
+    raw = msgspec.json.decode(data) if fmt == "json" else msgspec.msgpack.decode(data)
+    if not isinstance(raw, dict):
+        return None
+    tagged = False
+    for name in ("start", "goal"):
+        target = raw.get(name)
+        if isinstance(target, dict) and "kind" not in target:
+            raw[name] = {"kind": "station" if "id" in target else "pose", **target}
+            tagged = True
+    return msgspec.convert(raw, PlanRequest) if tagged else None
+
+
+def _pose_arrays_to_poses(request: PlanRequest) -> PlanRequest:
+    for name in ("start", "goal"):
+        target = getattr(request, name)
+        if isinstance(target, tuple):
+            setattr(request, name, Pose(*target))
+    return request
+
+
 def decode_plan_request(payload: bytes | None, fmt: Format) -> PlanRequest:
     """Decode a PlanRequest, raising ServiceError(bad_request) that names the wrong field."""
     if not payload:
         raise ServiceError("bad_request", "payload", "a PlanRequest payload is required (start and goal)")
     data = _without_bom(payload) if fmt == "json" else payload
     try:
-        request = _request_decoders[fmt].decode(data)
+        try:
+            request = _request_decoders[fmt].decode(data)
+        except msgspec.ValidationError as exc:
+            request = _tag_targets(data, fmt) if _UNTAGGED_RE.search(str(exc)) else None
+            if request is None:
+                raise
     except (msgspec.ValidationError, msgspec.DecodeError) as exc:
         raise _error_from_msgspec(exc, fmt) from None
     except RecursionError:
@@ -114,7 +150,7 @@ def decode_plan_request(payload: bytes | None, fmt: Format) -> PlanRequest:
         repeated = duplicate_key(bytes(data))
         if repeated is not None:
             raise ServiceError("bad_request", repeated, f"{repeated}: key given twice in one JSON object")
-    return request
+    return _pose_arrays_to_poses(request)
 
 
 def _parameter_number(text: str) -> float:
@@ -171,7 +207,7 @@ def request_from_parameters(parameters: str) -> PlanRequest:
                 request[name] = text.lower() not in ("0", "false", "no", "off")
             else:
                 request[name] = text
-        return msgspec.convert(request, PlanRequest)
+        return _pose_arrays_to_poses(msgspec.convert(request, PlanRequest))
     except msgspec.ValidationError as exc:
         raise _error_from_msgspec(exc, "json") from None
     except ValueError as exc:
