@@ -76,3 +76,27 @@ def test_a_closed_stdout_pipe_ends_without_a_traceback() -> None:
     _, err = proc.communicate(timeout=120)
     assert b"Traceback" not in err and b"BrokenPipeError" not in err
     assert proc.returncode == 141
+
+
+def test_compare_writes_only_where_told(small_plant_path: Path, tmp_path: Path, monkeypatch, capsys) -> None:
+    import corridor.tools
+
+    packaged = Path(corridor.tools.__file__).resolve().parents[1] / "docs" / "benchmarks.md"
+    before = packaged.read_bytes() if packaged.exists() else None
+    monkeypatch.delenv("CORRIDOR_BENCH_REPORT", raising=False)
+    monkeypatch.chdir(tmp_path)
+    assert main(["compare", "--plant", str(small_plant_path), "--limit", "1", "--no-progress"]) == 0
+    assert "| roadmap |" in capsys.readouterr().out  # printed ...
+    assert (packaged.read_bytes() if packaged.exists() else None) == before  # ... and not written into the package
+    assert list(tmp_path.iterdir()) == []
+
+    report = tmp_path / "out" / "report.md"
+    command = ["compare", "--plant", str(small_plant_path), "--limit", "1", "--no-progress"]
+    assert main([*command, "--output", str(report)]) == 0
+    assert "<!-- compare:begin -->" in report.read_text() and "| roadmap |" in report.read_text()
+
+    from_env = tmp_path / "env.md"
+    monkeypatch.setenv("CORRIDOR_BENCH_REPORT", str(from_env))
+    assert main(["compare", "--plant", str(small_plant_path), "--limit", "1", "--no-progress"]) == 0
+    assert "<!-- compare:begin -->" in from_env.read_text()
+    assert (packaged.read_bytes() if packaged.exists() else None) == before

@@ -28,7 +28,7 @@ from corridor.core.path import path_metrics, validate_path
 from corridor.core.vehicle import Vehicle
 from corridor.tools.generated_maps import maze_cell_centre, maze_grid
 
-from .benchmark_report import machine_description, write_section
+from .benchmark_report import machine_description, write_report
 
 
 @dataclass
@@ -247,7 +247,7 @@ def run_core_bench(args: argparse.Namespace) -> int:
     probe = probe_startup_and_memory()
     markdown = render(results, probe, params)
     print(markdown)
-    if not args.no_write:
-        path = write_section("core", markdown)
+    path = write_report("core", markdown, args)
+    if path is not None:
         print(f"written to {path}", file=sys.stderr)
     return 0 if all(r["invalid"] == 0 for r in results) else 1

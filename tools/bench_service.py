@@ -189,7 +189,7 @@ def _stop(proc: subprocess.Popen, stdin: bool = False) -> None:
 
 def run_service_bench(args: argparse.Namespace) -> int:
     """Run the benchmark, print the table, write it to docs/benchmarks.md unless ``--no-write``."""
-    from corridor.tools.benchmark_report import machine_description, write_section
+    from corridor.tools.benchmark_report import machine_description, write_report
 
     quick = bool(getattr(args, "quick", False))
     n_rt = getattr(args, "round_trips", None) or (300 if quick else 3000)
@@ -334,8 +334,8 @@ def run_service_bench(args: argparse.Namespace) -> int:
     markdown = "\n".join(lines) + "\n"
     print(markdown)
     print(ready_line, file=sys.stderr)
-    if not getattr(args, "no_write", False):
-        path = write_section("service", markdown)
+    path = write_report("service", markdown, args)
+    if path is not None:
         print(f"written to {path}", file=sys.stderr)
     return 0
 
@@ -344,6 +344,7 @@ def _main() -> int:  # pragma: no cover - ``python -m corridor.tools.bench_servi
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--no-write", action="store_true")
+    parser.add_argument("--output", default=None)
     return run_service_bench(parser.parse_args())
 
 

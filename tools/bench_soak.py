@@ -294,7 +294,7 @@ def report(memory: dict[str, Any] | None, clients: list[tuple[int, Tally]]) -> t
 
 def run_soak_bench(args: argparse.Namespace) -> int:
     """Run the soak benchmark, print it, write it to docs/benchmarks.md unless ``--no-write``."""
-    from corridor.tools.benchmark_report import machine_description, write_section
+    from corridor.tools.benchmark_report import machine_description, write_report
 
     quick = bool(getattr(args, "quick", False))
     goals = args.goals or (200 if quick else 5000)
@@ -307,6 +307,7 @@ def run_soak_bench(args: argparse.Namespace) -> int:
     section, ok = report(memory, clients)
     text = f"{section}\nMachine: {machine_description()}.\n"
     print(text)
-    if not args.no_write:
-        write_section("soak", text, getattr(args, "output", None))
+    path = write_report("soak", text, args)
+    if path is not None:
+        print(f"written to {path}", file=sys.stderr)
     return 0 if ok else 1

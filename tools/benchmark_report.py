@@ -1,7 +1,10 @@
-"""Write benchmark results into ``docs/benchmarks.md`` as named sections.
+"""Write benchmark results into a markdown report as named sections.
 
 Each benchmark owns one section delimited by ``<!-- name:begin -->`` / ``<!-- name:end -->``;
-re-running a benchmark replaces its section and leaves the others alone.
+re-running a benchmark replaces its section and leaves the others alone. The report is the file
+the user names (``--output FILE``, else ``$CORRIDOR_BENCH_REPORT``); without one the benchmarks
+only print. Nothing is written inside the installed package: the repository's
+``docs/benchmarks.md`` is refreshed with ``--output docs/benchmarks.md`` from the checkout.
 """
 
 from __future__ import annotations
@@ -12,12 +15,33 @@ import re
 from pathlib import Path
 
 
-def default_report_path() -> Path:
-    """``docs/benchmarks.md`` of the source checkout (or ``$CORRIDOR_BENCH_REPORT``)."""
-    env = os.environ.get("CORRIDOR_BENCH_REPORT")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
+def report_path(output: str | os.PathLike[str] | None = None) -> Path | None:
+    """Where a benchmark writes its section: ``output`` (``--output``), else
+    ``$CORRIDOR_BENCH_REPORT``, else None (print only)."""
+    chosen = output or os.environ.get("CORRIDOR_BENCH_REPORT") or None
+    return Path(chosen) if chosen else None
+
+
+def add_output_arguments(parser: object) -> None:
+    """``--output FILE`` and ``--no-write`` for a benchmark command (an argparse parser)."""
+    parser.add_argument(  # type: ignore[attr-defined]
+        "--output",
+        default=None,
+        metavar="FILE",
+        help="markdown report to update (its section only); default $CORRIDOR_BENCH_REPORT, else print only",
+    )
+    parser.add_argument(  # type: ignore[attr-defined]
+        "--no-write", action="store_true", help="print only, even with --output or $CORRIDOR_BENCH_REPORT"
+    )
+
+
+def write_report(name: str, markdown: str, args: object) -> Path | None:
+    """Write section ``name`` to the report the command's ``--output`` / ``--no-write`` (or the
+    environment) names; returns the file written, None when there is none."""
+    if getattr(args, "no_write", False):
+        return None
+    path = report_path(getattr(args, "output", None))
+    return write_section(name, markdown, path) if path is not None else None
 
 
 def machine_description() -> str:
@@ -47,9 +71,9 @@ def machine_description() -> str:
     return f"{cpu}, {os.cpu_count()} cores{mem}, Python {platform.python_version()}{nb}"
 
 
-def write_section(name: str, markdown: str, path: Path | None = None) -> Path:
-    """Replace (or append) section ``name`` of the benchmark report with ``markdown``."""
-    report = path or default_report_path()
+def write_section(name: str, markdown: str, path: str | os.PathLike[str]) -> Path:
+    """Replace (or append) section ``name`` of the markdown report ``path`` with ``markdown``."""
+    report = Path(path)
     begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
     block = f"{begin}\n{markdown.rstrip()}\n{end}"
     header = "# Benchmarks\n\nWritten by `corridor bench` and `corridor compare`.\n"

@@ -1,4 +1,5 @@
-"""``corridor bench core|service``: benchmark commands that write ``docs/benchmarks.md``."""
+"""``corridor bench core|service|soak``: benchmarks that print their markdown section and, with
+``--output FILE`` (or ``$CORRIDOR_BENCH_REPORT``), update that section of the report FILE."""
 
 from __future__ import annotations
 
@@ -25,23 +26,25 @@ def _run_soak(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``bench`` with its ``core`` and ``service`` subcommands."""
-    bench = sub.add_parser("bench", help="run a benchmark and record it in docs/benchmarks.md")
+    from corridor.tools.benchmark_report import add_output_arguments
+
+    bench = sub.add_parser("bench", help="run a benchmark; --output FILE records it in a markdown report")
     kinds = bench.add_subparsers(dest="bench_kind", metavar="KIND")
     kinds.required = True
     core = kinds.add_parser("core", help="Hybrid A* on generated and public maps")
     core.add_argument("--quick", action="store_true", help="fewer queries (for smoke tests)")
-    core.add_argument("--no-write", action="store_true", help="print only, do not update docs/benchmarks.md")
+    add_output_arguments(core)
     core.add_argument("--maps-dir", default=None, help="folder of public maps (default ../shared/maps)")
     core.set_defaults(func=_run_core)
     service = kinds.add_parser("service", help="Zenoh round trip, cache hits, cold plans, throughput")
     service.add_argument("--quick", action="store_true", help="fewer queries (for smoke tests)")
-    service.add_argument("--no-write", action="store_true", help="print only, do not update docs/benchmarks.md")
+    add_output_arguments(service)
     service.add_argument("--round-trips", type=int, default=None, help="round trips per latency row (default 3000)")
     service.add_argument("--seconds", type=float, default=None, help="seconds per throughput row (default 4)")
     service.set_defaults(func=_run_service)
     soak = kinds.add_parser("soak", help="memory under distinct goals; replies and deadlines under 1-128 clients")
     soak.add_argument("--quick", action="store_true", help="200 goals, 1 and 8 clients for 3 s")
-    soak.add_argument("--no-write", action="store_true", help="print only, do not update docs/benchmarks.md")
+    add_output_arguments(soak)
     soak.add_argument("--goals", type=int, default=None, help="distinct goal poses of the memory phase (default 5000)")
     soak.add_argument("--seconds", type=float, default=None, help="seconds per client count (default 60)")
     soak.add_argument("--clients", default=None, help="comma-separated client counts (default 1,8,32,128)")

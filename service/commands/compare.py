@@ -1,7 +1,7 @@
 """``corridor compare``: the paper's comparison of hybrid_astar, roadmap and waypoint over every
 ordered station pair: success rate, median/p95 planning time, median length, cusps, total
-heading change. Prints a table and CSV, shows a progress bar on stderr and writes the table into
-docs/benchmarks.md (section ``compare``)."""
+heading change. Prints a table and CSV, shows a progress bar on stderr and, with ``--output FILE``
+(or ``$CORRIDOR_BENCH_REPORT``), writes the table into that report's section ``compare``."""
 
 from __future__ import annotations
 
@@ -150,7 +150,7 @@ def summary_csv(summary: list[dict]) -> str:
 
 def run_compare(args: argparse.Namespace) -> int:
     from corridor.service.commands.plan import load_plant_arg
-    from corridor.tools.benchmark_report import machine_description, write_section
+    from corridor.tools.benchmark_report import machine_description, write_report
 
     plant = load_plant_arg(args)
     if not plant.has_zones:
@@ -247,8 +247,8 @@ def run_compare(args: argparse.Namespace) -> int:
                     ]
                 )
         print(f"per-query CSV: {args.csv}")
-    if not args.no_write:
-        path = write_section("compare", markdown)
+    path = write_report("compare", markdown, args)
+    if path is not None:
         print(f"wrote section 'compare' of {path}")
     del prep
     return 0
@@ -266,6 +266,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quick", action="store_true", help="8 pairs (a smoke test)")
     p.add_argument("--timeout", type=float, default=None, help="time limit per query in seconds")
     p.add_argument("--csv", default=None, metavar="FILE", help="write every query as CSV")
-    p.add_argument("--no-write", action="store_true", help="do not update docs/benchmarks.md")
+    from corridor.tools.benchmark_report import add_output_arguments
+
+    add_output_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run_compare)
