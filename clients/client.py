@@ -160,9 +160,26 @@ class _Base:
     def _wait(self, timeout: float | None, margin: float = 0.0) -> float:
         return (timeout if timeout is not None else self.timeout) + margin
 
-    def _selector(self, name: str) -> str:
-        # payload-less queries say which format they want in the selector
-        return self.key(name) + ("?format=json" if self.format == "json" else "")
+    def _selector(self, name: str, instance: str | None = None) -> str:
+        # payload-less queries say which format (and which instance) they want in the selector
+        parameters = [f"instance={instance}"] if instance else []
+        if self.format == "json":
+            parameters.append("format=json")
+        return self.key(name) + ("?" + ";".join(parameters) if parameters else "")
+
+    @staticmethod
+    def _target(instance: str | None) -> Any:
+        # asking one instance: every queryable must see the query, the others stay silent
+        return zenoh.QueryTarget.ALL if instance else zenoh.QueryTarget.DEFAULT
+
+    def _no_instance_reply(self, kind: type[R], instance: str, waited: float) -> R:
+        info = ErrorInfo(
+            code="timeout",
+            field="instance",
+            message=f"instance {instance!r} of plant {self.plant_id!r} did not answer within {waited:.1f} s "
+            f"(live instances: {', '.join(self.instances()) or 'none'})",
+        )
+        return kind(status="error", error=info)  # type: ignore[call-arg]
 
     @staticmethod
     def _decode(reply: Any, kind: type[R]) -> R:
@@ -222,17 +239,23 @@ class PlannerClient(_Base):
     ``timeout`` is the default time to wait for a reply in seconds.
     """
 
-    def _get(self, name: str, kind: type[R], payload: bytes | None, wait: float) -> R:
-        selector = self.key(name) if payload is not None else self._selector(name)
+    def _get(
+        self, name: str, kind: type[R], payload: bytes | None, wait: float, instance: str | None = None
+    ) -> R:
+        selector = self.key(name) if payload is not None else self._selector(name, instance)
         replies = self.session.get(
             selector,
             payload=payload,
             encoding=self._encoding if payload is not None else None,
+            target=self._target(instance),
             timeout=wait,
         )
         for reply in replies:
-            return self._decode(reply, kind)
-        return self._no_reply(kind, wait)
+            decoded = self._decode(reply, kind)
+            if instance and getattr(decoded, "instance", instance) != instance:
+                continue  # an instance that does not read the parameter
+            return decoded
+        return self._no_instance_reply(kind, instance, wait) if instance else self._no_reply(kind, wait)
 
     def plan(
         self,
@@ -260,13 +283,13 @@ class PlannerClient(_Base):
         """The plant summary and version hash."""
         return self._get("plant", PlantSummary, None, self._wait(None))
 
-    def health(self, timeout: float | None = None) -> HealthReply:
-        """Health of the instance that answers."""
-        return self._get("health", HealthReply, None, self._wait(timeout))
+    def health(self, timeout: float | None = None, instance: str | None = None) -> HealthReply:
+        """Health of the instance that answers, or of instance ``instance`` only."""
+        return self._get("health", HealthReply, None, self._wait(timeout), instance)
 
-    def telemetry(self) -> TelemetrySummary:
-        """Aggregated timing and cache statistics of the instance that answers."""
-        return self._get("telemetry", TelemetrySummary, None, self._wait(None))
+    def telemetry(self, instance: str | None = None) -> TelemetrySummary:
+        """Aggregated timing and cache statistics of the instance that answers (or of ``instance``)."""
+        return self._get("telemetry", TelemetrySummary, None, self._wait(None), instance)
 
     def __enter__(self) -> PlannerClient:
         return self
@@ -279,7 +302,9 @@ class AsyncPlannerClient(_Base):
     """The asyncio client: the same calls as PlannerClient, as coroutines. Replies arrive on
     Zenoh's threads and resolve futures on the running loop; no thread per request."""
 
-    async def _get(self, name: str, kind: type[R], payload: bytes | None, wait: float) -> R:
+    async def _get(
+        self, name: str, kind: type[R], payload: bytes | None, wait: float, instance: str | None = None
+    ) -> R:
         loop = asyncio.get_running_loop()
         done: asyncio.Future[list[Any]] = loop.create_future()
         replies: list[Any] = []
@@ -290,17 +315,21 @@ class AsyncPlannerClient(_Base):
         def on_done() -> None:
             loop.call_soon_threadsafe(lambda: done.done() or done.set_result(replies))
 
-        selector = self.key(name) if payload is not None else self._selector(name)
+        selector = self.key(name) if payload is not None else self._selector(name, instance)
         self.session.get(
             selector,
             zenoh.handlers.Callback(on_reply, on_done, indirect=False),
             payload=payload,
             encoding=self._encoding if payload is not None else None,
+            target=self._target(instance),
             timeout=wait,
         )
-        got = await done
-        if got:
-            return self._decode(got[0], kind)
+        for reply in await done:
+            decoded = self._decode(reply, kind)
+            if not instance or getattr(decoded, "instance", instance) == instance:
+                return decoded
+        if instance:
+            return await asyncio.to_thread(self._no_instance_reply, kind, instance, wait)
         return await asyncio.to_thread(self._no_reply, kind, wait)
 
     async def plan(
@@ -329,13 +358,13 @@ class AsyncPlannerClient(_Base):
         """The plant summary and version hash."""
         return await self._get("plant", PlantSummary, None, self._wait(None))
 
-    async def health(self, timeout: float | None = None) -> HealthReply:
-        """Health of the instance that answers."""
-        return await self._get("health", HealthReply, None, self._wait(timeout))
+    async def health(self, timeout: float | None = None, instance: str | None = None) -> HealthReply:
+        """Health of the instance that answers, or of instance ``instance`` only."""
+        return await self._get("health", HealthReply, None, self._wait(timeout), instance)
 
-    async def telemetry(self) -> TelemetrySummary:
-        """Aggregated timing and cache statistics of the instance that answers."""
-        return await self._get("telemetry", TelemetrySummary, None, self._wait(None))
+    async def telemetry(self, instance: str | None = None) -> TelemetrySummary:
+        """Aggregated timing and cache statistics of the instance that answers (or of ``instance``)."""
+        return await self._get("telemetry", TelemetrySummary, None, self._wait(None), instance)
 
     async def __aenter__(self) -> AsyncPlannerClient:
         return self

@@ -120,7 +120,7 @@ class PlantBackend:
             plant=self.id,
             plant_version=self.version,
             name=plant.name,
-            source=self.source or "",
+            source=Path(self.source).name if self.source else self.id,  # never the server's file path
             resolution=resolution,
             rows=rows,
             cols=cols,

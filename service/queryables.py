@@ -59,6 +59,15 @@ def _cache_use(stats: LRUStats) -> CacheUse:
     )
 
 
+def _asks_another_instance(query: Any, instance_id: str) -> bool:
+    """True when the selector names an instance (``?instance=<id>``) other than this one."""
+    try:
+        wanted = query.parameters.get("instance")
+    except Exception:  # noqa: BLE001 - unparsable parameters: not addressed to anyone in particular
+        return False
+    return wanted is not None and wanted != instance_id
+
+
 def _query_format(query: Any) -> Format:
     payload = query.payload.to_bytes() if query.payload is not None else None
     encoding = str(query.encoding) if query.encoding is not None else None
@@ -106,6 +115,8 @@ class PlantEndpoint:
             "telemetry": self._on_telemetry,
         }
         for name, handler in handlers.items():
+            if name != "plan":
+                handler = self._for_this_instance(handler)
             self._declared[name] = session.declare_queryable(
                 self.keys[name], _callback(handler), complete=COMPLETE[name]
             )
@@ -153,6 +164,19 @@ class PlantEndpoint:
         self._static.clear()
 
     # -- the other queryables ----------------------------------------------------------------
+    def _for_this_instance(self, handler: Callable[[Any], None]) -> Callable[[Any], None]:
+        """``handler``, except that a query naming another instance (``?instance=<id>``) gets no
+        reply from this one (the named instance answers it)."""
+        instance_id = self.service.instance_id
+
+        def addressed(query: Any) -> None:
+            if _asks_another_instance(query, instance_id):
+                query.drop()
+                return
+            handler(query)
+
+        return addressed
+
     def _on_static(self, name: str) -> Callable[[Any], None]:
         def handler(query: Any) -> None:
             assert self.telemetry is not None

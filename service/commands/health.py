@@ -1,8 +1,13 @@
-"""``corridor health``: ask ``corridor/<plant>/health``; exit 0 when healthy, 1 otherwise."""
+"""``corridor health``: ask ``corridor/<plant>/health``; exit 0 when healthy, 1 otherwise.
+
+With ``--instance ID`` (default ``$CORRIDOR_INSTANCE_ID``, so a container's health check asks its
+own instance) only that instance answers (``?instance=ID``); the output names the instance that
+answered either way."""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from .request import add_connection_arguments, open_client
@@ -20,7 +25,7 @@ def run_health(args: argparse.Namespace) -> int:
         print(f"unhealthy: cannot open a Zenoh session: {zenoh_error_text(exc)}", file=sys.stderr)
         return 1
     try:
-        reply = client.health(timeout=args.timeout)
+        reply = client.health(timeout=args.timeout, instance=args.instance or None)
     finally:
         client.close()
     if args.json:
@@ -44,5 +49,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("health", help="exit 0 if the service answers healthy, else 1")
     p.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for the reply")
     p.add_argument("--json", action="store_true", help="print the HealthReply as JSON")
+    add_instance_argument(p)
     add_connection_arguments(p)
     p.set_defaults(func=run_health)
+
+
+def add_instance_argument(p: argparse.ArgumentParser) -> None:
+    """``--instance ID``: ask only that instance (default ``$CORRIDOR_INSTANCE_ID``)."""
+    p.add_argument(
+        "--instance",
+        default=os.environ.get("CORRIDOR_INSTANCE_ID") or None,
+        metavar="ID",
+        help="ask only this instance (its liveliness-token id; default $CORRIDOR_INSTANCE_ID)",
+    )

@@ -9,17 +9,36 @@ from typing import Any
 from corridor.schemas.wire import ALGORITHMS
 
 
+def add_zenoh_arguments(p: argparse.ArgumentParser, modes: tuple[str, ...] = ("peer", "client")) -> None:
+    """The Zenoh session options as the zenoh tools spell them (the older names stay as aliases):
+    ``-c/--config``, ``-e/--connect``, ``-l/--listen``, ``-m/--mode``, ``--no-multicast-scouting``."""
+    p.add_argument(
+        "-c",
+        "--config",
+        "--zenoh-config",
+        dest="zenoh_config",
+        default=None,
+        metavar="FILE",
+        help="Zenoh JSON5 configuration file (default: $ZENOH_CONFIG); its keys win over our defaults",
+    )
+    p.add_argument(
+        "-e", "--connect", action="append", metavar="ENDPOINT", help="Zenoh endpoint to connect to (repeatable)"
+    )
+    p.add_argument("-l", "--listen", action="append", metavar="ENDPOINT", help="Zenoh endpoint to listen on")
+    p.add_argument("-m", "--mode", choices=list(modes), default=None, help="Zenoh session mode")
+    p.add_argument(
+        "--no-multicast-scouting",
+        "--no-multicast",
+        dest="no_multicast",
+        action="store_true",
+        help="disable Zenoh multicast scouting",
+    )
+
+
 def add_connection_arguments(p: argparse.ArgumentParser) -> None:
-    """Zenoh options shared by ``request`` and ``health``."""
+    """``--plant`` and the Zenoh options of the commands that ask the running service."""
     p.add_argument("--plant", default="default", help="plant id to ask (default: default)")
-    p.add_argument(
-        "--connect", action="append", help="Zenoh endpoint of the service or a router (repeatable)"
-    )
-    p.add_argument(
-        "--mode", choices=["peer", "client"], default=None, help="Zenoh mode (client with --connect)"
-    )
-    p.add_argument("--zenoh-config", default=None, help="Zenoh JSON5 configuration file")
-    p.add_argument("--no-multicast", action="store_true", help="disable Zenoh multicast scouting")
+    add_zenoh_arguments(p)
 
 
 def open_client(args: argparse.Namespace, timeout: float) -> Any:
@@ -29,6 +48,7 @@ def open_client(args: argparse.Namespace, timeout: float) -> Any:
     return PlannerClient(
         args.plant,
         connect=args.connect,
+        listen=args.listen,
         mode=args.mode,
         config=args.zenoh_config,
         multicast_scouting=False if args.no_multicast else None,

@@ -93,6 +93,8 @@ def run_serve(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``serve``."""
+    from .request import add_zenoh_arguments
+
     p = sub.add_parser(
         "serve",
         help="run the planning service on Zenoh",
@@ -104,14 +106,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--plant", action="append", help="plant file to serve (repeat for several; default: embedded)"
     )
     p.add_argument("--settings", default=None, help="service settings file (YAML or JSON)")
-    p.add_argument("--zenoh-config", default=None, help="Zenoh JSON5 configuration file")
-    p.add_argument("--connect", action="append", help="Zenoh endpoint to connect to (repeatable)")
-    p.add_argument("--listen", action="append", help="Zenoh endpoint to listen on (repeatable)")
-    p.add_argument("--mode", choices=["peer", "client", "router"], default=None, help="Zenoh session mode")
+    add_zenoh_arguments(p, modes=("peer", "client", "router"))
     p.add_argument(
         "--cfg", action="append", metavar="PATH:VALUE", help="any Zenoh option, e.g. transport/..."
     )
-    p.add_argument("--no-multicast", action="store_true", help="disable Zenoh multicast scouting")
     p.add_argument("--workers", type=int, default=None, help="planning threads (default: cores)")
     p.add_argument("--queue-size", type=int, default=None, help="waiting requests before 'overloaded'")
     p.add_argument("--instance-id", default=None, help="id in the liveliness token")
