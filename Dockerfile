@@ -63,23 +63,13 @@ RUN (python3 -m pip uninstall --yes --root-user-action=ignore pip setuptools whe
  && useradd --system --uid "$UID" --gid corridor --home-dir /var/lib/corridor --create-home \
         --shell /usr/sbin/nologin corridor
 COPY --from=build /opt/corridor /opt/corridor
-# Warm-up: compile every numba kernel into NUMBA_CACHE_DIR (each algorithm, and a request with an
-# obstacle, on the default plant) and byte-compile the sources. A leg may time out while its
-# kernels compile, so each plan gets three tries; the compiled kernels are cached either way.
-# The cache stays writable by the service user (a host with another CPU model adds its entries).
+# Warm-up: `corridor warm` compiles every numba kernel into NUMBA_CACHE_DIR (the map kernels, each
+# algorithm and a request with an obstacle on the default plant, 13 -> 19; a plan that times out while its
+# kernels compile is tried again), then the sources are byte-compiled. The cache stays writable by
+# the service user (a host with another CPU model adds its entries).
 RUN set -eu; \
     mkdir -p "$NUMBA_CACHE_DIR"; \
-    warm() { \
-        for try in 1 2 3; do \
-            if corridor plan --from 13 --to 19 "$@" >/dev/null; then return 0; fi; \
-            echo "warm-up $* failed (try $try)"; \
-        done; \
-        return 1; \
-    }; \
-    warm --algorithm roadmap; \
-    warm --algorithm waypoint; \
-    warm --algorithm hybrid_astar; \
-    warm --obstacles '[{"type": "circle", "x": 40.0, "y": 39.0, "radius": 0.3}]'; \
+    corridor warm --from 13 --to 19 --obstacle 40,39,0.3; \
     python3 -m compileall -q /opt/corridor >/dev/null; \
     chown -R corridor:corridor "$NUMBA_CACHE_DIR"
 USER corridor

@@ -14,7 +14,7 @@ import pkgutil
 import re
 import sys
 
-from . import commands
+from . import commands, log_format  # noqa: F401 - log_format records the process start for log lines
 
 
 class CliError(Exception):

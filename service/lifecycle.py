@@ -26,6 +26,7 @@ from .codec import ServiceError
 from .plant_backend import PlantBackend, load_backends
 from .queryables import PlantEndpoint, new_leg_cache
 from .settings import ServiceSettings, zenoh_config
+from .startup_log import compile_log, summary
 from .workers import WorkerPool
 
 log = logging.getLogger("corridor.service")
@@ -76,8 +77,14 @@ class PlanService:
                 self.endpoints[backend.id] = endpoint
             if self.settings.warm_kernels:
                 for endpoint in self.endpoints.values():
-                    seconds = endpoint.backend.warm_kernels()
-                    log.info("plant %s: numba kernels warm in %.2f s", endpoint.backend.id, seconds)
+                    log.info(
+                        "plant %s: numba kernels: one plan to compile them or load them from the numba cache "
+                        "(a first start compiles for 30-60 s; `corridor warm` does it ahead)",
+                        endpoint.backend.id,
+                    )
+                    with compile_log(log) as compiled:
+                        seconds = endpoint.backend.warm_kernels()
+                    log.info(summary(compiled, seconds, f"plant {endpoint.backend.id}: numba kernels warm"))
             if self.settings.prepare == "before_ready" or self.settings.warm_up:
                 for endpoint in self.endpoints.values():
                     self._prepare(endpoint.backend, self.pool.workers)
@@ -100,6 +107,9 @@ class PlanService:
         return self
 
     def _prepare(self, backend: PlantBackend, threads: int) -> None:
+        log.info(
+            "plant %s: computing the heuristic fields of its fixed goals on %d thread(s)", backend.id, threads
+        )
         seconds = backend.prepare(threads, stop=self._closed)
         if backend.prepared:
             log.info("plant %s prepared (heuristic fields) in %.2f s on %d thread(s)", backend.id, seconds, threads)

@@ -188,6 +188,7 @@ def load_backend(path: str | Path | None, cache_limits: CacheLimits | None = Non
     from corridor.core.plant import default_plant_path
 
     source = Path(path) if path else Path(default_plant_path())
+    log.info("loading plant %s (map, zones, segments; a first start compiles the map kernels)", source.name)
     began = time.perf_counter()
     plant = load_plant(source, cache_limits=cache_limits)
     backend = PlantBackend(plant, str(source))

@@ -83,6 +83,11 @@ class ServiceSettings(BaseModel):
     publish_records: bool = Field(True, description="publish one RequestRecord per plan request")
     drain_timeout: float = Field(10.0, ge=0, description="seconds to finish in-flight requests on shutdown")
     log_level: Literal["debug", "info", "warning", "error"] = Field("info", description="service log level")
+    log_format: Literal["text", "json"] = Field("text", description="log lines as text or as one JSON object each")
+    metrics_port: int | None = Field(
+        None, ge=0, le=65535, description="serve Prometheus text on this port (/metrics); unset: no metrics server"
+    )
+    metrics_host: str = Field("0.0.0.0", description="address the metrics server binds")
 
     @field_validator("plants", "connect", "listen", mode="before")
     @classmethod

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import logging
 import signal
-import sys
 import threading
 import time
 
@@ -23,33 +22,32 @@ def _overrides(args: argparse.Namespace) -> dict:
         "warm_up": True if args.warm_up else None,
         "multicast_scouting": False if args.no_multicast else None,
         "log_level": args.log_level,
+        "log_format": args.log_format,
+        "metrics_port": args.metrics_port,
     }
     return values
-
-
-def _setup_logging(level: str) -> None:
-    handler = logging.StreamHandler(sys.stdout)
-    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
-    root = logging.getLogger("corridor")
-    root.handlers[:] = [handler]
-    root.setLevel(level.upper())
-    root.propagate = False
 
 
 def run_serve(args: argparse.Namespace) -> int:
     """Load settings, start the service, log the ready line, serve until a stop signal."""
     began = time.perf_counter()
-    import zenoh
-
-    from corridor.service.lifecycle import PlanService
-    from corridor.service.settings import load_settings, parse_cfg_option, zenoh_error_text
+    from corridor.service.log_format import setup_logging
+    from corridor.service.settings import load_settings, parse_cfg_option
 
     settings = load_settings(args.settings, overrides=_overrides(args))
     if args.cfg:
         options = dict(parse_cfg_option(option) for option in args.cfg)
         settings.zenoh_options = {**settings.zenoh_options, **options}
-    _setup_logging(settings.log_level)
+    setup_logging(settings.log_level, settings.log_format)
     log = logging.getLogger("corridor.service")
+    from corridor.service.cli import package_version
+
+    log.info("corridor %s starting: importing zenoh, numba and the planning core", package_version())
+    import zenoh
+
+    from corridor.service.lifecycle import PlanService
+    from corridor.service.settings import zenoh_error_text
+
     zenoh.init_log_from_env_or("error")
     stop = threading.Event()
     reload_requested = threading.Event()
@@ -115,4 +113,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--instance-id", default=None, help="id in the liveliness token")
     p.add_argument("--warm-up", action="store_true", help="plan every station pair into the cache first")
     p.add_argument("--log-level", choices=["debug", "info", "warning", "error"], default=None)
+    p.add_argument(
+        "--log-format", choices=["text", "json"], default=None, help="log lines as text (default) or JSON objects"
+    )
+    p.add_argument(
+        "--metrics-port", type=int, default=None, metavar="N", help="serve Prometheus metrics on http://0.0.0.0:N/metrics"
+    )
     p.set_defaults(func=run_serve)

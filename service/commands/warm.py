@@ -1,0 +1,103 @@
+"""``corridor warm``: compile every numba kernel into the numba cache (``NUMBA_CACHE_DIR``), so the
+next ``corridor serve``/``plan`` loads them in about a second instead of compiling them.
+
+It loads the plant (the map kernels), then plans between the plant's first two stations with each
+algorithm and once with a request obstacle (the search, Reeds-Shepp, collision and heuristic
+kernels of every code path). A leg may time out while its kernels compile: such a plan is tried
+again (up to three times); the kernels are cached either way. Exit 0 when every plan ran."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+import time
+
+from corridor.schemas.wire import ALGORITHMS
+
+TRIES = 3
+
+
+def _steps(plant: object, obstacle: dict) -> list[tuple[str, str, list]]:
+    """(label, algorithm, obstacles) of every warm-up plan on ``plant``."""
+    algorithms = list(ALGORITHMS) if plant.has_zones else ["hybrid_astar"]  # type: ignore[attr-defined]
+    return [(a, a, []) for a in algorithms] + [(f"{algorithms[0]} + obstacle", algorithms[0], [obstacle])]
+
+
+def _obstacle(text: str | None, plant: object, start: str, goal: str) -> dict:
+    """``--obstacle X,Y,R``, else a 0.3 m circle half-way between the two stations."""
+    from corridor.core.errors import InputError
+
+    if text:
+        try:
+            x, y, radius = (float(v) for v in text.split(","))
+        except ValueError:
+            raise InputError("obstacle", text, "must be X,Y,R (metres)") from None
+        return {"type": "circle", "x": x, "y": y, "radius": radius}
+    a, b = plant.stations[start].pose, plant.stations[goal].pose  # type: ignore[attr-defined]
+    return {"type": "circle", "x": (a[0] + b[0]) / 2, "y": (a[1] + b[1]) / 2, "radius": 0.3}
+
+
+def run_warm(args: argparse.Namespace) -> int:
+    """Load the plant and run every warm-up plan, logging each compiled kernel to stderr."""
+    began = time.perf_counter()
+    handler = logging.StreamHandler(sys.stderr)
+    from corridor.service.log_format import TextFormatter
+
+    handler.setFormatter(TextFormatter())
+    log = logging.getLogger("corridor.warm")
+    log.handlers[:] = [handler]
+    log.setLevel(logging.WARNING if args.quiet else logging.INFO)
+    log.propagate = False
+    cache = os.environ.get("NUMBA_CACHE_DIR") or "next to the installed sources (__pycache__)"
+    log.info("warming numba kernels into %s", cache)
+
+    from corridor.core.planners import plan_route, route_request
+    from corridor.service.commands.plan import load_plant_arg
+    from corridor.service.startup_log import compile_log, summary
+
+    with compile_log(log) as compiled:
+        log.info("loading the plant")
+        plant = load_plant_arg(args)
+        ids = list(plant.stations)
+        if len(ids) < 2:
+            log.warning("plant %s has fewer than two stations: only the map kernels were compiled", plant.name)
+            return 0
+        start, goal = str(args.start or ids[0]), str(args.goal or ids[1])
+        failed = []
+        steps = _steps(plant, _obstacle(args.obstacle, plant, start, goal))
+        for number, (label, algorithm, obstacles) in enumerate(steps, 1):
+            log.info("[%d/%d] plan %s -> %s with %s", number, len(steps), start, goal, label)
+            for attempt in range(1, TRIES + 1):
+                result = plan_route(plant, route_request(start, goal, algorithm, obstacles=obstacles))
+                status = getattr(result.status, "value", str(result.status))
+                if status != "timeout":
+                    break
+                log.info("  %s timed out while compiling (try %d of %d)", label, attempt, TRIES)
+            else:
+                failed.append(label)
+    log.info(summary(compiled, time.perf_counter() - began, "warm"))
+    if failed:
+        print(f"error: timeout: warm-up plans timed out {TRIES} times: {', '.join(failed)}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``warm``."""
+    from corridor.service.commands.plan import add_plant_arguments
+
+    p = sub.add_parser(
+        "warm",
+        help="compile every numba kernel into the numba cache (NUMBA_CACHE_DIR) ahead of serve/plan",
+        description=__doc__,
+    )
+    add_plant_arguments(p)
+    p.add_argument("--from", dest="start", default=None, help="start station of the plans (default: the first)")
+    p.add_argument("--to", dest="goal", default=None, help="goal station of the plans (default: the second)")
+    p.add_argument(
+        "--obstacle", default=None, metavar="X,Y,R", help="the request obstacle (default: 0.3 m half-way between)"
+    )
+    p.add_argument("--quiet", action="store_true", help="log only warnings")
+    p.set_defaults(func=run_warm)
