@@ -55,6 +55,7 @@ class PlanService:
         self.startup_s = 0.0
         self._closed = threading.Event()
         self._preparer: threading.Thread | None = None
+        self.metrics: Any = None  # a metrics.MetricsServer with ``metrics_port`` set
 
     def start(self) -> PlanService:
         """Load and prepare the plants (unless given), open the session, declare, warm up."""
@@ -93,6 +94,13 @@ class PlanService:
                     self.warm_up(endpoint)
             for endpoint in self.endpoints.values():
                 endpoint.declare(self.session)
+            if self.settings.metrics_port is not None:
+                from .metrics import MetricsServer  # prometheus-client only when metrics are asked for
+
+                self.metrics = MetricsServer(self, self.settings.metrics_host, self.settings.metrics_port)
+                log.info(
+                    "Prometheus metrics on http://%s:%d/metrics", self.settings.metrics_host, self.metrics.port
+                )
         except BaseException:
             self.close()
             raise
@@ -207,6 +215,9 @@ class PlanService:
         self.state = "stopped"
         if self._preparer is not None:
             self._preparer.join(5.0)  # stops after the field being computed
+        if self.metrics is not None:
+            self.metrics.close()
+            self.metrics = None
         for endpoint in self.endpoints.values():
             endpoint.close()
         if self.session is not None:

@@ -45,6 +45,27 @@ class LogHistogram:
         self.total += value
         self.max = max(self.max, value)
 
+    def cumulative(self, bounds_ms: list[float]) -> list[int]:
+        """For each bound (ascending, ms): how many durations are at most that bound (a duration
+        counts under a bound when its whole 2 % bucket lies below it)."""
+        edges = sorted(
+            (_MIN_MS if index == 0 else _MIN_MS * _GROWTH**index, n) for index, n in self._buckets.items()
+        )
+        counts, seen, position = [], 0, 0
+        for bound in bounds_ms:
+            while position < len(edges) and edges[position][0] <= bound * (1 + 1e-9):
+                seen += edges[position][1]
+                position += 1
+            counts.append(seen)
+        return counts
+
+    def copy(self) -> LogHistogram:
+        """An independent copy (a snapshot for the metrics exporter)."""
+        twin = LogHistogram()
+        twin._buckets = dict(self._buckets)
+        twin.count, twin.total, twin.max = self.count, self.total, self.max
+        return twin
+
     def percentile(self, q: float) -> float:
         """The ``q``-quantile (0..1): the upper edge of the bucket holding it, capped by the max."""
         if not self.count:
@@ -105,6 +126,22 @@ class _AlgorithmAggregate:
             self.miss_total.add(total_ms)
             self.queue.add(queue_ms)
             self.plan.add(plan_ms)
+
+    def copy(self) -> _AlgorithmAggregate:
+        """An independent copy (a snapshot for the metrics exporter)."""
+        return _AlgorithmAggregate(
+            self.replies,
+            self.hits,
+            self.shared,
+            self.misses,
+            self.errors,
+            dict(self.errors_by_code),
+            self.total.copy(),
+            self.queue.copy(),
+            self.plan.copy(),
+            self.hit_total.copy(),
+            self.miss_total.copy(),
+        )
 
     def stats(self, algorithm: str) -> AlgorithmStats:
         answered = self.hits + self.misses
@@ -213,6 +250,13 @@ class Telemetry:
         """Count a query on one of the other queryables (stations, plant, health, telemetry)."""
         with self._lock:
             self._queries[name] = self._queries.get(name, 0) + 1
+
+    def snapshot(self) -> tuple[int, int, dict[str, int], dict[str, _AlgorithmAggregate]]:
+        """(requests, replies, queries by queryable, aggregate copy by algorithm), consistent with
+        each other: what the Prometheus exporter reads at each scrape."""
+        with self._lock:
+            aggregates = {name: agg.copy() for name, agg in self._algorithms.items()}
+            return self._requests, self._replies, dict(self._queries), aggregates
 
     def in_flight(self) -> int:
         """Plan requests received and not yet answered."""

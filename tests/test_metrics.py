@@ -1,0 +1,88 @@
+"""``--metrics-port``: Prometheus text scraped over HTTP on loopback from a real service, and
+``--log-format json``."""
+
+from __future__ import annotations
+
+import json
+import logging
+import urllib.request
+
+from prometheus_client.parser import text_string_to_metric_families
+from support.service import running_service
+
+from corridor.clients.client import PlannerClient
+
+
+def _scrape(port: int) -> dict[str, list]:
+    with urllib.request.urlopen(f"http://127.0.0.1:{port}/metrics", timeout=10) as response:
+        assert response.status == 200
+        assert response.headers["Content-Type"].startswith("text/plain")
+        text = response.read().decode()
+    return {family.name: family.samples for family in text_string_to_metric_families(text)}
+
+
+def _value(samples: list, name: str, **labels: str) -> float:
+    found = [s.value for s in samples if s.name == name and all(s.labels.get(k) == v for k, v in labels.items())]
+    assert len(found) == 1, (name, labels, samples)
+    return found[0]
+
+
+def test_metrics_count_requests_by_status_and_algorithm_with_latency_histograms() -> None:
+    with running_service(metrics_port=0, metrics_host="127.0.0.1", instance_id="metrics-test") as (service, endpoint):
+        port = service.metrics.port
+        before = _scrape(port)
+        assert _value(before["corridor_instance_info"], "corridor_instance_info", instance="metrics-test") == 1
+        assert _value(before["corridor_workers"], "corridor_workers") == 2
+        with PlannerClient("default", connect=endpoint, multicast_scouting=False) as client:
+            assert client.plan(13, 19).status == "ok"  # planned
+            assert client.plan(13, 19).status == "ok"  # from the plan cache
+            assert client.plan(13, 999).error.code == "unknown_station"
+            assert client.plan(13, 19, algorithm="waypoint").status == "ok"
+            client.health()
+        metrics = _scrape(port)
+    assert _value(metrics["corridor_plan_requests"], "corridor_plan_requests_total", plant="default") == 4
+    assert _value(metrics["corridor_plan_in_flight"], "corridor_plan_in_flight", plant="default") == 0
+    replies = metrics["corridor_plan_replies"]
+    assert _value(replies, "corridor_plan_replies_total", algorithm="roadmap", status="ok") == 2
+    assert _value(replies, "corridor_plan_replies_total", algorithm="roadmap", status="error") == 1
+    assert _value(replies, "corridor_plan_replies_total", algorithm="waypoint", status="ok") == 1
+    errors = metrics["corridor_plan_errors"]
+    assert _value(errors, "corridor_plan_errors_total", algorithm="roadmap", code="unknown_station") == 1
+    lookups = metrics["corridor_plan_cache_lookups"]
+    assert _value(lookups, "corridor_plan_cache_lookups_total", algorithm="roadmap", result="hit") == 1
+    assert _value(lookups, "corridor_plan_cache_lookups_total", algorithm="roadmap", result="miss") == 1
+    assert _value(metrics["corridor_queue_depth"], "corridor_queue_depth") == 0
+    assert _value(metrics["corridor_queries"], "corridor_queries_total", queryable="health") == 1
+    latency = metrics["corridor_plan_duration_seconds"]
+    total = "corridor_plan_duration_seconds"
+    assert _value(latency, f"{total}_count", algorithm="roadmap", phase="total") == 3
+    assert _value(latency, f"{total}_count", algorithm="roadmap", phase="plan") == 1
+    buckets = [s for s in latency if s.name == f"{total}_bucket" and s.labels["algorithm"] == "roadmap"
+               and s.labels["phase"] == "total"]
+    counts = [s.value for s in buckets]
+    assert counts == sorted(counts) and counts[-1] == 3 and buckets[-1].labels["le"] == "+Inf"
+    assert _value(latency, f"{total}_sum", algorithm="roadmap", phase="plan") > 0
+    assert _value(metrics["corridor_plan_cache_entries"], "corridor_plan_cache_entries") >= 2
+
+
+def test_no_metrics_server_unless_asked() -> None:
+    with running_service(instance_id="no-metrics") as (service, _):
+        assert service.metrics is None
+
+
+def test_json_log_lines_are_objects(capsys) -> None:
+    from corridor.service.log_format import setup_logging
+
+    root = logging.getLogger("corridor")
+    saved = (root.handlers[:], root.level, root.propagate)
+    try:
+        setup_logging("info", "json")
+        logging.getLogger("corridor.service").info("ready in %.2f s", 1.5)
+        logging.getLogger("corridor.service").debug("not shown")
+    finally:
+        root.handlers[:], root.level, root.propagate = saved
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 1
+    entry = json.loads(lines[0])
+    assert entry["message"] == "ready in 1.50 s" and entry["level"] == "info"
+    assert entry["logger"] == "corridor.service" and entry["time"].endswith("Z") and entry["elapsed_s"] >= 0
