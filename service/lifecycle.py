@@ -65,7 +65,8 @@ class PlanService:
         config = zenoh_config(self.settings)  # a bad Zenoh configuration fails before any loading
         backends = self._backends
         if backends is None:
-            backends = load_backends(self.settings.plants, self.settings.cache_limits())
+            with compile_log(log):  # a first start compiles the map kernels while loading
+                backends = load_backends(self.settings.plants, self.settings.cache_limits())
         seen: set[str] = set()
         for backend in backends:
             if backend.id in seen:
