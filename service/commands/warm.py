@@ -1,10 +1,11 @@
 """``corridor warm``: compile every numba kernel into the numba cache (``NUMBA_CACHE_DIR``), so the
 next ``corridor serve``/``plan`` loads them in about a second instead of compiling them.
 
-It loads the plant (the map kernels), then plans between the plant's first two stations with each
-algorithm and once with a request obstacle (the search, Reeds-Shepp, collision and heuristic
-kernels of every code path). A leg may time out while its kernels compile: such a plan is tried
-again (up to three times); the kernels are cached either way. Exit 0 when every plan ran."""
+It loads the plant (the map kernels), then plans between the plant's first two stations (or
+``--from``/``--to``) with each algorithm and once with a request obstacle (the search,
+Reeds-Shepp, collision and heuristic kernels of every code path), building each reply as the
+service does. A leg may time out while its kernels compile: such a plan is tried again (up to
+three times); the kernels are cached either way. Exit 0 when every plan ran."""
 
 from __future__ import annotations
 
@@ -55,6 +56,7 @@ def run_warm(args: argparse.Namespace) -> int:
 
     from corridor.core.planners import plan_route, route_request
     from corridor.service.commands.plan import load_plant_arg
+    from corridor.service.replies import reply_from_route
     from corridor.service.startup_log import compile_log, summary
 
     with compile_log(log) as compiled:
@@ -71,6 +73,7 @@ def run_warm(args: argparse.Namespace) -> int:
             log.info("[%d/%d] plan %s -> %s with %s", number, len(steps), start, goal, label)
             for attempt in range(1, TRIES + 1):
                 result = plan_route(plant, route_request(start, goal, algorithm, obstacles=obstacles))
+                reply_from_route(result, plant)  # the reply's metrics (clearance) as the service builds them
                 status = getattr(result.status, "value", str(result.status))
                 if status != "timeout":
                     break
