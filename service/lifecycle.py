@@ -25,11 +25,15 @@ from .cache import PlanCache, SingleFlight, warm_up
 from .codec import ServiceError
 from .plant_backend import PlantBackend, load_backends
 from .queryables import PlantEndpoint, new_leg_cache
+from .scheduler import DeadlineTimer
 from .settings import ServiceSettings, zenoh_config
 from .startup_log import compile_log, summary
 from .workers import WorkerPool
 
 log = logging.getLogger("corridor.service")
+
+#: Seconds a draining instance still plans queries routed to it before routers saw its hand-over.
+HANDOVER_S = 0.2
 
 
 def default_instance_id() -> str:
@@ -48,7 +52,10 @@ class PlanService:
         self.started_monotonic = time.monotonic()
         self.cache = PlanCache(settings.cache_max_entries, settings.cache_max_bytes)
         self.flights = SingleFlight()
-        self.pool = WorkerPool(settings.worker_count(), settings.queue_size)
+        self.timer = DeadlineTimer("planner-timer")
+        self.pool = WorkerPool(
+            settings.worker_count(), settings.queue_size, queue_per_client=settings.queue_per_client, timer=self.timer
+        )
         self._backends = backends
         self.endpoints: dict[str, PlantEndpoint] = {}
         self.session: Any = None
@@ -201,18 +208,37 @@ class PlanService:
         )
         return True
 
+    @property
+    def taking_plans(self) -> bool:
+        """Plan queries are admitted: serving, or in the hand-over moment of a drain before the
+        pool closes (queries a router sent here before it saw the hand-over)."""
+        return self.state != "starting" and self.pool.accepting
+
     def close(self) -> None:
-        """Drain: stop taking plan queries, finish in-flight work (``drain_timeout``), then
-        undeclare everything and close the session. Safe to call twice."""
+        """Drain: hand plan queries over to other instances (``hand_over_plan``), answer waiting
+        ones ``overloaded`` at once, give running plans ``drain_timeout`` seconds (then answer them
+        ``overloaded`` and cut their kernels), then undeclare the token and close the session (the
+        queryables with it). Every accepted request is answered before the session closes. Safe
+        to call twice."""
         if self._closed.is_set():
             return
         self._closed.set()
         self.state = "draining"
-        for endpoint in self.endpoints.values():
-            endpoint.undeclare_plan()
-        expired = self.pool.close(self.settings.drain_timeout)
-        if expired:
-            log.warning("%d queued plan requests were not run before shutdown", expired)
+        handover = 0.0
+        if self.session is not None:
+            for endpoint in self.endpoints.values():
+                endpoint.hand_over_plan(self.session)
+            # plan queries a router sent here before it saw the hand-over are still planned
+            handover = min(HANDOVER_S, self.settings.drain_timeout)
+            time.sleep(handover)
+        waiting, running = self.pool.close(self.settings.drain_timeout - handover)
+        if waiting or running:
+            log.warning(
+                "drain: %d waiting plan requests answered 'overloaded' at once, %d still running at the end",
+                waiting,
+                running,
+            )
+        self.timer.close()
         self.state = "stopped"
         if self._preparer is not None:
             self._preparer.join(5.0)  # stops after the field being computed

@@ -1,5 +1,6 @@
-"""``corridor bench core|service|soak``: benchmarks that print their markdown section and, with
-``--output FILE`` (or ``$CORRIDOR_BENCH_REPORT``), update that section of the report FILE."""
+"""``corridor bench core|service|soak|deadlines``: benchmarks that print their markdown (``core``,
+``service`` and ``soak`` update that section of ``--output FILE`` or ``$CORRIDOR_BENCH_REPORT``
+when given); ``deadlines`` prints how late ``timeout`` replies come under load."""
 
 from __future__ import annotations
 
@@ -22,6 +23,12 @@ def _run_soak(args: argparse.Namespace) -> int:
     from corridor.tools.bench_soak import run_soak_bench
 
     return run_soak_bench(args)
+
+
+def _run_deadlines(args: argparse.Namespace) -> int:
+    from corridor.tools.bench_deadlines import run_deadline_bench
+
+    return run_deadline_bench(args)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -50,3 +57,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     soak.add_argument("--clients", default=None, help="comma-separated client counts (default 1,8,32,128)")
     soak.add_argument("--seed", type=int, default=7, help="seed of the goal poses and traffic")
     soak.set_defaults(func=_run_soak)
+    deadlines = kinds.add_parser("deadlines", help="lateness of 'timeout' replies with N concurrent clients")
+    deadlines.add_argument("--clients", default="1,8,32,128", help="comma-separated client counts")
+    deadlines.add_argument("--seconds", type=float, default=20.0, help="seconds per client count")
+    deadlines.set_defaults(func=_run_deadlines)
