@@ -27,6 +27,7 @@ from .plant_backend import PlantBackend, load_backends
 from .queryables import PlantEndpoint, new_leg_cache
 from .scheduler import DeadlineTimer
 from .settings import ServiceSettings, zenoh_config
+from .startup_log import compile_log, summary
 from .workers import WorkerPool
 
 log = logging.getLogger("corridor.service")
@@ -61,6 +62,7 @@ class PlanService:
         self.startup_s = 0.0
         self._closed = threading.Event()
         self._preparer: threading.Thread | None = None
+        self.metrics: Any = None  # a metrics.MetricsServer with ``metrics_port`` set
 
     def start(self) -> PlanService:
         """Load and prepare the plants (unless given), open the session, declare, warm up."""
@@ -70,7 +72,8 @@ class PlanService:
         config = zenoh_config(self.settings)  # a bad Zenoh configuration fails before any loading
         backends = self._backends
         if backends is None:
-            backends = load_backends(self.settings.plants, self.settings.cache_limits())
+            with compile_log(log):  # a first start compiles the map kernels while loading
+                backends = load_backends(self.settings.plants, self.settings.cache_limits())
         seen: set[str] = set()
         for backend in backends:
             if backend.id in seen:
@@ -83,8 +86,14 @@ class PlanService:
                 self.endpoints[backend.id] = endpoint
             if self.settings.warm_kernels:
                 for endpoint in self.endpoints.values():
-                    seconds = endpoint.backend.warm_kernels()
-                    log.info("plant %s: numba kernels warm in %.2f s", endpoint.backend.id, seconds)
+                    log.info(
+                        "plant %s: numba kernels: one plan to compile them or load them from the numba cache "
+                        "(a first start compiles for 30-60 s; `corridor warm` does it ahead)",
+                        endpoint.backend.id,
+                    )
+                    with compile_log(log) as compiled:
+                        seconds = endpoint.backend.warm_kernels()
+                    log.info(summary(compiled, seconds, f"plant {endpoint.backend.id}: numba kernels warm"))
             if self.settings.prepare == "before_ready" or self.settings.warm_up:
                 for endpoint in self.endpoints.values():
                     self._prepare(endpoint.backend, self.pool.workers)
@@ -93,6 +102,13 @@ class PlanService:
                     self.warm_up(endpoint)
             for endpoint in self.endpoints.values():
                 endpoint.declare(self.session)
+            if self.settings.metrics_port is not None:
+                from .metrics import MetricsServer  # prometheus-client only when metrics are asked for
+
+                self.metrics = MetricsServer(self, self.settings.metrics_host, self.settings.metrics_port)
+                log.info(
+                    "Prometheus metrics on http://%s:%d/metrics", self.settings.metrics_host, self.metrics.port
+                )
         except BaseException:
             self.close()
             raise
@@ -107,6 +123,9 @@ class PlanService:
         return self
 
     def _prepare(self, backend: PlantBackend, threads: int) -> None:
+        log.info(
+            "plant %s: computing the heuristic fields of its fixed goals on %d thread(s)", backend.id, threads
+        )
         seconds = backend.prepare(threads, stop=self._closed)
         if backend.prepared:
             log.info("plant %s prepared (heuristic fields) in %.2f s on %d thread(s)", backend.id, seconds, threads)
@@ -223,6 +242,9 @@ class PlanService:
         self.state = "stopped"
         if self._preparer is not None:
             self._preparer.join(5.0)  # stops after the field being computed
+        if self.metrics is not None:
+            self.metrics.close()
+            self.metrics = None
         for endpoint in self.endpoints.values():
             endpoint.close()
         if self.session is not None:
