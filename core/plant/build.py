@@ -158,55 +158,107 @@ def _build_stations(plant: Plant, model: PlantFile) -> None:
         )
 
 
+#: A lane end (first point of a lane without a predecessor, last point of one without a successor)
+#: must lie within this distance of an opening of its corridor, or in the zone behind it.
+MOUTH_REACH = 2.5
+
+
 def _build_chains(plant: Plant) -> None:
+    """Corridor chains: for each corridor and each ordered pair of its mouths (a, b), the shortest
+    path through the corridor's lanes (its segment subgraph, which may branch and merge) from a lane
+    start at mouth a to a lane end at mouth b. Lane starts and ends are assigned to the nearest
+    opening; one that is far from every opening is a lane that leads nowhere (a problem)."""
     by_zone: dict[str, list[Segment]] = {}
     for seg in plant.segments.values():
         if seg.kind == "corridor" and seg.zone is not None:
             by_zone.setdefault(seg.zone, []).append(seg)
-    for cid, segs in by_zone.items():
+    for cid, segs in sorted(by_zone.items()):
         if cid not in plant.zones:
             continue
         sub = nx.MultiDiGraph()
         for s in segs:
-            sub.add_edge(s.from_node, s.to_node, key=s.id)
-        starts = [n for n in sub.nodes if sub.in_degree(n) == 0]
-        if not starts and segs:
-            plant.problems.append(f"corridor {cid}: its segments form a loop with no start")
-        neighbours = list(plant.topology.neighbors(cid))
+            sub.add_edge(s.from_node, s.to_node, key=s.id, length=s.curve.length)
+        starts = sorted(n for n in sub.nodes if sub.in_degree(n) == 0)
+        ends = sorted(n for n in sub.nodes if sub.out_degree(n) == 0)
+        if not starts or not ends:
+            plant.problems.append(f"corridor {cid}: its segments form a loop with no start or no end")
+            continue
+        neighbours = sorted(plant.topology.neighbors(cid))
+        start_mouth = {n: _lane_mouth(plant, cid, neighbours, sub, n, "start") for n in starts}
+        end_mouth = {n: _lane_mouth(plant, cid, neighbours, sub, n, "end") for n in ends}
+        simple = nx.DiGraph()
+        for u, v, data in sub.edges(data=True):
+            if not simple.has_edge(u, v) or simple[u][v]["length"] > data["length"]:
+                simple.add_edge(u, v, length=data["length"])
         for n0 in starts:
-            chain: list[Segment] = []
-            node, ok = n0, True
-            while sub.out_degree(node) > 0:
-                edges = list(sub.out_edges(node, keys=True))
-                if len(edges) > 1:
-                    plant.problems.append(f"corridor {cid}: segments {[k for _, _, k in edges]} branch at node {node}")
-                    ok = False
-                    break
-                seg = plant.segments[edges[0][2]]
-                chain.append(seg)
-                node = seg.to_node
-                if len(chain) > len(segs):
-                    ok = False
-                    break
-            if not ok or not chain:
+            a = start_mouth[n0]
+            if a is None:
                 continue
-            a = _nearest_opening(plant, cid, neighbours, chain[0].curve.control_points[0])
-            b = _nearest_opening(plant, cid, neighbours, chain[-1].curve.control_points[-1])
-            ids = [s.id for s in chain]
-            if a is None or b is None:
-                plant.problems.append(f"corridor {cid}: chain {ids} has no connected zone with an opening")
-                continue
-            if a == b:
-                plant.problems.append(f"corridor {cid}: chain {ids} starts and ends at the opening to {a}")
-                continue
-            poses = _concat_poses(chain)
-            length = float(sum(s.curve.length for s in chain))
-            key = (cid, a, b)
-            if key in plant.chains:
-                plant.warnings.append(f"corridor {cid}: two chains {a}>{b}; keeping the shorter")
-                if plant.chains[key].length <= length:
+            lengths, routes = nx.single_source_dijkstra(simple, n0, weight="length")
+            for n1 in ends:
+                b = end_mouth[n1]
+                if b is None or b == a or n1 not in routes:
                     continue
-            plant.chains[key] = CorridorChain(cid, a, b, tuple(ids), poses, length)
+                chain = _chain_segments(plant, sub, routes[n1])
+                length = float(sum(s.curve.length for s in chain))
+                key = (cid, a, b)
+                if key in plant.chains and plant.chains[key].length <= length:
+                    continue
+                plant.chains[key] = CorridorChain(cid, a, b, tuple(s.id for s in chain), _concat_poses(chain), length)
+
+
+def _chain_segments(plant: Plant, sub: nx.MultiDiGraph, nodes: list[int]) -> list[Segment]:
+    """The shortest segment between each consecutive pair of ``nodes``."""
+    out = []
+    for u, v in zip(nodes, nodes[1:], strict=False):
+        keys = list(sub[u][v])
+        out.append(min((plant.segments[k] for k in keys), key=lambda s: s.curve.length))
+    return out
+
+
+def _lane_mouth(plant: Plant, cid: str, neighbours: list[str], sub: nx.MultiDiGraph, node: int, role: str):
+    """The neighbouring zone whose opening is nearest to a lane start/end node, or None (then a
+    problem: the lane leads nowhere) when the node is farther than MOUTH_REACH from every opening
+    and not inside a neighbouring zone."""
+    point = np.array(plant.nodes[node])
+    best = _nearest_opening(plant, cid, neighbours, point)
+    if best is None:
+        plant.problems.append(f"corridor {cid}: lane {role} node {node} {_xy(point)}: corridor has no opening")
+        return None
+    dist = point_segment_distance(
+        point, plant.openings[frozenset((cid, best))].p0, plant.openings[frozenset((cid, best))].p1
+    )
+    inside_neighbour = any(plant.zones[nb].contains(*point) for nb in neighbours if nb in plant.zones)
+    if dist <= MOUTH_REACH or (inside_neighbour and not plant.zones[cid].contains(*point)):
+        return best
+    if role == "end":
+        segs = [k for _, _, k in sub.in_edges(node, keys=True)]
+        what = f"segment(s) {segs} end at node {node} {_xy(point)}"
+    else:
+        segs = [k for _, _, k in sub.out_edges(node, keys=True)]
+        what = f"segment(s) {segs} start at node {node} {_xy(point)}"
+    near = _nearest_node(plant, node, point)
+    hint = f"; nearest other node {near[0]} is {near[1]:.3f} m away" if near else ""
+    plant.problems.append(
+        f"corridor {cid}: lane leads nowhere: {what} with no {'successor' if role == 'end' else 'predecessor'} "
+        f"lane, {dist:.3f} m from the nearest opening (to {best}, limit {MOUTH_REACH:g} m){hint}"
+    )
+    return None
+
+
+def _xy(p) -> str:
+    return f"({float(p[0]):.3f}, {float(p[1]):.3f})"
+
+
+def _nearest_node(plant: Plant, node: int, point: np.ndarray) -> tuple[int, float] | None:
+    best = None
+    for other, xy in plant.nodes.items():
+        if other == node:
+            continue
+        d = math.hypot(xy[0] - point[0], xy[1] - point[1])
+        if best is None or d < best[1]:
+            best = (other, d)
+    return best
 
 
 def _nearest_opening(plant: Plant, cid: str, neighbours: list[str], point: np.ndarray) -> str | None:

@@ -191,9 +191,40 @@ def geometry_problems(plant: Plant) -> tuple[list[str], list[str]]:
             warnings.append(f"zone {zid}: not connected to any other zone")
         if zone.kind == "corridor" and not any(k[0] == zid for k in plant.chains):
             warnings.append(f"corridor {zid}: no corridor segments; Hybrid A* drives through it")
+    errors += _lane_gaps(plant)
     # reachability between stations
     errors += _reachability(plant)
     return errors, warnings
+
+
+#: Lane ends and lane starts closer than this (with similar headings) are meant to join.
+GAP_LIMIT = 1.0
+_GAP_HEADING = 0.5
+
+
+def _lane_gaps(plant: Plant) -> list[str]:
+    """Corridor lanes that end (no successor) near where another lane starts (no predecessor)
+    in nearly the same heading: the lanes of a junction that do not join. One line per gap."""
+    g = plant.segment_graph
+    corridor = {k for k, s in plant.segments.items() if s.kind == "corridor"}
+    ends = [(n, k) for n in g.nodes if g.out_degree(n) == 0 for _, _, k in g.in_edges(n, keys=True) if k in corridor]
+    starts = [(n, k) for n in g.nodes if g.in_degree(n) == 0 for _, _, k in g.out_edges(n, keys=True) if k in corridor]
+    out = []
+    for n, k in ends:
+        a = plant.segments[k].end_pose
+        for m, j in starts:
+            if m == n:
+                continue
+            b = plant.segments[j].start_pose
+            gap = math.hypot(b[0] - a[0], b[1] - a[1])
+            turn = abs(float(wrap_angle(b[2] - a[2])))
+            if gap < GAP_LIMIT and turn < _GAP_HEADING:
+                out.append(
+                    f"lanes do not join: segment {k} ends at node {n} {_fmt(a[:2])} heading {a[2]:.3f} rad, segment "
+                    f"{j} starts at node {m} {_fmt(b[:2])} heading {b[2]:.3f} rad, {gap:.3f} m away (limit "
+                    f"{GAP_LIMIT:g} m); end one lane at the node where the other starts"
+                )
+    return out
 
 
 def _reachability(plant: Plant) -> list[str]:
@@ -206,6 +237,7 @@ def _reachability(plant: Plant) -> list[str]:
         if a is not None and b is not None:
             starts[st.id], goals[st.id] = a, b
     out = []
+    missing: set[tuple[str, str, str]] = set()
     graph = plant.route_graph
     for sid, goal_area in goals.items():
         blocked = []
@@ -216,9 +248,35 @@ def _reachability(plant: Plant) -> list[str]:
                 continue
             if plant.route(start_area, goal_area) is None:
                 blocked.append(other)
+                missing |= _missing_crossings(plant, start_area, goal_area)
         if blocked:
             out.append(
                 f"station {sid} (zone {goal_area}) is unreachable from station(s) {blocked} through the "
                 "zone connections and corridor directions"
             )
+    for cid, a, b in sorted(missing):
+        have = sorted(f"{k[1]}>{k[2]}" for k in plant.chains if k[0] == cid)
+        out.append(
+            f"corridor {cid}: a zone route needs it crossed from {a} to {b}, but no lane crosses it in that "
+            f"direction (its lanes cross {', '.join(have)})"
+        )
+    return out
+
+
+def _missing_crossings(plant: Plant, start_area: str, goal_area: str) -> set[tuple[str, str, str]]:
+    """Corridor crossings (corridor, from, to) without a lane on the shortest zone route that
+    ignores lane directions (the crossings that make the directed route fail)."""
+    open_edges = nx.Graph()
+    for a, b, data in plant.topology.edges(data=True):
+        if data.get("opening") is not None:
+            open_edges.add_edge(a, b)
+    try:
+        zones = nx.shortest_path(open_edges, start_area, goal_area)
+    except (nx.NetworkXNoPath, nx.NodeNotFound):
+        return set()
+    chained = {k[0] for k in plant.chains}
+    out = set()
+    for prev, cid, nxt in zip(zones, zones[1:], zones[2:], strict=False):
+        if cid in chained and (cid, prev, nxt) not in plant.chains:
+            out.add((cid, prev, nxt))
     return out
