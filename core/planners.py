@@ -20,8 +20,8 @@ from .collision import CollisionChecker
 from .errors import CorridorError, InputError, NoPathError, PlanTimeoutError, UnknownStationError
 from .geometry import wrap_angle
 from .hybrid_astar import HybridAStar, PlanStatus, SearchResult
-from .path import Path, PathPart, concat_paths, joint_problems, motion_problems, validate_path
-from .plant import Plant, Station, VehicleProfile
+from .path import Path, PathPart, concat_paths, count_cusps, joint_problems, motion_problems, validate_path
+from .plant import CorridorChain, Plant, Station, VehicleProfile
 from .request import ALGORITHMS, Algorithm, Pose, RouteRequest, Target, route_request
 
 __all__ = ["ALGORITHMS", "Algorithm", "LegRecord", "RouteRequest", "RouteResult", "plan_route", "route_request"]
@@ -63,6 +63,7 @@ class RouteResult:
     waypoints: list[Pose] = field(default_factory=list)
     checker: CollisionChecker | None = None
     notes: list[str] = field(default_factory=list)
+    alternative: str = "planned"  # which plan was returned (docs/planners.md, "Fewest manoeuvres")
 
     @property
     def ok(self) -> bool:
@@ -109,6 +110,7 @@ class _Context:
     leg_cache: LegCache | None
     legs: list[LegRecord] = field(default_factory=list)
     ha_time: float = 0.0
+    memo: dict = field(default_factory=dict)  # legs searched for this request (alternatives reuse them)
 
 
 @dataclass
@@ -122,13 +124,18 @@ def _same_pose(a: Sequence[float], b: Sequence[float]) -> bool:
     return math.hypot(a[0] - b[0], a[1] - b[1]) < 1e-9 and abs(float(wrap_angle(a[2] - b[2]))) < 1e-9
 
 
-def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, index: int) -> Path:
-    """One Hybrid A* leg (or its cached result); raises _LegFailedError."""
+def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, index: int, pos_tol: float = 0.0) -> Path:
+    """One Hybrid A* leg (or its cached result); raises _LegFailedError. ``pos_tol`` > 0 makes the
+    goal a disc of that radius (with the heading window ``tol``)."""
     if _same_pose(start, goal):
         return Path(np.array([[start[0], start[1], start[2], 1.0]]), [PathPart("hybrid_astar", 0, 1, label)])
     key = ("leg", ctx.plant.version, ctx.profile.name, tuple(start), tuple(goal), float(tol), ctx.digest)
+    if pos_tol > 0.0:
+        key += (float(pos_tol),)
     t0 = time.perf_counter()
-    result = ctx.leg_cache.get(key) if ctx.leg_cache is not None else None
+    result = ctx.memo.get(key)
+    if result is None and ctx.leg_cache is not None:
+        result = ctx.leg_cache.get(key)
     cached = result is not None
     if result is None:
         # With request obstacles the planner computes the field on its own (obstacle-aware)
@@ -140,12 +147,15 @@ def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, ind
             start,
             goal,
             goal_heading_tolerance=tol,
+            goal_position_tolerance=pos_tol,
             deadline=ctx.deadline,
             heuristic=heuristic,
             workspace=ctx.profile.workspace(),
         )
         if result.ok and ctx.leg_cache is not None:
             ctx.leg_cache.put(key, result)
+    if result.ok:
+        ctx.memo[key] = result
     elapsed = time.perf_counter() - t0
     ctx.ha_time += elapsed
     ctx.legs.append(LegRecord(label, elapsed * 1000.0, 0 if cached else result.expansions, result.status, cached))
@@ -374,9 +384,9 @@ def _plan_zoned(ctx: _Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, r
         result.route = _zone_sequence(route)
         try:
             if algorithm is Algorithm.ROADMAP:
-                middle = _roadmap_middle(ctx, route, detach, attach, replace_by_ha)
+                middle = _roadmap_middle(ctx, route, detach, attach, replace_by_ha, result, (exit_path, entry_path))
             else:
-                middle = _waypoint_middle(ctx, route, detach, attach, result)
+                middle = _waypoint_middle(ctx, route, detach, attach, result, (exit_path, entry_path))
         except _LegFailedError as fail:
             last_failure = fail
             culprit = _culprit_corridor(fail, route)
@@ -385,10 +395,19 @@ def _plan_zoned(ctx: _Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, r
             banned |= {key for key in plant.chains if key[0] == culprit}
             notes.append(f"leg {fail.label!r} failed; re-routing around corridor {culprit}")
             continue
+        _keep_records_of(ctx, middle)
         pieces = ([exit_path] if exit_path else []) + middle + ([entry_path] if entry_path else [])
         return pieces
     assert last_failure is not None
     raise last_failure
+
+
+def _keep_records_of(ctx: _Context, middle: list[Path]) -> None:
+    """Keep the leg records of the legs in the returned plan (alternatives tried and discarded are
+    dropped), one per leg, in driving order."""
+    by_label = {rec.label: rec for rec in ctx.legs if rec.status is PlanStatus.OK}
+    labels = [p.parts[0].label for p in middle if p.parts and p.parts[0].kind == "hybrid_astar"]
+    ctx.legs[:] = [by_label[label] for label in labels if label in by_label]
 
 
 def _culprit_corridor(fail: _LegFailedError, route: list[Any]) -> str | None:
@@ -396,30 +415,225 @@ def _culprit_corridor(fail: _LegFailedError, route: list[Any]) -> str | None:
     return getattr(fail, "corridors", None)
 
 
-def _roadmap_middle(ctx: _Context, route: list[Any], detach: Pose, attach: Pose, replace_by_ha: set) -> list[Path]:
+def _roadmap_middle(
+    ctx: _Context,
+    route: list[Any],
+    detach: Pose,
+    attach: Pose,
+    replace_by_ha: set,
+    result: RouteResult,
+    ends: tuple[Path | None, Path | None] = (None, None),
+) -> list[Path]:
     """Algorithm 1: Hybrid A* from the detachment pose to the first corridor endpoint, corridor
-    chains in order, Hybrid A* from each corridor's end to the next one's start, and from the
-    last endpoint to the attachment pose. Same area: one leg detachment -> attachment."""
-    pieces: list[Path] = []
-    cursor, cursor_name = detach, "detachment"
-    index = 0
+    chains in order (consecutive corridors joined by one shortest lane path where their own chains
+    do not meet), Hybrid A* from each corridor's end to the next one's start, and from the last
+    endpoint to the attachment pose. Same area: one leg detachment -> attachment. When a leg needs
+    cusps, the alternatives of ``_fewest_manoeuvres`` are tried and the cheapest plan is kept."""
+    slices = [_Slice.whole(ctx.plant, chain) for chain in _route_chains(ctx.plant, route, replace_by_ha)]
+    return _fewest_manoeuvres(ctx, detach, slices, attach, result, ends)
+
+
+def _route_chains(plant: Plant, route: list[Any], replace_by_ha: set) -> list[CorridorChain]:
+    """The corridor chains of a route in order. A stretch of consecutive corridors whose chains do
+    not meet end to start is replaced by the shortest lane path through them (``Plant.corridor_run``)."""
+    stretches: list[list[tuple[str, str, str]]] = []
+    previous_was_chain = False
     for node in route:
-        if not isinstance(node, tuple) or node in replace_by_ha:
+        is_chain = isinstance(node, tuple) and node not in replace_by_ha
+        if is_chain:
+            if previous_was_chain:
+                stretches[-1].append(node)
+            else:
+                stretches.append([node])
+        previous_was_chain = is_chain
+    out: list[CorridorChain] = []
+    for keys in stretches:
+        chains = [plant.chains[k] for k in keys]
+        if any(not _same_pose(a.end_pose, b.start_pose) for a, b in zip(chains, chains[1:], strict=False)):
+            run = plant.corridor_run(tuple(keys))
+            if run is not None:
+                chains = list(run)
+        out += chains
+    return out
+
+
+@dataclass(frozen=True)
+class _Slice:
+    """Segments ``k0 .. k1 - 1`` of a corridor chain, driven as one fixed corridor part."""
+
+    chain: CorridorChain
+    k0: int
+    k1: int
+    bounds: tuple[int, ...]  # pose index where each segment starts (and, last, where the chain ends)
+    nodes: tuple[int, ...]  # node at each boundary
+
+    @classmethod
+    def whole(cls, plant: Plant, chain: CorridorChain) -> _Slice:
+        bounds, nodes = [0], []
+        for sid in chain.segments:
+            seg = plant.segments[sid]
+            bounds.append(bounds[-1] + len(seg.poses) - 1)
+            nodes.append(seg.from_node)
+        nodes.append(plant.segments[chain.segments[-1]].to_node)
+        return cls(chain, 0, len(chain.segments), tuple(bounds), tuple(nodes))
+
+    def trimmed(self, k0: int, k1: int) -> _Slice:
+        return _Slice(self.chain, k0, k1, self.bounds, self.nodes)
+
+    @property
+    def empty(self) -> bool:
+        return self.k1 <= self.k0
+
+    @property
+    def poses(self) -> np.ndarray:
+        return self.chain.poses[self.bounds[self.k0] : self.bounds[self.k1] + 1]
+
+    @property
+    def start_pose(self) -> Pose:
+        return _pose_of(self.poses[0])
+
+    @property
+    def end_pose(self) -> Pose:
+        return _pose_of(self.poses[-1])
+
+    @property
+    def full(self) -> bool:
+        return self.k0 == 0 and self.k1 == len(self.chain.segments)
+
+    @property
+    def label(self) -> str:
+        if self.full:
+            return self.chain.label
+        return f"{self.chain.label} nodes {self.nodes[self.k0]}-{self.nodes[self.k1]}"
+
+
+def _assemble(
+    ctx: _Context, detach: Pose, slices: list[_Slice], attach: Pose
+) -> tuple[list[Path], list[tuple[int, int | None, int | None]]]:
+    """Legs and fixed corridor parts for ``slices`` (empty slices skipped). Also returns, per leg,
+    (piece index, slice before it, slice after it)."""
+    pieces: list[Path] = []
+    legs: list[tuple[int, int | None, int | None]] = []
+    cursor, name, before = detach, "detachment", None
+    for i, sl in enumerate(slices):
+        if sl.empty:
             continue
-        chain = ctx.plant.chains[node]
-        label = f"{cursor_name}>{chain.corridor}"
-        pieces.append(_leg_or_fail(ctx, cursor, chain.start_pose, 0.0, label, index, chain.corridor))
-        index += 1
-        pieces.append(_fixed(chain.poses, "corridor", chain.label))
-        cursor, cursor_name = chain.end_pose, chain.corridor
-    label = f"{cursor_name}>attachment"
-    pieces.append(_leg_or_fail(ctx, cursor, attach, 0.0, label, index, None))
-    return pieces
+        target = sl.chain.corridor if sl.k0 == 0 else f"{sl.chain.corridor} node {sl.nodes[sl.k0]}"
+        legs.append((len(pieces), before, i))
+        pieces.append(
+            _leg_or_fail(ctx, cursor, sl.start_pose, 0.0, f"{name}>{target}", len(legs) - 1, sl.chain.corridor)
+        )
+        pieces.append(_fixed(sl.poses, "corridor", sl.label))
+        cursor, before = sl.end_pose, i
+        name = sl.chain.corridor if sl.k1 == len(sl.chain.segments) else f"{sl.chain.corridor} node {sl.nodes[sl.k1]}"
+    legs.append((len(pieces), before, None))
+    pieces.append(_leg_or_fail(ctx, cursor, attach, 0.0, f"{name}>attachment", len(legs) - 1, None))
+    return pieces, legs
 
 
-def _leg_or_fail(ctx, start, goal, tol, label, index, corridor) -> Path:
+def _cusp_price(ctx: _Context) -> float:
+    """What one cusp costs when plans are compared, in metres: ``cusp_penalty`` half-turns of the
+    minimum radius (pi R_min each), the price the search itself puts on a change of gear."""
+    return ctx.profile.params.cusp_penalty * math.pi * ctx.profile.vehicle.min_turning_radius
+
+
+def _plan_cost(ctx: _Context, pieces: list[Path], ends: tuple[Path | None, Path | None]) -> tuple[float, int]:
+    """(length + cusp price x cusps, cusps) of a plan's pieces between the fixed exit and entry paths."""
+    whole = [p for p in (ends[0], *pieces, ends[1]) if p is not None]
+    poses = concat_paths(whole).poses
+    cusps = count_cusps(poses)
+    steps = np.hypot(np.diff(poses[:, 0]), np.diff(poses[:, 1]))
+    return float(steps.sum()) + _cusp_price(ctx) * cusps, cusps
+
+
+def _leg_cusps(pieces: list[Path], legs: list[tuple[int, int | None, int | None]]) -> list[int]:
+    return [count_cusps(pieces[i].poses) for i, _, _ in legs]
+
+
+def _fewest_manoeuvres(
+    ctx: _Context,
+    detach: Pose,
+    slices: list[_Slice],
+    attach: Pose,
+    result: RouteResult,
+    ends: tuple[Path | None, Path | None],
+) -> list[Path]:
+    """The planned pieces, or, when a Hybrid A* leg between fixed pieces needs cusps, the cheapest
+    of the alternatives (cost = length + a cusp price per cusp, ``_cusp_price``): a free Hybrid A*
+    stretch instead of the first or last segments of the lane next to that leg (the leg then joins
+    the lane at a later node, or leaves it at an earlier one, or skips it), and one free Hybrid A*
+    stretch from the detachment to the attachment pose instead of all lanes. The alternative taken
+    is in ``result.alternative`` and in the labels of the changed parts."""
+    pieces, legs = _assemble(ctx, detach, slices, attach)
+    cusps = _leg_cusps(pieces, legs)
+    if not any(cusps) or not ctx.plant.fewest_manoeuvres:
+        return pieces
+    best = (*_plan_cost(ctx, pieces, ends), pieces, slices, "planned")
+    for _ in range(3):
+        cand_slices = []
+        for (_, before, after), n in zip(legs, cusps, strict=True):
+            if not n:
+                continue
+            if after is not None:
+                sl = slices[after]
+                cand_slices += [_replace(slices, after, sl.trimmed(k, sl.k1)) for k in range(sl.k0 + 1, sl.k1 + 1)]
+            if before is not None:
+                sl = slices[before]
+                cand_slices += [_replace(slices, before, sl.trimmed(sl.k0, k)) for k in range(sl.k1 - 1, sl.k0 - 1, -1)]
+        improved = False
+        for cand in cand_slices:
+            try:
+                cand_pieces, cand_legs = _assemble(ctx, detach, cand, attach)
+            except _LegFailedError:
+                continue
+            cost, n_cusps = _plan_cost(ctx, cand_pieces, ends)
+            if _better(cost, n_cusps, best):
+                best, improved = (cost, n_cusps, cand_pieces, cand, _describe(cand)), True
+                legs, cusps = cand_legs, _leg_cusps(cand_pieces, cand_legs)
+        slices = best[3]
+        if not improved or not any(cusps):
+            break
+    if any(cusps) and slices:
+        try:
+            free = [_run_leg(ctx, detach, attach, 0.0, "detachment>attachment (free, no lanes)", 0)]
+        except _LegFailedError:
+            free = None
+        if free is not None:
+            cost, n_cusps = _plan_cost(ctx, free, ends)
+            if _better(cost, n_cusps, best):
+                best = (cost, n_cusps, free, [], "free Hybrid A* from the detachment to the attachment pose, no lanes")
+    if best[4] != "planned":
+        result.alternative = best[4]
+        result.notes.append(f"fewest manoeuvres: {best[4]} ({best[1]} cusps, cost {best[0]:.1f} m)")
+    return best[2]
+
+
+def _better(cost: float, cusps: int, best: tuple) -> bool:
+    """An alternative replaces the best plan so far only when it has fewer cusps and costs less
+    (so a plan the paper's algorithm gives is kept unless a manoeuvre can be saved)."""
+    return cusps < best[1] and cost < best[0] - 1e-9
+
+
+def _replace(slices: list[_Slice], i: int, sl: _Slice) -> list[_Slice]:
+    out = list(slices)
+    out[i] = sl
+    return out
+
+
+def _describe(slices: list[_Slice]) -> str:
+    changed = [sl for sl in slices if not sl.full]
+    parts = []
+    for sl in changed:
+        if sl.empty:
+            parts.append(f"free Hybrid A* instead of lane {sl.chain.label}")
+        else:
+            parts.append(f"lane {sl.chain.label} only between nodes {sl.nodes[sl.k0]} and {sl.nodes[sl.k1]}")
+    return "; ".join(parts) or "planned"
+
+
+def _leg_or_fail(ctx, start, goal, tol, label, index, corridor, pos_tol: float = 0.0) -> Path:
     try:
-        return _run_leg(ctx, start, goal, tol, label, index)
+        return _run_leg(ctx, start, goal, tol, label, index, pos_tol)
     except _LegFailedError as fail:
         if corridor is not None:
             fail.corridors = corridor
@@ -428,23 +642,91 @@ def _leg_or_fail(ctx, start, goal, tol, label, index, corridor) -> Path:
         raise
 
 
-def _waypoint_middle(ctx: _Context, route: list[Any], detach: Pose, attach: Pose, result: RouteResult) -> list[Path]:
+def _waypoint_middle(
+    ctx: _Context,
+    route: list[Any],
+    detach: Pose,
+    attach: Pose,
+    result: RouteResult,
+    ends: tuple[Path | None, Path | None] = (None, None),
+) -> list[Path]:
     """Algorithm 2: Hybrid A* chained through waypoints at the midpoints of the openings between
-    consecutive zones (heading across the opening, into the next zone, within the plant's
-    waypoint heading tolerance), ending exactly at the attachment pose."""
+    consecutive zones, ending exactly at the attachment pose. Each waypoint is a goal region: a
+    disc along the opening (``_waypoint_radius``) and a heading window of the plant's waypoint
+    heading tolerance. When a leg needs cusps, plans without that leg's waypoints are tried and
+    the cheapest is kept (cost as for ``roadmap``)."""
     zones = _zone_sequence(route)
+    pairs = list(zip(zones, zones[1:], strict=False))
+    waypoints = [ctx.plant.waypoint(a, b) for a, b in pairs]
+    keep = list(range(len(pairs)))
+    pieces, leg_ends = _waypoint_legs(ctx, zones, pairs, waypoints, keep, detach, attach)
+    cusps = [count_cusps(p.poses) for p in pieces]
+    search_alternatives = any(cusps) and ctx.plant.fewest_manoeuvres
+    best = (*_plan_cost(ctx, pieces, ends), pieces, keep, leg_ends) if search_alternatives else None
+    for _ in range(3):
+        if best is None or not any(cusps):
+            break
+        improved = False
+        keep = best[3]
+        dropped = set()
+        for leg, n in enumerate(cusps):
+            if n:
+                dropped |= {k for k in (leg - 1, leg) if 0 <= k < len(keep)}
+        for drop in sorted(dropped):
+            cand = [w for k, w in enumerate(keep) if k != drop]
+            try:
+                cand_pieces, cand_ends = _waypoint_legs(ctx, zones, pairs, waypoints, cand, detach, attach)
+            except _LegFailedError:
+                continue
+            cost, n_cusps = _plan_cost(ctx, cand_pieces, ends)
+            if _better(cost, n_cusps, best):
+                best, improved = (cost, n_cusps, cand_pieces, cand, cand_ends), True
+                cusps = [count_cusps(p.poses) for p in cand_pieces]
+        if not improved:
+            break
+    if best is not None:
+        pieces, keep, leg_ends = best[2], best[3], best[4]
+        if len(keep) < len(pairs):
+            skipped = [f"{a}|{b}" for k, (a, b) in enumerate(pairs) if k not in keep]
+            result.alternative = "without waypoint(s) " + ", ".join(skipped)
+            result.notes.append(f"fewest manoeuvres: {result.alternative} ({best[1]} cusps, cost {best[0]:.1f} m)")
+    result.waypoints = leg_ends
+    return pieces
+
+
+def _waypoint_radius(ctx: _Context, a: str, b: str) -> float:
+    """Radius of the goal disc at the a|b opening: how far the vehicle may pass off the opening's
+    midpoint and still fit through it (half the width left beside the vehicle), at most 1 m."""
+    if ctx.plant.waypoint_position_tolerance is not None:
+        return float(ctx.plant.waypoint_position_tolerance)
+    op = ctx.plant.opening(a, b)
+    half_width = float(np.max(np.abs(ctx.profile.vehicle.footprint[:, 1])))
+    return float(min(max(0.5 * op.width - half_width - 0.1, 0.0), 1.0))
+
+
+def _waypoint_legs(
+    ctx: _Context,
+    zones: list[str],
+    pairs: list[tuple[str, str]],
+    waypoints: list[Pose],
+    keep: list[int],
+    detach: Pose,
+    attach: Pose,
+) -> tuple[list[Path], list[Pose]]:
+    """Legs detachment -> kept waypoints (regions) -> attachment; and the pose each waypoint leg reached."""
     tol = ctx.plant.waypoint_heading_tolerance
-    waypoints = [ctx.plant.waypoint(a, b) for a, b in zip(zones, zones[1:], strict=False)]
-    result.waypoints = waypoints
     pieces: list[Path] = []
+    reached: list[Pose] = []
     cursor, cursor_name = detach, "detachment"
-    for i, (wp, (a, b)) in enumerate(zip(waypoints, zip(zones, zones[1:], strict=False), strict=True)):
+    for i, k in enumerate(keep):
+        a, b = pairs[k]
         label = f"{cursor_name}>waypoint {a}|{b}"
         corridor = b if ctx.plant.zones[b].kind == "corridor" else a if ctx.plant.zones[a].kind == "corridor" else None
-        path = _leg_or_fail(ctx, cursor, wp, tol, label, i, corridor)
+        path = _leg_or_fail(ctx, cursor, waypoints[k], tol, label, i, corridor, _waypoint_radius(ctx, a, b))
         pieces.append(path)
         cursor, cursor_name = _pose_of(path.poses[-1]), f"waypoint {a}|{b}"
+        reached.append(waypoints[k])
     label = f"{cursor_name}>attachment"
     last_corridor = zones[-2] if len(zones) > 1 and ctx.plant.zones[zones[-2]].kind == "corridor" else None
-    pieces.append(_leg_or_fail(ctx, cursor, attach, 0.0, label, len(waypoints), last_corridor))
-    return pieces
+    pieces.append(_leg_or_fail(ctx, cursor, attach, 0.0, label, len(keep), last_corridor))
+    return pieces, reached

@@ -126,6 +126,17 @@ class Planning(_Model):
     waypoint_heading_tolerance: float = Field(
         default=0.35, ge=0, le=3.1416, description="rad: goal-heading tolerance at waypoints (Algorithm 2)"
     )
+    waypoint_position_tolerance: float | None = Field(
+        default=None,
+        ge=0,
+        description="m: radius of the goal disc at a waypoint (Algorithm 2); default: what the opening leaves "
+        "beside the vehicle (at most 1 m); 0 pins the waypoint to the opening's midpoint as in the paper",
+    )
+    fewest_manoeuvres: bool = Field(
+        default=True,
+        description="roadmap/waypoint: when a Hybrid A* leg needs cusps, try the alternatives and keep the "
+        "cheapest plan (docs/planners.md); false = the paper's algorithms unchanged",
+    )
     join_position_tolerance: float = Field(default=0.02, gt=0, description="m: segment ends vs node positions")
     join_heading_tolerance: float = Field(default=0.05, gt=0, description="rad: headings at a shared node")
     curvature_margin: float = Field(default=1.0, gt=0, le=1.0, description="segments need kappa <= margin/R_min")

@@ -47,9 +47,28 @@ def test_plans_through_the_junction(junction, algorithm: str, start: str, goal: 
 
 
 def test_roadmap_crosses_the_junction_on_the_fixed_lanes(junction) -> None:
-    result = plan_route(junction, route_request("1", "3", "roadmap"))
-    corridor = [p for p in result.path.parts if p.kind == "corridor"]
-    assert [p.label for p in corridor][:2] == ["C1 A>C2", "C2 C1>D"]
+    # B -> A straight through the junction on the westbound lane (w1, w2, w3 through branch nodes)
+    result = plan_route(junction, route_request("2", "1", "roadmap"))
+    corridor = [p.label for p in result.path.parts if p.kind == "corridor"]
+    assert corridor == ["C1 B>A"] and result.alternative == "planned"
+
+
+def test_consecutive_corridors_join_on_one_lane_path(junction) -> None:
+    run = junction.corridor_run((("C1", "A", "C2"), ("C2", "C1", "D")))
+    assert run is not None and [c.segments for c in run] == [("e1", "e>s"), ("s",)]
+    assert run[0].end_pose == pytest.approx(run[1].start_pose)
+    assert junction.corridor_run((("C2", "C1", "D"), ("C1", "A", "C2"))) is None
+
+
+def test_a_leg_that_needs_cusps_gives_way_to_a_cheaper_alternative(junction) -> None:
+    # room D is small: joining the C2 lane from station 3's exit would take two extra cusps
+    for algorithm in ("roadmap", "waypoint"):
+        result = plan_route(junction, route_request("3", "1", algorithm))
+        assert result.ok and count_cusps(result.path.poses) == 1
+        assert result.alternative != "planned" and any("fewest manoeuvres" in n for n in result.notes)
+    result = plan_route(junction, route_request("3", "1", "roadmap"))
+    assert result.alternative == "free Hybrid A* instead of lane C2 D>C1"
+    assert [p.label for p in result.path.parts if p.kind == "corridor"] == ["C1 C2>A"]
 
 
 def test_junction_plant_is_valid(tmp_path: Path) -> None:

@@ -2,10 +2,11 @@
 
 Modules (imports only go down this list's arrows, no cycle):
 
+- ``lanes``: joining segment poses, shortest lane path through consecutive corridors (no plant import).
 - ``routing``: Dijkstra over the route graph and its edge weight (no plant import).
 - ``profiles``: VehicleProfile with its bounded caches, CacheLimits, build_profile.
-- ``model``: Segment, CorridorChain, Station, Plant  (-> profiles, routing).
-- ``build``: roadmap construction at load time  (-> model, routing).
+- ``model``: Segment, CorridorChain, Station, Plant  (-> profiles, lanes, routing).
+- ``build``: roadmap construction at load time  (-> lanes, model, routing).
 - ``validation``: structure and geometry checks  (-> model).
 - ``load``: files, pydantic model, version hash, load_plant, plant_from_map  (-> model, profiles, build, validation).
 - ``report``: validate_plant_file for ``corridor validate``  (-> load).

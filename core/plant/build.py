@@ -14,6 +14,7 @@ from ..bezier import Bezier
 from ..geometry import point_segment_distance
 from ..grid_map import GridMap
 from ..zones import Zone, derive_opening, rect_ring
+from .lanes import concat_segment_poses
 from .model import CorridorChain, Plant, Segment, Station, canonical_id
 from .routing import area_edge_weight
 
@@ -87,16 +88,6 @@ def build_roadmap(plant: Plant, model: PlantFile) -> None:
     _build_route_graph(plant)
 
 
-def _concat_poses(segs: list[Segment]) -> np.ndarray:
-    chunks = []
-    for i, seg in enumerate(segs):
-        poses = seg.poses.copy()
-        if i + 1 < len(segs):
-            poses[-1, 3] = segs[i + 1].direction
-        chunks.append(poses if i == 0 else poses[1:])
-    return np.vstack(chunks)
-
-
 def _walk(plant: Plant, start: int, kind: str, forward: bool) -> tuple[list[Segment], str | None]:
     """Follow segments of ``kind`` from a node (forward: out-edges; else in-edges, reversed order)."""
     out: list[Segment] = []
@@ -150,8 +141,8 @@ def _build_stations(plant: Plant, model: PlantFile) -> None:
             tuple(s.id for s in exit_),
             attachment,
             detachment,
-            _concat_poses(entry) if entry else None,
-            _concat_poses(exit_) if exit_ else None,
+            concat_segment_poses(entry) if entry else None,
+            concat_segment_poses(exit_) if exit_ else None,
             zone,
             plant.area_of(detachment[0], detachment[1]),
             plant.area_of(attachment[0], attachment[1]),
@@ -186,6 +177,12 @@ def _build_chains(plant: Plant) -> None:
         neighbours = sorted(plant.topology.neighbors(cid))
         start_mouth = {n: _lane_mouth(plant, cid, neighbours, sub, n, "start") for n in starts}
         end_mouth = {n: _lane_mouth(plant, cid, neighbours, sub, n, "end") for n in ends}
+        for n, mouth in start_mouth.items():
+            if mouth is not None:
+                plant.lane_starts.setdefault((cid, mouth), []).append(n)
+        for n, mouth in end_mouth.items():
+            if mouth is not None:
+                plant.lane_ends.setdefault((cid, mouth), []).append(n)
         simple = nx.DiGraph()
         for u, v, data in sub.edges(data=True):
             if not simple.has_edge(u, v) or simple[u][v]["length"] > data["length"]:
@@ -204,7 +201,9 @@ def _build_chains(plant: Plant) -> None:
                 key = (cid, a, b)
                 if key in plant.chains and plant.chains[key].length <= length:
                     continue
-                plant.chains[key] = CorridorChain(cid, a, b, tuple(s.id for s in chain), _concat_poses(chain), length)
+                plant.chains[key] = CorridorChain(
+                    cid, a, b, tuple(s.id for s in chain), concat_segment_poses(chain), length
+                )
 
 
 def _chain_segments(plant: Plant, sub: nx.MultiDiGraph, nodes: list[int]) -> list[Segment]:

@@ -137,6 +137,8 @@ def load_plant(
         default_vehicle=model.default_vehicle or model.vehicles[0].name,
         model=model,
         waypoint_heading_tolerance=model.planning.waypoint_heading_tolerance,
+        waypoint_position_tolerance=model.planning.waypoint_position_tolerance,
+        fewest_manoeuvres=model.planning.fewest_manoeuvres,
         join_position_tolerance=model.planning.join_position_tolerance,
         join_heading_tolerance=model.planning.join_heading_tolerance,
         curvature_margin=model.planning.curvature_margin,

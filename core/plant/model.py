@@ -29,6 +29,7 @@ from ..errors import CorridorError, UnknownStationError, UnknownVehicleError
 from ..grid_map import GridMap
 from ..lru import LRUStats
 from ..zones import Opening, Zone
+from .lanes import concat_segment_poses, shortest_run
 from .profiles import CacheLimits, VehicleProfile
 from .routing import area_edge_weight, zone_route
 
@@ -144,10 +145,15 @@ class Plant:
     segments: dict[str, Segment] = field(default_factory=dict)
     stations: dict[str, Station] = field(default_factory=dict)
     chains: dict[tuple[str, str, str], CorridorChain] = field(default_factory=dict)
+    lane_starts: dict[tuple[str, str], list[int]] = field(default_factory=dict)  # (corridor, mouth) -> nodes
+    lane_ends: dict[tuple[str, str], list[int]] = field(default_factory=dict)
+    _runs: dict[tuple, tuple[CorridorChain, ...] | None] = field(default_factory=dict, repr=False)
     topology: nx.Graph = field(default_factory=nx.Graph)
     segment_graph: nx.MultiDiGraph = field(default_factory=nx.MultiDiGraph)
     route_graph: nx.DiGraph = field(default_factory=nx.DiGraph)
     waypoint_heading_tolerance: float = 0.35
+    waypoint_position_tolerance: float | None = None  # None: derived from each opening's width
+    fewest_manoeuvres: bool = True
     join_position_tolerance: float = 0.02
     join_heading_tolerance: float = 0.05
     curvature_margin: float = 1.0
@@ -213,6 +219,23 @@ class Plant:
     def area_edge_weight(self, a: str, b: str) -> float:
         """Weight of the route-graph edge between areas ``a`` and ``b``."""
         return area_edge_weight(self.zones, self.openings, a, b)
+
+    def corridor_run(self, keys: tuple[tuple[str, str, str], ...]) -> tuple[CorridorChain, ...] | None:
+        """A connected path through consecutive corridors (the chain keys of one stretch of a
+        route, without an area between them): the shortest path in the segment graph over the
+        lanes of these corridors, from a lane start at the mouth of the first corridor the route
+        comes from to a lane end at the mouth of the last one it goes to, split into one chain
+        per corridor. None when no such path visits exactly these corridors in this order."""
+        if keys not in self._runs:
+            groups = shortest_run(self.segments, self.lane_starts, self.lane_ends, keys)
+            self._runs[keys] = None if groups is None else tuple(
+                CorridorChain(
+                    cid, a, b, tuple(s.id for s in group), concat_segment_poses(group),
+                    float(sum(s.curve.length for s in group)),
+                )
+                for (cid, a, b), group in zip(keys, groups, strict=True)
+            )
+        return self._runs[keys]
 
     # -- warm-up and caches ----------------------------------------------------------------
     def fixed_goals(self) -> list[Pose]:

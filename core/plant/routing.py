@@ -72,3 +72,4 @@ def zone_route(
         return nx.dijkstra_path(graph, start_area, goal_area, weight=weight)
     except (nx.NetworkXNoPath, nx.NodeNotFound):
         return None
+

@@ -131,6 +131,9 @@ def build(desc: dict) -> tuple[np.ndarray, dict]:
         "nodes": nodes,
         "segments": segments,
         "stations": stations,
+        # the paper's algorithms as published (pinned waypoints, no alternatives): the tests on this
+        # plant check Algorithms 1 and 2 step by step; the junction and shipped plants use the defaults
+        "planning": {"waypoint_position_tolerance": 0.0, "fewest_manoeuvres": False},
     }
     return occ, plant
 
