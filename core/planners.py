@@ -395,11 +395,33 @@ def _plan_zoned(ctx: _Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, r
             banned |= {key for key in plant.chains if key[0] == culprit}
             notes.append(f"leg {fail.label!r} failed; re-routing around corridor {culprit}")
             continue
-        _keep_records_of(ctx, middle)
         pieces = ([exit_path] if exit_path else []) + middle + ([entry_path] if entry_path else [])
+        pieces = _dock_to_dock_if_cheaper(ctx, s, g, pieces, result)
+        _keep_records_of(ctx, [p for p in pieces if p.parts[0].kind == "hybrid_astar"])
         return pieces
     assert last_failure is not None
     raise last_failure
+
+
+def _dock_to_dock_if_cheaper(ctx: _Context, s: Endpoint, g: Endpoint, pieces: list[Path], result: RouteResult):
+    """The last alternative of "fewest manoeuvres": when the plan still has more cusps than the one
+    a reverse docking forces, one free Hybrid A* stretch from the start to the goal pose (no exit
+    path, lanes or entry path) if that has fewer cusps and costs less."""
+    if not ctx.plant.fewest_manoeuvres or s.station is None or g.station is None:
+        return pieces
+    cost, cusps = _plan_cost(ctx, pieces, (None, None))
+    if cusps <= 1:
+        return pieces
+    try:
+        free = [_run_leg(ctx, s.pose, g.pose, 0.0, "start>goal (free, dock to dock)", 0)]
+    except _LegFailedError:
+        return pieces
+    free_cost, free_cusps = _plan_cost(ctx, free, (None, None))
+    if not _better(free_cost, free_cusps, (cost, cusps)):
+        return pieces
+    result.alternative = "free Hybrid A* from dock to dock, no exit path, lanes or entry path"
+    result.notes.append(f"fewest manoeuvres: {result.alternative} ({free_cusps} cusps, cost {free_cost:.1f} m)")
+    return free
 
 
 def _keep_records_of(ctx: _Context, middle: list[Path]) -> None:
@@ -547,7 +569,18 @@ def _plan_cost(ctx: _Context, pieces: list[Path], ends: tuple[Path | None, Path 
 
 
 def _leg_cusps(pieces: list[Path], legs: list[tuple[int, int | None, int | None]]) -> list[int]:
-    return [count_cusps(pieces[i].poses) for i, _, _ in legs]
+    """Cusps each leg adds: inside it, plus a reverse start (every piece before a leg ends driving
+    forward) and a reverse end into a corridor lane (lanes are driven forward)."""
+    return [_gear_changes(pieces[i].poses, into_lane=after is not None) for i, _, after in legs]
+
+
+def _gear_changes(poses: np.ndarray, into_lane: bool) -> int:
+    if len(poses) < 2:
+        return 0
+    n = count_cusps(poses)
+    n += int(poses[0, 3] < 0)
+    n += int(into_lane and poses[-2, 3] < 0)
+    return n
 
 
 def _fewest_manoeuvres(
@@ -576,10 +609,12 @@ def _fewest_manoeuvres(
                 continue
             if after is not None:
                 sl = slices[after]
-                cand_slices += [_replace(slices, after, sl.trimmed(k, sl.k1)) for k in range(sl.k0 + 1, sl.k1 + 1)]
+                heads = sorted({k for k in (sl.k0 + 1, sl.k0 + 2, sl.k1) if sl.k0 < k <= sl.k1})
+                cand_slices += [_replace(slices, after, sl.trimmed(k, sl.k1)) for k in heads]
             if before is not None:
                 sl = slices[before]
-                cand_slices += [_replace(slices, before, sl.trimmed(sl.k0, k)) for k in range(sl.k1 - 1, sl.k0 - 1, -1)]
+                tails = sorted({k for k in (sl.k1 - 1, sl.k1 - 2, sl.k0) if sl.k0 <= k < sl.k1}, reverse=True)
+                cand_slices += [_replace(slices, before, sl.trimmed(sl.k0, k)) for k in tails]
         improved = False
         for cand in cand_slices:
             try:
@@ -660,7 +695,7 @@ def _waypoint_middle(
     waypoints = [ctx.plant.waypoint(a, b) for a, b in pairs]
     keep = list(range(len(pairs)))
     pieces, leg_ends = _waypoint_legs(ctx, zones, pairs, waypoints, keep, detach, attach)
-    cusps = [count_cusps(p.poses) for p in pieces]
+    cusps = [_gear_changes(p.poses, into_lane=False) for p in pieces]
     search_alternatives = any(cusps) and ctx.plant.fewest_manoeuvres
     best = (*_plan_cost(ctx, pieces, ends), pieces, keep, leg_ends) if search_alternatives else None
     for _ in range(3):
@@ -681,7 +716,7 @@ def _waypoint_middle(
             cost, n_cusps = _plan_cost(ctx, cand_pieces, ends)
             if _better(cost, n_cusps, best):
                 best, improved = (cost, n_cusps, cand_pieces, cand, cand_ends), True
-                cusps = [count_cusps(p.poses) for p in cand_pieces]
+                cusps = [_gear_changes(p.poses, into_lane=False) for p in cand_pieces]
         if not improved:
             break
     if best is not None:

@@ -239,13 +239,16 @@ class Plant:
 
     # -- warm-up and caches ----------------------------------------------------------------
     def fixed_goals(self) -> list[Pose]:
-        """Every fixed leg goal: station docking and attachment poses, corridor chain starts and
-        waypoints (both directions of every opening)."""
+        """Every fixed leg goal: station docking and attachment poses, corridor chain starts, the
+        start of every corridor segment and waypoints (both directions of every opening)."""
         goals: list[Pose] = []
         for st in self.stations.values():
             goals += [st.pose, st.attachment]
         for chain in self.chains.values():
             goals.append(chain.start_pose)
+        for seg in self.segments.values():  # lane nodes: where a leg may join a lane ("fewest manoeuvres")
+            if seg.kind == "corridor":
+                goals.append(seg.start_pose)
         for key in self.openings:
             a, b = sorted(key)
             goals += [self.waypoint(a, b), self.waypoint(b, a)]

@@ -1,7 +1,10 @@
 """``corridor compare``: the paper's comparison of hybrid_astar, roadmap and waypoint over every
-ordered station pair: success rate, median/p95 planning time, median length, cusps, total
-heading change. Prints a table and CSV, shows a progress bar on stderr and writes the table into
-docs/benchmarks.md (section ``compare``)."""
+ordered station pair, for every vehicle profile of the plant (or one, ``--vehicle``): success,
+p50/p95/max planning time, total and per-pair cusps, the share of pairs where an algorithm has
+more cusps than hybrid_astar on the same pair, the median per-pair length ratio and time ratio
+(speed-up) against hybrid_astar, cusps inside corridor lanes. Prints a table per profile and CSV,
+shows a progress bar on stderr and writes the tables into docs/benchmarks.md (section ``compare``
+for the default plant, ``compare-<plant>`` for any other)."""
 
 from __future__ import annotations
 
@@ -28,6 +31,7 @@ class Row:
     algorithm: str
     status: str
     time_ms: float
+    vehicle: str = ""
     length: float = float("nan")
     cusps: int = 0
     corridor_cusps: int = 0
@@ -88,7 +92,7 @@ def run_pairs(
             t0 = time.perf_counter()
             result = plan_route(plant, route_request(a, b, alg, vehicle=vehicle, deadline=deadline))
             dt = (time.perf_counter() - t0) * 1000.0
-            row = Row(a, b, alg, result.status.value, dt, legs=len(result.legs))
+            row = Row(a, b, alg, result.status.value, dt, vehicle=result.vehicle, legs=len(result.legs))
             if result.ok:
                 m = path_metrics(result.path.poses)
                 row.length, row.cusps, row.heading_change = m.length, m.cusps, m.heading_change
@@ -100,12 +104,22 @@ def run_pairs(
     return rows
 
 
+def _ratio_median(values: list[float]) -> float:
+    finite = [v for v in values if np.isfinite(v)]
+    return float(np.median(finite)) if finite else float("nan")
+
+
 def summarize(rows: list[Row], algorithms) -> list[dict]:
+    """Per algorithm (over the rows of one vehicle profile): the counts and statistics of the table;
+    the per-pair comparisons are against hybrid_astar on the same (start, goal) when it solved it."""
+    baseline = {(r.start, r.goal): r for r in rows if r.algorithm == "hybrid_astar" and r.status == "ok"}
     out = []
     for alg in algorithms:
         mine = [r for r in rows if r.algorithm == alg]
         ok = [r for r in mine if r.status == "ok"]
         times = np.array([r.time_ms for r in mine]) if mine else np.array([np.nan])
+        paired = [(r, baseline[(r.start, r.goal)]) for r in ok if (r.start, r.goal) in baseline]
+        more = sum(1 for r, h in paired if r.cusps > h.cusps)
         out.append(
             {
                 "algorithm": alg,
@@ -114,9 +128,14 @@ def summarize(rows: list[Row], algorithms) -> list[dict]:
                 "success_rate": len(ok) / len(mine) if mine else 0.0,
                 "median_ms": float(np.median(times)),
                 "p95_ms": float(np.percentile(times, 95)),
+                "max_ms": float(np.max(times)),
                 "median_length": float(np.median([r.length for r in ok])) if ok else float("nan"),
                 "median_cusps": float(np.median([r.cusps for r in ok])) if ok else float("nan"),
                 "total_cusps": int(sum(r.cusps for r in ok)),
+                "cusps_per_pair": float(np.mean([r.cusps for r in ok])) if ok else float("nan"),
+                "more_cusps_than_hybrid": more / len(paired) if paired else float("nan"),
+                "length_ratio": _ratio_median([r.length / h.length if h.length > 0 else np.nan for r, h in paired]),
+                "speedup": _ratio_median([h.time_ms / r.time_ms if r.time_ms > 0 else np.nan for r, h in paired]),
                 "corridor_cusps": int(sum(r.corridor_cusps for r in ok)),
                 "median_heading_change": float(np.median([r.heading_change for r in ok])) if ok else float("nan"),
             }
@@ -126,15 +145,17 @@ def summarize(rows: list[Row], algorithms) -> list[dict]:
 
 def markdown_table(summary: list[dict]) -> str:
     lines = [
-        "| algorithm | success | median ms | p95 ms | median length m | median cusps | total cusps | "
-        "cusps in corridors | median heading change rad |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| algorithm | success | p50 ms | p95 ms | max ms | total cusps | cusps per pair | pairs with more cusps "
+        "than hybrid_astar | length / hybrid_astar (median) | speed-up over hybrid_astar (median per pair) | "
+        "cusps in corridors | median length m |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in summary:
         lines.append(
             f"| {s['algorithm']} | {s['success']}/{s['queries']} ({100 * s['success_rate']:.0f}%) | "
-            f"{s['median_ms']:.1f} | {s['p95_ms']:.1f} | {s['median_length']:.1f} | {s['median_cusps']:.0f} | "
-            f"{s['total_cusps']} | {s['corridor_cusps']} | {s['median_heading_change']:.2f} |"
+            f"{s['median_ms']:.1f} | {s['p95_ms']:.1f} | {s['max_ms']:.1f} | {s['total_cusps']} | "
+            f"{s['cusps_per_pair']:.2f} | {100 * s['more_cusps_than_hybrid']:.1f}% | {s['length_ratio']:.2f} | "
+            f"{s['speedup']:.1f}x | {s['corridor_cusps']} | {s['median_length']:.1f} |"
         )
     return "\n".join(lines)
 
@@ -161,29 +182,30 @@ def run_compare(args: argparse.Namespace) -> int:
     stations = sorted(plant.stations, key=lambda s: (0, int(s)) if s.isdigit() else (1, s))
     limit = args.limit if args.limit is not None else (8 if args.quick else None)
     pairs = select_pairs(stations, limit)
+    vehicles = [plant.profile(args.vehicle).name] if args.vehicle else list(plant.profiles)
     t0 = time.perf_counter()
-    prep = plant.prepare([args.vehicle] if args.vehicle else None)
+    plant.prepare(vehicles)
     prepare_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    if pairs:  # warm-up: JIT and the first searches, not counted
-        run_pairs(plant, pairs[:1], algorithms, args.vehicle, args.timeout, Progress(0, False))
+    for vehicle in vehicles:
+        if pairs:  # warm-up: JIT and the first searches, not counted
+            run_pairs(plant, pairs[:1], algorithms, vehicle, args.timeout, Progress(0, False))
     warm_s = time.perf_counter() - t0
-    progress = Progress(len(pairs) * len(algorithms), not args.no_progress)
-    rows = run_pairs(plant, pairs, algorithms, args.vehicle, args.timeout, progress)
-    summary = summarize(rows, algorithms)
-    table = markdown_table(summary)
-    by = {s["algorithm"]: s for s in summary}
-    notes = []
-    if "roadmap" in by and "hybrid_astar" in by and by["roadmap"]["median_ms"] > 0:
-        notes.append(
-            f"hybrid_astar / roadmap median time: {by['hybrid_astar']['median_ms'] / by['roadmap']['median_ms']:.1f}x"
-        )
-    if "waypoint" in by and "hybrid_astar" in by and by["waypoint"]["median_ms"] > 0:
-        notes.append(
-            f"hybrid_astar / waypoint median time: {by['hybrid_astar']['median_ms'] / by['waypoint']['median_ms']:.1f}x"
-        )
-    failures = [r for r in rows if r.status != "ok"]
-    prof = plant.profile(args.vehicle)
+    progress = Progress(len(pairs) * len(algorithms) * len(vehicles), not args.no_progress)
+    rows: list[Row] = []
+    sections = []
+    csv_text = ""
+    for vehicle in vehicles:
+        mine = run_pairs(plant, pairs, algorithms, vehicle, args.timeout, progress)
+        rows += mine
+        summary = summarize(mine, algorithms)
+        prof = plant.profile(vehicle)
+        vehicle_text = f"vehicle `{vehicle}` ({_vehicle_text(prof)})"
+        sections.append((vehicle_text, markdown_table(summary), summary))
+        for s_row in summary:
+            s_row["vehicle"] = vehicle
+        csv_text += summary_csv(summary)
+    prof = plant.profile(vehicles[0])
     limit_text = (
         f"{args.timeout:g} s per query"
         if args.timeout
@@ -191,67 +213,82 @@ def run_compare(args: argparse.Namespace) -> int:
     )
     header = (
         f"Plant `{plant.name}` (version {plant.version}), {len(stations)} stations, {len(pairs)} ordered pairs"
-        f"{' (subset)' if len(pairs) < len(stations) * (len(stations) - 1) else ''}, vehicle "
-        f"{args.vehicle or plant.default_vehicle}; time limit {limit_text}. Planning time is "
+        f"{' (subset)' if len(pairs) < len(stations) * (len(stations) - 1) else ''}, vehicle profile(s) "
+        f"{', '.join(vehicles)}; time limit {limit_text}. Planning time is "
         f"`plan_route` wall time after warm-up (heuristic fields of {len(plant.fixed_goals())} fixed goals "
-        f"precomputed in {prepare_s:.1f} s, JIT warm-up {warm_s:.1f} s), one thread.\n\n"
+        f"precomputed in {prepare_s:.1f} s for every profile, JIT warm-up {warm_s:.1f} s), one thread. "
+        "Per-pair columns compare with hybrid_astar on the same pair: the share of pairs with more cusps, the "
+        "median length ratio and the median of hybrid_astar time / this algorithm's time.\n\n"
         f"Machine: {machine_description()}."
     )
-    markdown = f"## corridor compare\n\n{header}\n\n{table}\n\n" + "".join(f"- {n}\n" for n in notes)
+    title = "corridor compare" + ("" if plant.name == "default" else f" --plant {plant.name}")
+    markdown = f"## {title}\n\n{header}\n"
+    failures = [r for r in rows if r.status != "ok"]
+    for vehicle_text, table, _summary in sections:
+        markdown += f"\n### {vehicle_text}\n\n{table}\n"
+        print(vehicle_text)
+        print(table)
+        print()
     if failures:
         markdown += (
-            f"- failures: {len(failures)}: "
-            + "; ".join(f"{r.algorithm} {r.start}->{r.goal} {r.status}" for r in failures[:10])
+            f"\n- failures: {len(failures)}: "
+            + "; ".join(f"{r.vehicle} {r.algorithm} {r.start}->{r.goal} {r.status}" for r in failures[:10])
             + "\n"
         )
-    print(table)
-    print()
-    for n in notes:
-        print(n)
     for r in failures[:20]:
-        print(f"failed: {r.algorithm} {r.start}->{r.goal}: {r.status}: {r.error}")
-    print()
-    print(summary_csv(summary), end="")
+        print(f"failed: {r.vehicle} {r.algorithm} {r.start}->{r.goal}: {r.status}: {r.error}")
+    print(csv_text, end="")
     if args.csv:
-        with open(args.csv, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(
-                [
-                    "start",
-                    "goal",
-                    "algorithm",
-                    "status",
-                    "time_ms",
-                    "length",
-                    "cusps",
-                    "corridor_cusps",
-                    "heading_change",
-                    "legs",
-                    "error",
-                ]
-            )
-            for r in rows:
-                w.writerow(
-                    [
-                        r.start,
-                        r.goal,
-                        r.algorithm,
-                        r.status,
-                        f"{r.time_ms:.3f}",
-                        f"{r.length:.3f}",
-                        r.cusps,
-                        r.corridor_cusps,
-                        f"{r.heading_change:.3f}",
-                        r.legs,
-                        r.error,
-                    ]
-                )
+        _write_rows(args.csv, rows)
         print(f"per-query CSV: {args.csv}")
     if not args.no_write:
-        path = write_section("compare", markdown)
-        print(f"wrote section 'compare' of {path}")
-    del prep
+        name = "compare" if plant.name == "default" else f"compare-{plant.name}"
+        path = write_section(name, markdown)
+        print(f"wrote section {name!r} of {path}")
     return 0
+
+
+def _vehicle_text(prof: Any) -> str:
+    fp = np.asarray(prof.vehicle.footprint)
+    length, width = float(np.ptp(fp[:, 0])), float(np.ptp(fp[:, 1]))
+    return f"{length:g} x {width:g} m, R {prof.vehicle.min_turning_radius:g} m"
+
+
+def _write_rows(path: str, rows: list[Row]) -> None:
+    columns = [
+        "start",
+        "goal",
+        "algorithm",
+        "status",
+        "vehicle",
+        "time_ms",
+        "length",
+        "cusps",
+        "corridor_cusps",
+        "heading_change",
+        "legs",
+        "error",
+    ]
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(columns)
+        for r in rows:
+            w.writerow(
+                [
+                    r.start,
+                    r.goal,
+                    r.algorithm,
+                    r.status,
+                    r.vehicle,
+                    f"{r.time_ms:.3f}",
+                    f"{r.length:.3f}",
+                    r.cusps,
+                    r.corridor_cusps,
+                    f"{r.heading_change:.3f}",
+                    r.legs,
+                    r.error,
+                ]
+            )
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -260,7 +297,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("compare", help="compare hybrid_astar, roadmap and waypoint over all station pairs")
     add_plant_arguments(p)
-    p.add_argument("--vehicle", default=None, help="vehicle profile (default: the plant's default)")
+    p.add_argument("--vehicle", default=None, help="one vehicle profile (default: every profile of the plant)")
     p.add_argument("--algorithms", default=",".join(ALGORITHMS), help="comma-separated (default: all three)")
     p.add_argument("--limit", type=int, default=None, help="only N ordered pairs, spread over all of them")
     p.add_argument("--quick", action="store_true", help="8 pairs (a smoke test)")
