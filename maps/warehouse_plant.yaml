@@ -414,10 +414,10 @@ nodes:
   y: 36.0
 - id: 209
   x: 61.3
-  y: 33.4
+  y: 38.6
 - id: 210
   x: 63.7
-  y: 36.8
+  y: 35.2
 - id: 211
   x: 48.5
   y: 40.8
@@ -1018,13 +1018,13 @@ segments:
   direction: reverse
   from_node: 209
   to_node: 208
-  control_points: [[61.3, 33.4], [61.3, 34.836], [60.136, 36.0], [58.7, 36.0]]
+  control_points: [[61.3, 38.6], [61.3, 37.164], [60.136, 36.0], [58.7, 36.0]]
 - id: exit21
   kind: exit
   direction: forward
   from_node: 208
   to_node: 210
-  control_points: [[58.7, 36.0], [61.2, 36.0], [61.2, 36.8], [63.7, 36.8]]
+  control_points: [[58.7, 36.0], [61.2, 36.0], [61.2, 35.2], [63.7, 35.2]]
 - id: entry22
   kind: entry
   direction: reverse

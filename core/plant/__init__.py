@@ -20,6 +20,7 @@ from .load import (
     parse_plant_model,
     plant_from_map,
     read_plant_document,
+    shipped_plant_path,
 )
 from .model import CorridorChain, Plant, Pose, Segment, Station, canonical_id
 from .profiles import CacheLimits, VehicleProfile, build_profile
@@ -46,6 +47,7 @@ __all__ = [
     "parse_plant_model",
     "plant_from_map",
     "read_plant_document",
+    "shipped_plant_path",
     "structure_problems",
     "validate_plant_file",
     "zone_route",

@@ -31,6 +31,11 @@ def default_plant_path() -> FsPath:
     return FsPath(str(resources.files("corridor.maps") / "default_plant.yaml"))
 
 
+def shipped_plant_path(name: str) -> FsPath:
+    """A plant shipped as package data ``corridor.maps``: ``default`` or ``warehouse``."""
+    return FsPath(str(resources.files("corridor.maps") / f"{name}_plant.yaml"))
+
+
 def read_plant_document(path: FsPath) -> dict:
     """Parse a plant file (YAML or JSON) into a dict; InputError when unreadable."""
     try:
