@@ -80,7 +80,13 @@ def select_pairs(stations: list[str], limit: int | None) -> list[tuple[str, str]
 
 
 def run_pairs(
-    plant: Any, pairs, algorithms, vehicle: str | None, timeout: float | None, progress: Progress
+    plant: Any,
+    pairs,
+    algorithms,
+    vehicle: str | None,
+    timeout: float | None,
+    progress: Progress,
+    leg_cache: Any = None,
 ) -> list[Row]:
     from corridor.core.path import path_metrics
     from corridor.core.planners import plan_route, route_request
@@ -90,7 +96,9 @@ def run_pairs(
         for alg in algorithms:
             deadline = time.perf_counter() + timeout if timeout else None
             t0 = time.perf_counter()
-            result = plan_route(plant, route_request(a, b, alg, vehicle=vehicle, deadline=deadline))
+            result = plan_route(
+                plant, route_request(a, b, alg, vehicle=vehicle, deadline=deadline), leg_cache=leg_cache
+            )
             dt = (time.perf_counter() - t0) * 1000.0
             row = Row(a, b, alg, result.status.value, dt, vehicle=result.vehicle, legs=len(result.legs))
             if result.ok:
@@ -196,7 +204,8 @@ def run_compare(args: argparse.Namespace) -> int:
     sections = []
     csv_text = ""
     for vehicle in vehicles:
-        mine = run_pairs(plant, pairs, algorithms, vehicle, args.timeout, progress)
+        leg_cache = _service_leg_cache() if args.leg_cache else None
+        mine = run_pairs(plant, pairs, algorithms, vehicle, args.timeout, progress, leg_cache)
         rows += mine
         summary = summarize(mine, algorithms)
         prof = plant.profile(vehicle)
@@ -218,10 +227,19 @@ def run_compare(args: argparse.Namespace) -> int:
         f"`plan_route` wall time after warm-up (heuristic fields of {len(plant.fixed_goals())} fixed goals "
         f"precomputed in {prepare_s:.1f} s for every profile, JIT warm-up {warm_s:.1f} s), one thread. "
         "Per-pair columns compare with hybrid_astar on the same pair: the share of pairs with more cusps, the "
-        "median length ratio and the median of hybrid_astar time / this algorithm's time.\n\n"
+        "median length ratio and the median of hybrid_astar time / this algorithm's time."
+        + (
+            " With the service's leg cache (`--leg-cache`): legs between fixed roadmap points are shared "
+            "between pairs, as in `corridor serve`; every pair is planned once, so hybrid_astar's "
+            "dock-to-dock legs never hit."
+            if args.leg_cache
+            else " No leg cache (every leg searched)."
+        )
+        + "\n\n"
         f"Machine: {machine_description()}."
     )
     title = "corridor compare" + ("" if plant.name == "default" else f" --plant {plant.name}")
+    title += " --leg-cache" if args.leg_cache else ""
     markdown = f"## {title}\n\n{header}\n"
     failures = [r for r in rows if r.status != "ok"]
     for vehicle_text, table, _summary in sections:
@@ -243,9 +261,16 @@ def run_compare(args: argparse.Namespace) -> int:
         print(f"per-query CSV: {args.csv}")
     if not args.no_write:
         name = "compare" if plant.name == "default" else f"compare-{plant.name}"
+        name += "-leg-cache" if args.leg_cache else ""
         path = write_section(name, markdown)
         print(f"wrote section {name!r} of {path}")
     return 0
+
+
+def _service_leg_cache() -> Any:
+    from corridor.service.cache import LegCache
+
+    return LegCache(1_000_000, 4 << 30)
 
 
 def _vehicle_text(prof: Any) -> str:
@@ -302,6 +327,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--limit", type=int, default=None, help="only N ordered pairs, spread over all of them")
     p.add_argument("--quick", action="store_true", help="8 pairs (a smoke test)")
     p.add_argument("--timeout", type=float, default=None, help="time limit per query in seconds")
+    p.add_argument("--leg-cache", action="store_true", help="share legs between pairs with the service's leg cache")
     p.add_argument("--csv", default=None, metavar="FILE", help="write every query as CSV")
     p.add_argument("--no-write", action="store_true", help="do not update docs/benchmarks.md")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
