@@ -537,20 +537,26 @@ def _assemble(
     pieces: list[Path] = []
     legs: list[tuple[int, int | None, int | None]] = []
     cursor, name, before = detach, "detachment", None
+    skipped: list[str] = []
     for i, sl in enumerate(slices):
         if sl.empty:
+            skipped.append(sl.chain.label)
             continue
         target = sl.chain.corridor if sl.k0 == 0 else f"{sl.chain.corridor} node {sl.nodes[sl.k0]}"
         legs.append((len(pieces), before, i))
-        pieces.append(
-            _leg_or_fail(ctx, cursor, sl.start_pose, 0.0, f"{name}>{target}", len(legs) - 1, sl.chain.corridor)
-        )
+        label = f"{name}>{target}" + _instead_of(skipped)
+        pieces.append(_leg_or_fail(ctx, cursor, sl.start_pose, 0.0, label, len(legs) - 1, sl.chain.corridor))
         pieces.append(_fixed(sl.poses, "corridor", sl.label))
-        cursor, before = sl.end_pose, i
+        cursor, before, skipped = sl.end_pose, i, []
         name = sl.chain.corridor if sl.k1 == len(sl.chain.segments) else f"{sl.chain.corridor} node {sl.nodes[sl.k1]}"
     legs.append((len(pieces), before, None))
-    pieces.append(_leg_or_fail(ctx, cursor, attach, 0.0, f"{name}>attachment", len(legs) - 1, None))
+    label = f"{name}>attachment" + _instead_of(skipped)
+    pieces.append(_leg_or_fail(ctx, cursor, attach, 0.0, label, len(legs) - 1, None))
     return pieces, legs
+
+
+def _instead_of(skipped: list[str]) -> str:
+    return f" (free, instead of lane {', '.join(skipped)})" if skipped else ""
 
 
 def _cusp_price(ctx: _Context) -> float:

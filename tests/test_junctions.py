@@ -137,3 +137,13 @@ def test_needed_crossing_without_a_lane(tmp_path: Path) -> None:
         and "D>C1" in e
         for e in errs
     ), errs
+
+
+def test_the_reply_names_the_alternative_in_its_part_labels(junction) -> None:
+    from corridor.service.replies import reply_from_route
+
+    result = plan_route(junction, route_request("3", "1", "roadmap"))
+    assert result.alternative != "planned"
+    reply = reply_from_route(result, junction)
+    labels = [p.label for p in reply.parts]
+    assert reply.status == "ok" and any("node" in label or "free" in label for label in labels), labels
