@@ -623,6 +623,8 @@ def _fewest_manoeuvres(
                 cand_slices += [_replace(slices, before, sl.trimmed(sl.k0, k)) for k in tails]
         improved = False
         for cand in cand_slices:
+            if best[1] <= _forced_cusps(ends):
+                break  # nothing can have fewer cusps: the remaining candidates could not be taken
             try:
                 cand_pieces, cand_legs = _assemble(ctx, detach, cand, attach)
             except _LegFailedError:
@@ -634,7 +636,7 @@ def _fewest_manoeuvres(
         slices = best[3]
         if not improved or not any(cusps):
             break
-    if any(cusps) and slices:
+    if any(cusps) and slices and best[1] > _forced_cusps(ends):
         try:
             free = [_run_leg(ctx, detach, attach, 0.0, "detachment>attachment (free, no lanes)", 0)]
         except _LegFailedError:
@@ -647,6 +649,13 @@ def _fewest_manoeuvres(
         result.alternative = best[4]
         result.notes.append(f"fewest manoeuvres: {best[4]} ({best[1]} cusps, cost {best[0]:.1f} m)")
     return best[2]
+
+
+def _forced_cusps(ends: tuple[Path | None, Path | None]) -> int:
+    """The cusps no alternative can avoid: one where a forward exit (or a free start) meets a
+    reverse entry path."""
+    entry = ends[1]
+    return int(entry is not None and len(entry.poses) > 1 and entry.poses[0, 3] < 0)
 
 
 def _better(cost: float, cusps: int, best: tuple) -> bool:
@@ -714,6 +723,8 @@ def _waypoint_middle(
             if n:
                 dropped |= {k for k in (leg - 1, leg) if 0 <= k < len(keep)}
         for drop in sorted(dropped):
+            if best[1] <= _forced_cusps(ends):
+                break
             cand = [w for k, w in enumerate(keep) if k != drop]
             try:
                 cand_pieces, cand_ends = _waypoint_legs(ctx, zones, pairs, waypoints, cand, detach, attach)
