@@ -409,9 +409,9 @@ def _dock_to_dock_if_cheaper(ctx: _Context, s: Endpoint, g: Endpoint, pieces: li
     path, lanes or entry path) if that has fewer cusps and costs less."""
     if not ctx.plant.fewest_manoeuvres or s.station is None or g.station is None:
         return pieces
-    cost, cusps = _plan_cost(ctx, pieces, (None, None))
-    if cusps <= 1:
+    if _gear_sequence_cusps(pieces) <= 1:
         return pieces
+    cost, cusps = _plan_cost(ctx, pieces, (None, None))
     try:
         free = [_run_leg(ctx, s.pose, g.pose, 0.0, "start>goal (free, dock to dock)", 0)]
     except _LegFailedError:
@@ -422,6 +422,12 @@ def _dock_to_dock_if_cheaper(ctx: _Context, s: Endpoint, g: Endpoint, pieces: li
     result.alternative = "free Hybrid A* from dock to dock, no exit path, lanes or entry path"
     result.notes.append(f"fewest manoeuvres: {result.alternative} ({free_cusps} cusps, cost {free_cost:.1f} m)")
     return free
+
+
+def _gear_sequence_cusps(pieces: list[Path]) -> int:
+    """Cusps of the assembled pieces, from their gears alone (consecutive pieces share a pose)."""
+    gears = np.concatenate([p.poses[:-1, 3] for p in pieces if len(p.poses) > 1] or [np.zeros(0)])
+    return int(np.count_nonzero(gears[1:] != gears[:-1])) if len(gears) > 1 else 0
 
 
 def _keep_records_of(ctx: _Context, middle: list[Path]) -> None:
