@@ -93,10 +93,10 @@ def test_compare_writes_only_where_told(small_plant_path: Path, tmp_path: Path, 
     report = tmp_path / "out" / "report.md"
     command = ["compare", "--plant", str(small_plant_path), "--limit", "1", "--no-progress"]
     assert main([*command, "--output", str(report)]) == 0
-    assert "<!-- compare:begin -->" in report.read_text() and "| roadmap |" in report.read_text()
+    assert "<!-- compare-small:begin -->" in report.read_text() and "| roadmap |" in report.read_text()
 
     from_env = tmp_path / "env.md"
     monkeypatch.setenv("CORRIDOR_BENCH_REPORT", str(from_env))
     assert main(["compare", "--plant", str(small_plant_path), "--limit", "1", "--no-progress"]) == 0
-    assert "<!-- compare:begin -->" in from_env.read_text()
+    assert "<!-- compare-small:begin -->" in from_env.read_text()
     assert (packaged.read_bytes() if packaged.exists() else None) == before

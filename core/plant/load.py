@@ -31,6 +31,11 @@ def default_plant_path() -> FsPath:
     return FsPath(str(resources.files("corridor.maps") / "default_plant.yaml"))
 
 
+def shipped_plant_path(name: str) -> FsPath:
+    """A plant shipped as package data ``corridor.maps``: ``default`` or ``warehouse``."""
+    return FsPath(str(resources.files("corridor.maps") / f"{name}_plant.yaml"))
+
+
 def read_plant_document(path: FsPath) -> dict:
     """Parse a plant file (YAML or JSON) into a dict; InputError when unreadable."""
     try:
@@ -137,6 +142,8 @@ def load_plant(
         default_vehicle=model.default_vehicle or model.vehicles[0].name,
         model=model,
         waypoint_heading_tolerance=model.planning.waypoint_heading_tolerance,
+        waypoint_position_tolerance=model.planning.waypoint_position_tolerance,
+        fewest_manoeuvres=model.planning.fewest_manoeuvres,
         join_position_tolerance=model.planning.join_position_tolerance,
         join_heading_tolerance=model.planning.join_heading_tolerance,
         curvature_margin=model.planning.curvature_margin,
