@@ -14,18 +14,21 @@ from .geometry import wrap_angle, wrap_angle_scalar
 
 if TYPE_CHECKING:  # pragma: no cover
     from .collision import CollisionChecker
+    from .part_geometry import PartGeometry
 
 PART_KINDS = ("exit", "corridor", "hybrid_astar", "entry")
 
 
 @dataclass
 class PathPart:
-    """Poses ``start`` (inclusive) to ``end`` (exclusive) of a path, of one ``kind``."""
+    """Poses ``start`` (inclusive) to ``end`` (exclusive) of a path, of one ``kind``; ``geometry``
+    is what the part exactly is (``corridor.core.part_geometry``), when known."""
 
     kind: str
     start: int
     end: int
     label: str = ""
+    geometry: PartGeometry | None = None
 
 
 @dataclass
@@ -89,7 +92,7 @@ def concat_paths(paths: Sequence[Path], join_tol: float = 1e-6) -> Path:
             start = max(part.start - offset, 0) + count
             end = part.end - offset + count
             if end > start:
-                parts.append(PathPart(part.kind, start, end, part.label))
+                parts.append(PathPart(part.kind, start, end, part.label, part.geometry))
         count += len(chunk)
     if not chunks:
         return Path(np.zeros((0, 4)), [])

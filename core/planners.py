@@ -20,6 +20,7 @@ from .collision import CollisionChecker
 from .errors import CorridorError, InputError, NoPathError, PlanTimeoutError, UnknownStationError
 from .geometry import wrap_angle
 from .hybrid_astar import HybridAStar, PlanStatus, SearchResult
+from .part_geometry import PartGeometry, fixed_geometry, leg_geometry
 from .path import Path, PathPart, concat_paths, joint_problems, motion_problems, validate_path
 from .plant import Plant, Station, VehicleProfile
 from .request import ALGORITHMS, Algorithm, Pose, RouteRequest, Target, route_request
@@ -125,7 +126,8 @@ def _same_pose(a: Sequence[float], b: Sequence[float]) -> bool:
 def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, index: int) -> Path:
     """One Hybrid A* leg (or its cached result); raises _LegFailedError."""
     if _same_pose(start, goal):
-        return Path(np.array([[start[0], start[1], start[2], 1.0]]), [PathPart("hybrid_astar", 0, 1, label)])
+        geometry = PartGeometry((float(start[0]), float(start[1]), float(start[2])))
+        return Path(np.array([[start[0], start[1], start[2], 1.0]]), [PathPart("hybrid_astar", 0, 1, label, geometry)])
     key = ("leg", ctx.plant.version, ctx.profile.name, tuple(start), tuple(goal), float(tol), ctx.digest)
     t0 = time.perf_counter()
     result = ctx.leg_cache.get(key) if ctx.leg_cache is not None else None
@@ -152,11 +154,19 @@ def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, ind
     if not result.ok or result.path is None:
         raise _LegFailedError(label, result, index)
     poses = result.path.poses.copy()
-    return Path(poses, [PathPart("hybrid_astar", 0, len(poses), label)])
+    return Path(poses, [PathPart("hybrid_astar", 0, len(poses), label, _leg_geometry(ctx, poses))])
 
 
-def _fixed(poses: np.ndarray, kind: str, label: str) -> Path:
-    return Path(poses.copy(), [PathPart(kind, 0, len(poses), label)])
+def _leg_geometry(ctx: _Context, poses: np.ndarray):
+    """The primitive sequence of a leg, recovered from its poses and the planner's primitive set."""
+    lat = ctx.planner.lattice
+    radius = ctx.profile.vehicle.min_turning_radius
+    return leg_geometry(poses, radius, lat.prim_len, lat.prim_dth * radius, ctx.planner.params.path_spacing)
+
+
+def _fixed(poses: np.ndarray, kind: str, label: str, segments: Sequence = ()) -> Path:
+    geometry = fixed_geometry(segments, _pose_of(poses[0])) if segments else None
+    return Path(poses.copy(), [PathPart(kind, 0, len(poses), label, geometry)])
 
 
 def _pose_of(row: np.ndarray) -> Pose:
@@ -175,7 +185,8 @@ def find_exit_path(ctx: _Context, ep: Endpoint, notes: list[str]) -> tuple[Path 
     if ctx.digest and not ctx.checker.path_free(st.exit_poses):
         notes.append(f"exit path of station {st.id} is blocked; Hybrid A* leaves the dock")
         return None, ep.pose
-    return _fixed(st.exit_poses, "exit", f"exit {st.id}"), st.detachment
+    segments = [ctx.plant.segments[k] for k in st.exit]
+    return _fixed(st.exit_poses, "exit", f"exit {st.id}", segments), st.detachment
 
 
 def find_entry_path(ctx: _Context, ep: Endpoint, notes: list[str]) -> tuple[Path | None, Pose]:
@@ -186,7 +197,8 @@ def find_entry_path(ctx: _Context, ep: Endpoint, notes: list[str]) -> tuple[Path
     if ctx.digest and not ctx.checker.path_free(st.entry_poses):
         notes.append(f"entry path of station {st.id} is blocked; Hybrid A* docks directly")
         return None, ep.pose
-    return _fixed(st.entry_poses, "entry", f"entry {st.id}"), st.attachment
+    segments = [ctx.plant.segments[k] for k in st.entry]
+    return _fixed(st.entry_poses, "entry", f"entry {st.id}", segments), st.attachment
 
 
 # -- the public entry point ------------------------------------------------------------------------
@@ -410,7 +422,7 @@ def _roadmap_middle(ctx: _Context, route: list[Any], detach: Pose, attach: Pose,
         label = f"{cursor_name}>{chain.corridor}"
         pieces.append(_leg_or_fail(ctx, cursor, chain.start_pose, 0.0, label, index, chain.corridor))
         index += 1
-        pieces.append(_fixed(chain.poses, "corridor", chain.label))
+        pieces.append(_fixed(chain.poses, "corridor", chain.label, [ctx.plant.segments[k] for k in chain.segments]))
         cursor, cursor_name = chain.end_pose, chain.corridor
     label = f"{cursor_name}>attachment"
     pieces.append(_leg_or_fail(ctx, cursor, attach, 0.0, label, index, None))

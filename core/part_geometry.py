@@ -1,0 +1,147 @@
+"""What each part of a path is, exactly: fixed Bezier segments of the plant, or a start pose and
+a sequence of constant-curvature motions (Hybrid A* primitives, then the Reeds-Shepp shot).
+
+The Hybrid A* search returns sampled poses only; ``motions_from_poses`` recovers its primitive
+sequence exactly from them: every step between two sampled poses lies on one line or circle, so
+its signed curvature and length follow from the chord and the heading change, and the steps of
+one primitive (or one Reeds-Shepp segment) are equal pieces of it. Sampling the recovered motions
+as the search does (``corridor.schemas.path_sampling``) gives the same poses back.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import wrap_angle
+
+Pose = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Motion:
+    """A line (``curvature`` 0) or circular arc driven ``length`` metres (> 0) with ``gear`` +1
+    (forward) or -1 (reverse); ``curvature`` is signed (1/m, > 0 turns the heading left)."""
+
+    curvature: float
+    length: float
+    gear: int
+
+
+@dataclass(frozen=True)
+class BezierPiece:
+    """One fixed plant segment: its id, the nodes it joins, control points and driving gear."""
+
+    segment: str
+    from_node: int
+    to_node: int
+    control_points: tuple[tuple[float, float], ...]
+    gear: int
+
+
+@dataclass(frozen=True)
+class PartGeometry:
+    """The exact geometry of a part: ``beziers`` for a fixed part; otherwise ``start`` and the
+    ``motions`` from it, of which those from index ``analytic_from`` on are the analytic
+    (Reeds-Shepp) shot (None: the leg ended without one)."""
+
+    start: Pose
+    motions: tuple[Motion, ...] = ()
+    analytic_from: int | None = None
+    beziers: tuple[BezierPiece, ...] = ()
+
+    @property
+    def length(self) -> float:
+        """Driven length in metres (motions only; a fixed part's length comes from its curves)."""
+        return float(sum(m.length for m in self.motions))
+
+
+def _step_motions(poses: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per step between consecutive poses: signed curvature (snapped to 0 or +-1/radius when
+    within 1e-6 relative), length (> 0) and gear (+-1)."""
+    d = np.diff(poses[:, :2], axis=0)
+    chord = np.hypot(d[:, 0], d[:, 1])
+    dth = wrap_angle(np.diff(poses[:, 2]))
+    along = d[:, 0] * np.cos(poses[:-1, 2]) + d[:, 1] * np.sin(poses[:-1, 2])
+    gear = np.where(along < 0.0, -1, 1)
+    turning = np.abs(dth) > 1e-9
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kappa = np.where(turning, 2.0 * np.sin(0.5 * dth) / (gear * np.maximum(chord, 1e-300)), 0.0)
+    limit = 1.0 / radius
+    snap = turning & (np.abs(np.abs(kappa) - limit) <= 1e-6 * limit)
+    kappa = np.where(snap, np.sign(kappa) * limit, kappa)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        length = np.where(turning, np.abs(dth / kappa), chord)
+    return kappa, length, gear
+
+
+def _pieces(length: float, spacing: float) -> int:
+    return max(1, math.ceil(length / spacing - 1e-9))
+
+
+def motions_from_poses(
+    poses: np.ndarray, radius: float, prim_len: float, prim_arc: float, spacing: float
+) -> tuple[tuple[Motion, ...], int | None]:
+    """The primitive sequence of a Hybrid A* leg sampled at ``spacing`` (its straight primitive is
+    ``prim_len`` long, its arcs ``prim_arc`` at ``radius``): one Motion per search primitive, then
+    one per segment of the analytic shot (whose first index is returned, None without one)."""
+    poses = np.asarray(poses, dtype=np.float64)
+    if len(poses) < 2:
+        return (), None
+    kappa, length, gear = _step_motions(poses, radius)
+    n = len(kappa)
+    counts = {0: _pieces(prim_len, spacing), 1: _pieces(prim_arc, spacing)}
+    full = {0: prim_len, 1: prim_arc}
+    motions: list[Motion] = []
+    analytic_from: int | None = None
+    i = 0
+    while i < n:
+        turn = 0 if kappa[i] == 0.0 else 1
+        exact = kappa[i] == 0.0 or abs(abs(kappa[i]) - 1.0 / radius) == 0.0
+        m = counts[turn]
+        piece = full[turn] / m
+        run = slice(i, i + m)
+        if (
+            analytic_from is None
+            and exact
+            and i + m <= n
+            and np.all(kappa[run] == kappa[i])
+            and np.all(gear[run] == gear[i])
+            and np.all(np.abs(length[run] - piece) <= 1e-6)
+        ):
+            motions.append(Motion(float(kappa[i]), float(full[turn]), int(gear[i])))
+            i += m
+            continue
+        if analytic_from is None:
+            analytic_from = len(motions)
+        j = i + 1
+        while j < n and kappa[j] == kappa[i] and gear[j] == gear[i]:
+            j += 1
+        motions.append(Motion(float(kappa[i]), float(length[i:j].sum()), int(gear[i])))
+        i = j
+    return tuple(motions), analytic_from
+
+
+def leg_geometry(poses: np.ndarray, radius: float, prim_len: float, prim_arc: float, spacing: float) -> PartGeometry:
+    """The PartGeometry of a Hybrid A* leg's poses (see ``motions_from_poses``)."""
+    motions, analytic_from = motions_from_poses(poses, radius, prim_len, prim_arc, spacing)
+    p = poses[0]
+    return PartGeometry((float(p[0]), float(p[1]), float(p[2])), motions, analytic_from)
+
+
+def fixed_geometry(segments: Sequence, start: Pose) -> PartGeometry:
+    """The PartGeometry of fixed plant segments (``corridor.core.plant.Segment``) in driving order."""
+    pieces = tuple(
+        BezierPiece(
+            str(s.id),
+            int(s.from_node),
+            int(s.to_node),
+            tuple((float(x), float(y)) for x, y in s.curve.control_points),
+            int(s.direction),
+        )
+        for s in segments
+    )
+    return PartGeometry((float(start[0]), float(start[1]), float(start[2])), beziers=pieces)
