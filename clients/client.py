@@ -20,11 +20,13 @@ import msgspec
 import zenoh
 
 from corridor.schemas.keys import encoding_of, liveliness_key, plant_key
+from corridor.schemas.path_sampling import sample_parts
 from corridor.schemas.wire import (
     CircleObstacle,
     ErrorInfo,
     HealthReply,
     Obstacle,
+    PathColumns,
     PlanReply,
     PlanRequest,
     PlantSummary,
@@ -41,6 +43,8 @@ from corridor.schemas.wire import (
 REPLY_MARGIN_S = 1.0
 
 R = TypeVar("R")
+#: What ``plan(poses=...)`` accepts: sample the geometry here, have the service send poses, or none.
+POSE_CHOICES = ("local", "sampled", "none")
 
 
 def make_config(
@@ -144,7 +148,11 @@ class _Base:
         timeout: float | None,
         use_cache: bool,
         request_id: str | None,
+        poses: str = "local",
+        spacing: float | None = None,
     ) -> bytes:
+        if poses not in POSE_CHOICES:
+            raise ValueError(f"poses={poses!r}: use one of {', '.join(POSE_CHOICES)}")
         request = PlanRequest(
             start=as_target(start),
             goal=as_target(goal),
@@ -154,6 +162,8 @@ class _Base:
             timeout=timeout,
             request_id=request_id,
             use_cache=use_cache,
+            poses="sampled" if poses == "sampled" else "none",
+            spacing=spacing if poses == "sampled" else None,
         )
         return self._encode(request)
 
@@ -214,6 +224,24 @@ class _Base:
         self.session = None  # type: ignore[assignment]
 
 
+def with_sampled_poses(reply: PlanReply, spacing: float | None = None) -> PlanReply:
+    """``reply`` with its path sampled from the parts' geometry at ``spacing`` (default: the
+    planner's spacing, which gives the planner's own poses) and the parts' pose ranges set."""
+    if reply.status != "ok" or not reply.parts or any(p.geometry is None for p in reply.parts):
+        return reply
+    at = spacing if spacing is not None else reply.spacing
+    rows, ranges = sample_parts(reply.parts, at)
+    path = PathColumns(
+        x=[r[0] for r in rows],
+        y=[r[1] for r in rows],
+        theta=[r[2] for r in rows],
+        gear=[int(r[3]) for r in rows],
+        spacing=float(at),
+    )
+    parts = [msgspec.structs.replace(p, start=a, end=b) for p, (a, b) in zip(reply.parts, ranges, strict=True)]
+    return msgspec.structs.replace(reply, path=path, parts=parts)
+
+
 class PlannerClient(_Base):
     """A blocking client. ``PlannerClient("default", connect="tcp/127.0.0.1:7447").plan(13, 19)``.
 
@@ -245,12 +273,17 @@ class PlannerClient(_Base):
         timeout: float | None = None,
         use_cache: bool = True,
         request_id: str | None = None,
+        poses: str = "local",
+        spacing: float | None = None,
     ) -> PlanReply:
-        """Plan from ``start`` to ``goal`` (station ids or ``(x, y, theta)`` poses)."""
+        """Plan from ``start`` to ``goal`` (station ids or ``(x, y, theta)`` poses). ``poses``:
+        "local" (default: the reply carries geometry only and this client samples it, at
+        ``spacing`` or the planner's), "sampled" (the service sends them) or "none"."""
         payload = self._plan_payload(
-            start, goal, algorithm, vehicle, obstacles, timeout, use_cache, request_id
+            start, goal, algorithm, vehicle, obstacles, timeout, use_cache, request_id, poses, spacing
         )
-        return self._get("plan", PlanReply, payload, self._wait(timeout, REPLY_MARGIN_S))
+        reply = self._get("plan", PlanReply, payload, self._wait(timeout, REPLY_MARGIN_S))
+        return with_sampled_poses(reply, spacing) if poses == "local" else reply
 
     def stations(self) -> StationsReply:
         """The plant's stations and docking poses."""
@@ -314,12 +347,17 @@ class AsyncPlannerClient(_Base):
         timeout: float | None = None,
         use_cache: bool = True,
         request_id: str | None = None,
+        poses: str = "local",
+        spacing: float | None = None,
     ) -> PlanReply:
-        """Plan from ``start`` to ``goal`` (station ids or ``(x, y, theta)`` poses)."""
+        """Plan from ``start`` to ``goal`` (station ids or ``(x, y, theta)`` poses). ``poses``:
+        "local" (default: the reply carries geometry only and this client samples it, at
+        ``spacing`` or the planner's), "sampled" (the service sends them) or "none"."""
         payload = self._plan_payload(
-            start, goal, algorithm, vehicle, obstacles, timeout, use_cache, request_id
+            start, goal, algorithm, vehicle, obstacles, timeout, use_cache, request_id, poses, spacing
         )
-        return await self._get("plan", PlanReply, payload, self._wait(timeout, REPLY_MARGIN_S))
+        reply = await self._get("plan", PlanReply, payload, self._wait(timeout, REPLY_MARGIN_S))
+        return with_sampled_poses(reply, spacing) if poses == "local" else reply
 
     async def stations(self) -> StationsReply:
         """The plant's stations and docking poses."""

@@ -8,11 +8,12 @@ A station-or-pose target is ``int | str | Pose | StationRef``: a bare station id
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Literal, get_args
 
 import msgspec
 
-WIRE_VERSION = 1
+WIRE_VERSION = 2
 
 Algorithm = Literal["roadmap", "waypoint", "hybrid_astar"]
 #: Every algorithm name, default first (``corridor.core.request.Algorithm`` holds the same names).
@@ -30,6 +31,8 @@ ErrorCode = Literal[
     "internal",
 ]
 PartKind = Literal["exit", "corridor", "hybrid_astar", "entry"]
+#: Which sampled poses a plan reply carries: none (geometry only) or sampled at ``spacing``.
+PoseSampling = Literal["none", "sampled"]
 
 
 class Pose(msgspec.Struct, tag_field="kind", tag="pose", forbid_unknown_fields=True):
@@ -77,11 +80,14 @@ class PlanRequest(msgspec.Struct, forbid_unknown_fields=True, omit_defaults=True
     timeout: float | None = None
     request_id: str | None = None
     use_cache: bool = True
+    poses: PoseSampling = "none"
+    spacing: float | None = None
     v: int = WIRE_VERSION
 
 
 class PathPose(msgspec.Struct, array_like=False):
-    """One pose of a path; ``direction`` is +1 forward, -1 reverse (the gear used to leave it)."""
+    """One pose of a path; ``direction`` is +1 forward, -1 reverse (the gear used to leave it).
+    Not sent as such: ``PathColumns[i]`` gives one."""
 
     x: float
     y: float
@@ -89,14 +95,87 @@ class PathPose(msgspec.Struct, array_like=False):
     direction: int
 
 
+class PathColumns(msgspec.Struct):
+    """Sampled poses as columns of equal length: x, y (m), theta (rad, (-pi, pi]) and gear
+    (+1 forward, -1 reverse: the gear used to leave the pose; the last repeats the previous),
+    sampled at ``spacing`` metres (see corridor.schemas.path_sampling). Indexing gives PathPose."""
+
+    x: list[float] = []
+    y: list[float] = []
+    theta: list[float] = []
+    gear: list[int] = []
+    spacing: float = 0.0
+
+    @classmethod
+    def from_poses(cls, poses: list[PathPose], spacing: float = 0.0) -> PathColumns:
+        """Columns of a list of PathPose."""
+        return cls(
+            [p.x for p in poses], [p.y for p in poses], [p.theta for p in poses], [p.direction for p in poses], spacing
+        )
+
+    def __len__(self) -> int:
+        return len(self.x)
+
+    def __getitem__(self, i: int | slice) -> PathPose | list[PathPose]:
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]  # type: ignore[misc]
+        return PathPose(self.x[i], self.y[i], self.theta[i], self.gear[i])
+
+    def __iter__(self) -> Iterator[PathPose]:
+        return (PathPose(x, y, t, g) for x, y, t, g in zip(self.x, self.y, self.theta, self.gear, strict=True))
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, list):  # a list of PathPose, e.g. ``reply.path == []``
+            return list(self) == other
+        if isinstance(other, PathColumns):
+            return msgspec.structs.astuple(self) == msgspec.structs.astuple(other)
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+class Motion(msgspec.Struct, array_like=True):
+    """A line (``curvature`` 0) or circular arc: ``[curvature, length, gear]`` with signed curvature
+    (1/m, > 0 turns left), length > 0 (m) and gear +1 forward / -1 reverse."""
+
+    curvature: float
+    length: float
+    gear: int
+
+
+class BezierSegment(msgspec.Struct):
+    """A fixed plant segment: its id, the plant nodes it joins, its Bezier control points [x, y]
+    (plant frame, any degree >= 1) and gear (-1: driven in reverse, heading = tangent + pi)."""
+
+    segment: str
+    from_node: int
+    to_node: int
+    control_points: list[tuple[float, float]]
+    gear: int
+
+
+class PartGeometry(msgspec.Struct, omit_defaults=True):
+    """What a part exactly is: ``beziers`` (exit, corridor, entry), or ``motions`` driven from
+    ``start`` (x, y, theta) for a Hybrid A* leg: one per search primitive, those from index
+    ``analytic_from`` on the segments of its analytic (Reeds-Shepp) shot."""
+
+    start: tuple[float, float, float]
+    motions: list[Motion] = []
+    analytic_from: int | None = None
+    beziers: list[BezierSegment] = []
+
+
 class PathPart(msgspec.Struct):
-    """A labelled range of poses, ``start`` inclusive to ``end`` exclusive; consecutive parts share
-    no pose, and the pose at ``end - 1`` joins the pose at ``end`` continuously."""
+    """A labelled part of the path with its exact ``geometry`` and ``length`` (m). ``start``
+    (inclusive) and ``end`` (exclusive) index the reply's sampled poses (both 0 without them);
+    consecutive parts share no pose, the pose at ``end - 1`` joins the pose at ``end``."""
 
     kind: PartKind
     start: int
     end: int
     label: str = ""
+    length: float = 0.0
+    geometry: PartGeometry | None = None
 
 
 class PathMetrics(msgspec.Struct):
@@ -141,7 +220,9 @@ class ErrorInfo(msgspec.Struct):
 
 
 class PlanReply(msgspec.Struct, omit_defaults=False):
-    """The answer to a PlanRequest; also what ``corridor plan --json`` prints."""
+    """The answer to a PlanRequest; also what ``corridor plan --json`` prints. ``parts`` carry
+    the exact geometry; ``path`` the sampled poses the request asked for (none by default);
+    ``spacing`` is the planner's path spacing (sampling the geometry at it gives its poses)."""
 
     status: Literal["ok", "error"]
     algorithm: str = ""
@@ -149,9 +230,10 @@ class PlanReply(msgspec.Struct, omit_defaults=False):
     plant_version: str = ""
     vehicle: str = ""
     error: ErrorInfo | None = None
-    path: list[PathPose] = []
+    path: PathColumns = msgspec.field(default_factory=PathColumns)
     parts: list[PathPart] = []
     metrics: PathMetrics | None = None
+    spacing: float = 0.0
     timing: Timing = msgspec.field(default_factory=Timing)
     cache_hit: bool = False
     request_id: str | None = None

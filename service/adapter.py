@@ -11,7 +11,7 @@ import math
 from typing import TYPE_CHECKING
 
 from corridor.core.request import Algorithm, Obstacles, RouteRequest, Target, canonical_pose, station_id
-from corridor.schemas.wire import CircleObstacle, Obstacle, PlanRequest, Pose
+from corridor.schemas.wire import WIRE_VERSION, CircleObstacle, Obstacle, PlanRequest, Pose
 from corridor.schemas.wire import Target as WireTarget
 
 from .codec import ServiceError
@@ -19,6 +19,9 @@ from .codec import ServiceError
 if TYPE_CHECKING:
     from .plant_backend import PlantBackend
     from .settings import ServiceSettings
+
+#: Limits of a request's pose ``spacing`` (m): finer would multiply the reply, coarser says nothing.
+MIN_SPACING, MAX_SPACING = 0.01, 10.0
 
 
 def route_request(
@@ -62,8 +65,18 @@ def check_request(
 ) -> None:
     """Check limits and numbers before any planning; raises ServiceError(bad_request) naming the
     field and the limit."""
-    if request.v != 1:
-        raise ServiceError("bad_request", "v", f"unsupported wire version {request.v}; this service speaks 1")
+    if request.v != WIRE_VERSION:
+        raise ServiceError(
+            "bad_request", "v", f"unsupported wire version {request.v}; this service speaks {WIRE_VERSION}"
+        )
+    if request.spacing is not None:
+        _finite("spacing", request.spacing)
+        if not MIN_SPACING <= request.spacing <= MAX_SPACING:
+            raise ServiceError(
+                "bad_request",
+                "spacing",
+                f"spacing={request.spacing} must be between {MIN_SPACING} and {MAX_SPACING} metres",
+            )
     for name in ("start", "goal"):
         target = getattr(request, name)
         if isinstance(target, Pose):

@@ -21,7 +21,8 @@ from typing import Any
 import msgspec
 
 from corridor.core.lru import LRUCache
-from corridor.schemas.wire import PlanReply
+from corridor.schemas.path_sampling import sample_parts
+from corridor.schemas.wire import PathColumns, PlanReply
 
 from .codec import Format, encode
 
@@ -45,21 +46,59 @@ class CachedPlan:
 
     reply: PlanReply
     nbytes: int
-    _raw: dict[str, tuple[msgspec.Raw, msgspec.Raw]] = field(default_factory=dict)
+    _raw: dict[tuple[str, float | None], tuple[msgspec.Raw, msgspec.Raw]] = field(default_factory=dict)
     shell_ms: float = 0.0  # the last encoding time of the reply around the pre-encoded parts
 
-    def raw_parts(self, fmt: Format) -> tuple[msgspec.Raw, msgspec.Raw]:
-        """``(path, parts)`` of the reply as already-encoded ``fmt`` bytes."""
-        raw = self._raw.get(fmt)
+    def spacing_for(self, poses: str, spacing: float | None) -> float | None:
+        """The spacing a request's ``poses``/``spacing`` ask for (None: no poses)."""
+        if poses == "none":
+            return None
+        return self.reply.spacing if spacing is None else float(spacing)
+
+    def columns(self, spacing: float | None) -> PathColumns:
+        """Sampled poses: none (``spacing`` None), the planner's own (at the reply's spacing) or
+        the geometry sampled at ``spacing``."""
+        if spacing is None:
+            return PathColumns()
+        if spacing == self.reply.spacing or not self.reply.parts:
+            return self.reply.path
+        rows, _ = sample_parts(self.reply.parts, spacing)
+        return PathColumns(
+            x=[r[0] for r in rows],
+            y=[r[1] for r in rows],
+            theta=[r[2] for r in rows],
+            gear=[int(r[3]) for r in rows],
+            spacing=float(spacing),
+        )
+
+    def raw_parts(
+        self, fmt: Format, poses: str = "sampled", spacing: float | None = None
+    ) -> tuple[msgspec.Raw, msgspec.Raw]:
+        """``(path, parts)`` of the reply as already-encoded ``fmt`` bytes, with the poses a request
+        asks for (``poses`` "none", or "sampled" at ``spacing``, default the planner's; without
+        poses the parts' pose ranges read 0). The planner's spacing and none are encoded once;
+        another spacing is sampled and encoded each time."""
+        at = self.spacing_for(poses, spacing)
+        native = at is None or at == self.reply.spacing
+        raw = self._raw.get((fmt, at)) if native else None
         if raw is None:
-            raw = (msgspec.Raw(encode(self.reply.path, fmt)), msgspec.Raw(encode(self.reply.parts, fmt)))
-            self._raw[fmt] = raw
+            parts = self.reply.parts
+            if at is None:
+                parts = [msgspec.structs.replace(p, start=0, end=0) for p in parts]
+            elif not native:
+                _, ranges = sample_parts(parts, at)
+                parts = [msgspec.structs.replace(p, start=a, end=b) for p, (a, b) in zip(parts, ranges, strict=True)]
+            raw = (msgspec.Raw(encode(self.columns(at), fmt)), msgspec.Raw(encode(parts, fmt)))
+            if native:
+                self._raw[(fmt, at)] = raw
         return raw
 
-    def reply_for(self, fmt: Format, **changes: Any) -> PlanReply:
-        """A copy of the reply with ``changes`` applied and the heavy fields as pre-encoded Raw;
-        encode it with ``codec.encode(..., fmt)`` (the same ``fmt``) only."""
-        path, parts = self.raw_parts(fmt)
+    def reply_for(
+        self, fmt: Format, poses: str = "sampled", spacing: float | None = None, **changes: Any
+    ) -> PlanReply:
+        """A copy of the reply with ``changes`` applied and the heavy fields as pre-encoded Raw
+        (poses as in ``raw_parts``); encode it with ``codec.encode(..., fmt)`` (the same ``fmt``) only."""
+        path, parts = self.raw_parts(fmt, poses, spacing)
         return msgspec.structs.replace(self.reply, path=path, parts=parts, **changes)
 
 
@@ -84,7 +123,7 @@ class PlanCache:
             return None
         stored = msgspec.structs.replace(reply, cache_hit=True, request_id=None, shared=False)
         entry = CachedPlan(stored, len(encode(stored, "msgpack")))
-        entry.raw_parts("msgpack")
+        entry.raw_parts("msgpack", "none")
         return entry if self._lru.put(key, entry, entry.nbytes) else None
 
     def invalidate_plant(self, plant: str, keep_version: str | None = None) -> int:

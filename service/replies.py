@@ -11,19 +11,25 @@ from dataclasses import dataclass
 from typing import Literal, get_args
 
 import msgspec
+import numpy as np
 
 from corridor.core.errors import CorridorError
 from corridor.core.hybrid_astar import PlanStatus
-from corridor.core.path import path_metrics
+from corridor.core.part_geometry import PartGeometry as CorePartGeometry
+from corridor.core.path import PathPart as CorePathPart
+from corridor.core.path import path_metrics, step_lengths
 from corridor.core.planners import LegRecord, RouteResult
 from corridor.core.plant import Plant
 from corridor.schemas.wire import (
+    BezierSegment,
     ErrorCode,
     ErrorInfo,
     LegTiming,
+    Motion,
+    PartGeometry,
+    PathColumns,
     PathMetrics,
     PathPart,
-    PathPose,
     PlanReply,
     RequestRecord,
     Timing,
@@ -105,6 +111,7 @@ def reply_from_route(result: RouteResult, plant: Plant) -> PlanReply:
             timing=timing,
         )
     poses = result.path.poses
+    spacing = float(plant.profile(result.vehicle).params.path_spacing)
     m = path_metrics(poses, result.checker)
     metrics = PathMetrics(
         length=_finite(m.length),
@@ -119,10 +126,51 @@ def reply_from_route(result: RouteResult, plant: Plant) -> PlanReply:
         plant=plant.name,
         plant_version=plant.version,
         vehicle=result.vehicle,
-        path=[PathPose(float(p[0]), float(p[1]), float(p[2]), int(p[3])) for p in poses],
-        parts=[PathPart(kind=p.kind, start=int(p.start), end=int(p.end), label=p.label) for p in result.path.parts],
+        path=path_columns(poses, spacing),
+        parts=[wire_part(p, poses) for p in result.path.parts],
         metrics=metrics,
         timing=timing,
+        spacing=spacing,
+    )
+
+
+def path_columns(poses: np.ndarray, spacing: float) -> PathColumns:
+    """The wire columns of (N, 4) poses sampled at ``spacing``."""
+    return PathColumns(
+        x=poses[:, 0].tolist(),
+        y=poses[:, 1].tolist(),
+        theta=poses[:, 2].tolist(),
+        gear=poses[:, 3].astype(np.int64).tolist(),
+        spacing=float(spacing),
+    )
+
+
+def wire_geometry(geometry: CorePartGeometry | None) -> PartGeometry | None:
+    """The wire form of a part's exact geometry."""
+    if geometry is None:
+        return None
+    return PartGeometry(
+        start=geometry.start,
+        motions=[Motion(m.curvature, m.length, m.gear) for m in geometry.motions],
+        analytic_from=geometry.analytic_from,
+        beziers=[
+            BezierSegment(b.segment, b.from_node, b.to_node, [tuple(p) for p in b.control_points], b.gear)
+            for b in geometry.beziers
+        ],
+    )
+
+
+def wire_part(part: CorePathPart, poses: np.ndarray) -> PathPart:
+    """The wire PathPart of a core part of ``poses`` (its length measured from the joint with the
+    previous part, whose pose ends that part, to its last pose)."""
+    first = max(int(part.start) - 1, 0)
+    return PathPart(
+        kind=part.kind,  # type: ignore[arg-type]
+        start=int(part.start),
+        end=int(part.end),
+        label=part.label,
+        length=float(step_lengths(poses[first : part.end]).sum()),
+        geometry=wire_geometry(part.geometry),
     )
 
 
@@ -193,9 +241,13 @@ def encode_outcome(pq: PlanQuery, outcome: PlanOutcome, instance: str) -> bytes:
     computed = outcome.cache in ("miss", "off")
     timing = _timing(pq, outcome, entry.reply.timing if computed else None)
     t0 = time.perf_counter()
-    entry.raw_parts(pq.fmt)
+    request = pq.request
+    poses, spacing = (request.poses, request.spacing) if request is not None else ("none", None)
+    entry.raw_parts(pq.fmt, poses, spacing)
     shell = entry.reply_for(
         pq.fmt,
+        poses,
+        spacing,
         cache_hit=not computed,
         shared=outcome.cache == "shared",
         request_id=pq.request_id,

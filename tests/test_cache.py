@@ -11,7 +11,7 @@ import msgspec
 import numpy as np
 import pytest
 
-from corridor.schemas.wire import PathPart, PathPose, PlanReply, Timing
+from corridor.schemas.wire import PathColumns, PathPart, PathPose, PlanReply, Timing
 from corridor.service.cache import LegCache, LRUCache, PlanCache, PlanKey, SingleFlight, warm_up
 from corridor.service.codec import encode
 
@@ -22,7 +22,7 @@ def _reply(n: int, plant: str = "p", version: str = "v1") -> PlanReply:
         algorithm="roadmap",
         plant=plant,
         plant_version=version,
-        path=[PathPose(0.1 * i, 0.0, 0.0, 1) for i in range(n)],
+        path=PathColumns.from_poses([PathPose(0.1 * i, 0.0, 0.0, 1) for i in range(n)]),
         parts=[PathPart(kind="hybrid_astar", start=0, end=n)],
         timing=Timing(phases={"dijkstra": 0.1}),
     )

@@ -24,7 +24,7 @@ import zenoh
 from support.service import free_port
 
 from corridor.clients.client import PlannerClient
-from corridor.schemas.wire import PathPose, PlanReply, RequestRecord
+from corridor.schemas.wire import PathColumns, PathPose, PlanReply, RequestRecord
 
 ROOT = Path(__file__).resolve().parents[1]
 DEPLOY = ROOT / "deploy" / "secure"
@@ -34,7 +34,9 @@ PLAN_KEY = "corridor/default/plan"
 RECORDS_KEY = "corridor/*/telemetry/requests"
 FORGED_PATH = [PathPose(1.0, 1.0, 0.0, 1), PathPose(2.0, 1.0, 0.0, 1)]
 FORGED_REPLY = msgspec.msgpack.encode(
-    PlanReply(status="ok", algorithm="roadmap", plant="default", path=FORGED_PATH, instance=INSTANCE)
+    PlanReply(
+        status="ok", algorithm="roadmap", plant="default", path=PathColumns.from_poses(FORGED_PATH), instance=INSTANCE
+    )
 )
 
 

@@ -15,7 +15,7 @@ import msgspec
 import pytest
 from support.service import client_for, default_backend, running_service, service_threads
 
-from corridor.clients.client import AsyncPlannerClient
+from corridor.clients.client import AsyncPlannerClient, with_sampled_poses
 from corridor.schemas.wire import (
     HealthReply,
     PlanReply,
@@ -59,6 +59,8 @@ def _raw_get(client, selector: str, payload: bytes | None, encoding: str | None)
 
 def _assert_route(reply: PlanReply, stations, start: str, goal: str) -> None:
     assert reply.status == "ok", reply.error
+    if len(reply.path) == 0:  # a wire request without ``poses``: geometry only, sampled here
+        reply = with_sampled_poses(reply)
     first, last = reply.path[0], reply.path[-1]
     for pose, station in ((first, stations[start]), (last, stations[goal])):
         assert math.hypot(pose.x - station.x, pose.y - station.y) < 0.05

@@ -11,6 +11,7 @@ import pytest
 from corridor.schemas import wire
 from corridor.schemas.wire import (
     CircleObstacle,
+    PathColumns,
     PathPose,
     PlanReply,
     PlanRequest,
@@ -106,7 +107,7 @@ def test_detect_format():
         (PlanRequest(start=1, goal=2, obstacles=[CircleObstacle(0, 0, -1)]), "obstacles[0].radius"),
         (PlanRequest(start=1, goal=2, obstacles=[PolygonObstacle([(0, 0)] * 9)]), "obstacles[0].points"),
         (PlanRequest(start=1, goal=2, obstacles=[PolygonObstacle([(0, 0), (1, 1)])]), "obstacles[0].points"),
-        (PlanRequest(start=1, goal=2, v=2), "v"),
+        (PlanRequest(start=1, goal=2, v=wire.WIRE_VERSION + 1), "v"),
         (PlanRequest(start="  ", goal=2), "start"),
     ],
 )
@@ -143,7 +144,9 @@ def test_selector_parameters_make_a_request():
 @pytest.mark.parametrize("fmt", ["json", "msgpack"])
 def test_every_reply_type_round_trips(fmt):
     samples = [
-        PlanReply(status="ok", path=[PathPose(0.0, 1.0, 0.5, -1)], cache_hit=True, instance="i"),
+        PlanReply(
+            status="ok", path=PathColumns.from_poses([PathPose(0.0, 1.0, 0.5, -1)]), cache_hit=True, instance="i"
+        ),
         wire.StationsReply(status="ok", stations=[wire.StationInfo(id="13", x=1, y=2, theta=0.1, node=4)]),
         wire.PlantSummary(status="ok", vehicles=[wire.VehicleInfo("f", [(0, 0), (1, 0), (1, 1)], 1.6)]),
         wire.HealthReply(status="ok", healthy=True),

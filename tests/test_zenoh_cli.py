@@ -44,7 +44,7 @@ def test_zenoh_get_plan_with_json_prints_a_plan_reply(endpoint):
         "-s",
         "corridor/default/plan",
         "-v",
-        '{"start": 13, "goal": 19}',
+        '{"start": 13, "goal": 19, "poses": "sampled"}',
         "--encoder",
         "json",
         "--decoder",

@@ -102,6 +102,18 @@ def summary_text(reply: Any, result: Any) -> str:
     return "\n".join(lines)
 
 
+def with_pose_choice(reply: Any, poses: str, spacing: float | None) -> Any:
+    """``reply`` with the sampled poses ``--poses``/``--spacing`` ask for (default: the planner's)."""
+    from corridor.service.cache import CachedPlan
+
+    if reply.status != "ok" or (poses == "sampled" and spacing is None):
+        return reply
+    if spacing is not None and not 0.01 <= spacing <= 10.0:
+        raise InputError("spacing", spacing, "must be between 0.01 and 10 metres")
+    entry = CachedPlan(reply, 0)
+    return entry.reply_for("json", poses, spacing)
+
+
 def run_plan(args: argparse.Namespace) -> int:
     import time
 
@@ -123,7 +135,7 @@ def run_plan(args: argparse.Namespace) -> int:
         deadline=deadline,
     )
     result = plan_route(plant, request)
-    reply = reply_from_route(result, plant)
+    reply = with_pose_choice(reply_from_route(result, plant), args.poses, args.spacing)
     if args.plot:
         from corridor.tools.plotting import plot_plant
 
@@ -159,5 +171,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--timeout", type=float, default=None, help="planning time limit in seconds")
     p.add_argument("--json", action="store_true", help="print the PlanReply as JSON (docs/wire.md)")
+    p.add_argument(
+        "--poses",
+        choices=["sampled", "none"],
+        default="sampled",
+        help="sampled poses in the reply besides the exact geometry (default: sampled)",
+    )
+    p.add_argument("--spacing", type=float, default=None, help="pose spacing in metres (default: the plant's)")
     p.add_argument("--plot", default=None, metavar="FILE.png", help="draw the plant and the path (needs matplotlib)")
     p.set_defaults(func=run_plan)
