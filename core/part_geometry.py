@@ -33,13 +33,15 @@ class Motion:
 
 @dataclass(frozen=True)
 class BezierPiece:
-    """One fixed plant segment: its id, the nodes it joins, control points and driving gear."""
+    """One fixed plant segment: its id, the nodes it joins, control points, driving gear and
+    arc length (m)."""
 
     segment: str
     from_node: int
     to_node: int
     control_points: tuple[tuple[float, float], ...]
     gear: int
+    length: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -55,8 +57,8 @@ class PartGeometry:
 
     @property
     def length(self) -> float:
-        """Driven length in metres (motions only; a fixed part's length comes from its curves)."""
-        return float(sum(m.length for m in self.motions))
+        """Driven length in metres."""
+        return float(sum(m.length for m in self.motions) + sum(b.length for b in self.beziers))
 
 
 def _step_motions(poses: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -141,6 +143,7 @@ def fixed_geometry(segments: Sequence, start: Pose) -> PartGeometry:
             int(s.to_node),
             tuple((float(x), float(y)) for x, y in s.curve.control_points),
             int(s.direction),
+            float(s.curve.length),
         )
         for s in segments
     )

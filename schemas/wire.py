@@ -145,13 +145,15 @@ class Motion(msgspec.Struct, array_like=True):
 
 class BezierSegment(msgspec.Struct):
     """A fixed plant segment: its id, the plant nodes it joins, its Bezier control points [x, y]
-    (plant frame, any degree >= 1) and gear (-1: driven in reverse, heading = tangent + pi)."""
+    (plant frame, any degree >= 1), gear (-1: driven in reverse, heading = tangent + pi) and
+    arc length (m)."""
 
     segment: str
     from_node: int
     to_node: int
     control_points: list[tuple[float, float]]
     gear: int
+    length: float = 0.0
 
 
 class PartGeometry(msgspec.Struct, omit_defaults=True):

@@ -154,22 +154,23 @@ def wire_geometry(geometry: CorePartGeometry | None) -> PartGeometry | None:
         motions=[Motion(m.curvature, m.length, m.gear) for m in geometry.motions],
         analytic_from=geometry.analytic_from,
         beziers=[
-            BezierSegment(b.segment, b.from_node, b.to_node, [tuple(p) for p in b.control_points], b.gear)
+            BezierSegment(b.segment, b.from_node, b.to_node, [tuple(p) for p in b.control_points], b.gear, b.length)
             for b in geometry.beziers
         ],
     )
 
 
 def wire_part(part: CorePathPart, poses: np.ndarray) -> PathPart:
-    """The wire PathPart of a core part of ``poses`` (its length measured from the joint with the
-    previous part, whose pose ends that part, to its last pose)."""
+    """The wire PathPart of a core part of ``poses`` (its length from its exact geometry, else
+    measured on the poses from the joint with the previous part)."""
     first = max(int(part.start) - 1, 0)
+    length = part.geometry.length if part.geometry is not None else float(step_lengths(poses[first : part.end]).sum())
     return PathPart(
         kind=part.kind,  # type: ignore[arg-type]
         start=int(part.start),
         end=int(part.end),
         label=part.label,
-        length=float(step_lengths(poses[first : part.end]).sum()),
+        length=length,
         geometry=wire_geometry(part.geometry),
     )
 

@@ -407,3 +407,20 @@ def test_request_is_decoded_with_the_public_schema(client):
     sample = _raw_get(client, "corridor/default/plan", payload, "application/json")
     reply = msgspec.json.decode(sample.payload.to_bytes(), type=PlanReply)
     assert reply.status == "ok" and reply.request_id == "schema"
+
+
+def test_poses_are_a_choice_of_the_request(client):
+    local = client.plan(13, 19)
+    sent = client.plan(13, 19, poses="sampled")
+    bare = client.plan(13, 19, poses="none")
+    assert len(bare.path) == 0 and all(p.start == p.end == 0 for p in bare.parts)
+    assert bare.parts[0].geometry == local.parts[0].geometry and bare.spacing == local.spacing
+    assert len(sent.path) == len(local.path) > 100
+    worst = max(math.hypot(a.x - b.x, a.y - b.y) for a, b in zip(sent.path, local.path, strict=True))
+    assert worst < 1e-3 and [p.direction for p in sent.path] == [p.direction for p in local.path]
+    coarse = client.plan(13, 19, poses="sampled", spacing=0.5)
+    assert coarse.path.spacing == 0.5 and 200 < len(coarse.path) < 400  # each primitive at least one piece
+    assert coarse.parts[-1].end == len(coarse.path)
+    assert len(msgspec.msgpack.encode(bare)) < len(msgspec.msgpack.encode(coarse)) < len(msgspec.msgpack.encode(sent))
+    tiny = client.plan(13, 19, poses="sampled", spacing=0.001)
+    assert tiny.status == "error" and tiny.error.code == "bad_request" and tiny.error.field == "spacing"
