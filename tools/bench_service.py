@@ -232,8 +232,12 @@ def run_service_bench(args: argparse.Namespace) -> int:
             bare_big += _timed_gets(echo_big_session, "bench/echo", None, chunk, warmup=10)
             hits += _timed_gets(session, plan_key, request, chunk, warmup=10)
         rows.append(_row("bare round trip, empty queryable", bare, "the floor"))
-        rows.append(_row(f"bare round trip, {reply_size / 1024:.0f} KiB reply", bare_big, "same bytes as the plan"))
-        rows.append(_row(f"cache hit 13 -> 19 ({len(reply.path)} poses)", hits, "MessagePack, raw bytes"))
+        rows.append(_row(f"bare round trip, {reply_size / 1024:.1f} KiB reply", bare_big, "same bytes as the plan"))
+        rows.append(
+            _row(
+                f"cache hit 13 -> 19 ({reply_size / 1024:.1f} KiB, geometry only)", hits, "MessagePack, raw bytes"
+            )
+        )
 
         t_dec: list[float] = []
         for _ in range(200):
@@ -288,13 +292,14 @@ def run_service_bench(args: argparse.Namespace) -> int:
         for proc, by_stdin in procs:
             _stop(proc, by_stdin)
 
-    bare_p50, bare_p99 = rows[0].p50_ms, rows[0].p99_ms
+    bare_p50, bare_p99 = rows[1].p50_ms, rows[1].p99_ms  # the bare round trip of a reply as large
     hit = rows[2]
     cold_p50 = rows[4].p50_ms
     best_rate = max(rate for _, rate, _, _ in rates)
     checks = [
-        ("cache-hit p50 <= 2x bare p50", hit.p50_ms <= 2 * bare_p50, f"{hit.p50_ms / bare_p50:.2f}x"),
-        ("cache-hit p99 <= 3x bare p99", hit.p99_ms <= 3 * bare_p99, f"{hit.p99_ms / bare_p99:.2f}x"),
+        ("default reply 13 -> 19 <= 12 kB", reply_size <= 12_000, f"{reply_size:,} B"),
+        ("cache-hit p50 <= 1.5x bare p50 (same size)", hit.p50_ms <= 1.5 * bare_p50, f"{hit.p50_ms / bare_p50:.2f}x"),
+        ("cache-hit p99 <= 2.5x bare p99 (same size)", hit.p99_ms <= 2.5 * bare_p99, f"{hit.p99_ms / bare_p99:.2f}x"),
         (">= 2,000 cached replies/s", best_rate >= 2000, f"{best_rate:,.0f}/s"),
         ("cold roadmap p50 <= 15 ms", cold_p50 <= 15.0, f"{cold_p50:.1f} ms"),
     ]
