@@ -36,6 +36,7 @@ from corridor.schemas.wire import (
     StationsReply,
     Target,
     TelemetrySummary,
+    Vda5050Request,
 )
 
 #: Extra seconds the client waits beyond the request's own timeout, so the service's
@@ -150,6 +151,7 @@ class _Base:
         request_id: str | None,
         poses: str = "local",
         spacing: float | None = None,
+        vda5050: Vda5050Request | None = None,
     ) -> bytes:
         if poses not in POSE_CHOICES:
             raise ValueError(f"poses={poses!r}: use one of {', '.join(POSE_CHOICES)}")
@@ -164,6 +166,7 @@ class _Base:
             use_cache=use_cache,
             poses="sampled" if poses == "sampled" else "none",
             spacing=spacing if poses == "sampled" else None,
+            vda5050=vda5050,
         )
         return self._encode(request)
 
@@ -275,12 +278,14 @@ class PlannerClient(_Base):
         request_id: str | None = None,
         poses: str = "local",
         spacing: float | None = None,
+        vda5050: Vda5050Request | None = None,
     ) -> PlanReply:
         """Plan from ``start`` to ``goal`` (station ids or ``(x, y, theta)`` poses). ``poses``:
         "local" (default: the reply carries geometry only and this client samples it, at
-        ``spacing`` or the planner's), "sampled" (the service sends them) or "none"."""
+        ``spacing`` or the planner's), "sampled" (the service sends them) or "none"; ``vda5050``
+        asks for the plan as a VDA 5050 order too (``reply.vda5050_order``)."""
         payload = self._plan_payload(
-            start, goal, algorithm, vehicle, obstacles, timeout, use_cache, request_id, poses, spacing
+            start, goal, algorithm, vehicle, obstacles, timeout, use_cache, request_id, poses, spacing, vda5050
         )
         reply = self._get("plan", PlanReply, payload, self._wait(timeout, REPLY_MARGIN_S))
         return with_sampled_poses(reply, spacing) if poses == "local" else reply
@@ -349,12 +354,14 @@ class AsyncPlannerClient(_Base):
         request_id: str | None = None,
         poses: str = "local",
         spacing: float | None = None,
+        vda5050: Vda5050Request | None = None,
     ) -> PlanReply:
         """Plan from ``start`` to ``goal`` (station ids or ``(x, y, theta)`` poses). ``poses``:
         "local" (default: the reply carries geometry only and this client samples it, at
-        ``spacing`` or the planner's), "sampled" (the service sends them) or "none"."""
+        ``spacing`` or the planner's), "sampled" (the service sends them) or "none"; ``vda5050``
+        asks for the plan as a VDA 5050 order too (``reply.vda5050_order``)."""
         payload = self._plan_payload(
-            start, goal, algorithm, vehicle, obstacles, timeout, use_cache, request_id, poses, spacing
+            start, goal, algorithm, vehicle, obstacles, timeout, use_cache, request_id, poses, spacing, vda5050
         )
         reply = await self._get("plan", PlanReply, payload, self._wait(timeout, REPLY_MARGIN_S))
         return with_sampled_poses(reply, spacing) if poses == "local" else reply

@@ -58,13 +58,27 @@ def _arc_pieces(x: float, y: float, th: float, curvature: float, signed: float) 
     return out
 
 
+class _Run:
+    __slots__ = ("curvature", "length", "gear")
+
+    def __init__(self, curvature: float, length: float, gear: int) -> None:
+        self.curvature, self.length, self.gear = curvature, length, gear
+
+
 def motions_nurbs(start: Sequence[float], motions: Sequence[Any]) -> dict[str, Any]:
-    """The exact degree-2 NURBS trajectory of consecutive line/arc motions from ``start``."""
+    """The exact degree-2 NURBS trajectory of consecutive line/arc motions from ``start`` (runs of
+    the same curvature and gear, one line or circle, become one piece of it)."""
     x, y, th = float(start[0]), float(start[1]), float(start[2])
     points: list[tuple[float, float]] = []
     weights: list[float] = []
     spans: list[float] = []
+    merged: list[Any] = []
     for m in motions:
+        if merged and merged[-1].curvature == m.curvature and merged[-1].gear == m.gear:
+            merged[-1] = _Run(m.curvature, merged[-1].length + m.length, m.gear)
+        else:
+            merged.append(_Run(m.curvature, m.length, m.gear))
+    for m in merged:
         signed = m.gear * m.length
         pieces = _arc_pieces(x, y, th, m.curvature, signed)
         for ctrl, w in pieces:

@@ -9,7 +9,7 @@ A station-or-pose target is ``int | str | Pose | StationRef``: a bare station id
 from __future__ import annotations
 
 from collections.abc import Iterator
-from typing import Literal, get_args
+from typing import Any, Literal, get_args
 
 import msgspec
 
@@ -69,6 +69,19 @@ class PolygonObstacle(msgspec.Struct, tag_field="type", tag="polygon", forbid_un
 Obstacle = CircleObstacle | PolygonObstacle
 
 
+class Vda5050Request(msgspec.Struct, forbid_unknown_fields=True, omit_defaults=True):
+    """Ask for the plan as a VDA 5050 ``order`` too (docs/vda5050.md). ``order_id`` defaults to
+    the request id (else a random id); ``map_id`` to the plant id."""
+
+    version: Literal["2.1.0", "3.0.0"] = "2.1.0"
+    order_id: str | None = None
+    order_update_id: int = 0
+    header_id: int = 0
+    manufacturer: str = "corridor"
+    serial_number: str = ""
+    map_id: str | None = None
+
+
 class PlanRequest(msgspec.Struct, forbid_unknown_fields=True, omit_defaults=True):
     """A plan query on ``corridor/<plant>/plan``."""
 
@@ -82,6 +95,7 @@ class PlanRequest(msgspec.Struct, forbid_unknown_fields=True, omit_defaults=True
     use_cache: bool = True
     poses: PoseSampling = "none"
     spacing: float | None = None
+    vda5050: Vda5050Request | None = None
     v: int = WIRE_VERSION
 
 
@@ -224,7 +238,8 @@ class ErrorInfo(msgspec.Struct):
 class PlanReply(msgspec.Struct, omit_defaults=False):
     """The answer to a PlanRequest; also what ``corridor plan --json`` prints. ``parts`` carry
     the exact geometry; ``path`` the sampled poses the request asked for (none by default);
-    ``spacing`` is the planner's path spacing (sampling the geometry at it gives its poses)."""
+    ``spacing`` is the planner's path spacing (sampling the geometry at it gives its poses);
+    ``vda5050_order`` the VDA 5050 order when the request asked for one."""
 
     status: Literal["ok", "error"]
     algorithm: str = ""
@@ -236,6 +251,7 @@ class PlanReply(msgspec.Struct, omit_defaults=False):
     parts: list[PathPart] = []
     metrics: PathMetrics | None = None
     spacing: float = 0.0
+    vda5050_order: dict[str, Any] | None = None
     timing: Timing = msgspec.field(default_factory=Timing)
     cache_hit: bool = False
     request_id: str | None = None

@@ -69,6 +69,12 @@ def check_request(
         raise ServiceError(
             "bad_request", "v", f"unsupported wire version {request.v}; this service speaks {WIRE_VERSION}"
         )
+    vda = request.vda5050
+    if vda is not None:
+        for name in ("order_update_id", "header_id"):
+            value = getattr(vda, name)
+            if value < 0:
+                raise ServiceError("bad_request", f"vda5050.{name}", f"vda5050.{name}={value} must be >= 0")
     if request.spacing is not None:
         _finite("spacing", request.spacing)
         if not MIN_SPACING <= request.spacing <= MAX_SPACING:

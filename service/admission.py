@@ -184,7 +184,9 @@ class PlanAdmission:
         the telemetry thread); False if the query was answered already."""
         service = self.service
         endpoint = self.endpoint
-        data = encode_outcome(pq, outcome, service.instance_id)
+        settings = service.settings
+        deviations = (settings.vda_deviation_xy, settings.vda_deviation_theta)
+        data = encode_outcome(pq, outcome, service.instance_id, deviations)
         if not pq.claim():
             return False
         telemetry = endpoint.telemetry

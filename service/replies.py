@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import time
+import uuid
 from dataclasses import dataclass
 from typing import Literal, get_args
 
@@ -20,6 +21,7 @@ from corridor.core.path import PathPart as CorePathPart
 from corridor.core.path import path_metrics, step_lengths
 from corridor.core.planners import LegRecord, RouteResult
 from corridor.core.plant import Plant
+from corridor.schemas.vda5050 import DEFAULT_DEVIATION_THETA, DEFAULT_DEVIATION_XY, order_from_reply
 from corridor.schemas.wire import (
     BezierSegment,
     ErrorCode,
@@ -33,6 +35,7 @@ from corridor.schemas.wire import (
     PlanReply,
     RequestRecord,
     Timing,
+    Vda5050Request,
 )
 
 from .adapter import core_target, target_text
@@ -232,7 +235,29 @@ def _timing(pq: PlanQuery, outcome: PlanOutcome, source: Timing | None) -> Timin
     )
 
 
-def encode_outcome(pq: PlanQuery, outcome: PlanOutcome, instance: str) -> bytes:
+def vda_order(reply: PlanReply, options: Vda5050Request, request_id: str | None, deviations: tuple[float, float]):
+    """The VDA 5050 order a request's ``vda5050`` options ask for, of an ok reply with geometry."""
+    order_id = options.order_id or request_id or uuid.uuid4().hex
+    return order_from_reply(
+        reply,
+        options.version,
+        order_id=order_id,
+        order_update_id=options.order_update_id,
+        header_id=options.header_id,
+        map_id=options.map_id,
+        manufacturer=options.manufacturer,
+        serial_number=options.serial_number,
+        deviation_xy=deviations[0],
+        deviation_theta=deviations[1],
+    )
+
+
+def encode_outcome(
+    pq: PlanQuery,
+    outcome: PlanOutcome,
+    instance: str,
+    deviations: tuple[float, float] = (DEFAULT_DEVIATION_XY, DEFAULT_DEVIATION_THETA),
+) -> bytes:
     """The reply bytes of ``outcome`` in the query's format. A plan's heavy parts are encoded once
     per cached plan and format; its reply cannot hold its own encoding time, so it reports the
     path's (and the shell's previous) encoding, while ``outcome.timing`` gets the exact figure."""
@@ -245,10 +270,14 @@ def encode_outcome(pq: PlanQuery, outcome: PlanOutcome, instance: str) -> bytes:
     request = pq.request
     poses, spacing = (request.poses, request.spacing) if request is not None else ("none", None)
     entry.raw_parts(pq.fmt, poses, spacing)
+    order = None
+    if request is not None and request.vda5050 is not None:
+        order = vda_order(entry.reply, request.vda5050, pq.request_id, deviations)
     shell = entry.reply_for(
         pq.fmt,
         poses,
         spacing,
+        vda5050_order=order,
         cache_hit=not computed,
         shared=outcome.cache == "shared",
         request_id=pq.request_id,

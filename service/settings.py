@@ -70,6 +70,10 @@ class ServiceSettings(BaseModel):
     obstacle_field_cache_max_entries: int = Field(
         32, ge=0, description="heuristic fields on obstacle lattices kept per vehicle"
     )
+    vda_deviation_xy: float = Field(0.1, ge=0, description="allowedDeviationXY (m) of the nodes of VDA 5050 orders")
+    vda_deviation_theta: float = Field(
+        0.1, ge=0, le=3.141592654, description="allowedDeviationTheta (rad) of the nodes of VDA 5050 orders"
+    )
     obstacle_field_cache_max_bytes: int = Field(
         128 * 1024 * 1024, ge=0, description="bytes of heuristic fields on obstacle lattices kept per vehicle"
     )

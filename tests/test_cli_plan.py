@@ -189,3 +189,19 @@ def test_plot_extra_is_optional(tmp_path: Path) -> None:
     assert plot.returncode == 2 and "Traceback" not in plot.stderr
     assert "pip install 'corridor[plot]'" in plot.stderr
     assert not (tmp_path / "out.png").exists()
+
+
+def test_plan_prints_a_vda5050_order():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    corridor = Path(sys.executable).with_name("corridor")
+    for version in ("2.1.0", "3.0.0"):
+        args = [str(corridor), "plan", "--from", "13", "--to", "19", "--output", "vda5050", "--vda-version", version]
+        done = subprocess.run(args, capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+        order = json.loads(done.stdout)
+        assert order["version"] == version and order["orderId"] == "13-19"
+        assert order["nodes"][0]["nodeId"] == "13" and order["nodes"][-1]["nodeId"] == "19"
+        assert all("trajectory" in e for e in order["edges"])

@@ -424,3 +424,18 @@ def test_poses_are_a_choice_of_the_request(client):
     assert len(msgspec.msgpack.encode(bare)) < len(msgspec.msgpack.encode(coarse)) < len(msgspec.msgpack.encode(sent))
     tiny = client.plan(13, 19, poses="sampled", spacing=0.001)
     assert tiny.status == "error" and tiny.error.code == "bad_request" and tiny.error.field == "spacing"
+
+
+def test_a_vda5050_order_comes_with_the_plan_on_request(client):
+    from corridor.schemas.wire import Vda5050Request
+
+    plain = client.plan(13, 19)
+    assert plain.vda5050_order is None
+    reply = client.plan(13, 19, request_id="job-7", vda5050=Vda5050Request(version="3.0.0", serial_number="agv-3"))
+    order = reply.vda5050_order
+    assert reply.status == "ok" and order["version"] == "3.0.0" and order["orderId"] == "job-7"
+    assert order["serialNumber"] == "agv-3" and order["nodes"][0]["nodePosition"]["mapId"] == "default"
+    assert order["nodes"][0]["nodePosition"]["allowedDeviationXY"] == {"a": 0.1, "b": 0.1, "theta": 0.0}
+    assert len(order["edges"]) == len(order["nodes"]) - 1 >= 3
+    bad = client.plan(13, 19, vda5050=Vda5050Request(order_update_id=-1))
+    assert bad.status == "error" and bad.error.field == "vda5050.order_update_id"

@@ -144,7 +144,12 @@ def run_plan(args: argparse.Namespace) -> int:
             f"{args.algorithm}: {args.start} -> {args.goal} ({result.status}{length}, {reply.timing.total_ms:.0f} ms)"
         )
         plot_plant(plant, args.plot, result, title=title)
-    if args.json:
+    if args.output == "vda5050" and reply.status == "ok":
+        from corridor.schemas.vda5050 import order_from_reply
+
+        order = order_from_reply(reply, args.vda_version, order_id=args.order_id or f"{args.start}-{args.goal}")
+        sys.stdout.write(json.dumps(order) + "\n")
+    elif args.json:
         sys.stdout.write(msgspec.json.encode(reply).decode() + "\n")
     elif reply.status == "ok":
         print(summary_text(reply, result))
@@ -178,5 +183,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="sampled poses in the reply besides the exact geometry (default: sampled)",
     )
     p.add_argument("--spacing", type=float, default=None, help="pose spacing in metres (default: the plant's)")
+    p.add_argument(
+        "--output", choices=["plan", "vda5050"], default="plan", help="vda5050: print a VDA 5050 order (JSON)"
+    )
+    p.add_argument("--vda-version", choices=["2.1.0", "3.0.0"], default="2.1.0", help="VDA 5050 version of the order")
+    p.add_argument("--order-id", default=None, help="orderId of the VDA 5050 order (default FROM-TO)")
     p.add_argument("--plot", default=None, metavar="FILE.png", help="draw the plant and the path (needs matplotlib)")
     p.set_defaults(func=run_plan)
