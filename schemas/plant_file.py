@@ -32,8 +32,17 @@ class Rectangle(_Model):
     rear_overhang: float = Field(description="m from the rear edge to the reference point")
 
 
+class SpeedLimits(_Model):
+    """Speed limits used for the time profile of a plan (corridor.core.timing)."""
+
+    forward: float = Field(default=1.0, gt=0, description="m/s driving forward")
+    reverse: float = Field(default=0.3, gt=0, description="m/s driving in reverse")
+    corridor: float = Field(default=1.5, gt=0, description="m/s forward on corridor segments")
+    lateral_acceleration: float = Field(default=0.5, gt=0, description="m/s^2 in curves")
+
+
 class VehicleProfile(_Model):
-    """One vehicle profile: footprint, minimum turning radius and search parameters."""
+    """One vehicle profile: footprint, minimum turning radius, search parameters, speed limits."""
 
     name: str = Field(min_length=1)
     footprint: Ring | None = Field(
@@ -44,6 +53,7 @@ class VehicleProfile(_Model):
     allow_reverse: bool = True
     padding: float = Field(default=0.0, ge=0, description="m added around the footprint")
     heading_bins: int = Field(default=72, ge=8, le=720, description="collision and search heading bins")
+    speed: SpeedLimits = Field(default_factory=SpeedLimits, description="speed limits for the time profile")
     search: dict[str, float | int | bool] = Field(
         default_factory=dict,
         description="overrides of corridor.core.hybrid_astar.SearchParams (Nav2 names), see docs/parameters.md",

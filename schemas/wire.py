@@ -181,10 +181,18 @@ class PartGeometry(msgspec.Struct, omit_defaults=True):
     beziers: list[BezierSegment] = []
 
 
+class SpeedPiece(msgspec.Struct, array_like=True):
+    """``[length, speed]``: ``length`` metres driven at ``speed`` m/s."""
+
+    length: float
+    speed: float
+
+
 class PathPart(msgspec.Struct):
     """A labelled part of the path with its exact ``geometry`` and ``length`` (m). ``start``
     (inclusive) and ``end`` (exclusive) index the reply's sampled poses (both 0 without them);
-    consecutive parts share no pose, the pose at ``end - 1`` joins the pose at ``end``."""
+    consecutive parts share no pose, the pose at ``end - 1`` joins the pose at ``end``.
+    ``speeds`` is its time profile (constant-speed pieces in driving order), ``duration`` in s."""
 
     kind: PartKind
     start: int
@@ -192,6 +200,8 @@ class PathPart(msgspec.Struct):
     label: str = ""
     length: float = 0.0
     geometry: PartGeometry | None = None
+    duration: float = 0.0
+    speeds: list[SpeedPiece] = []
 
 
 class PathMetrics(msgspec.Struct):
@@ -251,6 +261,7 @@ class PlanReply(msgspec.Struct, omit_defaults=False):
     parts: list[PathPart] = []
     metrics: PathMetrics | None = None
     spacing: float = 0.0
+    duration: float = 0.0
     vda5050_order: dict[str, Any] | None = None
     timing: Timing = msgspec.field(default_factory=Timing)
     cache_hit: bool = False

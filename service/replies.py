@@ -21,6 +21,7 @@ from corridor.core.path import PathPart as CorePathPart
 from corridor.core.path import path_metrics, step_lengths
 from corridor.core.planners import LegRecord, RouteResult
 from corridor.core.plant import Plant
+from corridor.core.timing import SpeedLimits, part_timing
 from corridor.schemas.vda5050 import DEFAULT_DEVIATION_THETA, DEFAULT_DEVIATION_XY, order_from_reply
 from corridor.schemas.wire import (
     BezierSegment,
@@ -34,6 +35,7 @@ from corridor.schemas.wire import (
     PathPart,
     PlanReply,
     RequestRecord,
+    SpeedPiece,
     Timing,
     Vda5050Request,
 )
@@ -114,7 +116,9 @@ def reply_from_route(result: RouteResult, plant: Plant) -> PlanReply:
             timing=timing,
         )
     poses = result.path.poses
-    spacing = float(plant.profile(result.vehicle).params.path_spacing)
+    profile = plant.profile(result.vehicle)
+    spacing = float(profile.params.path_spacing)
+    parts = [wire_part(p, poses, profile.speeds) for p in result.path.parts]
     m = path_metrics(poses, result.checker)
     metrics = PathMetrics(
         length=_finite(m.length),
@@ -130,10 +134,11 @@ def reply_from_route(result: RouteResult, plant: Plant) -> PlanReply:
         plant_version=plant.version,
         vehicle=result.vehicle,
         path=path_columns(poses, spacing),
-        parts=[wire_part(p, poses) for p in result.path.parts],
+        parts=parts,
         metrics=metrics,
         timing=timing,
         spacing=spacing,
+        duration=float(sum(p.duration for p in parts)),
     )
 
 
@@ -163,10 +168,11 @@ def wire_geometry(geometry: CorePartGeometry | None) -> PartGeometry | None:
     )
 
 
-def wire_part(part: CorePathPart, poses: np.ndarray) -> PathPart:
+def wire_part(part: CorePathPart, poses: np.ndarray, speeds: SpeedLimits) -> PathPart:
     """The wire PathPart of a core part of ``poses`` (its length from its exact geometry, else
-    measured on the poses from the joint with the previous part)."""
+    measured on the poses from the joint with the previous part; its time profile on those poses)."""
     first = max(int(part.start) - 1, 0)
+    timing = part_timing(poses[first : part.end], part.kind, speeds)
     length = part.geometry.length if part.geometry is not None else float(step_lengths(poses[first : part.end]).sum())
     return PathPart(
         kind=part.kind,  # type: ignore[arg-type]
@@ -175,6 +181,8 @@ def wire_part(part: CorePathPart, poses: np.ndarray) -> PathPart:
         label=part.label,
         length=length,
         geometry=wire_geometry(part.geometry),
+        duration=timing.duration,
+        speeds=[SpeedPiece(length, speed) for length, speed in timing.pieces],
     )
 
 

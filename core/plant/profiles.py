@@ -25,6 +25,7 @@ from ..grid_map import GridMap
 from ..heuristic import HeuristicField
 from ..hybrid_astar import HybridAStar, SearchParams, SearchWorkspace
 from ..lru import LRUCache, LRUStats
+from ..timing import SpeedLimits
 from ..vehicle import Vehicle
 
 Pose = tuple[float, float, float]
@@ -78,9 +79,11 @@ class VehicleProfile:
         grid: GridMap,
         heading_bins: int,
         cache_limits: CacheLimits | None = None,
+        speeds: SpeedLimits | None = None,
     ):
         limits = cache_limits or CacheLimits()
         self.name = name
+        self.speeds = speeds or SpeedLimits()
         self.vehicle = vehicle
         self.params = params
         self.heading_bins = heading_bins
@@ -191,4 +194,5 @@ def build_profile(spec, grid: GridMap, cache_limits: CacheLimits | None = None) 
     params = search_params(spec.name, dict(spec.search), spec.heading_bins)
     if not spec.allow_reverse:
         params = replace(params, allow_reverse=False)
-    return VehicleProfile(spec.name, vehicle, params, grid, spec.heading_bins, cache_limits)
+    speeds = SpeedLimits(**spec.speed.model_dump())
+    return VehicleProfile(spec.name, vehicle, params, grid, spec.heading_bins, cache_limits, speeds)

@@ -86,8 +86,9 @@ def summary_text(reply: Any, result: Any) -> str:
             f"{m.max_curvature:.3f} 1/m, heading change {m.heading_change:.2f} rad, "
             f"min clearance {m.min_clearance:.3f} m"
         )
+        lines.append(f"duration {reply.duration:.1f} s at the vehicle's speed limits")
     for part in reply.parts:
-        lines.append(f"  {part.kind:<12} [{part.start:>5}, {part.end:>5})  {part.label}")
+        lines.append(f"  {part.kind:<12} [{part.start:>5}, {part.end:>5})  {part.label}  {part.duration:.1f} s")
     t = reply.timing
     lines.append(
         f"time {t.total_ms:.1f} ms (" + ", ".join(f"{k} {v:.1f}" for k, v in t.phases.items() if k != "total") + ")"

@@ -1,0 +1,66 @@
+"""Speed limits of a vehicle profile and the time profile of a path: piecewise constant speeds
+along each part, the smallest of the gear's (or the corridor's) limit and the speed the lateral
+acceleration limit allows on the local curvature (v = sqrt(a_lat / |kappa|)); speed changes are
+taken as instantaneous (no longitudinal ramps), the vehicle stops at cusps. See docs/plant-file.md."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InputError
+from .geometry import wrap_angle
+
+#: Speeds are rounded down to this step (m/s) so curvature-limited stretches merge into few pieces.
+SPEED_STEP = 0.05
+
+
+@dataclass(frozen=True)
+class SpeedLimits:
+    """m/s forward, reverse and on corridor segments; lateral acceleration in m/s^2."""
+
+    forward: float = 1.0
+    reverse: float = 0.3
+    corridor: float = 1.5
+    lateral_acceleration: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("forward", "reverse", "corridor", "lateral_acceleration"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise InputError(f"speed.{name}", value, "must be a positive number")
+
+
+@dataclass(frozen=True)
+class PartTiming:
+    """Constant-speed pieces ``(length m, speed m/s)`` of one part and its duration (s)."""
+
+    pieces: tuple[tuple[float, float], ...]
+    duration: float
+
+
+def part_timing(poses: np.ndarray, kind: str, limits: SpeedLimits) -> PartTiming:
+    """The time profile of a part's poses (the first one is the joint with the previous part;
+    column 3 is the gear used to leave each pose)."""
+    if len(poses) < 2:
+        return PartTiming((), 0.0)
+    d = np.diff(poses[:, :2], axis=0)
+    ds = np.hypot(d[:, 0], d[:, 1])
+    kappa = np.abs(wrap_angle(np.diff(poses[:, 2]))) / np.maximum(ds, 1e-12)
+    gear = poses[:-1, 3]
+    cap = np.where(gear < 0, limits.reverse, limits.corridor if kind == "corridor" else limits.forward)
+    with np.errstate(divide="ignore"):
+        bend = np.sqrt(limits.lateral_acceleration / np.maximum(kappa, 1e-12))
+    speed = np.minimum(cap, bend)
+    speed = np.maximum(np.floor(speed / SPEED_STEP + 1e-9) * SPEED_STEP, SPEED_STEP)
+    speed = np.where(speed >= cap - 1e-12, cap, speed)
+    pieces: list[list[float]] = []
+    for length, v in zip(ds.tolist(), speed.tolist(), strict=True):
+        if pieces and pieces[-1][1] == v:
+            pieces[-1][0] += length
+        else:
+            pieces.append([length, v])
+    duration = float(sum(length / v for length, v in pieces))
+    return PartTiming(tuple((float(a), round(float(b), 6)) for a, b in pieces), duration)
