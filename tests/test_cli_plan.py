@@ -205,3 +205,25 @@ def test_plan_prints_a_vda5050_order():
         assert order["version"] == version and order["orderId"] == "13-19"
         assert order["nodes"][0]["nodeId"] == "13" and order["nodes"][-1]["nodeId"] == "19"
         assert all("trajectory" in e for e in order["edges"])
+
+
+def test_plan_writes_a_cdr_nav_msgs_path():
+    import math
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    pytest.importorskip("rosbags")
+    from corridor.schemas.ros2_path import decode_nav_path
+
+    corridor = Path(sys.executable).with_name("corridor")
+    args = [str(corridor), "plan", "--from", "13", "--to", "19", "--output", "nav_msgs", "--frame-id", "plant"]
+    done = subprocess.run(args, capture_output=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    path = decode_nav_path(done.stdout)
+    assert path.header.frame_id == "plant" and len(path.poses) == 2118
+    stamps = [p.header.stamp.sec + p.header.stamp.nanosec * 1e-9 for p in path.poses]
+    assert all(b >= a for a, b in zip(stamps, stamps[1:], strict=False))
+    assert 90 < stamps[-1] - stamps[0] < 130  # the duration corridor plan prints for 13 -> 19 (105.8 s)
+    first = path.poses[0].pose
+    assert math.isclose(first.position.x, 17.0) and math.isclose(first.orientation.z**2 + first.orientation.w**2, 1.0)

@@ -35,6 +35,9 @@ SCRIPT = textwrap.dedent(
         assert {s.id for s in client.stations().stations} >= {"13", "19"}
         missing = client.plan(13, 999)
         assert missing.error.code == "unknown_station", missing.error
+        from corridor.schemas.vda5050 import order_from_reply
+        order = order_from_reply(client.plan(13, 19, poses="none"), "3.0.0", order_id="o")
+        assert order["nodes"][-1]["nodeId"] == "19" and len(order["edges"]) == len(order["nodes"]) - 1
 
     async def main():
         async with AsyncPlannerClient("default", connect=endpoint, mode="client", multicast_scouting=False,

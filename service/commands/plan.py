@@ -145,7 +145,13 @@ def run_plan(args: argparse.Namespace) -> int:
             f"{args.algorithm}: {args.start} -> {args.goal} ({result.status}{length}, {reply.timing.total_ms:.0f} ms)"
         )
         plot_plant(plant, args.plot, result, title=title)
-    if args.output == "vda5050" and reply.status == "ok":
+    if args.output == "nav_msgs" and reply.status == "ok":
+        from corridor.schemas.ros2_path import nav_path_cdr
+
+        sampled = with_pose_choice(reply, "sampled", args.spacing) if len(reply.path) == 0 else reply
+        sys.stdout.buffer.write(nav_path_cdr(sampled, args.frame_id, time.time()))
+        sys.stdout.flush()
+    elif args.output == "vda5050" and reply.status == "ok":
         from corridor.schemas.vda5050 import order_from_reply
 
         order = order_from_reply(reply, args.vda_version, order_id=args.order_id or f"{args.start}-{args.goal}")
@@ -185,8 +191,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--spacing", type=float, default=None, help="pose spacing in metres (default: the plant's)")
     p.add_argument(
-        "--output", choices=["plan", "vda5050"], default="plan", help="vda5050: print a VDA 5050 order (JSON)"
+        "--output",
+        choices=["plan", "vda5050", "nav_msgs"],
+        default="plan",
+        help="vda5050: print a VDA 5050 order (JSON); nav_msgs: write a CDR nav_msgs/msg/Path (needs rosbags)",
     )
+    p.add_argument("--frame-id", default="map", help="frame_id of the nav_msgs/Path (default: map)")
     p.add_argument("--vda-version", choices=["2.1.0", "3.0.0"], default="2.1.0", help="VDA 5050 version of the order")
     p.add_argument("--order-id", default=None, help="orderId of the VDA 5050 order (default FROM-TO)")
     p.add_argument("--plot", default=None, metavar="FILE.png", help="draw the plant and the path (needs matplotlib)")
