@@ -97,7 +97,7 @@ def test_msgpack_nested_too_deep_is_a_bad_request_naming_the_field(client):
     ],
 )
 def test_obstacles_with_huge_coordinates_never_give_internal(client, obstacle):
-    reply, _ = _ask(client, b'{"start":13,"goal":19,"obstacles":[' + obstacle + b"]}")
+    reply, _ = _ask(client, b'{"start":13,"goal":19,"poses":"sampled","obstacles":[' + obstacle + b"]}")
     if reply.status == "error":
         assert reply.error is not None and reply.error.code != "internal" and reply.error.field, reply.error
     else:
@@ -109,7 +109,7 @@ def test_a_huge_heading_is_one_definite_heading_everywhere(client):
     and the returned path agree on it (before, the path started at another heading)."""
     heading = math.remainder(1e308, math.tau)
     request = b'{"start":{"kind":"pose","x":6,"y":10,"theta":1e308},"goal":{"kind":"pose","x":8,"y":16,"theta":1.5708},'
-    reply, _ = _ask(client, request + b'"algorithm":"hybrid_astar","use_cache":false}')
+    reply, _ = _ask(client, request + b'"algorithm":"hybrid_astar","use_cache":false,"poses":"sampled"}')
     assert reply.status == "ok", reply.error
     first = reply.path[0]
     assert (first.x, first.y) == (6.0, 10.0)
