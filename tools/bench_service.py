@@ -4,7 +4,9 @@ In one run, with the service (``corridor serve``) and an empty queryable each in
 process and the measuring client in this one:
 
 - bare round trip: a query to a queryable that answers an empty payload (the floor), and the
-  same with a reply as large as the cached plan (what moving the bytes costs);
+  same with a reply as large as the cached plan (what moving the bytes costs), and that again
+  with the plan request as the query's payload (the same bytes both ways as a cache hit: the
+  yardstick of the cache-hit targets);
 - cache hit: the same station pair again and again through ``corridor/default/plan``;
 - cold ``roadmap``: every ordered station pair with ``use_cache: false`` (no plan cache, no leg
   cache), and each pair's first request with the caches on (leg cache warm from earlier pairs);
@@ -222,17 +224,22 @@ def run_service_bench(args: argparse.Namespace) -> int:
         echo_big_session = _session(echo_big_ep)
 
         print("round trips ...", file=sys.stderr)
-        # interleave the three so machine noise hits them alike
+        # interleave them so machine noise hits them alike
         bare: list[float] = []
         bare_big: list[float] = []
+        bare_same: list[float] = []  # the query carries the plan request's bytes too
         hits: list[float] = []
         chunk = max(50, n_rt // 10)
         for _ in range(max(1, n_rt // chunk)):
             bare += _timed_gets(echo_session, "bench/echo", None, chunk, warmup=10)
             bare_big += _timed_gets(echo_big_session, "bench/echo", None, chunk, warmup=10)
+            bare_same += _timed_gets(echo_big_session, "bench/echo", request, chunk, warmup=10)
             hits += _timed_gets(session, plan_key, request, chunk, warmup=10)
         rows.append(_row("bare round trip, empty queryable", bare, "the floor"))
         rows.append(_row(f"bare round trip, {reply_size / 1024:.1f} KiB reply", bare_big, "same bytes as the plan"))
+        rows.append(
+            _row("bare round trip, same query and reply bytes", bare_same, "the plan request as query payload")
+        )
         rows.append(
             _row(
                 f"cache hit 13 -> 19 ({reply_size / 1024:.1f} KiB, geometry only)", hits, "MessagePack, raw bytes"
@@ -292,9 +299,10 @@ def run_service_bench(args: argparse.Namespace) -> int:
         for proc, by_stdin in procs:
             _stop(proc, by_stdin)
 
-    bare_p50, bare_p99 = rows[1].p50_ms, rows[1].p99_ms  # the bare round trip of a reply as large
-    hit = rows[2]
-    cold_p50 = rows[4].p50_ms
+    # the bare round trip of the same bytes: a reply as large, to a query with the same payload
+    bare_p50, bare_p99 = rows[2].p50_ms, rows[2].p99_ms
+    hit = rows[3]
+    cold_p50 = rows[5].p50_ms
     best_rate = max(rate for _, rate, _, _ in rates)
     checks = [
         ("default reply 13 -> 19 <= 12 kB", reply_size <= 12_000, f"{reply_size:,} B"),
