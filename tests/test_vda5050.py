@@ -49,6 +49,8 @@ def test_every_station_pair_gives_a_schema_valid_order(version):
         assert [n["sequenceId"] for n in nodes] == list(range(0, 2 * len(nodes), 2))
         assert [e["sequenceId"] for e in edges] == list(range(1, 2 * len(edges), 2))
         assert nodes[-1]["nodeDescription" if version == "2.1.0" else "nodeDescriptor"] == "goal"
+        # no stub edges: every edge drives somewhere (v1's pose flags gave a reverse stub at the cusp)
+        assert all(e["length"] > 0.05 for e in edges), (a, b)
         # a node at every gear change: a cusp node inside a leg, a plant node between parts
         changes = sum(e["orientation"] != f["orientation"] for e, f in zip(edges, edges[1:], strict=False))
         assert changes == reply.metrics.cusps, (a, b)
