@@ -20,6 +20,7 @@ from .collision import CollisionChecker
 from .errors import CorridorError, InputError, NoPathError, PlanTimeoutError, UnknownStationError
 from .geometry import wrap_angle
 from .hybrid_astar import HybridAStar, PlanStatus, SearchResult
+from .part_geometry import PartGeometry, fixed_geometry, leg_geometry
 from .path import Path, PathPart, concat_paths, count_cusps, joint_problems, motion_problems, validate_path
 from .plant import CorridorChain, Plant, Station, VehicleProfile
 from .request import ALGORITHMS, Algorithm, Pose, RouteRequest, Target, route_request
@@ -128,7 +129,8 @@ def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, ind
     """One Hybrid A* leg (or its cached result); raises _LegFailedError. ``pos_tol`` > 0 makes the
     goal a disc of that radius (with the heading window ``tol``)."""
     if _same_pose(start, goal):
-        return Path(np.array([[start[0], start[1], start[2], 1.0]]), [PathPart("hybrid_astar", 0, 1, label)])
+        geometry = PartGeometry((float(start[0]), float(start[1]), float(start[2])))
+        return Path(np.array([[start[0], start[1], start[2], 1.0]]), [PathPart("hybrid_astar", 0, 1, label, geometry)])
     key = ("leg", ctx.plant.version, ctx.profile.name, tuple(start), tuple(goal), float(tol), ctx.digest)
     if pos_tol > 0.0:
         key += (float(pos_tol),)
@@ -164,11 +166,19 @@ def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, ind
     if not result.ok or result.path is None:
         raise _LegFailedError(label, result, index)
     poses = result.path.poses.copy()
-    return Path(poses, [PathPart("hybrid_astar", 0, len(poses), label)])
+    return Path(poses, [PathPart("hybrid_astar", 0, len(poses), label, _leg_geometry(ctx, poses))])
 
 
-def _fixed(poses: np.ndarray, kind: str, label: str) -> Path:
-    return Path(poses.copy(), [PathPart(kind, 0, len(poses), label)])
+def _leg_geometry(ctx: _Context, poses: np.ndarray):
+    """The primitive sequence of a leg, recovered from its poses and the planner's primitive set."""
+    lat = ctx.planner.lattice
+    radius = ctx.profile.vehicle.min_turning_radius
+    return leg_geometry(poses, radius, lat.prim_len, lat.prim_dth * radius, ctx.planner.params.path_spacing)
+
+
+def _fixed(poses: np.ndarray, kind: str, label: str, segments: Sequence = ()) -> Path:
+    geometry = fixed_geometry(segments, _pose_of(poses[0])) if segments else None
+    return Path(poses.copy(), [PathPart(kind, 0, len(poses), label, geometry)])
 
 
 def _pose_of(row: np.ndarray) -> Pose:
@@ -187,7 +197,8 @@ def find_exit_path(ctx: _Context, ep: Endpoint, notes: list[str]) -> tuple[Path 
     if ctx.digest and not ctx.checker.path_free(st.exit_poses):
         notes.append(f"exit path of station {st.id} is blocked; Hybrid A* leaves the dock")
         return None, ep.pose
-    return _fixed(st.exit_poses, "exit", f"exit {st.id}"), st.detachment
+    segments = [ctx.plant.segments[k] for k in st.exit]
+    return _fixed(st.exit_poses, "exit", f"exit {st.id}", segments), st.detachment
 
 
 def find_entry_path(ctx: _Context, ep: Endpoint, notes: list[str]) -> tuple[Path | None, Pose]:
@@ -198,7 +209,8 @@ def find_entry_path(ctx: _Context, ep: Endpoint, notes: list[str]) -> tuple[Path
     if ctx.digest and not ctx.checker.path_free(st.entry_poses):
         notes.append(f"entry path of station {st.id} is blocked; Hybrid A* docks directly")
         return None, ep.pose
-    return _fixed(st.entry_poses, "entry", f"entry {st.id}"), st.attachment
+    segments = [ctx.plant.segments[k] for k in st.entry]
+    return _fixed(st.entry_poses, "entry", f"entry {st.id}", segments), st.attachment
 
 
 # -- the public entry point ------------------------------------------------------------------------
@@ -569,7 +581,8 @@ def _assemble(
         legs.append((len(pieces), before, i))
         label = f"{name}>{target}" + _instead_of(skipped)
         pieces.append(_leg_or_fail(ctx, cursor, sl.start_pose, 0.0, label, len(legs) - 1, sl.chain.corridor))
-        pieces.append(_fixed(sl.poses, "corridor", sl.label))
+        segments = [ctx.plant.segments[k] for k in sl.chain.segments[sl.k0 : sl.k1]]
+        pieces.append(_fixed(sl.poses, "corridor", sl.label, segments))
         cursor, before, skipped = sl.end_pose, i, []
         name = sl.chain.corridor if sl.k1 == len(sl.chain.segments) else f"{sl.chain.corridor} node {sl.nodes[sl.k1]}"
     legs.append((len(pieces), before, None))

@@ -9,11 +9,12 @@ as ``[x, y, theta]``. The service also reads a pose object without ``kind`` (``s
 
 from __future__ import annotations
 
-from typing import Literal, get_args
+from collections.abc import Iterator
+from typing import Any, Literal, get_args
 
 import msgspec
 
-WIRE_VERSION = 1
+WIRE_VERSION = 2
 
 Algorithm = Literal["roadmap", "waypoint", "hybrid_astar"]
 #: Every algorithm name, default first (``corridor.core.request.Algorithm`` holds the same names).
@@ -31,6 +32,8 @@ ErrorCode = Literal[
     "internal",
 ]
 PartKind = Literal["exit", "corridor", "hybrid_astar", "entry"]
+#: Which sampled poses a plan reply carries: none (geometry only) or sampled at ``spacing``.
+PoseSampling = Literal["none", "sampled"]
 
 
 class Pose(msgspec.Struct, tag_field="kind", tag="pose", forbid_unknown_fields=True):
@@ -69,6 +72,19 @@ class PolygonObstacle(msgspec.Struct, tag_field="type", tag="polygon", forbid_un
 Obstacle = CircleObstacle | PolygonObstacle
 
 
+class Vda5050Request(msgspec.Struct, forbid_unknown_fields=True, omit_defaults=True):
+    """Ask for the plan as a VDA 5050 ``order`` too (docs/vda5050.md). ``order_id`` defaults to
+    the request id (else a random id); ``map_id`` to the plant id."""
+
+    version: Literal["2.1.0", "3.0.0"] = "2.1.0"
+    order_id: str | None = None
+    order_update_id: int = 0
+    header_id: int = 0
+    manufacturer: str = "corridor"
+    serial_number: str = ""
+    map_id: str | None = None
+
+
 class PlanRequest(msgspec.Struct, forbid_unknown_fields=True, omit_defaults=True):
     """A plan query on ``corridor/<plant>/plan``."""
 
@@ -80,11 +96,15 @@ class PlanRequest(msgspec.Struct, forbid_unknown_fields=True, omit_defaults=True
     timeout: float | None = None
     request_id: str | None = None
     use_cache: bool = True
+    poses: PoseSampling = "none"
+    spacing: float | None = None
+    vda5050: Vda5050Request | None = None
     v: int = WIRE_VERSION
 
 
 class PathPose(msgspec.Struct, array_like=False):
-    """One pose of a path; ``direction`` is +1 forward, -1 reverse (the gear used to leave it)."""
+    """One pose of a path; ``direction`` is +1 forward, -1 reverse (the gear used to leave it).
+    Not sent as such: ``PathColumns[i]`` gives one."""
 
     x: float
     y: float
@@ -92,14 +112,99 @@ class PathPose(msgspec.Struct, array_like=False):
     direction: int
 
 
+class PathColumns(msgspec.Struct):
+    """Sampled poses as columns of equal length: x, y (m), theta (rad, (-pi, pi]) and gear
+    (+1 forward, -1 reverse: the gear used to leave the pose; the last repeats the previous),
+    sampled at ``spacing`` metres (see corridor.schemas.path_sampling). Indexing gives PathPose."""
+
+    x: list[float] = []
+    y: list[float] = []
+    theta: list[float] = []
+    gear: list[int] = []
+    spacing: float = 0.0
+
+    @classmethod
+    def from_poses(cls, poses: list[PathPose], spacing: float = 0.0) -> PathColumns:
+        """Columns of a list of PathPose."""
+        return cls(
+            [p.x for p in poses], [p.y for p in poses], [p.theta for p in poses], [p.direction for p in poses], spacing
+        )
+
+    def __len__(self) -> int:
+        return len(self.x)
+
+    def __getitem__(self, i: int | slice) -> PathPose | list[PathPose]:
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]  # type: ignore[misc]
+        return PathPose(self.x[i], self.y[i], self.theta[i], self.gear[i])
+
+    def __iter__(self) -> Iterator[PathPose]:
+        return (PathPose(x, y, t, g) for x, y, t, g in zip(self.x, self.y, self.theta, self.gear, strict=True))
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, list):  # a list of PathPose, e.g. ``reply.path == []``
+            return list(self) == other
+        if isinstance(other, PathColumns):
+            return msgspec.structs.astuple(self) == msgspec.structs.astuple(other)
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+class Motion(msgspec.Struct, array_like=True):
+    """A line (``curvature`` 0) or circular arc: ``[curvature, length, gear]`` with signed curvature
+    (1/m, > 0 turns left), length > 0 (m) and gear +1 forward / -1 reverse."""
+
+    curvature: float
+    length: float
+    gear: int
+
+
+class BezierSegment(msgspec.Struct):
+    """A fixed plant segment: its id, the plant nodes it joins, its Bezier control points [x, y]
+    (plant frame, any degree >= 1), gear (-1: driven in reverse, heading = tangent + pi) and
+    arc length (m)."""
+
+    segment: str
+    from_node: int
+    to_node: int
+    control_points: list[tuple[float, float]]
+    gear: int
+    length: float = 0.0
+
+
+class PartGeometry(msgspec.Struct, omit_defaults=True):
+    """What a part exactly is: ``beziers`` (exit, corridor, entry), or ``motions`` driven from
+    ``start`` (x, y, theta) for a Hybrid A* leg: one per search primitive, those from index
+    ``analytic_from`` on the segments of its analytic (Reeds-Shepp) shot."""
+
+    start: tuple[float, float, float]
+    motions: list[Motion] = []
+    analytic_from: int | None = None
+    beziers: list[BezierSegment] = []
+
+
+class SpeedPiece(msgspec.Struct, array_like=True):
+    """``[length, speed]``: ``length`` metres driven at ``speed`` m/s."""
+
+    length: float
+    speed: float
+
+
 class PathPart(msgspec.Struct):
-    """A labelled range of poses, ``start`` inclusive to ``end`` exclusive; consecutive parts share
-    no pose, and the pose at ``end - 1`` joins the pose at ``end`` continuously."""
+    """A labelled part of the path with its exact ``geometry`` and ``length`` (m). ``start``
+    (inclusive) and ``end`` (exclusive) index the reply's sampled poses (both 0 without them);
+    consecutive parts share no pose, the pose at ``end - 1`` joins the pose at ``end``.
+    ``speeds`` is its time profile (constant-speed pieces in driving order), ``duration`` in s."""
 
     kind: PartKind
     start: int
     end: int
     label: str = ""
+    length: float = 0.0
+    geometry: PartGeometry | None = None
+    duration: float = 0.0
+    speeds: list[SpeedPiece] = []
 
 
 class PathMetrics(msgspec.Struct):
@@ -144,7 +249,10 @@ class ErrorInfo(msgspec.Struct):
 
 
 class PlanReply(msgspec.Struct, omit_defaults=False):
-    """The answer to a PlanRequest; also what ``corridor plan --json`` prints."""
+    """The answer to a PlanRequest; also what ``corridor plan --json`` prints. ``parts`` carry
+    the exact geometry; ``path`` the sampled poses the request asked for (none by default);
+    ``spacing`` is the planner's path spacing (sampling the geometry at it gives its poses);
+    ``vda5050_order`` the VDA 5050 order when the request asked for one."""
 
     status: Literal["ok", "error"]
     algorithm: str = ""
@@ -152,9 +260,12 @@ class PlanReply(msgspec.Struct, omit_defaults=False):
     plant_version: str = ""
     vehicle: str = ""
     error: ErrorInfo | None = None
-    path: list[PathPose] = []
+    path: PathColumns = msgspec.field(default_factory=PathColumns)
     parts: list[PathPart] = []
     metrics: PathMetrics | None = None
+    spacing: float = 0.0
+    duration: float = 0.0
+    vda5050_order: dict[str, Any] | None = None
     timing: Timing = msgspec.field(default_factory=Timing)
     cache_hit: bool = False
     request_id: str | None = None

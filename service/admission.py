@@ -248,7 +248,9 @@ class PlanAdmission:
         endpoint = self.endpoint
         if pq.answered:
             return False
-        data = encode_outcome(pq, outcome, service.instance_id)
+        settings = service.settings
+        deviations = (settings.vda_deviation_xy, settings.vda_deviation_theta)
+        data = encode_outcome(pq, outcome, service.instance_id, deviations)
         if not pq.claim():
             return False
         telemetry = endpoint.telemetry

@@ -7,26 +7,37 @@ from __future__ import annotations
 
 import math
 import time
+import uuid
 from dataclasses import dataclass
 from typing import Literal, get_args
 
 import msgspec
+import numpy as np
 
 from corridor.core.errors import CorridorError
 from corridor.core.hybrid_astar import PlanStatus
-from corridor.core.path import path_metrics
+from corridor.core.part_geometry import PartGeometry as CorePartGeometry
+from corridor.core.path import PathPart as CorePathPart
+from corridor.core.path import path_metrics, step_lengths
 from corridor.core.planners import LegRecord, RouteResult
 from corridor.core.plant import Plant
+from corridor.core.timing import SpeedLimits, part_timing
+from corridor.schemas.vda5050 import DEFAULT_DEVIATION_THETA, DEFAULT_DEVIATION_XY, order_from_reply
 from corridor.schemas.wire import (
+    BezierSegment,
     ErrorCode,
     ErrorInfo,
     LegTiming,
+    Motion,
+    PartGeometry,
+    PathColumns,
     PathMetrics,
     PathPart,
-    PathPose,
     PlanReply,
     RequestRecord,
+    SpeedPiece,
     Timing,
+    Vda5050Request,
 )
 
 from .adapter import core_target, target_text
@@ -105,6 +116,9 @@ def reply_from_route(result: RouteResult, plant: Plant) -> PlanReply:
             timing=timing,
         )
     poses = result.path.poses
+    profile = plant.profile(result.vehicle)
+    spacing = float(profile.params.path_spacing)
+    parts = [wire_part(p, poses, profile.speeds) for p in result.path.parts]
     m = path_metrics(poses, result.checker)
     metrics = PathMetrics(
         length=_finite(m.length),
@@ -119,10 +133,56 @@ def reply_from_route(result: RouteResult, plant: Plant) -> PlanReply:
         plant=plant.name,
         plant_version=plant.version,
         vehicle=result.vehicle,
-        path=[PathPose(float(p[0]), float(p[1]), float(p[2]), int(p[3])) for p in poses],
-        parts=[PathPart(kind=p.kind, start=int(p.start), end=int(p.end), label=p.label) for p in result.path.parts],
+        path=path_columns(poses, spacing),
+        parts=parts,
         metrics=metrics,
         timing=timing,
+        spacing=spacing,
+        duration=float(sum(p.duration for p in parts)),
+    )
+
+
+def path_columns(poses: np.ndarray, spacing: float) -> PathColumns:
+    """The wire columns of (N, 4) poses sampled at ``spacing``."""
+    return PathColumns(
+        x=poses[:, 0].tolist(),
+        y=poses[:, 1].tolist(),
+        theta=poses[:, 2].tolist(),
+        gear=poses[:, 3].astype(np.int64).tolist(),
+        spacing=float(spacing),
+    )
+
+
+def wire_geometry(geometry: CorePartGeometry | None) -> PartGeometry | None:
+    """The wire form of a part's exact geometry."""
+    if geometry is None:
+        return None
+    return PartGeometry(
+        start=geometry.start,
+        motions=[Motion(m.curvature, m.length, m.gear) for m in geometry.motions],
+        analytic_from=geometry.analytic_from,
+        beziers=[
+            BezierSegment(b.segment, b.from_node, b.to_node, [tuple(p) for p in b.control_points], b.gear, b.length)
+            for b in geometry.beziers
+        ],
+    )
+
+
+def wire_part(part: CorePathPart, poses: np.ndarray, speeds: SpeedLimits) -> PathPart:
+    """The wire PathPart of a core part of ``poses`` (its length from its exact geometry, else
+    measured on the poses from the joint with the previous part; its time profile on those poses)."""
+    first = max(int(part.start) - 1, 0)
+    timing = part_timing(poses[first : part.end], part.kind, speeds)
+    length = part.geometry.length if part.geometry is not None else float(step_lengths(poses[first : part.end]).sum())
+    return PathPart(
+        kind=part.kind,  # type: ignore[arg-type]
+        start=int(part.start),
+        end=int(part.end),
+        label=part.label,
+        length=length,
+        geometry=wire_geometry(part.geometry),
+        duration=timing.duration,
+        speeds=[SpeedPiece(length, speed) for length, speed in timing.pieces],
     )
 
 
@@ -183,7 +243,29 @@ def _timing(pq: PlanQuery, outcome: PlanOutcome, source: Timing | None) -> Timin
     )
 
 
-def encode_outcome(pq: PlanQuery, outcome: PlanOutcome, instance: str) -> bytes:
+def vda_order(reply: PlanReply, options: Vda5050Request, request_id: str | None, deviations: tuple[float, float]):
+    """The VDA 5050 order a request's ``vda5050`` options ask for, of an ok reply with geometry."""
+    order_id = options.order_id or request_id or uuid.uuid4().hex
+    return order_from_reply(
+        reply,
+        options.version,
+        order_id=order_id,
+        order_update_id=options.order_update_id,
+        header_id=options.header_id,
+        map_id=options.map_id,
+        manufacturer=options.manufacturer,
+        serial_number=options.serial_number,
+        deviation_xy=deviations[0],
+        deviation_theta=deviations[1],
+    )
+
+
+def encode_outcome(
+    pq: PlanQuery,
+    outcome: PlanOutcome,
+    instance: str,
+    deviations: tuple[float, float] = (DEFAULT_DEVIATION_XY, DEFAULT_DEVIATION_THETA),
+) -> bytes:
     """The reply bytes of ``outcome`` in the query's format. A plan's heavy parts are encoded once
     per cached plan and format; its reply cannot hold its own encoding time, so it reports the
     path's (and the shell's previous) encoding, while ``outcome.timing`` gets the exact figure."""
@@ -193,9 +275,17 @@ def encode_outcome(pq: PlanQuery, outcome: PlanOutcome, instance: str) -> bytes:
     computed = outcome.cache in ("miss", "off")
     timing = _timing(pq, outcome, entry.reply.timing if computed else None)
     t0 = time.perf_counter()
-    entry.raw_parts(pq.fmt)
+    request = pq.request
+    poses, spacing = (request.poses, request.spacing) if request is not None else ("none", None)
+    entry.raw_parts(pq.fmt, poses, spacing)
+    order = None
+    if request is not None and request.vda5050 is not None:
+        order = vda_order(entry.reply, request.vda5050, pq.request_id, deviations)
     shell = entry.reply_for(
         pq.fmt,
+        poses,
+        spacing,
+        vda5050_order=order,
         cache_hit=not computed,
         shared=outcome.cache == "shared",
         request_id=pq.request_id,

@@ -189,3 +189,43 @@ def test_plot_extra_is_optional(tmp_path: Path) -> None:
     assert plot.returncode == 2 and "Traceback" not in plot.stderr
     assert "pip install 'corridor[plot]'" in plot.stderr
     assert not (tmp_path / "out.png").exists()
+
+
+def test_plan_prints_a_vda5050_order():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    corridor = Path(sys.executable).with_name("corridor")
+    for version in ("2.1.0", "3.0.0"):
+        args = [str(corridor), "plan", "--from", "13", "--to", "19", "--output", "vda5050", "--vda-version", version]
+        done = subprocess.run(args, capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+        order = json.loads(done.stdout)
+        assert order["version"] == version and order["orderId"] == "13-19"
+        assert order["nodes"][0]["nodeId"] == "13" and order["nodes"][-1]["nodeId"] == "19"
+        assert all("trajectory" in e for e in order["edges"])
+
+
+def test_plan_writes_a_cdr_nav_msgs_path():
+    import math
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    pytest.importorskip("rosbags")
+    from corridor.schemas.ros2_path import decode_nav_path
+
+    corridor = Path(sys.executable).with_name("corridor")
+    args = [str(corridor), "plan", "--from", "13", "--to", "19", "--output", "nav_msgs", "--frame-id", "plant"]
+    done = subprocess.run(args, capture_output=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    path = decode_nav_path(done.stdout)
+    planned = json.loads(subprocess.run([str(corridor), "plan", "--from", "13", "--to", "19", "--json"],
+                                        capture_output=True, timeout=120, check=True).stdout)
+    assert path.header.frame_id == "plant" and len(path.poses) == len(planned["path"]["x"]) > 100
+    stamps = [p.header.stamp.sec + p.header.stamp.nanosec * 1e-9 for p in path.poses]
+    assert all(b >= a for a, b in zip(stamps, stamps[1:], strict=False))
+    assert 90 < stamps[-1] - stamps[0] < 130  # the duration corridor plan prints for 13 -> 19 (105.8 s)
+    first = path.poses[0].pose
+    assert math.isclose(first.position.x, 17.0) and math.isclose(first.orientation.z**2 + first.orientation.w**2, 1.0)

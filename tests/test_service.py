@@ -15,7 +15,7 @@ import msgspec
 import pytest
 from support.service import client_for, default_backend, running_service, service_threads
 
-from corridor.clients.client import AsyncPlannerClient
+from corridor.clients.client import AsyncPlannerClient, with_sampled_poses
 from corridor.schemas.wire import (
     HealthReply,
     PlanReply,
@@ -59,6 +59,8 @@ def _raw_get(client, selector: str, payload: bytes | None, encoding: str | None)
 
 def _assert_route(reply: PlanReply, stations, start: str, goal: str) -> None:
     assert reply.status == "ok", reply.error
+    if len(reply.path) == 0:  # a wire request without ``poses``: geometry only, sampled here
+        reply = with_sampled_poses(reply)
     first, last = reply.path[0], reply.path[-1]
     for pose, station in ((first, stations[start]), (last, stations[goal])):
         assert math.hypot(pose.x - station.x, pose.y - station.y) < 0.05
@@ -405,3 +407,35 @@ def test_request_is_decoded_with_the_public_schema(client):
     sample = _raw_get(client, "corridor/default/plan", payload, "application/json")
     reply = msgspec.json.decode(sample.payload.to_bytes(), type=PlanReply)
     assert reply.status == "ok" and reply.request_id == "schema"
+
+
+def test_poses_are_a_choice_of_the_request(client):
+    local = client.plan(13, 19)
+    sent = client.plan(13, 19, poses="sampled")
+    bare = client.plan(13, 19, poses="none")
+    assert len(bare.path) == 0 and all(p.start == p.end == 0 for p in bare.parts)
+    assert bare.parts[0].geometry == local.parts[0].geometry and bare.spacing == local.spacing
+    assert len(sent.path) == len(local.path) > 100
+    worst = max(math.hypot(a.x - b.x, a.y - b.y) for a, b in zip(sent.path, local.path, strict=True))
+    assert worst < 1e-3 and [p.direction for p in sent.path] == [p.direction for p in local.path]
+    coarse = client.plan(13, 19, poses="sampled", spacing=0.5)
+    assert coarse.path.spacing == 0.5 and 200 < len(coarse.path) < 400  # each primitive at least one piece
+    assert coarse.parts[-1].end == len(coarse.path)
+    assert len(msgspec.msgpack.encode(bare)) < len(msgspec.msgpack.encode(coarse)) < len(msgspec.msgpack.encode(sent))
+    tiny = client.plan(13, 19, poses="sampled", spacing=0.001)
+    assert tiny.status == "error" and tiny.error.code == "bad_request" and tiny.error.field == "spacing"
+
+
+def test_a_vda5050_order_comes_with_the_plan_on_request(client):
+    from corridor.schemas.wire import Vda5050Request
+
+    plain = client.plan(13, 19)
+    assert plain.vda5050_order is None
+    reply = client.plan(13, 19, request_id="job-7", vda5050=Vda5050Request(version="3.0.0", serial_number="agv-3"))
+    order = reply.vda5050_order
+    assert reply.status == "ok" and order["version"] == "3.0.0" and order["orderId"] == "job-7"
+    assert order["serialNumber"] == "agv-3" and order["nodes"][0]["nodePosition"]["mapId"] == "default"
+    assert order["nodes"][0]["nodePosition"]["allowedDeviationXY"] == {"a": 0.1, "b": 0.1, "theta": 0.0}
+    assert len(order["edges"]) == len(order["nodes"]) - 1 >= 3
+    bad = client.plan(13, 19, vda5050=Vda5050Request(order_update_id=-1))
+    assert bad.status == "error" and bad.error.field == "vda5050.order_update_id"

@@ -4,7 +4,9 @@ In one run, with the service (``corridor serve``) and an empty queryable each in
 process and the measuring client in this one:
 
 - bare round trip: a query to a queryable that answers an empty payload (the floor), and the
-  same with a reply as large as the cached plan (what moving the bytes costs);
+  same with a reply as large as the cached plan (what moving the bytes costs), and that again
+  with the plan request as the query's payload (the same bytes both ways as a cache hit: the
+  yardstick of the cache-hit targets);
 - cache hit: the same station pair again and again through ``corridor/default/plan``;
 - cold ``roadmap``: every ordered station pair with ``use_cache: false`` (no plan cache, no leg
   cache), and each pair's first request with the caches on (leg cache warm from earlier pairs);
@@ -222,18 +224,27 @@ def run_service_bench(args: argparse.Namespace) -> int:
         echo_big_session = _session(echo_big_ep)
 
         print("round trips ...", file=sys.stderr)
-        # interleave the three so machine noise hits them alike
+        # interleave them so machine noise hits them alike
         bare: list[float] = []
         bare_big: list[float] = []
+        bare_same: list[float] = []  # the query carries the plan request's bytes too
         hits: list[float] = []
         chunk = max(50, n_rt // 10)
         for _ in range(max(1, n_rt // chunk)):
             bare += _timed_gets(echo_session, "bench/echo", None, chunk, warmup=10)
             bare_big += _timed_gets(echo_big_session, "bench/echo", None, chunk, warmup=10)
+            bare_same += _timed_gets(echo_big_session, "bench/echo", request, chunk, warmup=10)
             hits += _timed_gets(session, plan_key, request, chunk, warmup=10)
         rows.append(_row("bare round trip, empty queryable", bare, "the floor"))
-        rows.append(_row(f"bare round trip, {reply_size / 1024:.0f} KiB reply", bare_big, "same bytes as the plan"))
-        rows.append(_row(f"cache hit 13 -> 19 ({len(reply.path)} poses)", hits, "MessagePack, raw bytes"))
+        rows.append(_row(f"bare round trip, {reply_size / 1024:.1f} KiB reply", bare_big, "same bytes as the plan"))
+        rows.append(
+            _row("bare round trip, same query and reply bytes", bare_same, "the plan request as query payload")
+        )
+        rows.append(
+            _row(
+                f"cache hit 13 -> 19 ({reply_size / 1024:.1f} KiB, geometry only)", hits, "MessagePack, raw bytes"
+            )
+        )
 
         t_dec: list[float] = []
         for _ in range(200):
@@ -288,13 +299,15 @@ def run_service_bench(args: argparse.Namespace) -> int:
         for proc, by_stdin in procs:
             _stop(proc, by_stdin)
 
-    bare_p50, bare_p99 = rows[0].p50_ms, rows[0].p99_ms
-    hit = rows[2]
-    cold_p50 = rows[4].p50_ms
+    # the bare round trip of the same bytes: a reply as large, to a query with the same payload
+    bare_p50, bare_p99 = rows[2].p50_ms, rows[2].p99_ms
+    hit = rows[3]
+    cold_p50 = rows[5].p50_ms
     best_rate = max(rate for _, rate, _, _ in rates)
     checks = [
-        ("cache-hit p50 <= 2x bare p50", hit.p50_ms <= 2 * bare_p50, f"{hit.p50_ms / bare_p50:.2f}x"),
-        ("cache-hit p99 <= 3x bare p99", hit.p99_ms <= 3 * bare_p99, f"{hit.p99_ms / bare_p99:.2f}x"),
+        ("default reply 13 -> 19 <= 12 kB", reply_size <= 12_000, f"{reply_size:,} B"),
+        ("cache-hit p50 <= 1.5x bare p50 (same size)", hit.p50_ms <= 1.5 * bare_p50, f"{hit.p50_ms / bare_p50:.2f}x"),
+        ("cache-hit p99 <= 2.5x bare p99 (same size)", hit.p99_ms <= 2.5 * bare_p99, f"{hit.p99_ms / bare_p99:.2f}x"),
         (">= 2,000 cached replies/s", best_rate >= 2000, f"{best_rate:,.0f}/s"),
         ("cold roadmap p50 <= 15 ms", cold_p50 <= 15.0, f"{cold_p50:.1f} ms"),
     ]

@@ -86,8 +86,9 @@ def summary_text(reply: Any, result: Any) -> str:
             f"{m.max_curvature:.3f} 1/m, heading change {m.heading_change:.2f} rad, "
             f"min clearance {m.min_clearance:.3f} m"
         )
+        lines.append(f"duration {reply.duration:.1f} s at the vehicle's speed limits")
     for part in reply.parts:
-        lines.append(f"  {part.kind:<12} [{part.start:>5}, {part.end:>5})  {part.label}")
+        lines.append(f"  {part.kind:<12} [{part.start:>5}, {part.end:>5})  {part.label}  {part.duration:.1f} s")
     t = reply.timing
     lines.append(
         f"time {t.total_ms:.1f} ms (" + ", ".join(f"{k} {v:.1f}" for k, v in t.phases.items() if k != "total") + ")"
@@ -100,6 +101,18 @@ def summary_text(reply: Any, result: Any) -> str:
     for note in getattr(result, "notes", []) or []:
         lines.append(f"note: {note}")
     return "\n".join(lines)
+
+
+def with_pose_choice(reply: Any, poses: str, spacing: float | None) -> Any:
+    """``reply`` with the sampled poses ``--poses``/``--spacing`` ask for (default: the planner's)."""
+    from corridor.service.cache import CachedPlan
+
+    if reply.status != "ok" or (poses == "sampled" and spacing is None):
+        return reply
+    if spacing is not None and not 0.01 <= spacing <= 10.0:
+        raise InputError("spacing", spacing, "must be between 0.01 and 10 metres")
+    entry = CachedPlan(reply, 0)
+    return entry.reply_for("json", poses, spacing)
 
 
 def run_plan(args: argparse.Namespace) -> int:
@@ -123,7 +136,7 @@ def run_plan(args: argparse.Namespace) -> int:
         deadline=deadline,
     )
     result = plan_route(plant, request)
-    reply = reply_from_route(result, plant)
+    reply = with_pose_choice(reply_from_route(result, plant), args.poses, args.spacing)
     if args.plot:
         from corridor.tools.plotting import plot_plant
 
@@ -132,7 +145,18 @@ def run_plan(args: argparse.Namespace) -> int:
             f"{args.algorithm}: {args.start} -> {args.goal} ({result.status}{length}, {reply.timing.total_ms:.0f} ms)"
         )
         plot_plant(plant, args.plot, result, title=title)
-    if args.json:
+    if args.output == "nav_msgs" and reply.status == "ok":
+        from corridor.schemas.ros2_path import nav_path_cdr
+
+        sampled = with_pose_choice(reply, "sampled", args.spacing) if len(reply.path) == 0 else reply
+        sys.stdout.buffer.write(nav_path_cdr(sampled, args.frame_id, time.time()))
+        sys.stdout.flush()
+    elif args.output == "vda5050" and reply.status == "ok":
+        from corridor.schemas.vda5050 import order_from_reply
+
+        order = order_from_reply(reply, args.vda_version, order_id=args.order_id or f"{args.start}-{args.goal}")
+        sys.stdout.write(json.dumps(order) + "\n")
+    elif args.json:
         sys.stdout.write(msgspec.json.encode(reply).decode() + "\n")
     elif reply.status == "ok":
         print(summary_text(reply, result))
@@ -159,5 +183,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--timeout", type=float, default=None, help="planning time limit in seconds")
     p.add_argument("--json", action="store_true", help="print the PlanReply as JSON (docs/wire.md)")
+    p.add_argument(
+        "--poses",
+        choices=["sampled", "none"],
+        default="sampled",
+        help="sampled poses in the reply besides the exact geometry (default: sampled)",
+    )
+    p.add_argument("--spacing", type=float, default=None, help="pose spacing in metres (default: the plant's)")
+    p.add_argument(
+        "--output",
+        choices=["plan", "vda5050", "nav_msgs"],
+        default="plan",
+        help="vda5050: print a VDA 5050 order (JSON); nav_msgs: write a CDR nav_msgs/msg/Path (needs rosbags)",
+    )
+    p.add_argument("--frame-id", default="map", help="frame_id of the nav_msgs/Path (default: map)")
+    p.add_argument("--vda-version", choices=["2.1.0", "3.0.0"], default="2.1.0", help="VDA 5050 version of the order")
+    p.add_argument("--order-id", default=None, help="orderId of the VDA 5050 order (default FROM-TO)")
     p.add_argument("--plot", default=None, metavar="FILE.png", help="draw the plant and the path (needs matplotlib)")
     p.set_defaults(func=run_plan)
