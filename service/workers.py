@@ -17,7 +17,9 @@ kernels are cut to stop within milliseconds; then it joins the (non-daemon) work
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -51,6 +53,17 @@ class Job:
     enqueued_at: float = field(default_factory=time.perf_counter)
     state: Literal["waiting", "running", "done"] = "waiting"
     timer: TimerEntry | None = None
+
+
+#: Niceness added to planning threads: on a saturated machine the deadline timer and the Zenoh
+#: threads (short work, replies) get a core before a long plan does.
+WORKER_NICENESS = 5
+
+
+def _lower_priority() -> None:
+    """Lower this thread's scheduling priority by ``WORKER_NICENESS`` (Linux; a no-op elsewhere)."""
+    with contextlib.suppress(AttributeError, OSError):  # not Linux, or not permitted
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), WORKER_NICENESS)
 
 
 class WorkerPool:
@@ -133,6 +146,7 @@ class WorkerPool:
 
     def _loop(self) -> None:
         ident = threading.get_ident()
+        _lower_priority()
         try:
             while True:
                 with self._cond:
