@@ -274,6 +274,7 @@ def with_sampled_poses(reply: PlanReply, spacing: float | None = None) -> PlanRe
 
 
 _DONE = object()  # a query's replies are complete
+_WATCH_LOCK = threading.Lock()
 _LOST = object()  # an instance of the plant dropped
 
 
@@ -341,8 +342,9 @@ class PlannerClient(_Base):
         """A query sent again, once, within ``wait``, when an instance of the plant drops while
         it is in flight (its liveliness token goes: a crashed or killed instance never answers
         the queries routed to it) or when it ends without any reply."""
-        if self._watch is None:
-            self._watch = _InstanceWatch(self.session, liveliness_key(self.plant_id, "*"))
+        with _WATCH_LOCK:  # a client may be shared by threads: one watch each
+            if self._watch is None:
+                self._watch = _InstanceWatch(self.session, liveliness_key(self.plant_id, "*"))
         inbox: queue.Queue[Any] = queue.Queue()
         end = time.monotonic() + wait
         sent = pending = 0
