@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .small_plant import REAR, RES, TURN, _pt, write_plant
+from .small_plant import REAR, RES, TURN, _pt, add_station_lanes, write_plant
 
 K = 0.5523
 W, H = 40.0, 24.0
@@ -103,31 +103,7 @@ def build() -> tuple[np.ndarray, dict]:
         approach = dock + np.array([s * TURN, up * TURN])
         depart = dock + np.array([0.0, up * 3.0])
         entry = [approach, approach - [s * K * TURN, 0.0], dock + [0.0, up * K * TURN], dock]
-        nodes += [
-            {"id": sid, "x": xc, "y": round(yd, 4)},
-            {"id": sid + 20, **dict(zip("xy", _pt(approach), strict=True))},
-            {"id": sid + 40, **dict(zip("xy", _pt(depart), strict=True))},
-        ]
-        segments.append(
-            {
-                "id": f"entry{sid}",
-                "kind": "entry",
-                "direction": "reverse",
-                "from_node": sid + 20,
-                "to_node": sid,
-                "control_points": [_pt(p) for p in entry],
-            }
-        )
-        segments.append(
-            {
-                "id": f"exit{sid}",
-                "kind": "exit",
-                "direction": "forward",
-                "from_node": sid,
-                "to_node": sid + 40,
-                "control_points": [_pt(dock), _pt(depart)],
-            }
-        )
+        add_station_lanes(nodes, segments, sid, (xc, yd), approach, depart, entry, [dock, depart])
         stations.append({"id": sid, "pose": [xc, round(yd, 4), math.pi / 2 * up], "node": sid})
     occ[cells(0, 0, W, 0.5)] = 1
     occ[cells(0, H - 0.5, W, H)] = 1

@@ -28,6 +28,36 @@ def _pt(p) -> list[float]:
     return [round(float(p[0]), 4), round(float(p[1]), 4)]
 
 
+def add_station_lanes(nodes: list, segments: list, sid: int, dock, approach, depart, entry, exit_) -> None:
+    """Nodes ``sid`` (dock), ``sid + 20`` (attach), ``sid + 40`` (detach) and the reverse entry and
+    forward exit segments of station ``sid`` with the given control points."""
+    nodes += [
+        {"id": sid, "x": float(dock[0]), "y": round(float(dock[1]), 4)},
+        {"id": sid + 20, **dict(zip("xy", _pt(approach), strict=True))},
+        {"id": sid + 40, **dict(zip("xy", _pt(depart), strict=True))},
+    ]
+    segments.append(
+        {
+            "id": f"entry{sid}",
+            "kind": "entry",
+            "direction": "reverse",
+            "from_node": sid + 20,
+            "to_node": sid,
+            "control_points": [_pt(p) for p in entry],
+        }
+    )
+    segments.append(
+        {
+            "id": f"exit{sid}",
+            "kind": "exit",
+            "direction": "forward",
+            "from_node": sid,
+            "to_node": sid + 40,
+            "control_points": [_pt(p) for p in exit_],
+        }
+    )
+
+
 def base_description(corridor_width: float = 2.0, corridors: tuple[str, ...] = ("C1", "C2")) -> dict:
     """The plant description: rooms, corridors, stations (geometry in metres)."""
     return {
@@ -85,31 +115,7 @@ def build(desc: dict) -> tuple[np.ndarray, dict]:
         depart = dock + np.array([-s * (TURN + 0.4), up * (TURN + 0.8)])
         entry = [approach, approach - [s * K * TURN, 0.0], dock + [0.0, up * K * TURN], dock]
         exit_ = [dock, dock + [0.0, up * K * (TURN + 0.8)], depart + [s * K * (TURN + 0.4), 0.0], depart]
-        nodes += [
-            {"id": sid, "x": xc, "y": round(yd, 4)},
-            {"id": sid + 20, **dict(zip("xy", _pt(approach), strict=True))},
-            {"id": sid + 40, **dict(zip("xy", _pt(depart), strict=True))},
-        ]
-        segments.append(
-            {
-                "id": f"entry{sid}",
-                "kind": "entry",
-                "direction": "reverse",
-                "from_node": sid + 20,
-                "to_node": sid,
-                "control_points": [_pt(p) for p in entry],
-            }
-        )
-        segments.append(
-            {
-                "id": f"exit{sid}",
-                "kind": "exit",
-                "direction": "forward",
-                "from_node": sid,
-                "to_node": sid + 40,
-                "control_points": [_pt(p) for p in exit_],
-            }
-        )
+        add_station_lanes(nodes, segments, sid, (xc, yd), approach, depart, entry, exit_)
         stations.append({"id": sid, "pose": [xc, round(yd, 4), math.pi / 2 * up], "node": sid})
     for extra in desc.get("blocks", []):
         occ[cells(*extra)] = 1
