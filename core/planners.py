@@ -20,6 +20,7 @@ from .collision import CollisionChecker
 from .errors import CorridorError, InputError, NoPathError, PlanTimeoutError, UnknownStationError
 from .geometry import wrap_angle
 from .hybrid_astar import HybridAStar, PlanStatus, SearchResult
+from .leg_store import PreparedLeg
 from .part_geometry import PartGeometry, fixed_geometry, leg_geometry
 from .path import Path, PathPart, concat_paths, count_cusps, joint_problems, motion_problems, validate_path
 from .plant import CorridorChain, Plant, Station, VehicleProfile
@@ -45,6 +46,7 @@ class LegRecord:
     expansions: int
     status: PlanStatus
     cached: bool = False
+    prepared: bool = False  # a prepared leg (``corridor.core.leg_store``), searched once for every request
 
 
 @dataclass
@@ -112,6 +114,9 @@ class _Context:
     legs: list[LegRecord] = field(default_factory=list)
     ha_time: float = 0.0
     memo: dict = field(default_factory=dict)  # legs searched for this request (alternatives reuse them)
+    use_prepared: bool = False  # take legs between fixed poses from the profile's prepared legs
+    prepared_labels: set = field(default_factory=set)  # legs of this plan that are prepared legs
+    notes: list = field(default_factory=list)
 
 
 @dataclass
@@ -131,6 +136,11 @@ def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, ind
     if _same_pose(start, goal):
         geometry = PartGeometry((float(start[0]), float(start[1]), float(start[2])))
         return Path(np.array([[start[0], start[1], start[2], 1.0]]), [PathPart("hybrid_astar", 0, 1, label, geometry)])
+    fixed = ctx.use_prepared and tol == 0.0 and pos_tol == 0.0
+    if fixed and ctx.plant.is_fixed_pose(start) and ctx.plant.is_fixed_pose(goal):
+        prepared = _prepared_leg(ctx, start, goal, label, index)
+        if prepared is not None:
+            return prepared
     key = ("leg", ctx.plant.version, ctx.profile.name, tuple(start), tuple(goal), float(tol), ctx.digest)
     if pos_tol > 0.0:
         key += (float(pos_tol),)
@@ -169,9 +179,50 @@ def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, ind
     return Path(poses, [PathPart("hybrid_astar", 0, len(poses), label, _leg_geometry(ctx, poses))])
 
 
-def _leg_geometry(ctx: _Context, poses: np.ndarray):
+def _prepared_leg(ctx: _Context, start: Pose, goal: Pose, label: str, index: int) -> Path | None:
+    """The prepared leg ``start`` -> ``goal`` (searched now without request obstacles and kept,
+    when it is not prepared yet). None when the request's obstacles touch its swept footprint
+    (continuous check) or the obstacle-free search found nothing: then the leg is searched as
+    any other. Raises _LegFailedError when the search timed out, or failed on a request without
+    obstacles."""
+    prof = ctx.profile
+    key = (_pose3(start), _pose3(goal))
+    t0 = time.perf_counter()
+    leg = prof.legs.get(key)
+    hit = leg is not None
+    if leg is None:
+        result = prof.planner.plan(
+            start, goal, deadline=ctx.deadline, heuristic=prof.field(goal), workspace=prof.workspace()
+        )
+        if result.ok and result.path is not None and not len(prof.checker.path_collisions(result.path.poses)):
+            poses = np.ascontiguousarray(result.path.poses, dtype=np.float64)
+            leg = PreparedLeg(poses, _leg_geometry(ctx, poses, prof.planner), result.expansions, result.time_s * 1000)
+            prof.legs.put(key, leg)
+        elif result.status is PlanStatus.TIMEOUT or not ctx.digest:
+            elapsed = time.perf_counter() - t0
+            ctx.ha_time += elapsed
+            ctx.legs.append(LegRecord(label, elapsed * 1000.0, result.expansions, result.status))
+            raise _LegFailedError(label, result, index)
+        else:
+            return None
+    if ctx.digest and not ctx.checker.path_free(leg.poses):
+        ctx.notes.append(f"request obstacles touch the prepared leg {label!r}; searched afresh")
+        return None
+    elapsed = time.perf_counter() - t0
+    ctx.ha_time += elapsed
+    ctx.legs.append(LegRecord(label, elapsed * 1000.0, 0 if hit else leg.expansions, PlanStatus.OK, hit, True))
+    ctx.prepared_labels.add(label)
+    poses = leg.poses.copy()
+    return Path(poses, [PathPart("hybrid_astar", 0, len(poses), label, leg.geometry)])
+
+
+def _pose3(pose: Sequence[float]) -> Pose:
+    return float(pose[0]), float(pose[1]), float(pose[2])
+
+
+def _leg_geometry(ctx: _Context, poses: np.ndarray, planner: HybridAStar | None = None):
     """The primitive sequence of a leg, recovered from its poses and the planner's primitive set."""
-    lat = ctx.planner.lattice
+    lat = (planner or ctx.planner).lattice
     radius = ctx.profile.vehicle.min_turning_radius
     return leg_geometry(poses, radius, lat.prim_len, lat.prim_dth * radius, ctx.planner.params.path_spacing)
 
@@ -216,12 +267,16 @@ def find_entry_path(ctx: _Context, ep: Endpoint, notes: list[str]) -> tuple[Path
 # -- the public entry point ------------------------------------------------------------------------
 
 
-def plan_route(plant: Plant, request: RouteRequest, *, leg_cache: LegCache | None = None) -> RouteResult:
+def plan_route(
+    plant: Plant, request: RouteRequest, *, leg_cache: LegCache | None = None, prepared_legs: bool = True
+) -> RouteResult:
     """Plan ``request`` (see ``corridor.core.request``) on ``plant``.
 
-    Bad input (unknown station or vehicle, a pose outside the map or in collision, roadmap on a
-    plant without zones) raises a CorridorError; planning failures return a RouteResult whose
-    ``error`` names the failed leg."""
+    ``roadmap`` and ``waypoint`` take their legs between fixed roadmap poses from the profile's
+    prepared legs (preparing a missing one on the spot) unless ``prepared_legs`` is False;
+    ``hybrid_astar`` always searches. Bad input (unknown station or vehicle, a pose outside the
+    map or in collision, roadmap on a plant without zones) raises a CorridorError; planning
+    failures return a RouteResult whose ``error`` names the failed leg."""
     t_start = time.perf_counter()
     algorithm = request.algorithm
     phases: dict[str, float] = {}
@@ -234,6 +289,7 @@ def plan_route(plant: Plant, request: RouteRequest, *, leg_cache: LegCache | Non
     if digest and _past(request.deadline):
         return _deadline_passed(algorithm, prof.name, "while the obstacle set was built", t_start)
     ctx = _Context(plant, prof, checker, planner, digest, request.deadline, leg_cache)
+    ctx.use_prepared = prepared_legs and algorithm is not Algorithm.HYBRID_ASTAR and prof.legs.enabled
     s = resolve_endpoint(plant, request.start, "start")
     g = resolve_endpoint(plant, request.goal, "goal")
     checker.check_pose("start", s.pose)
@@ -247,6 +303,7 @@ def plan_route(plant: Plant, request: RouteRequest, *, leg_cache: LegCache | Non
         )
     phases["resolve"] = (time.perf_counter() - t_start) * 1000.0
     notes: list[str] = []
+    ctx.notes = notes
     result = RouteResult(
         PlanStatus.OK, None, None, algorithm, prof.name, phases, ctx.legs, checker=checker, notes=notes
     )
@@ -268,7 +325,8 @@ def plan_route(plant: Plant, request: RouteRequest, *, leg_cache: LegCache | Non
     phases["assemble"] = (time.perf_counter() - t0) * 1000.0
     t0 = time.perf_counter()
     max_step = _max_step(prof)
-    problems += _validate(plant, path, checker, max_step, max_step * prof.vehicle.max_curvature * 1.05, bool(digest))
+    heading_tol = max_step * prof.vehicle.max_curvature * 1.05
+    problems += _validate(plant, path, checker, max_step, heading_tol, bool(digest), ctx.prepared_labels)
     phases["validate"] = (time.perf_counter() - t0) * 1000.0
     phases["hybrid_astar"] = ctx.ha_time * 1000.0
     phases["total"] = (time.perf_counter() - t_start) * 1000.0
@@ -293,19 +351,27 @@ def _deadline_passed(algorithm: Algorithm, vehicle: str, when: str, t_start: flo
 
 
 def _validate(
-    plant: Plant, path: Path, checker: CollisionChecker, max_step: float, heading_tol: float, obstacles: bool
+    plant: Plant,
+    path: Path,
+    checker: CollisionChecker,
+    max_step: float,
+    heading_tol: float,
+    obstacles: bool,
+    prepared: set | frozenset = frozenset(),
 ) -> list[str]:
     """Every problem of the assembled path. The fixed parts (exit, corridor, entry) of a plant that
-    passed validation were swept with this very checker at load, so without request obstacles the
-    continuous collision check covers the Hybrid A* legs and every joint (one pose either side);
-    with obstacles, or on an unvalidated plant, it covers the whole path."""
+    passed validation were swept with this very checker at load, and the prepared legs (labels in
+    ``prepared``) when they were stored, so without request obstacles the continuous collision
+    check covers the other Hybrid A* legs and every joint (one pose either side); with obstacles,
+    or on an unvalidated plant, it covers the whole path. Continuity, curvature and gears are
+    checked on the whole path in every case."""
     if obstacles or plant.problems or not plant.validated:
         return validate_path(path, checker, max_step, heading_tol)
     problems = motion_problems(path.poses, max_step, checker.vehicle.max_curvature)
     problems += joint_problems(path, max_step * (1.0 + 1e-6) + 1e-9, heading_tol)
     n = len(path.poses)
     for part in path.parts:
-        if part.kind != "hybrid_astar":
+        if part.kind != "hybrid_astar" or part.label in prepared:
             continue
         lo, hi = max(part.start - 1, 0), min(part.end + 1, n)
         hits = checker.path_collisions(path.poses[lo:hi])

@@ -148,6 +148,7 @@ class Plant:
     lane_starts: dict[tuple[str, str], list[int]] = field(default_factory=dict)  # (corridor, mouth) -> nodes
     lane_ends: dict[tuple[str, str], list[int]] = field(default_factory=dict)
     _runs: dict[tuple, tuple[CorridorChain, ...] | None] = field(default_factory=dict, repr=False)
+    _fixed_poses: frozenset | None = field(default=None, repr=False)
     topology: nx.Graph = field(default_factory=nx.Graph)
     segment_graph: nx.MultiDiGraph = field(default_factory=nx.MultiDiGraph)
     route_graph: nx.DiGraph = field(default_factory=nx.DiGraph)
@@ -256,6 +257,21 @@ class Plant:
         for g in goals:
             seen.setdefault((float(g[0]), float(g[1]), float(g[2])), None)
         return list(seen)
+
+    def is_fixed_pose(self, pose) -> bool:
+        """True when ``pose`` is one of the roadmap's fixed poses, where prepared legs start and
+        end: a station's docking, detachment or attachment pose, or the start or end of a
+        corridor segment or chain (exactly, as the planner takes them from the pose arrays)."""
+        if self._fixed_poses is None:
+            poses: set[Pose] = set(self.fixed_goals())
+            for st in self.stations.values():
+                poses |= {st.pose, st.detachment, st.attachment}
+            rows = [seg.poses[0] for seg in self.segments.values()] + [seg.poses[-1] for seg in self.segments.values()]
+            rows += [c.poses[0] for c in self.chains.values()] + [c.poses[-1] for c in self.chains.values()]
+            poses |= {(float(r[0]), float(r[1]), float(r[2])) for r in rows}
+            poses |= {seg.end_pose for seg in self.segments.values()}
+            self._fixed_poses = frozenset((float(p[0]), float(p[1]), float(p[2])) for p in poses)
+        return (float(pose[0]), float(pose[1]), float(pose[2])) in self._fixed_poses
 
     def pin_fixed_goals(self) -> None:
         """Register the fixed goals with every profile, so their fields live in the cache that

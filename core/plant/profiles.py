@@ -10,6 +10,8 @@ Cache design (limits in :class:`CacheLimits`, all evicting by recency, see ``cor
 - ``fields``: heuristic fields towards any other goal pose (bounded: ~1 MB each on a big map).
 - ``obstacle_sets``: (checker, planner) per request obstacle set, keyed by obstacle digest.
 - ``obstacle_fields``: heuristic fields on an obstacle set's lattice, keyed by (digest, goal).
+- ``legs``: prepared Hybrid A* legs between fixed roadmap poses (``corridor.core.leg_store``),
+  keyed by (start, goal); apart from ``cache_stats`` (``legs.stats()``).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from ..errors import InputError, PlantError
 from ..grid_map import GridMap
 from ..heuristic import HeuristicField
 from ..hybrid_astar import HybridAStar, SearchParams, SearchWorkspace
+from ..leg_store import LegStore
 from ..lru import LRUCache, LRUStats
 from ..timing import SpeedLimits
 from ..vehicle import Vehicle
@@ -44,6 +47,8 @@ class CacheLimits:
     obstacle_set_bytes: int = 512 * MB
     obstacle_fields: int = 32
     obstacle_field_bytes: int = 128 * MB
+    prepared_leg_entries: int = 65_536
+    prepared_leg_bytes: int = 256 * MB
 
 
 def field_nbytes(found: HeuristicField) -> int:
@@ -96,6 +101,7 @@ class VehicleProfile:
         self._fixed_fields = LRUCache(limits.fixed_field_entries, limits.fixed_field_bytes, field_nbytes)
         self._obstacle_sets = LRUCache(limits.obstacle_sets, limits.obstacle_set_bytes, obstacle_set_nbytes)
         self._obstacle_fields = LRUCache(limits.obstacle_fields, limits.obstacle_field_bytes, field_nbytes)
+        self.legs = LegStore(limits.prepared_leg_entries, limits.prepared_leg_bytes)
 
     def workspace(self) -> SearchWorkspace:
         """This thread's search workspace (created on first use)."""

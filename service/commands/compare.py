@@ -88,6 +88,7 @@ def run_pairs(
     timeout: float | None,
     progress: Progress,
     leg_cache: Any = None,
+    prepared_legs: bool = True,
 ) -> list[Row]:
     from corridor.core.path import path_metrics
     from corridor.core.planners import plan_route, route_request
@@ -97,9 +98,8 @@ def run_pairs(
         for alg in algorithms:
             deadline = time.perf_counter() + timeout if timeout else None
             t0 = time.perf_counter()
-            result = plan_route(
-                plant, route_request(a, b, alg, vehicle=vehicle, deadline=deadline), leg_cache=leg_cache
-            )
+            request = route_request(a, b, alg, vehicle=vehicle, deadline=deadline)
+            result = plan_route(plant, request, leg_cache=leg_cache, prepared_legs=prepared_legs)
             dt = (time.perf_counter() - t0) * 1000.0
             row = Row(a, b, alg, result.status.value, dt, vehicle=result.vehicle, legs=len(result.legs))
             if result.ok:
@@ -195,18 +195,35 @@ def run_compare(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     plant.prepare(vehicles)
     prepare_s = time.perf_counter() - t0
+    prepared = not args.no_prepared_legs
     t0 = time.perf_counter()
     for vehicle in vehicles:
         if pairs:  # warm-up: JIT and the first searches, not counted
-            run_pairs(plant, pairs[:1], algorithms, vehicle, args.timeout, Progress(0, False))
+            run_pairs(plant, pairs[:1], algorithms, vehicle, args.timeout, Progress(0, False), None, prepared)
     warm_s = time.perf_counter() - t0
+    legs_text = " No prepared legs (`--no-prepared-legs`): roadmap and waypoint search every leg."
+    if prepared:
+        from corridor.core.leg_preparation import prepare_legs
+
+        for prof in plant.profiles.values():
+            prof.legs.clear()  # the warm-up stored a few: prepare from nothing, to time it
+        reports = prepare_legs(plant, vehicles)
+        legs_text = " Prepared legs: " + "; ".join(
+            f"`{r.vehicle}` {r.legs} legs ({r.nbytes / 2**20:.1f} MiB) from {r.pairs} roadmap plans "
+            f"in {r.seconds:.1f} s"
+            for r in reports
+        ) + (
+            ", one thread, before timing. Roadmap and waypoint take every leg between fixed roadmap poses "
+            "from them (hybrid_astar always searches)."
+        )
+        print("prepared legs:" + legs_text.split(":", 1)[1], file=sys.stderr)
     progress = Progress(len(pairs) * len(algorithms) * len(vehicles), not args.no_progress)
     rows: list[Row] = []
     sections = []
     csv_text = ""
     for vehicle in vehicles:
         leg_cache = _service_leg_cache() if args.leg_cache else None
-        mine = run_pairs(plant, pairs, algorithms, vehicle, args.timeout, progress, leg_cache)
+        mine = run_pairs(plant, pairs, algorithms, vehicle, args.timeout, progress, leg_cache, prepared)
         rows += mine
         summary = summarize(mine, algorithms)
         prof = plant.profile(vehicle)
@@ -234,13 +251,15 @@ def run_compare(args: argparse.Namespace) -> int:
             "between pairs, as in `corridor serve`; every pair is planned once, so hybrid_astar's "
             "dock-to-dock legs never hit."
             if args.leg_cache
-            else " No leg cache (every leg searched)."
+            else " No leg cache."
         )
+        + legs_text
         + "\n\n"
         f"Machine: {machine_description()}."
     )
     title = "corridor compare" + ("" if plant.name == "default" else f" --plant {plant.name}")
     title += " --leg-cache" if args.leg_cache else ""
+    title += "" if prepared else " --no-prepared-legs"
     markdown = f"## {title}\n\n{header}\n"
     failures = [r for r in rows if r.status != "ok"]
     for vehicle_text, table, _summary in sections:
@@ -262,6 +281,7 @@ def run_compare(args: argparse.Namespace) -> int:
         print(f"per-query CSV: {args.csv}")
     name = "compare" if plant.name == "default" else f"compare-{plant.name}"
     name += "-leg-cache" if args.leg_cache else ""
+    name += "" if prepared else "-searched-legs"
     path = write_report(name, markdown, args)
     if path is not None:
         print(f"wrote section {name!r} of {path}")
@@ -329,6 +349,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quick", action="store_true", help="8 pairs (a smoke test)")
     p.add_argument("--timeout", type=float, default=None, help="time limit per query in seconds")
     p.add_argument("--leg-cache", action="store_true", help="share legs between pairs with the service's leg cache")
+    p.add_argument(
+        "--no-prepared-legs",
+        action="store_true",
+        help="do not prepare the legs between fixed roadmap poses: roadmap and waypoint search every leg",
+    )
     p.add_argument("--csv", default=None, metavar="FILE", help="write every query as CSV")
     from corridor.tools.benchmark_report import add_output_arguments
 
