@@ -226,6 +226,7 @@ class LegTiming(msgspec.Struct):
     expansions: int
     status: str
     cached: bool = False
+    prepared: bool = False  # a prepared leg between fixed roadmap poses (searched once, reused)
 
 
 class Timing(msgspec.Struct):
@@ -272,6 +273,7 @@ class PlanReply(msgspec.Struct, omit_defaults=False):
     v: int = WIRE_VERSION
     shared: bool = False
     instance: str = ""
+    alternative: str | None = None  # roadmap/waypoint: the fewest-manoeuvre alternative taken ("planned": none)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -6,6 +6,7 @@ The only service module that touches the core's Plant.
 from __future__ import annotations
 
 import contextlib
+import gc
 import logging
 import re
 import threading
@@ -13,6 +14,7 @@ import time
 from pathlib import Path
 
 from corridor.core.errors import CorridorError
+from corridor.core.leg_preparation import LegPreparation, prepare_legs
 from corridor.core.planners import LegCache, plan_route
 from corridor.core.plant import CacheLimits, Plant, VehicleProfile, load_plant
 from corridor.core.request import Algorithm, Pose, RouteRequest, StationId, Target
@@ -43,6 +45,7 @@ class PlantBackend:
         self.id = plant.name
         self.version = plant.version
         self.prepared = False
+        self.leg_reports: list[LegPreparation] = []
 
     # -- vehicles ----------------------------------------------------------------------------
     def default_vehicle(self) -> str:
@@ -136,8 +139,11 @@ class PlantBackend:
 
     def prepare(self, threads: int = 1, stop: threading.Event | None = None) -> float:
         """Compute the 2D heuristic field of every fixed leg goal for every vehicle profile (what
-        ``Plant.prepare`` does) on ``threads`` threads (the kernels release the GIL). Returns the
-        seconds taken. Fields a request needs before this finishes are computed on demand."""
+        ``Plant.prepare`` does), then the prepared legs between fixed roadmap poses
+        (``corridor.core.leg_preparation``), on ``threads`` threads (the kernels release the GIL),
+        and move what now exists out of the garbage collector's sight (``freeze_long_lived``).
+        Returns the seconds taken. Fields and legs a request needs before this finishes are
+        computed on demand."""
         from concurrent.futures import ThreadPoolExecutor
 
         began = time.perf_counter()
@@ -158,7 +164,17 @@ class PlantBackend:
         else:
             with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="prepare") as pool:
                 list(pool.map(field, jobs))
+        fields_s = time.perf_counter() - began
+        self.leg_reports = prepare_legs(plant, threads=threads, stop=stop)
         self.prepared = stop is None or not stop.is_set()
+        if self.prepared:
+            legs = sum(r.legs for r in self.leg_reports)
+            mib = sum(r.nbytes for r in self.leg_reports) / 2**20
+            log.info(
+                "plant %s: heuristic fields in %.2f s; %d prepared legs (%.1f MiB) in %.2f s",
+                self.id, fields_s, legs, mib, sum(r.seconds for r in self.leg_reports),
+            )
+            freeze_long_lived()
         return time.perf_counter() - began
 
     def warm_kernels(self) -> float:
@@ -181,6 +197,16 @@ class PlantBackend:
         if not self.source:
             return self
         return load_backend(self.source, self.plant.cache_limits)
+
+
+def freeze_long_lived() -> None:
+    """Collect garbage once, then exempt every object alive now (the loaded plants, their graphs,
+    fields and prepared legs, the compiled kernels' objects) from the cyclic garbage collector
+    (``gc.freeze``). A full collection otherwise walks these ~140 000 objects: 100 ms idle and
+    several times that on a loaded machine, landing inside whichever request triggered it."""
+    gc.unfreeze()
+    gc.collect()
+    gc.freeze()
 
 
 def load_backend(path: str | Path | None, cache_limits: CacheLimits | None = None) -> PlantBackend:

@@ -91,6 +91,7 @@ def _leg_timing(index: int, leg: LegRecord) -> LegTiming:
         expansions=leg.expansions,
         status=leg.status.value,
         cached=leg.cached,
+        prepared=leg.prepared,
     )
 
 
@@ -139,6 +140,7 @@ def reply_from_route(result: RouteResult, plant: Plant) -> PlanReply:
         timing=timing,
         spacing=spacing,
         duration=float(sum(p.duration for p in parts)),
+        alternative=None if result.algorithm.value == "hybrid_astar" else result.alternative,
     )
 
 

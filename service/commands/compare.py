@@ -217,6 +217,9 @@ def run_compare(args: argparse.Namespace) -> int:
             "from them (hybrid_astar always searches)."
         )
         print("prepared legs:" + legs_text.split(":", 1)[1], file=sys.stderr)
+    from corridor.service.plant_backend import freeze_long_lived
+
+    freeze_long_lived()  # as the service does after preparing: no full GC pass inside a timed pair
     progress = Progress(len(pairs) * len(algorithms) * len(vehicles), not args.no_progress)
     rows: list[Row] = []
     sections = []
@@ -243,7 +246,8 @@ def run_compare(args: argparse.Namespace) -> int:
         f"{' (subset)' if len(pairs) < len(stations) * (len(stations) - 1) else ''}, vehicle profile(s) "
         f"{', '.join(vehicles)}; time limit {limit_text}. Planning time is "
         f"`plan_route` wall time after warm-up (heuristic fields of {len(plant.fixed_goals())} fixed goals "
-        f"precomputed in {prepare_s:.1f} s for every profile, JIT warm-up {warm_s:.1f} s), one thread. "
+        f"precomputed in {prepare_s:.1f} s for every profile, JIT warm-up {warm_s:.1f} s, then the long-lived "
+        "objects frozen out of the garbage collector as in the service), one thread. "
         "Per-pair columns compare with hybrid_astar on the same pair: the share of pairs with more cusps, the "
         "median length ratio and the median of hybrid_astar time / this algorithm's time."
         + (
