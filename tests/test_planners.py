@@ -170,15 +170,18 @@ def test_leg_cache_hook_shares_legs(plant) -> None:
         def put(self, key, value):
             self.data[key] = value
 
-    cache = Cache()
-    first = plan_route(plant, route_request(1, 2, "roadmap"), leg_cache=cache)
+    cache = Cache()  # the leg cache serves the legs prepared legs do not (prepared_legs=False: all)
+    first = plan_route(plant, route_request(1, 2, "roadmap"), leg_cache=cache, prepared_legs=False)
     assert len(cache.data) == 2 and not any(leg.cached for leg in first.legs)
     key = next(iter(cache.data))
     assert plant.version in key and "forklift" in key
-    second = plan_route(plant, route_request(1, 3, "roadmap"), leg_cache=cache)  # shares detachment -> corridor
+    # shares detachment -> corridor
+    second = plan_route(plant, route_request(1, 3, "roadmap"), leg_cache=cache, prepared_legs=False)
     assert second.legs[0].cached and not second.legs[-1].cached
     assert_valid(second, plant)
-    blocked = plan_route(plant, route_request(1, 2, "roadmap", obstacles=[(20.0, 12.5, 0.2)]), leg_cache=cache)
+    blocked = plan_route(
+        plant, route_request(1, 2, "roadmap", obstacles=[(20.0, 12.5, 0.2)]), leg_cache=cache, prepared_legs=False
+    )
     assert not any(leg.cached for leg in blocked.legs)  # the obstacle digest is part of the key
 
 
