@@ -477,11 +477,12 @@ def _plan_zoned(ctx: _Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, r
                 f"zone {goal_area} cannot be reached from zone {start_area}",
             )
         result.route = _zone_sequence(route)
+        ends = (exit_path, entry_path)
         try:
-            if algorithm is Algorithm.ROADMAP:
-                middle = _roadmap_middle(ctx, route, detach, attach, replace_by_ha, result, (exit_path, entry_path))
-            else:
-                middle = _waypoint_middle(ctx, route, detach, attach, result, (exit_path, entry_path))
+            middle = _middle(ctx, algorithm, route, detach, attach, replace_by_ha, result, ends)
+            if not replace_by_ha:
+                areas = (start_area, goal_area, banned)
+                middle = _other_routes_if_cheaper(ctx, algorithm, route, middle, areas, detach, attach, result, ends)
         except _LegFailedError as fail:
             last_failure = fail
             culprit = _culprit_corridor(fail, route)
@@ -496,6 +497,62 @@ def _plan_zoned(ctx: _Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, r
         return pieces
     assert last_failure is not None
     raise last_failure
+
+
+#: How many next shortest zone routes the fewest-manoeuvre search tries.
+ROUTE_ALTERNATIVES = 3
+
+
+def _middle(ctx: _Context, algorithm: Algorithm, route, detach, attach, replace_by_ha, result, ends) -> list[Path]:
+    if algorithm is Algorithm.ROADMAP:
+        return _roadmap_middle(ctx, route, detach, attach, replace_by_ha, result, ends)
+    return _waypoint_middle(ctx, route, detach, attach, result, ends)
+
+
+def _route_text(route: list[Any]) -> str:
+    return " > ".join(n if isinstance(n, str) else f"{n[0]} ({n[1]}>{n[2]})" for n in route)
+
+
+def _other_routes_if_cheaper(
+    ctx: _Context,
+    algorithm: Algorithm,
+    route: list[Any],
+    middle: list[Path],
+    areas: tuple[str, str, set],
+    detach: Pose,
+    attach: Pose,
+    result: RouteResult,
+    ends: tuple[Path | None, Path | None],
+) -> list[Path]:
+    """The fewest-manoeuvre alternative "next shortest zone routes": when the plan of the shortest
+    route (with its own alternatives) still has more cusps than the docking forces, the next
+    ``ROUTE_ALTERNATIVES`` routes in order of weight (other zones, corridors, corridor mouths or
+    chains) are planned the same way and the cheapest plan is kept (``_better``)."""
+    forced = _forced_cusps(ends)
+    whole = [p for p in (ends[0], *middle, ends[1]) if p is not None]
+    if not ctx.plant.fewest_manoeuvres or _gear_sequence_cusps(whole) <= forced:
+        return middle
+    start_area, goal_area, banned = areas
+    kept = (result.alternative, list(result.notes), list(result.waypoints))
+    best = (*_plan_cost(ctx, middle, ends), route, middle, kept)
+    for other in ctx.plant.routes(start_area, goal_area, ROUTE_ALTERNATIVES + 1, banned)[1:]:
+        if best[1] <= forced:
+            break
+        result.alternative, result.notes[:], result.waypoints = "planned", list(kept[1]), []
+        try:
+            cand = _middle(ctx, algorithm, other, detach, attach, set(), result, ends)
+        except _LegFailedError:
+            continue
+        cost, cusps = _plan_cost(ctx, cand, ends)
+        if _better(cost, cusps, best):
+            text = f"next shortest zone route {_route_text(other)}"
+            if result.alternative != "planned":
+                text += f"; {result.alternative}"
+            notes = [*result.notes, f"fewest manoeuvres: {text} ({cusps} cusps, cost {cost:.1f} m)"]
+            best = (cost, cusps, other, cand, (text, notes, list(result.waypoints)))
+    result.alternative, result.notes[:], result.waypoints = best[4][0], best[4][1], best[4][2]
+    result.route = _zone_sequence(best[2])
+    return best[3]
 
 
 def _dock_to_dock_if_cheaper(ctx: _Context, s: Endpoint, g: Endpoint, pieces: list[Path], result: RouteResult):

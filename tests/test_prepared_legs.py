@@ -120,3 +120,12 @@ def test_the_reply_names_the_alternative_taken(tmp_path) -> None:
         plain = client.plan("2", "1", algorithm="hybrid_astar", timeout=30.0)
         assert plain.status == "ok" and plain.alternative is None
         assert not any(leg.prepared for leg in plain.timing.legs)
+
+
+def test_next_shortest_zone_routes_in_order_of_weight(small_plant_path) -> None:
+    small = load_plant(small_plant_path)
+    routes = small.routes("A", "B", 4)
+    assert routes[0] == small.route("A", "B")
+    assert sorted(map(tuple, routes)) == [("A", ("C1", "A", "B"), "B"), ("A", ("C2", "A", "B"), "B")]
+    assert small.routes("A", "B", 4, banned={("C1", "A", "B")}) == [["A", ("C2", "A", "B"), "B"]]
+    assert small.routes("A", "A", 3) == [["A"]]

@@ -31,7 +31,7 @@ from ..lru import LRUStats
 from ..zones import Opening, Zone
 from .lanes import concat_segment_poses, shortest_run
 from .profiles import CacheLimits, VehicleProfile
-from .routing import area_edge_weight, zone_route
+from .routing import area_edge_weight, zone_route, zone_routes
 
 Pose = tuple[float, float, float]
 
@@ -215,6 +215,14 @@ class Plant:
         goal inside a corridor that has chains enters the graph at that corridor's neighbours."""
         return zone_route(
             self.route_graph, self.topology, self.openings, self.chains, self.zones, start_area, goal_area, banned
+        )
+
+    def routes(self, start_area: str, goal_area: str, count: int, banned: Iterable[tuple[str, str, str]] = ()):
+        """Up to ``count`` loop-free routes (as ``route`` gives them) in order of weight, the
+        shortest first."""
+        return zone_routes(
+            self.route_graph, self.topology, self.openings, self.chains, self.zones, start_area, goal_area, count,
+            banned,
         )
 
     def area_edge_weight(self, a: str, b: str) -> float:

@@ -1,5 +1,6 @@
-"""Zone routing: Dijkstra over the route graph, with the graph augmented for a start or goal
-inside a chained corridor, and the area-to-area edge weight.
+"""Zone routing: Dijkstra over the route graph (and the next shortest routes, for the
+fewest-manoeuvre alternatives), with the graph augmented for a start or goal inside a chained
+corridor, and the area-to-area edge weight.
 
 The functions take the plant's graphs and maps as arguments (no Plant import), so ``model`` can
 delegate ``Plant.route`` here and ``build`` can weigh edges without a cycle."""
@@ -41,6 +42,54 @@ def zone_route(
     are not used."""
     if start_area == goal_area:
         return [start_area]
+    graph, weight = _graph_for(route_graph, topology, openings, chains, zones, start_area, goal_area, banned)
+    try:
+        return nx.dijkstra_path(graph, start_area, goal_area, weight=weight)
+    except (nx.NetworkXNoPath, nx.NodeNotFound):
+        return None
+
+
+def zone_routes(
+    route_graph: nx.DiGraph,
+    topology: nx.Graph,
+    openings: Mapping[frozenset, Opening],
+    chains: Iterable[ChainKey],
+    zones: Mapping[str, Zone],
+    start_area: str,
+    goal_area: str,
+    count: int,
+    banned: Iterable[ChainKey] = (),
+) -> list[list[Any]]:
+    """Up to ``count`` loop-free routes from ``start_area`` to ``goal_area`` in order of weight
+    (the first is ``zone_route``'s; ties in the order networkx's Yen search gives, which is
+    deterministic for a given graph). Later routes differ in a zone, a corridor, a corridor mouth
+    or a chain (another pair of mouths of a corridor with junctions)."""
+    if start_area == goal_area:
+        return [[start_area]]
+    graph, weight = _graph_for(route_graph, topology, openings, chains, zones, start_area, goal_area, banned)
+    out: list[list[Any]] = []
+    try:
+        for route in nx.shortest_simple_paths(graph, start_area, goal_area, weight=weight):
+            out.append(route)
+            if len(out) >= count:
+                break
+    except (nx.NetworkXNoPath, nx.NodeNotFound):
+        pass
+    return out
+
+
+def _graph_for(
+    route_graph: nx.DiGraph,
+    topology: nx.Graph,
+    openings: Mapping[frozenset, Opening],
+    chains: Iterable[ChainKey],
+    zones: Mapping[str, Zone],
+    start_area: str,
+    goal_area: str,
+    banned: Iterable[ChainKey],
+):
+    """The route graph with a start or goal inside a chained corridor joined at its neighbours,
+    and the edge-weight function that hides ``banned`` nodes."""
     banned = set(banned)
     graph = route_graph
     extra = [z for z in (start_area, goal_area) if z not in graph]
@@ -68,8 +117,4 @@ def zone_route(
             return None
         return data["weight"]
 
-    try:
-        return nx.dijkstra_path(graph, start_area, goal_area, weight=weight)
-    except (nx.NetworkXNoPath, nx.NodeNotFound):
-        return None
-
+    return graph, weight

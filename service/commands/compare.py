@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import csv
 import io
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -182,6 +183,7 @@ def run_compare(args: argparse.Namespace) -> int:
     from corridor.service.commands.plan import load_plant_arg
     from corridor.tools.benchmark_report import machine_description, write_report
 
+    load_start = os.getloadavg()[0]
     plant = load_plant_arg(args)
     if not plant.has_zones:
         from corridor.core.errors import InputError
@@ -259,7 +261,9 @@ def run_compare(args: argparse.Namespace) -> int:
         )
         + legs_text
         + "\n\n"
-        f"Machine: {machine_description()}."
+        f"Machine: {machine_description()}; load average (1 min) {load_start:.1f} at the start, "
+        f"{os.getloadavg()[0]:.1f} at the end (the machine is shared: ratios measured in one run are "
+        "the numbers to compare)."
     )
     title = "corridor compare" + ("" if plant.name == "default" else f" --plant {plant.name}")
     title += " --leg-cache" if args.leg_cache else ""
