@@ -182,23 +182,27 @@ def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, ind
 def _prepared_leg(ctx: _Context, start: Pose, goal: Pose, label: str, index: int) -> Path | None:
     """The prepared leg ``start`` -> ``goal`` (searched now without request obstacles and kept,
     when it is not prepared yet). None when the request's obstacles touch its swept footprint
-    (continuous check) or the obstacle-free search found nothing: then the leg is searched as
-    any other. Raises _LegFailedError when the search timed out, or failed on a request without
-    obstacles."""
+    (continuous check), or the obstacle-free search found nothing (or a leg its own checker
+    rejects): then the leg is searched as any other. Raises _LegFailedError when the search timed
+    out, or failed on a request without obstacles."""
     prof = ctx.profile
     key = (_pose3(start), _pose3(goal))
     t0 = time.perf_counter()
     leg = prof.legs.get(key)
     hit = leg is not None
     if leg is None:
-        result = prof.planner.plan(
-            start, goal, deadline=ctx.deadline, heuristic=prof.field(goal), workspace=prof.workspace()
-        )
-        if result.ok and result.path is not None and not len(prof.checker.path_collisions(result.path.poses)):
+        if _past(ctx.deadline):  # no heuristic field for a request already late
+            result = SearchResult(PlanStatus.TIMEOUT, None, 0, 0.0, "the request's deadline passed before this leg")
+        else:
+            result = prof.planner.plan(
+                start, goal, deadline=ctx.deadline, heuristic=prof.field(goal), workspace=prof.workspace()
+            )
+        found = result.ok and result.path is not None
+        if found and not len(prof.checker.path_collisions(result.path.poses)):
             poses = np.ascontiguousarray(result.path.poses, dtype=np.float64)
             leg = PreparedLeg(poses, _leg_geometry(ctx, poses, prof.planner), result.expansions, result.time_s * 1000)
             prof.legs.put(key, leg)
-        elif result.status is PlanStatus.TIMEOUT or not ctx.digest:
+        elif not found and (result.status is PlanStatus.TIMEOUT or not ctx.digest):
             elapsed = time.perf_counter() - t0
             ctx.ha_time += elapsed
             ctx.legs.append(LegRecord(label, elapsed * 1000.0, result.expansions, result.status))
@@ -227,8 +231,16 @@ def _leg_geometry(ctx: _Context, poses: np.ndarray, planner: HybridAStar | None 
     return leg_geometry(poses, radius, lat.prim_len, lat.prim_dth * radius, ctx.planner.params.path_spacing)
 
 
-def _fixed(poses: np.ndarray, kind: str, label: str, segments: Sequence = ()) -> Path:
-    geometry = fixed_geometry(segments, _pose_of(poses[0])) if segments else None
+def _fixed(plant: Plant, poses: np.ndarray, kind: str, label: str, segments: Sequence = ()) -> Path:
+    """A fixed piece; its PartGeometry is built once per plant (``Plant.geometry_memo``: the
+    pieces are a finite set, every exit, entry and lane slice)."""
+    geometry = None
+    if segments:
+        start = _pose_of(poses[0])
+        key = (tuple(s.id for s in segments), start)
+        geometry = plant.geometry_memo.get(key)
+        if geometry is None:
+            geometry = plant.geometry_memo[key] = fixed_geometry(segments, start)
     return Path(poses.copy(), [PathPart(kind, 0, len(poses), label, geometry)])
 
 
@@ -249,7 +261,7 @@ def find_exit_path(ctx: _Context, ep: Endpoint, notes: list[str]) -> tuple[Path 
         notes.append(f"exit path of station {st.id} is blocked; Hybrid A* leaves the dock")
         return None, ep.pose
     segments = [ctx.plant.segments[k] for k in st.exit]
-    return _fixed(st.exit_poses, "exit", f"exit {st.id}", segments), st.detachment
+    return _fixed(ctx.plant, st.exit_poses, "exit", f"exit {st.id}", segments), st.detachment
 
 
 def find_entry_path(ctx: _Context, ep: Endpoint, notes: list[str]) -> tuple[Path | None, Pose]:
@@ -261,7 +273,7 @@ def find_entry_path(ctx: _Context, ep: Endpoint, notes: list[str]) -> tuple[Path
         notes.append(f"entry path of station {st.id} is blocked; Hybrid A* docks directly")
         return None, ep.pose
     segments = [ctx.plant.segments[k] for k in st.entry]
-    return _fixed(st.entry_poses, "entry", f"entry {st.id}", segments), st.attachment
+    return _fixed(ctx.plant, st.entry_poses, "entry", f"entry {st.id}", segments), st.attachment
 
 
 # -- the public entry point ------------------------------------------------------------------------
@@ -292,8 +304,9 @@ def plan_route(
     ctx.use_prepared = prepared_legs and algorithm is not Algorithm.HYBRID_ASTAR and prof.legs.enabled
     s = resolve_endpoint(plant, request.start, "start")
     g = resolve_endpoint(plant, request.goal, "goal")
-    checker.check_pose("start", s.pose)
-    checker.check_pose("goal", g.pose)
+    for role, ep in (("start", s), ("goal", g)):
+        if digest or ep.station is None or not plant.validated or plant.problems:
+            checker.check_pose(role, ep.pose)  # a station's pose was checked when the plant was validated
     if algorithm is not Algorithm.HYBRID_ASTAR and not plant.has_zones:
         raise InputError(
             "algorithm",
@@ -705,7 +718,7 @@ def _assemble(
         label = f"{name}>{target}" + _instead_of(skipped)
         pieces.append(_leg_or_fail(ctx, cursor, sl.start_pose, 0.0, label, len(legs) - 1, sl.chain.corridor))
         segments = [ctx.plant.segments[k] for k in sl.chain.segments[sl.k0 : sl.k1]]
-        pieces.append(_fixed(sl.poses, "corridor", sl.label, segments))
+        pieces.append(_fixed(ctx.plant, sl.poses, "corridor", sl.label, segments))
         cursor, before, skipped = sl.end_pose, i, []
         name = sl.chain.corridor if sl.k1 == len(sl.chain.segments) else f"{sl.chain.corridor} node {sl.nodes[sl.k1]}"
     legs.append((len(pieces), before, None))

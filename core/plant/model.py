@@ -149,6 +149,8 @@ class Plant:
     lane_ends: dict[tuple[str, str], list[int]] = field(default_factory=dict)
     _runs: dict[tuple, tuple[CorridorChain, ...] | None] = field(default_factory=dict, repr=False)
     _fixed_poses: frozenset | None = field(default=None, repr=False)
+    _routes: dict = field(default_factory=dict, repr=False)
+    geometry_memo: dict = field(default_factory=dict, repr=False)  # fixed pieces' PartGeometry (planners)
     topology: nx.Graph = field(default_factory=nx.Graph)
     segment_graph: nx.MultiDiGraph = field(default_factory=nx.MultiDiGraph)
     route_graph: nx.DiGraph = field(default_factory=nx.DiGraph)
@@ -212,10 +214,18 @@ class Plant:
     def route(self, start_area: str, goal_area: str, banned: Iterable[tuple[str, str, str]] = ()) -> list[Any] | None:
         """Dijkstra from ``start_area`` to ``goal_area`` on the route graph: a list of area ids
         and chain keys ``(corridor, from, to)``, or None when they are not connected. A start or
-        goal inside a corridor that has chains enters the graph at that corridor's neighbours."""
-        return zone_route(
+        goal inside a corridor that has chains enters the graph at that corridor's neighbours.
+        Routes without ``banned`` nodes are computed once per pair of areas."""
+        banned = tuple(banned)
+        if not banned and (start_area, goal_area) in self._routes:
+            found = self._routes[(start_area, goal_area)]
+            return None if found is None else list(found)
+        found = zone_route(
             self.route_graph, self.topology, self.openings, self.chains, self.zones, start_area, goal_area, banned
         )
+        if not banned:
+            self._routes[(start_area, goal_area)] = None if found is None else tuple(found)
+        return found
 
     def routes(self, start_area: str, goal_area: str, count: int, banned: Iterable[tuple[str, str, str]] = ()):
         """Up to ``count`` loop-free routes (as ``route`` gives them) in order of weight, the
