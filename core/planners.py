@@ -493,9 +493,6 @@ def _plan_zoned(ctx: _Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, r
         ends = (exit_path, entry_path)
         try:
             middle = _middle(ctx, algorithm, route, detach, attach, replace_by_ha, result, ends)
-            if not replace_by_ha:
-                areas = (start_area, goal_area, banned)
-                middle = _other_routes_if_cheaper(ctx, algorithm, route, middle, areas, detach, attach, result, ends)
         except _LegFailedError as fail:
             last_failure = fail
             culprit = _culprit_corridor(fail, route)
@@ -506,6 +503,9 @@ def _plan_zoned(ctx: _Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, r
             continue
         pieces = ([exit_path] if exit_path else []) + middle + ([entry_path] if entry_path else [])
         pieces = _dock_to_dock_if_cheaper(ctx, s, g, pieces, result)
+        if not replace_by_ha:
+            areas = (start_area, goal_area, banned)
+            pieces = _other_routes_if_cheaper(ctx, algorithm, route, pieces, areas, detach, attach, result, ends)
         _keep_records_of(ctx, [p for p in pieces if p.parts[0].kind == "hybrid_astar"])
         return pieces
     assert last_failure is not None
@@ -530,33 +530,34 @@ def _other_routes_if_cheaper(
     ctx: _Context,
     algorithm: Algorithm,
     route: list[Any],
-    middle: list[Path],
+    pieces: list[Path],
     areas: tuple[str, str, set],
     detach: Pose,
     attach: Pose,
     result: RouteResult,
     ends: tuple[Path | None, Path | None],
 ) -> list[Path]:
-    """The fewest-manoeuvre alternative "next shortest zone routes": when the plan of the shortest
-    route (with its own alternatives) still has more cusps than the docking forces, the next
-    ``ROUTE_ALTERNATIVES`` routes in order of weight (other zones, corridors, corridor mouths or
-    chains) are planned the same way and the cheapest plan is kept (``_better``)."""
+    """The last fewest-manoeuvre alternative, "next shortest zone routes": when the plan of the
+    shortest route (with every other alternative, dock to dock included) still has more cusps
+    than the docking forces, the next ``ROUTE_ALTERNATIVES`` routes in order of weight (other
+    zones, corridors, corridor mouths or chains) are planned the same way (without dock to dock)
+    and the cheapest plan is kept (``_better``). Returns the whole plan's pieces."""
     forced = _forced_cusps(ends)
-    whole = [p for p in (ends[0], *middle, ends[1]) if p is not None]
-    if not ctx.plant.fewest_manoeuvres or _gear_sequence_cusps(whole) <= forced:
-        return middle
+    if not ctx.plant.fewest_manoeuvres or _gear_sequence_cusps(pieces) <= forced:
+        return pieces
     start_area, goal_area, banned = areas
     kept = (result.alternative, list(result.notes), list(result.waypoints))
-    best = (*_plan_cost(ctx, middle, ends), route, middle, kept)
+    best = (*_plan_cost(ctx, pieces, (None, None)), route, pieces, kept)
     for other in ctx.plant.routes(start_area, goal_area, ROUTE_ALTERNATIVES + 1, banned)[1:]:
         if best[1] <= forced:
             break
         result.alternative, result.notes[:], result.waypoints = "planned", list(kept[1]), []
         try:
-            cand = _middle(ctx, algorithm, other, detach, attach, set(), result, ends)
+            middle = _middle(ctx, algorithm, other, detach, attach, set(), result, ends)
         except _LegFailedError:
             continue
-        cost, cusps = _plan_cost(ctx, cand, ends)
+        cand = [p for p in (ends[0], *middle, ends[1]) if p is not None]
+        cost, cusps = _plan_cost(ctx, cand, (None, None))
         if _better(cost, cusps, best):
             text = f"next shortest zone route {_route_text(other)}"
             if result.alternative != "planned":
