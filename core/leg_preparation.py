@@ -47,12 +47,16 @@ def prepare_legs(
     vehicles: Iterable[str] | None = None,
     threads: int = 1,
     stop: threading.Event | None = None,
+    pairs: list[tuple[str, str]] | None = None,
 ) -> list[LegPreparation]:
-    """Store the prepared legs of every ordered station pair for the given (default: every)
-    vehicle profile, on ``threads`` threads. A plant without zones has none. ``stop`` ends the
-    preparation between pairs (the report then says ``complete`` False)."""
+    """Store the prepared legs of every ordered station pair (or only of ``pairs``) for the
+    given (default: every) vehicle profile, on ``threads`` threads. A plant without zones has
+    none. ``stop`` ends the preparation between pairs (the report then says ``complete`` False)."""
     reports = []
-    pairs = station_pairs(plant) if plant.has_zones else []
+    if not plant.has_zones:
+        pairs = []
+    elif pairs is None:
+        pairs = station_pairs(plant)
     for name in vehicles or list(plant.profiles):
         prof = plant.profile(name)
         began = time.perf_counter()

@@ -129,3 +129,19 @@ def test_next_shortest_zone_routes_in_order_of_weight(small_plant_path) -> None:
     assert sorted(map(tuple, routes)) == [("A", ("C1", "A", "B"), "B"), ("A", ("C2", "A", "B"), "B")]
     assert small.routes("A", "B", 4, banned={("C1", "A", "B")}) == [["A", ("C2", "A", "B"), "B"]]
     assert small.routes("A", "A", 3) == [["A"]]
+
+
+def test_compare_says_whether_prepared_legs_were_used(tmp_path) -> None:
+    from corridor.service.cli import main
+
+    path = str(junction_plant_file(tmp_path / "plant"))
+    report = tmp_path / "report.md"
+    common = ["compare", "--plant", path, "--limit", "3", "--no-progress", "--output", str(report)]
+    assert main(common) == 0
+    assert main([*common, "--no-prepared-legs"]) == 0
+    text = report.read_text()
+    prepared = text[text.index("<!-- compare-junction:begin -->") : text.index("<!-- compare-junction:end -->")]
+    searched = text[text.index("<!-- compare-junction-searched-legs:begin -->") :]
+    assert "Prepared legs: `forklift`" in prepared and "from 3 roadmap plans" in prepared
+    assert "No prepared legs (`--no-prepared-legs`)" in searched and "Prepared legs:" not in searched
+    assert "load average (1 min)" in prepared

@@ -209,7 +209,7 @@ def run_compare(args: argparse.Namespace) -> int:
 
         for prof in plant.profiles.values():
             prof.legs.clear()  # the warm-up stored a few: prepare from nothing, to time it
-        reports = prepare_legs(plant, vehicles)
+        reports = prepare_legs(plant, vehicles, pairs=pairs)  # the compared pairs: all unless --limit
         legs_text = " Prepared legs: " + "; ".join(
             f"`{r.vehicle}` {r.legs} legs ({r.nbytes / 2**20:.1f} MiB) from {r.pairs} roadmap plans "
             f"in {r.seconds:.1f} s"
