@@ -210,7 +210,9 @@ def _prepared_leg(ctx: _Context, start: Pose, goal: Pose, label: str, index: int
         else:
             return None
     if ctx.digest and not ctx.checker.path_free(leg.poses):
-        ctx.notes.append(f"request obstacles touch the prepared leg {label!r}; searched afresh")
+        note = f"request obstacles touch the prepared leg {label!r}; searched afresh"
+        if note not in ctx.notes:
+            ctx.notes.append(note)
         return None
     elapsed = time.perf_counter() - t0
     ctx.ha_time += elapsed
