@@ -145,3 +145,18 @@ def test_compare_says_whether_prepared_legs_were_used(tmp_path) -> None:
     assert "Prepared legs: `forklift`" in prepared and "from 3 roadmap plans" in prepared
     assert "No prepared legs (`--no-prepared-legs`)" in searched and "Prepared legs:" not in searched
     assert "load average (1 min)" in prepared
+
+
+def test_the_store_is_bounded_and_eviction_changes_no_path(plant: Plant) -> None:
+    from corridor.core.plant import CacheLimits
+
+    reference = plan_route(plant, route_request("13", "19", "roadmap"))
+    tiny = load_plant(default_plant_path(), cache_limits=CacheLimits(prepared_leg_entries=2))
+    off = load_plant(default_plant_path(), cache_limits=CacheLimits(prepared_leg_entries=0))
+    for _ in range(2):
+        bounded = plan_route(tiny, route_request("13", "19", "roadmap"))
+        assert np.array_equal(bounded.path.poses, reference.path.poses)
+        assert len(tiny.profile().legs) <= 2 and tiny.profile().legs.stats().evictions > 0
+    unprepared = plan_route(off, route_request("13", "19", "roadmap"))
+    assert np.array_equal(unprepared.path.poses, reference.path.poses)
+    assert len(off.profile().legs) == 0 and not any(leg.prepared for leg in unprepared.legs)
