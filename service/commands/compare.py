@@ -209,6 +209,8 @@ def run_compare(args: argparse.Namespace) -> int:
 
         for prof in plant.profiles.values():
             prof.legs.clear()  # the warm-up stored a few: prepare from nothing, to time it
+        if not args.no_progress:
+            print(f"preparing legs: {len(pairs)} roadmap plans x {len(vehicles)} profile(s) ...", file=sys.stderr)
         reports = prepare_legs(plant, vehicles, pairs=pairs)  # the compared pairs: all unless --limit
         legs_text = " Prepared legs: " + "; ".join(
             f"`{r.vehicle}` {r.legs} legs ({r.nbytes / 2**20:.1f} MiB) from {r.pairs} roadmap plans "
