@@ -358,6 +358,46 @@ def footprint_circles(polygon: np.ndarray) -> np.ndarray:
     return np.array(rows, dtype=np.float64)
 
 
+def _points_outline_distance(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Distance from each point (N, 2) to the polygon's outline."""
+    a = poly
+    b = np.roll(poly, -1, axis=0)
+    ab = b - a
+    rel = points[:, None, :] - a[None, :, :]
+    t = np.clip((rel * ab[None]).sum(axis=2) / np.maximum((ab * ab).sum(axis=1), 1e-18)[None], 0.0, 1.0)
+    closest = a[None] + t[:, :, None] * ab[None]
+    return np.hypot(*(points[:, None, :] - closest).transpose(2, 0, 1)).min(axis=1)
+
+
+def _polygon_square_gap(poly: np.ndarray, x0: float, y0: float, size: float) -> float:
+    """Distance between a polygon and the axis-aligned square [x0, x0+size] x [y0, y0+size], 0
+    when they overlap (a vertex of one inside the other, or crossing edges)."""
+    square = np.array([[x0, y0], [x0 + size, y0], [x0 + size, y0 + size], [x0, y0 + size]])
+    if any(_point_in_polygon(v, poly) for v in square) or \
+            any(x0 <= v[0] <= x0 + size and y0 <= v[1] <= y0 + size for v in poly):
+        return 0.0
+    best = math.inf
+    for a, b in ((poly, square), (square, poly)):
+        for v in a:
+            for i in range(len(b)):
+                best = min(best, point_segment_distance(v, b[i], b[(i + 1) % len(b)]))
+    # disjoint convex-or-not polygons without contained vertices can still cross edge to edge
+    return 0.0 if best < 1e-12 or _edges_cross(poly, square) else best
+
+
+def _edges_cross(a: np.ndarray, b: np.ndarray) -> bool:
+    def orient(p, q, r) -> float:
+        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+
+    for i in range(len(a)):
+        p, q = a[i], a[(i + 1) % len(a)]
+        for j in range(len(b)):
+            r, t = b[j], b[(j + 1) % len(b)]
+            if orient(p, q, r) * orient(p, q, t) < 0 and orient(r, t, p) * orient(r, t, q) < 0:
+                return True
+    return False
+
+
 def _point_in_polygon(point: np.ndarray, polygon: np.ndarray) -> bool:
     inside = False
     x, y = point
@@ -428,10 +468,48 @@ class CollisionChecker:
                 field_name, (x, y, theta), f"is outside the map ({self._extent_text()})"
             )
         if not self.pose_free(x, y, theta):
-            raise InCollisionError(
-                field_name, (round(x, 3), round(y, 3), round(theta, 3)), "vehicle footprint overlaps an obstacle"
-            )
+            raise InCollisionError(field_name, (round(x, 3), round(y, 3), round(theta, 3)),
+                                   self._collision_text(x, y, theta))
         return x, y, theta
+
+    def footprint_clearance(self, x: float, y: float, theta: float) -> float:
+        """Distance (m) from the unpadded vehicle outline at a world pose to the nearest occupied
+        (or off-grid) cell square, 0 when one overlaps it; looked up within the padding plus a cell."""
+        lx, ly, lt = self.grid.world_to_local(x, y, theta)
+        c, s = math.cos(lt), math.sin(lt)
+        fp = np.asarray(self.vehicle.footprint, dtype=np.float64)
+        poly = np.column_stack((lx + c * fp[:, 0] - s * fp[:, 1], ly + s * fp[:, 0] + c * fp[:, 1]))
+        res = self.grid.resolution
+        window = self.vehicle.padding + 2.0 * res
+        c0, r0 = (int(math.floor(v / res - window / res)) for v in poly.min(axis=0))
+        c1, r1 = (int(math.floor(v / res + window / res)) for v in poly.max(axis=0))
+        rows, cols = self.grid.occupied.shape
+        rr, cc = np.mgrid[r0:r1 + 1, c0:c1 + 1]
+        outside = (rr < 0) | (cc < 0) | (rr >= rows) | (cc >= cols)
+        hit = outside.copy()
+        inside = ~outside
+        hit[inside] = self.grid.occupied[rr[inside], cc[inside]] != 0
+        if not hit.any():
+            return window
+        unpadded = np.ascontiguousarray(fp)
+        if pose_collides(lx, ly, lt, unpadded, self.prefix, self.distance, res, footprint_circles(unpadded),
+                         new_scratch(unpadded)):
+            return 0.0
+        rows_hit, cols_hit = rr[hit], cc[hit]
+        centres = np.column_stack(((cols_hit + 0.5) * res, (rows_hit + 0.5) * res))
+        d = _points_outline_distance(centres, poly)
+        near = d - 0.5 * SQRT2 * res <= d.min() + 1e-12  # only these squares can be the closest
+        return min(_polygon_square_gap(poly, col * res, row * res, res)
+                   for row, col in zip(rows_hit[near], cols_hit[near], strict=True))
+
+    def _collision_text(self, x: float, y: float, theta: float) -> str:
+        gap = self.footprint_clearance(x, y, theta)
+        pad = self.vehicle.padding
+        need = f"more than {pad:.3f} m needed (the footprint padding" if pad > 0 else \
+            "more than 0 m needed (no footprint padding"
+        return (f"vehicle footprint overlaps an obstacle at pose ({x:.3f}, {y:.3f}, {theta:.3f}): clearance "
+                f"{gap:.3f} m from the vehicle outline to the nearest occupied cell, {need}; a cell whose "
+                f"square touches the padded footprint counts as hit)")
 
     def _extent_text(self) -> str:
         g = self.grid

@@ -164,3 +164,17 @@ def test_vehicle_rejects_bad_values() -> None:
         Vehicle(np.array([[0, 0], [1, 1]]), 1.0)
     with pytest.raises(InputError, match="padding"):
         Vehicle.rectangle(1.0, 0.5, 0.2, 1.0, padding=-0.1)
+
+
+def test_in_collision_error_names_the_pose_and_the_clearance_found_and_needed() -> None:
+    occ = np.zeros((40, 40), dtype=np.uint8)
+    occ[20, 20] = 1  # the square [1.0, 1.05] x [1.0, 1.05] m
+    checker = CollisionChecker(GridMap.from_array(occ, 0.05), Vehicle.rectangle(0.4, 0.3, 0.1, 0.5, padding=0.05))
+    pose = (0.67, 1.02, 0.0)  # front edge at x = 0.97: 0.03 m short of the cell, inside the padding
+    assert checker.footprint_clearance(*pose) == pytest.approx(0.03, abs=1e-9)
+    with pytest.raises(InCollisionError) as info:
+        checker.check_pose("goal", pose)
+    text = str(info.value)
+    assert "(0.670, 1.020, 0.000)" in text and "clearance 0.030 m" in text and "0.050 m needed" in text
+    assert checker.footprint_clearance(0.8, 1.02, 0.0) == 0.0  # overlapping
+    assert checker.pose_free(0.5, 1.02, 0.0) and checker.footprint_clearance(0.5, 1.02, 0.0) > 0.05

@@ -1,6 +1,10 @@
 """The search heuristic: the larger of the obstacle-aware 2D field (at the inscribed-circle
 centre) and the obstacle-free Reeds-Shepp length (within ``lookup_table_size``, else the
-straight-line distance), times ``heuristic_weight``."""
+straight-line distance), times ``heuristic_weight``. The field knows the gear: where the goal
+lies behind the vehicle (the field falls behind it and rises ahead), the rest of the way is
+driven in reverse or after a turn, so the field is raised towards ``reverse_penalty`` times
+itself (``gear_heuristic`` of the way). In a 1 m corridor the vehicle cannot turn round, and a
+gear-blind field makes reversing look free of cost growth (f stays flat), so the search floods."""
 
 from __future__ import annotations
 
@@ -26,8 +30,30 @@ def heuristic_cost(x, y, th, gx, gy, gt, field, kp) -> float:
     h2 = field[iy, ix]
     if h2 == math.inf:
         return math.inf
+    if kp.gear_heuristic > 0.0 and h2 > 0.0:
+        h2 *= _gear_factor(cx, cy, th, h2, field, kp)
     d = math.hypot(gx - x, gy - y)
     if d < kp.lookup_table_size:
         hrs = rs_distance(x, y, th, gx, gy, gt, kp.radius)
         return kp.heuristic_weight * max(h2, hrs)
     return kp.heuristic_weight * max(h2, d)
+
+
+@njit(cache=True, nogil=True)
+def _gear_factor(cx, cy, th, h2, field, kp) -> float:
+    """1 + (reverse_penalty - 1) x gear_heuristic when the field rises ahead of the vehicle and
+    falls behind it (the goal lies behind), else 1. Probes the field one cell ahead of and behind
+    the inscribed-circle centre (cx, cy)."""
+    cell = kp.field_cell
+    ny, nx = field.shape
+    dx = math.cos(th) * cell
+    dy = math.sin(th) * cell
+    ax = int((cx + dx) / cell)
+    ay = int((cy + dy) / cell)
+    bx = int((cx - dx) / cell)
+    by = int((cy - dy) / cell)
+    ahead = field[ay, ax] if 0 <= ax < nx and 0 <= ay < ny else math.inf
+    behind = field[by, bx] if 0 <= bx < nx and 0 <= by < ny else math.inf
+    if behind < h2 and (ahead == math.inf or ahead > h2):
+        return 1.0 + (kp.reverse_penalty - 1.0) * kp.gear_heuristic
+    return 1.0

@@ -39,12 +39,13 @@ class SearchParams:
     max_planning_time: float = 5.0
     tolerance: float = 0.0
     lattice_resolution: float = 0.1
-    lookup_table_size: float = 10.0
+    lookup_table_size: float = 0.0
     path_spacing: float = 0.05
     allow_reverse: bool = True
     heuristic_weight: float = 2.0
     cost_penalty: float = 2.0
     inflation_radius: float = 0.6
+    gear_heuristic: float = 0.5
 
     def validated(self) -> SearchParams:
         """Return self after checking every value, raising InputError naming the field."""
@@ -54,12 +55,14 @@ class SearchParams:
             if require_finite(name, getattr(self, name)) < 1.0:
                 raise InputError(name, getattr(self, name), "must be >= 1")
         for name in ("change_penalty", "cusp_penalty", "tolerance", "analytic_expansion_max_length",
-                     "lookup_table_size", "cost_penalty", "inflation_radius"):
+                     "lookup_table_size", "cost_penalty", "inflation_radius", "gear_heuristic"):
             if require_finite(name, getattr(self, name)) < 0.0:
                 raise InputError(name, getattr(self, name), "must be >= 0")
         for name in ("analytic_expansion_ratio", "max_planning_time", "lattice_resolution", "path_spacing"):
             if not require_finite(name, getattr(self, name)) > 0.0:
                 raise InputError(name, getattr(self, name), "must be > 0")
+        if self.gear_heuristic > 1.0:
+            raise InputError("gear_heuristic", self.gear_heuristic, "must be between 0 and 1")
         if int(self.max_iterations) < 1:
             raise InputError("max_iterations", self.max_iterations, "must be >= 1")
         if int(self.analytic_candidates) < 1:
@@ -116,6 +119,7 @@ class KernelParams(NamedTuple):
     cost_penalty: float
     inflation_radius: float
     fine_radius: float  # exact-footprint retries within this cost / heuristic of start / goal
+    gear_heuristic: float  # 0..1: field x (1 + (reverse_penalty - 1) x this) where the goal lies behind
 
 
 # Kernel outcome codes

@@ -165,6 +165,7 @@ class HybridAStar:
             cost_penalty=float(params.cost_penalty),
             inflation_radius=float(params.inflation_radius),
             fine_radius=float(FINE_RADIUS_REACH * ck.reach),
+            gear_heuristic=float(params.gear_heuristic),
         )
 
     # -- search -------------------------------------------------------------------------------
@@ -208,13 +209,15 @@ class HybridAStar:
                                 "goal unreachable: no free corridor wide enough for the vehicle connects "
                                 "start and goal")
         result = self._search(ls, lg, goal, kp, heuristic, state_node, self._exact, t0)
+        touches = result.path is not None and len(self.checker.path_collisions(result.path.poses)) > 0
         for fallback in self._fallbacks:
-            if result.path is None or not len(self.checker.path_collisions(result.path.poses)):
+            if not touches:
                 break
             retry = self._search(ls, lg, goal, kp, heuristic, state_node, fallback, t0)
             retry.expansions += result.expansions
             result = retry
-        if result.path is not None and len(self.checker.path_collisions(result.path.poses)):
+            touches = result.path is not None and len(self.checker.path_collisions(result.path.poses)) > 0
+        if touches:
             result = SearchResult(PlanStatus.NO_PATH, None, result.expansions, time.perf_counter() - t0,
                                   "every path found touches an obstacle between collision samples, also with "
                                   f"tests every {self._fallbacks[0].spacing:.4f} m and with a footprint padded by "
