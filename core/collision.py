@@ -60,49 +60,52 @@ def _interval_hit(prefix: np.ndarray, r: int, x0: float, x1: float, inv_res: flo
 
 
 @njit(cache=True, nogil=True)
-def _band_spans_hit(
-    px: np.ndarray, py: np.ndarray, xs: np.ndarray, yline: float, r: int, prefix: np.ndarray,
-    inv_res: float, cols: int,
-) -> bool:
-    """Test the polygon's interior spans along the horizontal line y = yline (``xs`` is scratch)."""
-    k = px.shape[0]
+def _band_spans_hit(pts: np.ndarray, yline: float, r: int, prefix: np.ndarray, inv_res: float, cols: int) -> bool:
+    """Test the polygon's interior spans along the horizontal line y = yline (``pts`` rows: x,
+    y, scratch for the crossings; indexed in place so no array views are made)."""
+    k = pts.shape[1]
     n = 0
     for i in range(k):
         j = (i + 1) % k
-        yi, yj = py[i], py[j]
+        yi, yj = pts[1, i], pts[1, j]
         if (yi <= yline < yj) or (yj <= yline < yi):
             t = (yline - yi) / (yj - yi)
-            xs[n] = px[i] + t * (px[j] - px[i])
+            pts[2, n] = pts[0, i] + t * (pts[0, j] - pts[0, i])
             n += 1
     # insertion sort of the crossings
     for a in range(1, n):
-        key = xs[a]
+        key = pts[2, a]
         b = a - 1
-        while b >= 0 and xs[b] > key:
-            xs[b + 1] = xs[b]
+        while b >= 0 and pts[2, b] > key:
+            pts[2, b + 1] = pts[2, b]
             b -= 1
-        xs[b + 1] = key
+        pts[2, b + 1] = key
     for a in range(0, n - 1, 2):  # noqa: SIM110 - numba has no any() over generators
-        if _interval_hit(prefix, r, xs[a], xs[a + 1], inv_res, cols):
+        if _interval_hit(prefix, r, pts[2, a], pts[2, a + 1], inv_res, cols):
             return True
     return False
 
 
 @njit(cache=True, nogil=True)
-def polygon_hits_grid(
-    px: np.ndarray, py: np.ndarray, xs: np.ndarray, prefix: np.ndarray, resolution: float
-) -> bool:
-    """True when the polygon (local-frame vertices) overlaps an occupied or out-of-grid cell.
-    ``xs`` is scratch space of the polygon's size."""
+def polygon_hits_grid(pts: np.ndarray, prefix: np.ndarray, resolution: float) -> bool:
+    """True when the polygon (local-frame vertices in rows 0 (x) and 1 (y) of ``pts``, a (3, K)
+    array whose row 2 is scratch) overlaps an occupied or out-of-grid cell."""
     rows = prefix.shape[0]
     cols = prefix.shape[1] - 1
     inv_res = 1.0 / resolution
-    k = px.shape[0]
-    ymin = py.min()
-    ymax = py.max()
+    k = pts.shape[1]
+    ymin = math.inf
+    ymax = -math.inf
+    xmin = math.inf
+    xmax = -math.inf
+    for i in range(k):
+        xmin = min(xmin, pts[0, i])
+        xmax = max(xmax, pts[0, i])
+        ymin = min(ymin, pts[1, i])
+        ymax = max(ymax, pts[1, i])
     r0 = int(math.floor(ymin * inv_res))
     r1 = int(math.floor(ymax * inv_res))
-    if r0 < 0 or r1 >= rows or px.min() < 0.0 or px.max() >= cols * resolution:
+    if r0 < 0 or r1 >= rows or xmin < 0.0 or xmax >= cols * resolution:
         return True
     # convex polygons (the usual footprint) cover one column interval per row: the hull of the
     # edge pieces inside the row band; others also need the interior spans on the band borders
@@ -111,7 +114,7 @@ def polygon_hits_grid(
     for i in range(k):
         j = (i + 1) % k
         m = (i + 2) % k
-        cross = (px[j] - px[i]) * (py[m] - py[j]) - (py[j] - py[i]) * (px[m] - px[j])
+        cross = (pts[0, j] - pts[0, i]) * (pts[1, m] - pts[1, j]) - (pts[1, j] - pts[1, i]) * (pts[0, m] - pts[0, j])
         if cross != 0.0:
             if sign == 0.0:
                 sign = cross
@@ -125,7 +128,7 @@ def polygon_hits_grid(
         row_hi = -math.inf
         for i in range(k):
             j = (i + 1) % k
-            xa, ya, xb, yb = px[i], py[i], px[j], py[j]
+            xa, ya, xb, yb = pts[0, i], pts[1, i], pts[0, j], pts[1, j]
             lo_y = min(ya, yb)
             hi_y = max(ya, yb)
             if hi_y < yb0 or lo_y > yb1:
@@ -151,9 +154,9 @@ def polygon_hits_grid(
             if row_lo <= row_hi and _interval_hit(prefix, r, row_lo, row_hi, inv_res, cols):
                 return True
             continue
-        if _band_spans_hit(px, py, xs, yb0, r, prefix, inv_res, cols):
+        if _band_spans_hit(pts, yb0, r, prefix, inv_res, cols):
             return True
-        if _band_spans_hit(px, py, xs, yb1 - 1e-12 * resolution, r, prefix, inv_res, cols):
+        if _band_spans_hit(pts, yb1 - 1e-12 * resolution, r, prefix, inv_res, cols):
             return True
     return False
 
@@ -189,13 +192,10 @@ def pose_collides(
         icol = int(math.floor(ix * inv_res))
         if 0 <= irow < rows and 0 <= icol < cols and dist[irow, icol] + 0.5 * SQRT2 * resolution < circles[0, 2]:
             return True
-    k = polygon.shape[0]
-    px = scratch[0]
-    py = scratch[1]
-    for i in range(k):
-        px[i] = x + c * polygon[i, 0] - s * polygon[i, 1]
-        py[i] = y + s * polygon[i, 0] + c * polygon[i, 1]
-    return polygon_hits_grid(px, py, scratch[2], prefix, resolution)
+    for i in range(polygon.shape[0]):
+        scratch[0, i] = x + c * polygon[i, 0] - s * polygon[i, 1]
+        scratch[1, i] = y + s * polygon[i, 0] + c * polygon[i, 1]
+    return polygon_hits_grid(scratch, prefix, resolution)
 
 
 class Footprint(NamedTuple):
@@ -238,19 +238,52 @@ def motion_free(x: float, y: float, th: float, turn: int, s: float, radius: floa
     at sub-steps where no footprint point moves more than ``fp.spacing``. A footprint padded by
     spacing / 2 thus covers the whole sweep of the unpadded one (the padded search footprint)."""
     res = grid.resolution
+    circles, polygon, dist, prefix = fp.circles, fp.polygon, grid.distance, grid.prefix
     c = math.cos(th)
     sn = math.sin(th)
     a = abs(s)
     dth = a / radius if turn != 0 else 0.0
-    if covering_circles_clear(x, y, c, sn, fp.circles, grid.distance, 1.0 / res, res, a, dth):
+    if covering_circles_clear(x, y, c, sn, circles, dist, 1.0 / res, res, a, dth):
         return True
     move = a + fp.reach * dth
     steps = max(1, int(math.ceil(move / fp.spacing)))
-    for k in range(1, steps + 1):
+    # conservative advancement: where the covering circles clear obstacles by a margin, every
+    # later sub-step pose whose circle centres move less than that margin is free too
+    centre_reach = 0.0
+    for i in range(1, circles.shape[0]):
+        centre_reach = max(centre_reach, math.hypot(circles[i, 0], circles[i, 1]))
+    step_move = (a + centre_reach * dth) / steps
+    k = 1
+    while k <= steps:
         px, py, pt = advance(x, y, th, turn, s * k / steps, radius)
-        if pose_collides(px, py, pt, fp.polygon, grid.prefix, grid.distance, res, fp.circles, scratch):
+        margin = circles_margin(px, py, math.cos(pt), math.sin(pt), circles, dist, res)
+        if margin > 0.0:
+            k += 1 + (int(margin / step_move) if step_move > 0.0 else steps)
+            continue
+        if pose_collides(px, py, pt, polygon, prefix, dist, res, circles, scratch):
             return False
+        k += 1
     return True
+
+
+@njit(cache=True, nogil=True)
+def circles_margin(x: float, y: float, c: float, s: float, circles: np.ndarray, dist: np.ndarray,
+                   resolution: float) -> float:
+    """How far (m) every covering circle (rows 1..) at this local pose may move and still keep
+    clear of obstacles by the quick-accept rule of :func:`covering_circles_clear`; <= 0 when the
+    quick accept fails, -1 when a circle centre is off the grid."""
+    rows, cols = dist.shape
+    inv_res = 1.0 / resolution
+    worst = math.inf
+    for i in range(1, circles.shape[0]):
+        ox = x + c * circles[i, 0] - s * circles[i, 1]
+        oy = y + s * circles[i, 0] + c * circles[i, 1]
+        orow = int(math.floor(oy * inv_res))
+        ocol = int(math.floor(ox * inv_res))
+        if not (0 <= orow < rows and 0 <= ocol < cols):
+            return -1.0
+        worst = min(worst, dist[orow, ocol] - SQRT2 * resolution - circles[i, 2])
+    return worst
 
 
 @njit(cache=True, nogil=True)

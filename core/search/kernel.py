@@ -1,10 +1,16 @@
-"""The Hybrid A* loop (numba): pop, goal test, analytic shot, expand, cost, push.
+"""The Hybrid A* loop (numba): pop, test, goal test, analytic shot, expand, cost, push.
 
 Two footprints: ``coarse`` is the exact one padded by two cells, tested every two cells along a
 motion (cheap, valid because the padding covers the sweep between tests); ``exact`` is tested
 every half cell. A motion the coarse test rejects is retried exactly from poses that are free
 only for the exact footprint, and within ``fine_radius`` of the start or goal, so tight docking
-works. Every test goes through :func:`corridor.core.collision.motion_free`."""
+works. Every test goes through :func:`corridor.core.collision.motion_free`.
+
+Motion tests are lazy: a child is stored and pushed untested, and its motion is tested when it is
+popped (most children of a weighted search are never popped). Where two motions reach the same
+lattice state the decision is taken between tested motions, as an eager search takes it: a
+cheaper child is tested before it replaces the node, and an untested node is tested before it
+keeps a dearer child out."""
 
 from __future__ import annotations
 
@@ -23,7 +29,7 @@ from ..reeds_shepp import MAX_SEGMENTS
 from .analytic import analytic_completion, analytic_countdown
 from .costs import primitive_cost, proximity
 from .heuristics import heuristic_cost
-from .nodes import grown, new_nodes, primitive_of
+from .nodes import TESTED, UNTESTED, UNTESTED_NEAR, grown, new_nodes, primitive_of
 from .params import S_ANALYTIC, S_APPROX, S_EXHAUSTED, S_ITERATIONS, S_REGION, S_TIMEOUT
 
 # The deadline check re-enters the interpreter for a microsecond every 64 expansions; numba
@@ -68,6 +74,32 @@ def _primitive_free(x, y, th, turn, s, cx, cy, ct, fine, near_ends, kp, exact, c
 
 
 @njit(cache=True, nogil=True)
+def _test_node(pose, parent, prim, fine, check, idx, kp, exact, coarse, grid, scratch) -> bool:
+    """Test the motion into node ``idx`` from its (tested, expanded) parent once; on success set
+    the node's ``fine`` flag and mark it tested (node arrays as in ``Nodes``)."""
+    if check[idx] == TESTED:
+        return True
+    par = parent[idx]
+    turn, gear = primitive_of(prim[idx])
+    s = gear * (kp.prim_len if turn == 0 else kp.prim_dth * kp.radius)
+    free, child_fine = _primitive_free(pose[par, 0], pose[par, 1], pose[par, 2], turn, s, pose[idx, 0],
+                                       pose[idx, 1], pose[idx, 2], fine[par], check[idx] == UNTESTED_NEAR, kp,
+                                       exact, coarse, grid, scratch)
+    if free:
+        fine[idx] = child_fine
+        check[idx] = TESTED
+    return free
+
+
+@njit(cache=True, nogil=True)
+def _drop(closed, state, idx, state_node) -> None:
+    """Forget a node whose motion collides: it is never expanded and frees its lattice state."""
+    closed[idx] = 1
+    if state_node[state[idx]] == idx:
+        state_node[state[idx]] = -1
+
+
+@njit(cache=True, nogil=True)
 def search_kernel(start, goal, kp, field, exact, coarse, grid, state_node, cutoff):
     """The Hybrid A* search in the grid's local frame towards ``goal`` with the 2D heuristic
     ``field``. ``state_node`` (lattice state -> node id, all -1) is left all -1; ``cutoff[0]`` is a
@@ -81,6 +113,8 @@ def search_kernel(start, goal, kp, field, exact, coarse, grid, state_node, cutof
     rs_lengths = np.zeros(MAX_SEGMENTS)
     scratch = new_scratch(exact.polygon)
     nodes = new_nodes(4096)
+    # the node arrays as locals (field access on the tuple in the loop costs reference counting)
+    pose, g_of, parent, prim, state, closed, fine_of, check = nodes
     heap_keys = np.empty(4096)
     heap_items = np.empty(4096, dtype=np.int64)
     heap_size = 0
@@ -88,16 +122,17 @@ def search_kernel(start, goal, kp, field, exact, coarse, grid, state_node, cutof
     # the start node
     sx, sy, st = start[0], start[1], wrap_angle_scalar(start[2])
     n_nodes = 1
-    nodes.pose[0, 0] = sx
-    nodes.pose[0, 1] = sy
-    nodes.pose[0, 2] = st
-    nodes.g[0] = 0.0
-    nodes.parent[0] = -1
-    nodes.prim[0] = -1
-    nodes.fine[0] = 1 if pose_collides(sx, sy, st, coarse.polygon, grid.prefix, grid.distance, grid.resolution,
+    pose[0, 0] = sx
+    pose[0, 1] = sy
+    pose[0, 2] = st
+    g_of[0] = 0.0
+    parent[0] = -1
+    prim[0] = -1
+    fine_of[0] = 1 if pose_collides(sx, sy, st, coarse.polygon, grid.prefix, grid.distance, grid.resolution,
                                        coarse.circles, scratch) else 0
-    nodes.state[0] = _state_id(sx, sy, st, kp)
-    state_node[nodes.state[0]] = 0
+    check[0] = TESTED
+    state[0] = _state_id(sx, sy, st, kp)
+    state_node[state[0]] = 0
     h0 = heuristic_cost(sx, sy, st, gx, gy, gt, field, kp)
     heap_keys, heap_items, heap_size = heap_push(heap_keys, heap_items, heap_size, h0, 0)
 
@@ -109,11 +144,14 @@ def search_kernel(start, goal, kp, field, exact, coarse, grid, state_node, cutof
     best_dist = math.hypot(gx - sx, gy - sy)
 
     while heap_size > 0:
-        # 1. pop the cheapest open node
+        # 1. pop the cheapest open node and test the motion that reached it
         f, cur, heap_size = heap_pop(heap_keys, heap_items, heap_size)
-        if nodes.closed[cur] != 0:
+        if closed[cur] != 0:
             continue
-        nodes.closed[cur] = 1
+        if not _test_node(pose, parent, prim, fine_of, check, cur, kp, exact, coarse, grid, scratch):
+            _drop(closed, state, cur, state_node)
+            continue
+        closed[cur] = 1
         expansions += 1
         if expansions > kp.max_iterations:
             status = S_ITERATIONS
@@ -121,10 +159,14 @@ def search_kernel(start, goal, kp, field, exact, coarse, grid, state_node, cutof
         if (expansions & 63) == 0 and _now() > min(kp.deadline, cutoff[0]):
             status = S_TIMEOUT
             break
-        x, y, th = nodes.pose[cur, 0], nodes.pose[cur, 1], nodes.pose[cur, 2]
-        g = nodes.g[cur]
-        fine = nodes.fine[cur]
-        arrive_turn, arrive_dir = primitive_of(nodes.prim[cur])
+        x, y, th = pose[cur, 0], pose[cur, 1], pose[cur, 2]
+        g = g_of[cur]
+        fine = fine_of[cur]
+        arrive_turn, arrive_dir = primitive_of(prim[cur])
+        d_goal = math.hypot(gx - x, gy - y)
+        if d_goal < best_dist:
+            best_dist = d_goal
+            best_node = cur
 
         # 2. goal test for an exact goal = 3. analytic shot: a collision-free Reeds-Shepp path
         # to the goal ends the search; tried more often as the goal gets closer
@@ -154,46 +196,52 @@ def search_kernel(start, goal, kp, field, exact, coarse, grid, state_node, cutof
                 continue
             sid = _state_id(cx, cy, ct, kp)
             existing = state_node[sid]
-            if existing >= 0 and nodes.closed[existing] != 0:
+            if existing >= 0 and closed[existing] != 0:
                 continue
             # 5. cost: keep the child only if it improves its lattice state and can reach the goal
             closeness = 0.0
             if kp.cost_penalty > 0.0:
                 closeness = proximity(cx, cy, ct, exact.circles, grid.distance, grid.resolution, kp.inflation_radius)
             cg = g + primitive_cost(abs(s), turn, gear, arrive_turn, arrive_dir, closeness, kp)
-            if existing >= 0 and cg >= nodes.g[existing]:
-                continue
+            if existing >= 0 and cg >= g_of[existing]:
+                if _test_node(pose, parent, prim, fine_of, check, existing, kp, exact, coarse, grid, scratch):
+                    continue  # a cheaper motion that is free holds the state
+                _drop(closed, state, existing, state_node)
+                existing = -1
             ch = heuristic_cost(cx, cy, ct, gx, gy, gt, field, kp)
             if ch == math.inf:
                 continue
             near_ends = ch < kp.fine_radius or g < kp.fine_radius
-            free, child_fine = _primitive_free(x, y, th, turn, s, cx, cy, ct, fine, near_ends, kp, exact, coarse,
-                                               grid, scratch)
-            if not free:
-                continue
+            child_check = UNTESTED_NEAR if near_ends else UNTESTED
+            child_fine = 0
+            if existing >= 0 or (region and d_goal <= kp.goal_position_tolerance + kp.prim_len):
+                # replacing a node, or maybe ending the search: test now
+                free, child_fine = _primitive_free(x, y, th, turn, s, cx, cy, ct, fine, near_ends, kp, exact,
+                                                   coarse, grid, scratch)
+                if not free:
+                    continue
+                child_check = TESTED
             # 6. push: store (or re-open) the child's node
             if existing >= 0:
                 idx = existing
             else:
-                if n_nodes == nodes.g.shape[0]:
+                if n_nodes == g_of.shape[0]:
                     nodes = grown(nodes, n_nodes)
+                    pose, g_of, parent, prim, state, closed, fine_of, check = nodes
                 idx = n_nodes
                 n_nodes += 1
-                nodes.state[idx] = sid
+                state[idx] = sid
                 state_node[sid] = idx
-            nodes.pose[idx, 0] = cx
-            nodes.pose[idx, 1] = cy
-            nodes.pose[idx, 2] = ct
-            nodes.g[idx] = cg
-            nodes.parent[idx] = cur
-            nodes.prim[idx] = p
-            nodes.fine[idx] = child_fine
-            d_goal = math.hypot(gx - cx, gy - cy)
-            if d_goal < best_dist:
-                best_dist = d_goal
-                best_node = idx
-            # goal test for a goal region: any child inside it ends the search
-            if region and d_goal <= kp.goal_position_tolerance and \
+            pose[idx, 0] = cx
+            pose[idx, 1] = cy
+            pose[idx, 2] = ct
+            g_of[idx] = cg
+            parent[idx] = cur
+            prim[idx] = p
+            fine_of[idx] = child_fine
+            check[idx] = child_check
+            # goal test for a goal region: any (tested) child inside it ends the search
+            if region and child_check == TESTED and math.hypot(gx - cx, gy - cy) <= kp.goal_position_tolerance and \
                     abs(wrap_angle_scalar(ct - gt)) <= kp.goal_heading_tolerance:
                 status = S_REGION
                 goal_node = idx
@@ -206,6 +254,6 @@ def search_kernel(start, goal, kp, field, exact, coarse, grid, state_node, cutof
         status = S_APPROX
         goal_node = best_node
     for i in range(n_nodes):
-        state_node[nodes.state[i]] = -1
-    return (status, goal_node, expansions, nodes.pose[:n_nodes].copy(), nodes.parent[:n_nodes].copy(),
-            nodes.prim[:n_nodes].copy(), n_nodes, rs_types, rs_lengths)
+        state_node[state[i]] = -1
+    return (status, goal_node, expansions, pose[:n_nodes].copy(), parent[:n_nodes].copy(),
+            prim[:n_nodes].copy(), n_nodes, rs_types, rs_lengths)

@@ -11,8 +11,10 @@ from numba import njit
 
 class Nodes(NamedTuple):
     """Node arrays: pose (n, 3) local frame, cost so far, parent id, primitive that reached the
-    node (-1 at the start), lattice state id, closed flag, and ``fine`` (1: the pose is free only
-    for the exact footprint, so motions from it are tested exactly)."""
+    node (-1 at the start), lattice state id, closed flag, ``fine`` (1: the pose is free only
+    for the exact footprint, so motions from it are tested exactly) and ``check``: whether the
+    motion from the parent is tested yet (UNTESTED, UNTESTED_NEAR: near the start or goal, or
+    TESTED; a node is stored before its motion is tested, see the kernel)."""
 
     pose: np.ndarray
     g: np.ndarray
@@ -21,6 +23,10 @@ class Nodes(NamedTuple):
     state: np.ndarray
     closed: np.ndarray
     fine: np.ndarray
+    check: np.ndarray
+
+
+UNTESTED, UNTESTED_NEAR, TESTED = 0, 1, 2
 
 
 @njit(cache=True, nogil=True)
@@ -28,7 +34,8 @@ def new_nodes(capacity: int) -> Nodes:
     """Empty node arrays for ``capacity`` nodes."""
     return Nodes(np.empty((capacity, 3)), np.empty(capacity), np.empty(capacity, dtype=np.int32),
                  np.empty(capacity, dtype=np.int8), np.empty(capacity, dtype=np.int64),
-                 np.zeros(capacity, dtype=np.uint8), np.zeros(capacity, dtype=np.uint8))
+                 np.zeros(capacity, dtype=np.uint8), np.zeros(capacity, dtype=np.uint8),
+                 np.zeros(capacity, dtype=np.uint8))
 
 
 @njit(cache=True, nogil=True)
@@ -46,7 +53,7 @@ def grown(nodes: Nodes, used: int) -> Nodes:
     closed = np.zeros(2 * used, dtype=np.uint8)
     closed[:used] = nodes.closed
     return Nodes(pose, _grow(nodes.g), _grow(nodes.parent), _grow(nodes.prim), _grow(nodes.state), closed,
-                 _grow(nodes.fine))
+                 _grow(nodes.fine), _grow(nodes.check))
 
 
 @njit(cache=True, nogil=True)
