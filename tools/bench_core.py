@@ -214,6 +214,8 @@ def run_set(qs: QuerySet, params: SearchParams, peer_budget: float | None = None
         "name": qs.name, "note": qs.note, "queries": len(qs.queries), "ok": ok, "invalid": invalid,
         "failures": failures,
         "plan_p50": med(plan_ms), "plan_p95": float(np.percentile(plan_ms, 95)),
+        "cold_p50": med([a + b for a, b in zip(plan_ms, field_ms, strict=True)]),
+        "within_5s": sum(t <= 5000.0 for t in plan_ms),
         "plan_max": float(np.max(plan_ms)), "field_p50": med(field_ms),
         "exp_p50": med(expansions), "exp_p95": float(np.percentile(expansions, 95)),
         "length_p50": med([m.length for m in metrics]),
@@ -239,6 +241,7 @@ def run_peer(qs: QuerySet, checker: CollisionChecker, budget: float) -> dict:
     return {
         "ok": len(solved), "valid": sum(r.valid for r in solved), "budget_s": budget,
         "solve_p50": float(np.median(solve_ms)), "solve_p95": float(np.percentile(solve_ms, 95)),
+        "total_p50": float(np.median([r.solve_ms + r.simplify_ms for r in results])),
         "simplify_p50": float(np.median([r.simplify_ms for r in solved])) if solved else math.nan,
         "length_p50": float(np.median([r.length for r in solved])) if solved else math.nan,
     }
@@ -289,7 +292,8 @@ def render(results: list[dict], probe: dict, params: SearchParams) -> str:
         "one planner thread, after JIT warm-up.",
         f"Parameters: lattice {params.lattice_resolution} m, {params.angle_quantization_bins} heading bins, "
         f"heuristic_weight {params.heuristic_weight}, reverse_penalty {params.reverse_penalty}, "
-        f"cusp_penalty {params.cusp_penalty}, cost_penalty {params.cost_penalty}.",
+        f"cusp_penalty {params.cusp_penalty}, cost_penalty {params.cost_penalty}, "
+        f"lookup_table_size {params.lookup_table_size}, gear_heuristic {params.gear_heuristic}.",
         "`plan` = search time given the goal's 2D field (the service keeps one per station); "
         "`field` = computing that field once per goal.",
         "",
@@ -313,18 +317,23 @@ def render(results: list[dict], probe: dict, params: SearchParams) -> str:
             f"OMPL RRTConnect (pip `ompl`, Reeds-Shepp space, same footprint test called from Python, "
             f"{peers[0]['peer']['budget_s']:g} s budget, motions checked every half cell) on the same queries "
             "in the same run; `solve` = time to the first solution (an unsolved query counts as the budget), "
-            "lengths of the simplified paths:",
+            "lengths of the simplified paths. Two ratios of medians: **warm** = OMPL solve / corridor plan "
+            "with the goal's 2D field given (the service keeps one per station; OMPL's time excludes its "
+            "simplification, corridor's paths need none), **cold** = OMPL solve + simplify / "
+            "corridor field + plan (a pose goal seen for the first time: both sides pay everything):",
             "",
-            "| set | corridor ok | OMPL ok (valid) | corridor p50 ms | OMPL solve p50 / p95 ms | OMPL simplify p50 ms "
-            "| ratio of medians (OMPL / corridor) | length p50 corridor / OMPL m |",
-            "|---|---|---|---|---|---|---|---|",
+            "| set | corridor ok (within 5 s) | OMPL ok (valid) | corridor plan p50 ms | corridor field + plan p50 ms "
+            "| OMPL solve p50 / p95 ms | OMPL solve + simplify p50 ms | ratio warm | ratio cold "
+            "| length p50 corridor / OMPL m |",
+            "|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in peers:
             p = r["peer"]
             lines.append(
-                f"| {r['name']} | {r['ok']}/{r['queries']} | {p['ok']}/{r['queries']} ({p['valid']}) | "
-                f"{r['plan_p50']:.1f} | {p['solve_p50']:.1f} / {p['solve_p95']:.1f} | {p['simplify_p50']:.1f} | "
-                f"{p['solve_p50'] / r['plan_p50']:.1f}x | {r['length_p50']:.1f} / {p['length_p50']:.1f} |"
+                f"| {r['name']} | {r['ok']}/{r['queries']} ({r['within_5s']}) | {p['ok']}/{r['queries']} "
+                f"({p['valid']}) | {r['plan_p50']:.1f} | {r['cold_p50']:.1f} | {p['solve_p50']:.1f} / "
+                f"{p['solve_p95']:.1f} | {p['total_p50']:.1f} | {p['solve_p50'] / r['plan_p50']:.1f}x | "
+                f"{p['total_p50'] / r['cold_p50']:.1f}x | {r['length_p50']:.1f} / {p['length_p50']:.1f} |"
             )
     failures = {r["name"]: r["failures"] for r in results if r["failures"]}
     if failures:

@@ -112,6 +112,7 @@ def search_kernel(start, goal, kp, field, exact, coarse, grid, state_node, cutof
     rs_types = np.zeros(MAX_SEGMENTS, dtype=np.int64)
     rs_lengths = np.zeros(MAX_SEGMENTS)
     scratch = new_scratch(exact.polygon)
+    exact_circles, distance, resolution = exact.circles, grid.distance, grid.resolution
     nodes = new_nodes(4096)
     # the node arrays as locals (field access on the tuple in the loop costs reference counting)
     pose, g_of, parent, prim, state, closed, fine_of, check = nodes
@@ -201,7 +202,7 @@ def search_kernel(start, goal, kp, field, exact, coarse, grid, state_node, cutof
             # 5. cost: keep the child only if it improves its lattice state and can reach the goal
             closeness = 0.0
             if kp.cost_penalty > 0.0:
-                closeness = proximity(cx, cy, ct, exact.circles, grid.distance, grid.resolution, kp.inflation_radius)
+                closeness = proximity(cx, cy, ct, exact_circles, distance, resolution, kp.inflation_radius)
             cg = g + primitive_cost(abs(s), turn, gear, arrive_turn, arrive_dir, closeness, kp)
             if existing >= 0 and cg >= g_of[existing]:
                 if _test_node(pose, parent, prim, fine_of, check, existing, kp, exact, coarse, grid, scratch):
