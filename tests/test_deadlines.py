@@ -14,8 +14,8 @@ from support.service import client_for, running_service
 
 from corridor.schemas.wire import PlanReply
 
-#: A free-pose Hybrid A* query on the default plant whose search runs ~3 s.
-SLOW_START, SLOW_GOAL = (77.68, 17.42, -0.415), (8.40, 12.02, -2.008)
+#: A free-pose Hybrid A* query on the default plant whose search runs ~3-4 s (re-picked for issue 10).
+SLOW_START, SLOW_GOAL = (21.93, 19.38, -2.392), (53.73, 39.18, 2.983)
 LATE_MARGIN_S = 0.5  # loaded 2-core CI machines; `corridor bench deadlines` quotes the real distribution
 
 

@@ -137,8 +137,9 @@ def test_pool_gives_a_second_client_workers_while_one_floods():
     assert sum(1 for h, _ in rec.ends.values() if h == "evicted/waiting") == 1
 
 
-#: A free-pose Hybrid A* query on the default plant whose search runs ~3 s (387k expansions).
-SLOW_START, SLOW_GOAL = (77.68, 17.42, -0.415), (8.40, 12.02, -2.008)
+#: A free-pose Hybrid A* query on the default plant whose search runs ~3-4 s (255k expansions; re-picked when the
+#: gear-aware heuristic made the previous one a 60 ms query).
+SLOW_START, SLOW_GOAL = (21.93, 19.38, -2.392), (53.73, 39.18, 2.983)
 
 
 def test_cut_searches_stops_running_and_later_kernels_of_a_thread():
