@@ -24,8 +24,11 @@ def test_replies_carry_a_time_profile_within_the_limits():
             assert math.isclose(part.duration, sum(s.length / s.speed for s in part.speeds), rel_tol=1e-9)
             cap = limits.corridor if part.kind == "corridor" else limits.forward
             assert all(0 < s.speed <= cap for s in part.speeds), (pair, part.label)
-        # the reverse docking entry is driven at the reverse limit or slower
-        assert all(s.speed <= limits.reverse for s in reply.parts[-1].speeds), pair
+        # the reverse docking entry is driven at the reverse limit or slower (a free dock-to-dock
+        # stretch, the fewest-manoeuvres alternative, ends with its reverse piece)
+        last = reply.parts[-1]
+        docking = last.speeds if last.kind == "entry" else last.speeds[-1:]
+        assert all(s.speed <= limits.reverse for s in docking), pair
         assert reply.duration > reply.metrics.length / limits.corridor
 
 
