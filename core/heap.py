@@ -12,8 +12,9 @@ def heap_push(keys: np.ndarray, items: np.ndarray, size: int, key: float, item: 
     if size == keys.shape[0]:
         new_keys = np.empty(2 * size, dtype=keys.dtype)
         new_items = np.empty(2 * size, dtype=items.dtype)
-        new_keys[:size] = keys
-        new_items[:size] = items
+        for j in range(size):  # a loop: a slice assignment compiles its error message for seconds
+            new_keys[j] = keys[j]
+            new_items[j] = items[j]
         keys, items = new_keys, new_items
     i = size
     while i > 0:

@@ -70,16 +70,20 @@ def distance_field(weights: np.ndarray, goal_ix: int, goal_iy: int, lattice: flo
     field = np.full((ny, nx), np.inf)
     if goal_ix < 0 or goal_iy < 0 or goal_ix >= nx or goal_iy >= ny:
         return field
-    max_edge = 7 * int(weights.max())
+    top = 0
+    for iy in range(ny):  # loops, not weights.max() / 2-D slice copies: each costs a second or more to compile
+        for ix in range(nx):
+            top = max(top, int(weights[iy, ix]))
+    max_edge = 7 * top
     n_buckets = 8  # > the largest edge cost, a power of two
     while n_buckets <= max_edge:
         n_buckets *= 2
-    cap = 256
-    buckets = np.empty((n_buckets, cap), dtype=np.int32)
+    cap = 256  # slots per bucket; bucket b holds buckets[b * cap : b * cap + counts[b]]
+    buckets = np.empty(n_buckets * cap, dtype=np.int32)
     counts = np.zeros(n_buckets, dtype=np.int64)
     start = goal_iy * nx + goal_ix
     dist[start] = 0
-    buckets[0, 0] = start
+    buckets[0] = start
     counts[0] = 1
     pending = 1
     current = 0
@@ -88,7 +92,7 @@ def distance_field(weights: np.ndarray, goal_ix: int, goal_iy: int, lattice: flo
         while counts[b] > 0:
             counts[b] -= 1
             pending -= 1
-            idx = buckets[b, counts[b]]
+            idx = buckets[b * cap + counts[b]]
             if dist[idx] != current:
                 continue
             iy = idx // nx
@@ -114,11 +118,14 @@ def distance_field(weights: np.ndarray, goal_ix: int, goal_iy: int, lattice: flo
                     if nd < dist[j]:
                         dist[j] = nd
                         nb = nd & (n_buckets - 1)
-                        if counts[nb] == buckets.shape[1]:
-                            grown = np.empty((n_buckets, 2 * buckets.shape[1]), dtype=np.int32)
-                            grown[:, : buckets.shape[1]] = buckets
+                        if counts[nb] == cap:
+                            grown = np.empty(n_buckets * 2 * cap, dtype=np.int32)
+                            for k in range(n_buckets):
+                                for q in range(counts[k]):
+                                    grown[k * 2 * cap + q] = buckets[k * cap + q]
                             buckets = grown
-                        buckets[nb, counts[nb]] = j
+                            cap *= 2
+                        buckets[nb * cap + counts[nb]] = j
                         counts[nb] += 1
                         pending += 1
         current += 1

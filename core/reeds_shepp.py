@@ -374,7 +374,7 @@ def rs_candidates(x0, y0, th0, x1, y1, th1, radius, types_out, lengths_out, nseg
             ok, p0, p1, p2, p3, p4 = _formula(fid, tx, ty, tphi, tsp, tcp, math.inf)
             if not ok:
                 continue
-            _write_word(types_out, lengths_out, nseg_out, count, fid, variant, p0, p1, p2, p3, p4, radius)
+            _write_word(types_out, lengths_out, nseg_out, np.int64(count), fid, variant, p0, p1, p2, p3, p4, radius)
             duplicate = False
             for j in range(count):
                 if _same_path(types_out, lengths_out, nseg_out, j, count, dup_tol):

@@ -99,7 +99,7 @@ def search_kernel(start, goal, kp, field, exact, coarse, grid, state_node, cutof
     nodes.state[0] = _state_id(sx, sy, st, kp)
     state_node[nodes.state[0]] = 0
     h0 = heuristic_cost(sx, sy, st, gx, gy, gt, field, kp)
-    heap_keys, heap_items, heap_size = heap_push(heap_keys, heap_items, heap_size, h0, 0)
+    heap_keys, heap_items, heap_size = heap_push(heap_keys, heap_items, np.int64(heap_size), h0, np.int64(0))
 
     status = S_EXHAUSTED
     goal_node = -1
@@ -176,7 +176,7 @@ def search_kernel(start, goal, kp, field, exact, coarse, grid, state_node, cutof
                 idx = existing
             else:
                 if n_nodes == nodes.g.shape[0]:
-                    nodes = grown(nodes, n_nodes)
+                    nodes = grown(nodes, np.int64(n_nodes))
                 idx = n_nodes
                 n_nodes += 1
                 nodes.state[idx] = sid

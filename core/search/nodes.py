@@ -32,21 +32,21 @@ def new_nodes(capacity: int) -> Nodes:
 
 
 @njit(cache=True, nogil=True)
-def _grow(a: np.ndarray) -> np.ndarray:
-    b = np.empty(a.shape[0] * 2, dtype=a.dtype)
-    b[: a.shape[0]] = a
-    return b
-
-
-@njit(cache=True, nogil=True)
 def grown(nodes: Nodes, used: int) -> Nodes:
-    """Node arrays of twice the capacity holding the first ``used`` nodes."""
-    pose = np.empty((2 * used, 3))
-    pose[:used] = nodes.pose
-    closed = np.zeros(2 * used, dtype=np.uint8)
-    closed[:used] = nodes.closed
-    return Nodes(pose, _grow(nodes.g), _grow(nodes.parent), _grow(nodes.prim), _grow(nodes.state), closed,
-                 _grow(nodes.fine))
+    """Node arrays of twice the capacity holding the first ``used`` nodes (one loop: a generic
+    per-dtype helper or slice copies compile several specialisations, seconds on a cold start)."""
+    big = new_nodes(2 * used)
+    for i in range(used):
+        big.pose[i, 0] = nodes.pose[i, 0]
+        big.pose[i, 1] = nodes.pose[i, 1]
+        big.pose[i, 2] = nodes.pose[i, 2]
+        big.g[i] = nodes.g[i]
+        big.parent[i] = nodes.parent[i]
+        big.prim[i] = nodes.prim[i]
+        big.state[i] = nodes.state[i]
+        big.closed[i] = nodes.closed[i]
+        big.fine[i] = nodes.fine[i]
+    return big
 
 
 @njit(cache=True, nogil=True)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..arrays import copy_rows
 from ..reeds_shepp import MAX_SEGMENTS, SEG_L, SEG_R, SEG_S, rs_sample, rs_sample_count
 
 
@@ -14,7 +15,8 @@ def _append_samples(out: np.ndarray, rows: int, samples: np.ndarray, m: int) -> 
     """Append samples[1:m] after row ``rows - 1`` (which equals samples[0] and takes its gear)."""
     out[rows - 1, 3] = samples[0, 3]
     for q in range(1, m):
-        out[rows, :] = samples[q, :]
+        for j in range(4):
+            out[rows, j] = samples[q, j]
         rows += 1
     return rows
 
@@ -41,7 +43,7 @@ def trace_path(goal_node, node_pose, node_parent, node_prim, prim_len, prim_dth,
     out[0, 1] = node_pose[start, 1]
     out[0, 2] = node_pose[start, 2]
     out[0, 3] = 1.0
-    rows = 1
+    rows = np.int64(1)  # not a literal: numba would compile callees for Literal[int](1) too
     types = np.zeros(MAX_SEGMENTS, dtype=np.int64)
     lengths = np.zeros(MAX_SEGMENTS)
     piece = np.empty((int(max(prim_len, prim_dth * radius) / spacing) + 3, 4))
@@ -53,7 +55,7 @@ def trace_path(goal_node, node_pose, node_parent, node_prim, prim_len, prim_dth,
         gear = 1 if p < 3 else -1
         types[0] = SEG_S if turn == 0 else (SEG_L if turn > 0 else SEG_R)
         lengths[0] = gear * (prim_len if turn == 0 else prim_dth * radius)
-        m = rs_sample(node_pose[parent, 0], node_pose[parent, 1], node_pose[parent, 2], types, lengths, 1,
+        m = rs_sample(node_pose[parent, 0], node_pose[parent, 1], node_pose[parent, 2], types, lengths, np.int64(1),
                       radius, spacing, piece)
         rows = _append_samples(out, rows, piece, m)
         # snap to the stored node pose (identical up to rounding)
@@ -68,7 +70,7 @@ def trace_path(goal_node, node_pose, node_parent, node_prim, prim_len, prim_dth,
         if m > 1:
             if rows + m > out.shape[0]:
                 bigger = np.empty((rows + m, 4))
-                bigger[:rows] = out[:rows]
+                copy_rows(bigger, out, rows)
                 out = bigger
             rows = _append_samples(out, rows, tail, m)
     if rows >= 2:
