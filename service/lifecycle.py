@@ -20,6 +20,7 @@ from typing import Any
 from corridor.core.request import Algorithm, RouteRequest
 from corridor.schemas.keys import QUERYABLES
 
+from . import precompile
 from .admission import plan_key
 from .cache import PlanCache, SingleFlight, warm_up
 from .codec import ServiceError
@@ -85,6 +86,7 @@ class PlanService:
                 endpoint = PlantEndpoint(self, backend)
                 self.endpoints[backend.id] = endpoint
             if self.settings.warm_kernels:
+                precompile.join(log)  # the search kernel a helper compiles on an empty numba cache
                 for endpoint in self.endpoints.values():
                     log.info(
                         "plant %s: numba kernels: one plan to compile them or load them from the numba cache "

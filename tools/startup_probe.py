@@ -1,18 +1,27 @@
-"""Measure ``corridor serve`` start-up as a user sees it: spawn to first log line, to the ready
-line and to the first answered plan (13 -> 19, roadmap), with an empty numba cache (cold) or the
-one left by the previous run (warm). ``python -m corridor.tools.startup_probe [--runs N]``."""
+"""Measure ``corridor serve`` start-up as a user sees it: seconds from spawn to the first log line,
+to the ready line and to the first answered plan (13 -> 19, roadmap), and the CPU seconds (user +
+sys, the service and its helper processes) spent until that answer, with an empty numba cache
+(cold) and then with the cache that start left (warm).
+
+``--clone`` measures a fresh ``git clone`` of the checkout (no ``__pycache__``) installed with
+``pip install -e . --no-deps`` into a new venv that takes its dependencies from this one.
+``corridor bench startup`` runs it; ``python -m corridor.tools.startup_probe [--runs N]`` too."""
 
 from __future__ import annotations
 
 import argparse
 import os
 import socket
+import statistics
 import subprocess
 import sys
+import sysconfig
 import tempfile
 import threading
 import time
 from pathlib import Path
+
+KEYS = ("first_line_s", "ready_s", "first_plan_s", "cpu_s")
 
 
 def _free_port() -> int:
@@ -21,17 +30,30 @@ def _free_port() -> int:
         return sock.getsockname()[1]
 
 
-def measure(cache_dir: str, *, timeout: float = 600.0, echo: bool = False) -> dict[str, float]:
-    """One start of ``corridor serve`` with NUMBA_CACHE_DIR=cache_dir: seconds from spawn to the
-    first log line, to the ready line and to the first ok plan reply (13 -> 19, roadmap)."""
+def _cpu_seconds(pid: int) -> float:
+    """user + sys of ``pid`` and its waited-for children, from /proc (nan where unavailable)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return float("nan")
+    ticks = sum(int(v) for v in fields[11:15])  # utime stime cutime cstime
+    return ticks / os.sysconf("SC_CLK_TCK")
+
+
+def measure(
+    cache_dir: str, *, corridor: str | None = None, timeout: float = 600.0, echo: bool = False
+) -> dict[str, float]:
+    """One start of ``corridor serve`` (``corridor``: the executable, default this venv's) with
+    NUMBA_CACHE_DIR=cache_dir: seconds from spawn to the first log line, the ready line and the
+    first ok plan reply (13 -> 19, roadmap), and ``cpu_s``, the service's CPU seconds until then."""
     from corridor.clients.client import PlannerClient
 
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
-    corridor = Path(sys.executable).with_name("corridor")
+    exe = corridor or str(Path(sys.executable).with_name("corridor"))
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
     began = time.perf_counter()
     proc = subprocess.Popen(
-        [str(corridor), "serve", "-l", endpoint, "--no-multicast-scouting"],
+        [exe, "serve", "-l", endpoint, "--no-multicast-scouting"],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
@@ -51,17 +73,26 @@ def measure(cache_dir: str, *, timeout: float = 600.0, echo: bool = False) -> di
 
     reader = threading.Thread(target=pump, daemon=True)
     reader.start()
+    client = None
     try:
         while time.perf_counter() - began < timeout and proc.poll() is None:
             try:
-                with PlannerClient("default", connect=endpoint, multicast_scouting=False, timeout=timeout) as client:
-                    reply = client.plan(13, 19, algorithm="roadmap", timeout=30.0)
-                if reply.status == "ok":
-                    marks["first_plan_s"] = time.perf_counter() - began
-                    break
-            except Exception:  # noqa: BLE001 - nothing listens yet
+                if client is None:  # opening fails until the service listens
+                    client = PlannerClient("default", connect=endpoint, multicast_scouting=False, timeout=timeout)
+                sent = time.perf_counter()
+                reply = client.plan(13, 19, algorithm="roadmap", timeout=30.0)
+            except Exception:  # noqa: BLE001 - nothing answers yet
                 time.sleep(0.05)
+                continue
+            if reply.status == "ok":
+                marks["first_plan_s"] = time.perf_counter() - began
+                marks["cpu_s"] = _cpu_seconds(proc.pid)
+                marks["plan_call_s"] = marks["first_plan_s"] - (sent - began)
+                break
+            time.sleep(0.05)
     finally:
+        if client is not None:
+            client.close()
         proc.terminate()
         try:
             proc.wait(30)
@@ -71,21 +102,107 @@ def measure(cache_dir: str, *, timeout: float = 600.0, echo: bool = False) -> di
     return marks
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--runs", type=int, default=3, help="cold starts (each with a fresh numba cache)")
+def fresh_clone(source: str | Path, into: Path) -> str:
+    """``git clone source`` into ``into/clone``, a venv with this venv's packages on its path and
+    ``pip install -e . --no-deps``; returns the clone's ``corridor`` executable."""
+    clone = into / "clone"
+    subprocess.run(["git", "clone", "-q", str(source), str(clone)], check=True)
+    venv = clone / ".venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    python = venv / "bin" / "python"
+    purelib = subprocess.run(
+        [str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+        check=True, capture_output=True, text=True,
+    ).stdout.strip()
+    Path(purelib, "_corridor_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    subprocess.run([str(python), "-m", "pip", "install", "-q", "--no-deps", "-e", str(clone)], check=True)
+    return str(venv / "bin" / "corridor")
+
+
+def _checkout() -> Path:
+    return Path(__file__).resolve().parents[1]
+
+
+def run_probe(runs: int = 3, *, clone: bool = False, echo: bool = False) -> list[dict[str, dict[str, float]]]:
+    """``runs`` cold starts, each with a fresh numba cache (and a fresh clone with ``clone``),
+    each followed by a warm start on the cache it left; one dict per run."""
+    results = []
+    for _ in range(runs):
+        with tempfile.TemporaryDirectory(prefix="corridor-startup-") as tmp:
+            corridor = fresh_clone(_checkout(), Path(tmp)) if clone else None
+            cache = str(Path(tmp) / "numba-cache")
+            load = os.getloadavg()[0]
+            cold = measure(cache, corridor=corridor, echo=echo)
+            cold["load"] = load
+            load = os.getloadavg()[0]
+            warm = measure(cache, corridor=corridor, echo=echo)
+            warm["load"] = load
+        results.append({"cold": cold, "warm": warm})
+        print(f"run {len(results)}: " + "; ".join(_line(k, v) for k, v in results[-1].items()), flush=True)
+    return results
+
+
+def _line(kind: str, marks: dict[str, float]) -> str:
+    return f"{kind} " + ", ".join(f"{k} {marks.get(k, float('nan')):.1f}" for k in (*KEYS, "load"))
+
+
+def markdown(results: list[dict[str, dict[str, float]]], clone: bool, command: str) -> str:
+    """The ``startup`` section of docs/benchmarks.md."""
+    from corridor.tools.benchmark_report import machine_description
+
+    nan = float("nan")
+    lines = [
+        "## Start-up (cold and warm numba cache)",
+        "",
+        f"`{command}` on {machine_description()}, {'a fresh clone' if clone else 'this checkout'}; "
+        "`corridor serve` from spawn to the first log line, the ready line and the first ok reply to "
+        "`13 -> 19` roadmap; `cpu` is the service's user+sys seconds (with its compile helpers) until "
+        "that reply; `load` the 1-minute load average when the start began. Targets (issue 12): cold "
+        "first plan <= 15 s, warm <= 2 s.",
+        "",
+        "| run | cache | first line (s) | ready (s) | first plan (s) | cpu (s) | load |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for number, run in enumerate(results, 1):
+        for kind in ("cold", "warm"):
+            m = run[kind]
+            lines.append(
+                f"| {number} | {kind} | " + " | ".join(f"{m.get(k, nan):.2f}" for k in KEYS) + f" | {m['load']:.1f} |"
+            )
+    for kind in ("cold", "warm"):
+        medians = [statistics.median(run[kind].get(k, nan) for run in results) for k in KEYS]
+        lines.append(f"| median | {kind} | " + " | ".join(f"{v:.2f}" for v in medians) + " | |")
+    return "\n".join(lines) + "\n"
+
+
+def run_startup_bench(args: argparse.Namespace) -> int:
+    """``corridor bench startup``: run the probe, print the markdown, write the section."""
+    from corridor.tools.benchmark_report import write_report
+
+    command = f"corridor bench startup --runs {args.runs}" + (" --clone" if args.clone else "")
+    results = run_probe(args.runs, clone=args.clone, echo=args.echo)
+    text = markdown(results, args.clone, command)
+    print(text)
+    written = write_report("startup", text, args)
+    if written:
+        print(f"wrote section 'startup' of {written}")
+    return 0 if all("first_plan_s" in run["cold"] for run in results) else 1
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The probe's options (shared by ``corridor bench startup`` and ``python -m``)."""
+    parser.add_argument("--runs", type=int, default=3, help="cold starts, each with an empty numba cache (default 3)")
+    parser.add_argument("--clone", action="store_true", help="measure a fresh git clone of this checkout")
     parser.add_argument("--echo", action="store_true", help="print the service's log with timestamps")
-    args = parser.parse_args()
-    for run in range(args.runs):
-        with tempfile.TemporaryDirectory(prefix="corridor-numba-") as cache:
-            cold = measure(cache, echo=args.echo)
-            warm = measure(cache, echo=args.echo)
-        print(
-            f"run {run + 1}: cold " + ", ".join(f"{k} {v:.1f}" for k, v in cold.items())
-            + "; warm " + ", ".join(f"{k} {v:.1f}" for k, v in warm.items()),
-            flush=True,
-        )
-    return 0
+
+
+def main() -> int:
+    from corridor.tools.benchmark_report import add_output_arguments
+
+    parser = argparse.ArgumentParser(description=__doc__)
+    add_arguments(parser)
+    add_output_arguments(parser)
+    return run_startup_bench(parser.parse_args())
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
-"""``corridor bench core|service|soak|deadlines``: benchmarks that print their markdown (``core``,
+"""``corridor bench core|service|soak|deadlines|startup``: benchmarks that print their markdown (``core``,
 ``service`` and ``soak`` update that section of ``--output FILE`` or ``$CORRIDOR_BENCH_REPORT``
-when given); ``deadlines`` prints how late ``timeout`` replies come under load."""
+when given); ``deadlines`` prints how late ``timeout`` replies come under load; ``startup`` times
+``corridor serve`` from spawn to its first answered plan with an empty and a filled numba cache."""
 
 from __future__ import annotations
 
@@ -29,6 +30,12 @@ def _run_deadlines(args: argparse.Namespace) -> int:
     from corridor.tools.bench_deadlines import run_deadline_bench
 
     return run_deadline_bench(args)
+
+
+def _run_startup(args: argparse.Namespace) -> int:
+    from corridor.tools.startup_probe import run_startup_bench
+
+    return run_startup_bench(args)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -64,3 +71,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     deadlines.add_argument("--clients", default="1,8,32,128", help="comma-separated client counts")
     deadlines.add_argument("--seconds", type=float, default=20.0, help="seconds per client count")
     deadlines.set_defaults(func=_run_deadlines)
+    startup = kinds.add_parser("startup", help="serve start-up to the first answered plan, cold and warm numba cache")
+    from corridor.tools.startup_probe import add_arguments
+
+    add_arguments(startup)
+    add_output_arguments(startup)
+    startup.set_defaults(func=_run_startup)

@@ -43,6 +43,10 @@ def run_serve(args: argparse.Namespace) -> int:
     from corridor.service.cli import package_version
 
     log.info("corridor %s starting: importing zenoh, numba and the planning core", package_version())
+    if settings.warm_kernels:
+        from corridor.service import precompile
+
+        precompile.start(log)  # an empty numba cache: the search kernel compiles on the other core meanwhile
     import zenoh
 
     from corridor.service.lifecycle import PlanService

@@ -1,0 +1,122 @@
+"""Cold start on two cores: compile the Hybrid A* search kernel in a helper process while the
+service loads its plant.
+
+numba compiles under the GIL, one kernel after another, and the search kernel (with the
+Reeds-Shepp, collision, heap and heuristic kernels it calls) is most of a cold start. With an
+empty numba cache, ``start()`` spawns ``python -m corridor.service.precompile``, which compiles
+that kernel on a tiny synthetic map into the numba cache (``cache=True``; same
+``NUMBA_CACHE_DIR``) while this process imports, loads the plant (the map kernels) and compiles
+the heuristic field and path tracing kernels (``main_side()``); ``join()`` then waits for the
+helper, so the first plan loads the search kernel from the cache instead of compiling it again.
+With a filled cache nothing is spawned. ``CORRIDOR_PRECOMPILE=0`` turns it off.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+_KERNEL = "search_kernel"
+_helper: subprocess.Popen | None = None
+_started = 0.0
+
+
+def _cache_dirs() -> list[Path]:
+    """Where numba keeps the index files of our kernels: NUMBA_CACHE_DIR, else next to the sources."""
+    configured = os.environ.get("NUMBA_CACHE_DIR")
+    if configured:
+        return [Path(configured)]
+    return [Path(__file__).resolve().parents[1] / "core" / "search" / "__pycache__"]
+
+
+def search_kernel_cached() -> bool:
+    """True when a numba cache index of the search kernel exists (a warm cache)."""
+    return any(any(d.rglob(f"*{_KERNEL}-*.nbi")) for d in _cache_dirs() if d.is_dir())
+
+
+def start(log: logging.Logger) -> bool:
+    """Spawn the helper when the numba cache has no search kernel (and more than one core is
+    there to run it on); True when one was spawned."""
+    global _helper, _started
+    if _helper is not None or os.environ.get("CORRIDOR_PRECOMPILE", "1") == "0":
+        return False
+    if (os.cpu_count() or 1) < 2 or search_kernel_cached():
+        return False
+    _started = time.perf_counter()
+    _helper = subprocess.Popen(
+        [sys.executable, "-m", "corridor.service.precompile"],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    log.info("empty numba cache: compiling the search kernel in helper process %d meanwhile", _helper.pid)
+    return True
+
+
+def main_side() -> None:
+    """Compile (or load) the kernels of a plan that run outside the search kernel: the heuristic
+    field and the path tracing, each on a trivial input of the planner's argument types."""
+    import numpy as np
+
+    from corridor.core.heuristic import distance_field
+    from corridor.core.reeds_shepp import MAX_SEGMENTS
+    from corridor.core.search.trace import trace_path
+
+    distance_field(np.ones((2, 2), dtype=np.uint16), 0, 0, 1.0)
+    trace_path(0, np.zeros((1, 3)), np.full(1, -1, dtype=np.int32), np.full(1, -1, dtype=np.int8), 0.1, 0.1, 1.0,
+               np.zeros(MAX_SEGMENTS, dtype=np.int64), np.zeros(MAX_SEGMENTS), 0, 0.05)
+
+
+def join(log: logging.Logger, timeout: float = 600.0) -> None:
+    """Compile the main side, then wait for the helper (if one runs). A failed helper only costs
+    time: the first plan compiles the search kernel itself."""
+    global _helper
+    if _helper is None:
+        return
+    from .startup_log import compile_log
+
+    log.info("compiling the heuristic field and path tracing kernels while the helper compiles the search kernel")
+    with compile_log(log):
+        main_side()
+    try:
+        _, err = _helper.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        _helper.kill()
+        _, err = _helper.communicate()
+    if _helper.returncode == 0:
+        log.info("helper compiled the search kernel in %.1f s", time.perf_counter() - _started)
+    else:
+        tail = (err or "").strip().splitlines()[-1:] or ["no output"]
+        log.warning("search kernel helper failed (exit %s): %s", _helper.returncode, tail[0])
+    _helper = None
+
+
+def compile_search_kernel() -> None:
+    """Run the search kernel once on a tiny map with a wall between start and goal and a
+    precomputed heuristic field: it compiles with the service's argument types, stops at its
+    iteration limit, and no other search-path kernel (field, tracing) runs."""
+    import numpy as np
+
+    from corridor.core.collision import CollisionChecker
+    from corridor.core.grid_map import GridMap
+    from corridor.core.heuristic import HeuristicField
+    from corridor.core.hybrid_astar import HybridAStar, SearchParams
+    from corridor.core.vehicle import Vehicle
+
+    occupied = np.zeros((60, 60), dtype=np.uint8)
+    occupied[:, 29:31] = 1
+    checker = CollisionChecker(GridMap(occupied, 0.05), Vehicle.rectangle(0.4, 0.3, 0.1, 0.4))
+    planner = HybridAStar(checker, SearchParams(max_iterations=50, max_planning_time=60.0))
+    goal = (2.5, 1.5, 0.0)
+    field = HeuristicField(goal, planner.lattice.field_size, np.zeros(planner.lattice.weights.shape))
+    planner.plan((0.5, 1.5, 0.0), goal, heuristic=field)
+
+
+if __name__ == "__main__":
+    compile_search_kernel()
+    sys.exit(0)
