@@ -20,6 +20,14 @@ from .errors import InputError, MapLoadError, OutOfMapError, require_finite
 from .image_io import Image, read_image, write_pgm
 from .obstacle_clip import HUGE_CELLS, ExactFrame, clip_polygon, disc_row_spans
 
+#: PyYAML's libyaml parser when it is built with it (ten times the pure-Python one on a plant file)
+YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def load_yaml(text: str) -> Any:
+    """``yaml.safe_load`` with :data:`YAML_LOADER`."""
+    return yaml.load(text, Loader=YAML_LOADER)  # noqa: S506 - a safe loader
+
 MODES = ("trinary", "scale", "raw")
 
 # Pixel values written by save_ros_map (the values Nav2's map saver writes in trinary mode).
@@ -425,7 +433,7 @@ def read_map_yaml(yaml_path: str | Path) -> MapMetadata:
     except (OSError, UnicodeDecodeError) as exc:
         raise MapLoadError("yaml_path", str(path), f"cannot read map YAML: {exc}") from None
     try:
-        doc = yaml.safe_load(text)
+        doc = load_yaml(text)
     except yaml.YAMLError as exc:
         raise MapLoadError("yaml_path", str(path), f"invalid YAML: {exc}") from None
     if not isinstance(doc, dict):

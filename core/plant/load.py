@@ -18,7 +18,7 @@ import yaml
 from corridor.schemas.plant_file import PlantFile
 
 from ..errors import InputError, PlantError
-from ..grid_map import load_ros_map
+from ..grid_map import load_ros_map, load_yaml
 from ..vehicle import Vehicle
 from .build import build_roadmap
 from .model import Plant
@@ -45,7 +45,7 @@ def read_plant_document(path: FsPath) -> dict:
     except OSError as exc:
         raise InputError("plant", str(path), f"cannot read: {exc.strerror}") from None
     try:
-        data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+        data = json.loads(text) if path.suffix.lower() == ".json" else load_yaml(text)
     except (yaml.YAMLError, json.JSONDecodeError) as exc:
         raise PlantError("plant", str(path), f"not valid YAML/JSON: {exc}".replace("\n", " ")) from None
     if not isinstance(data, dict):
@@ -164,7 +164,7 @@ def load_plant(
 
 def _map_image_path(map_yaml: FsPath) -> FsPath | None:
     try:
-        meta = yaml.safe_load(map_yaml.read_text(encoding="utf-8"))
+        meta = load_yaml(map_yaml.read_text(encoding="utf-8"))
         return (map_yaml.parent / str(meta["image"])).resolve()
     except Exception:  # noqa: BLE001 - the map loader reports map problems itself
         return None

@@ -9,13 +9,11 @@ works. Every test goes through :func:`corridor.core.collision.motion_free`."""
 from __future__ import annotations
 
 import math
-import time
-import warnings
 
 import numpy as np
-from numba import njit, objmode
-from numba.core.errors import NumbaWarning
+from numba import njit
 
+from ..clock import monotonic
 from ..collision import advance, motion_free, new_scratch, pose_collides
 from ..geometry import TWO_PI, wrap_angle_scalar
 from ..heap import heap_pop, heap_push
@@ -26,16 +24,10 @@ from .heuristics import heuristic_cost
 from .nodes import grown, new_nodes, primitive_of
 from .params import S_ANALYTIC, S_APPROX, S_EXHAUSTED, S_ITERATIONS, S_REGION, S_TIMEOUT
 
-# The deadline check re-enters the interpreter for a microsecond every 64 expansions; numba
-# warns that this section cannot run in parallel, which is intended.
-warnings.filterwarnings("ignore", message="Code running in object mode", category=NumbaWarning)
-
 
 @njit(cache=True, nogil=True)
 def _now() -> float:
-    with objmode(t="float64"):
-        t = time.perf_counter()
-    return t
+    return monotonic()  # time.perf_counter's clock; an objmode block compiled on every start
 
 
 @njit(cache=True, nogil=True)
