@@ -41,7 +41,7 @@ def test_warm_fills_the_numba_cache_and_logs_each_plan() -> None:
         assert step in result.stderr
     assert "corridor.warm: warm in " in result.stderr and "Traceback" not in result.stderr
     if cache:  # the kernels are in this cache now (compiled here or by an earlier run)
-        assert any(Path(cache).rglob("hybrid_astar.search_kernel-*.nbi"))
+        assert any(Path(cache).rglob("*search_kernel-*.nbi"))
 
 
 def test_serve_logs_each_slow_phase_with_elapsed_seconds() -> None:
@@ -70,3 +70,76 @@ def test_serve_logs_each_slow_phase_with_elapsed_seconds() -> None:
     positions = [text.find(phase) for phase in phases]
     assert all(p >= 0 for p in positions) and positions == sorted(positions), text
     assert all("[+" in line and " s] corridor." in line for line in lines if " INFO " in line)
+
+
+def _njit_functions(path: Path) -> list:
+    import ast
+
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    return [
+        node for node in ast.walk(tree)
+        if isinstance(node, ast.FunctionDef)
+        and any("njit" in ast.unparse(d) for d in node.decorator_list)
+    ]
+
+
+def test_kernels_copy_arrays_without_slice_assignment() -> None:
+    """``a[:n] = b`` (an array into a slice) in a kernel makes numba compile its shape-mismatch
+    message (string formatting): 5-7 s of a cold start. Kernels copy with loops
+    (``corridor.core.arrays.copy_rows``) or assign scalars."""
+    import ast
+
+    core = Path(__file__).resolve().parents[1] / "core"
+    found = []
+    for path in sorted(core.rglob("*.py")):
+        for func in _njit_functions(path):
+            for node in ast.walk(func):
+                if not isinstance(node, ast.Assign):
+                    continue
+                for target in node.targets:
+                    sliced = isinstance(target, ast.Subscript) and any(
+                        isinstance(n, ast.Slice) for n in ast.walk(target.slice)
+                    )
+                    if sliced and not isinstance(node.value, ast.Constant):
+                        found.append(f"{path.relative_to(core)}:{node.lineno} {func.name}: {ast.unparse(node)}")
+    assert not found, "slice assignments in numba kernels:\n" + "\n".join(found)
+
+
+def test_kernel_clock_is_perf_counter() -> None:
+    """The search deadline clock (a cached intrinsic, not an objmode block compiled per process)
+    reads time.perf_counter()'s clock."""
+    import time
+
+    from corridor.core.clock import check_clock, monotonic
+
+    assert check_clock()
+    before = time.perf_counter()
+    time.sleep(0.05)
+    assert monotonic() - before >= 0.05
+
+
+def test_precompile_helper_only_for_an_empty_numba_cache(tmp_path, monkeypatch) -> None:
+    """serve spawns the search-kernel helper only when the numba cache has no search kernel."""
+    from corridor.service import precompile
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    assert not precompile.search_kernel_cached()
+    index = tmp_path / "work" / "core" / "search" / "kernel.search_kernel-70.py311.nbi"
+    index.parent.mkdir(parents=True)
+    index.write_bytes(b"")
+    assert precompile.search_kernel_cached()
+    log = logging.getLogger("corridor.test.precompile")
+    assert precompile.start(log) is False  # a warm cache: nothing spawned, join() returns at once
+    precompile.join(log)
+
+
+def test_precompile_helper_compiles_the_search_kernel_into_the_cache(tmp_path) -> None:
+    """The helper compiles the search kernel (only) into NUMBA_CACHE_DIR and exits 0."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    result = subprocess.run(
+        [sys.executable, "-m", "corridor.service.precompile"], capture_output=True, text=True, env=env, timeout=900
+    )
+    assert result.returncode == 0, result.stderr
+    names = {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")}
+    assert "kernel.search_kernel" in names
+    assert "heuristic.distance_field" not in names and "trace.trace_path" not in names
