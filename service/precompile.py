@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import os
+import resource
 import subprocess
 import sys
 import time
@@ -59,15 +60,20 @@ def start(log: logging.Logger) -> bool:
 
 
 def main_side() -> None:
-    """Compile (or load) the kernels of a plan that run outside the search kernel: the heuristic
-    field and the path tracing, each on a trivial input of the planner's argument types."""
+    """Compile (or load) the kernels of a plan and its reply that run outside the search kernel:
+    the heuristic field, path tracing, motion checks and clearance, each on a trivial input of
+    the planner's argument types."""
     import numpy as np
 
+    from corridor.core.collision import outline_clearance
     from corridor.core.heuristic import distance_field
+    from corridor.core.path import motion_problems
     from corridor.core.reeds_shepp import MAX_SEGMENTS
     from corridor.core.search.trace import trace_path
 
     distance_field(np.ones((2, 2), dtype=np.uint16), 0, 0, 1.0)
+    motion_problems(np.zeros((2, 4)), 0.1, 1.0)
+    outline_clearance(np.zeros((1, 4)), np.zeros((4, 2)), np.ones((2, 2)), 1.0)
     trace_path(0, np.zeros((1, 3)), np.full(1, -1, dtype=np.int32), np.full(1, -1, dtype=np.int8), 0.1, 0.1, 1.0,
                np.zeros(MAX_SEGMENTS, dtype=np.int64), np.zeros(MAX_SEGMENTS), 0, 0.05)
 
@@ -80,7 +86,7 @@ def join(log: logging.Logger, timeout: float = 600.0) -> None:
         return
     from .startup_log import compile_log
 
-    log.info("compiling the heuristic field and path tracing kernels while the helper compiles the search kernel")
+    log.info("compiling the field, tracing and path check kernels while the helper compiles the search kernel")
     with compile_log(log):
         main_side()
     try:
@@ -89,7 +95,11 @@ def join(log: logging.Logger, timeout: float = 600.0) -> None:
         _helper.kill()
         _, err = _helper.communicate()
     if _helper.returncode == 0:
-        log.info("helper compiled the search kernel in %.1f s", time.perf_counter() - _started)
+        used = resource.getrusage(resource.RUSAGE_CHILDREN)
+        log.info(
+            "helper compiled the search kernel in %.1f s (%.1f s CPU; this process %.1f s CPU so far)",
+            time.perf_counter() - _started, used.ru_utime + used.ru_stime, time.process_time(),
+        )
     else:
         tail = (err or "").strip().splitlines()[-1:] or ["no output"]
         log.warning("search kernel helper failed (exit %s): %s", _helper.returncode, tail[0])
