@@ -27,11 +27,13 @@ _started = 0.0
 
 
 def _cache_dirs() -> list[Path]:
-    """Where numba keeps the index files of our kernels: NUMBA_CACHE_DIR, else next to the sources."""
+    """Where numba keeps the index files of our kernels: NUMBA_CACHE_DIR, else next to the
+    sources, or (sources not writable) numba's user-wide cache folder."""
     configured = os.environ.get("NUMBA_CACHE_DIR")
     if configured:
         return [Path(configured)]
-    return [Path(__file__).resolve().parents[1] / "core" / "search" / "__pycache__"]
+    user = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "numba"
+    return [Path(__file__).resolve().parents[1] / "core" / "search" / "__pycache__", user]
 
 
 def search_kernel_cached() -> bool:
