@@ -1,13 +1,15 @@
-"""Cold start on two cores: compile the Hybrid A* search kernel in a helper process while the
-service loads its plant.
+"""Cold start on two cores: compile the Hybrid A* search kernel and the other kernels of a plan
+in a helper process while the service compiles the analytic expansion and loads its plant.
 
 numba compiles under the GIL, one kernel after another, and the search kernel (with the
 Reeds-Shepp, collision, heap and heuristic kernels it calls) is most of a cold start. With an
 empty numba cache, ``start()`` spawns ``python -m corridor.service.precompile``, which compiles
 that kernel on a tiny synthetic map into the numba cache (``cache=True``; same
-``NUMBA_CACHE_DIR``) while this process imports, loads the plant (the map kernels) and compiles
-the heuristic field and path tracing kernels (``main_side()``); ``join()`` then waits for the
-helper, so the first plan loads the search kernel from the cache instead of compiling it again.
+``NUMBA_CACHE_DIR``), with the heuristic field, path tracing and path check kernels. Meanwhile
+this process compiles the analytic expansion (``main_first()``, a third of the search kernel;
+the helper waits for it in the cache before it compiles the search kernel around it), then loads
+the plant (the map kernels); ``join()`` then waits for the helper, so the first plan loads every
+kernel from the cache instead of compiling it again.
 With a filled cache nothing is spawned. ``CORRIDOR_PRECOMPILE=0`` turns it off.
 """
 
@@ -61,7 +63,7 @@ def start(log: logging.Logger) -> bool:
     return True
 
 
-def main_side() -> None:
+def other_plan_kernels() -> None:
     """Compile (or load) the kernels of a plan and its reply that run outside the search kernel:
     the heuristic field, path tracing, motion checks and clearance, each on a trivial input of
     the planner's argument types."""
@@ -81,16 +83,11 @@ def main_side() -> None:
 
 
 def join(log: logging.Logger, timeout: float = 600.0) -> None:
-    """Compile the main side, then wait for the helper (if one runs). A failed helper only costs
-    time: the first plan compiles the search kernel itself."""
+    """Wait for the helper (if one runs). A failed helper only costs time: the first plan
+    compiles what is missing itself."""
     global _helper
     if _helper is None:
         return
-    from .startup_log import compile_log
-
-    log.info("compiling the field, tracing and path check kernels while the helper compiles the search kernel")
-    with compile_log(log):
-        main_side()
     try:
         _, err = _helper.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -108,10 +105,9 @@ def join(log: logging.Logger, timeout: float = 600.0) -> None:
     _helper = None
 
 
-def compile_search_kernel() -> None:
-    """Run the search kernel once on a tiny map with a wall between start and goal and a
-    precomputed heuristic field: it compiles with the service's argument types, stops at its
-    iteration limit, and no other search-path kernel (field, tracing) runs."""
+def _tiny_search():
+    """A planner on a tiny map with a wall between start and goal, its goal, a precomputed
+    heuristic field and the kernel parameters: the service's argument types, trivial work."""
     import numpy as np
 
     from corridor.core.collision import CollisionChecker
@@ -126,7 +122,62 @@ def compile_search_kernel() -> None:
     planner = HybridAStar(checker, SearchParams(max_iterations=50, max_planning_time=60.0))
     goal = (2.5, 1.5, 0.0)
     field = HeuristicField(goal, planner.lattice.field_size, np.zeros(planner.lattice.weights.shape))
+    return planner, goal, field
+
+
+def _kernel_params(planner):
+    return planner._kernel_params(time.perf_counter() + 60.0, 0.0, 0.0)  # noqa: SLF001 - the kernel's own types
+
+
+def compile_analytic() -> None:
+    """Compile the analytic expansion (Reeds-Shepp candidates, sorting, motion tests), about a
+    third of the search kernel, in this process (the main one, before it loads the plant)."""
+    import numpy as np
+
+    from corridor.core.collision import new_scratch
+    from corridor.core.reeds_shepp import MAX_SEGMENTS
+    from corridor.core.search.analytic import analytic_completion
+
+    planner, goal, _field = _tiny_search()
+    exact = planner._exact  # noqa: SLF001
+    analytic_completion(0.5, 1.5, 0.0, 1, *goal, _kernel_params(planner), exact, planner._tables,  # noqa: SLF001
+                        new_scratch(exact.polygon), np.zeros(MAX_SEGMENTS, dtype=np.int64), np.zeros(MAX_SEGMENTS))
+
+
+def _analytic_cached() -> bool:
+    return any(any(d.rglob("*analytic_completion-*.nbi")) for d in _cache_dirs() if d.is_dir())
+
+
+def compile_search_kernel(wait_for_analytic: float = 60.0) -> None:
+    """The helper's work: compile the heuristic cost (Reeds-Shepp distance) and the other kernels
+    of a plan (:func:`other_plan_kernels`), then, once the main process has put the analytic
+    expansion into the cache (at most ``wait_for_analytic`` s), run the search kernel once: it
+    compiles around the cached analytic expansion with the service's argument types and stops at
+    its iteration limit."""
+    from corridor.core.search.heuristics import heuristic_cost
+
+    planner, goal, field = _tiny_search()
+    heuristic_cost(0.5, 1.5, 0.0, *goal, field.values, _kernel_params(planner))
+    other_plan_kernels()
+    until = time.perf_counter() + wait_for_analytic
+    while not _analytic_cached() and time.perf_counter() < until:
+        time.sleep(0.05)
     planner.plan((0.5, 1.5, 0.0), goal, heuristic=field)
+
+
+def main_first(log: logging.Logger) -> None:
+    """In the main process right after ``start()`` spawned a helper: compile the analytic
+    expansion (the helper's search kernel then loads it from the cache). Nothing without a helper."""
+    if _helper is None:
+        return
+    from .startup_log import compile_log
+
+    log.info("compiling the analytic expansion kernels here while the helper compiles the rest of the search")
+    try:
+        with compile_log(log):
+            compile_analytic()
+    except Exception:  # noqa: BLE001 - only a speed-up: the helper compiles it itself after its wait
+        log.warning("compiling the analytic expansion ahead failed", exc_info=True)
 
 
 if __name__ == "__main__":

@@ -133,13 +133,21 @@ def test_precompile_helper_only_for_an_empty_numba_cache(tmp_path, monkeypatch) 
     precompile.join(log)
 
 
-def test_precompile_helper_compiles_the_search_kernel_into_the_cache(tmp_path) -> None:
-    """The helper compiles the search kernel (only) into NUMBA_CACHE_DIR and exits 0."""
+def test_precompile_splits_the_search_kernel_between_two_processes(tmp_path) -> None:
+    """The main process compiles the analytic expansion; the helper then compiles the search kernel
+    around it (loading it from the cache, not compiling it again) and the other kernels of a plan."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    main = "from corridor.service.precompile import compile_analytic; compile_analytic()"
+    first = subprocess.run([sys.executable, "-c", main], capture_output=True, text=True, env=env, timeout=900)
+    assert first.returncode == 0, first.stderr
+    (analytic,) = tmp_path.rglob("analytic.analytic_completion-*.nbi")
+    stamp = analytic.stat().st_mtime_ns
+    names = {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")}
+    assert "kernel.search_kernel" not in names
     result = subprocess.run(
         [sys.executable, "-m", "corridor.service.precompile"], capture_output=True, text=True, env=env, timeout=900
     )
     assert result.returncode == 0, result.stderr
     names = {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")}
-    assert "kernel.search_kernel" in names
-    assert "heuristic.distance_field" not in names and "trace.trace_path" not in names
+    assert {"kernel.search_kernel", "heuristic.distance_field", "trace.trace_path"} <= names
+    assert analytic.stat().st_mtime_ns == stamp  # loaded from the cache, not compiled again

@@ -46,7 +46,8 @@ def run_serve(args: argparse.Namespace) -> int:
     if settings.warm_kernels:
         from corridor.service import precompile
 
-        precompile.start(log)  # an empty numba cache: the search kernel compiles on the other core meanwhile
+        if precompile.start(log):  # an empty numba cache: the search kernel compiles on the other core meanwhile
+            precompile.main_first(log)
     import zenoh
 
     from corridor.service.lifecycle import PlanService
