@@ -4,7 +4,8 @@ sys, the service and its helper processes) spent until that answer, with an empt
 (cold) and then with the cache that start left (warm).
 
 ``--clone`` measures a fresh ``git clone`` of the checkout (no ``__pycache__``) installed with
-``pip install -e . --no-deps`` into a new venv that takes its dependencies from this one.
+``pip install -e . --no-deps`` into a new venv that takes its dependencies from this one;
+``--before REV`` also measures a fresh clone checked out at REV before each run (A/B in one run).
 ``corridor bench startup`` runs it; ``python -m corridor.tools.startup_probe [--runs N]`` too."""
 
 from __future__ import annotations
@@ -102,11 +103,14 @@ def measure(
     return marks
 
 
-def fresh_clone(source: str | Path, into: Path) -> str:
-    """``git clone source`` into ``into/clone``, a venv with this venv's packages on its path and
-    ``pip install -e . --no-deps``; returns the clone's ``corridor`` executable."""
+def fresh_clone(source: str | Path, into: Path, rev: str | None = None) -> str:
+    """``git clone source`` into ``into/clone`` (checked out at ``rev``, default HEAD), a venv
+    with this venv's packages on its path and ``pip install -e . --no-deps``; returns the clone's
+    ``corridor`` executable."""
     clone = into / "clone"
     subprocess.run(["git", "clone", "-q", str(source), str(clone)], check=True)
+    if rev:
+        subprocess.run(["git", "-C", str(clone), "checkout", "-q", rev], check=True)
     venv = clone / ".venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
     python = venv / "bin" / "python"
@@ -123,22 +127,38 @@ def _checkout() -> Path:
     return Path(__file__).resolve().parents[1]
 
 
-def run_probe(runs: int = 3, *, clone: bool = False, echo: bool = False) -> list[dict[str, dict[str, float]]]:
+def _start_pair(corridor_rev: str | None, clone: bool, echo: bool) -> dict:
+    with tempfile.TemporaryDirectory(prefix="corridor-startup-") as tmp:
+        corridor = fresh_clone(_checkout(), Path(tmp), corridor_rev) if clone or corridor_rev else None
+        cache = str(Path(tmp) / "numba-cache")
+        load = os.getloadavg()[0]
+        cold = measure(cache, corridor=corridor, echo=echo)
+        cold["load"] = load
+        load = os.getloadavg()[0]
+        warm = measure(cache, corridor=corridor, echo=echo)
+        warm["load"] = load
+    return {"rev": corridor_rev or _head(), "cold": cold, "warm": warm}
+
+
+def _head() -> str:
+    """The checkout's short commit id (``HEAD`` outside a git checkout)."""
+    command = ["git", "-C", str(_checkout()), "rev-parse", "--short", "HEAD"]
+    done = subprocess.run(command, capture_output=True, text=True)
+    return done.stdout.strip() or "HEAD"
+
+
+def run_probe(
+    runs: int = 3, *, clone: bool = False, echo: bool = False, before: str | None = None
+) -> list[dict]:
     """``runs`` cold starts, each with a fresh numba cache (and a fresh clone with ``clone``),
-    each followed by a warm start on the cache it left; one dict per run."""
+    each followed by a warm start on the cache it left; with ``before``, a fresh clone at that
+    revision is measured the same way ahead of each run. One dict (rev, cold, warm) per start pair."""
     results = []
     for _ in range(runs):
-        with tempfile.TemporaryDirectory(prefix="corridor-startup-") as tmp:
-            corridor = fresh_clone(_checkout(), Path(tmp)) if clone else None
-            cache = str(Path(tmp) / "numba-cache")
-            load = os.getloadavg()[0]
-            cold = measure(cache, corridor=corridor, echo=echo)
-            cold["load"] = load
-            load = os.getloadavg()[0]
-            warm = measure(cache, corridor=corridor, echo=echo)
-            warm["load"] = load
-        results.append({"cold": cold, "warm": warm})
-        print(f"run {len(results)}: " + "; ".join(_line(k, v) for k, v in results[-1].items()), flush=True)
+        for rev in ([before] if before else []) + [None]:
+            results.append(_start_pair(rev, clone, echo))
+            last = results[-1]
+            print(f"{last['rev']}: " + "; ".join(_line(k, last[k]) for k in ("cold", "warm")), flush=True)
     return results
 
 
@@ -146,7 +166,7 @@ def _line(kind: str, marks: dict[str, float]) -> str:
     return f"{kind} " + ", ".join(f"{k} {marks.get(k, float('nan')):.1f}" for k in (*KEYS, "load"))
 
 
-def markdown(results: list[dict[str, dict[str, float]]], clone: bool, command: str) -> str:
+def markdown(results: list[dict], clone: bool, command: str) -> str:
     """The ``startup`` section of docs/benchmarks.md."""
     from corridor.tools.benchmark_report import machine_description
 
@@ -154,24 +174,26 @@ def markdown(results: list[dict[str, dict[str, float]]], clone: bool, command: s
     lines = [
         "## Start-up (cold and warm numba cache)",
         "",
-        f"`{command}` on {machine_description()}, {'a fresh clone' if clone else 'this checkout'}; "
+        f"`{command}` on {machine_description()}, {'fresh clones' if clone else 'this checkout'}; "
         "`corridor serve` from spawn to the first log line, the ready line and the first ok reply to "
-        "`13 -> 19` roadmap; `cpu` is the service's user+sys seconds (with its compile helpers) until "
+        "`13 -> 19` roadmap; `cpu` is the service's user+sys seconds (with its compile helper) until "
         "that reply; `load` the 1-minute load average when the start began. Targets (issue 12): cold "
         "first plan <= 15 s, warm <= 2 s.",
         "",
-        "| run | cache | first line (s) | ready (s) | first plan (s) | cpu (s) | load |",
+        "| rev | cache | first line (s) | ready (s) | first plan (s) | cpu (s) | load |",
         "|---|---|---:|---:|---:|---:|---:|",
     ]
-    for number, run in enumerate(results, 1):
+    revs = list(dict.fromkeys(r["rev"] for r in results))
+    for run in results:
         for kind in ("cold", "warm"):
             m = run[kind]
-            lines.append(
-                f"| {number} | {kind} | " + " | ".join(f"{m.get(k, nan):.2f}" for k in KEYS) + f" | {m['load']:.1f} |"
-            )
-    for kind in ("cold", "warm"):
-        medians = [statistics.median(run[kind].get(k, nan) for run in results) for k in KEYS]
-        lines.append(f"| median | {kind} | " + " | ".join(f"{v:.2f}" for v in medians) + " | |")
+            cells = " | ".join(f"{m.get(k, nan):.2f}" for k in KEYS)
+            lines.append(f"| {run['rev']} | {kind} | {cells} | {m['load']:.1f} |")
+    for rev in revs:
+        for kind in ("cold", "warm"):
+            mine = [r for r in results if r["rev"] == rev]
+            medians = [statistics.median(r[kind].get(k, nan) for r in mine) for k in KEYS]
+            lines.append(f"| {rev} median | {kind} | " + " | ".join(f"{v:.2f}" for v in medians) + " | |")
     return "\n".join(lines) + "\n"
 
 
@@ -179,14 +201,15 @@ def run_startup_bench(args: argparse.Namespace) -> int:
     """``corridor bench startup``: run the probe, print the markdown, write the section."""
     from corridor.tools.benchmark_report import write_report
 
-    command = f"corridor bench startup --runs {args.runs}" + (" --clone" if args.clone else "")
-    results = run_probe(args.runs, clone=args.clone, echo=args.echo)
+    command = (f"corridor bench startup --runs {args.runs}" + (" --clone" if args.clone else "")
+               + (f" --before {args.before}" if args.before else ""))
+    results = run_probe(args.runs, clone=args.clone, echo=args.echo, before=args.before)
     text = markdown(results, args.clone, command)
     print(text)
     written = write_report("startup", text, args)
     if written:
         print(f"wrote section 'startup' of {written}")
-    return 0 if all("first_plan_s" in run["cold"] for run in results) else 1
+    return 0 if all("first_plan_s" in run["cold"] for run in results if run["rev"] != args.before) else 1
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -194,6 +217,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--runs", type=int, default=3, help="cold starts, each with an empty numba cache (default 3)")
     parser.add_argument("--clone", action="store_true", help="measure a fresh git clone of this checkout")
     parser.add_argument("--echo", action="store_true", help="print the service's log with timestamps")
+    parser.add_argument("--before", default=None, metavar="REV",
+                        help="also measure a fresh clone at git revision REV before each run (A/B)")
 
 
 def main() -> int:
