@@ -129,6 +129,15 @@ def _kernel_params(planner):
     return planner._kernel_params(time.perf_counter() + 60.0, 0.0, 0.0)  # noqa: SLF001 - the kernel's own types
 
 
+def abandon() -> None:
+    """Stop a helper still running (the service stops before it needed it)."""
+    global _helper
+    if _helper is not None:
+        _helper.kill()
+        _helper.communicate()
+        _helper = None
+
+
 def compile_analytic() -> None:
     """Compile the analytic expansion (Reeds-Shepp candidates, sorting, motion tests), about a
     third of the search kernel, in this process (the main one, before it loads the plant)."""

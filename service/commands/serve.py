@@ -43,11 +43,11 @@ def run_serve(args: argparse.Namespace) -> int:
     from corridor.service.cli import package_version
 
     log.info("corridor %s starting: importing zenoh, numba and the planning core", package_version())
-    if settings.warm_kernels:
-        from corridor.service import precompile
+    from corridor.service import precompile
 
-        if precompile.start(log):  # an empty numba cache: the search kernel compiles on the other core meanwhile
-            precompile.main_first(log)
+    # an empty numba cache: a helper compiles the search kernel on the other core meanwhile
+    if settings.warm_kernels and precompile.start(log):
+        precompile.main_first(log)
     import zenoh
 
     from corridor.service.lifecycle import PlanService
@@ -87,6 +87,7 @@ def run_serve(args: argparse.Namespace) -> int:
                 except Exception as exc:  # noqa: BLE001 - a bad reload keeps the old plant
                     log.error("reload failed, keeping the loaded plants: %s", exc)
     finally:
+        precompile.abandon()  # a start that failed before it waited for the helper
         service.close()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
