@@ -158,16 +158,16 @@ def _analytic_cached() -> bool:
 
 
 def compile_search_kernel(wait_for_analytic: float = 60.0) -> None:
-    """The helper's work: compile the heuristic cost (Reeds-Shepp distance) and the other kernels
-    of a plan (:func:`other_plan_kernels`), then, once the main process has put the analytic
+    """The helper's work: compile the other kernels of a plan (:func:`other_plan_kernels`) and the
+    heuristic cost (Reeds-Shepp distance), then, once the main process has put the analytic
     expansion into the cache (at most ``wait_for_analytic`` s), run the search kernel once: it
     compiles around the cached analytic expansion with the service's argument types and stops at
     its iteration limit."""
     from corridor.core.search.heuristics import heuristic_cost
 
+    other_plan_kernels()  # first: they need no map, and meanwhile the main process caches the map kernels
     planner, goal, field = _tiny_search()
     heuristic_cost(0.5, 1.5, 0.0, *goal, field.values, _kernel_params(planner))
-    other_plan_kernels()
     until = time.perf_counter() + wait_for_analytic
     while not _analytic_cached() and time.perf_counter() < until:
         time.sleep(0.05)
