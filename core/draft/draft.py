@@ -1,0 +1,260 @@
+"""``draft_plant``: a plant document (the plant-file schema, docs/plant-file.md) drafted from an
+occupancy grid and a vehicle. Steps: clearance (distance transform), passages (corridors),
+zone layout and contacts, lanes, lane checks (curvature and swept footprint), stations."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..collision import CollisionChecker
+from ..distance import obstacle_distance
+from ..errors import InputError, PlantError
+from ..grid_map import GridMap
+from ..vehicle import Vehicle
+from .lanes import Frame, LaneBuilder, LaneSegment
+from .layout import AREA, JUNCTION, PASSAGE, Contact, ZoneBox, find_contacts, layout_zones
+from .passages import find_passages
+from .stations import StationSpec, fit_station
+
+#: Obstacles are grown by this much (m) before passages are detected, so dotted walls of SLAM
+#: maps close; the zones are drawn in that grown map.
+DETECTION_MARGIN = 0.1
+#: Free width beyond the vehicle's width a corridor needs (m, both sides together).
+SIDE_CLEARANCE = 0.1
+#: Quarter turns use this multiple of the minimum turning radius (a cubic's curvature peaks above 1/r).
+TURN_FACTOR = 1.08
+
+
+@dataclass
+class DraftResult:
+    """The plant document, what was left out and why (``notes``), counts and step times (s)."""
+
+    document: dict
+    notes: list[str] = field(default_factory=list)
+    summary: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
+
+
+def _r(v: float) -> float:
+    return round(float(v), 4)
+
+
+def draft_plant(
+    grid: GridMap,
+    vehicle: Vehicle,
+    stations: Sequence[StationSpec] = (),
+    *,
+    map_ref: str,
+    name: str = "draft",
+    unknown_is_obstacle: bool = True,
+) -> DraftResult:
+    """Draft a plant for ``vehicle`` on ``grid`` (``map_ref`` = the map path as written in the
+    document). Raises PlantError naming where the map cannot hold a lane when no passage is wide
+    enough for the vehicle, InputError for a station that cannot be fitted."""
+    if abs(grid.origin_yaw) > 1e-9:
+        raise InputError("map.origin", list(grid.origin), "the drafter needs a map with yaw 0")
+    t0 = time.perf_counter()
+    timings: dict[str, float] = {}
+    notes: list[str] = []
+    res = grid.resolution
+    width = float(np.ptp(vehicle.collision_polygon[:, 1]))
+    radius = vehicle.min_turning_radius
+    min_true, max_true = width + SIDE_CLEARANCE, 2.0 * radius + width
+    free = obstacle_distance(grid.occupied, res) > DETECTION_MARGIN + 1e-9
+    timings["clearance"] = time.perf_counter() - t0
+    t = time.perf_counter()
+    grown = DETECTION_MARGIN + res  # a wall grows by about this much on each side
+    lo, hi = max(min_true - 2 * grown, res), max_true - 2 * grown + res
+    passages = find_passages(free, res, lo, hi)
+    narrow = [p for p in find_passages(free, res, res, lo - 1e-9) if p.length_cells * res >= 1.0]
+    timings["passages"] = time.perf_counter() - t
+    t = time.perf_counter()
+    zones, labels = layout_zones(free, passages, math.ceil(max_true / res))
+    contacts = _used_contacts(zones, find_contacts(labels))
+    _name_zones(zones)
+    timings["layout"] = time.perf_counter() - t
+    t = time.perf_counter()
+    frame = Frame(grid.origin_x, grid.origin_y, res)
+    lanes = LaneBuilder(zones, contacts, frame, TURN_FACTOR * radius).build()
+    timings["lanes"] = time.perf_counter() - t
+    t = time.perf_counter()
+    checker = CollisionChecker(grid, vehicle)
+    spacing = 0.05
+    kept, dropped = _check_lanes(lanes.lanes, checker, spacing, vehicle.max_curvature)
+    notes += dropped
+    timings["lane_checks"] = time.perf_counter() - t
+    if passages and not kept:
+        raise PlantError("map", map_ref, "no lane fits: every lane's swept footprint collides", dropped)
+    if not kept and narrow:
+        problems = [_narrow_note(p, frame, min_true) for p in narrow[:20]]
+        raise PlantError(
+            "map",
+            map_ref,
+            f"the map cannot hold a lane for a {width:.2f} m wide vehicle: {len(narrow)} passage(s) are narrower "
+            f"than the {min_true:.2f} m it needs, e.g. {problems[0]}",
+            problems,
+        )
+    notes += [_narrow_note(p, frame, min_true) for p in narrow[:20]]
+    doc = _document(name, map_ref, unknown_is_obstacle, vehicle, zones, contacts, frame, lanes.nodes, kept)
+    t = time.perf_counter()
+    _add_stations(doc, stations, checker, spacing, zones, frame, lanes.nodes)
+    timings["stations"] = time.perf_counter() - t
+    timings["total"] = time.perf_counter() - t0
+    summary = {
+        "passages": len(passages),
+        "junctions": sum(z.role == JUNCTION for z in zones),
+        "machine_areas": sum(z.role == AREA for z in zones),
+        "lanes": len(kept),
+        "segments": len(doc["segments"]),
+        "nodes": len(doc["nodes"]),
+        "stations": len(doc["stations"]),
+    }
+    return DraftResult(doc, notes, summary, timings)
+
+
+def _narrow_note(p, frame: Frame, need: float) -> str:
+    x0, y0 = frame.ox + p.c0 * frame.res, frame.oy + p.r0 * frame.res
+    x1, y1 = frame.ox + p.c1 * frame.res, frame.oy + p.r1 * frame.res
+    w = (p.width_cells * frame.res) + 2 * (DETECTION_MARGIN + frame.res)
+    return (
+        f"passage ({x0:.2f}, {y0:.2f})-({x1:.2f}, {y1:.2f}) is about {w:.2f} m wide, narrower than the "
+        f"{need:.2f} m the vehicle needs: no lane"
+    )
+
+
+def _used_contacts(zones: list[ZoneBox], contacts: list[Contact]) -> list[Contact]:
+    """Contacts that become connections: a passage connects only across its two short ends (the
+    longest contact at each end); junctions and areas across any edge."""
+    def end_sides(z: ZoneBox) -> tuple[str, str]:
+        return ("W", "E") if z.horizontal else ("S", "N")
+
+    best: dict[tuple[int, str], Contact] = {}
+    for ct in contacts:
+        z = zones[ct.a]
+        if z.role == PASSAGE and ct.side in end_sides(z):
+            key = (ct.a, ct.side)
+            if key not in best or (best[key].hi - best[key].lo) < (ct.hi - ct.lo):
+                best[key] = ct
+    allowed = {(ct.a, ct.b) for ct in best.values()}
+    out = []
+    for ct in contacts:
+        za, zb = zones[ct.a], zones[ct.b]
+        ok_a = za.role != PASSAGE or (ct.a, ct.b) in allowed and best.get((ct.a, ct.side)) == ct
+        ok_b = zb.role != PASSAGE or (ct.b, ct.a) in allowed
+        if ok_a and ok_b:
+            out.append(ct)
+    # one contact per ordered pair (the longest)
+    pair: dict[tuple[int, int], Contact] = {}
+    for ct in out:
+        key = (ct.a, ct.b)
+        if key not in pair or (pair[key].hi - pair[key].lo) < (ct.hi - ct.lo):
+            pair[key] = ct
+    return sorted(pair.values(), key=lambda ct: (ct.a, ct.b))
+
+
+def _name_zones(zones: list[ZoneBox]) -> None:
+    """Stable ids: C (corridors), J (junctions), A (machine areas), numbered bottom-up, left to right."""
+    prefix = {PASSAGE: "C", JUNCTION: "J", AREA: "A"}
+    counters = {k: 0 for k in prefix}
+    for z in sorted(zones, key=lambda z: (z.r0, z.c0, z.role)):
+        counters[z.role] += 1
+        z.id = f"{prefix[z.role]}{counters[z.role]}"
+
+
+def _check_lanes(lanes, checker: CollisionChecker, spacing: float, kmax: float):
+    """Lanes whose every segment is within the curvature limit and sweeps free; notes for the others."""
+    from ..bezier import Bezier
+
+    kept, notes = [], []
+    for lane in lanes:
+        why = None
+        for seg in lane:
+            curve = Bezier(np.array(seg.control_points, dtype=float), 1)
+            k = curve.max_curvature()
+            if k > kmax * 0.999:
+                why = f"segment {seg.id} curvature {k:.3f} 1/m exceeds {kmax:.3f}"
+                break
+            hits = checker.path_collisions(curve.sample(spacing))
+            if len(hits):
+                poses = curve.sample(spacing)
+                i = min(int(hits[0]), len(poses) - 1)
+                why = f"segment {seg.id} swept footprint hits an obstacle near ({poses[i, 0]:.2f}, {poses[i, 1]:.2f})"
+                break
+        if why is None:
+            kept.append(lane)
+        else:
+            notes.append(f"lane {lane[0].id.split('.')[0]} left out: {why}")
+    return kept, notes
+
+
+def _document(name, map_ref, unknown_is_obstacle, vehicle, zones, contacts, frame, nodes, lanes) -> dict:
+    used_zones = [z for z in zones]
+    zone_docs = []
+    for z in sorted(used_zones, key=lambda z: (z.id[0], int(z.id[1:]))):
+        x0, y0, x1, y1 = frame.box(z)
+        zone_docs.append({"id": z.id, "kind": z.kind, "rect": [_r(x0), _r(y0), _r(x1), _r(y1)]})
+    pairs = sorted({tuple(sorted((zones[ct.a].id, zones[ct.b].id))) for ct in contacts})
+    segs: list[LaneSegment] = [s for lane in lanes for s in lane]
+    used_nodes = sorted({s.from_node for s in segs} | {s.to_node for s in segs})
+    return {
+        "format": 1,
+        "name": name,
+        "map": map_ref,
+        "unknown_is_obstacle": unknown_is_obstacle,
+        "vehicles": [
+            {
+                "name": vehicle.name,
+                "footprint": [[_r(x), _r(y)] for x, y in vehicle.footprint],
+                "min_turning_radius": vehicle.min_turning_radius,
+                "allow_reverse": vehicle.allow_reverse,
+                "padding": vehicle.padding,
+            }
+        ],
+        "default_vehicle": vehicle.name,
+        "zones": zone_docs,
+        "connections": [{"zones": list(p)} for p in pairs],
+        "nodes": [{"id": n, "x": _r(nodes[n][0]), "y": _r(nodes[n][1])} for n in used_nodes],
+        "segments": [
+            {
+                "id": s.id,
+                "kind": "corridor",
+                "direction": "forward",
+                "from_node": s.from_node,
+                "to_node": s.to_node,
+                "zone": s.zone,
+                "control_points": [[_r(x), _r(y)] for x, y in s.control_points],
+            }
+            for s in segs
+        ],
+        "stations": [],
+    }
+
+
+def _add_stations(doc, stations, checker, spacing, zones, frame, nodes) -> None:
+    boxes = [frame.box(z) for z in zones]
+
+    def in_zone(x: float, y: float) -> bool:
+        return any(b[0] <= x <= b[2] and b[1] <= y <= b[3] for b in boxes)
+
+    next_node = max(nodes, default=0) + 1
+    for spec in stations:
+        fit = fit_station(spec, checker, spacing, in_zone)
+        x, y, th = spec.pose
+        dock, outer = next_node, next_node + 1
+        next_node += 2
+        ox, oy = _r(fit.outer[0]), _r(fit.outer[1])
+        doc["nodes"] += [{"id": dock, "x": _r(x), "y": _r(y)}, {"id": outer, "x": ox, "y": oy}]
+        entry_dir, exit_dir = ("reverse", "forward") if spec.reverse else ("forward", "reverse")
+        doc["segments"] += [
+            {"id": f"entry{spec.id}", "kind": "entry", "direction": entry_dir, "from_node": outer, "to_node": dock,
+             "control_points": [[ox, oy], [_r(x), _r(y)]]},
+            {"id": f"exit{spec.id}", "kind": "exit", "direction": exit_dir, "from_node": dock, "to_node": outer,
+             "control_points": [[_r(x), _r(y)], [ox, oy]]},
+        ]
+        doc["stations"].append({"id": spec.id, "pose": [_r(x), _r(y), _r(th)], "node": dock,
+                                "name": spec.name or f"station {spec.id}"})
