@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -167,8 +168,17 @@ class Zone:
     def centroid(self) -> np.ndarray:
         return ring_centroid(self.rings[0])
 
+    @cached_property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(x_min, y_min, x_max, y_max) of all rings."""
+        pts = np.vstack(self.rings)
+        return float(pts[:, 0].min()), float(pts[:, 1].min()), float(pts[:, 0].max()), float(pts[:, 1].max())
+
     def contains(self, x: float, y: float) -> bool:
-        """Even-odd membership of a point."""
+        """Even-odd membership of a point (points outside the rings' bounds are outside)."""
+        x0, y0, x1, y1 = self.bounds
+        if not (x0 <= x <= x1 and y0 <= y <= y1):
+            return False
         return point_in_rings(x, y, self.rings)
 
     def contains_points(self, points: np.ndarray) -> np.ndarray:

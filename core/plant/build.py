@@ -285,6 +285,9 @@ def _build_route_graph(plant: Plant) -> None:
             w = area_edge_weight(plant.zones, plant.openings, a, b)
             g.add_edge(a, b, weight=w)
             g.add_edge(b, a, weight=w)
+    by_entry: dict[tuple[str, str], list[tuple[tuple[str, str, str], CorridorChain]]] = {}
+    for key, chain in plant.chains.items():
+        by_entry.setdefault((key[0], key[1]), []).append((key, chain))
     for key, chain in plant.chains.items():
         cid, a, b = key
         g.add_node(key, kind="chain")
@@ -294,7 +297,6 @@ def _build_route_graph(plant: Plant) -> None:
         if b in g:
             g.add_edge(key, b, weight=chain.length + float(np.hypot(*(end - plant.zones[b].centroid))))
         # corridor joined directly to another chained corridor
-        for other_key, other in plant.chains.items():
-            if other_key[0] == b and other_key[1] == cid:
-                gap = float(np.hypot(*(np.array(other.start_pose[:2]) - end)))
-                g.add_edge(key, other_key, weight=chain.length + gap)
+        for other_key, other in by_entry.get((b, cid), ()):
+            gap = float(np.hypot(*(np.array(other.start_pose[:2]) - end)))
+            g.add_edge(key, other_key, weight=chain.length + gap)

@@ -25,6 +25,9 @@ from .model import Plant
 from .profiles import CacheLimits, VehicleProfile, build_profile, search_params
 from .validation import geometry_problems, structure_problems
 
+#: libyaml's safe loader when PyYAML has it (drafted plants have thousands of segments), else the pure one.
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 
 def default_plant_path() -> FsPath:
     """The embedded default plant file (package data ``corridor.maps``)."""
@@ -45,7 +48,7 @@ def read_plant_document(path: FsPath) -> dict:
     except OSError as exc:
         raise InputError("plant", str(path), f"cannot read: {exc.strerror}") from None
     try:
-        data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+        data = json.loads(text) if path.suffix.lower() == ".json" else yaml.load(text, Loader=_YAML_LOADER)
     except (yaml.YAMLError, json.JSONDecodeError) as exc:
         raise PlantError("plant", str(path), f"not valid YAML/JSON: {exc}".replace("\n", " ")) from None
     if not isinstance(data, dict):
