@@ -130,3 +130,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_plant_arguments(show)
     show.add_argument("--json", action="store_true", help="print JSON")
     show.set_defaults(func=run_show)
+    from corridor.service.commands.draft import add_draft_parser
+
+    add_draft_parser(kinds)
