@@ -68,14 +68,15 @@ def draft_plant(
     free = obstacle_distance(grid.occupied, res) > DETECTION_MARGIN + 1e-9
     timings["clearance"] = time.perf_counter() - t0
     t = time.perf_counter()
-    grown = DETECTION_MARGIN + res  # a wall grows by about this much on each side
-    lo, hi = max(min_true - 2 * grown, res), max_true - 2 * grown + res
+    grown = _grown(res)  # each wall grows by this much
+    lo, hi = max(min_true - 2 * grown, res), max_true - 2 * grown
     passages = find_passages(free, res, lo, hi)
     narrow = [p for p in find_passages(free, res, res, lo - 1e-9) if p.length_cells * res >= 1.0]
     timings["passages"] = time.perf_counter() - t
     t = time.perf_counter()
     zones, labels = layout_zones(free, passages, math.ceil(max_true / res))
     contacts = _used_contacts(zones, find_contacts(labels))
+    _junctions_need_passages(zones, contacts, max(2, math.ceil(0.5 * width / res)))
     _name_zones(zones)
     timings["layout"] = time.perf_counter() - t
     t = time.perf_counter()
@@ -86,11 +87,10 @@ def draft_plant(
     checker = CollisionChecker(grid, vehicle)
     spacing = 0.05
     kept, dropped = _check_lanes(lanes.lanes, checker, spacing, vehicle.max_curvature)
-    notes += dropped
+    kept, gaps = _drop_gaps(kept)
+    notes += dropped + gaps
     timings["lane_checks"] = time.perf_counter() - t
-    if passages and not kept:
-        raise PlantError("map", map_ref, "no lane fits: every lane's swept footprint collides", dropped)
-    if not kept and narrow:
+    if not passages and narrow:
         problems = [_narrow_note(p, frame, min_true) for p in narrow[:20]]
         raise PlantError(
             "map",
@@ -117,10 +117,15 @@ def draft_plant(
     return DraftResult(doc, notes, summary, timings)
 
 
+def _grown(res: float) -> float:
+    """How far walls grow in the detection grid: the cells within DETECTION_MARGIN of an obstacle."""
+    return math.floor(DETECTION_MARGIN / res + 1e-9) * res
+
+
 def _narrow_note(p, frame: Frame, need: float) -> str:
     x0, y0 = frame.ox + p.c0 * frame.res, frame.oy + p.r0 * frame.res
     x1, y1 = frame.ox + p.c1 * frame.res, frame.oy + p.r1 * frame.res
-    w = (p.width_cells * frame.res) + 2 * (DETECTION_MARGIN + frame.res)
+    w = (p.width_cells * frame.res) + 2 * _grown(frame.res)
     return (
         f"passage ({x0:.2f}, {y0:.2f})-({x1:.2f}, {y1:.2f}) is about {w:.2f} m wide, narrower than the "
         f"{need:.2f} m the vehicle needs: no lane"
@@ -155,6 +160,72 @@ def _used_contacts(zones: list[ZoneBox], contacts: list[Contact]) -> list[Contac
         if key not in pair or (pair[key].hi - pair[key].lo) < (ct.hi - ct.lo):
             pair[key] = ct
     return sorted(pair.values(), key=lambda ct: (ct.a, ct.b))
+
+
+def _junctions_need_passages(zones: list[ZoneBox], contacts: list[Contact], min_cells: int) -> None:
+    """A junction rectangle that touches no passage end, or is a sliver thinner than ``min_cells``,
+    is a piece of open floor: a machine area."""
+    touches = {ct.a for ct in contacts if zones[ct.b].role == PASSAGE}
+    for z in zones:
+        if z.role == JUNCTION and (z.index not in touches or min(z.r1 - z.r0, z.c1 - z.c0) < min_cells):
+            z.role = AREA
+
+
+#: The validation's rule for lanes meant to join (core.plant.validation): a lane end and a lane
+#: start on different nodes closer than this, with headings within _GAP_HEADING.
+GAP_LIMIT, _GAP_HEADING = 1.0, 0.5
+
+
+def _drop_gaps(lanes: list[list[LaneSegment]]) -> tuple[list[list[LaneSegment]], list[str]]:
+    """Leave out lanes whose dangling end lies near another lane's dangling start (a gap the
+    validation rejects; it happens where a lane between them was left out), until none is left."""
+    notes: list[str] = []
+    while True:
+        out_deg: dict[int, int] = {}
+        in_deg: dict[int, int] = {}
+        for lane in lanes:
+            for seg in lane:
+                out_deg[seg.from_node] = out_deg.get(seg.from_node, 0) + 1
+                in_deg[seg.to_node] = in_deg.get(seg.to_node, 0) + 1
+        ends, starts = [], []
+        for k, lane in enumerate(lanes):
+            for seg in lane:
+                if seg.to_node not in out_deg:
+                    ends.append((k, seg, _end_pose(seg.control_points)))
+                if seg.from_node not in in_deg:
+                    starts.append((k, seg, _start_pose(seg.control_points)))
+        cells: dict[tuple[int, int], list] = {}
+        for item in starts:
+            p = item[2]
+            cells.setdefault((math.floor(p[0]), math.floor(p[1])), []).append(item)
+        bad: set[int] = set()
+        for k, seg, a in ends:
+            cx, cy = math.floor(a[0]), math.floor(a[1])
+            for dx in (-1, 0, 1):
+                for dy in (-1, 0, 1):
+                    for j, other, b in cells.get((cx + dx, cy + dy), ()):
+                        if other.from_node == seg.to_node:
+                            continue
+                        gap = math.hypot(b[0] - a[0], b[1] - a[1])
+                        turn = abs(math.remainder(b[2] - a[2], math.tau))
+                        if gap < GAP_LIMIT and turn < _GAP_HEADING:
+                            bad |= {k, j}
+        if not bad:
+            return lanes, notes
+        for k in sorted(bad):
+            notes.append(f"lane {lanes[k][0].id.split('.')[0]} left out: it would end or start next to another "
+                         "lane without joining it (a lane between them did not fit)")
+        lanes = [lane for k, lane in enumerate(lanes) if k not in bad]
+
+
+def _start_pose(ctrl) -> tuple[float, float, float]:
+    (x0, y0), (x1, y1) = ctrl[0], ctrl[1]
+    return x0, y0, math.atan2(y1 - y0, x1 - x0)
+
+
+def _end_pose(ctrl) -> tuple[float, float, float]:
+    (x0, y0), (x1, y1) = ctrl[-2], ctrl[-1]
+    return x1, y1, math.atan2(y1 - y0, x1 - x0)
 
 
 def _name_zones(zones: list[ZoneBox]) -> None:
@@ -232,6 +303,9 @@ def _document(name, map_ref, unknown_is_obstacle, vehicle, zones, contacts, fram
             for s in segs
         ],
         "stations": [],
+        # Random poses in narrow corridors make most legs need cusps; the alternatives "fewest
+        # manoeuvres" then searches cost several times the plan (docs/draft.md). Switch on to taste.
+        "planning": {"fewest_manoeuvres": False},
     }
 
 

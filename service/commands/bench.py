@@ -1,4 +1,4 @@
-"""``corridor bench core|service|soak|deadlines``: benchmarks that print their markdown (``core``,
+"""``corridor bench core|service|soak|deadlines|draft``: benchmarks that print their markdown (``core``,
 ``service`` and ``soak`` update that section of ``--output FILE`` or ``$CORRIDOR_BENCH_REPORT``
 when given); ``deadlines`` prints how late ``timeout`` replies come under load."""
 
@@ -29,6 +29,12 @@ def _run_deadlines(args: argparse.Namespace) -> int:
     from corridor.tools.bench_deadlines import run_deadline_bench
 
     return run_deadline_bench(args)
+
+
+def _run_draft(args: argparse.Namespace) -> int:
+    from corridor.tools.bench_draft import run_draft_bench
+
+    return run_draft_bench(args)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -64,3 +70,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     deadlines.add_argument("--clients", default="1,8,32,128", help="comma-separated client counts")
     deadlines.add_argument("--seconds", type=float, default=20.0, help="seconds per client count")
     deadlines.set_defaults(func=_run_deadlines)
+    draft = kinds.add_parser("draft", help="draft plants from the public maps; roadmap vs hybrid_astar on pose pairs")
+    add_output_arguments(draft)
+    draft.add_argument("--maps-dir", default=None, help="folder of public maps (default ../shared/maps)")
+    draft.add_argument("--pairs", type=int, default=60, help="pose pairs per map (default 60)")
+    draft.add_argument("--seed", type=int, default=2026, help="seed of the first map's pairs (+1 per map)")
+    draft.add_argument("--only", default=None, help="only maps whose name contains this text")
+    draft.add_argument("--print-pairs", action="store_true", help="print every pose pair")
+    draft.set_defaults(func=_run_draft)

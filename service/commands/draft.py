@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -77,65 +75,14 @@ def parse_footprint(text: str) -> Any:
     return value
 
 
-def dump_document(doc: dict, path: Path) -> None:
-    """Write a plant document as JSON (``.json``) or YAML (libyaml's dumper when available)."""
-    if path.suffix.lower() == ".json":
-        path.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
-        return
-    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
-    header = "# drafted by corridor plant draft (docs/draft.md); check it before use\n"
-    path.write_text(header + yaml.dump(doc, Dumper=dumper, sort_keys=False, default_flow_style=None), "utf-8")
-
-
-def draft_to_file(
-    map_yaml: str, footprint: Any, turning_radius: float, output: str, stations: list[Any] = (), name: str | None = None
-) -> tuple[Any, Any]:
-    """Draft, validate and write ``output``; returns (DraftResult, ValidationReport). Raises
-    PlantError (nothing written) when the draft does not validate."""
-    import numpy as np
-
-    from corridor.core.draft import draft_plant
-    from corridor.core.errors import PlantError
-    from corridor.core.grid_map import load_ros_map
-    from corridor.core.plant import validate_plant_file
-    from corridor.core.vehicle import Vehicle
-
-    map_path = Path(map_yaml).resolve()
-    out = Path(output)
-    out_dir = out.resolve().parent
-    if not out_dir.is_dir():
-        from corridor.core.errors import InputError
-
-        raise InputError("output", output, "its folder does not exist")
-    grid = load_ros_map(map_path)
-    vehicle = Vehicle(np.asarray(footprint, dtype=float), turning_radius, True, 0.0, "vehicle")
-    ref = os.path.relpath(map_path, out_dir)
-    result = draft_plant(grid, vehicle, stations, map_ref=ref, name=name or out.stem)
-    fd, tmp = tempfile.mkstemp(prefix=".draft-", suffix=out.suffix or ".yaml", dir=out_dir)
-    os.close(fd)
-    tmp_path = Path(tmp)
-    try:
-        dump_document(result.document, tmp_path)
-        report = validate_plant_file(tmp_path)
-        if not report.ok:
-            raise PlantError(
-                "output", output, f"the draft does not validate ({len(report.errors)} problem(s)): {report.errors[0]}",
-                report.errors,
-            )
-        os.replace(tmp_path, out)
-    finally:
-        if tmp_path.exists():
-            tmp_path.unlink()
-    report.path = str(out)
-    return result, report
-
-
 def run_draft(args: argparse.Namespace) -> int:
     from corridor.core.errors import InputError
 
     if args.turning_radius is None or not args.turning_radius > 0:
         raise InputError("turning_radius", args.turning_radius, "must be > 0 (m)")
     stations = read_stations(args.stations) if args.stations else []
+    from corridor.core.draft.output import draft_to_file
+
     result, report = draft_to_file(args.map, parse_footprint(args.footprint), args.turning_radius, args.output,
                                    stations, args.name)
     s = result.summary

@@ -1,0 +1,182 @@
+"""``corridor plant draft``: drafting real maps gives plants that validate and plan; a map too
+narrow for the vehicle gives a clear error and no file; the stations file; the CLI end to end."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from corridor.core.collision import CollisionChecker
+from corridor.core.draft import StationSpec, draft_plant
+from corridor.core.draft.output import draft_to_file
+from corridor.core.errors import InputError, PlantError
+from corridor.core.grid_map import GridMap, load_ros_map, save_ros_map
+from corridor.core.path import validate_path
+from corridor.core.planners import plan_route, route_request
+from corridor.core.plant import load_plant
+from corridor.core.vehicle import Vehicle
+from corridor.service.cli import main
+from corridor.tools.bench_core import _uniform_far_pairs
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED_MAPS = Path(os.environ.get("CORRIDOR_SHARED_MAPS") or ROOT.parent / "shared" / "maps")
+TUW008 = SHARED_MAPS / "tuw_multi_robot_warehouse" / "warehouse008" / "map.yaml"
+needs_tuw = pytest.mark.skipif(not TUW008.exists(), reason="shared maps folder absent")
+SMALL = [[-0.1, -0.2], [0.5, -0.2], [0.5, 0.2], [-0.1, 0.2]]  # 0.6 x 0.4 m
+FORKLIFT = [[-0.4, -0.5], [1.4, -0.5], [1.4, 0.5], [-0.4, 0.5]]  # the default plant's 1.8 x 1.0 m
+
+
+def _plans_valid(plant_path: Path, count: int, seed: int) -> None:
+    """Random pose pairs (the bench's sampler) planned with roadmap: every one solved and valid
+    under a fresh collision checker, ends at the requested poses."""
+    plant = load_plant(plant_path)
+    prof = plant.profile()
+    checker = CollisionChecker(plant.grid, prof.vehicle)
+    pairs = _uniform_far_pairs(prof.checker, prof.planner, count, seed, 0.4)
+    assert len(pairs) == count
+    step = 0.075
+    for a, b in pairs:
+        res = plan_route(plant, route_request(a, b, "roadmap"))
+        assert res.ok, (a, b, res.error)
+        assert validate_path(res.path, checker, step, step * prof.vehicle.max_curvature * 1.05) == []
+        assert np.allclose(res.path.poses[0, :2], a[:2]) and np.allclose(res.path.poses[-1, :2], b[:2])
+        assert any(p.kind == "corridor" for p in res.path.parts) or len(res.route) == 1
+
+
+def test_default_map_draft_validates_and_plans_between_drafted_stations(tmp_path: Path) -> None:
+    stations = [StationSpec("1", (5.5, 3.2, math.pi / 2)), StationSpec("2", (74.0, 46.0, -math.pi / 2), name="far")]
+    out = tmp_path / "default_draft.yaml"
+    result, report = draft_to_file(str(ROOT / "maps" / "default_map.yaml"), FORKLIFT, 1.6, str(out), stations)
+    assert report.ok and out.exists()
+    assert result.summary["passages"] >= 4 and result.summary["lanes"] >= 8 and result.summary["stations"] == 2
+    doc = yaml.safe_load(out.read_text())
+    assert doc["map"] == os.path.relpath(ROOT / "maps" / "default_map.yaml", tmp_path)
+    kinds = {s["kind"] for s in doc["segments"]}
+    assert kinds == {"corridor", "entry", "exit"}
+    plant = load_plant(out)
+    res = plan_route(plant, route_request("1", "2", "roadmap"))
+    assert res.ok, res.error
+    labels = [p.kind for p in res.path.parts]
+    assert labels[0] == "exit" and labels[-1] == "entry" and "corridor" in labels
+    checker = CollisionChecker(plant.grid, plant.profile().vehicle)
+    assert validate_path(res.path, checker, 0.075, 0.075 / 1.6 * 1.05) == []
+
+
+def test_draft_is_stable() -> None:
+    grid = load_ros_map(ROOT / "maps" / "default_map.yaml")
+    vehicle = Vehicle(np.array(FORKLIFT), 1.6)
+    a = draft_plant(grid, vehicle, map_ref="m.yaml").document
+    b = draft_plant(grid, vehicle, map_ref="m.yaml").document
+    assert a == b
+    ids = [z["id"] for z in a["zones"]]
+    assert len(ids) == len(set(ids)) and all(i[0] in "CJA" for i in ids)
+
+
+@needs_tuw
+def test_tuw_warehouse008_draft_validates_and_roadmap_solves_random_pose_pairs(tmp_path: Path) -> None:
+    out = tmp_path / "tuw008.json"
+    result, report = draft_to_file(str(TUW008), SMALL, 0.6, str(out))
+    assert report.ok, report.errors[:3]
+    assert result.summary["junctions"] >= 10 and result.summary["lanes"] >= 100
+    assert result.timings["total"] < 60.0  # the speed target (10 s) is measured by `corridor bench draft`
+    _plans_valid(out, 6, 7)
+
+
+def _corridor_map(tmp_path: Path, width_m: float) -> Path:
+    """Two 6 x 6 m rooms joined by a 10 m corridor ``width_m`` wide, at 0.05 m."""
+    res = 0.05
+    occ = np.ones((int(8 / res), int(24 / res)), dtype=np.uint8)
+    occ[int(1 / res) : int(7 / res), int(1 / res) : int(7 / res)] = 0
+    occ[int(1 / res) : int(7 / res), int(17 / res) : int(23 / res)] = 0
+    lo = int(round((4 - width_m / 2) / res))
+    hi = int(round((4 + width_m / 2) / res))
+    occ[lo:hi, int(7 / res) : int(17 / res)] = 0
+    path = tmp_path / f"rooms_{width_m}.yaml"
+    save_ros_map(GridMap(occ, res), path)
+    return path
+
+
+def test_two_rooms_and_a_corridor_draft_has_lanes_both_ways(tmp_path: Path) -> None:
+    out = tmp_path / "rooms.yaml"
+    result, report = draft_to_file(str(_corridor_map(tmp_path, 1.4)), SMALL, 0.6, str(out))
+    assert report.ok
+    plant = load_plant(out)
+    corridors = {c for (c, _, _) in plant.chains}
+    assert corridors == {"C1"} and result.summary["passages"] == 1
+    assert len([k for k in plant.chains if k[0] == "C1"]) == 2  # one lane per travel direction
+    res = plan_route(plant, route_request((3.0, 4.0, 0.0), (21.0, 4.0, math.pi), "roadmap"))
+    assert res.ok and "corridor" in [p.kind for p in res.path.parts]
+
+
+def test_map_too_narrow_for_the_vehicle_is_a_clear_error_and_writes_nothing(tmp_path: Path) -> None:
+    map_path = _corridor_map(tmp_path, 0.45)
+    out = tmp_path / "narrow.yaml"
+    with pytest.raises(PlantError) as err:
+        draft_to_file(str(map_path), SMALL, 0.6, str(out))
+    text = str(err.value)
+    assert "cannot hold a lane" in text and "narrower than" in text and "0.50 m" in text
+    assert any("(7.00, " in p or "(7.0" in p for p in err.value.problems), err.value.problems
+    assert not out.exists() and not list(tmp_path.glob(".draft-*"))
+
+
+def test_cli_too_narrow_exits_2_without_traceback(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    map_path = _corridor_map(tmp_path, 0.45)
+    code = main(["plant", "draft", str(map_path), "--footprint", str(SMALL), "--turning-radius", "0.6",
+                 "--output", str(tmp_path / "n.yaml")])
+    err = capsys.readouterr().err
+    assert code == 2 and "error: bad_request" in err and "cannot hold a lane" in err and "Traceback" not in err
+    assert not (tmp_path / "n.yaml").exists()
+
+
+def test_cli_end_to_end_with_stations_then_validate_and_plan(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    map_path = _corridor_map(tmp_path, 1.4)
+    st = tmp_path / "stations.yaml"
+    st.write_text(yaml.safe_dump({"stations": [
+        {"id": 1, "name": "west press", "pose": [2.0, 4.0, 0.0], "reverse": True},
+        {"id": 2, "pose": [22.0, 4.0, 0.0], "reverse": False},
+    ]}))
+    out = tmp_path / "plant.yaml"
+    code = main(["plant", "draft", str(map_path), "--footprint", str(SMALL), "--turning-radius", "0.6",
+                 "--stations", str(st), "--output", str(out)])
+    text = capsys.readouterr().out
+    assert code == 0 and "valid" in text and "2 stations" in text
+    assert main(["validate", str(out)]) == 0
+    capsys.readouterr()
+    doc = yaml.safe_load(out.read_text())
+    entry = {s["id"]: s for s in doc["segments"] if s["kind"] == "entry"}
+    assert entry["entry1"]["direction"] == "reverse" and entry["entry2"]["direction"] == "forward"
+    assert main(["plan", "--plant", str(out), "--from", "1", "--to", "2", "--algorithm", "roadmap", "--json"]) == 0
+    reply = json.loads(capsys.readouterr().out)
+    assert reply["status"] == "ok" and reply["algorithm"] == "roadmap"
+
+
+@pytest.mark.parametrize(
+    ("entry", "field"),
+    [
+        ({"id": 1, "pose": [1.0, 2.0]}, "stations[0](id=1).pose"),
+        ({"id": 1, "pose": [1.0, 2.0, 0.0], "reverse": "yes"}, "stations[0](id=1).reverse"),
+        ({"pose": [1.0, 2.0, 0.0]}, "stations[0].id"),
+        ({"id": 1, "pose": [1.0, 2.0, 0.0], "speed": 3}, "stations[0].speed"),
+    ],
+)
+def test_stations_file_errors_name_the_field(tmp_path: Path, entry: dict, field: str) -> None:
+    from corridor.service.commands.draft import read_stations
+
+    st = tmp_path / "s.yaml"
+    st.write_text(yaml.safe_dump({"stations": [entry]}))
+    with pytest.raises(InputError) as err:
+        read_stations(str(st))
+    assert err.value.field == field
+
+
+def test_station_in_a_wall_is_an_error_naming_it(tmp_path: Path) -> None:
+    with pytest.raises(InputError) as err:
+        draft_to_file(str(_corridor_map(tmp_path, 1.4)), SMALL, 0.6, str(tmp_path / "p.yaml"),
+                      [StationSpec("9", (0.2, 0.2, 0.0))])
+    assert err.value.field == "stations[9].pose" and "collides" in err.value.message
