@@ -17,13 +17,16 @@ from ..errors import InputError, PlantError
 from ..grid_map import GridMap
 from ..vehicle import Vehicle
 from .lanes import Frame, LaneBuilder, LaneSegment
-from .layout import AREA, JUNCTION, PASSAGE, Contact, ZoneBox, find_contacts, layout_zones
+from .layout import AREA, JUNCTION, PASSAGE, Contact, ZoneBox, find_contacts, layout_zones, small_components
 from .passages import find_passages
 from .stations import StationSpec, fit_station
 
 #: Obstacles are grown by this much (m) before passages are detected, so dotted walls of SLAM
 #: maps close; the zones are drawn in that grown map.
 DETECTION_MARGIN = 0.1
+#: Obstacle specks (8-connected groups of cells covering at most this side squared, m) are
+#: ignored when zones are laid out (SLAM noise); lanes are still swept against them.
+SPECK = 0.15
 #: Free width beyond the vehicle's width a corridor needs (m, both sides together).
 SIDE_CLEARANCE = 0.1
 #: Quarter turns use this multiple of the minimum turning radius (a cubic's curvature peaks above 1/r).
@@ -65,7 +68,9 @@ def draft_plant(
     width = float(np.ptp(vehicle.collision_polygon[:, 1]))
     radius = vehicle.min_turning_radius
     min_true, max_true = width + SIDE_CLEARANCE, 2.0 * radius + width
-    free = obstacle_distance(grid.occupied, res) > DETECTION_MARGIN + 1e-9
+    occupied = np.ascontiguousarray(grid.occupied)
+    specks = small_components(occupied != 0, max(1, int((SPECK / res) ** 2)))
+    free = obstacle_distance(np.where(specks, 0, occupied).astype(np.uint8), res) > DETECTION_MARGIN + 1e-9
     timings["clearance"] = time.perf_counter() - t0
     t = time.perf_counter()
     grown = _grown(res)  # each wall grows by this much
@@ -75,7 +80,7 @@ def draft_plant(
     timings["passages"] = time.perf_counter() - t
     t = time.perf_counter()
     zones, labels = layout_zones(free, passages, math.ceil(max_true / res))
-    contacts = _used_contacts(zones, find_contacts(labels))
+    contacts = _open_contacts(grid, zones, _used_contacts(zones, find_contacts(labels)))
     _junctions_need_passages(zones, contacts, max(2, math.ceil(0.5 * width / res)))
     _name_zones(zones)
     timings["layout"] = time.perf_counter() - t
@@ -160,6 +165,34 @@ def _used_contacts(zones: list[ZoneBox], contacts: list[Contact]) -> list[Contac
         if key not in pair or (pair[key].hi - pair[key].lo) < (ct.hi - ct.lo):
             pair[key] = ct
     return sorted(pair.values(), key=lambda ct: (ct.a, ct.b))
+
+
+def _open_contacts(grid: GridMap, zones: list[ZoneBox], contacts: list[Contact]) -> list[Contact]:
+    """Contacts whose opening, as the loader derives it from the real grid, has a free cell."""
+    from ..zones import Zone, derive_opening, rect_ring
+
+    res = grid.resolution
+    occ = grid.occupied
+
+    def is_free(points: np.ndarray) -> np.ndarray:
+        col = np.floor((points[:, 0] - grid.origin_x) / res).astype(np.int64)
+        row = np.floor((points[:, 1] - grid.origin_y) / res).astype(np.int64)
+        inside = (row >= 0) & (row < grid.rows) & (col >= 0) & (col < grid.cols)
+        out = np.zeros(len(points), dtype=bool)
+        out[inside] = occ[row[inside], col[inside]] == 0
+        return out
+
+    def zone(z: ZoneBox) -> Zone:
+        x0, y0 = grid.origin_x + z.c0 * res, grid.origin_y + z.r0 * res
+        x1, y1 = grid.origin_x + z.c1 * res, grid.origin_y + z.r1 * res
+        return Zone(str(z.index), z.kind, (rect_ring(_r(x0), _r(y0), _r(x1), _r(y1)),))
+
+    ok: dict[frozenset, bool] = {}
+    for ct in contacts:
+        key = frozenset((ct.a, ct.b))
+        if key not in ok:
+            ok[key] = derive_opening(zone(zones[ct.a]), zone(zones[ct.b]), is_free=is_free, spacing=res / 2) is not None
+    return [ct for ct in contacts if ok[frozenset((ct.a, ct.b))]]
 
 
 def _junctions_need_passages(zones: list[ZoneBox], contacts: list[Contact], min_cells: int) -> None:

@@ -126,3 +126,38 @@ def find_contacts(labels: np.ndarray) -> list[Contact]:
                 start = prev = k
     out.sort(key=lambda ct: (ct.a, ct.b, ct.side, ct.lo))
     return out
+
+
+@njit(cache=True)
+def small_components(mask: np.ndarray, max_cells: int) -> np.ndarray:
+    """Cells of ``mask`` in 8-connected components of at most ``max_cells`` cells (specks)."""
+    rows, cols = mask.shape
+    seen = np.zeros((rows, cols), dtype=np.uint8)
+    out = np.zeros((rows, cols), dtype=np.bool_)
+    stack = np.empty((rows * cols, 2), dtype=np.int64)
+    comp = np.empty((max_cells + 1, 2), dtype=np.int64)
+    for r in range(rows):
+        for c in range(cols):
+            if not mask[r, c] or seen[r, c]:
+                continue
+            top = 0
+            stack[0, 0], stack[0, 1] = r, c
+            seen[r, c] = 1
+            n = 0
+            while top >= 0:
+                rr, cc = stack[top, 0], stack[top, 1]
+                top -= 1
+                if n <= max_cells:
+                    comp[n, 0], comp[n, 1] = rr, cc
+                n += 1
+                for dr in (-1, 0, 1):
+                    for dc in (-1, 0, 1):
+                        r2, c2 = rr + dr, cc + dc
+                        if 0 <= r2 < rows and 0 <= c2 < cols and mask[r2, c2] and not seen[r2, c2]:
+                            seen[r2, c2] = 1
+                            top += 1
+                            stack[top, 0], stack[top, 1] = r2, c2
+            if n <= max_cells:
+                for k in range(n):
+                    out[comp[k, 0], comp[k, 1]] = True
+    return out
