@@ -4,7 +4,7 @@ with ``roadmap`` and ``hybrid_astar`` in the same run.
 Maps (``../shared/maps``, skipped when absent): the three TUW warehouses (vehicle 0.6 x 0.4 m,
 R 0.6 m), the LGSVL warehouse (1.0 x 0.6 m, R 0.9 m) and the Nav2 depot (1.2 x 0.7 m, R 1.0 m).
 Per map: the draft (``corridor plant draft`` as a function, JSON output) and its validation are
-timed; the plant is loaded and prepared (fixed-goal fields, as the service does at start); then
+timed; the plant is loaded (field caches large enough for the run); then
 ``--pairs`` pose pairs from the sampler of ``bench core``'s narrow sets (positions uniform over
 free cells, random headings, goal >= 40 % of the map diagonal away, seeded and printed) are
 planned with both algorithms, alternating which goes first. Every returned path is checked with
@@ -14,6 +14,7 @@ planned with both algorithms, alternating which goes first. Every returned path 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import tempfile
@@ -27,7 +28,7 @@ from corridor.core.collision import CollisionChecker
 from corridor.core.draft.output import draft_to_file
 from corridor.core.path import validate_path
 from corridor.core.planners import plan_route, route_request
-from corridor.core.plant import load_plant
+from corridor.core.plant import CacheLimits, load_plant
 
 from .bench_core import _uniform_far_pairs, default_maps_dir
 from .benchmark_report import machine_description, write_report
@@ -57,6 +58,7 @@ MAPS = (
     DraftMap("Nav2 depot", "nav2_warehouse_depot/depot.yaml", 1.2, 0.7, 0.2, 1.0),
 )
 SEED = 2026
+FIELD_BYTES = 1536 * 1024 * 1024  # every field of a run stays cached (TUW warehouse200: 5.8 MB each)
 
 
 def _ends_match(path, start, goal) -> bool:
@@ -77,11 +79,8 @@ def bench_map(spec: DraftMap, path: Path, pairs: int, seed: int, workdir: Path, 
     wall = time.perf_counter() - t0
     draft_s = result.timings["total"]
     t0 = time.perf_counter()
-    plant = load_plant(out)
+    plant = load_plant(out, cache_limits=CacheLimits(field_bytes=FIELD_BYTES, fixed_field_bytes=FIELD_BYTES))
     load_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    plant.prepare()
-    prepare_s = time.perf_counter() - t0
     prof = plant.profile()
     pairs_list = _uniform_far_pairs(prof.checker, prof.planner, pairs, seed, 0.4)
     log(f"{spec.name}: drafted in {draft_s:.2f} s ({wall:.2f} s with validation), {result.summary}; "
@@ -92,7 +91,15 @@ def bench_map(spec: DraftMap, path: Path, pairs: int, seed: int, workdir: Path, 
     ok = {"roadmap": 0, "hybrid_astar": 0}
     invalid = {"roadmap": 0, "hybrid_astar": 0}
     failures: list[str] = []
+    phases: dict[str, list[float]] = {}
     algorithms = ("roadmap", "hybrid_astar")
+    cold: dict[str, list[float]] = {"roadmap": [], "hybrid_astar": []}
+    for i, (a, b) in enumerate(pairs_list):  # first pass: computes and caches every field the plans need
+        for alg in algorithms if i % 2 == 0 else algorithms[::-1]:
+            t0 = time.perf_counter()
+            with contextlib.suppress(Exception):  # failures are reported by the timed pass
+                plan_route(plant, route_request(a, b, alg))
+            cold[alg].append((time.perf_counter() - t0) * 1000.0)
     for i, (a, b) in enumerate(pairs_list):
         order = algorithms if i % 2 == 0 else algorithms[::-1]
         for alg in order:
@@ -103,6 +110,9 @@ def bench_map(spec: DraftMap, path: Path, pairs: int, seed: int, workdir: Path, 
             except Exception as exc:  # noqa: BLE001 - a bad-input error is a failure of this pair
                 res, error = None, f"{type(exc).__name__}: {exc}"
             times[alg].append((time.perf_counter() - t0) * 1000.0)
+            if res is not None and alg == "roadmap":
+                for key in ("dijkstra", "hybrid_astar"):
+                    phases.setdefault(key, []).append(res.phases.get(key, 0.0))
             if error is not None:
                 failures.append(f"{alg} {a} -> {b}: {error[:160]}")
                 continue
@@ -121,7 +131,8 @@ def bench_map(spec: DraftMap, path: Path, pairs: int, seed: int, workdir: Path, 
         "draft_s": draft_s,
         "validate_s": wall - draft_s,
         "load_s": load_s,
-        "prepare_s": prepare_s,
+        "rm_cold_p50": float(np.median(cold["roadmap"])),
+        "ha_cold_p50": float(np.median(cold["hybrid_astar"])),
         "valid": report.ok,
         "summary": result.summary,
         "ok": ok,
@@ -132,6 +143,8 @@ def bench_map(spec: DraftMap, path: Path, pairs: int, seed: int, workdir: Path, 
         "ha_p95": float(np.percentile(times["hybrid_astar"], 95)),
         "ratio": ha / rm if rm > 0 else math.nan,
         "pair_ratio_p50": float(np.median(ratios)) if ratios else math.nan,
+        "rm_route_p50": float(np.median(phases.get("dijkstra", [math.nan]))),
+        "rm_legs_p50": float(np.median(phases.get("hybrid_astar", [math.nan]))),
         "failures": failures,
         "pair_list": pairs_list,
     }
@@ -146,13 +159,17 @@ def render(rows: list[dict], load: str, pairs: int) -> str:
         f"load average before the run {load}.",
         f"`corridor plant draft` on each map (JSON output), then {pairs} pose pairs per plant (sampler of "
         "`bench core`'s narrow sets: uniform free positions, random headings, goal >= 40 % of the diagonal away), "
-        "planned with `roadmap` and `hybrid_astar` in the same run, alternating which goes first. Times are "
-        "`plan_route` wall times (goal fields included, fixed-goal fields prepared at load as the service does); "
-        "every path is checked by `validate_path` with a fresh collision checker and its ends against the request.",
+        "planned with `roadmap` and `hybrid_astar` in the same run, alternating which goes first. A first pass "
+        "plans every pair once and computes the 2D heuristic fields its legs need (`cold p50`: shared goal fields "
+        "land on whichever algorithm goes first); the timed pass plans them again with every field cached, as the "
+        "service keeps them (the convention of `bench core`'s `plan` column). Times are `plan_route` wall times; "
+        "every path is checked by `validate_path` with a fresh collision checker and its ends against the request. "
+        "`zone route` = roadmap's Dijkstra phase (`Plant.route`), `legs` = its Hybrid A* legs (both medians).",
         "",
         "| map | vehicle | draft s | validate s | zones (C/J/A) | lanes | seed | roadmap ok | valid | "
-        "hybrid_astar ok | roadmap p50 / p95 ms | hybrid_astar p50 / p95 ms | median ratio | per-pair ratio p50 |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "hybrid_astar ok | roadmap p50 / p95 ms | roadmap zone route / legs p50 ms | hybrid_astar p50 / p95 ms | "
+        "median ratio | per-pair ratio p50 | cold p50 roadmap / hybrid_astar ms |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         s = r["summary"]
@@ -162,8 +179,9 @@ def render(rows: list[dict], load: str, pairs: int) -> str:
             f"{r['ok']['roadmap']}/{r['pairs']} | "
             f"{r['ok']['roadmap'] - r['invalid']['roadmap']}/{r['ok']['roadmap']} | "
             f"{r['ok']['hybrid_astar']}/{r['pairs']} | "
-            f"{r['rm_p50']:.1f} / {r['rm_p95']:.1f} | {r['ha_p50']:.1f} / {r['ha_p95']:.1f} | "
-            f"{r['ratio']:.2f}x | {r['pair_ratio_p50']:.2f}x |"
+            f"{r['rm_p50']:.1f} / {r['rm_p95']:.1f} | {r['rm_route_p50']:.1f} / {r['rm_legs_p50']:.1f} | "
+            f"{r['ha_p50']:.1f} / {r['ha_p95']:.1f} | "
+            f"{r['ratio']:.2f}x | {r['pair_ratio_p50']:.2f}x | {r['rm_cold_p50']:.1f} / {r['ha_cold_p50']:.1f} |"
         )
     fails = [f"- {r['name']}: {f}" for r in rows for f in r["failures"][:5]]
     if fails:
