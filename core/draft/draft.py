@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..bezier import Bezier
 from ..collision import CollisionChecker
 from ..distance import obstacle_distance
 from ..errors import InputError, PlantError
@@ -271,21 +272,28 @@ def _name_zones(zones: list[ZoneBox]) -> None:
 
 
 def _check_lanes(lanes, checker: CollisionChecker, spacing: float, kmax: float):
-    """Lanes whose every segment is within the curvature limit and sweeps free; notes for the others."""
-    from ..bezier import Bezier
-
+    """Lanes whose every segment is within the curvature limit and sweeps free; notes for the others.
+    Lines are sampled directly; the curvature of a cubic is computed once per shape (the turns of
+    a draft repeat: same radius, eight orientations)."""
     kept, notes = [], []
+    shapes: dict[tuple, float] = {}
     for lane in lanes:
         why = None
         for seg in lane:
-            curve = Bezier(np.array(seg.control_points, dtype=float), 1)
-            k = curve.max_curvature()
-            if k > kmax * 0.999:
-                why = f"segment {seg.id} curvature {k:.3f} 1/m exceeds {kmax:.3f}"
-                break
-            hits = checker.path_collisions(curve.sample(spacing))
-            if len(hits):
+            ctrl = np.array(seg.control_points, dtype=float)
+            if len(ctrl) == 2:
+                poses = _line_poses(ctrl, spacing)
+            else:
+                curve = Bezier(ctrl, 1)
+                key = tuple(np.round(ctrl - ctrl[0], 6).ravel())
+                if key not in shapes:
+                    shapes[key] = curve.max_curvature()
+                if shapes[key] > kmax * 0.999:
+                    why = f"segment {seg.id} curvature {shapes[key]:.3f} 1/m exceeds {kmax:.3f}"
+                    break
                 poses = curve.sample(spacing)
+            hits = checker.path_collisions(poses)
+            if len(hits):
                 i = min(int(hits[0]), len(poses) - 1)
                 why = f"segment {seg.id} swept footprint hits an obstacle near ({poses[i, 0]:.2f}, {poses[i, 1]:.2f})"
                 break
@@ -294,6 +302,18 @@ def _check_lanes(lanes, checker: CollisionChecker, spacing: float, kmax: float):
         else:
             notes.append(f"lane {lane[0].id.split('.')[0]} left out: {why}")
     return kept, notes
+
+
+def _line_poses(ctrl: np.ndarray, spacing: float) -> np.ndarray:
+    """(N, 4) forward poses along a straight segment at <= ``spacing``, both ends included."""
+    d = ctrl[1] - ctrl[0]
+    n = max(1, math.ceil(float(np.hypot(*d)) / spacing - 1e-9))
+    t = np.linspace(0.0, 1.0, n + 1)
+    out = np.empty((n + 1, 4))
+    out[:, :2] = ctrl[0] + t[:, None] * d
+    out[:, 2] = math.atan2(d[1], d[0])
+    out[:, 3] = 1.0
+    return out
 
 
 def _document(name, map_ref, unknown_is_obstacle, vehicle, zones, contacts, frame, nodes, lanes) -> dict:
