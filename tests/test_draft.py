@@ -88,6 +88,23 @@ def test_tuw_warehouse008_draft_validates_and_roadmap_solves_random_pose_pairs(t
     _plans_valid(out, 6, 7)
 
 
+@pytest.mark.parametrize(
+    ("rel", "footprint", "radius"),
+    [
+        ("lgsvl_warehouse/warehouse.yaml", [[-0.2, -0.3], [0.8, -0.3], [0.8, 0.3], [-0.2, 0.3]], 0.9),
+        ("nav2_warehouse_depot/depot.yaml", [[-0.2, -0.35], [1.0, -0.35], [1.0, 0.35], [-0.2, 0.35]], 1.0),
+    ],
+)
+def test_slam_maps_draft_validates(tmp_path: Path, rel: str, footprint: list, radius: float) -> None:
+    path = SHARED_MAPS / rel
+    if not path.exists():
+        pytest.skip("shared maps folder absent")
+    result, report = draft_to_file(str(path), footprint, radius, str(tmp_path / "p.json"))
+    assert report.ok and report.summary["zones"] == sum(
+        result.summary[k] for k in ("passages", "junctions", "machine_areas")
+    )
+
+
 def _corridor_map(tmp_path: Path, width_m: float) -> Path:
     """Two 6 x 6 m rooms joined by a 10 m corridor ``width_m`` wide, at 0.05 m."""
     res = 0.05

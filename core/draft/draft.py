@@ -317,9 +317,8 @@ def _line_poses(ctrl: np.ndarray, spacing: float) -> np.ndarray:
 
 
 def _document(name, map_ref, unknown_is_obstacle, vehicle, zones, contacts, frame, nodes, lanes) -> dict:
-    used_zones = [z for z in zones]
     zone_docs = []
-    for z in sorted(used_zones, key=lambda z: (z.id[0], int(z.id[1:]))):
+    for z in sorted(zones, key=lambda z: (z.id[0], int(z.id[1:]))):
         x0, y0, x1, y1 = frame.box(z)
         zone_docs.append({"id": z.id, "kind": z.kind, "rect": [_r(x0), _r(y0), _r(x1), _r(y1)]})
     pairs = sorted({tuple(sorted((zones[ct.a].id, zones[ct.b].id))) for ct in contacts})

@@ -16,7 +16,6 @@ KAPPA = 0.5522847498  # cubic Bezier handle of a quarter circle, per unit radius
 Pose = tuple[float, float, float]
 
 _IN = {"E": (-1.0, 0.0), "W": (1.0, 0.0), "N": (0.0, -1.0), "S": (0.0, 1.0)}  # entering a zone across that side
-_OPPOSITE = {"E": "W", "W": "E", "N": "S", "S": "N"}
 
 
 @dataclass
