@@ -192,6 +192,14 @@ def test_stations_file_errors_name_the_field(tmp_path: Path, entry: dict, field:
     assert err.value.field == field
 
 
+@pytest.mark.parametrize("footprint", ['{"a": 1}', '[["a", 1], [1, 0], [0, 1]]', "[[0, 0], [1, 0]]", "[1, 2, 3]"])
+def test_cli_bad_footprint_is_one_error_line(tmp_path: Path, capsys: pytest.CaptureFixture, footprint: str) -> None:
+    code = main(["plant", "draft", str(ROOT / "maps" / "default_map.yaml"), "--footprint", footprint,
+                 "--turning-radius", "1", "--output", str(tmp_path / "x.yaml")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("error: bad_request: footprint=") and "Traceback" not in err
+
+
 def test_station_in_a_wall_is_an_error_naming_it(tmp_path: Path) -> None:
     with pytest.raises(InputError) as err:
         draft_to_file(str(_corridor_map(tmp_path, 1.4)), SMALL, 0.6, str(tmp_path / "p.yaml"),

@@ -47,7 +47,7 @@ def draft_to_file(
     if not out_dir.is_dir():
         raise InputError("output", output, "its folder does not exist")
     grid = load_ros_map(map_path)
-    vehicle = Vehicle(np.asarray(footprint, dtype=float), turning_radius, True, 0.0, "vehicle")
+    vehicle = Vehicle(_footprint(footprint), turning_radius, True, 0.0, "vehicle")
     ref = os.path.relpath(map_path, out_dir)
     result = draft_plant(grid, vehicle, stations, map_ref=ref, name=name or out.stem)
     fd, tmp = tempfile.mkstemp(prefix=".draft-", suffix=out.suffix or ".yaml", dir=out_dir)
@@ -67,3 +67,17 @@ def draft_to_file(
             tmp_path.unlink()
     report.path = str(out)
     return result, report
+
+
+def _footprint(value: Any) -> np.ndarray:
+    """A footprint as an (N, 2) float array; InputError unless it is a list of [x, y] finite numbers."""
+    ok = isinstance(value, (list, tuple)) and all(
+        isinstance(p, (list, tuple))
+        and len(p) == 2
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in p)
+        for p in value
+    )
+    if not ok:
+        raise InputError("footprint", value, "must be a list of [x, y] points (finite numbers, m)")
+    return np.array(value, dtype=float).reshape(-1, 2)
+
