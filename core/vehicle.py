@@ -46,7 +46,10 @@ class Vehicle:
     collision_polygon: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        pts = np.asarray(self.footprint, dtype=np.float64)
+        try:
+            pts = np.asarray(self.footprint, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError("footprint", self.footprint, "must be a list of [x, y] numbers") from None
         if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 3:
             raise InputError("footprint", self.footprint, "must be a list of at least 3 [x, y] points")
         if not np.all(np.isfinite(pts)):

@@ -12,7 +12,6 @@ from importlib import resources
 from pathlib import Path as FsPath
 from typing import Any
 
-import numpy as np
 import yaml
 
 from corridor.schemas.plant_file import PlantFile
@@ -187,7 +186,7 @@ def plant_from_map(
     limits = cache_limits or CacheLimits()
     map_path = FsPath(map_yaml).resolve()
     grid = load_ros_map(map_path)
-    vehicle = Vehicle(np.asarray(footprint, dtype=float), min_turning_radius, allow_reverse, 0.0, "vehicle")
+    vehicle = Vehicle(footprint, min_turning_radius, allow_reverse, 0.0, "vehicle")
     params = search_params("vehicle", dict(search or {}), 72)
     prof = VehicleProfile("vehicle", vehicle, params, grid, 72, limits)
     image_path = _map_image_path(map_path)
