@@ -12,7 +12,6 @@ from importlib import resources
 from pathlib import Path as FsPath
 from typing import Any
 
-import numpy as np
 import yaml
 
 from corridor.schemas.plant_file import PlantFile
@@ -24,6 +23,9 @@ from .build import build_roadmap
 from .model import Plant
 from .profiles import CacheLimits, VehicleProfile, build_profile, search_params
 from .validation import geometry_problems, structure_problems
+
+#: libyaml's safe loader when PyYAML has it (drafted plants have thousands of segments), else the pure one.
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 def default_plant_path() -> FsPath:
@@ -45,7 +47,7 @@ def read_plant_document(path: FsPath) -> dict:
     except OSError as exc:
         raise InputError("plant", str(path), f"cannot read: {exc.strerror}") from None
     try:
-        data = json.loads(text) if path.suffix.lower() == ".json" else load_yaml(text)
+        data = json.loads(text) if path.suffix.lower() == ".json" else yaml.load(text, Loader=_YAML_LOADER)
     except (yaml.YAMLError, json.JSONDecodeError) as exc:
         raise PlantError("plant", str(path), f"not valid YAML/JSON: {exc}".replace("\n", " ")) from None
     if not isinstance(data, dict):
@@ -184,7 +186,7 @@ def plant_from_map(
     limits = cache_limits or CacheLimits()
     map_path = FsPath(map_yaml).resolve()
     grid = load_ros_map(map_path)
-    vehicle = Vehicle(np.asarray(footprint, dtype=float), min_turning_radius, allow_reverse, 0.0, "vehicle")
+    vehicle = Vehicle(footprint, min_turning_radius, allow_reverse, 0.0, "vehicle")
     params = search_params("vehicle", dict(search or {}), 72)
     prof = VehicleProfile("vehicle", vehicle, params, grid, 72, limits)
     image_path = _map_image_path(map_path)
