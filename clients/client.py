@@ -18,15 +18,16 @@ import contextlib
 import json
 import os
 import queue
+import random
 import threading
 import time
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, TypeVar
 
 import msgspec
 import zenoh
 
-from corridor.schemas.keys import encoding_of, liveliness_key, plant_key
+from corridor.schemas.keys import encoding_of, instance_key, liveliness_key, plant_key
 from corridor.schemas.path_sampling import sample_parts
 from corridor.schemas.wire import (
     CircleObstacle,
@@ -138,6 +139,29 @@ class _Base:
             session = zenoh.open(zconfig)
         self.session = session
         self._encoding = zenoh.Encoding(encoding_of(format))
+        self._watch: _InstanceWatch | None = None
+        self._turn = random.randrange(1 << 16)  # where this client's round robin starts
+
+    def _watched(self) -> _InstanceWatch:
+        with _WATCH_LOCK:  # a client may be shared by threads: one watch each
+            if self._watch is None:
+                self._watch = _InstanceWatch(self.session, liveliness_key(self.plant_id, "*"))
+        return self._watch
+
+    def _watch_live(self) -> list[str]:
+        return self._watched().snapshot()
+
+    def _choose(self, exclude: Sequence[str] = ()) -> str | None:
+        """The next live instance of the plant in this client's round robin, not in ``exclude``;
+        None when none is known (then the plant's shared key is asked)."""
+        live = [i for i in self._watch_live() if i not in exclude]
+        if not live:
+            return None
+        self._turn += 1
+        return live[self._turn % len(live)]
+
+    def _plan_selector(self, instance: str | None) -> str:
+        return instance_key(self.plant_id, instance) if instance else self.key("plan")
 
     def key(self, name: str) -> str:
         """``corridor/<plant>/<name>``."""
@@ -246,7 +270,7 @@ class _Base:
 
     def close(self) -> None:
         """Close the session if this client opened it."""
-        watch = getattr(self, "_watch", None)
+        watch = self._watch
         if watch is not None:
             watch.close()
             self._watch = None
@@ -273,34 +297,71 @@ def with_sampled_poses(reply: PlanReply, spacing: float | None = None) -> PlanRe
     return msgspec.structs.replace(reply, path=path, parts=parts)
 
 
-_DONE = object()  # a query's replies are complete
 _WATCH_LOCK = threading.Lock()
-_LOST = object()  # an instance of the plant dropped
+
+
+class _Done:
+    """The query sent as attempt ``attempt`` ended (all its replies, if any, came before)."""
+
+    __slots__ = ("attempt",)
+
+    def __init__(self, attempt: int) -> None:
+        self.attempt = attempt
+
+
+class _Lost:
+    """The liveliness token of ``instance`` went (it stopped, crashed or was killed)."""
+
+    __slots__ = ("instance",)
+
+    def __init__(self, instance: str) -> None:
+        self.instance = instance
+
+
+class _Reply:
+    """A reply to attempt ``attempt``."""
+
+    __slots__ = ("attempt", "reply")
+
+    def __init__(self, attempt: int, reply: Any) -> None:
+        self.attempt, self.reply = attempt, reply
 
 
 class _InstanceWatch:
-    """A liveliness subscriber on a plant's instance tokens: when one goes, every inbox being
-    watched gets ``_LOST``."""
+    """A liveliness subscriber (with history) on a plant's instance tokens: keeps the set of live
+    instances, and when one goes, every inbox being watched gets ``_Lost(instance)``."""
 
     def __init__(self, session: zenoh.Session, key: str) -> None:
-        self._inboxes: set[queue.Queue[Any]] = set()
+        self._prefix = key[: -1] if key.endswith("*") else key
+        self._inboxes: set[Any] = set()
         self._lock = threading.Lock()
-        self._subscriber = session.liveliness().declare_subscriber(key, self._on_token)
+        self.live: set[str] = set()
+        self._subscriber = session.liveliness().declare_subscriber(key, self._on_token, history=True)
 
     def _on_token(self, sample: Any) -> None:
+        instance = str(sample.key_expr)[len(self._prefix) :]
         if sample.kind == zenoh.SampleKind.DELETE:
             with self._lock:
+                self.live.discard(instance)
                 inboxes = list(self._inboxes)
             for inbox in inboxes:
-                inbox.put(_LOST)
+                inbox.put(_Lost(instance))
+        else:
+            with self._lock:
+                self.live.add(instance)
+
+    def snapshot(self) -> list[str]:
+        """The live instances, sorted."""
+        with self._lock:
+            return sorted(self.live)
 
     def close(self) -> None:
         """Stop watching."""
         self._subscriber.undeclare()
 
     @contextlib.contextmanager
-    def watching(self, inbox: queue.Queue[Any]) -> Iterator[None]:
-        """Deliver ``_LOST`` to ``inbox`` while the block runs."""
+    def watching(self, inbox: Any) -> Iterator[None]:
+        """Deliver ``_Lost`` to ``inbox`` (anything with ``put``) while the block runs."""
         with self._lock:
             self._inboxes.add(inbox)
         try:
@@ -310,6 +371,80 @@ class _InstanceWatch:
                 self._inboxes.discard(inbox)
 
 
+#: A reply worth asking another instance about instead (the instance is full or shutting down).
+RETRY_CODES = frozenset({"overloaded"})
+#: Time a retry needs at least to be worth sending (seconds).
+MIN_RETRY_S = 0.05
+
+
+class _Attempts:
+    """The send-and-retry decisions of one plan request, shared by both clients (docs/service.md,
+    *Several instances*): the first query goes to one live instance's own key (round robin over
+    the live tokens, from a random place per client), and it is sent **once more, to another
+    instance**, within the same wait, when the first answers ``overloaded``, when the instance it
+    went to drops (its token goes) or when it ends without a reply. Without any known instance the
+    query goes to the plant's shared key (the router picks). The first real reply wins; a late
+    reply to the first attempt still counts."""
+
+    def __init__(self, client: _Base, wait: float) -> None:
+        self.client = client
+        self.end = time.monotonic() + wait
+        self.tried: list[str | None] = []
+        self.fallback: Any = None  # an ``overloaded`` reply kept in case the retry gets nothing
+        self.ended: set[int] = set()
+
+    def finished(self) -> bool:
+        """No reply can come any more: a fallback is kept, or every attempt sent has ended."""
+        return self.fallback is not None or len(self.ended) == len(self.tried)
+
+    def remaining(self) -> float:
+        return self.end - time.monotonic()
+
+    def next_target(self) -> tuple[int, str | None] | None:
+        """(attempt, instance or None for the shared key) to send now, or None: no more sends."""
+        if len(self.tried) >= 2 or (self.tried and self.remaining() < MIN_RETRY_S):
+            return None
+        instance = self.client._choose(exclude=[t for t in self.tried if t])
+        self.tried.append(instance)
+        return len(self.tried) - 1, instance
+
+    def on_item(self, item: Any, kind: type[R]) -> tuple[str, Any]:
+        """What to do with an inbox item: ("send", None) to send the next attempt, ("wait", None),
+        or ("return", reply)."""
+        current = len(self.tried) - 1
+        if isinstance(item, _Lost):
+            target = self.tried[current] if self.tried else None
+            if target is None or target == item.instance:
+                return ("send", None)
+            return ("wait", None)
+        if isinstance(item, _Done):
+            self.ended.add(item.attempt)
+            if item.attempt == current:
+                return ("send", None)
+            return ("wait", None)
+        decoded = self.client._decode(item.reply, kind)
+        error = getattr(decoded, "error", None)
+        if error is not None and error.code in RETRY_CODES and item.attempt == current and len(self.tried) < 2:
+            self.fallback = decoded
+            return ("send", None)
+        return ("return", decoded)
+
+    def give_up(self, kind: type[R], wait: float) -> R:
+        """The reply when no attempt brought a usable one."""
+        return self.fallback if self.fallback is not None else self.client._no_reply(kind, wait)
+
+
+class _LoopInbox:
+    """An inbox whose ``put`` (from any thread) lands in an asyncio queue of ``loop``."""
+
+    def __init__(self, loop: asyncio.AbstractEventLoop, items: asyncio.Queue[Any]) -> None:
+        self._loop, self._items = loop, items
+
+    def put(self, item: Any) -> None:
+        with contextlib.suppress(RuntimeError):  # the loop closed
+            self._loop.call_soon_threadsafe(self._items.put_nowait, item)
+
+
 class PlannerClient(_Base):
     """A blocking client. ``PlannerClient("default", connect="tcp/127.0.0.1:7447").plan(13, 19)``.
 
@@ -317,8 +452,6 @@ class PlannerClient(_Base):
     session (or pass ``session``); ``format`` is the request format ("msgpack" or "json");
     ``timeout`` is the default time to wait for a reply in seconds.
     """
-
-    _watch: _InstanceWatch | None = None
 
     def _get(
         self, name: str, kind: type[R], payload: bytes | None, wait: float, instance: str | None = None
@@ -338,44 +471,38 @@ class PlannerClient(_Base):
             return decoded
         return self._no_instance_reply(kind, instance, wait) if instance else self._no_reply(kind, wait)
 
-    def _get_once_more(self, name: str, kind: type[R], payload: bytes, wait: float) -> R:
-        """A query sent again, once, within ``wait``, when an instance of the plant drops while
-        it is in flight (its liveliness token goes: a crashed or killed instance never answers
-        the queries routed to it) or when it ends without any reply."""
-        with _WATCH_LOCK:  # a client may be shared by threads: one watch each
-            if self._watch is None:
-                self._watch = _InstanceWatch(self.session, liveliness_key(self.plant_id, "*"))
+    def _plan_query(self, payload_for: Callable[[float | None], bytes], kind: type[R], wait: float) -> R:
+        """A plan query with one retry on another instance (``_Attempts``), within ``wait``."""
+        watch = self._watched()
         inbox: queue.Queue[Any] = queue.Queue()
-        end = time.monotonic() + wait
-        sent = pending = 0
-        send = True
-        with self._watch.watching(inbox):
+        attempts = _Attempts(self, wait)
+        with watch.watching(inbox):
+            action = "send"
             while True:
-                if send and sent < 2:
-                    self.session.get(
-                        self.key(name),
-                        zenoh.handlers.Callback(inbox.put, lambda: inbox.put(_DONE)),
-                        payload=payload,
-                        encoding=self._encoding,
-                        timeout=max(0.01, end - time.monotonic()),
-                    )
-                    sent += 1
-                    pending += 1
-                send = False
+                if action == "send":
+                    target = attempts.next_target()
+                    if target is None:
+                        if attempts.finished():
+                            return attempts.give_up(kind, wait)
+                    else:
+                        attempt, instance = target
+                        left = attempts.remaining()
+                        self.session.get(
+                            self._plan_selector(instance),
+                            zenoh.handlers.Callback(
+                                lambda r, a=attempt: inbox.put(_Reply(a, r)), lambda a=attempt: inbox.put(_Done(a))
+                            ),
+                            payload=payload_for(left if attempt else None),
+                            encoding=self._encoding,
+                            timeout=max(0.01, left),
+                        )
                 try:
-                    item = inbox.get(timeout=max(0.0, end - time.monotonic()))
+                    item = inbox.get(timeout=max(0.0, attempts.remaining()))
                 except queue.Empty:
-                    return self._no_reply(kind, wait)
-                if item is _LOST:
-                    send = True  # a late reply to the first query still counts
-                elif item is _DONE:
-                    pending -= 1
-                    if pending == 0:
-                        if sent >= 2 or end - time.monotonic() < 0.05:
-                            return self._no_reply(kind, wait)
-                        send = True
-                else:
-                    return self._decode(item, kind)
+                    return attempts.give_up(kind, wait)
+                action, reply = attempts.on_item(item, kind)
+                if action == "return":
+                    return reply
 
     def plan(
         self,
@@ -396,10 +523,14 @@ class PlannerClient(_Base):
         "local" (default: the reply carries geometry only and this client samples it, at
         ``spacing`` or the planner's), "sampled" (the service sends them) or "none"; ``vda5050``
         asks for the plan as a VDA 5050 order too (``reply.vda5050_order``)."""
-        payload = self._plan_payload(
-            start, goal, algorithm, vehicle, obstacles, timeout, use_cache, request_id, poses, spacing, vda5050
-        )
-        reply = self._get_once_more("plan", PlanReply, payload, self._wait(timeout, REPLY_MARGIN_S))
+        def payload_for(left: float | None) -> bytes:
+            # a retry carries the time still left as its timeout (less the client's margin)
+            own = timeout if left is None else max(MIN_RETRY_S, left - REPLY_MARGIN_S)
+            return self._plan_payload(
+                start, goal, algorithm, vehicle, obstacles, own, use_cache, request_id, poses, spacing, vda5050
+            )
+
+        reply = self._plan_query(payload_for, PlanReply, self._wait(timeout, REPLY_MARGIN_S))
         return with_sampled_poses(reply, spacing) if poses == "local" else reply
 
     def stations(self) -> StationsReply:
@@ -459,6 +590,44 @@ class AsyncPlannerClient(_Base):
             return await asyncio.to_thread(self._no_instance_reply, kind, instance, wait)
         return await asyncio.to_thread(self._no_reply, kind, wait)
 
+    async def _plan_query(self, payload_for: Callable[[float | None], bytes], kind: type[R], wait: float) -> R:
+        """The async form of ``PlannerClient._plan_query``: replies, ends and instance losses
+        arrive on Zenoh's threads and are handed to the loop."""
+        loop = asyncio.get_running_loop()
+        watch = await asyncio.to_thread(self._watched)
+        items: asyncio.Queue[Any] = asyncio.Queue()
+        inbox = _LoopInbox(loop, items)
+        attempts = _Attempts(self, wait)
+        with watch.watching(inbox):
+            action = "send"
+            while True:
+                if action == "send":
+                    target = attempts.next_target()
+                    if target is None:
+                        if attempts.finished():
+                            return await asyncio.to_thread(attempts.give_up, kind, wait)
+                    else:
+                        attempt, instance = target
+                        left = attempts.remaining()
+                        self.session.get(
+                            self._plan_selector(instance),
+                            zenoh.handlers.Callback(
+                                lambda r, a=attempt: inbox.put(_Reply(a, r)),
+                                lambda a=attempt: inbox.put(_Done(a)),
+                                indirect=False,
+                            ),
+                            payload=payload_for(left if attempt else None),
+                            encoding=self._encoding,
+                            timeout=max(0.01, left),
+                        )
+                try:
+                    item = await asyncio.wait_for(items.get(), timeout=max(0.0, attempts.remaining()))
+                except TimeoutError:
+                    return await asyncio.to_thread(attempts.give_up, kind, wait)
+                action, reply = attempts.on_item(item, kind)
+                if action == "return":
+                    return reply
+
     async def plan(
         self,
         start: Any,
@@ -478,10 +647,13 @@ class AsyncPlannerClient(_Base):
         "local" (default: the reply carries geometry only and this client samples it, at
         ``spacing`` or the planner's), "sampled" (the service sends them) or "none"; ``vda5050``
         asks for the plan as a VDA 5050 order too (``reply.vda5050_order``)."""
-        payload = self._plan_payload(
-            start, goal, algorithm, vehicle, obstacles, timeout, use_cache, request_id, poses, spacing, vda5050
-        )
-        reply = await self._get("plan", PlanReply, payload, self._wait(timeout, REPLY_MARGIN_S))
+        def payload_for(left: float | None) -> bytes:
+            own = timeout if left is None else max(MIN_RETRY_S, left - REPLY_MARGIN_S)
+            return self._plan_payload(
+                start, goal, algorithm, vehicle, obstacles, own, use_cache, request_id, poses, spacing, vda5050
+            )
+
+        reply = await self._plan_query(payload_for, PlanReply, self._wait(timeout, REPLY_MARGIN_S))
         return with_sampled_poses(reply, spacing) if poses == "local" else reply
 
     async def stations(self) -> StationsReply:

@@ -99,6 +99,11 @@ class LRUCache:
         self.put(key, made, nbytes)
         return made
 
+    def snapshot(self) -> list[tuple[Hashable, Any]]:
+        """Every ``(key, value)``, least recently used first (a copy; no hit counted)."""
+        with self._lock:
+            return [(key, item[0]) for key, item in self._items.items()]
+
     def remove_if(self, predicate: Callable[[Hashable], bool]) -> int:
         """Drop every entry whose key satisfies ``predicate``; returns how many."""
         with self._lock:

@@ -11,6 +11,14 @@ QUERYABLES: tuple[str, ...] = ("plan", "stations", "plant", "health", "telemetry
 RECORDS = "telemetry/requests"
 #: Liveliness tokens are ``corridor/<plant>/service/<instance>``.
 SERVICE = "service"
+#: One instance's own plan queryable is ``corridor/<plant>/instance/<instance>/plan``.
+INSTANCE = "instance"
+#: Fleet state of a plant (``FleetState``, put by a fleet manager; instances answer gets with theirs).
+STATE = "state"
+#: ``StateApplied`` acknowledgements: ``corridor/<plant>/state/applied/<instance>``.
+STATE_APPLIED = "state/applied"
+#: The fleet-wide plan cache: ``corridor/<plant>/cache/<instance>`` (``SharedPlan`` samples).
+CACHE = "cache"
 
 MSGPACK_ENCODING = "application/msgpack"
 JSON_ENCODING = "application/json"
@@ -26,12 +34,21 @@ def liveliness_key(plant: str, instance: str) -> str:
     return plant_key(plant, f"{SERVICE}/{instance}")
 
 
+def instance_key(plant: str, instance: str, name: str = "plan") -> str:
+    """``corridor/<plant>/instance/<instance>/<name>``: the queryable of that instance only."""
+    return plant_key(plant, f"{INSTANCE}/{instance}/{name}")
+
+
 def key_expressions(plant: str, instance: str = "<instance>") -> dict[str, str]:
     """Every key expression the service uses for ``plant``: the queryables by name,
     ``records`` and ``liveliness``."""
     keys = {name: plant_key(plant, name) for name in QUERYABLES}
     keys["records"] = plant_key(plant, RECORDS)
     keys["liveliness"] = liveliness_key(plant, instance)
+    keys["plan_direct"] = instance_key(plant, instance)
+    keys["state"] = plant_key(plant, STATE)
+    keys["state_applied"] = plant_key(plant, f"{STATE_APPLIED}/{instance}")
+    keys["cache"] = plant_key(plant, f"{CACHE}/{instance}")
     return keys
 
 

@@ -120,6 +120,11 @@ class PlantEndpoint:
             self._declared[name] = session.declare_queryable(
                 self.keys[name], _callback(handler), complete=COMPLETE[name]
             )
+        # this instance's own plan key: clients choose an instance from the liveliness tokens
+        self._reply_keys["plan_direct"] = zenoh.KeyExpr(self.keys["plan_direct"])
+        self._declared["plan_direct"] = session.declare_queryable(
+            self.keys["plan_direct"], _callback(self.admission.on_plan), complete=True
+        )
         self._token = session.liveliness().declare_token(self.keys["liveliness"])
 
     def hand_over_plan(self, session: Any) -> None:
@@ -133,6 +138,9 @@ class PlantEndpoint:
         again, now without this instance's complete queryable) before the first goes. Queries
         routed here meanwhile still reach a handler; later ones reach this instance only when no
         other serves the plant (answered ``overloaded``). See docs/service.md, *Drain and failover*."""
+        if self._token is not None:  # clients stop choosing this instance (docs/service.md)
+            self._token.undeclare()
+            self._token = None
         complete = self._declared.pop("plan", None)
         if complete is None:
             return
@@ -157,8 +165,11 @@ class PlantEndpoint:
 
     # -- replying ----------------------------------------------------------------------------
     def reply_plan(self, query: Any, data: bytes, fmt: Format) -> None:
-        """Send a plan reply and finalise the query (the querier may be gone: logged, not raised)."""
-        self._reply(query, "plan", data, fmt)
+        """Send a plan reply on the key it was asked on (the plant's or this instance's own) and
+        finalise the query (the querier may be gone: logged, not raised)."""
+        direct = self._reply_keys.get("plan_direct")
+        name = "plan_direct" if direct is not None and query.key_expr == direct else "plan"
+        self._reply(query, name, data, fmt)
 
     def _reply(self, query: Any, name: str, data: bytes, fmt: Format) -> None:
         try:

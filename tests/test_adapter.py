@@ -135,6 +135,10 @@ def test_key_expressions_are_built_in_one_place():
         "telemetry": "corridor/p/telemetry",
         "records": "corridor/p/telemetry/requests",
         "liveliness": "corridor/p/service/i",
+        "plan_direct": "corridor/p/instance/i/plan",
+        "state": "corridor/p/state",
+        "state_applied": "corridor/p/state/applied/i",
+        "cache": "corridor/p/cache/i",
     }
     assert keys.liveliness_key("p", "*") == "corridor/p/service/*"
     assert (keys.encoding_of("json"), keys.encoding_of("msgpack")) == ("application/json", "application/msgpack")

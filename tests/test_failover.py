@@ -131,8 +131,8 @@ def _ask_continuously(client: PlannerClient, stop: threading.Event, replies: lis
 
 
 def _failover(pair, kill) -> tuple[list[tuple[float, PlanReply]], Served, Served, float]:
-    """Plan queries from two client threads through the router; ``kill`` the instance the
-    router sends them to. Returns the replies, the stopped and the other instance, and when the
+    """Plan queries from two client threads through the router, spread over both instances;
+    ``kill`` one of them. Returns the replies, the stopped and the other instance, and when the
     stopped one was gone."""
     router, instances = pair
     client = PlannerClient(connect=router, multicast_scouting=False, timeout=5.0)
@@ -141,7 +141,8 @@ def _failover(pair, kill) -> tuple[list[tuple[float, PlanReply]], Served, Served
         assert first.status == "ok" and first.instance, first
         victim = next(s for s in instances if s.name == first.instance)
         other = next(s for s in instances if s is not victim)
-        assert client.plan(13, 19, timeout=10.0).instance == victim.name  # the router's route
+        # the client spreads its queries over both instances (round robin over their tokens)
+        assert {client.plan(13, 19, timeout=10.0).instance for _ in range(4)} == {victim.name, other.name}
         stop = threading.Event()
         replies: list[tuple[float, PlanReply]] = []
         threads = [threading.Thread(target=_ask_continuously, args=(client, stop, replies)) for _ in range(2)]
