@@ -163,11 +163,14 @@ class PlanAdmission:
     # -- on a worker -------------------------------------------------------------------------
     def _run(self, pq: PlanQuery, key: PlanKey | None, waited: float) -> None:
         started = time.perf_counter()
-        backend = self.endpoint.backend
+        endpoint = self.endpoint
+        backend = endpoint.backend
         route, request = pq.route, pq.request
         assert route is not None and request is not None
+        # under the plant's fleet state: its blocked zones and obstacles added (fleet_state)
+        planning = endpoint.fleet.planning(route, endpoint.leg_cache if request.use_cache else None)
         try:
-            reply = backend.plan(route, self.endpoint.leg_cache if request.use_cache else None)
+            reply = backend.plan(planning.route, planning.legs)
         except Exception as exc:  # noqa: BLE001
             log.exception("internal error while planning")
             reply = backend.error_reply(
@@ -189,11 +192,17 @@ class PlanAdmission:
             self.answer(pq, PlanOutcome.failed(reply, _ms(waited), plan_ms))
             self._answer_followers(key, None, reply.error)
             return
-        entry = self.service.cache.put(key, reply) if key is not None else None
+        # a plan computed while the fleet state changed is answered but not cached
+        current = endpoint.fleet.seq == planning.seq
+        entry = self.service.cache.put(key, reply, planning.under) if key is not None and current else None
+        shared = entry is not None
         if entry is None:
             entry = CachedPlan(reply, 0)
         self.answer(pq, PlanOutcome.planned(entry, "miss" if key is not None else "off", _ms(waited), plan_ms))
         self._answer_followers(key, entry, None)
+        if shared:
+            assert key is not None
+            endpoint.link.publish_plan(key, entry, planning.seq)
 
     def _stop(self, pq: PlanQuery, key: PlanKey | None, reason: StopReason, waited: float, running: bool) -> None:
         """A job ends without its own result (workers.StopReason). A running job's worker goes on

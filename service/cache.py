@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import msgspec
+import numpy as np
 
 from corridor.core.lru import LRUCache
 from corridor.schemas.path_sampling import sample_parts
@@ -48,6 +49,15 @@ class CachedPlan:
     nbytes: int
     _raw: dict[tuple[str, float | None], tuple[msgspec.Raw, msgspec.Raw]] = field(default_factory=dict)
     shell_ms: float = 0.0  # the last encoding time of the reply around the pre-encoded parts
+    under: frozenset[str] = frozenset()  # the fleet-state items it was planned under (fleet_state)
+
+    def poses(self) -> np.ndarray:
+        """The planner's poses as an (N, 4) array (x, y, theta, gear), for fleet-state checks."""
+        path = self.reply.path
+        if not path.x and self.reply.parts:
+            rows, _ = sample_parts(self.reply.parts, self.reply.spacing)
+            return np.asarray(rows, dtype=float).reshape(-1, 4)
+        return np.column_stack([path.x, path.y, path.theta, path.gear]).astype(float)
 
     def spacing_for(self, poses: str, spacing: float | None) -> float | None:
         """The spacing a request's ``poses``/``spacing`` ask for (None: no poses)."""
@@ -117,12 +127,13 @@ class PlanCache:
         """The cached plan for ``key`` or None."""
         return self._lru.get(key)
 
-    def put(self, key: PlanKey, reply: PlanReply) -> CachedPlan | None:
-        """Cache an ``ok`` reply (stored with ``cache_hit=True`` and without per-request fields)."""
+    def put(self, key: PlanKey, reply: PlanReply, under: frozenset[str] = frozenset()) -> CachedPlan | None:
+        """Cache an ``ok`` reply (stored with ``cache_hit=True`` and without per-request fields),
+        planned under the fleet-state items ``under``."""
         if reply.status != "ok" or self._lru.max_entries <= 0:
             return None
         stored = msgspec.structs.replace(reply, cache_hit=True, request_id=None, shared=False)
-        entry = CachedPlan(stored, len(encode(stored, "msgpack")))
+        entry = CachedPlan(stored, len(encode(stored, "msgpack")), under=under)
         entry.raw_parts("msgpack", "none")
         return entry if self._lru.put(key, entry, entry.nbytes) else None
 
@@ -175,6 +186,18 @@ def _result_nbytes(result: Any) -> int:
     return size + 256 + sys.getsizeof(getattr(result, "message", ""))
 
 
+@dataclass
+class _Leg:
+    """A cached leg and the fleet-state items it was planned under."""
+
+    result: Any
+    under: frozenset[str] = frozenset()
+
+    def poses(self) -> np.ndarray | None:
+        path = getattr(self.result, "path", None)
+        return getattr(path, "poses", None)
+
+
 class LegCache:
     """Cache of Hybrid A* legs between fixed roadmap points, handed to ``plan_route`` as
     ``leg_cache``. One per plant version: a reload builds a new one. Keys come from the planner."""
@@ -189,14 +212,16 @@ class LegCache:
 
     def get(self, key: Hashable) -> Any | None:
         """A cached SearchResult or None."""
-        return self._lru.get(key)
+        leg = self._lru.get(key)
+        return None if leg is None else leg.result
 
-    def put(self, key: Hashable, result: Any) -> None:
-        """Store a SearchResult (only successful legs are worth keeping)."""
+    def put(self, key: Hashable, result: Any, under: frozenset[str] = frozenset()) -> None:
+        """Store a SearchResult (only successful legs are worth keeping), planned under the
+        fleet-state items ``under``."""
         status = getattr(result, "status", None)
         if getattr(status, "value", status) != "ok":
             return
-        self._lru.put(key, result, _result_nbytes(result))
+        self._lru.put(key, _Leg(result, under), _result_nbytes(result))
 
     def clear(self) -> int:
         """Drop every leg."""

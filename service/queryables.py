@@ -27,6 +27,8 @@ from corridor.schemas.wire import (
 from .admission import PlanAdmission
 from .cache import LegCache
 from .codec import Format, detect_format, encode
+from .fleet_link import FleetLink
+from .fleet_state import FleetStateHolder
 from .plant_backend import PlantBackend
 from .telemetry import Telemetry
 
@@ -86,6 +88,8 @@ class PlantEndpoint:
         self.leg_cache = new_leg_cache(service)
         self.telemetry: Telemetry | None = None
         self.admission = PlanAdmission(service, self)
+        self.fleet = FleetStateHolder(backend.id)
+        self.link = FleetLink(self)
         self._static: dict[tuple[str, Format], bytes] = {}
         self._reply_keys: dict[str, Any] = {}
         self._encodings: dict[str, Any] = {}
@@ -107,6 +111,7 @@ class PlantEndpoint:
             self._publisher = session.declare_publisher(self.keys["records"], encoding=records_encoding)
             publish = self._publisher.put
         self.telemetry = Telemetry(self.backend.id, self.service.instance_id, publish)
+        self.link.declare(session)  # the fleet state first: plans are served under it
         handlers: dict[str, Callable[[Any], None]] = {
             "plan": self.admission.on_plan,
             "stations": self._on_static("stations"),
@@ -157,6 +162,7 @@ class PlantEndpoint:
         if self._token is not None:
             self._token.undeclare()
             self._token = None
+        self.link.close()
         if self.telemetry is not None:
             self.telemetry.close()
         if self._publisher is not None:
@@ -181,6 +187,10 @@ class PlantEndpoint:
                 query.drop()
             except Exception:  # noqa: BLE001
                 log.debug("query drop failed", exc_info=True)
+
+    def encoding(self, fmt: Format) -> Any:
+        """The Zenoh encoding of ``fmt`` replies."""
+        return self._encodings[fmt]
 
     def clear_static(self) -> None:
         """Forget the encoded stations and plant replies (after a reload)."""

@@ -5,15 +5,24 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import subprocess
+import sys
 import time
+from pathlib import Path
 
+import msgspec
+import numpy as np
 import pytest
 import zenoh
 from support.fleet import zenoh_router
-from support.service import running_service
+from support.service import default_backend, running_service
 
 from corridor.clients.client import AsyncPlannerClient, PlannerClient, make_config
+from corridor.clients.fleet import held_states, new_state, publish_state
 from corridor.schemas.keys import instance_key, plant_key
+from corridor.schemas.wire import PlanReply, PlanRequest
+
+CORRIDOR = Path(sys.executable).with_name("corridor")
 
 
 @pytest.fixture(scope="module")
@@ -94,3 +103,87 @@ def test_async_client_spreads_and_retries(fleet):
     assert all(r.status == "ok" for r in spread + retried)
     assert sorted(r.instance for r in spread) == ["fl-a"] * 4 + ["fl-b"] * 4
     assert {r.instance for r in retried} == {"fl-b"}
+
+
+def _ask(session, instance: str, start, goal) -> PlanReply:
+    """A plan asked of one instance on its own key, with the planner's poses in the reply."""
+    payload = msgspec.msgpack.encode(PlanRequest(start=start, goal=goal, poses="sampled", timeout=20.0))
+    got = list(session.get(instance_key("default", instance), payload=payload, timeout=25.0))
+    assert len(got) == 1 and got[0].ok is not None, got
+    return msgspec.msgpack.decode(got[0].ok.payload.to_bytes(), type=PlanReply)
+
+
+@pytest.fixture(scope="module")
+def session(fleet):
+    router = fleet[0]
+    s = zenoh.open(make_config(connect=router, multicast_scouting=False))
+    yield s
+    s.close()
+
+
+def test_a_plan_computed_on_one_instance_is_a_hit_on_the_other(fleet, session):
+    first = _ask(session, "fl-a", 22, 17)
+    assert first.status == "ok" and not first.cache_hit and first.instance == "fl-a"
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline and fleet[1][1].endpoints["default"].link.shared_in == 0:
+        time.sleep(0.01)
+    other = _ask(session, "fl-b", 22, 17)
+    assert other.status == "ok" and other.cache_hit and other.instance == "fl-b", other
+    assert other.path.x == first.path.x and other.parts == first.parts
+
+
+def _inside(zone_id: str, reply: PlanReply) -> int:
+    zone = default_backend().plant.zones[zone_id]
+    return int(np.count_nonzero(zone.contains_points(np.column_stack([reply.path.x, reply.path.y]))))
+
+
+def test_a_blocked_corridor_reroutes_every_instance_and_drops_only_its_plans(fleet, session):
+    _, (a, b), _ = fleet
+    for instance in ("fl-a", "fl-b"):  # 13 -> 19 drives through corridor C3; 11 -> 12 stays in A1
+        assert _inside("C3", _ask(session, instance, 13, 19)) > 0
+        assert _ask(session, instance, 11, 12).status == "ok"
+    sent, acks = publish_state(session, new_state("default", ["C3"], note="test"), wait=10.0)
+    assert sorted(acks) == ["fl-a", "fl-b"], acks
+    for ack in acks.values():
+        assert ack.status == "ok" and ack.dropped_plans >= 1, ack
+        print(f"{ack.instance}: applied {1000 * (ack.applied_at - sent):.1f} ms after the put")
+    for instance in ("fl-a", "fl-b"):
+        kept = _ask(session, instance, 11, 12)
+        assert kept.status == "ok" and kept.cache_hit, kept  # untouched by C3: still cached
+        rerouted = _ask(session, instance, 13, 19)
+        assert rerouted.status == "ok" and _inside("C3", rerouted) == 0, rerouted.error
+    assert a.endpoints["default"].fleet.seq == b.endpoints["default"].fleet.seq > 0
+
+
+def test_a_late_instance_gets_the_state_and_bad_states_are_refused(fleet, session):
+    router, (a, _), _ = fleet
+    held = a.endpoints["default"].fleet.state
+    assert held.blocked_zones == ["C3"]
+    with running_service(instance_id="fl-late", mode="peer", connect=[router], workers=1) as (late, _):
+        assert late.endpoints["default"].fleet.state.seq == held.seq
+        states = held_states(session, "default")
+        assert sorted(s.source for s in states) == ["fl-a", "fl-b", "fl-late"]
+        assert {s.seq for s in states} == {held.seq}
+    _, acks = publish_state(session, new_state("default", ["C99"]), wait=5.0, expect=["fl-a", "fl-b"])
+    assert {ack.status for ack in acks.values()} == {"error"}
+    assert all(ack.error.field == "blocked_zones[0]" and "C99" in ack.error.message for ack in acks.values())
+    assert a.endpoints["default"].fleet.state.seq == held.seq  # the state held stays
+
+
+def test_state_cli_sets_shows_and_clears(fleet):
+    router = fleet[0]
+    base = ["--connect", router, "--no-multicast-scouting"]
+
+    def cli(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run([str(CORRIDOR), "state", *args, *base], capture_output=True, text=True, timeout=60)
+
+    done = cli("set", "--block", "C6", "--obstacle", '{"type": "circle", "x": 40, "y": 39, "radius": 0.5}')
+    assert done.returncode == 0, done.stderr + done.stdout
+    assert "blocked C6, 1 obstacles" in done.stdout and done.stdout.count(" ok ") == 2, done.stdout
+    shown = cli("show")
+    assert shown.returncode == 0 and shown.stdout.count("blocked C6") == 2, shown.stdout
+    bad = cli("set", "--obstacle", '{"type": "circle", "x": 1}')
+    assert bad.returncode == 2 and "--obstacle #1" in bad.stderr and "Traceback" not in bad.stderr
+    cleared = cli("clear")
+    assert cleared.returncode == 0 and "blocked no zone" in cleared.stdout, cleared.stdout
+    assert all(s.endpoints["default"].fleet.state.blocked_zones == [] for s in fleet[1])

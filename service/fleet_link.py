@@ -1,0 +1,239 @@
+"""The Zenoh side of the fleet for one plant on one instance (docs/fleet.md):
+
+- ``corridor/<p>/state``: subscriber (a fleet manager's ``FleetState`` puts) and queryable (this
+  instance's current state, for late joiners and ``corridor state show``); at declaration the
+  instance asks its peers for the state they hold and applies the newest;
+- ``corridor/<p>/state/applied/<instance>``: one ``StateApplied`` per state received;
+- ``corridor/<p>/cache/<instance>``: every plan this instance computed and cached, as a
+  ``SharedPlan``; the instance takes in the others' (``corridor/<p>/cache/*``) when their plant
+  version and fleet-state seq are its own.
+
+Zenoh callbacks only queue; the applying and the taking-in run in order on one thread per plant
+endpoint (``planner-fleet-<plant>``), so a plan shared under an old state never lands after the
+new state dropped its kind.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+from typing import TYPE_CHECKING, Any
+
+import msgspec
+
+from corridor.schemas.fleet import FleetState, SharedPlan, StateApplied
+from corridor.schemas.keys import encoding_of, plant_key
+
+from .cache import CachedPlan, PlanKey
+from .codec import detect_format, encode
+
+if TYPE_CHECKING:
+    from .queryables import PlantEndpoint
+
+log = logging.getLogger("corridor.service")
+
+#: Seconds a starting instance waits for its peers' fleet state.
+STATE_FETCH_S = 1.0
+_STOP = object()
+
+
+def _tuples(value: Any) -> Any:
+    """Lists (as MessagePack gives them back) to tuples, recursively: the plan-cache key form."""
+    if isinstance(value, list):
+        return tuple(_tuples(v) for v in value)
+    return value
+
+
+def decode_state(data: bytes, encoding: str | None) -> FleetState:
+    """A FleetState from MessagePack or JSON bytes (JSON when the encoding or the bytes say so)."""
+    if detect_format(data, encoding, "") == "json":
+        return msgspec.json.decode(data, type=FleetState)
+    return msgspec.msgpack.decode(data, type=FleetState)
+
+
+class FleetLink:
+    """State and shared-cache traffic of one plant endpoint."""
+
+    def __init__(self, endpoint: PlantEndpoint) -> None:
+        self.endpoint = endpoint
+        self.service = endpoint.service
+        self._inbox: queue.Queue[Any] = queue.Queue()
+        self._thread: threading.Thread | None = None
+        self._declared: list[Any] = []
+        self._acks: Any = None
+        self._cache_out: Any = None
+        self.shared_in = 0  # plans taken in from other instances
+        self.shared_out = 0
+        self.share = self.service.settings.cache_max_entries > 0
+
+    # -- declarations ------------------------------------------------------------------------
+    def declare(self, session: Any) -> None:
+        """Declare the state and cache keys, then fetch the state the peers hold."""
+        import zenoh
+
+        keys = self.endpoint.keys
+        plant = self.endpoint.backend.id
+        msgpack = zenoh.Encoding(encoding_of("msgpack"))
+        self._thread = threading.Thread(target=self._run, name=f"planner-fleet-{plant}", daemon=True)
+        self._thread.start()
+        self._acks = session.declare_publisher(keys["state_applied"], encoding=msgpack)
+        self._declared.append(session.declare_subscriber(keys["state"], self._on_state_sample))
+        self._declared.append(session.declare_queryable(keys["state"], self._on_state_query, complete=False))
+        if self.share:
+            self._cache_out = session.declare_publisher(keys["cache"], encoding=msgpack)
+            self._declared.append(session.declare_subscriber(plant_key(plant, "cache/*"), self._on_cache_sample))
+        self._fetch_state(session)
+
+    def _fetch_state(self, session: Any) -> None:
+        import zenoh
+
+        newest: FleetState | None = None
+        replies = session.get(
+            self.endpoint.keys["state"],
+            target=zenoh.QueryTarget.ALL,
+            consolidation=zenoh.ConsolidationMode.NONE,
+            timeout=STATE_FETCH_S,
+        )
+        for reply in replies:
+            if reply.ok is None:
+                continue
+            try:
+                state = msgspec.msgpack.decode(reply.ok.payload.to_bytes(), type=FleetState)
+            except (msgspec.DecodeError, msgspec.ValidationError):
+                continue
+            if newest is None or state.seq > newest.seq:
+                newest = state
+        if newest is not None:
+            log.info("plant %s: fleet state seq %d from %s", newest.plant, newest.seq, newest.source or "a peer")
+            self._apply(newest)
+
+    def close(self) -> None:
+        """Undeclare and stop the fleet thread."""
+        for declared in self._declared:
+            try:
+                declared.undeclare()
+            except Exception:  # noqa: BLE001 - the session may be closing
+                log.debug("undeclare failed", exc_info=True)
+        self._declared.clear()
+        for publisher in (self._acks, self._cache_out):
+            if publisher is not None:
+                try:
+                    publisher.undeclare()
+                except Exception:  # noqa: BLE001
+                    log.debug("undeclare failed", exc_info=True)
+        self._acks = self._cache_out = None
+        if self._thread is not None:
+            self._inbox.put(_STOP)
+            self._thread.join(5.0)
+            self._thread = None
+
+    # -- Zenoh callbacks (queue only) ----------------------------------------------------------
+    def _on_state_sample(self, sample: Any) -> None:
+        encoding = str(sample.encoding) if sample.encoding is not None else None
+        self._inbox.put(("state", sample.payload.to_bytes(), encoding))
+
+    def _on_cache_sample(self, sample: Any) -> None:
+        if str(sample.key_expr) != self.endpoint.keys["cache"]:
+            self._inbox.put(("plan", sample.payload.to_bytes(), None))
+
+    def _on_state_query(self, query: Any) -> None:
+        state = self.endpoint.fleet.state
+        try:
+            if state.seq > 0:
+                fmt = "json" if "format=json" in str(query.parameters) else "msgpack"
+                data = encode(msgspec.structs.replace(state, source=self.service.instance_id), fmt)
+                query.reply(query.key_expr, data, encoding=self.endpoint.encoding(fmt))
+        except Exception:  # noqa: BLE001 - the querier may be gone
+            log.debug("state reply failed", exc_info=True)
+        finally:
+            query.drop()
+
+    # -- the fleet thread ----------------------------------------------------------------------
+    def _run(self) -> None:
+        while True:
+            item = self._inbox.get()
+            if item is _STOP:
+                return
+            kind, data, encoding = item
+            try:
+                if kind == "state":
+                    self._on_state(data, encoding)
+                else:
+                    self._take_in(data)
+            except Exception:  # noqa: BLE001 - the fleet thread never dies
+                log.exception("fleet %s message failed", kind)
+
+    def _on_state(self, data: bytes, encoding: str | None) -> None:
+        try:
+            state = decode_state(data, encoding)
+        except (msgspec.DecodeError, msgspec.ValidationError) as exc:
+            log.error("plant %s: undecodable fleet state ignored: %s", self.endpoint.backend.id, exc)
+            return
+        self._apply(state)
+
+    def _apply(self, state: FleetState) -> StateApplied:
+        endpoint = self.endpoint
+        applied = endpoint.fleet.apply(
+            state, endpoint.backend, self.service.instance_id, self.service.cache, endpoint.leg_cache
+        )
+        level = logging.INFO if applied.status != "error" else logging.ERROR
+        log.log(
+            level,
+            "plant %s: fleet state seq %d %s (%s%d zones blocked, %d obstacles; "
+            "%d plans and %d legs dropped in %.1f ms)",
+            endpoint.backend.id,
+            state.seq,
+            applied.status,
+            f"{applied.error.field}: {applied.error.message}; " if applied.error else "",
+            len(state.blocked_zones),
+            len(state.obstacles),
+            applied.dropped_plans,
+            applied.dropped_legs,
+            applied.apply_ms,
+        )
+        if self._acks is not None:
+            try:
+                self._acks.put(msgspec.msgpack.encode(applied))
+            except Exception:  # noqa: BLE001
+                log.debug("state ack failed", exc_info=True)
+        return applied
+
+    def _take_in(self, data: bytes) -> None:
+        try:
+            shared = msgspec.msgpack.decode(data, type=SharedPlan)
+            key = PlanKey(*_tuples(shared.key))
+        except (msgspec.DecodeError, msgspec.ValidationError, TypeError):
+            log.debug("undecodable shared plan ignored", exc_info=True)
+            return
+        backend = self.endpoint.backend
+        if key.plant != backend.id or key.plant_version != backend.version:
+            return
+        if shared.state_seq != self.endpoint.fleet.seq:
+            return  # planned under another fleet state than the one here
+        if key not in self.service.cache.lru:  # two instances that planned it at once: the first stays
+            self.service.cache.put(key, shared.reply, under=frozenset(shared.under))
+            self.shared_in += 1
+
+    # -- sharing (on a worker thread) ----------------------------------------------------------
+    def publish_plan(self, key: PlanKey, entry: CachedPlan, seq: int) -> None:
+        """Offer a plan this instance computed and cached to the other instances."""
+        publisher = self._cache_out
+        if publisher is None:
+            return
+        shared = SharedPlan(
+            instance=self.service.instance_id,
+            key=_fields(key),
+            state_seq=seq,
+            under=sorted(entry.under),
+            reply=entry.reply,
+        )
+        try:
+            publisher.put(msgspec.msgpack.encode(shared))
+            self.shared_out += 1
+        except Exception:  # noqa: BLE001 - the session may be closing
+            log.debug("sharing a plan failed", exc_info=True)
+
+
+def _fields(key: PlanKey) -> list[Any]:
+    return [key.plant, key.plant_version, key.vehicle, key.algorithm, key.start, key.goal, key.obstacles]

@@ -1,0 +1,262 @@
+"""Fleet state of one plant on one instance (docs/fleet.md): the blocked zones and extra
+obstacles a fleet manager put on ``corridor/<plant>/state``, applied to every plan computed
+afterwards, and the cached plans and legs it affects dropped.
+
+How a state is applied (``FleetStateHolder.apply``, on the endpoint's fleet thread):
+1. its items are resolved: a blocked zone becomes that zone's polygon as an obstacle, an extra
+   obstacle stays itself; each item has an id (``zone:C3``, ``circle:...``, ``polygon:...``);
+2. new plans see it at once (``planning``: the request's own obstacles plus the state's, and a
+   leg cache view that keys legs by the request's own obstacles);
+3. exactly the affected cache entries are dropped: a plan or leg planned under an item that is now
+   gone (it may detour around something no longer there), or whose path collides with an item
+   that is new (the continuous footprint check of its vehicle profile, after a bounding-box
+   test). Entries that neither touch a new item nor were planned under a removed one stay: they
+   are still valid plans under the new state.
+A plan that was being computed while the state changed is answered but not cached.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+import threading
+import time
+from collections.abc import Hashable, Iterable
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from corridor.core.request import NO_OBSTACLES, Obstacles, RouteRequest
+from corridor.schemas.fleet import FleetState, StateApplied
+from corridor.schemas.wire import CircleObstacle, ErrorInfo
+
+from .codec import ServiceError
+
+if TYPE_CHECKING:
+    from .cache import LegCache, PlanCache
+    from .plant_backend import PlantBackend
+
+#: An item: ("circle", (x, y, r)) or ("polygon", ((x, y), ...)).
+Item = tuple[str, tuple]
+
+
+def _finite(field: str, *values: float) -> None:
+    for value in values:
+        if not math.isfinite(value):
+            raise ServiceError("bad_request", field, f"{field}: {value!r} is not a finite number")
+
+
+def state_items(state: FleetState, backend: PlantBackend, max_points: int = 1000) -> dict[str, Item]:
+    """The items of ``state`` by id; ServiceError naming the field for an unknown zone or a bad
+    obstacle."""
+    zones = backend.plant.zones
+    items: dict[str, Item] = {}
+    for i, zone_id in enumerate(state.blocked_zones):
+        zone = zones.get(zone_id)
+        if zone is None:
+            raise ServiceError(
+                "bad_request",
+                f"blocked_zones[{i}]",
+                f"zone {zone_id!r} is not a zone of plant {backend.id} (zones: {', '.join(zones)})",
+            )
+        points = tuple((float(x), float(y)) for x, y in np.asarray(zone.outer, dtype=float))
+        items[f"zone:{zone_id}"] = ("polygon", points)
+    for i, obstacle in enumerate(state.obstacles):
+        field = f"obstacles[{i}]"
+        if isinstance(obstacle, CircleObstacle):
+            _finite(field, obstacle.x, obstacle.y, obstacle.radius)
+            if obstacle.radius <= 0:
+                raise ServiceError("bad_request", f"{field}.radius", f"{field}.radius={obstacle.radius} must be > 0")
+            circle = (float(obstacle.x), float(obstacle.y), float(obstacle.radius))
+            items["circle:" + ",".join(f"{v:.6f}" for v in circle)] = ("circle", circle)
+        else:
+            if not 3 <= len(obstacle.points) <= max_points:
+                raise ServiceError(
+                    "bad_request", f"{field}.points", f"{field} has {len(obstacle.points)} points; 3 to {max_points}"
+                )
+            for x, y in obstacle.points:
+                _finite(f"{field}.points", x, y)
+            polygon = tuple((float(x), float(y)) for x, y in obstacle.points)
+            digest = hashlib.sha1(repr(polygon).encode()).hexdigest()[:12]
+            items[f"polygon:{digest}"] = ("polygon", polygon)
+    return items
+
+
+def items_obstacles(items: dict[str, Item]) -> Obstacles:
+    """The core obstacle set of ``items`` (in id order, so one state has one digest)."""
+    circles = tuple(items[k][1] for k in sorted(items) if items[k][0] == "circle")
+    polygons = tuple(items[k][1] for k in sorted(items) if items[k][0] == "polygon")
+    return Obstacles(circles, polygons) if circles or polygons else NO_OBSTACLES
+
+
+def _bbox(items: Iterable[Item]) -> tuple[float, float, float, float]:
+    xs: list[float] = []
+    ys: list[float] = []
+    for kind, shape in items:
+        if kind == "circle":
+            x, y, r = shape
+            xs += [x - r, x + r]
+            ys += [y - r, y + r]
+        else:
+            xs += [p[0] for p in shape]
+            ys += [p[1] for p in shape]
+    return min(xs), min(ys), max(xs), max(ys)
+
+
+def _overlaps(poses: np.ndarray, box: tuple[float, float, float, float], reach: float) -> bool:
+    x0, y0, x1, y1 = box
+    return bool(
+        poses[:, 0].min() - reach <= x1
+        and poses[:, 0].max() + reach >= x0
+        and poses[:, 1].min() - reach <= y1
+        and poses[:, 1].max() + reach >= y0
+    )
+
+
+class StateLegs:
+    """The leg cache as ``plan_route`` sees it under a fleet state: legs are stored and found
+    under the request's own obstacle digest (the state's part of the key is taken out) and tagged
+    with the state items they were planned under, so a leg planned before a state that does not
+    touch its items is reused, and one planned under an item is dropped when the item goes."""
+
+    def __init__(self, legs: LegCache, merged_digest: str, own_digest: str, under: frozenset[str]) -> None:
+        self._legs, self._merged, self._own, self._under = legs, merged_digest, own_digest, under
+
+    def _key(self, key: Hashable) -> Hashable:
+        if isinstance(key, tuple):
+            return tuple(self._own if part == self._merged else part for part in key)
+        return key
+
+    def get(self, key: Hashable) -> Any | None:
+        return self._legs.get(self._key(key))
+
+    def put(self, key: Hashable, result: Any) -> None:
+        self._legs.put(self._key(key), result, under=self._under)
+
+
+@dataclasses.dataclass(frozen=True)
+class Planning:
+    """What a plan computed now runs under: the state's seq and items, the route with the state's
+    obstacles added, and the leg cache to give ``plan_route``."""
+
+    seq: int
+    under: frozenset[str]
+    route: RouteRequest
+    legs: Any
+
+
+class FleetStateHolder:
+    """The fleet state of one plant on this instance (thread-safe)."""
+
+    def __init__(self, plant: str) -> None:
+        self._lock = threading.Lock()
+        self.state = FleetState(plant=plant, seq=0)
+        self.items: dict[str, Item] = {}
+        self.obstacles: Obstacles = NO_OBSTACLES
+        self.last: StateApplied | None = None
+
+    @property
+    def seq(self) -> int:
+        return self.state.seq
+
+    def planning(self, route: RouteRequest, legs: LegCache | None) -> Planning:
+        """The route and leg cache a plan of ``route`` uses under the current state."""
+        with self._lock:
+            seq, items, extra = self.state.seq, self.items, self.obstacles
+        under = frozenset(items)
+        if not extra:
+            return Planning(seq, under, route, legs)
+        own = route.obstacles
+        merged = Obstacles(own.circles + extra.circles, own.polygons + extra.polygons)
+        view = None if legs is None else StateLegs(legs, merged.digest, own.digest, under)
+        return Planning(seq, under, dataclasses.replace(route, obstacles=merged), view)
+
+    def apply(
+        self, state: FleetState, backend: PlantBackend, instance: str, plans: PlanCache, legs: LegCache
+    ) -> StateApplied:
+        """Apply ``state`` if it is newer than the one held; drop what it affects."""
+        began = time.perf_counter()
+
+        def ack(status: str, error: ErrorInfo | None = None, plans_n: int = 0, legs_n: int = 0) -> StateApplied:
+            return StateApplied(
+                plant=backend.id,
+                instance=instance,
+                seq=state.seq,
+                status=status,  # type: ignore[arg-type]
+                applied_at=time.time(),
+                apply_ms=(time.perf_counter() - began) * 1000.0,
+                dropped_plans=plans_n,
+                dropped_legs=legs_n,
+                error=error,
+            )
+
+        if state.plant != backend.id:
+            error = ErrorInfo(code="bad_request", field="plant", message=f"plant={state.plant!r}: this is {backend.id}")
+            return ack("error", error)
+        if state.seq <= self.state.seq:
+            return ack("stale")
+        try:
+            items = state_items(state, backend)
+        except ServiceError as exc:
+            return ack("error", exc.info())
+        old = self.items
+        added = {k: v for k, v in items.items() if k not in old}
+        removed = frozenset(old) - frozenset(items)
+        with self._lock:
+            self.state, self.items, self.obstacles = state, items, items_obstacles(items)
+        dropped_plans, dropped_legs = invalidate(backend, plans, legs, added, removed)
+        self.last = ack("ok", None, dropped_plans, dropped_legs)
+        return self.last
+
+
+def _added_checkers(backend: PlantBackend, added: dict[str, Item]) -> dict[str, tuple[Any, float]]:
+    """Per vehicle profile: a collision checker with only the added items, and the profile's reach
+    (the footprint's farthest point from the pose, plus padding)."""
+    obstacles = items_obstacles(added)
+    checkers = {}
+    for name, profile in backend.plant.profiles.items():
+        checker, _ = profile.with_obstacles(obstacles.digest, obstacles.circles, obstacles.polygons)
+        vehicle = profile.vehicle
+        footprint = np.asarray(vehicle.footprint, dtype=float)
+        reach = float(np.hypot(footprint[:, 0], footprint[:, 1]).max()) + float(getattr(vehicle, "padding", 0.0))
+        checkers[name] = (checker, reach)
+    return checkers
+
+
+def invalidate(
+    backend: PlantBackend, plans: PlanCache, legs: LegCache, added: dict[str, Item], removed: frozenset[str]
+) -> tuple[int, int]:
+    """Drop the plans of ``backend``'s plant and the legs it affects (see the module doc);
+    returns (plans dropped, legs dropped)."""
+    if not added and not removed:
+        return 0, 0
+    checkers = _added_checkers(backend, added) if added else {}
+    box = _bbox(added.values()) if added else None
+
+    def affected(under: frozenset[str], vehicle: str, poses_of: Any) -> bool:
+        if under & removed:
+            return True
+        if box is None:
+            return False
+        poses = poses_of()
+        if poses is None or len(poses) == 0:
+            return False
+        targets = [checkers[vehicle]] if vehicle in checkers else list(checkers.values())
+        return any(_overlaps(poses, box, reach) and not checker.path_free(poses) for checker, reach in targets)
+
+    doomed_plans = {
+        key
+        for key, entry in plans.lru.snapshot()
+        if key.plant == backend.id  # type: ignore[attr-defined]
+        and affected(entry.under, key.vehicle, entry.poses)  # type: ignore[attr-defined]
+    }
+    doomed_legs = {key for key, leg in legs.lru.snapshot() if affected(leg.under, _leg_vehicle(key), leg.poses)}
+    return plans.lru.remove_if(doomed_plans.__contains__), legs.lru.remove_if(doomed_legs.__contains__)
+
+
+def _leg_vehicle(key: Hashable) -> str:
+    """The profile name in a planner leg key ``("leg", version, profile, ...)`` ('' if not one)."""
+    if isinstance(key, tuple) and len(key) > 2 and key[0] == "leg" and isinstance(key[2], str):
+        return key[2]
+    return ""
