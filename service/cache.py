@@ -50,6 +50,17 @@ class CachedPlan:
     _raw: dict[tuple[str, float | None], tuple[msgspec.Raw, msgspec.Raw]] = field(default_factory=dict)
     shell_ms: float = 0.0  # the last encoding time of the reply around the pre-encoded parts
     under: frozenset[str] = frozenset()  # the fleet-state items it was planned under (fleet_state)
+    _box: tuple[float, float, float, float] | None = None
+
+    def box(self) -> tuple[float, float, float, float] | None:
+        """(min x, min y, max x, max y) of the planner's poses (None without poses)."""
+        if self._box is None:
+            path = self.reply.path
+            if path.x:
+                self._box = (min(path.x), min(path.y), max(path.x), max(path.y))
+            else:
+                self._box = _poses_box(self.poses())
+        return self._box
 
     def poses(self) -> np.ndarray:
         """The planner's poses as an (N, 4) array (x, y, theta, gear), for fleet-state checks."""
@@ -135,6 +146,7 @@ class PlanCache:
         stored = msgspec.structs.replace(reply, cache_hit=True, request_id=None, shared=False)
         entry = CachedPlan(stored, len(encode(stored, "msgpack")), under=under)
         entry.raw_parts("msgpack", "none")
+        entry.box()  # here, on the planning thread, not when a fleet state arrives
         return entry if self._lru.put(key, entry, entry.nbytes) else None
 
     def invalidate_plant(self, plant: str, keep_version: str | None = None) -> int:
@@ -193,9 +205,20 @@ class _Leg:
     result: Any
     under: frozenset[str] = frozenset()
 
-    def poses(self) -> np.ndarray | None:
+    def poses(self) -> np.ndarray:
         path = getattr(self.result, "path", None)
-        return getattr(path, "poses", None)
+        poses = getattr(path, "poses", None)
+        return np.zeros((0, 4)) if poses is None else poses
+
+    def box(self) -> tuple[float, float, float, float] | None:
+        return _poses_box(self.poses())
+
+
+def _poses_box(poses: np.ndarray) -> tuple[float, float, float, float] | None:
+    if len(poses) == 0:
+        return None
+    lo, hi = poses[:, :2].min(axis=0), poses[:, :2].max(axis=0)
+    return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
 
 
 class LegCache:

@@ -27,6 +27,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from corridor.core.collision import CollisionChecker
+from corridor.core.grid_map import GridMap
 from corridor.core.request import NO_OBSTACLES, Obstacles, RouteRequest
 from corridor.schemas.fleet import FleetState, StateApplied
 from corridor.schemas.wire import CircleObstacle, ErrorInfo
@@ -104,14 +106,29 @@ def _bbox(items: Iterable[Item]) -> tuple[float, float, float, float]:
     return min(xs), min(ys), max(xs), max(ys)
 
 
-def _overlaps(poses: np.ndarray, box: tuple[float, float, float, float], reach: float) -> bool:
-    x0, y0, x1, y1 = box
-    return bool(
-        poses[:, 0].min() - reach <= x1
-        and poses[:, 0].max() + reach >= x0
-        and poses[:, 1].min() - reach <= y1
-        and poses[:, 1].max() + reach >= y0
+def _overlaps(
+    box: tuple[float, float, float, float] | None, items_box: tuple[float, float, float, float], reach: float
+) -> bool:
+    if box is None:
+        return False
+    x0, y0, x1, y1 = items_box
+    return box[0] - reach <= x1 and box[2] + reach >= x0 and box[1] - reach <= y1 and box[3] + reach >= y0
+
+
+def _near(poses: np.ndarray, items_box: tuple[float, float, float, float], reach: float) -> np.ndarray:
+    """The stretch of ``poses`` from the first to the last pose within ``reach`` of the items'
+    box, one pose more either side (only there can the footprint touch the items)."""
+    x0, y0, x1, y1 = items_box
+    inside = (
+        (poses[:, 0] >= x0 - reach)
+        & (poses[:, 0] <= x1 + reach)
+        & (poses[:, 1] >= y0 - reach)
+        & (poses[:, 1] <= y1 + reach)
     )
+    hits = np.flatnonzero(inside)
+    if len(hits) == 0:
+        return poses[:0]
+    return poses[max(0, hits[0] - 1) : hits[-1] + 2]
 
 
 class StateLegs:
@@ -210,48 +227,90 @@ class FleetStateHolder:
         return self.last
 
 
-def _added_checkers(backend: PlantBackend, added: dict[str, Item]) -> dict[str, tuple[Any, float]]:
-    """Per vehicle profile: a collision checker with only the added items, and the profile's reach
-    (the footprint's farthest point from the pose, plus padding)."""
+#: Extra metres around the window a check looks at (the pose beyond either end of a stretch).
+WINDOW_MARGIN_M = 1.0
+
+
+def _window_checkers(
+    backend: PlantBackend, added: dict[str, Item], box: tuple[float, float, float, float]
+) -> dict[str, tuple[Any, float]]:
+    """Per vehicle profile: a collision checker on the window of the plant's grid around the
+    added items (the same cells, free but for the added items, so a distance transform of a few
+    thousand cells instead of the whole map) and the profile's reach (the footprint's farthest
+    point from the pose, plus padding). A stretch of a cached path near the items collides with
+    them here exactly when the planner's checker with the state would say so."""
     obstacles = items_obstacles(added)
     checkers = {}
     for name, profile in backend.plant.profiles.items():
-        checker, _ = profile.with_obstacles(obstacles.digest, obstacles.circles, obstacles.polygons)
         vehicle = profile.vehicle
         footprint = np.asarray(vehicle.footprint, dtype=float)
         reach = float(np.hypot(footprint[:, 0], footprint[:, 1]).max()) + float(getattr(vehicle, "padding", 0.0))
-        checkers[name] = (checker, reach)
+        grid = profile.checker.grid
+        pad = 2.0 * reach + WINDOW_MARGIN_M
+        x0, y0, x1, y1 = box[0] - pad, box[1] - pad, box[2] + pad, box[3] + pad
+        corners = np.array([[x0, y0, 0.0], [x1, y0, 0.0], [x0, y1, 0.0], [x1, y1, 0.0]])
+        local = grid.poses_world_to_local(corners)
+        res = grid.resolution
+        c0 = max(0, int(math.floor(local[:, 0].min() / res)))
+        c1 = min(grid.cols, int(math.ceil(local[:, 0].max() / res)))
+        r0 = max(0, int(math.floor(local[:, 1].min() / res)))
+        r1 = min(grid.rows, int(math.ceil(local[:, 1].max() / res)))
+        if c1 <= c0 or r1 <= r0:
+            continue  # the items are off the map: no path can touch them
+        cos, sin = math.cos(grid.origin_yaw), math.sin(grid.origin_yaw)
+        window = GridMap(
+            np.zeros((r1 - r0, c1 - c0), dtype=np.uint8),
+            res,
+            grid.origin_x + cos * c0 * res - sin * r0 * res,
+            grid.origin_y + sin * c0 * res + cos * r0 * res,
+            grid.origin_yaw,
+        ).with_obstacles(obstacles.circles, obstacles.polygons)
+        checkers[name] = (CollisionChecker(window, vehicle), reach)
     return checkers
 
 
 def invalidate(
-    backend: PlantBackend, plans: PlanCache, legs: LegCache, added: dict[str, Item], removed: frozenset[str]
+    backend: PlantBackend,
+    plans: PlanCache,
+    legs: LegCache,
+    added: dict[str, Item],
+    removed: frozenset[str],
 ) -> tuple[int, int]:
     """Drop the plans of ``backend``'s plant and the legs it affects (see the module doc);
-    returns (plans dropped, legs dropped)."""
+    Returns (plans dropped, legs dropped).
+
+    A cached path is free of the plant's own obstacles (and of its request's), and of the items
+    it was planned under, so it collides with the new state exactly when it collides with the
+    added items: only the stretch of the path near them is checked, on a window of the grid."""
     if not added and not removed:
         return 0, 0
-    checkers = _added_checkers(backend, added) if added else {}
     box = _bbox(added.values()) if added else None
+    checkers = _window_checkers(backend, added, box) if box is not None else {}
 
-    def affected(under: frozenset[str], vehicle: str, poses_of: Any) -> bool:
+    def affected(under: frozenset[str], vehicle: str, entry: Any) -> bool:
         if under & removed:
             return True
         if box is None:
             return False
-        poses = poses_of()
-        if poses is None or len(poses) == 0:
-            return False
-        targets = [checkers[vehicle]] if vehicle in checkers else list(checkers.values())
-        return any(_overlaps(poses, box, reach) and not checker.path_free(poses) for checker, reach in targets)
+        if vehicle in checkers:
+            targets = [checkers[vehicle]]
+        else:  # a profile off the window (nothing to touch) or an unknown leg key: every profile
+            targets = [] if vehicle in backend.plant.profiles else list(checkers.values())
+        for checker, reach in targets:
+            if not _overlaps(entry.box(), box, reach):
+                continue
+            poses = _near(entry.poses(), box, reach)
+            if len(poses) and not checker.path_free(poses):
+                return True
+        return False
 
     doomed_plans = {
         key
         for key, entry in plans.lru.snapshot()
         if key.plant == backend.id  # type: ignore[attr-defined]
-        and affected(entry.under, key.vehicle, entry.poses)  # type: ignore[attr-defined]
+        and affected(entry.under, key.vehicle, entry)  # type: ignore[attr-defined]
     }
-    doomed_legs = {key for key, leg in legs.lru.snapshot() if affected(leg.under, _leg_vehicle(key), leg.poses)}
+    doomed_legs = {key for key, leg in legs.lru.snapshot() if affected(leg.under, _leg_vehicle(key), leg)}
     return plans.lru.remove_if(doomed_plans.__contains__), legs.lru.remove_if(doomed_legs.__contains__)
 
 

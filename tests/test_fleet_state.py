@@ -1,0 +1,73 @@
+"""Fleet state on one instance's caches, without Zenoh: exactly the plans and legs a state
+affects are dropped (compared against the full collision check of every cached path)."""
+
+from __future__ import annotations
+
+import pytest
+from support.service import default_backend
+
+from corridor.core.request import Algorithm, RouteRequest
+from corridor.schemas.fleet import FleetState
+from corridor.schemas.wire import CircleObstacle
+from corridor.service.admission import plan_key
+from corridor.service.cache import LegCache, PlanCache
+from corridor.service.fleet_state import FleetStateHolder, items_obstacles, state_items
+
+
+@pytest.fixture(scope="module")
+def cached():
+    """Every station pair planned (roadmap) into a plan and a leg cache."""
+    backend = default_backend()
+    plans, legs = PlanCache(10_000, 10**9), LegCache(10_000, 10**9)
+    ids = backend.station_ids()
+    for start in ids:
+        for goal in ids:
+            if start != goal:
+                route = RouteRequest(start, goal, Algorithm.ROADMAP, backend.default_vehicle())
+                plans.put(plan_key(backend, route), backend.plan(route, legs))
+    return backend, plans, legs
+
+
+def _colliding(backend, plans: PlanCache, state: FleetState) -> set:
+    """Keys of cached plans whose whole path collides with the state (the planner's own checker)."""
+    obstacles = items_obstacles(state_items(state, backend))
+    checker, _ = backend.plant.profile(None).with_obstacles(obstacles.digest, obstacles.circles, obstacles.polygons)
+    return {key for key, entry in plans.lru.snapshot() if not checker.path_free(entry.poses())}
+
+
+def test_a_state_drops_exactly_the_plans_it_affects(cached):
+    backend, plans, legs = cached
+    holder = FleetStateHolder(backend.id)
+    before = {key for key, _ in plans.lru.snapshot()}
+    blocked = FleetState(plant=backend.id, seq=1, blocked_zones=["C3"], obstacles=[CircleObstacle(40.0, 39.0, 0.6)])
+    expected = _colliding(backend, plans, blocked)
+    assert 0 < len(expected) < len(before)
+    ack = holder.apply(blocked, backend, "i", plans, legs)
+    assert ack.status == "ok" and ack.dropped_plans == len(expected)
+    assert {key for key, _ in plans.lru.snapshot()} == before - expected
+    # new plans see the state: the route gets the state's obstacles, the legs a keyed view
+    route = RouteRequest("13", "19", Algorithm.ROADMAP, backend.default_vehicle())
+    planning = holder.planning(route, legs)
+    assert planning.route.obstacles.polygons and planning.under == frozenset(holder.items)
+    reply = backend.plan(planning.route, planning.legs)
+    assert reply.status == "ok"
+    plans.put(plan_key(backend, route), reply, planning.under)
+    # lifting C3 drops what was planned under it; the disc stays and drops nothing more
+    lifted = FleetState(plant=backend.id, seq=2, obstacles=[CircleObstacle(40.0, 39.0, 0.6)])
+    ack = holder.apply(lifted, backend, "i", plans, legs)
+    assert ack.status == "ok" and ack.dropped_plans == 1
+    assert plan_key(backend, route) not in plans.lru
+    assert holder.apply(lifted, backend, "i", plans, legs).status == "stale"
+
+
+def test_bad_states_name_the_field(cached):
+    backend, plans, legs = cached
+    holder = FleetStateHolder(backend.id)
+    ack = holder.apply(FleetState(plant=backend.id, seq=5, blocked_zones=["A1", "nope"]), backend, "i", plans, legs)
+    assert ack.status == "error" and ack.error.field == "blocked_zones[1]" and "'nope'" in ack.error.message
+    bad = FleetState(plant=backend.id, seq=6, obstacles=[CircleObstacle(1.0, 1.0, -2.0)])
+    ack = holder.apply(bad, backend, "i", plans, legs)
+    assert ack.status == "error" and ack.error.field == "obstacles[0].radius"
+    ack = holder.apply(FleetState(plant="other", seq=7), backend, "i", plans, legs)
+    assert ack.status == "error" and ack.error.field == "plant"
+    assert holder.seq == 0
