@@ -1,5 +1,7 @@
-# EXAMPLE deployment: one Zenoh router (the official eclipse/zenoh image) and two corridor
-# planner instances that connect to it as peers. A fleet manager connects to the router.
+# EXAMPLE deployment: one Zenoh router (the official eclipse/zenoh image) and three corridor
+# planner instances that connect to it as peers. A fleet manager connects to the router; its
+# client spreads plan requests over the instances' liveliness tokens and retries once on another
+# one (docs/fleet.md); the instances share one plan cache and the fleet state over the router.
 #
 # This file is an example for a normal Docker host; it is not run by CI (the project's machines
 # have no Docker engine - scripts/container-smoke builds and runs the image itself there).
@@ -7,6 +9,8 @@
 #
 #   docker compose up --build -d
 #   corridor request --connect tcp/127.0.0.1:7447 --from 13 --to 19    # via the router
+#   corridor state set --connect tcp/127.0.0.1:7447 --block C3         # every planner avoids C3
+#   zenoh --mode client --connect tcp/127.0.0.1:7447 liveliness get -k 'corridor/*/service/*'
 #   docker compose logs -f planner-a
 #   docker compose down       # SIGTERM: each planner drains its in-flight requests, then exits
 #
@@ -57,3 +61,9 @@ services:
     environment:
       <<: *planner-env
       CORRIDOR_INSTANCE_ID: planner-b
+
+  planner-c:
+    <<: *planner
+    environment:
+      <<: *planner-env
+      CORRIDOR_INSTANCE_ID: planner-c

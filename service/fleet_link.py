@@ -27,6 +27,7 @@ from corridor.schemas.keys import encoding_of, plant_key
 
 from .cache import CachedPlan, PlanKey
 from .codec import detect_format, encode
+from .fleet_state import warm_kernels
 
 if TYPE_CHECKING:
     from .queryables import PlantEndpoint
@@ -77,6 +78,7 @@ class FleetLink:
         msgpack = zenoh.Encoding(encoding_of("msgpack"))
         self._thread = threading.Thread(target=self._run, name=f"planner-fleet-{plant}", daemon=True)
         self._thread.start()
+        self._inbox.put(("warm", b"", None))  # before any state: load the kernels applying uses
         self._acks = session.declare_publisher(keys["state_applied"], encoding=msgpack)
         self._declared.append(session.declare_subscriber(keys["state"], self._on_state_sample))
         self._declared.append(session.declare_queryable(keys["state"], self._on_state_query, complete=False))
@@ -159,6 +161,8 @@ class FleetLink:
             try:
                 if kind == "state":
                     self._on_state(data, encoding)
+                elif kind == "warm":
+                    warm_kernels(self.endpoint.backend)
                 else:
                     self._take_in(data)
             except Exception:  # noqa: BLE001 - the fleet thread never dies

@@ -319,3 +319,20 @@ def _leg_vehicle(key: Hashable) -> str:
     if isinstance(key, tuple) and len(key) > 2 and key[0] == "leg" and isinstance(key[2], str):
         return key[2]
     return ""
+
+
+def warm_kernels(backend: PlantBackend) -> None:
+    """Run what applying a state runs (rasterising a polygon and a disc into a grid window, its
+    distance transform, a path check) once, so that a first state does not pay for loading those
+    numba kernels from the cache."""
+    zones = backend.plant.zones
+    if not zones:
+        return
+    zone_id = next(iter(zones))
+    points = tuple((float(x), float(y)) for x, y in np.asarray(zones[zone_id].outer, dtype=float))
+    cx, cy = (float(v) for v in np.mean(np.asarray(points), axis=0))
+    items: dict[str, Item] = {"zone": ("polygon", points), "disc": ("circle", (cx, cy, 0.2))}
+    box = _bbox(items.values())
+    poses = np.array([[cx, cy, 0.0, 1.0], [cx + 0.1, cy, 0.0, 1.0]])
+    for checker, _ in _window_checkers(backend, items, box).values():
+        checker.path_free(poses)

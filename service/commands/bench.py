@@ -1,4 +1,4 @@
-"""``corridor bench core|service|soak|deadlines``: benchmarks that print their markdown (``core``,
+"""``corridor bench core|service|soak|deadlines|fleet``: benchmarks that print their markdown (``core``,
 ``service`` and ``soak`` update that section of ``--output FILE`` or ``$CORRIDOR_BENCH_REPORT``
 when given); ``deadlines`` prints how late ``timeout`` replies come under load."""
 
@@ -29,6 +29,12 @@ def _run_deadlines(args: argparse.Namespace) -> int:
     from corridor.tools.bench_deadlines import run_deadline_bench
 
     return run_deadline_bench(args)
+
+
+def _run_fleet(args: argparse.Namespace) -> int:
+    from corridor.tools.bench_fleet import run_fleet_bench
+
+    return run_fleet_bench(args)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -64,3 +70,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     deadlines.add_argument("--clients", default="1,8,32,128", help="comma-separated client counts")
     deadlines.add_argument("--seconds", type=float, default=20.0, help="seconds per client count")
     deadlines.set_defaults(func=_run_deadlines)
+    fleet = kinds.add_parser("fleet", help="1-3 instances behind a Zenoh router: scale, kill one, fleet state")
+    fleet.add_argument("--quick", action="store_true", help="4 s phases (for smoke tests)")
+    add_output_arguments(fleet)
+    fleet.add_argument("--seconds", type=float, default=None, help="seconds per phase (default 20)")
+    fleet.add_argument("--vehicles", type=int, default=50, help="simulated vehicles (default 50)")
+    fleet.add_argument("--block", default="C3", help="the corridor the state phase blocks (default C3)")
+    fleet.add_argument("--seed", type=int, default=13, help="seed of the missions")
+    fleet.set_defaults(func=_run_fleet)
