@@ -7,6 +7,7 @@ import asyncio
 import contextlib
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -19,7 +20,7 @@ from support.service import default_backend, running_service
 
 from corridor.clients.client import AsyncPlannerClient, PlannerClient, make_config
 from corridor.clients.fleet import held_states, new_state, publish_state
-from corridor.schemas.keys import instance_key, plant_key
+from corridor.schemas.keys import instance_key, liveliness_key, plant_key
 from corridor.schemas.wire import PlanReply, PlanRequest
 
 CORRIDOR = Path(sys.executable).with_name("corridor")
@@ -187,3 +188,83 @@ def test_state_cli_sets_shows_and_clears(fleet):
     cleared = cli("clear")
     assert cleared.returncode == 0 and "blocked no zone" in cleared.stdout, cleared.stdout
     assert all(s.endpoints["default"].fleet.state.blocked_zones == [] for s in fleet[1])
+
+
+@contextlib.contextmanager
+def ghost(session, name: str, answer: bool):
+    """A fake instance ``name``: a liveliness token and an own plan key that never replies; with
+    ``answer`` False it ends each query at once without a reply, else it holds the queries."""
+    held: list = []
+
+    def on_query(query) -> None:
+        if answer:
+            held.append(query)  # kept: never answered while the block runs
+        else:
+            query.drop()
+
+    token = session.liveliness().declare_token(liveliness_key("default", name))
+    queryable = session.declare_queryable(instance_key("default", name), on_query, complete=True)
+    try:
+        yield token, held
+    finally:
+        queryable.undeclare()
+        with contextlib.suppress(Exception):
+            token.undeclare()
+        held.clear()
+
+
+def _wait_for(client, name: str, present: bool = True) -> None:
+    deadline = time.monotonic() + 10
+    while (name in client._watch_live()) != present and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert (name in client._watch_live()) == present
+
+
+def test_an_instance_without_replies_or_gone_is_retried_on_another(fleet, session):
+    _, _, client = fleet
+    with ghost(session, "ghost-mute", answer=False):
+        _wait_for(client, "ghost-mute")
+        replies = [client.plan(13, 19, timeout=5.0) for _ in range(6)]  # two of them went to the ghost
+    assert all(r.status == "ok" and r.instance in {"fl-a", "fl-b"} for r in replies), [r.error for r in replies]
+    _wait_for(client, "ghost-mute", present=False)
+    with ghost(session, "ghost-gone", answer=True) as (token, held):
+        _wait_for(client, "ghost-gone")
+        timings = []
+        gone: list[bool] = []
+
+        def drop_out() -> None:
+            if held and not gone:
+                gone.append(True)
+                token.undeclare()
+
+        for _ in range(3):  # one of them goes to the ghost, which then drops out
+            began = time.monotonic()
+            timer = threading.Timer(0.5, drop_out)
+            timer.start()
+            reply = client.plan(19, 13, timeout=5.0)
+            timer.join()
+            timings.append((time.monotonic() - began, reply))
+        assert held, "no request went to the ghost"
+    assert all(r.status == "ok" and r.instance in {"fl-a", "fl-b"} for _, r in timings)
+    slow = max(t for t, _ in timings)
+    assert 0.4 < slow < 5.0, timings  # answered after the ghost's token went, well before the wait
+    _wait_for(client, "ghost-gone", present=False)
+
+
+def test_async_client_retries_a_silent_or_vanishing_instance(fleet, session):
+    router = fleet[0]
+
+    async def run(name: str, answer: bool) -> list:
+        async with AsyncPlannerClient(connect=router, multicast_scouting=False) as client:
+            with ghost(session, name, answer) as (token, held):
+                await asyncio.to_thread(_wait_for, client, name)
+                tasks = [asyncio.create_task(client.plan(13, 19, timeout=5.0)) for _ in range(6)]
+                if answer:
+                    await asyncio.sleep(0.5)
+                    assert held, "no request went to the ghost"
+                    token.undeclare()
+                return list(await asyncio.gather(*tasks))
+
+    for name, answer in (("aghost-mute", False), ("aghost-gone", True)):
+        replies = asyncio.run(run(name, answer))
+        assert all(r.status == "ok" and r.instance in {"fl-a", "fl-b"} for r in replies), [r.error for r in replies]
