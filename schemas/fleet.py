@@ -2,7 +2,7 @@
 ``corridor/<plant>/state``, the ``StateApplied`` acknowledgement each instance publishes on
 ``corridor/<plant>/state/applied/<instance>``, and the ``SharedPlan`` samples of the fleet-wide
 plan cache on ``corridor/<plant>/cache/<instance>``. MessagePack on the wire (JSON accepted for
-``FleetState``); ``python -m corridor.schemas.fleet`` prints their JSON Schema."""
+``FleetState``); ``python -m corridor.schemas.fleet`` writes their JSON Schema (docs/fleet.schema.json)."""
 
 from __future__ import annotations
 
@@ -64,8 +64,21 @@ class SharedPlan(msgspec.Struct, kw_only=True):
 MESSAGES = (FleetState, StateApplied, SharedPlan)
 
 
-if __name__ == "__main__":  # python -m corridor.schemas.fleet
-    import json
-
+def fleet_json_schema() -> dict:
+    """The JSON Schema of the fleet messages (written to docs/fleet.schema.json)."""
     (refs, components) = msgspec.json.schema_components(MESSAGES, ref_template="#/$defs/{name}")
-    print(json.dumps({"$defs": components, "anyOf": list(refs)}, indent=2))
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": f"corridor fleet messages, version {FLEET_VERSION}",
+        "description": "Fleet state, its acknowledgements and shared plans (MessagePack); see docs/fleet.md.",
+        "anyOf": refs,
+        "$defs": components,
+    }
+
+
+if __name__ == "__main__":  # python -m corridor.schemas.fleet > docs/fleet.schema.json
+    import json
+    import sys
+
+    json.dump(fleet_json_schema(), sys.stdout, indent=2, sort_keys=True)
+    sys.stdout.write("\n")

@@ -56,19 +56,17 @@ class CachedPlan:
         """(min x, min y, max x, max y) of the planner's poses (None without poses)."""
         if self._box is None:
             path = self.reply.path
-            if path.x:
-                self._box = (min(path.x), min(path.y), max(path.x), max(path.y))
-            else:
-                self._box = _poses_box(self.poses())
+            self._box = (min(path.x), min(path.y), max(path.x), max(path.y)) if path.x else _poses_box(self.poses())
         return self._box
 
     def poses(self) -> np.ndarray:
-        """The planner's poses as an (N, 4) array (x, y, theta, gear), for fleet-state checks."""
+        """The planner's poses as an (N, 3) array (x, y, theta), for fleet-state checks (made
+        when asked, not kept: the cache's byte bound counts the encoded reply only)."""
         path = self.reply.path
         if not path.x and self.reply.parts:
             rows, _ = sample_parts(self.reply.parts, self.reply.spacing)
-            return np.asarray(rows, dtype=float).reshape(-1, 4)
-        return np.column_stack([path.x, path.y, path.theta, path.gear]).astype(float)
+            return np.asarray(rows, dtype=float).reshape(-1, 4)[:, :3]
+        return np.array([path.x, path.y, path.theta], dtype=float).T
 
     def spacing_for(self, poses: str, spacing: float | None) -> float | None:
         """The spacing a request's ``poses``/``spacing`` ask for (None: no poses)."""
@@ -204,6 +202,7 @@ class _Leg:
 
     result: Any
     under: frozenset[str] = frozenset()
+    _box: tuple[float, float, float, float] | None = None
 
     def poses(self) -> np.ndarray:
         path = getattr(self.result, "path", None)
@@ -211,7 +210,9 @@ class _Leg:
         return np.zeros((0, 4)) if poses is None else poses
 
     def box(self) -> tuple[float, float, float, float] | None:
-        return _poses_box(self.poses())
+        if self._box is None:
+            self._box = _poses_box(self.poses())
+        return self._box
 
 
 def _poses_box(poses: np.ndarray) -> tuple[float, float, float, float] | None:
@@ -244,7 +245,9 @@ class LegCache:
         status = getattr(result, "status", None)
         if getattr(status, "value", status) != "ok":
             return
-        self._lru.put(key, _Leg(result, under), _result_nbytes(result))
+        leg = _Leg(result, under)
+        leg.box()  # on the planning thread, not when a fleet state arrives
+        self._lru.put(key, leg, _result_nbytes(result))
 
     def clear(self) -> int:
         """Drop every leg."""

@@ -71,3 +71,15 @@ def test_bad_states_name_the_field(cached):
     ack = holder.apply(FleetState(plant="other", seq=7), backend, "i", plans, legs)
     assert ack.status == "error" and ack.error.field == "plant"
     assert holder.seq == 0
+
+
+def test_fleet_schema_file_is_current():
+    import json
+    from pathlib import Path
+
+    from corridor.schemas.fleet import fleet_json_schema
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "fleet.schema.json"
+    assert json.loads(path.read_text()) == json.loads(json.dumps(fleet_json_schema())), (
+        "regenerate: python -m corridor.schemas.fleet > docs/fleet.schema.json"
+    )

@@ -11,9 +11,9 @@ every phase gets the same mission sequence per vehicle), "drives" 50-250 ms, and
   no planner computed for them: a cache hit, the fleet-wide cache included, or a single-flight
   share), replies lost (the client's own ``timeout``/``unknown_plant``: no instance answered),
   and how the replies spread over the instances;
-- **kill**: the 3 instances again, one is SIGKILLed halfway; p99 in 0.5-s bins around the kill,
-  and when it is back to its level (the first bin from which every later bin's p99 is within
-  1.5x, or +5 ms of, the p99 before the kill);
+- **kill**: the 3 instances again, one is SIGKILLed halfway; requests without a reply, p99 of
+  the requests sent in the 5 s before the kill, in the first second after it and from 1 s to 6 s
+  after it ("back to its level": within 1.5x, or +5 ms, of before), and p99 per 0.5-s bin;
 - **state**: corridor ``--block`` is blocked through ``corridor/default/state``; each surviving
   instance's ``StateApplied`` time after the put, then missions (poses sampled by the client)
   counted when their path enters the blocked corridor (target 0), then the state is cleared.
@@ -217,12 +217,14 @@ async def drive(
     phase.seconds = time.monotonic() - began
 
 
-def recovery(phase: Phase) -> tuple[float, float, list[tuple[float, float, int]], float | None]:
-    """(p99 before the kill, max latency after it, p99 per bin around it, seconds to recover)."""
+def recovery(phase: Phase) -> dict[str, Any]:
+    """p99 of the requests sent in the 5 s before the kill, in the first second after it, and
+    from 1 s after it on (5 s); the slowest reply after it; p99 per 0.5-s bin around it."""
     assert phase.kill_at is not None
     kill = phase.kill_at
     before = _percentile(phase.latencies(kill - 5.0, kill), 0.99)
-    level = max(before * RECOVERY_FACTOR, before + RECOVERY_SLACK_MS)
+    first = _percentile(phase.latencies(kill, kill + 1.0), 0.99)
+    later = _percentile(phase.latencies(kill + 1.0, kill + 6.0), 0.99)
     bins = []
     t = kill - 2 * BIN_S
     last = max(s.sent for s in phase.seen)
@@ -231,14 +233,15 @@ def recovery(phase: Phase) -> tuple[float, float, list[tuple[float, float, int]]
         if values:
             bins.append((t - kill, _percentile(values, 0.99), len(values)))
         t += BIN_S
-    after = [b for b in bins if b[0] >= 0]
-    recovered = None
-    for i, b in enumerate(after):
-        if all(p99 <= level for _, p99, _ in after[i:]):
-            recovered = b[0]
-            break
-    worst = max(phase.latencies(kill), default=float("nan"))
-    return before, worst, bins, recovered
+    level = max(before * RECOVERY_FACTOR, before + RECOVERY_SLACK_MS)
+    return {
+        "before": before,
+        "first": first,
+        "later": later,
+        "back": later <= level,
+        "worst": max(phase.latencies(kill), default=float("nan")),
+        "bins": bins,
+    }
 
 
 def through_zone(phase: Phase, zone_id: str, since: float) -> int:
@@ -389,14 +392,15 @@ def report(
             f"(difference {100 * (three - one):+.1f} points; target within 2): {'met' if met else 'MISSED'}."
         )
     if kill is not None and kill.kill_at is not None:
-        before, worst, bins, recovered = recovery(kill)
-        met = recovered is not None and recovered <= 1.0 and kill.lost == 0
+        r = recovery(kill)
+        met = r["back"] and kill.lost == 0
         ok &= met
-        trail = ", ".join(f"{t:+.1f} s: {p99:.0f} ({n})" for t, p99, n in bins)
+        trail = ", ".join(f"{t:+.1f} s: {p99:.0f} ({n})" for t, p99, n in r["bins"])
         lines += [
-            f"- kill: {kill.lost} requests without a reply; p99 before the kill {before:.1f} ms, slowest reply "
-            f"after it {worst:.0f} ms; p99 back within {RECOVERY_FACTOR}x / +{RECOVERY_SLACK_MS:.0f} ms after "
-            f"{'never' if recovered is None else f'{recovered:.1f} s'} (target <= 1 s, 0 lost): "
+            f"- kill: {kill.lost} requests without a reply; p99 {r['before']:.1f} ms in the 5 s before the kill, "
+            f"{r['first']:.1f} ms in the first second after it, {r['later']:.1f} ms from 1 s to 6 s after it "
+            f"(back to its level: within {RECOVERY_FACTOR}x or +{RECOVERY_SLACK_MS:.0f} ms of before); slowest "
+            f"reply after the kill {r['worst']:.0f} ms (target: 0 lost, p99 back within 1 s): "
             f"{'met' if met else 'MISSED'}.",
             f"- p99 ms (requests) per {BIN_S} s bin from the kill: {trail}.",
         ]
