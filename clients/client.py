@@ -594,7 +594,7 @@ class AsyncPlannerClient(_Base):
         """The async form of ``PlannerClient._plan_query``: replies, ends and instance losses
         arrive on Zenoh's threads and are handed to the loop."""
         loop = asyncio.get_running_loop()
-        watch = await asyncio.to_thread(self._watched)
+        watch = self._watch or await asyncio.to_thread(self._watched)  # declaring blocks: once, off the loop
         items: asyncio.Queue[Any] = asyncio.Queue()
         inbox = _LoopInbox(loop, items)
         attempts = _Attempts(self, wait)

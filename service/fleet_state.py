@@ -189,6 +189,21 @@ class FleetStateHolder:
         view = None if legs is None else StateLegs(legs, merged.digest, own.digest, under)
         return Planning(seq, under, dataclasses.replace(route, obstacles=merged), view)
 
+    def rebase(self, backend: PlantBackend) -> str | None:
+        """After a reload to a new plant version (caches already dropped): the held state's items
+        on the new plant. Returns the problem when the state no longer fits it (then nothing is
+        blocked until the fleet manager sends a state that does)."""
+        if self.state.seq == 0:
+            return None
+        problem = None
+        try:
+            items = state_items(self.state, backend)
+        except ServiceError as exc:
+            items, problem = {}, f"{exc.info().field}: {exc.info().message}"
+        with self._lock:
+            self.items, self.obstacles = items, items_obstacles(items)
+        return problem
+
     def apply(
         self, state: FleetState, backend: PlantBackend, instance: str, plans: PlanCache, legs: LegCache
     ) -> StateApplied:

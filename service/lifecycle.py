@@ -199,6 +199,10 @@ class PlanService:
         endpoint.clear_static()
         endpoint.leg_cache = new_leg_cache(self)
         dropped = self.cache.invalidate_plant(backend.id, keep_version=backend.version)
+        problem = endpoint.fleet.rebase(backend)
+        if problem is not None:
+            log.error("plant %s: the fleet state held does not fit version %s (%s): nothing blocked", backend.id,
+                      backend.version, problem)  # fmt: skip
         log.info(
             "plant %s: version %s -> %s, %d cached plans dropped",
             backend.id,
