@@ -328,27 +328,38 @@ class _Reply:
 
 
 class _InstanceWatch:
-    """A liveliness subscriber (with history) on a plant's instance tokens: keeps the set of live
-    instances, and when one goes, every inbox being watched gets ``_Lost(instance)``."""
+    """A liveliness subscriber on a plant's instance tokens, seeded by one liveliness get: keeps
+    the set of live instances, and when one goes, every inbox being watched gets
+    ``_Lost(instance)``. (Not ``history=True``: with eclipse-zenoh 1.10.2 a client-mode session
+    that holds such a subscriber gets no replies to its later liveliness gets.)"""
 
     def __init__(self, session: zenoh.Session, key: str) -> None:
         self._prefix = key[: -1] if key.endswith("*") else key
         self._inboxes: set[Any] = set()
         self._lock = threading.Lock()
         self.live: set[str] = set()
-        self._subscriber = session.liveliness().declare_subscriber(key, self._on_token, history=True)
+        self._gone: set[str] = set()  # tokens that went while the seeding get ran
+        self._subscriber = session.liveliness().declare_subscriber(key, self._on_token)
+        for reply in session.liveliness().get(key, timeout=1.0):
+            if reply.ok is not None:
+                instance = str(reply.ok.key_expr)[len(self._prefix) :]
+                with self._lock:
+                    if instance not in self._gone:
+                        self.live.add(instance)
 
     def _on_token(self, sample: Any) -> None:
         instance = str(sample.key_expr)[len(self._prefix) :]
         if sample.kind == zenoh.SampleKind.DELETE:
             with self._lock:
                 self.live.discard(instance)
+                self._gone.add(instance)
                 inboxes = list(self._inboxes)
             for inbox in inboxes:
                 inbox.put(_Lost(instance))
         else:
             with self._lock:
                 self.live.add(instance)
+                self._gone.discard(instance)
 
     def snapshot(self) -> list[str]:
         """The live instances, sorted."""

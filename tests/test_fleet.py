@@ -123,10 +123,12 @@ def session(fleet):
 
 
 def test_a_plan_computed_on_one_instance_is_a_hit_on_the_other(fleet, session):
+    link = fleet[1][1].endpoints["default"].link
+    before = link.shared_in
     first = _ask(session, "fl-a", 22, 17)
     assert first.status == "ok" and not first.cache_hit and first.instance == "fl-a"
     deadline = time.monotonic() + 5.0
-    while time.monotonic() < deadline and fleet[1][1].endpoints["default"].link.shared_in == 0:
+    while time.monotonic() < deadline and link.shared_in == before:
         time.sleep(0.01)
     other = _ask(session, "fl-b", 22, 17)
     assert other.status == "ok" and other.cache_hit and other.instance == "fl-b", other
