@@ -46,6 +46,7 @@ class StateApplied(msgspec.Struct, kw_only=True):
     dropped_plans: int = 0
     dropped_legs: int = 0
     error: ErrorInfo | None = None
+    phases_ms: dict[str, float] = {}  # items, window (checker), plans, legs
 
 
 class SharedPlan(msgspec.Struct, kw_only=True):

@@ -210,6 +210,8 @@ class FleetStateHolder:
         """Apply ``state`` if it is newer than the one held; drop what it affects."""
         began = time.perf_counter()
 
+        phases: dict[str, float] = {}
+
         def ack(status: str, error: ErrorInfo | None = None, plans_n: int = 0, legs_n: int = 0) -> StateApplied:
             return StateApplied(
                 plant=backend.id,
@@ -221,6 +223,7 @@ class FleetStateHolder:
                 dropped_plans=plans_n,
                 dropped_legs=legs_n,
                 error=error,
+                phases_ms=phases,
             )
 
         if state.plant != backend.id:
@@ -237,7 +240,8 @@ class FleetStateHolder:
         removed = frozenset(old) - frozenset(items)
         with self._lock:
             self.state, self.items, self.obstacles = state, items, items_obstacles(items)
-        dropped_plans, dropped_legs = invalidate(backend, plans, legs, added, removed)
+        phases["items"] = (time.perf_counter() - began) * 1000.0
+        dropped_plans, dropped_legs = invalidate(backend, plans, legs, added, removed, phases)
         self.last = ack("ok", None, dropped_plans, dropped_legs)
         return self.last
 
@@ -290,17 +294,21 @@ def invalidate(
     legs: LegCache,
     added: dict[str, Item],
     removed: frozenset[str],
+    phases: dict[str, float] | None = None,
 ) -> tuple[int, int]:
     """Drop the plans of ``backend``'s plant and the legs it affects (see the module doc);
-    Returns (plans dropped, legs dropped).
+    returns (plans dropped, legs dropped); ``phases`` gets the milliseconds of each step.
 
     A cached path is free of the plant's own obstacles (and of its request's), and of the items
     it was planned under, so it collides with the new state exactly when it collides with the
     added items: only the stretch of the path near them is checked, on a window of the grid."""
     if not added and not removed:
         return 0, 0
+    began = time.perf_counter()
     box = _bbox(added.values()) if added else None
     checkers = _window_checkers(backend, added, box) if box is not None else {}
+    if phases is not None:
+        phases["window"] = (time.perf_counter() - began) * 1000.0
 
     def affected(under: frozenset[str], vehicle: str, entry: Any) -> bool:
         if under & removed:
@@ -319,14 +327,20 @@ def invalidate(
                 return True
         return False
 
+    began = time.perf_counter()
     doomed_plans = {
         key
         for key, entry in plans.lru.snapshot()
         if key.plant == backend.id  # type: ignore[attr-defined]
         and affected(entry.under, key.vehicle, entry)  # type: ignore[attr-defined]
     }
+    middle = time.perf_counter()
     doomed_legs = {key for key, leg in legs.lru.snapshot() if affected(leg.under, _leg_vehicle(key), leg)}
-    return plans.lru.remove_if(doomed_plans.__contains__), legs.lru.remove_if(doomed_legs.__contains__)
+    dropped = plans.lru.remove_if(doomed_plans.__contains__), legs.lru.remove_if(doomed_legs.__contains__)
+    if phases is not None:
+        phases["plans"] = (middle - began) * 1000.0
+        phases["legs"] = (time.perf_counter() - middle) * 1000.0
+    return dropped
 
 
 def _leg_vehicle(key: Hashable) -> str:

@@ -278,7 +278,7 @@ def state_phase(router: str, zone: str, plans: list[list[str]], seconds: float, 
     return {
         "zone": zone,
         "acks": {
-            k: (1000.0 * (a.applied_at - sent), a.status, a.dropped_plans, a.dropped_legs, a.apply_ms)
+            k: (1000.0 * (a.applied_at - sent), a.status, a.dropped_plans, a.dropped_legs, a.apply_ms, a.phases_ms)
             for k, a in acks.items()
         },
         "cleared": {k: 1000.0 * (a.applied_at - cleared_sent) for k, a in cleared.items()},
@@ -411,8 +411,10 @@ def report(
         met = applied and worst <= 100.0 and state["through_after"] == 0
         ok &= met
         per = "; ".join(
-            f"{k}: {ms:.1f} ms ({apply_ms:.1f} ms applying), {plans} plans / {legs} legs dropped"
-            for k, (ms, _, plans, legs, apply_ms) in sorted(acks.items())
+            f"{k}: {ms:.1f} ms ({apply_ms:.1f} ms applying: "
+            + ", ".join(f"{name} {v:.1f}" for name, v in phases.items())
+            + f"), {plans} plans / {legs} legs dropped"
+            for k, (ms, _, plans, legs, apply_ms, phases) in sorted(acks.items())
         )
         lines += [
             f"- state: corridor {state['zone']} blocked; applied on every instance within {worst:.1f} ms of the put "
