@@ -50,23 +50,32 @@ class CachedPlan:
     _raw: dict[tuple[str, float | None], tuple[msgspec.Raw, msgspec.Raw]] = field(default_factory=dict)
     shell_ms: float = 0.0  # the last encoding time of the reply around the pre-encoded parts
     under: frozenset[str] = frozenset()  # the fleet-state items it was planned under (fleet_state)
-    _box: tuple[float, float, float, float] | None = None
+    _outline: PathOutline | None = None
 
     def box(self) -> tuple[float, float, float, float] | None:
         """(min x, min y, max x, max y) of the planner's poses (None without poses)."""
-        if self._box is None:
-            path = self.reply.path
-            self._box = (min(path.x), min(path.y), max(path.x), max(path.y)) if path.x else _poses_box(self.poses())
-        return self._box
+        return self.outline().box
 
-    def poses(self) -> np.ndarray:
-        """The planner's poses as an (N, 3) array (x, y, theta), for fleet-state checks (made
-        when asked, not kept: the cache's byte bound counts the encoded reply only)."""
+    def outline(self) -> PathOutline:
+        """Every ``OUTLINE_STRIDE``-th pose of the path (made once; ``PlanCache.put`` makes it)."""
+        if self._outline is None:
+            self._outline = PathOutline.of(self.poses())
+        return self._outline
+
+    def poses(self, lo: int = 0, hi: int | None = None) -> np.ndarray:
+        """The planner's poses ``[lo, hi)`` as an (N, 3) array (x, y, theta), for fleet-state
+        checks (made when asked, not kept: the cache's byte bound counts the encoded reply only)."""
         path = self.reply.path
         if not path.x and self.reply.parts:
             rows, _ = sample_parts(self.reply.parts, self.reply.spacing)
-            return np.asarray(rows, dtype=float).reshape(-1, 4)[:, :3]
-        return np.array([path.x, path.y, path.theta], dtype=float).T
+            return np.asarray(rows, dtype=float).reshape(-1, 4)[lo:hi, :3]
+        return np.array([path.x[lo:hi], path.y[lo:hi], path.theta[lo:hi]], dtype=float).T.reshape(-1, 3)
+
+    def near(self, box: tuple[float, float, float, float], reach: float) -> np.ndarray:
+        """The poses of the stretch of the path that comes within ``reach`` of ``box`` (a few
+        more either side), converted from the reply's columns for that stretch only."""
+        span = self.outline().span(box, reach)
+        return np.zeros((0, 3)) if span is None else self.poses(*span)
 
     def spacing_for(self, poses: str, spacing: float | None) -> float | None:
         """The spacing a request's ``poses``/``spacing`` ask for (None: no poses)."""
@@ -144,7 +153,7 @@ class PlanCache:
         stored = msgspec.structs.replace(reply, cache_hit=True, request_id=None, shared=False)
         entry = CachedPlan(stored, len(encode(stored, "msgpack")), under=under)
         entry.raw_parts("msgpack", "none")
-        entry.box()  # here, on the planning thread, not when a fleet state arrives
+        entry.outline()  # here, on the planning thread, not when a fleet state arrives
         return entry if self._lru.put(key, entry, entry.nbytes) else None
 
     def invalidate_plant(self, plant: str, keep_version: str | None = None) -> int:
@@ -202,17 +211,71 @@ class _Leg:
 
     result: Any
     under: frozenset[str] = frozenset()
-    _box: tuple[float, float, float, float] | None = None
+    _outline: PathOutline | None = None
 
-    def poses(self) -> np.ndarray:
+    def poses(self, lo: int = 0, hi: int | None = None) -> np.ndarray:
         path = getattr(self.result, "path", None)
         poses = getattr(path, "poses", None)
-        return np.zeros((0, 4)) if poses is None else poses
+        return np.zeros((0, 3)) if poses is None else poses[lo:hi, :3]
+
+    def outline(self) -> PathOutline:
+        if self._outline is None:
+            self._outline = PathOutline.of(self.poses())
+        return self._outline
 
     def box(self) -> tuple[float, float, float, float] | None:
-        if self._box is None:
-            self._box = _poses_box(self.poses())
-        return self._box
+        return self.outline().box
+
+    def near(self, box: tuple[float, float, float, float], reach: float) -> np.ndarray:
+        span = self.outline().span(box, reach)
+        return np.zeros((0, 3)) if span is None else self.poses(*span)
+
+
+#: Poses between two points of a path's outline.
+OUTLINE_STRIDE = 16
+
+
+@dataclass(frozen=True)
+class PathOutline:
+    """Every ``OUTLINE_STRIDE``-th pose of a path (and its last), the longest stretch of path
+    between two of them, and the path's bounding box: enough to find, without the whole path,
+    the stretch that can come near a box (a fleet state's new items)."""
+
+    index: np.ndarray  # (M,) pose indices
+    xy: np.ndarray  # (M, 2) float32
+    gap: float  # the longest path length between consecutive outline points (m)
+    box: tuple[float, float, float, float] | None
+
+    @classmethod
+    def of(cls, poses: np.ndarray) -> PathOutline:
+        n = len(poses)
+        if n == 0:
+            return cls(np.zeros(0, dtype=np.int32), np.zeros((0, 2), dtype=np.float32), 0.0, None)
+        index = np.unique(np.append(np.arange(0, n, OUTLINE_STRIDE), n - 1)).astype(np.int32)
+        steps = np.hypot(np.diff(poses[:, 0]), np.diff(poses[:, 1]))
+        along = np.concatenate(([0.0], np.cumsum(steps)))[index]
+        gap = float(np.diff(along).max()) if len(index) > 1 else 0.0
+        return cls(index, poses[index, :2].astype(np.float32), gap + 1e-3, _poses_box(poses))
+
+    def span(self, box: tuple[float, float, float, float], reach: float) -> tuple[int, int] | None:
+        """``[lo, hi)`` pose indices that hold every pose within ``reach`` of ``box`` (one outline
+        point more either side), or None when no pose comes that near."""
+        if self.box is None:
+            return None
+        x0, y0, x1, y1 = box
+        if self.box[0] - reach > x1 or self.box[2] + reach < x0 or self.box[1] - reach > y1 or self.box[3] + reach < y0:
+            return None
+        margin = reach + self.gap
+        xy = self.xy
+        inside = (xy[:, 0] >= x0 - margin) & (xy[:, 0] <= x1 + margin) & (xy[:, 1] >= y0 - margin) & (
+            xy[:, 1] <= y1 + margin
+        )
+        hits = np.flatnonzero(inside)
+        if len(hits) == 0:
+            return None
+        lo = int(self.index[max(0, hits[0] - 1)])
+        hi = int(self.index[min(len(self.index) - 1, hits[-1] + 1)]) + 1
+        return lo, hi
 
 
 def _poses_box(poses: np.ndarray) -> tuple[float, float, float, float] | None:
@@ -246,7 +309,7 @@ class LegCache:
         if getattr(status, "value", status) != "ok":
             return
         leg = _Leg(result, under)
-        leg.box()  # on the planning thread, not when a fleet state arrives
+        leg.outline()  # on the planning thread, not when a fleet state arrives
         self._lru.put(key, leg, _result_nbytes(result))
 
     def clear(self) -> int:

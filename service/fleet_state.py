@@ -322,7 +322,7 @@ def invalidate(
         for checker, reach in targets:
             if not _overlaps(entry.box(), box, reach):
                 continue
-            poses = _near(entry.poses(), box, reach)
+            poses = _near(entry.near(box, reach), box, reach)
             if len(poses) and not checker.path_free(poses):
                 return True
         return False

@@ -83,3 +83,25 @@ def test_fleet_schema_file_is_current():
     assert json.loads(path.read_text()) == json.loads(json.dumps(fleet_json_schema())), (
         "regenerate: python -m corridor.schemas.fleet > docs/fleet.schema.json"
     )
+
+
+def test_a_path_outline_span_holds_every_pose_near_a_box():
+    import numpy as np
+
+    from corridor.service.cache import PathOutline
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        steps = rng.uniform(0.0, 0.3, size=(rng.integers(1, 400), 2)) * rng.choice([-1, 1], size=2)
+        poses = np.column_stack([np.cumsum(steps[:, 0]), np.cumsum(steps[:, 1]), np.zeros(len(steps))])
+        x, y = rng.uniform(poses[:, 0].min() - 2, poses[:, 0].max() + 2), rng.uniform(-20, 20)
+        box = (x, y, x + rng.uniform(0, 3), y + rng.uniform(0, 3))
+        reach = float(rng.uniform(0.1, 1.5))
+        near = np.flatnonzero(
+            (poses[:, 0] >= box[0] - reach) & (poses[:, 0] <= box[2] + reach)
+            & (poses[:, 1] >= box[1] - reach) & (poses[:, 1] <= box[3] + reach)
+        )  # fmt: skip
+        span = PathOutline.of(poses).span(box, reach)
+        if len(near) == 0:
+            continue
+        assert span is not None and span[0] <= near[0] and near[-1] < span[1], (span, near[[0, -1]])
