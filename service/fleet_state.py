@@ -30,6 +30,7 @@ import numpy as np
 from corridor.core.collision import CollisionChecker
 from corridor.core.grid_map import GridMap
 from corridor.core.request import NO_OBSTACLES, Obstacles, RouteRequest
+from corridor.core.zones import points_in_rings
 from corridor.schemas.fleet import FleetState, StateApplied
 from corridor.schemas.wire import CircleObstacle, ErrorInfo
 
@@ -252,12 +253,13 @@ WINDOW_MARGIN_M = 1.0
 
 def _window_checkers(
     backend: PlantBackend, added: dict[str, Item], box: tuple[float, float, float, float]
-) -> dict[str, tuple[Any, float]]:
+) -> dict[str, tuple[Any, float, bool]]:
     """Per vehicle profile: a collision checker on the window of the plant's grid around the
     added items (the same cells, free but for the added items, so a distance transform of a few
-    thousand cells instead of the whole map) and the profile's reach (the footprint's farthest
-    point from the pose, plus padding). A stretch of a cached path near the items collides with
-    them here exactly when the planner's checker with the state would say so."""
+    thousand cells instead of the whole map), the profile's reach (the footprint's farthest
+    point from the pose, plus padding) and whether its footprint holds the pose's point. A
+    stretch of a cached path near the items collides with them here exactly when the planner's
+    checker with the state would say so."""
     obstacles = items_obstacles(added)
     checkers = {}
     for name, profile in backend.plant.profiles.items():
@@ -284,8 +286,22 @@ def _window_checkers(
             grid.origin_y + sin * c0 * res + cos * r0 * res,
             grid.origin_yaw,
         ).with_obstacles(obstacles.circles, obstacles.polygons)
-        checkers[name] = (CollisionChecker(window, vehicle), reach)
+        holds_origin = bool(points_in_rings(np.zeros((1, 2)), [footprint])[0])
+        checkers[name] = (CollisionChecker(window, vehicle), reach, holds_origin)
     return checkers
+
+
+def _centres_inside(poses: np.ndarray, items: dict[str, Item]) -> bool:
+    """True when some pose's (x, y) lies inside one of ``items``."""
+    xy = poses[:, :2]
+    for kind, shape in items.values():
+        if kind == "circle":
+            x, y, r = shape
+            if bool(np.any(np.hypot(xy[:, 0] - x, xy[:, 1] - y) < r)):
+                return True
+        elif bool(points_in_rings(xy, [np.asarray(shape, dtype=float)]).any()):
+            return True
+    return False
 
 
 def invalidate(
@@ -319,11 +335,17 @@ def invalidate(
             targets = [checkers[vehicle]]
         else:  # a profile off the window (nothing to touch) or an unknown leg key: every profile
             targets = [] if vehicle in backend.plant.profiles else list(checkers.values())
-        for checker, reach in targets:
+        for checker, reach, holds_origin in targets:
             if not _overlaps(entry.box(), box, reach):
                 continue
             poses = _near(entry.near(box, reach), box, reach)
-            if len(poses) and not checker.path_free(poses):
+            if not len(poses):
+                continue
+            # a pose whose reference point lies in an item: its footprint (which holds that point)
+            # overlaps the item, so the check below would fail too; numpy only, no kernel call
+            if holds_origin and _centres_inside(poses, added):
+                return True
+            if not checker.path_free(poses):
                 return True
         return False
 
@@ -363,5 +385,5 @@ def warm_kernels(backend: PlantBackend) -> None:
     items: dict[str, Item] = {"zone": ("polygon", points), "disc": ("circle", (cx, cy, 0.2))}
     box = _bbox(items.values())
     poses = np.array([[cx, cy, 0.0, 1.0], [cx + 0.1, cy, 0.0, 1.0]])
-    for checker, _ in _window_checkers(backend, items, box).values():
+    for checker, _, _ in _window_checkers(backend, items, box).values():
         checker.path_free(poses)
