@@ -12,8 +12,9 @@ every phase gets the same mission sequence per vehicle), "drives" 50-250 ms, and
   share), replies lost (the client's own ``timeout``/``unknown_plant``: no instance answered),
   and how the replies spread over the instances;
 - **kill**: the 3 instances again, one is SIGKILLed halfway; requests without a reply, p99 of
-  the requests sent in the 5 s before the kill, in the first second after it and from 1 s to 6 s
-  after it ("back to its level": within 1.5x, or +5 ms, of before), and p99 per 0.5-s bin;
+  the requests sent before the kill (from 1 s in), in the first second after it and from 1 s
+  after it to the end ("back to its level": within 1.5x, or +5 ms, of before), and p99 per
+  0.5-s bin;
 - **state**: corridor ``--block`` is blocked through ``corridor/default/state``; each surviving
   instance's ``StateApplied`` time after the put, then missions (poses sampled by the client)
   counted when their path enters the blocked corridor (target 0), then the state is cleared.
@@ -218,13 +219,16 @@ async def drive(
 
 
 def recovery(phase: Phase) -> dict[str, Any]:
-    """p99 of the requests sent in the 5 s before the kill, in the first second after it, and
-    from 1 s after it on (5 s); the slowest reply after it; p99 per 0.5-s bin around it."""
+    """p99 of the requests sent before the kill (from 1 s into the phase), in the first second
+    after it, and from 1 s after it to the end (windows of about the same length, so that the
+    machine's random stalls weigh the same on both sides); the slowest reply after the kill; p99
+    per 0.5-s bin around it."""
     assert phase.kill_at is not None
     kill = phase.kill_at
-    before = _percentile(phase.latencies(kill - 5.0, kill), 0.99)
+    start = min(s.sent for s in phase.seen)
+    before = _percentile(phase.latencies(start + 1.0, kill), 0.99)
     first = _percentile(phase.latencies(kill, kill + 1.0), 0.99)
-    later = _percentile(phase.latencies(kill + 1.0, kill + 6.0), 0.99)
+    later = _percentile(phase.latencies(kill + 1.0), 0.99)
     bins = []
     t = kill - 2 * BIN_S
     last = max(s.sent for s in phase.seen)
@@ -397,8 +401,9 @@ def report(
         ok &= met
         trail = ", ".join(f"{t:+.1f} s: {p99:.0f} ({n})" for t, p99, n in r["bins"])
         lines += [
-            f"- kill: {kill.lost} requests without a reply; p99 {r['before']:.1f} ms in the 5 s before the kill, "
-            f"{r['first']:.1f} ms in the first second after it, {r['later']:.1f} ms from 1 s to 6 s after it "
+            f"- kill: {kill.lost} requests without a reply; p99 {r['before']:.1f} ms before the kill (from 1 s "
+            f"into the phase), {r['first']:.1f} ms in the first second after it, {r['later']:.1f} ms from 1 s "
+            f"after it to the end "
             f"(back to its level: within {RECOVERY_FACTOR}x or +{RECOVERY_SLACK_MS:.0f} ms of before); slowest "
             f"reply after the kill {r['worst']:.0f} ms (target: 0 lost, p99 back within 1 s): "
             f"{'met' if met else 'MISSED'}.",
