@@ -412,10 +412,15 @@ class _Attempts:
         return self.end - time.monotonic()
 
     def next_target(self) -> tuple[int, str | None] | None:
-        """(attempt, instance or None for the shared key) to send now, or None: no more sends."""
+        """(attempt, instance or None for the shared key) to send now, or None: no more sends.
+        After ``overloaded`` only another live instance is asked (asking the full one again
+        would only add to its load); after a loss or no reply, without another known instance,
+        the plant's shared key is (a newcomer may serve it)."""
         if len(self.tried) >= 2 or (self.tried and self.remaining() < MIN_RETRY_S):
             return None
         instance = self.client._choose(exclude=[t for t in self.tried if t])
+        if instance is None and self.fallback is not None:
+            return None
         self.tried.append(instance)
         return len(self.tried) - 1, instance
 

@@ -56,7 +56,8 @@ def test_stations_command_lists_the_served_stations(two_instances, capsys) -> No
 def test_telemetry_command_counts_the_queries_of_the_named_instance(two_instances, capsys) -> None:
     first, second = two_instances
     with PlannerClient("default", connect=second, multicast_scouting=False) as client:
-        assert client.plan(13, 19).status == "ok"
+        # the client takes turns over the live instances (docs/fleet.md): two plans reach both
+        assert {client.plan(13, 19).instance for _ in range(2)} == {"alpha", "beta"}
     assert main(["telemetry", "--instance", "beta", "--json", *_zenoh_flags(*two_instances)]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["instance"] == "beta" and summary["requests"] >= 1
