@@ -187,6 +187,8 @@ def test_state_cli_sets_shows_and_clears(fleet):
     assert shown.returncode == 0 and shown.stdout.count("blocked C6") == 2, shown.stdout
     bad = cli("set", "--obstacle", '{"type": "circle", "x": 1}')
     assert bad.returncode == 2 and "--obstacle #1" in bad.stderr and "Traceback" not in bad.stderr
+    nobody = cli("set", "--block", "C3", "--plant", "nowhere", "--wait", "0.5")
+    assert nobody.returncode == 1 and "no instance of plant 'nowhere'" in nobody.stderr, nobody.stderr
     cleared = cli("clear")
     assert cleared.returncode == 0 and "blocked no zone" in cleared.stdout, cleared.stdout
     assert all(s.endpoints["default"].fleet.state.blocked_zones == [] for s in fleet[1])
