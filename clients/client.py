@@ -140,10 +140,11 @@ class _Base:
         self.session = session
         self._encoding = zenoh.Encoding(encoding_of(format))
         self._watch: _InstanceWatch | None = None
+        self._watch_lock = threading.Lock()
         self._turn = random.randrange(1 << 16)  # where this client's round robin starts
 
     def _watched(self) -> _InstanceWatch:
-        with _WATCH_LOCK:  # a client may be shared by threads: one watch each
+        with self._watch_lock:  # a client may be shared by threads: one watch each
             if self._watch is None:
                 self._watch = _InstanceWatch(self.session, liveliness_key(self.plant_id, "*"))
         return self._watch
@@ -296,8 +297,6 @@ def with_sampled_poses(reply: PlanReply, spacing: float | None = None) -> PlanRe
     parts = [msgspec.structs.replace(p, start=a, end=b) for p, (a, b) in zip(reply.parts, ranges, strict=True)]
     return msgspec.structs.replace(reply, path=path, parts=parts)
 
-
-_WATCH_LOCK = threading.Lock()
 
 
 class _Done:
