@@ -105,3 +105,34 @@ def test_a_path_outline_span_holds_every_pose_near_a_box():
         if len(near) == 0:
             continue
         assert span is not None and span[0] <= near[0] and near[-1] < span[1], (span, near[[0, -1]])
+
+
+def test_shared_plans_are_taken_in_only_under_the_same_plant_version_and_state():
+    import msgspec
+    from support.service import running_service
+
+    from corridor.schemas.fleet import SharedPlan
+    from corridor.service.fleet_link import _fields
+
+    backend = default_backend()
+    route = RouteRequest("14", "21", Algorithm.ROADMAP, backend.default_vehicle())
+    key = plan_key(backend, route)
+    reply = backend.plan(route, None)
+    assert reply.status == "ok"
+    with running_service(instance_id="share-test") as (service, _):
+        link = service.endpoints["default"].link
+
+        def offer(seq: int, version: str = backend.version, instance: str = "other") -> None:
+            shared_key = _fields(key)
+            shared_key[1] = version
+            shared = SharedPlan(instance=instance, key=shared_key, state_seq=seq, under=[], reply=reply)
+            link._take_in(msgspec.msgpack.encode(shared))
+
+        offer(seq=5)  # planned under a fleet state this instance does not hold
+        offer(seq=0, version="another-version")
+        assert key not in service.cache.lru and link.shared_in == 0
+        offer(seq=0)
+        entry = service.cache.get(key)
+        assert entry is not None and link.shared_in == 1 and entry.reply.parts == reply.parts
+        offer(seq=0, instance="third")  # the same plan from another instance: the first entry stays
+        assert service.cache.get(key) is entry and link.shared_in == 1
