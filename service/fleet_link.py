@@ -108,7 +108,9 @@ class FleetLink:
                 newest = state
         if newest is not None:
             log.info("plant %s: fleet state seq %d from %s", newest.plant, newest.seq, newest.source or "a peer")
-            self._apply(newest)
+            applied = threading.Event()  # applied on the fleet thread, in order with live samples
+            self._inbox.put(("fetched", newest, applied))
+            applied.wait(10.0)
 
     def close(self) -> None:
         """Undeclare and stop the fleet thread."""
@@ -153,14 +155,21 @@ class FleetLink:
 
     # -- the fleet thread ----------------------------------------------------------------------
     def _run(self) -> None:
+        # items: ("state", bytes, encoding), ("plan", bytes, None), ("fetched", FleetState, Event),
+        # ("warm", b"", None)
         while True:
             item = self._inbox.get()
             if item is _STOP:
                 return
-            kind, data, encoding = item
+            kind, data, extra = item
             try:
                 if kind == "state":
-                    self._on_state(data, encoding)
+                    self._on_state(data, extra)
+                elif kind == "fetched":
+                    try:
+                        self._apply(data)
+                    finally:
+                        extra.set()
                 elif kind == "warm":
                     warm_kernels(self.endpoint.backend)
                 else:
