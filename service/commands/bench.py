@@ -1,4 +1,4 @@
-"""``corridor bench core|service|soak|deadlines|fleet``: benchmarks that print their markdown (``core``,
+"""``corridor bench core|service|soak|deadlines|fleet|draft``: benchmarks that print their markdown (``core``,
 ``service`` and ``soak`` update that section of ``--output FILE`` or ``$CORRIDOR_BENCH_REPORT``
 when given); ``deadlines`` prints how late ``timeout`` replies come under load."""
 
@@ -35,6 +35,10 @@ def _run_fleet(args: argparse.Namespace) -> int:
     from corridor.tools.bench_fleet import run_fleet_bench
 
     return run_fleet_bench(args)
+def _run_draft(args: argparse.Namespace) -> int:
+    from corridor.tools.bench_draft import run_draft_bench
+
+    return run_draft_bench(args)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -78,3 +82,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     fleet.add_argument("--block", default="C3", help="the corridor the state phase blocks (default C3)")
     fleet.add_argument("--seed", type=int, default=13, help="seed of the missions")
     fleet.set_defaults(func=_run_fleet)
+    draft = kinds.add_parser("draft", help="draft plants from the public maps; roadmap vs hybrid_astar on pose pairs")
+    add_output_arguments(draft)
+    draft.add_argument("--maps-dir", default=None, help="folder of public maps (default ../shared/maps)")
+    draft.add_argument("--pairs", type=int, default=60, help="pose pairs per map (default 60)")
+    draft.add_argument("--seed", type=int, default=2026, help="seed of the first map's pairs (+1 per map)")
+    draft.add_argument("--only", default=None, help="only maps whose name contains this text")
+    draft.add_argument("--print-pairs", action="store_true", help="print every pose pair")
+    draft.set_defaults(func=_run_draft)
