@@ -1,6 +1,7 @@
-"""``corridor bench core|service|soak|deadlines|fleet|draft``: benchmarks that print their markdown (``core``,
+"""``corridor bench core|service|soak|deadlines|fleet|draft|startup``: benchmarks that print their markdown (``core``,
 ``service`` and ``soak`` update that section of ``--output FILE`` or ``$CORRIDOR_BENCH_REPORT``
-when given); ``deadlines`` prints how late ``timeout`` replies come under load."""
+when given); ``deadlines`` prints how late ``timeout`` replies come under load; ``startup`` times
+``corridor serve`` from spawn to its first answered plan with an empty and a filled numba cache."""
 
 from __future__ import annotations
 
@@ -39,6 +40,12 @@ def _run_draft(args: argparse.Namespace) -> int:
     from corridor.tools.bench_draft import run_draft_bench
 
     return run_draft_bench(args)
+
+
+def _run_startup(args: argparse.Namespace) -> int:
+    from corridor.tools.startup_probe import run_startup_bench
+
+    return run_startup_bench(args)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -90,3 +97,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     draft.add_argument("--only", default=None, help="only maps whose name contains this text")
     draft.add_argument("--print-pairs", action="store_true", help="print every pose pair")
     draft.set_defaults(func=_run_draft)
+    startup = kinds.add_parser("startup", help="serve start-up to the first answered plan, cold and warm numba cache")
+    from corridor.tools.startup_probe import add_arguments
+
+    add_arguments(startup)
+    add_output_arguments(startup)
+    startup.set_defaults(func=_run_startup)
