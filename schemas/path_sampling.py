@@ -18,6 +18,8 @@ structs of ``corridor.schemas.wire`` and the core's ``corridor.core.part_geometr
 
 from __future__ import annotations
 
+import bisect
+import functools
 import math
 from collections.abc import Iterable, Sequence
 from typing import Any
@@ -95,10 +97,10 @@ def _tangent(points: Sequence[Sequence[float]], hodo: Sequence[Sequence[float]],
 
 
 def _interp(value: float, xs: Sequence[float], ys: Sequence[float], lo: int) -> tuple[float, int]:
-    """Linear interpolation of increasing ``xs`` at ``value``, searching from index ``lo``."""
+    """Linear interpolation of non-decreasing ``xs`` at ``value``, searching from index ``lo``."""
     n = len(xs)
-    while lo + 1 < n - 1 and xs[lo + 1] < value:
-        lo += 1
+    if lo + 1 < n - 1:
+        lo = bisect.bisect_left(xs, value, lo + 1, n - 1) - 1
     x0, x1 = xs[lo], xs[lo + 1]
     if value >= xs[-1]:
         return ys[-1], lo
@@ -108,7 +110,13 @@ def _interp(value: float, xs: Sequence[float], ys: Sequence[float], lo: int) -> 
 
 
 def bezier_length_table(points: Sequence[Sequence[float]]) -> tuple[list[float], list[float]]:
-    """Parameters and arc lengths of the curve's sampling table."""
+    """Parameters and arc lengths of the curve's sampling table (computed once per control
+    polygon: a plant's fixed segments come back in every reply; do not modify the lists)."""
+    return _length_table(tuple((float(p[0]), float(p[1])) for p in points))
+
+
+@functools.lru_cache(maxsize=1024)
+def _length_table(points: tuple[tuple[float, float], ...]) -> tuple[list[float], list[float]]:
     degree = len(points) - 1
     chord = sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(points, points[1:], strict=False))
     count = int(min(20000, max(64, 40 * degree, chord / 0.005)))

@@ -20,13 +20,14 @@ import time
 from typing import TYPE_CHECKING, Any
 
 from corridor.core.request import RouteRequest
-from corridor.schemas.wire import ErrorInfo
+from corridor.schemas.wire import ErrorInfo, PlanRequest
 
-from .adapter import route_request, target_key
+from .adapter import target_key
 from .cache import CachedPlan, PlanKey
 from .codec import ServiceError, decode_plan_request, detect_format, request_from_parameters
 from .plan_query import PlanQuery
 from .replies import PlanOutcome, encode_outcome, request_record
+from .route_memo import RouteMemo, with_deadline
 from .workers import Job, StopReason
 
 if TYPE_CHECKING:
@@ -61,6 +62,7 @@ class PlanAdmission:
         self.service = service
         self.endpoint = endpoint
         self.settings = service.settings
+        self.routes = RouteMemo(service.settings, plan_key)
 
     # -- arrival -----------------------------------------------------------------------------
     def on_plan(self, query: Any) -> None:
@@ -71,17 +73,35 @@ class PlanAdmission:
         telemetry.begin()
         payload = query.payload.to_bytes() if query.payload is not None else None
         encoding = str(query.encoding) if query.encoding is not None else None
+        if payload:
+            known = self.routes.known(payload, encoding, self.endpoint.backend)
+            if known is not None and self.service.taking_plans:
+                # a payload accepted before: no detection, decoding or checks again
+                fmt, request, route, timeout, key = known
+                pq = PlanQuery(query, fmt, arrived, time.time(), request=request, route=route, plan_key=key)
+                pq.decode_ms = _ms(time.perf_counter() - arrived)
+                entry = self.service.cache.get(key) if self._caching(request) else None
+                if entry is not None:
+                    self._guarded(pq, self.answer, pq, PlanOutcome.planned(entry, "hit"))
+                    return
+                pq.route = with_deadline(route, arrived + timeout)
+                self._guarded(pq, self._admit, pq, entry is None)
+                return
         parameters = "" if payload else str(query.parameters)
         pq = PlanQuery(query, detect_format(payload, encoding, parameters), arrived, time.time())
+        self._guarded(pq, self._accept, pq, payload, encoding, parameters)
+
+    def _guarded(self, pq: PlanQuery, step: Any, *args: Any) -> None:
+        """Run ``step(*args)``; a ServiceError or any other exception is answered as an error."""
         try:
-            self._accept(pq, payload, parameters)
+            step(*args)
         except ServiceError as exc:
             self.fail(pq, exc.info())
         except Exception as exc:  # noqa: BLE001 - the service never dies on a request
             log.exception("internal error on a plan query")
             self.fail(pq, ErrorInfo(code="internal", message=f"{type(exc).__name__}: {exc}"))
 
-    def _accept(self, pq: PlanQuery, payload: bytes | None, parameters: str) -> None:
+    def _accept(self, pq: PlanQuery, payload: bytes | None, encoding: str | None, parameters: str) -> None:
         settings = self.settings
         service = self.service
         backend = self.endpoint.backend
@@ -93,22 +113,28 @@ class PlanAdmission:
             )
         request = decode_plan_request(payload, pq.fmt) if payload else request_from_parameters(parameters)
         pq.request = request
-        pq.route = route_request(request, backend, settings, pq.arrived)
+        pq.route, pq.plan_key = self.routes.route(request, backend, pq.arrived)
         pq.decode_ms = _ms(time.perf_counter() - pq.arrived)
         if not self.service.taking_plans:
             raise ServiceError("overloaded", None, f"instance {service.instance_id} is {service.state}")
+        if payload:
+            self.routes.remember(payload, encoding, pq.fmt, request, pq.route, pq.arrived, pq.plan_key)
         self._admit(pq)
 
-    def _admit(self, pq: PlanQuery) -> None:
-        """Answer from the cache, follow an identical request in flight, or submit a job."""
-        settings = self.settings
+    def _caching(self, request: PlanRequest) -> bool:
+        """The request may be answered from (and fill) the plan cache."""
+        return request.use_cache and self.settings.cache_max_entries > 0
+
+    def _admit(self, pq: PlanQuery, looked_up: bool = False) -> None:
+        """Answer from the cache (unless it was ``looked_up`` already and missed), follow an
+        identical request in flight, or submit a job."""
         service = self.service
         request, route = pq.request, pq.route
         assert request is not None and route is not None
         key = None
-        if request.use_cache and settings.cache_max_entries > 0:
-            key = plan_key(self.endpoint.backend, route)
-            entry = service.cache.get(key)
+        if self._caching(request):
+            key = pq.plan_key if pq.plan_key is not None else plan_key(self.endpoint.backend, route)
+            entry = None if looked_up else service.cache.get(key)
             if entry is not None:
                 self.answer(pq, PlanOutcome.planned(entry, "hit"))
                 return

@@ -1,23 +1,24 @@
 """One plan query on its way through the service: the Zenoh query, its format and arrival times,
-the decoded wire request and its core RouteRequest, and the client it is counted against for
+the decoded wire request, its core RouteRequest and plan-cache key, and the client it is counted against for
 fair admission (``client_key``). It is answered at most once (``claim``)."""
 
 from __future__ import annotations
 
-import threading
+import itertools
 from dataclasses import dataclass, field
 from typing import Any
 
 from corridor.core.request import RouteRequest
 from corridor.schemas.wire import PlanRequest
 
+from .cache import PlanKey
 from .codec import Format
 
 #: The bucket of requests that name no client (see ``client_key``).
 ANONYMOUS = "anonymous"
 
 
-@dataclass(eq=False)
+@dataclass(eq=False, slots=True)
 class PlanQuery:
     """``arrived`` is ``time.perf_counter()`` at arrival (deadlines and timing use this clock),
     ``received_at`` the Unix time for records; ``route`` is set once the adapter accepted the
@@ -30,8 +31,9 @@ class PlanQuery:
     decode_ms: float = 0.0
     request: PlanRequest | None = None
     route: RouteRequest | None = None
+    plan_key: PlanKey | None = None
     _done: bool = False
-    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    _claims: itertools.count = field(default_factory=itertools.count, repr=False)
 
     @property
     def algorithm(self) -> str:
@@ -60,11 +62,10 @@ class PlanQuery:
 
     def claim(self) -> bool:
         """True exactly once: the caller answers the query; later callers must not."""
-        with self._lock:
-            if self._done:
-                return False
-            self._done = True
-            return True
+        if next(self._claims):  # atomic: one C call under the GIL
+            return False
+        self._done = True
+        return True
 
 
 def client_key(query: Any, request: PlanRequest | None) -> str:

@@ -272,22 +272,25 @@ def encode_outcome(
     if outcome.plan is None:
         return _encode_failure(pq, outcome, instance)
     entry = outcome.plan
-    computed = outcome.cache in ("miss", "off")
+    cache = outcome.cache
+    computed = cache == "miss" or cache == "off"
     timing = _timing(pq, outcome, entry.reply.timing if computed else None)
     t0 = time.perf_counter()
     request = pq.request
-    poses, spacing = (request.poses, request.spacing) if request is not None else ("none", None)
-    entry.raw_parts(pq.fmt, poses, spacing)
     order = None
-    if request is not None and request.vda5050 is not None:
-        order = vda_order(entry.reply, request.vda5050, pq.request_id, deviations)
+    if request is None:
+        poses, spacing = "none", None
+    else:
+        poses, spacing = request.poses, request.spacing
+        if request.vda5050 is not None:
+            order = vda_order(entry.reply, request.vda5050, request.request_id, deviations)
     shell = entry.reply_for(
         pq.fmt,
         poses,
         spacing,
         vda5050_order=order,
         cache_hit=not computed,
-        shared=outcome.cache == "shared",
+        shared=cache == "shared",
         request_id=pq.request_id,
         instance=instance,
         timing=timing,
@@ -298,10 +301,8 @@ def encode_outcome(
     data = encode(shell, pq.fmt)
     t2 = time.perf_counter()
     entry.shell_ms = _ms(t2 - t1)
-    outcome.timing = Timing(
-        queue_ms=timing.queue_ms, decode_ms=timing.decode_ms, encode_ms=_ms(t2 - t0), phases=timing.phases
-    )
-    outcome.timing.legs = timing.legs
+    timing.encode_ms = _ms(t2 - t0)  # the record's exact figure (the reply is encoded already)
+    outcome.timing = timing
     outcome.replied = t2
     return data
 

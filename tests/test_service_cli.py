@@ -87,6 +87,51 @@ def test_health_and_request_commands(served):
     assert other.returncode == 1 and "unknown_plant" not in other.stdout and "no running instance" in other.stderr
 
 
+def test_request_takes_the_pose_and_output_options_of_plan(served):
+    """``--poses``/``--spacing`` and ``--output vda5050``/``nav_msgs`` mean what they mean for
+    ``corridor plan``: the same poses, the same order, the same Path."""
+    connect = ("--connect", served["endpoint"], "--no-multicast")
+    route = ("--from", "13", "--to", "19")
+
+    def both(*options: str) -> tuple[subprocess.CompletedProcess, subprocess.CompletedProcess]:
+        asked = _corridor("request", *route, *options, *connect, timeout=120)
+        planned = _corridor("plan", *route, *options, timeout=120)
+        assert asked.returncode == 0 and planned.returncode == 0, (asked.stderr, planned.stderr)
+        return asked, planned
+
+    for options in ((), ("--spacing", "0.25"), ("--poses", "none")):
+        asked, planned = both("--json", *options)
+        a, p = (msgspec.json.decode(r.stdout, type=PlanReply) for r in (asked, planned))
+        assert len(a.path) == len(p.path) and a.path.spacing == p.path.spacing, options
+        if options != ("--poses", "none"):
+            assert len(a.path) > 100
+            assert max(abs(u - v) for u, v in zip(a.path.x + a.path.y, p.path.x + p.path.y, strict=True)) < 1e-6
+    for version in ("2.1.0", "3.0.0"):
+        asked, planned = both("--output", "vda5050", "--vda-version", version)
+        a, p = json.loads(asked.stdout), json.loads(planned.stdout)
+        assert a["version"] == version and a["orderId"] == "13-19"
+        assert [n["nodeId"] for n in a["nodes"]] == [n["nodeId"] for n in p["nodes"]]
+        assert [e["trajectory"] for e in a["edges"]] == [e["trajectory"] for e in p["edges"]]
+    bad = _corridor("request", *route, "--spacing", "0", *connect)
+    assert bad.returncode == 1 and "spacing" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_request_writes_the_nav_msgs_path_of_plan(served):
+    pytest.importorskip("rosbags")
+    from corridor.schemas.ros2_path import decode_nav_path
+
+    connect = ("--connect", served["endpoint"], "--no-multicast")
+    options = ("--from", "13", "--to", "19", "--output", "nav_msgs", "--frame-id", "plant")
+    asked = subprocess.run([str(CORRIDOR), "request", *options, *connect], capture_output=True, timeout=120)
+    planned = subprocess.run([str(CORRIDOR), "plan", *options], capture_output=True, timeout=120)
+    assert asked.returncode == 0 and planned.returncode == 0, (asked.stderr, planned.stderr)
+    a, p = decode_nav_path(asked.stdout), decode_nav_path(planned.stdout)
+    assert a.header.frame_id == "plant" and len(a.poses) == len(p.poses) > 100
+    span = [(x.poses[-1].header.stamp.sec - x.poses[0].header.stamp.sec) for x in (a, p)]
+    assert abs(span[0] - span[1]) <= 1
+    assert abs(a.poses[-1].pose.position.x - p.poses[-1].pose.position.x) < 1e-6
+
+
 def test_request_plot_draws_the_reply(served, tmp_path):
     pytest.importorskip("matplotlib")
     out = tmp_path / "request.png"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from typing import Any
 
@@ -97,10 +98,28 @@ def _summary(reply: Any) -> str:
     return "\n".join(lines)
 
 
+def _wire_poses(args: argparse.Namespace) -> str:
+    """What to ask the service for: ``--poses`` as given, except that a nav_msgs/Path needs
+    sampled poses and a VDA 5050 order does not (its edges carry the exact geometry)."""
+    if args.output == "nav_msgs":
+        return "sampled"
+    if args.output == "vda5050":
+        return "none"
+    return args.poses
+
+
 def run_request(args: argparse.Namespace) -> int:
-    """Send one PlanRequest and print the reply; exit 1 on an error reply."""
+    """Send one PlanRequest and print the reply (or the order, or the nav_msgs/Path bytes that
+    ``--output`` asks for); exit 1 on an error reply."""
+    import time
+
     import msgspec
 
+    from corridor.schemas.wire import Vda5050Request
+
+    vda = None
+    if args.output == "vda5050":
+        vda = Vda5050Request(version=args.vda_version, order_id=args.order_id or f"{args.start}-{args.goal}")
     client = open_client(args, args.timeout if args.timeout is not None else 10.0)
     try:
         reply = client.plan(
@@ -110,10 +129,20 @@ def run_request(args: argparse.Namespace) -> int:
             vehicle=args.vehicle,
             timeout=args.timeout,
             use_cache=not args.no_cache,
+            poses=_wire_poses(args),
+            spacing=args.spacing,
+            vda5050=vda,
         )
     finally:
         client.close()
-    if args.json:
+    if reply.status == "ok" and args.output == "nav_msgs":
+        from corridor.schemas.ros2_path import nav_path_cdr
+
+        sys.stdout.buffer.write(nav_path_cdr(reply, args.frame_id, time.time()))
+        sys.stdout.flush()
+    elif reply.status == "ok" and args.output == "vda5050":
+        sys.stdout.write(json.dumps(reply.vda5050_order) + "\n")
+    elif args.json:
         sys.stdout.write(msgspec.json.format(msgspec.json.encode(reply), indent=2).decode() + "\n")
     elif reply.status == "ok":
         print(_summary(reply))
@@ -164,6 +193,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-cache", action="store_true", help="ask the service not to use its caches")
     p.add_argument("--format", choices=["msgpack", "json"], default="msgpack", help="wire format")
     p.add_argument("--json", action="store_true", help="print the PlanReply as JSON")
+    p.add_argument(
+        "--poses",
+        choices=["sampled", "none"],
+        default="sampled",
+        help="sampled poses in the reply besides the exact geometry (default: sampled)",
+    )
+    p.add_argument("--spacing", type=float, default=None, help="pose spacing in metres (default: the plant's)")
+    p.add_argument(
+        "--output",
+        choices=["plan", "vda5050", "nav_msgs"],
+        default="plan",
+        help="vda5050: print the service's VDA 5050 order (JSON); nav_msgs: write a CDR nav_msgs/msg/Path "
+        "(needs rosbags)",
+    )
+    p.add_argument("--frame-id", default="map", help="frame_id of the nav_msgs/Path (default: map)")
+    p.add_argument("--vda-version", choices=["2.1.0", "3.0.0"], default="2.1.0", help="VDA 5050 version of the order")
+    p.add_argument("--order-id", default=None, help="orderId of the VDA 5050 order (default FROM-TO)")
     p.add_argument("--plot", default=None, metavar="FILE.png", help="draw the plant and the path")
     p.add_argument("--plant-file", default=None, help="plant file for --plot (default: the embedded plant)")
     add_connection_arguments(p)

@@ -1,0 +1,142 @@
+"""Checked routes of repeated plan requests: the cache-hit fast path's shortcut past
+``adapter.route_request`` and the plan-cache key.
+
+A fleet asks the same station pairs again and again. Checking such a request against the plant
+(``route_request``: limits, vehicle and station ids, canonical targets, obstacles) and building
+its plan-cache key cost more than the rest of a cache hit together, and give the same answer
+every time for the same plant version. ``RouteMemo`` remembers that answer for requests that
+hold station targets and no obstacles or VDA 5050 options, keyed by every field that
+``route_request`` reads (the request id, poses and format do not change the route); the deadline
+is the request's own. It also remembers the payloads of such requests byte for byte (with the
+query's encoding): the same bytes again skip format detection and decoding too (``known``).
+Both are bounded and forget everything when the plant is reloaded.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+from corridor.core.request import RouteRequest
+from corridor.schemas.wire import PlanRequest, StationRef
+
+from .adapter import route_request
+from .cache import PlanKey
+from .codec import Format
+
+if TYPE_CHECKING:
+    from .plant_backend import PlantBackend
+    from .settings import ServiceSettings
+
+#: Distinct requests remembered per plant endpoint (then it starts again empty).
+MAX_ROUTES = 4096
+
+_Memo = tuple[RouteRequest, PlanKey, float]
+#: A remembered payload: its format, decoded request, route (deadline unset) and timeout, plan key.
+_Known = tuple[Format, PlanRequest, RouteRequest, float, PlanKey]
+
+
+def _station(target: object) -> int | str | None:
+    """A hashable token of a station target, None for a pose."""
+    if isinstance(target, int | str):
+        return target
+    if isinstance(target, StationRef):
+        return target.id
+    return None
+
+
+def with_deadline(route: RouteRequest, deadline: float | None) -> RouteRequest:
+    """``route`` with another deadline."""
+    return RouteRequest(route.start, route.goal, route.algorithm, route.vehicle, route.obstacles, deadline)
+
+
+def memo_key(request: PlanRequest) -> tuple | None:
+    """The fields ``route_request`` reads, or None when the request is not remembered (a pose
+    target, obstacles, VDA 5050 options)."""
+    if request.obstacles or request.vda5050 is not None:
+        return None
+    start, goal = _station(request.start), _station(request.goal)
+    if start is None or goal is None:
+        return None
+    return (
+        request.v,
+        type(start),
+        start,
+        type(goal),
+        goal,
+        request.algorithm,
+        request.vehicle,
+        request.timeout,
+        request.spacing,
+    )
+
+
+class RouteMemo:
+    """``route(request, arrived)`` -> ``(RouteRequest, PlanKey)`` of one plant backend, as
+    ``route_request`` and ``key_of`` give them, remembered for requests ``memo_key`` accepts."""
+
+    def __init__(
+        self,
+        settings: ServiceSettings,
+        key_of: Callable[[PlantBackend, RouteRequest], PlanKey],
+        max_routes: int = MAX_ROUTES,
+    ) -> None:
+        self.settings = settings
+        self.key_of = key_of
+        self.max_routes = max_routes
+        self._backend: PlantBackend | None = None
+        self._routes: dict[tuple, _Memo] = {}
+        self._payloads: dict[tuple[bytes, str | None], _Known] = {}
+
+    def __len__(self) -> int:
+        return len(self._routes)
+
+    def _check_backend(self, backend: PlantBackend) -> None:
+        if backend is not self._backend:
+            self._routes = {}
+            self._payloads = {}
+            self._backend = backend
+
+    def known(self, payload: bytes, encoding: str | None, backend: PlantBackend) -> _Known | None:
+        """``(format, request, route, timeout, plan key)`` of a payload seen before with this
+        encoding and remembered by ``remember``, else None. The route has no deadline: it is
+        ``with_deadline(route, arrived + timeout)`` for a request that has to wait."""
+        self._check_backend(backend)
+        return self._payloads.get((payload, encoding))
+
+    def remember(
+        self,
+        payload: bytes,
+        encoding: str | None,
+        fmt: Format,
+        request: PlanRequest,
+        route: RouteRequest,
+        arrived: float,
+        plan: PlanKey,
+    ) -> None:
+        """Remember an accepted payload (only one ``memo_key`` accepts: its route is the same for
+        the same plant version)."""
+        if memo_key(request) is None or route.deadline is None:
+            return
+        if len(self._payloads) >= self.max_routes:
+            self._payloads = {}
+        template = with_deadline(route, None)
+        self._payloads[(payload, encoding)] = (fmt, request, template, route.deadline - arrived, plan)
+
+    def route(self, request: PlanRequest, backend: PlantBackend, arrived: float) -> tuple[RouteRequest, PlanKey]:
+        """The checked RouteRequest (deadline ``arrived`` plus the request's timeout) and its
+        plan-cache key; raises ServiceError as ``route_request`` does."""
+        self._check_backend(backend)
+        key = memo_key(request)
+        known = self._routes.get(key) if key is not None else None
+        if known is not None:
+            route, plan, timeout = known
+            return with_deadline(route, arrived + timeout), plan
+        route = route_request(request, backend, self.settings, arrived)
+        plan = self.key_of(backend, route)
+        if key is not None:
+            if len(self._routes) >= self.max_routes:
+                self._routes = {}
+            assert route.deadline is not None
+            self._routes[key] = (route, plan, route.deadline - arrived)
+        return route, plan
