@@ -65,7 +65,8 @@ def test_a_rejected_request_is_never_remembered(served, request_, code, field):
     for _ in range(2):
         reply = _ask(client, payload)
         assert reply.status == "error" and reply.error.code == code and reply.error.field == field
-    assert svc.endpoints["default"].admission.routes.known(payload, DEFAULT_ENCODING, svc.endpoints["default"].backend) is None
+    endpoint = svc.endpoints["default"]
+    assert endpoint.admission.routes.known(payload, DEFAULT_ENCODING, endpoint.backend) is None
 
 
 def test_only_station_requests_without_obstacles_or_orders_are_remembered():
