@@ -335,8 +335,8 @@ def run_service_bench(args: argparse.Namespace) -> int:
         lines.append(f"| {n} | {rate:,.0f} | {errors} | {bare_rate:,.0f} |")
     if road is not None:
         notes.append(
-            f"Service-side (telemetry): cache-hit p50 {road.hit_total.p50_ms:.3f} ms, "
-            f"p99 {road.hit_total.p99_ms:.3f} ms "
+            f"Service-side (telemetry, query arrival to the reply's bytes, not the send): cache-hit p50 "
+            f"{road.hit_total.p50_ms:.3f} ms, p99 {road.hit_total.p99_ms:.3f} ms "
             f"over {road.hit_total.count} hits; misses p50 {road.miss_total.p50_ms:.1f} ms."
         )
     lines += ["", "| target | met | measured |", "|---|---|---|"]
