@@ -20,14 +20,15 @@ import time
 from typing import TYPE_CHECKING, Any
 
 from corridor.core.request import RouteRequest
-from corridor.schemas.wire import ErrorInfo, PlanRequest
+from corridor.schemas.wire import ErrorInfo, PlanRequest, RequestRecord, Timing
 
 from .adapter import target_key
 from .cache import CachedPlan, PlanKey
 from .codec import ServiceError, decode_plan_request, detect_format, request_from_parameters
+from .hit_template import HitTemplate, hit_template
 from .plan_query import PlanQuery
 from .replies import PlanOutcome, encode_outcome, request_record
-from .route_memo import RouteMemo, with_deadline
+from .route_memo import KnownPayload, RouteMemo, with_deadline
 from .workers import Job, StopReason
 
 if TYPE_CHECKING:
@@ -71,25 +72,77 @@ class PlanAdmission:
         telemetry = self.endpoint.telemetry
         assert telemetry is not None
         telemetry.begin()
-        payload = query.payload.to_bytes() if query.payload is not None else None
-        encoding = str(query.encoding) if query.encoding is not None else None
+        zbytes, zencoding = query.payload, query.encoding
+        payload = zbytes.to_bytes() if zbytes is not None else None
+        encoding = str(zencoding) if zencoding is not None else None
         if payload:
             known = self.routes.known(payload, encoding, self.endpoint.backend)
             if known is not None and self.service.taking_plans:
-                # a payload accepted before: no detection, decoding or checks again
-                fmt, request, route, timeout, key = known
-                pq = PlanQuery(query, fmt, arrived, time.time(), request=request, route=route, plan_key=key)
-                pq.decode_ms = _ms(time.perf_counter() - arrived)
-                entry = self.service.cache.get(key) if self._caching(request) else None
-                if entry is not None:
-                    self._guarded(pq, self.answer, pq, PlanOutcome.planned(entry, "hit"))
-                    return
-                pq.route = with_deadline(route, arrived + timeout)
-                self._guarded(pq, self._admit, pq, entry is None)
+                self._known(query, known, arrived)  # a payload accepted before: no decoding, no checks
                 return
         parameters = "" if payload else str(query.parameters)
         pq = PlanQuery(query, detect_format(payload, encoding, parameters), arrived, time.time())
         self._guarded(pq, self._accept, pq, payload, encoding, parameters)
+
+    def _known(self, query: Any, known: KnownPayload, arrived: float) -> None:
+        """A remembered payload: a hit answered from its pre-encoded reply when it has one for
+        the cached entry, else as any request from the cache lookup on."""
+        request = known.request
+        decoded = time.perf_counter()
+        entry = self.service.cache.get(known.key) if self._caching(request) else None
+        template = known.template
+        if entry is not None and template is not None and template.entry is entry:
+            self._template_hit(query, known, template, arrived, decoded)
+            return
+        pq = PlanQuery(query, known.fmt, arrived, time.time(), request=request, route=known.route, plan_key=known.key)
+        pq.decode_ms = _ms(time.perf_counter() - arrived)
+        if entry is not None:
+            self._guarded(pq, self.answer, pq, PlanOutcome.planned(entry, "hit"))
+            if known.fmt == "msgpack":
+                made = hit_template(entry, request, self.service.instance_id)
+                if made is not None:
+                    self.routes.keep_template(known, made)
+            return
+        pq.route = with_deadline(known.route, arrived + known.timeout)
+        self._guarded(pq, self._admit, pq, True)
+
+    def _template_hit(
+        self, query: Any, known: KnownPayload, template: HitTemplate, arrived: float, decoded: float
+    ) -> None:
+        """Answer a hit with its template's bytes: counted, replied, its record queued, as
+        ``answer`` does for any reply (``decoded``: when the request was known)."""
+        now = time.perf_counter()
+        data = template.render(_ms(now - arrived), _ms(decoded - arrived))
+        replied = time.perf_counter()
+        telemetry = self.endpoint.telemetry
+        assert telemetry is not None
+        request = known.request
+        telemetry.account(request.algorithm, "ok", "hit", _ms(replied - arrived))
+        self.endpoint.reply_plan(query, data, "msgpack")
+        if telemetry.publishing:
+            received_at = time.time() - (time.perf_counter() - arrived)
+            decode_ms, encode_ms = _ms(decoded - arrived), _ms(replied - now)
+            telemetry.publish(
+                lambda: self._template_record(known, template, arrived, received_at, decode_ms, encode_ms, replied)
+            )
+
+    def _template_record(
+        self,
+        known: KnownPayload,
+        template: HitTemplate,
+        arrived: float,
+        received_at: float,
+        decode_ms: float,
+        encode_ms: float,
+        replied: float,
+    ) -> RequestRecord:
+        """The RequestRecord of a template hit (built on the telemetry thread)."""
+        pq = PlanQuery(None, "msgpack", arrived, received_at, decode_ms, known.request, known.route, known.key)
+        outcome = PlanOutcome.planned(template.entry, "hit")
+        outcome.timing = Timing(decode_ms=decode_ms, encode_ms=encode_ms)
+        outcome.replied = replied
+        backend = self.endpoint.backend
+        return request_record(pq, outcome, backend.id, backend.version, self.service.instance_id)
 
     def _guarded(self, pq: PlanQuery, step: Any, *args: Any) -> None:
         """Run ``step(*args)``; a ServiceError or any other exception is answered as an error."""

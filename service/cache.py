@@ -63,13 +63,7 @@ class CachedPlan:
         if spacing == self.reply.spacing or not self.reply.parts:
             return self.reply.path
         rows, _ = sample_parts(self.reply.parts, spacing)
-        return PathColumns(
-            x=[r[0] for r in rows],
-            y=[r[1] for r in rows],
-            theta=[r[2] for r in rows],
-            gear=[int(r[3]) for r in rows],
-            spacing=float(spacing),
-        )
+        return _columns(rows, spacing)
 
     def raw_parts(
         self, fmt: Format, poses: str = "sampled", spacing: float | None = None
@@ -83,12 +77,16 @@ class CachedPlan:
         raw = self._raw.get((fmt, at)) if native else None
         if raw is None:
             parts = self.reply.parts
+            columns = None
             if at is None:
                 parts = [msgspec.structs.replace(p, start=0, end=0) for p in parts]
             elif not native:
-                _, ranges = sample_parts(parts, at)
+                rows, ranges = sample_parts(parts, at)  # once: the columns and the parts' ranges
+                columns = _columns(rows, at)
                 parts = [msgspec.structs.replace(p, start=a, end=b) for p, (a, b) in zip(parts, ranges, strict=True)]
-            raw = (msgspec.Raw(encode(self.columns(at), fmt)), msgspec.Raw(encode(parts, fmt)))
+            if columns is None:
+                columns = self.columns(at)
+            raw = (msgspec.Raw(encode(columns, fmt)), msgspec.Raw(encode(parts, fmt)))
             if native:
                 self._raw[(fmt, at)] = raw
         return raw
@@ -100,6 +98,17 @@ class CachedPlan:
         (poses as in ``raw_parts``); encode it with ``codec.encode(..., fmt)`` (the same ``fmt``) only."""
         path, parts = self.raw_parts(fmt, poses, spacing)
         return msgspec.structs.replace(self.reply, path=path, parts=parts, **changes)
+
+
+def _columns(rows: list[list[float]], spacing: float) -> PathColumns:
+    """PathColumns of sampled rows (x, y, theta, gear)."""
+    return PathColumns(
+        x=[r[0] for r in rows],
+        y=[r[1] for r in rows],
+        theta=[r[2] for r in rows],
+        gear=[int(r[3]) for r in rows],
+        spacing=float(spacing),
+    )
 
 
 class PlanCache:

@@ -23,6 +23,7 @@ from corridor.schemas.wire import PlanRequest, StationRef
 from .adapter import route_request
 from .cache import PlanKey
 from .codec import Format
+from .hit_template import HitTemplate
 
 if TYPE_CHECKING:
     from .plant_backend import PlantBackend
@@ -32,8 +33,25 @@ if TYPE_CHECKING:
 MAX_ROUTES = 4096
 
 _Memo = tuple[RouteRequest, PlanKey, float]
-#: A remembered payload: its format, decoded request, route (deadline unset) and timeout, plan key.
-_Known = tuple[Format, PlanRequest, RouteRequest, float, PlanKey]
+#: Bytes of pre-encoded hit replies (``hit_template``) kept per plant endpoint at most.
+MAX_TEMPLATE_BYTES = 64 * 1024 * 1024
+
+
+class KnownPayload:
+    """A remembered payload: its format, decoded request, route (no deadline) and timeout, plan
+    key, and the pre-encoded hit reply (``template``, set by the first hit that can have one)."""
+
+    __slots__ = ("fmt", "request", "route", "timeout", "key", "template")
+
+    def __init__(
+        self, fmt: Format, request: PlanRequest, route: RouteRequest, timeout: float, key: PlanKey
+    ) -> None:
+        self.fmt = fmt
+        self.request = request
+        self.route = route
+        self.timeout = timeout
+        self.key = key
+        self.template: HitTemplate | None = None
 
 
 def _station(target: object) -> int | str | None:
@@ -86,7 +104,8 @@ class RouteMemo:
         self.max_routes = max_routes
         self._backend: PlantBackend | None = None
         self._routes: dict[tuple, _Memo] = {}
-        self._payloads: dict[tuple[bytes, str | None], _Known] = {}
+        self._payloads: dict[tuple[bytes, str | None], KnownPayload] = {}
+        self.template_bytes = 0
 
     def __len__(self) -> int:
         return len(self._routes)
@@ -95,12 +114,13 @@ class RouteMemo:
         if backend is not self._backend:
             self._routes = {}
             self._payloads = {}
+            self.template_bytes = 0
             self._backend = backend
 
-    def known(self, payload: bytes, encoding: str | None, backend: PlantBackend) -> _Known | None:
-        """``(format, request, route, timeout, plan key)`` of a payload seen before with this
-        encoding and remembered by ``remember``, else None. The route has no deadline: it is
-        ``with_deadline(route, arrived + timeout)`` for a request that has to wait."""
+    def known(self, payload: bytes, encoding: str | None, backend: PlantBackend) -> KnownPayload | None:
+        """What is known of a payload seen before with this encoding and remembered by
+        ``remember``, else None. Its route has no deadline: ``with_deadline(route, arrived +
+        timeout)`` is the route of a request that has to wait."""
         self._check_backend(backend)
         return self._payloads.get((payload, encoding))
 
@@ -120,8 +140,16 @@ class RouteMemo:
             return
         if len(self._payloads) >= self.max_routes:
             self._payloads = {}
-        template = with_deadline(route, None)
-        self._payloads[(payload, encoding)] = (fmt, request, template, route.deadline - arrived, plan)
+            self.template_bytes = 0
+        known = KnownPayload(fmt, request, with_deadline(route, None), route.deadline - arrived, plan)
+        self._payloads[(payload, encoding)] = known
+
+    def keep_template(self, known: KnownPayload, template: HitTemplate) -> None:
+        """Keep ``template`` as ``known``'s hit reply while the templates fit MAX_TEMPLATE_BYTES."""
+        old = len(known.template.data) if known.template is not None else 0
+        if self.template_bytes - old + len(template.data) <= MAX_TEMPLATE_BYTES:
+            self.template_bytes += len(template.data) - old
+            known.template = template
 
     def route(self, request: PlanRequest, backend: PlantBackend, arrived: float) -> tuple[RouteRequest, PlanKey]:
         """The checked RouteRequest (deadline ``arrived`` plus the request's timeout) and its

@@ -236,6 +236,11 @@ class Telemetry:
                 aggregate = self._algorithms[name] = _AlgorithmAggregate()
             aggregate.add(status, cache, total_ms, queue_ms, plan_ms, error_code)
 
+    @property
+    def publishing(self) -> bool:
+        """Records are published (``publish`` queues them)."""
+        return self._thread is not None
+
     def publish(self, build: Callable[[], RequestRecord]) -> None:
         """Queue a record for the publisher thread, which calls ``build`` (so building and
         encoding the record stay off the reply path). Dropped and counted when the queue is full."""

@@ -93,3 +93,66 @@ def test_the_memo_is_bounded_and_forgets_a_replaced_plant():
     assert memo.known(b"x", None, backend) is not None and memo.known(b"x", "application/json", backend) is None
     other = load_backend(None)  # a reload builds a new backend: nothing of the old one is reused
     assert memo.known(b"x", None, other) is None and len(memo) == 0
+
+
+def test_a_template_hit_is_the_bytes_encode_outcome_gives(served):
+    """The pre-encoded hit reply, rendered with some timings, is byte for byte the reply the
+    ordinary path encodes with the same timings; asking the same bytes again uses it."""
+    from corridor.schemas.wire import Timing
+    from corridor.service.codec import encode
+    from corridor.service.hit_template import hit_template
+
+    svc, client = served
+    payload = msgspec.msgpack.encode({"start": 13, "goal": 19, "request_id": "agv9:7", "poses": "sampled"})
+    first = _ask(client, payload)
+    assert first.status == "ok"
+    for _ in range(3):
+        again = _ask(client, payload)
+        assert again.cache_hit and again.request_id == "agv9:7" and len(again.path) == len(first.path) > 100
+        assert again.timing.total_ms > 0 and again.timing.queue_ms == 0.0 and again.timing.legs == []
+    endpoint = svc.endpoints["default"]
+    known = endpoint.admission.routes.known(payload, DEFAULT_ENCODING, endpoint.backend)
+    assert known is not None and known.template is not None and known.template.entry is svc.cache.get(known.key)
+    request = known.request
+    template = hit_template(known.template.entry, request, svc.instance_id)
+    assert template is not None
+    template.render_ms = 0.25
+    rendered = template.render(1.5, 0.125)
+    expected = known.template.entry.reply_for(
+        "msgpack",
+        request.poses,
+        request.spacing,
+        cache_hit=True,
+        shared=False,
+        request_id="agv9:7",
+        instance=svc.instance_id,
+        timing=Timing(total_ms=1.5, decode_ms=0.125, encode_ms=0.25, phases={}, legs=[]),
+    )
+    assert rendered == encode(expected, "msgpack")
+    assert hit_template(known.template.entry, msgspec.structs.replace(request, spacing=0.25), "x") is None
+
+
+def test_template_hits_are_counted_and_recorded():
+    """Hits answered from a template count in telemetry and publish their records like others."""
+    import time
+
+    with running_service(workers=1) as (svc, endpoint), client_for(endpoint) as client:
+        records = []
+        sub = client.session.declare_subscriber("corridor/default/telemetry/requests", lambda s: records.append(s))
+        payload = msgspec.msgpack.encode({"start": 13, "goal": 17})
+        for _ in range(6):
+            assert _ask(client, payload).status == "ok"
+        deadline = time.monotonic() + 10
+        while len(records) < 6 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        sub.undeclare()
+        summary = client.telemetry()
+        assert summary.requests == summary.replies == 6 and summary.hits == 5 and summary.misses == 1
+        from corridor.schemas.wire import RequestRecord
+
+        decoded = [msgspec.msgpack.decode(r.payload.to_bytes(), type=RequestRecord) for r in records]
+        assert len(decoded) == 6 and [r.cache for r in decoded].count("hit") == 5
+        assert all(r.status == "ok" and r.start == "13" and r.goal == "17" for r in decoded)
+        assert len({(r.poses, r.vehicle, r.algorithm, r.format, r.plant_version) for r in decoded}) == 1
+        assert all(r.total_ms > 0 and r.received_at > 0 for r in decoded)
+        assert all(r.queue_ms == 0 and r.plan_ms == 0 for r in decoded if r.cache == "hit")
