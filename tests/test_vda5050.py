@@ -97,3 +97,34 @@ def test_bad_version_is_refused():
     reply = station_pair_replies()[("13", "19")]
     with pytest.raises(ValueError, match="vda version"):
         order_from_reply(reply, "1.1.0", order_id="o")
+
+
+def test_warehouse_orders_validate_for_both_profiles_and_versions():
+    """The second shipped plant (junctions, two vehicle profiles): a spread of its station pairs
+    per profile gives schema-valid orders in both versions, NURBS within 2 cm of the poses. (All
+    1,012 pair-and-profile orders were checked the same way once: docs/vda5050.md.)"""
+    from corridor.core.planners import plan_route, route_request
+    from corridor.core.plant import load_plant, shipped_plant_path
+    from corridor.service.replies import reply_from_route
+
+    plant = load_plant(shipped_plant_path("warehouse"))
+    validators = {v: _validator(v) for v in VDA_VERSIONS}
+    ids = sorted(plant.stations)
+    pairs = [(a, b) for a in ids for b in ids if a != b][::23]
+    assert len(pairs) >= 20
+    for vehicle in plant.profiles:
+        for a, b in pairs:
+            reply = reply_from_route(plan_route(plant, route_request(a, b, "roadmap", vehicle=vehicle)), plant)
+            assert reply.status == "ok", (vehicle, a, b, reply.error)
+            poses = np.column_stack([reply.path.x, reply.path.y])
+            for version, validator in validators.items():
+                order = order_from_reply(reply, version, order_id=f"{a}-{b}")
+                errors = sorted(validator.iter_errors(order), key=str)
+                assert not errors, (vehicle, version, (a, b), errors[0].message, list(errors[0].path))
+                for node, station in ((order["nodes"][0], a), (order["nodes"][-1], b)):
+                    x, y, _ = plant.stations[station].pose
+                    pos = node["nodePosition"]
+                    assert math.hypot(pos["x"] - x, pos["y"] - y) < 1e-6, (vehicle, (a, b), node["nodeId"])
+            for e in order_from_reply(reply, "2.1.0", order_id="o")["edges"]:
+                samples = np.array([nurbs_point(e["trajectory"], u) for u in np.linspace(0.0, 1.0, 60)])
+                assert _polyline_distance(samples, poses).max() < 0.02, (vehicle, (a, b), e["edgeId"])
