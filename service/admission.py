@@ -1,7 +1,9 @@
 """Plan admission for one plant: a plan query is decoded and checked (the adapter builds its
 RouteRequest), answered from the cache, joined to an identical request in flight
 (single-flight), or submitted to the worker pool under its client's fair share. Every path ends
-in ``answer`` with one PlanOutcome, at most once per query (``PlanQuery.claim``).
+in ``answer`` with one PlanOutcome, at most once per query (``PlanQuery.claim``), except the
+cache-hit fast path: a payload answered before (``route_memo``) skips decoding and checks, and
+its MessagePack hit is the pre-encoded reply (``hit_template``), counted and recorded the same.
 
 Deadlines: the pool's timer answers a job ``timeout`` at its deadline, waiting or running; a
 single-flight follower has its own timer entry. When a leader ends without a plan for a reason
@@ -78,8 +80,11 @@ class PlanAdmission:
         if payload:
             known = self.routes.known(payload, encoding, self.endpoint.backend)
             if known is not None and self.service.taking_plans:
-                self._known(query, known, arrived)  # a payload accepted before: no decoding, no checks
-                return
+                try:
+                    self._known(query, known, arrived)  # a payload accepted before: no decoding, no checks
+                    return
+                except Exception:  # noqa: BLE001 - nothing was sent: answered the ordinary way below
+                    log.exception("the cache-hit fast path failed on a plan query")
         parameters = "" if payload else str(query.parameters)
         pq = PlanQuery(query, detect_format(payload, encoding, parameters), arrived, time.time())
         self._guarded(pq, self._accept, pq, payload, encoding, parameters)
@@ -99,7 +104,11 @@ class PlanAdmission:
         if entry is not None:
             self._guarded(pq, self.answer, pq, PlanOutcome.planned(entry, "hit"))
             if known.fmt == "msgpack":
-                made = hit_template(entry, request, self.service.instance_id)
+                try:
+                    made = hit_template(entry, request, self.service.instance_id)
+                except Exception:  # noqa: BLE001 - answered already; the next hit goes this way again
+                    log.exception("building a cache-hit template failed")
+                    made = None
                 if made is not None:
                     self.routes.keep_template(known, made)
             return
