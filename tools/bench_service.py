@@ -196,6 +196,7 @@ def run_service_bench(args: argparse.Namespace) -> int:
     quick = bool(getattr(args, "quick", False))
     n_rt = getattr(args, "round_trips", None) or (300 if quick else 3000)
     seconds = getattr(args, "seconds", None) or (1.0 if quick else 4.0)
+    load_before = os.getloadavg()[0]
     print("startup of corridor serve with default settings ...", file=sys.stderr)
     default_proc, default_startup, _ = _start_service(f"tcp/127.0.0.1:{_free_port()}", "background")
     _stop(default_proc)
@@ -315,7 +316,8 @@ def run_service_bench(args: argparse.Namespace) -> int:
         "## Service (`corridor bench service`)",
         "",
         f"Machine: {machine_description()}. {'Quick run. ' if quick else ''}Service, empty queryable and client "
-        "in separate processes on one machine, Zenoh TCP on loopback, multicast scouting off.",
+        "in separate processes on one machine, Zenoh TCP on loopback, multicast scouting off. "
+        f"Load average (1 min) at the start / end of the run: {load_before:.2f} / {os.getloadavg()[0]:.2f}.",
         f"Startup of `corridor serve`, spawn to the ready line: {default_startup:.2f} s with default settings "
         f"(heuristic fields in the background after ready); {startup:.2f} s with `prepare: before_ready` "
         "(the service measured below).",
