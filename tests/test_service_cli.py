@@ -116,6 +116,13 @@ def test_request_takes_the_pose_and_output_options_of_plan(served):
     assert bad.returncode == 1 and "spacing" in bad.stderr and "Traceback" not in bad.stderr
 
 
+def test_request_without_a_reachable_service_is_one_error_line():
+    port = free_port()
+    done = _corridor("request", "--from", "13", "--to", "19", "--connect", f"tcp/127.0.0.1:{port}", "--no-multicast")
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert done.stderr.startswith("error: unreachable: cannot open a Zenoh session") and str(port) in done.stderr
+
+
 def test_request_writes_the_nav_msgs_path_of_plan(served):
     pytest.importorskip("rosbags")
     from corridor.schemas.ros2_path import decode_nav_path

@@ -120,7 +120,15 @@ def run_request(args: argparse.Namespace) -> int:
     vda = None
     if args.output == "vda5050":
         vda = Vda5050Request(version=args.vda_version, order_id=args.order_id or f"{args.start}-{args.goal}")
-    client = open_client(args, args.timeout if args.timeout is not None else 10.0)
+    import zenoh
+
+    from corridor.service.cli import CliError
+    from corridor.service.settings import zenoh_error_text
+
+    try:
+        client = open_client(args, args.timeout if args.timeout is not None else 10.0)
+    except zenoh.ZError as exc:  # nothing listens at --connect, a bad configuration
+        raise CliError(f"unreachable: cannot open a Zenoh session: {zenoh_error_text(exc)}") from None
     try:
         reply = client.plan(
             parse_target(args.start),
