@@ -116,9 +116,10 @@ def test_request_takes_the_pose_and_output_options_of_plan(served):
     assert bad.returncode == 1 and "spacing" in bad.stderr and "Traceback" not in bad.stderr
 
 
-def test_request_without_a_reachable_service_is_one_error_line():
+@pytest.mark.parametrize("command", [("request", "--from", "13", "--to", "19"), ("stations",), ("telemetry",)])
+def test_no_reachable_service_is_one_error_line(command):
     port = free_port()
-    done = _corridor("request", "--from", "13", "--to", "19", "--connect", f"tcp/127.0.0.1:{port}", "--no-multicast")
+    done = _corridor(*command, "--connect", f"tcp/127.0.0.1:{port}", "--no-multicast")
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert done.stderr.startswith("error: unreachable: cannot open a Zenoh session") and str(port) in done.stderr
 

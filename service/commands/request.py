@@ -58,6 +58,20 @@ def open_client(args: argparse.Namespace, timeout: float) -> Any:
     )
 
 
+def connect_client(args: argparse.Namespace, timeout: float) -> Any:
+    """``open_client``, with a session that cannot open (nothing listens at ``--connect``, a bad
+    configuration) as a CliError: one ``error:`` line and exit status 2, no traceback."""
+    import zenoh
+
+    from corridor.service.cli import CliError
+    from corridor.service.settings import zenoh_error_text
+
+    try:
+        return open_client(args, timeout)
+    except zenoh.ZError as exc:
+        raise CliError(f"unreachable: cannot open a Zenoh session: {zenoh_error_text(exc)}") from None
+
+
 def parse_target(text: str) -> Any:
     """``13`` -> station 13; ``x,y,theta`` -> a pose."""
     if "," in text:
@@ -120,15 +134,7 @@ def run_request(args: argparse.Namespace) -> int:
     vda = None
     if args.output == "vda5050":
         vda = Vda5050Request(version=args.vda_version, order_id=args.order_id or f"{args.start}-{args.goal}")
-    import zenoh
-
-    from corridor.service.cli import CliError
-    from corridor.service.settings import zenoh_error_text
-
-    try:
-        client = open_client(args, args.timeout if args.timeout is not None else 10.0)
-    except zenoh.ZError as exc:  # nothing listens at --connect, a bad configuration
-        raise CliError(f"unreachable: cannot open a Zenoh session: {zenoh_error_text(exc)}") from None
+    client = connect_client(args, args.timeout if args.timeout is not None else 10.0)
     try:
         reply = client.plan(
             parse_target(args.start),

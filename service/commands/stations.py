@@ -5,14 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .request import add_connection_arguments, open_client
+from .request import add_connection_arguments, connect_client
 
 
 def run_stations(args: argparse.Namespace) -> int:
     """Ask ``corridor/<plant>/stations``; print a table (or the StationsReply as JSON)."""
     import msgspec
 
-    client = open_client(args, args.timeout)
+    client = connect_client(args, args.timeout)
     try:
         reply = client.stations()
     finally:

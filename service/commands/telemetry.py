@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from .health import add_instance_argument
-from .request import add_connection_arguments, open_client
+from .request import add_connection_arguments, connect_client
 
 
 def summary_lines(summary: object) -> list[str]:
@@ -39,7 +39,7 @@ def run_telemetry(args: argparse.Namespace) -> int:
     """Ask ``corridor/<plant>/telemetry``; print a summary (or the TelemetrySummary as JSON)."""
     import msgspec
 
-    client = open_client(args, args.timeout)
+    client = connect_client(args, args.timeout)
     try:
         summary = client.telemetry(instance=args.instance or None)
     finally:
