@@ -21,6 +21,8 @@ import logging
 import time
 from typing import TYPE_CHECKING, Any
 
+import msgspec
+
 from corridor.core.request import RouteRequest
 from corridor.schemas.wire import ErrorInfo, PlanRequest, RequestRecord, Timing
 
@@ -145,13 +147,21 @@ class PlanAdmission:
         encode_ms: float,
         replied: float,
     ) -> RequestRecord:
-        """The RequestRecord of a template hit (built on the telemetry thread)."""
+        """The RequestRecord of a template hit (built on the telemetry thread): the template's
+        first record with this hit's timings."""
+        first = template.record
+        if first is not None:
+            total_ms = _ms(replied - arrived)
+            return msgspec.structs.replace(
+                first, total_ms=total_ms, decode_ms=decode_ms, encode_ms=encode_ms, received_at=received_at
+            )
         pq = PlanQuery(None, "msgpack", arrived, received_at, decode_ms, known.request, known.route, known.key)
         outcome = PlanOutcome.planned(template.entry, "hit")
         outcome.timing = Timing(decode_ms=decode_ms, encode_ms=encode_ms)
         outcome.replied = replied
         backend = self.endpoint.backend
-        return request_record(pq, outcome, backend.id, backend.version, self.service.instance_id)
+        template.record = request_record(pq, outcome, backend.id, backend.version, self.service.instance_id)
+        return template.record
 
     def _guarded(self, pq: PlanQuery, step: Any, *args: Any) -> None:
         """Run ``step(*args)``; a ServiceError or any other exception is answered as an error."""

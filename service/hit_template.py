@@ -15,7 +15,7 @@ from __future__ import annotations
 import struct
 import time
 
-from corridor.schemas.wire import PlanRequest, Timing
+from corridor.schemas.wire import PlanRequest, RequestRecord, Timing
 
 from .cache import CachedPlan
 from .codec import encode
@@ -28,13 +28,14 @@ _DOUBLE = struct.Struct(">d")
 class HitTemplate:
     """The encoded hit reply of one request for one cached plan ``entry``."""
 
-    __slots__ = ("entry", "data", "offsets", "render_ms")
+    __slots__ = ("entry", "data", "offsets", "render_ms", "record")
 
     def __init__(self, entry: CachedPlan, data: bytes, offsets: tuple[int, int, int]) -> None:
         self.entry = entry
         self.data = data
         self.offsets = offsets
         self.render_ms = 0.0  # the last render's duration: the next reply's encode_ms
+        self.record: RequestRecord | None = None  # the first hit's record: the others differ in timings
 
     def render(self, total_ms: float, decode_ms: float) -> bytes:
         """The reply bytes with these timings (``encode_ms``: the previous render's time, as a

@@ -155,4 +155,6 @@ def test_template_hits_are_counted_and_recorded():
         assert all(r.status == "ok" and r.start == "13" and r.goal == "17" for r in decoded)
         assert len({(r.poses, r.vehicle, r.algorithm, r.format, r.plant_version) for r in decoded}) == 1
         assert all(r.total_ms > 0 and r.received_at > 0 for r in decoded)
-        assert all(r.queue_ms == 0 and r.plan_ms == 0 for r in decoded if r.cache == "hit")
+        hits = [r for r in decoded if r.cache == "hit"]
+        assert all(r.queue_ms == 0 and r.plan_ms == 0 for r in hits)
+        assert len({r.total_ms for r in hits}) == len({r.received_at for r in hits}) == 5  # each its own
