@@ -14,7 +14,8 @@ process and the measuring client in this one:
   each, one query in flight each), next to the same for the bare queryable with a reply as large.
 
 Round trips are timed from ``get`` to the final reply with the payload as bytes (what any
-client pays); the Python client's decode of a PlanReply is reported on its own row.
+client pays), the four kinds interleaved in chunks of 50; the Python client's decode of a
+PlanReply is reported on its own row.
 """
 
 from __future__ import annotations
@@ -225,17 +226,18 @@ def run_service_bench(args: argparse.Namespace) -> int:
         echo_big_session = _session(echo_big_ep)
 
         print("round trips ...", file=sys.stderr)
-        # interleave them so machine noise hits them alike
+        # interleave them in small chunks so machine noise (other work's load changes within
+        # seconds) hits them alike
         bare: list[float] = []
         bare_big: list[float] = []
         bare_same: list[float] = []  # the query carries the plan request's bytes too
         hits: list[float] = []
-        chunk = max(50, n_rt // 10)
+        chunk = 50
         for _ in range(max(1, n_rt // chunk)):
-            bare += _timed_gets(echo_session, "bench/echo", None, chunk, warmup=10)
-            bare_big += _timed_gets(echo_big_session, "bench/echo", None, chunk, warmup=10)
-            bare_same += _timed_gets(echo_big_session, "bench/echo", request, chunk, warmup=10)
-            hits += _timed_gets(session, plan_key, request, chunk, warmup=10)
+            bare += _timed_gets(echo_session, "bench/echo", None, chunk, warmup=5)
+            bare_big += _timed_gets(echo_big_session, "bench/echo", None, chunk, warmup=5)
+            bare_same += _timed_gets(echo_big_session, "bench/echo", request, chunk, warmup=5)
+            hits += _timed_gets(session, plan_key, request, chunk, warmup=5)
         rows.append(_row("bare round trip, empty queryable", bare, "the floor"))
         rows.append(_row(f"bare round trip, {reply_size / 1024:.1f} KiB reply", bare_big, "same bytes as the plan"))
         rows.append(
