@@ -17,7 +17,7 @@ import yaml
 from corridor.schemas.plant_file import PlantFile
 
 from ..errors import InputError, PlantError
-from ..grid_map import load_ros_map
+from ..grid_map import load_ros_map, load_yaml
 from ..vehicle import Vehicle
 from .build import build_roadmap
 from .model import Plant
@@ -166,7 +166,7 @@ def load_plant(
 
 def _map_image_path(map_yaml: FsPath) -> FsPath | None:
     try:
-        meta = yaml.safe_load(map_yaml.read_text(encoding="utf-8"))
+        meta = load_yaml(map_yaml.read_text(encoding="utf-8"))
         return (map_yaml.parent / str(meta["image"])).resolve()
     except Exception:  # noqa: BLE001 - the map loader reports map problems itself
         return None
