@@ -119,7 +119,7 @@ def run_show(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``plant show``."""
+    """Add ``plant show`` (and ``plant export`` / ``plant import``, commands/interchange.py)."""
     from corridor.service.commands.plan import add_plant_arguments
 
     p = sub.add_parser("plant", help="inspect a plant")
@@ -130,3 +130,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_plant_arguments(show)
     show.add_argument("--json", action="store_true", help="print JSON")
     show.set_defaults(func=run_show)
+    from corridor.service.commands.interchange import add_plant_actions
+
+    add_plant_actions(kinds)

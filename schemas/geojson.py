@@ -1,0 +1,82 @@
+"""A plant as GeoJSON for QGIS (and any GIS), pure Python. See docs/interchange.md.
+
+One FeatureCollection in the plant's map frame, in metres. Each feature's ``layer`` property
+says what it is: ``zone`` (Polygon with its holes), ``lane`` (LineString along a segment's Bezier,
+sampled every <= ``LANE_STEP`` m, in driving order from ``from_node`` to ``to_node``), ``node``
+(Point), ``station`` (Point at the docking pose, heading in ``theta``). The ``crs`` member is the
+legacy GeoJSON 2008 form naming EPSG:3857, as the Nav2 route graphs do, so QGIS treats the
+coordinates as planar metres (do not reproject: they are not geographic).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+from .nurbs_bezier import sample_bezier
+from .plant_file import PlantFile
+
+#: Lane sampling step (m) and coordinate rounding (decimals: 0.1 mm).
+LANE_STEP = 0.1
+DECIMALS = 4
+CRS_METRES = {"type": "name", "properties": {"name": "urn:ogc:def:crs:EPSG::3857"}}
+
+
+def _xy(p: Sequence[float]) -> list[float]:
+    return [round(float(p[0]), DECIMALS), round(float(p[1]), DECIMALS)]
+
+
+def closed(ring: Sequence[Sequence[float]]) -> list[list[float]]:
+    """A GeoJSON linear ring: the vertices, the first repeated at the end."""
+    pts = [_xy(p) for p in ring]
+    return pts + [pts[0]] if pts and pts[0] != pts[-1] else pts
+
+
+def zone_rings(zone: Any) -> list[list[list[float]]]:
+    """The exterior ring and the holes of a plant-file zone."""
+    if zone.rect is not None:
+        x0, y0, x1, y1 = zone.rect
+        outer = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+    else:
+        outer = zone.polygon
+    return [closed(outer)] + [closed(h) for h in zone.holes]
+
+
+def lane_points(control_points: Sequence[Sequence[float]], step: float = LANE_STEP) -> list[list[float]]:
+    """Points along a Bezier segment, at most ``step`` apart (by the control polygon's length)."""
+    polygon = sum(math.dist(a, b) for a, b in zip(control_points, control_points[1:], strict=False))
+    n = 1 if len(control_points) == 2 else max(2, math.ceil(polygon / step))
+    return [_xy(p) for p in sample_bezier([tuple(p) for p in control_points], n)]
+
+
+def feature(geometry_type: str, coordinates: Any, properties: dict[str, Any]) -> dict[str, Any]:
+    """One GeoJSON Feature."""
+    return {"type": "Feature", "properties": properties, "geometry": {"type": geometry_type, "coordinates": coordinates}}
+
+
+def geojson_from_plant(model: PlantFile) -> dict[str, Any]:
+    """The QGIS FeatureCollection of a plant file model: zones, lanes, nodes, stations."""
+    features: list[dict[str, Any]] = []
+    for z in model.zones:
+        features.append(feature("Polygon", zone_rings(z), {"layer": "zone", "id": str(z.id), "kind": z.kind,
+                                                          "name": z.name}))
+    for s in model.segments:
+        features.append(feature("LineString", lane_points(s.control_points), {
+            "layer": "lane",
+            "id": str(s.id),
+            "kind": s.kind,
+            "direction": s.direction,
+            "from_node": s.from_node,
+            "to_node": s.to_node,
+            "zone": None if s.zone is None else str(s.zone),
+            "degree": len(s.control_points) - 1,
+            "control_points": [[float(x), float(y)] for x, y in s.control_points],
+        }))
+    for n in model.nodes:
+        features.append(feature("Point", _xy((n.x, n.y)), {"layer": "node", "id": n.id}))
+    for st in model.stations:
+        x, y, theta = st.pose
+        features.append(feature("Point", _xy((x, y)), {"layer": "station", "id": str(st.id), "name": st.name,
+                                                      "theta": theta, "node": st.node}))
+    return {"type": "FeatureCollection", "name": model.name, "crs": CRS_METRES, "features": features}

@@ -1,0 +1,177 @@
+"""``corridor plant export PLANT --format lif|geojson|nav2-route [--output FILE]`` and
+``corridor plant import LAYOUT.json --map MAP_YAML --output PLANT.yaml``: plants to and from the
+VDMA Layout Interchange Format, GeoJSON for QGIS and the Nav2 Route Server graph
+(docs/interchange.md). Registered under ``corridor plant`` by ``commands/plant.py``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from corridor.core.errors import InputError, PlantError
+
+FORMATS = ("lif", "geojson", "nav2-route")
+
+
+def _note(text: str) -> None:
+    print(f"note: {text}", file=sys.stderr)
+
+
+def read_plant_model(path: str | None) -> Any:
+    """The pydantic model of a plant file (default: the embedded plant), with its ids checked;
+    PlantError naming every problem."""
+    from corridor.core.plant import default_plant_path, is_bare_map, parse_plant_model, read_plant_document
+    from corridor.core.plant import structure_problems
+
+    plant_path = Path(path) if path else default_plant_path()
+    data = read_plant_document(plant_path)
+    if is_bare_map(data):
+        raise InputError("plant", str(plant_path), "is a bare ROS map YAML, not a plant file: nothing to export")
+    model = parse_plant_model(data, str(plant_path))
+    problems = structure_problems(model)
+    if problems:
+        raise PlantError("plant", str(plant_path), f"{len(problems)} problem(s): {problems[0]}", problems)
+    return model
+
+
+def export_document(model: Any, fmt: str) -> dict[str, Any]:
+    """The exported document of a plant file model in ``fmt`` (one of FORMATS)."""
+    from corridor.schemas.geojson import geojson_from_plant
+    from corridor.schemas.lif import layout_from_plant
+    from corridor.schemas.nav2_route import nav2_route_from_plant
+    from corridor.service.cli import package_version
+
+    if fmt == "lif":
+        return layout_from_plant(model, creator=f"corridor {package_version()}")
+    if fmt == "geojson":
+        return geojson_from_plant(model)
+    if fmt == "nav2-route":
+        return nav2_route_from_plant(model)
+    raise InputError("format", fmt, f"use one of {', '.join(FORMATS)}")
+
+
+def run_export(args: argparse.Namespace) -> int:
+    model = read_plant_model(args.plant_path)
+    doc = export_document(model, args.format)
+    text = json.dumps(doc, indent=1 if args.format == "lif" else None) + "\n"
+    if args.output:
+        try:
+            Path(args.output).write_text(text, encoding="utf-8")
+        except OSError as exc:
+            raise InputError("output", args.output, f"cannot write: {exc.strerror}") from None
+    else:
+        sys.stdout.write(text)
+    what = {
+        "lif": f"LIF {len(model.nodes)} nodes, {len(model.segments)} edges (each Bezier as its exact single-span "
+               f"NURBS), {len(model.stations)} stations, vehicle types {[v.name for v in model.vehicles]}; zones, "
+               "connections, profiles and planning settings in the corridorPlant extension",
+        "geojson": f"GeoJSON {len(model.zones)} zones, {len(model.segments)} lanes, {len(model.nodes)} nodes, "
+                   f"{len(model.stations)} stations (map-frame metres, tagged EPSG:3857)",
+        "nav2-route": f"Nav2 route graph {len(model.nodes)} nodes, {len(model.segments)} edges",
+    }[args.format]
+    _note(f"plant {model.name}: {what}" + (f" -> {args.output}" if args.output else ""))
+    return 0
+
+
+class _PlantDumper(yaml.SafeDumper):
+    """Flow style for short lists of numbers (points, rects, poses), block style otherwise."""
+
+
+def _represent_list(dumper: yaml.SafeDumper, data: list) -> Any:
+    flat = all(isinstance(v, (int, float)) for v in data) or all(
+        isinstance(v, list) and all(isinstance(c, (int, float)) for c in v) for v in data
+    ) and len(data) <= 8
+    return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=bool(data) and flat)
+
+
+_PlantDumper.add_representer(list, _represent_list)
+
+
+def plant_yaml(plant: dict[str, Any], source: str) -> str:
+    """The plant file text of a plant document."""
+    head = f"# Imported from {source} by corridor plant import (docs/interchange.md).\n"
+    return head + yaml.dump(plant, Dumper=_PlantDumper, sort_keys=False, allow_unicode=True, width=120)
+
+
+def run_import(args: argparse.Namespace) -> int:
+    from corridor.core.plant import parse_plant_model, read_plant_document, validate_plant_file
+    from corridor.schemas.lif import LayoutError, plant_from_layout
+
+    layout_path = Path(args.layout_file)
+    try:
+        doc = json.loads(layout_path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError("layout", str(layout_path), "file not found") from None
+    except OSError as exc:
+        raise InputError("layout", str(layout_path), f"cannot read: {exc.strerror}") from None
+    except json.JSONDecodeError as exc:
+        raise InputError("layout", str(layout_path), f"not valid JSON: {exc}") from None
+    map_path = Path(args.map)
+    if not map_path.is_file():
+        raise InputError("map", args.map, "file not found")
+    out = Path(args.output)
+    if not out.parent.is_dir():
+        raise InputError("output", args.output, "its folder does not exist")
+    base = read_plant_document(Path(args.base)) if args.base else None
+    rel_map = os.path.relpath(map_path.resolve(), out.parent.resolve())
+    try:
+        plant, notes = plant_from_layout(doc, map_path=rel_map, layout_id=args.layout, base=base,
+                                         tolerance=args.tolerance)
+    except LayoutError as exc:
+        raise PlantError("layout", str(layout_path), str(exc), exc.problems) from None
+    if args.name:
+        plant["name"] = args.name
+    parse_plant_model(plant, f"{layout_path} (imported)")
+    for n in notes:
+        _note(n)
+    text = plant_yaml(plant, layout_path.name)
+    if args.no_validate:
+        out.write_text(text, encoding="utf-8")
+        print(f"wrote {out} (not validated)")
+        return 0
+    tmp = out.with_name(f".{out.name}.importing.yaml")
+    tmp.write_text(text, encoding="utf-8")
+    try:
+        report = validate_plant_file(tmp)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    if not report.ok:
+        tmp.unlink(missing_ok=True)
+        raise PlantError("layout", str(layout_path), f"the imported plant is not valid ({len(report.errors)} "
+                         f"problem(s), nothing written): {report.errors[0]}", report.errors)
+    os.replace(tmp, out)
+    for w in report.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    s = report.summary
+    print(f"wrote {out}: valid ({s.get('nodes', 0)} nodes, {s.get('segments', 0)} segments, "
+          f"{s.get('stations', 0)} stations, {s.get('zones', 0)} zones, vehicles {', '.join(s.get('vehicles', []))})")
+    return 0
+
+
+def add_plant_actions(kinds: argparse._SubParsersAction) -> None:
+    """Add ``plant export`` and ``plant import`` to the ``corridor plant`` actions."""
+    exp = kinds.add_parser("export", help="export a plant as LIF, GeoJSON (QGIS) or a Nav2 route graph")
+    exp.add_argument("plant_path", nargs="?", default=None, metavar="PLANT", help="plant file (default: embedded)")
+    exp.add_argument("--format", required=True, choices=FORMATS, help="lif, geojson or nav2-route")
+    exp.add_argument("--output", default=None, help="file to write (default: stdout)")
+    exp.set_defaults(func=run_export)
+    imp = kinds.add_parser("import", help="a plant file from a LIF layout (docs/interchange.md)")
+    imp.add_argument("layout_file", metavar="LAYOUT.json", help="LIF file")
+    imp.add_argument("--map", required=True, help="ROS map_server YAML of the plant")
+    imp.add_argument("--output", required=True, help="plant file to write (YAML)")
+    imp.add_argument("--layout", default=None, help="layoutId to import when the file has several")
+    imp.add_argument("--base", default=None, metavar="PLANT",
+                     help="plant file giving zones, connections and vehicle profiles to a layout not written by "
+                          "corridor (its own corridorPlant extension wins)")
+    imp.add_argument("--name", default=None, help="plant name (default: from the layout)")
+    imp.add_argument("--tolerance", type=float, default=0.01,
+                     help="m: how far a converted NURBS may deviate from the original (default 0.01)")
+    imp.add_argument("--no-validate", action="store_true", help="write without running the plant validation")
+    imp.set_defaults(func=run_import)
