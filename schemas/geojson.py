@@ -44,15 +44,23 @@ def zone_rings(zone: Any) -> list[list[list[float]]]:
 
 
 def lane_points(control_points: Sequence[Sequence[float]], step: float = LANE_STEP) -> list[list[float]]:
-    """Points along a Bezier segment, at most ``step`` apart (by the control polygon's length)."""
-    polygon = sum(math.dist(a, b) for a, b in zip(control_points, control_points[1:], strict=False))
-    n = 1 if len(control_points) == 2 else max(2, math.ceil(polygon / step))
-    return [_xy(p) for p in sample_bezier([tuple(p) for p in control_points], n)]
+    """Points along a Bezier segment, at most ``step`` apart (parameter steps halved until so)."""
+    ctrl = [tuple(p) for p in control_points]
+    if len(ctrl) == 2:
+        return [_xy(p) for p in ctrl]
+    polygon = sum(math.dist(a, b) for a, b in zip(ctrl, ctrl[1:], strict=False))
+    n = max(2, math.ceil(polygon / step))
+    pts = sample_bezier(ctrl, n)
+    while n < 65536 and max(math.dist(a, b) for a, b in zip(pts, pts[1:], strict=False)) > step:
+        n *= 2
+        pts = sample_bezier(ctrl, n)
+    return [_xy(p) for p in pts]
 
 
 def feature(geometry_type: str, coordinates: Any, properties: dict[str, Any]) -> dict[str, Any]:
     """One GeoJSON Feature."""
-    return {"type": "Feature", "properties": properties, "geometry": {"type": geometry_type, "coordinates": coordinates}}
+    geometry = {"type": geometry_type, "coordinates": coordinates}
+    return {"type": "Feature", "properties": properties, "geometry": geometry}
 
 
 def geojson_from_plant(model: PlantFile) -> dict[str, Any]:

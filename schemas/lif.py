@@ -266,7 +266,8 @@ def _plant_header(layout, ext, base, map_path, notes, problems) -> dict[str, Any
             "give a base plant for the zones, connections and vehicle profiles"
         )
     else:
-        notes.append(f"zones, connections, vehicle profiles and planning settings from the base plant {src.get('name')!r}")
+        notes.append("zones, connections, vehicle profiles and planning settings from the base plant "
+                     f"{src.get('name')!r}")
     name = src.get("name") or _plant_name(layout.get("layoutId"))
     plant: dict[str, Any] = {"format": src.get("format", 1), "name": name}
     for key in ("description", "unknown_is_obstacle"):

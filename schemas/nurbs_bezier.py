@@ -143,15 +143,16 @@ def to_bezier(trajectory: dict[str, Any], tolerance: float = FIT_TOLERANCE) -> C
 
 
 def _end_tangent(trajectory: dict[str, Any], u0: float, u1: float, *, start: bool) -> Point:
-    """Unit direction of travel at an end (finite differences, shrinking until the step is tiny)."""
-    step = (u1 - u0) * 1e-3
-    while step > (u1 - u0) * 1e-9:
+    """Unit direction of travel at an end: a one-sided difference over a tiny parameter step
+    (1e-7 of the domain, larger only where the curve does not move: repeated control points)."""
+    step = (u1 - u0) * 1e-7
+    while step < (u1 - u0) * 0.5:
         a = point_at(trajectory, u0 if start else u1 - step)
         b = point_at(trajectory, u0 + step if start else u1)
         d = math.hypot(b[0] - a[0], b[1] - a[1])
-        if d > 1e-12:
+        if d > 1e-11:
             return ((b[0] - a[0]) / d, (b[1] - a[1]) / d)
-        step /= 10
+        step *= 10
     first, last = point_at(trajectory, u0), point_at(trajectory, u1)
     d = math.hypot(last[0] - first[0], last[1] - first[1]) or 1.0
     return ((last[0] - first[0]) / d, (last[1] - first[1]) / d)

@@ -26,8 +26,13 @@ def _note(text: str) -> None:
 def read_plant_model(path: str | None) -> Any:
     """The pydantic model of a plant file (default: the embedded plant), with its ids checked;
     PlantError naming every problem."""
-    from corridor.core.plant import default_plant_path, is_bare_map, parse_plant_model, read_plant_document
-    from corridor.core.plant import structure_problems
+    from corridor.core.plant import (
+        default_plant_path,
+        is_bare_map,
+        parse_plant_model,
+        read_plant_document,
+        structure_problems,
+    )
 
     plant_path = Path(path) if path else default_plant_path()
     data = read_plant_document(plant_path)
