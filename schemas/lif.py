@@ -23,7 +23,7 @@ import re
 from collections.abc import Mapping
 from typing import Any
 
-from .nurbs_bezier import FIT_TOLERANCE, to_bezier, trajectory_problems
+from .nurbs_bezier import FIT_TOLERANCE, bezier_point, to_bezier, trajectory_problems
 from .plant_file import PlantFile
 from .vda5050 import _bezier_heading, bezier_nurbs
 
@@ -203,17 +203,22 @@ def plant_from_layout(
         if isinstance(st, dict) and isinstance(st.get("interactionNodeIds"), list):
             station_nodes.update(str(n) for n in st["interactionNodeIds"])
     segments = _import_edges(raw_edges, node_ids, nodes, station_nodes, plant, where, tolerance, notes, problems)
-    stations = _import_stations(raw_stations, node_ids, nodes, where, problems)
+    stations = _import_stations(raw_stations, node_ids, nodes, _node_thetas(raw_nodes), ext is not None, where,
+                                problems)
     types = _vehicle_types(raw_nodes, raw_edges)
     known = {v.get("name") for v in plant.get("vehicles", []) if isinstance(v, dict)}
     missing = [t for t in types if t not in known]
-    if missing and not plant.get("vehicles"):
-        problems.append(
-            f"{where}: vehicle type(s) {missing} have no corridor profile (no {PLANT_EXT} extension): give a base "
-            "plant whose vehicles to use, or a footprint and turning radius"
-        )
-    elif missing:
+    if missing and not plant.get("vehicles") and (ext is not None or base is not None):
+        problems.append(f"{where}: vehicle type(s) {missing} have no corridor profile: give a base plant with vehicles")
+    elif missing and plant.get("vehicles"):
         notes.append(f"vehicle type(s) {missing} of the layout have no profile; the profiles used are {sorted(known)}")
+    for e in raw_edges:
+        props = e.get("vehicleTypeEdgeProperties") if isinstance(e, dict) else None
+        if isinstance(props, list) and types:
+            allowed = {p.get("vehicleTypeId") for p in props if isinstance(p, dict)}
+            if allowed != set(types):
+                notes.append(f"edge {e.get('edgeId')!r} is for vehicle type(s) {sorted(map(str, allowed))} only; "
+                             "a plant segment is for every profile")
     if problems:
         raise LayoutError(problems)
     plant["nodes"] = [{"id": i, "x": x, "y": y} for i, (x, y) in nodes.items()]
@@ -263,7 +268,7 @@ def _plant_header(layout, ext, base, map_path, notes, problems) -> dict[str, Any
     elif base is None:
         problems.append(
             f"layout {layout.get('layoutId')!r} has no {PLANT_EXT} extension (it was not written by corridor): "
-            "give a base plant for the zones, connections and vehicle profiles"
+            "give a base plant (--base PLANT) for the zones, connections and vehicle profiles"
         )
     else:
         notes.append("zones, connections, vehicle profiles and planning settings from the base plant "
@@ -311,12 +316,12 @@ def _import_nodes(raw, where, notes, problems) -> tuple[dict[str, int], dict[int
             problems.append(f"{label}: vehicleTypeNodeProperties missing (required by LIF)")
         good.append((nid, float(pos["x"]), float(pos["y"])))
     numeric = all(_DECIMAL.match(nid) for nid, _, _ in good)
-    if numeric:
+    if numeric and len({int(nid) for nid, _, _ in good}) == len(good):
         ids = {nid: int(nid) for nid, _, _ in good}
     else:
         ids = {nid: k + 1 for k, (nid, _, _) in enumerate(good)}
         if good:
-            notes.append(f"node ids are not all integers: nodes numbered 1..{len(good)} in file order "
+            notes.append(f"node ids are not distinct integers: nodes numbered 1..{len(good)} in file order "
                          f"({good[0][0]!r} -> 1, ...)")
     return ids, {ids[nid]: (x, y) for nid, x, y in good}
 
@@ -325,6 +330,7 @@ def _import_edges(raw, node_ids, nodes, station_nodes, plant, where, tolerance, 
     out = []
     planning = plant.get("planning") if isinstance(plant.get("planning"), dict) else {}
     join_tol = float(planning.get("join_position_tolerance", 0.02))
+    assigned = 0
     seen: set[str] = set()
     corridor_zones = [z for z in plant.get("zones", []) if isinstance(z, dict) and z.get("kind") == "corridor"]
     for i, e in enumerate(raw):
@@ -371,15 +377,21 @@ def _import_edges(raw, node_ids, nodes, station_nodes, plant, where, tolerance, 
         }
         zone = ext.get("zone")
         if zone is None and kind == "corridor":
+            if not corridor_zones:
+                continue  # reported once: the layout has no zones and no base plant gives them
             zone = _zone_of(points, corridor_zones)
             if zone is None:
-                problems.append(f"{label}: a corridor edge whose midpoint lies in no corridor zone; "
-                                "give it a corridor zone")
+                mx, my = bezier_point(points, 0.5)
+                problems.append(f"{label}: a corridor edge (it neither ends nor starts at a station) whose midpoint "
+                                f"({mx:.3f}, {my:.3f}) lies in no corridor zone")
                 continue
-            notes.append(f"{label}: corridor lane of zone {zone!r} (its midpoint)")
+            assigned += 1
         if zone is not None:
             seg["zone"] = zone
         out.append(seg)
+    if assigned:
+        notes.append(f"{assigned} edge(s) neither ending nor starting at a station: corridor lanes of the corridor "
+                     "zone holding their midpoint")
     return out
 
 
@@ -435,7 +447,9 @@ def _edge_curve(props, a, b, join_tol, label, tolerance, notes, problems) -> lis
     return points
 
 
-def _import_stations(raw, node_ids, nodes, where, problems) -> list[dict]:
+def _import_stations(raw, node_ids, nodes, node_theta, own, where, problems) -> list[dict]:
+    """Plant stations. ``own`` (our export): the docking pose is ``stationPosition``; otherwise the
+    interaction node's position with its heading (LIF's stationPosition is the station's centre)."""
     out = []
     seen: set[str] = set()
     for i, st in enumerate(raw):
@@ -466,17 +480,39 @@ def _import_stations(raw, node_ids, nodes, where, problems) -> list[dict]:
         else:
             node = node_ids[ref]
         pos = st.get("stationPosition")
-        if not isinstance(pos, dict) or not all(_finite(pos.get(k)) for k in ("x", "y", "theta")):
-            problems.append(f"{label}: stationPosition needs finite x, y and theta (the docking pose), got {pos!r}")
-            continue
-        theta = ext.get("theta", pos["theta"])
-        station: dict[str, Any] = {"id": ext.get("id", sid), "pose": [pos["x"], pos["y"], theta]}
+        if own:  # our export: stationPosition is the docking pose
+            if not isinstance(pos, dict) or not all(_finite(pos.get(k)) for k in ("x", "y", "theta")):
+                problems.append(f"{label}: stationPosition needs finite x, y and theta (the docking pose), "
+                                f"got {pos!r}")
+                continue
+            pose = [pos["x"], pos["y"], ext.get("theta", pos["theta"])]
+        else:  # another tool's: dock at the interaction node, heading from the node or the station
+            theta = node_theta.get(ref)
+            if theta is None and isinstance(pos, dict) and _finite(pos.get("theta")):
+                theta = pos["theta"]
+            if theta is None or node is None:
+                problems.append(f"{label}: no docking heading: neither its interaction node {ref!r} "
+                                "(vehicleTypeNodeProperties theta) nor stationPosition.theta gives one")
+                continue
+            pose = [*nodes[node], theta]
+        station: dict[str, Any] = {"id": ext.get("id", sid), "pose": pose}
         if node is not None:
             station["node"] = node
         name = st.get("stationName")
         if isinstance(name, str) and name != str(station["id"]):
             station["name"] = name
         out.append(station)
+    return out
+
+
+def _node_thetas(raw_nodes) -> dict[str, float]:
+    """The first vehicle type's ``theta`` of every LIF node that has one."""
+    out: dict[str, float] = {}
+    for n in raw_nodes:
+        if isinstance(n, dict) and isinstance(n.get("vehicleTypeNodeProperties"), list):
+            for p in n["vehicleTypeNodeProperties"]:
+                if isinstance(p, dict) and _finite(p.get("theta")):
+                    out.setdefault(str(n.get("nodeId")), float(p["theta"]))
     return out
 
 
@@ -493,8 +529,6 @@ def _vehicle_types(raw_nodes, raw_edges) -> list[str]:
 
 
 def _zone_of(points, zones) -> Any:
-    from .nurbs_bezier import bezier_point
-
     mx, my = bezier_point(points, 0.5)
     for z in zones:
         if _inside(mx, my, z):

@@ -205,10 +205,8 @@ def test_not_a_lif_document_and_several_layouts_are_named() -> None:
     assert back["name"] == "default"
 
 
-def test_a_foreign_layout_takes_zones_and_profiles_from_a_base_plant_and_infers_kinds() -> None:
-    """A layout from another tool: string node ids, no corridor extensions. Kinds come from the
-    stations (entry ends at an interaction node, exit leaves one), corridor zones from the base."""
-    model = _model("default")
+def _foreign_lif() -> dict:
+    """The default plant's LIF as another tool would write it: string node ids, no extensions."""
     doc = _default_lif()
     layout = doc["layouts"][0]
     layout.pop("corridorPlant")
@@ -220,6 +218,14 @@ def test_a_foreign_layout_takes_zones_and_profiles_from_a_base_plant_and_infers_
     for st in layout["stations"]:
         st["interactionNodeIds"] = ["N" + st["interactionNodeIds"][0]]
         st.pop("corridorStation", None)
+    return doc
+
+
+def test_a_foreign_layout_takes_zones_and_profiles_from_a_base_plant_and_infers_kinds() -> None:
+    """A layout from another tool: string node ids, no corridor extensions. Kinds come from the
+    stations (entry ends at an interaction node, exit leaves one), corridor zones from the base."""
+    model = _model("default")
+    doc = _foreign_lif()
     with pytest.raises(LayoutError, match="no corridorPlant extension"):
         plant_from_layout(doc, map_path="m.yaml")
     base = yaml.safe_load(shipped_plant_path("default").read_text())
@@ -229,7 +235,10 @@ def test_a_foreign_layout_takes_zones_and_profiles_from_a_base_plant_and_infers_
     for s in model.segments:
         assert (got[s.id]["kind"], got[s.id]["direction"], got[s.id].get("zone")) == (s.kind, s.direction, s.zone)
         assert got[s.id]["control_points"] == [list(p) for p in s.control_points]
-    assert [st["pose"] for st in back["stations"]] == [list(st.pose) for st in model.stations]
+    nodes = {n.id: (n.x, n.y) for n in model.nodes}
+    for st, orig in zip(back["stations"], model.stations, strict=True):  # docked at the interaction node
+        assert st["pose"][:2] == list(nodes[orig.node])
+        assert st["pose"][2] == pytest.approx(orig.pose[2], abs=1e-4)  # the node's heading
 
 
 # ------------------------------------------------------------------ GeoJSON and Nav2
@@ -353,3 +362,24 @@ def test_cli_an_import_that_fails_plant_validation_writes_nothing(tmp_path: Path
     err = capsys.readouterr().err
     assert "the imported plant is not valid" in err and f"station {station['stationId']}" in err
     assert not out.exists() and not list(tmp_path.glob(".*importing*"))
+
+
+def test_cli_imports_a_foreign_layout_with_a_multi_span_curve_into_a_valid_plant(tmp_path: Path, capsys) -> None:
+    doc = _foreign_lif()
+    edge = doc["layouts"][0]["edges"][0]  # a straight corridor lane, written as a 3-span B-spline
+    cps = edge["vehicleTypeEdgeProperties"][0]["trajectory"]["controlPoints"]
+    (x0, y0), (x1, y1) = (cps[0]["x"], cps[0]["y"]), (cps[-1]["x"], cps[-1]["y"])
+    edge["vehicleTypeEdgeProperties"][0]["trajectory"] = {
+        "degree": 2, "knotVector": [0, 0, 0, 1 / 3, 2 / 3, 1, 1, 1],
+        "controlPoints": [{"x": x0 + (x1 - x0) * k / 4, "y": y0 + (y1 - y0) * k / 4} for k in range(5)]}
+    lif = tmp_path / "foreign.json"
+    lif.write_text(json.dumps(doc))
+    out = tmp_path / "foreign.yaml"
+    argv = ["plant", "import", str(lif), "--map", str(MAPS / "default_map.yaml"), "--output", str(out)]
+    assert main(argv) == 2
+    assert "no corridorPlant extension" in capsys.readouterr().err and not out.exists()
+    assert main([*argv, "--base", str(shipped_plant_path("default")), "--name", "foreign"]) == 0
+    captured = capsys.readouterr()
+    assert f"note: edge {edge['edgeId']!r}: NURBS of degree 2, 3 span(s) -> Bezier of degree 3" in captured.err
+    assert "valid (72 nodes, 44 segments, 14 stations" in captured.out
+    assert load_plant(out).name == "foreign"
