@@ -7,7 +7,8 @@ and a free-form ``metadata`` object. Plant nodes keep their number as ``id``; se
 file order) gets ``id`` = ``edge_id_base`` + k, where the base is the first power of ten >= 10000
 above every node number, and its plant id is in ``metadata.segment``. ``cost`` is the Bezier's
 arc length (the Route Server otherwise scores the straight node-to-node distance), geometry the
-sampled curve. The Route Server itself interpolates straight lines between nodes and does not
+sampled curve. ``metadata`` values are numbers, strings, booleans or flat lists of them, the
+types Nav2's loader converts. The Route Server itself interpolates straight lines between nodes and does not
 know about reverse gear: ``metadata.direction`` says which edges are driven backwards.
 """
 
@@ -40,7 +41,14 @@ def edge_id_base(model: PlantFile) -> int:
 
 
 def nav2_route_from_plant(model: PlantFile) -> dict[str, Any]:
-    """The Nav2 Route Server graph of a plant file model."""
+    """The Nav2 Route Server graph of a plant file model. ValueError for a plant Nav2 cannot
+    load: no segments (its loader rejects a graph without edges) or a negative node number
+    (ids are unsigned there)."""
+    if not model.segments:
+        raise ValueError("the plant has no segments: the Nav2 Route Server rejects a graph without edges")
+    negative = [n.id for n in model.nodes if n.id < 0]
+    if negative:
+        raise ValueError(f"node ids {negative[:5]} are negative: Nav2 route graph ids are unsigned")
     default = next((v for v in model.vehicles if v.name == model.default_vehicle), model.vehicles[0])
     stations = {st.node: st for st in model.stations if st.node is not None}
     headings: dict[int, float] = {}

@@ -295,6 +295,36 @@ def test_the_nav2_route_graph_uses_the_fields_of_real_nav2_route_graphs() -> Non
     assert ours["crs"] == real["crs"]
 
 
+def test_nav2_route_metadata_holds_only_what_the_nav2_loader_converts() -> None:
+    """Nav2's GeoJsonGraphFileLoader takes numbers, strings, booleans, flat arrays of those and
+    nested objects in ``metadata``; anything else (null, an array of arrays) makes it throw."""
+
+    def loadable(value) -> bool:
+        if isinstance(value, dict):
+            return all(loadable(v) for v in value.values())
+        if isinstance(value, list):
+            return all(isinstance(v, (bool, int, float, str)) for v in value)
+        return isinstance(value, (bool, int, float, str))
+
+    for name in PLANTS:
+        for f in nav2_route_from_plant(_model(name))["features"]:
+            p = f["properties"]
+            assert isinstance(p["id"], int) and p["id"] >= 0
+            assert loadable(p["metadata"]), p
+
+
+def test_a_plant_nav2_cannot_load_is_refused_by_the_cli(tmp_path: Path, capsys) -> None:
+    data = yaml.safe_load(shipped_plant_path("default").read_text())
+    data["map"] = str(MAPS / "default_map.yaml")
+    data["segments"] = []
+    data["stations"] = [dict(s, node=None) for s in data["stations"]]
+    plant = tmp_path / "no_lanes.yaml"
+    plant.write_text(yaml.safe_dump(data))
+    assert main(["plant", "export", str(plant), "--format", "nav2-route"]) == 2
+    assert "cannot export as nav2-route: the plant has no segments" in capsys.readouterr().err
+    assert main(["plant", "export", str(plant), "--format", "lif"]) == 0
+
+
 # ------------------------------------------------------------------ CLI end to end
 
 

@@ -63,7 +63,10 @@ def export_document(model: Any, fmt: str) -> dict[str, Any]:
 
 def run_export(args: argparse.Namespace) -> int:
     model = read_plant_model(args.plant_path)
-    doc = export_document(model, args.format)
+    try:
+        doc = export_document(model, args.format)
+    except ValueError as exc:
+        raise InputError("plant", args.plant_path or model.name, f"cannot export as {args.format}: {exc}") from None
     text = json.dumps(doc, indent=1 if args.format == "lif" else None) + "\n"
     if args.output:
         try:
