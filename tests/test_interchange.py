@@ -413,3 +413,23 @@ def test_cli_imports_a_foreign_layout_with_a_multi_span_curve_into_a_valid_plant
     assert f"note: edge {edge['edgeId']!r}: NURBS of degree 2, 3 span(s) -> Bezier of degree 3" in captured.err
     assert "valid (72 nodes, 44 segments, 14 stations" in captured.out
     assert load_plant(out).name == "foreign"
+
+
+def test_every_plant_file_field_survives_the_lif_round_trip() -> None:
+    """Polygon zones with holes, explicit openings, numeric segment ids, search and planning
+    overrides, a second profile: all of it comes back through the extension members."""
+    data = yaml.safe_load(shipped_plant_path("warehouse").read_text())
+    data["zones"].append({"id": 77, "kind": "machine_area", "name": "hall",
+                          "polygon": [[1, 1], [5, 1], [5, 5], [1, 5]], "holes": [[[2, 2], [3, 2], [3, 3]]]})
+    data["connections"][0]["opening"] = [[16.0, 3.0], [16.0, 5.0]]
+    data["segments"][0]["id"] = 4242
+    data["vehicles"][0]["search"] = {"cusp_penalty": 4.5, "max_planning_time": 3}
+    data["vehicles"][0]["speed"] = {"forward": 0.8}
+    data["planning"] = {"fewest_manoeuvres": False, "waypoint_position_tolerance": 0.0}
+    data["unknown_is_obstacle"] = False
+    model = PlantFile.model_validate(data)
+    doc = json.loads(json.dumps(layout_from_plant(model)))
+    back, _ = plant_from_layout(doc, map_path=model.map)
+    assert PlantFile.model_validate(back) == model
+    edge = doc["layouts"][0]["edges"][0]
+    assert edge["edgeId"] == "4242" and edge["vehicleTypeEdgeProperties"][0]["maxSpeed"] in (0.8, 1.5, 0.3)
