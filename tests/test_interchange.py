@@ -370,10 +370,14 @@ def test_cli_a_bad_layout_exits_non_zero_with_each_problem_and_no_traceback(tmp_
     assert f"edge {edge!r}: endNodeId '404' is not a node of the layout" in proc.stderr
     assert "stationPosition needs finite x, y and theta" in proc.stderr
     assert not out.exists()
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100_000 + "]" * 100_000)
     for argv, text in [
         (["plant", "import", str(tmp_path / "none.json"), "--map", str(MAPS / "default_map.yaml"), "--output",
           str(out)], "layout"),
         (["plant", "import", str(bad), "--map", str(tmp_path / "no_map.yaml"), "--output", str(out)], "no_map.yaml"),
+        (["plant", "import", str(deep), "--map", str(MAPS / "default_map.yaml"), "--output", str(out)],
+         "nested too deeply"),
     ]:
         proc = subprocess.run([str(CORRIDOR), *argv], capture_output=True, text=True, timeout=120)
         assert proc.returncode == 2 and "Traceback" not in proc.stderr and text in proc.stderr

@@ -88,17 +88,26 @@ def run_export(args: argparse.Namespace) -> int:
 
 
 class _PlantDumper(yaml.SafeDumper):
-    """Flow style for short lists of numbers (points, rects, poses), block style otherwise."""
+    """Flow style for numbers lists (points, rects, poses), short point lists and nodes."""
+
+
+def _numbers(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def _represent_list(dumper: yaml.SafeDumper, data: list) -> Any:
-    flat = all(isinstance(v, (int, float)) for v in data) or all(
-        isinstance(v, list) and all(isinstance(c, (int, float)) for c in v) for v in data
-    ) and len(data) <= 8
-    return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=bool(data) and flat)
+    points = len(data) <= 8 and all(isinstance(v, list) and all(_numbers(c) for c in v) for v in data)
+    flow = bool(data) and (all(_numbers(v) for v in data) or points)
+    return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=flow)
+
+
+def _represent_dict(dumper: yaml.SafeDumper, data: dict) -> Any:
+    flow = set(data) == {"id", "x", "y"}  # a node, as in the shipped plants
+    return dumper.represent_mapping("tag:yaml.org,2002:map", data.items(), flow_style=flow)
 
 
 _PlantDumper.add_representer(list, _represent_list)
+_PlantDumper.add_representer(dict, _represent_dict)
 
 
 def plant_yaml(plant: dict[str, Any], source: str) -> str:
@@ -120,6 +129,8 @@ def run_import(args: argparse.Namespace) -> int:
         raise InputError("layout", str(layout_path), f"cannot read: {exc.strerror}") from None
     except json.JSONDecodeError as exc:
         raise InputError("layout", str(layout_path), f"not valid JSON: {exc}") from None
+    except RecursionError:
+        raise InputError("layout", str(layout_path), "not a LIF file: JSON nested too deeply") from None
     map_path = Path(args.map)
     if not map_path.is_file():
         raise InputError("map", args.map, "file not found")
