@@ -121,6 +121,8 @@ def run_import(args: argparse.Namespace) -> int:
     from corridor.schemas.lif import LayoutError, plant_from_layout
 
     layout_path = Path(args.layout_file)
+    if not (args.tolerance > 0 and args.tolerance <= 1.0):
+        raise InputError("tolerance", args.tolerance, "must be > 0 and <= 1 m")
     try:
         doc = json.loads(layout_path.read_text(encoding="utf-8"))
     except FileNotFoundError:
