@@ -76,6 +76,8 @@ def layout_from_plant(
                 "vehicleOrientation": math.pi if reverse else 0.0,
                 "orientationType": "TANGENTIAL",
                 "rotationAllowed": False,
+                "rotationAtStartNodeAllowed": "NONE",
+                "rotationAtEndNodeAllowed": "NONE",
                 "maxSpeed": limit,
                 "trajectory": bezier_nurbs(s.control_points),
             })
