@@ -18,9 +18,9 @@ import math
 from typing import Any
 
 from .geojson import CRS_METRES, feature, lane_points
+from .lif import node_headings
 from .nurbs_bezier import sample_bezier
 from .plant_file import PlantFile
-from .vda5050 import _bezier_heading
 
 FRAME = "map"
 
@@ -51,12 +51,7 @@ def nav2_route_from_plant(model: PlantFile) -> dict[str, Any]:
         raise ValueError(f"node ids {negative[:5]} are negative: Nav2 route graph ids are unsigned")
     default = next((v for v in model.vehicles if v.name == model.default_vehicle), model.vehicles[0])
     stations = {st.node: st for st in model.stations if st.node is not None}
-    headings: dict[int, float] = {}
-    for s in model.segments:
-        gear = -1 if s.direction == "reverse" else 1
-        for node, end in ((s.to_node, True), (s.from_node, False)):
-            h = _bezier_heading(s.control_points, end, gear)
-            headings.setdefault(node, math.atan2(math.sin(h), math.cos(h)))
+    headings = node_headings(model)
     features: list[dict[str, Any]] = []
     for n in model.nodes:
         meta: dict[str, Any] = {}

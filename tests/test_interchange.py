@@ -17,7 +17,8 @@ import yaml
 
 from corridor.core.plant import load_plant, shipped_plant_path
 from corridor.schemas.geojson import geojson_from_plant
-from corridor.schemas.lif import LayoutError, layout_from_plant, plant_from_layout
+from corridor.schemas.lif import layout_from_plant
+from corridor.schemas.lif_import import LayoutError, plant_from_layout
 from corridor.schemas.nav2_route import bezier_length, nav2_route_from_plant
 from corridor.schemas.nurbs_bezier import sample_bezier, to_bezier
 from corridor.schemas.plant_file import PlantFile

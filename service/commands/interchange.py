@@ -118,7 +118,7 @@ def plant_yaml(plant: dict[str, Any], source: str) -> str:
 
 def run_import(args: argparse.Namespace) -> int:
     from corridor.core.plant import parse_plant_model, read_plant_document, validate_plant_file
-    from corridor.schemas.lif import LayoutError, plant_from_layout
+    from corridor.schemas.lif_import import LayoutError, plant_from_layout
 
     layout_path = Path(args.layout_file)
     if not (args.tolerance > 0 and args.tolerance <= 1.0):

@@ -119,7 +119,7 @@ def run_show(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``plant show`` (and ``plant export`` / ``plant import``, commands/interchange.py)."""
+    """Add ``plant show``."""
     from corridor.service.commands.plan import add_plant_arguments
 
     p = sub.add_parser("plant", help="inspect a plant")
