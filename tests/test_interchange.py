@@ -15,6 +15,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from corridor.core.path import validate_path
+from corridor.core.planners import plan_route, route_request
 from corridor.core.plant import load_plant, shipped_plant_path
 from corridor.schemas.geojson import geojson_from_plant
 from corridor.schemas.lif import layout_from_plant
@@ -419,7 +421,15 @@ def test_cli_imports_a_foreign_layout_with_a_multi_span_curve_into_a_valid_plant
     captured = capsys.readouterr()
     assert f"note: edge {edge['edgeId']!r}: NURBS of degree 2, 3 span(s) -> Bezier of degree 3" in captured.err
     assert "valid (72 nodes, 44 segments, 14 stations" in captured.out
-    assert load_plant(out).name == "foreign"
+    plant = load_plant(out)
+    assert plant.name == "foreign"
+    # the imported plant plans: roadmap from station 11 (A1) to 14 (A2) over the converted lane
+    result = plan_route(plant, route_request(11, 14, "roadmap"))
+    assert result.ok, result.error
+    assert validate_path(result.path, result.checker, 0.08, heading_tol=0.08 / 1.6 * 1.05) == []
+    assert len(result.checker.path_collisions(result.path.poses)) == 0
+    driven = [b.segment for p in result.path.parts if p.kind == "corridor" for b in p.geometry.beziers]
+    assert edge["edgeId"] in driven, driven
 
 
 def test_every_plant_file_field_survives_the_lif_round_trip() -> None:
