@@ -70,13 +70,15 @@ def plant_from_layout(
         problems.append(f"{where}: vehicle type(s) {missing} have no corridor profile: give a base plant with vehicles")
     elif missing and plant.get("vehicles"):
         notes.append(f"vehicle type(s) {missing} of the layout have no profile; the profiles used are {sorted(known)}")
+    partial = []
     for e in raw_edges:
         props = e.get("vehicleTypeEdgeProperties") if isinstance(e, dict) else None
-        if isinstance(props, list) and types:
-            allowed = {p.get("vehicleTypeId") for p in props if isinstance(p, dict)}
-            if allowed != set(types):
-                notes.append(f"edge {e.get('edgeId')!r} is for vehicle type(s) {sorted(map(str, allowed))} only; "
-                             "a plant segment is for every profile")
+        allowed = {p.get("vehicleTypeId") for p in props if isinstance(p, dict)} if isinstance(props, list) else None
+        if types and allowed is not None and allowed != set(types):
+            partial.append(str(e.get("edgeId")))
+    if partial:
+        notes.append(f"{len(partial)} edge(s) (first {partial[:3]}) are for some vehicle types only; a plant "
+                     "segment is for every profile")
     if problems:
         raise LayoutError(problems)
     plant["nodes"] = [{"id": i, "x": x, "y": y} for i, (x, y) in nodes.items()]
