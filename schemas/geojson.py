@@ -3,7 +3,8 @@
 One FeatureCollection in the plant's map frame, in metres. Each feature's ``layer`` property
 says what it is: ``zone`` (Polygon with its holes), ``lane`` (LineString along a segment's Bezier,
 sampled every <= ``LANE_STEP`` m, in driving order from ``from_node`` to ``to_node``), ``node``
-(Point), ``station`` (Point at the docking pose, heading in ``theta``). The ``crs`` member is the
+(Point), ``station`` (Point at the docking pose, heading in ``theta``); points, rings and
+control points are exact, lane samples rounded to 0.1 mm. The ``crs`` member is the
 legacy GeoJSON 2008 form naming EPSG:3857, as the Nav2 route graphs do, so QGIS treats the
 coordinates as planar metres (do not reproject: they are not geographic).
 """
@@ -28,13 +29,14 @@ def _xy(p: Sequence[float]) -> list[float]:
 
 
 def closed(ring: Sequence[Sequence[float]]) -> list[list[float]]:
-    """A GeoJSON linear ring: the vertices, the first repeated at the end."""
-    pts = [_xy(p) for p in ring]
+    """A GeoJSON linear ring: the vertices (exact), the first repeated at the end."""
+    pts = [[float(p[0]), float(p[1])] for p in ring]
     return pts + [pts[0]] if pts and pts[0] != pts[-1] else pts
 
 
 def zone_rings(zone: Any) -> list[list[list[float]]]:
-    """The exterior ring and the holes of a plant-file zone."""
+    """The exterior ring and the holes of a plant-file zone (a rect as its 4 corners, counter-clockwise
+    from (x_min, y_min))."""
     if zone.rect is not None:
         x0, y0, x1, y1 = zone.rect
         outer = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
@@ -64,27 +66,34 @@ def feature(geometry_type: str, coordinates: Any, properties: dict[str, Any]) ->
 
 
 def geojson_from_plant(model: PlantFile) -> dict[str, Any]:
-    """The QGIS FeatureCollection of a plant file model: zones, lanes, nodes, stations."""
+    """The QGIS FeatureCollection of a plant file model: zones, lanes, nodes, stations, and the
+    rest of the plant file in the ``corridorPlant`` foreign member (kept by our import, dropped
+    by QGIS when it saves)."""
+    from .lif import plant_extension
+
     features: list[dict[str, Any]] = []
     for z in model.zones:
-        features.append(feature("Polygon", zone_rings(z), {"layer": "zone", "id": str(z.id), "kind": z.kind,
-                                                          "name": z.name}))
+        features.append(feature("Polygon", zone_rings(z), {"layer": "zone", "id": z.id, "kind": z.kind,
+                                                          "name": z.name, "shape": "rect" if z.rect else "polygon"}))
     for s in model.segments:
         features.append(feature("LineString", lane_points(s.control_points), {
             "layer": "lane",
-            "id": str(s.id),
+            "id": s.id,
             "kind": s.kind,
             "direction": s.direction,
             "from_node": s.from_node,
             "to_node": s.to_node,
-            "zone": None if s.zone is None else str(s.zone),
+            "zone": s.zone,
             "degree": len(s.control_points) - 1,
             "control_points": [[float(x), float(y)] for x, y in s.control_points],
         }))
     for n in model.nodes:
-        features.append(feature("Point", _xy((n.x, n.y)), {"layer": "node", "id": n.id}))
+        features.append(feature("Point", [n.x, n.y], {"layer": "node", "id": n.id}))
     for st in model.stations:
         x, y, theta = st.pose
-        features.append(feature("Point", _xy((x, y)), {"layer": "station", "id": str(st.id), "name": st.name,
-                                                      "theta": theta, "node": st.node}))
-    return {"type": "FeatureCollection", "name": model.name, "crs": CRS_METRES, "features": features}
+        features.append(feature("Point", [x, y], {"layer": "station", "id": st.id, "name": st.name,
+                                                  "theta": theta, "node": st.node}))
+    ext = plant_extension(model)
+    ext.pop("zones", None)  # the zone features carry them
+    return {"type": "FeatureCollection", "name": model.name, "crs": CRS_METRES, "corridorPlant": ext,
+            "features": features}

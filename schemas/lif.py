@@ -109,13 +109,7 @@ def layout_from_plant(
         if ext:
             station[STATION_EXT] = ext
         stations.append(station)
-    plant_ext = model.model_dump(
-        mode="json", exclude_defaults=True, include={"format", "description", "unknown_is_obstacle", "vehicles",
-                                                     "default_vehicle", "zones", "connections", "planning"}
-    )
-    plant_ext["format"] = model.format
-    plant_ext["name"] = model.name
-    plant_ext["map"] = model.map
+    plant_ext = plant_extension(model)
     stamp = timestamp or _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%S.%f")[:-4] + "Z"
     layout: dict[str, Any] = {
         "layoutId": model.name,
@@ -136,6 +130,16 @@ def layout_from_plant(
         },
         "layouts": [layout],
     }
+
+
+def plant_extension(model: PlantFile) -> dict[str, Any]:
+    """What LIF (and GeoJSON) have no field for: the plant-file fields other than nodes, segments
+    and stations, defaults omitted (the ``corridorPlant`` member)."""
+    ext = model.model_dump(
+        mode="json", exclude_defaults=True, include={"description", "unknown_is_obstacle", "vehicles",
+                                                     "default_vehicle", "zones", "connections", "planning"}
+    )
+    return {"format": model.format, "name": model.name, "map": model.map, **ext}
 
 
 def node_headings(model: PlantFile) -> dict[int, float]:

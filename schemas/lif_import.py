@@ -23,8 +23,8 @@ _DECIMAL = re.compile(r"^-?[0-9]+$")
 class LayoutError(ValueError):
     """A LIF document that cannot become a plant; ``problems`` has one line per problem."""
 
-    def __init__(self, problems: list[str]) -> None:
-        super().__init__(f"{len(problems)} problem(s) in the layout: {problems[0]}")
+    def __init__(self, problems: list[str], what: str = "layout") -> None:
+        super().__init__(f"{len(problems)} problem(s) in the {what}: {problems[0]}")
         self.problems = problems
 
 
@@ -122,18 +122,25 @@ def _list_of(layout: dict, key: str, where: str, problems: list[str]) -> list:
 
 
 def _plant_header(layout, ext, base, map_path, notes, problems) -> dict[str, Any]:
+    return plant_header(ext, base, map_path, f"layout {layout.get('layoutId')!r}", layout.get("layoutId"),
+                        notes, problems)
+
+
+def plant_header(ext, base, map_path, where, fallback_name, notes, problems) -> dict[str, Any]:
+    """The plant-file fields other than nodes, segments and stations: from the ``corridorPlant``
+    member ``ext``, else the base plant document (noted), else a problem."""
     src: dict[str, Any] = dict(base or {})
     if ext is not None:
         src.update(ext)
     elif base is None:
         problems.append(
-            f"layout {layout.get('layoutId')!r} has no {PLANT_EXT} extension (it was not written by corridor): "
+            f"{where} has no {PLANT_EXT} extension (it was not written by corridor): "
             "give a base plant (--base PLANT) for the zones, connections and vehicle profiles"
         )
     else:
         notes.append("zones, connections, vehicle profiles and planning settings from the base plant "
                      f"{src.get('name')!r}")
-    name = src.get("name") or _plant_name(layout.get("layoutId"))
+    name = src.get("name") or _plant_name(fallback_name)
     plant: dict[str, Any] = {"format": src.get("format", 1), "name": name}
     for key in ("description", "unknown_is_obstacle"):
         if key in src:
@@ -169,7 +176,7 @@ def _import_nodes(raw, where, notes, problems) -> tuple[dict[str, int], dict[int
         if isinstance(n.get(NODE_EXT), dict) and "station" in n[NODE_EXT]:
             continue  # made by our export for a station without a docking node
         pos = n.get("nodePosition")
-        if not isinstance(pos, dict) or not all(_finite(pos.get(k)) for k in ("x", "y")):
+        if not isinstance(pos, dict) or not all(finite(pos.get(k)) for k in ("x", "y")):
             problems.append(f"{label}: nodePosition must have finite numbers x and y, got {pos!r}")
             continue
         if not isinstance(n.get("vehicleTypeNodeProperties"), list):
@@ -263,7 +270,7 @@ def _reverse(props: list[dict], label: str, problems: list[str]) -> bool:
                             f"{p.get('orientationType')!r} (GLOBAL) cannot be driven by a car-like vehicle")
             continue
         o = p.get("vehicleOrientation", 0.0)
-        if not _finite(o):
+        if not finite(o):
             problems.append(f"{label}: vehicleOrientation {o!r} is not a number")
             continue
         c = math.cos(o)
@@ -341,14 +348,14 @@ def _import_stations(raw, node_ids, nodes, node_theta, own, where, problems) -> 
             node = node_ids[ref]
         pos = st.get("stationPosition")
         if own:  # our export: stationPosition is the docking pose
-            if not isinstance(pos, dict) or not all(_finite(pos.get(k)) for k in ("x", "y", "theta")):
+            if not isinstance(pos, dict) or not all(finite(pos.get(k)) for k in ("x", "y", "theta")):
                 problems.append(f"{label}: stationPosition needs finite x, y and theta (the docking pose), "
                                 f"got {pos!r}")
                 continue
             pose = [pos["x"], pos["y"], ext.get("theta", pos["theta"])]
         else:  # another tool's: dock at the interaction node, heading from the node or the station
             theta = node_theta.get(ref)
-            if theta is None and isinstance(pos, dict) and _finite(pos.get("theta")):
+            if theta is None and isinstance(pos, dict) and finite(pos.get("theta")):
                 theta = pos["theta"]
             if theta is None or node is None:
                 problems.append(f"{label}: no docking heading: neither its interaction node {ref!r} "
@@ -371,7 +378,7 @@ def _node_thetas(raw_nodes) -> dict[str, float]:
     for n in raw_nodes:
         if isinstance(n, dict) and isinstance(n.get("vehicleTypeNodeProperties"), list):
             for p in n["vehicleTypeNodeProperties"]:
-                if isinstance(p, dict) and _finite(p.get("theta")):
+                if isinstance(p, dict) and finite(p.get("theta")):
                     out.setdefault(str(n.get("nodeId")), float(p["theta"]))
     return out
 
@@ -408,5 +415,6 @@ def _inside(x: float, y: float, zone: dict) -> bool:
     return inside
 
 
-def _finite(v: Any) -> bool:
+def finite(v: Any) -> bool:
+    """A real, finite number (not a bool)."""
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)

@@ -113,6 +113,14 @@ def sample_bezier(points: Sequence[Point], n: int) -> list[Point]:
     return [bezier_point(points, k / n) for k in range(n + 1)]
 
 
+def polyline_nurbs(points: Sequence[Sequence[float]]) -> dict[str, Any]:
+    """The degree-1 NURBS through a polyline's vertices (knots by chord length)."""
+    pts = [(float(p[0]), float(p[1])) for p in points]
+    params = _chord_params(pts)
+    knots = [0.0, 0.0] + params[1:-1] + [1.0, 1.0]
+    return {"degree": 1, "knotVector": knots, "controlPoints": [{"x": x, "y": y} for x, y in pts]}
+
+
 def to_bezier(trajectory: dict[str, Any], tolerance: float = FIT_TOLERANCE) -> Conversion:
     """The Bezier of a well-formed NURBS (see the module notes); ValueError when no Bezier of
     degree <= MAX_FIT_DEGREE follows it within ``tolerance``."""
@@ -132,7 +140,7 @@ def to_bezier(trajectory: dict[str, Any], tolerance: float = FIT_TOLERANCE) -> C
         points = _fit(samples, n, t0, t1)
         if points is None:
             continue
-        dev = _deviation(samples, sample_bezier(points, _BEZIER_SAMPLES))
+        dev = deviation(samples, sample_bezier(points, _BEZIER_SAMPLES))
         best = min(best, dev)
         if dev <= tolerance:
             return Conversion(points, False, dev, f"{what} -> Bezier of degree {n}, within {dev * 1000:.1f} mm")
@@ -246,7 +254,7 @@ def _project(samples, points, params) -> list[float]:
     return out
 
 
-def _deviation(a: Sequence[Point], b: Sequence[Point]) -> float:
+def deviation(a: Sequence[Point], b: Sequence[Point]) -> float:
     """Symmetric distance between two dense polylines (max over each one's vertices of the
     distance to the other polyline)."""
     return max(_one_way(a, b), _one_way(b, a))

@@ -19,6 +19,7 @@ from corridor.core.path import validate_path
 from corridor.core.planners import plan_route, route_request
 from corridor.core.plant import load_plant, shipped_plant_path
 from corridor.schemas.geojson import geojson_from_plant
+from corridor.schemas.geojson_import import plant_from_geojson
 from corridor.schemas.lif import layout_from_plant
 from corridor.schemas.lif_import import LayoutError, plant_from_layout
 from corridor.schemas.nav2_route import bezier_length, nav2_route_from_plant
@@ -450,3 +451,62 @@ def test_every_plant_file_field_survives_the_lif_round_trip() -> None:
     assert PlantFile.model_validate(back) == model
     edge = doc["layouts"][0]["edges"][0]
     assert edge["edgeId"] == "4242" and edge["vehicleTypeEdgeProperties"][0]["maxSpeed"] in (0.8, 1.5, 0.3)
+
+
+# ------------------------------------------------------------------ GeoJSON import (QGIS round trip)
+
+
+@pytest.mark.parametrize("name", PLANTS)
+def test_plant_to_geojson_to_plant_is_exact(name: str) -> None:
+    model = _model(name)
+    doc = json.loads(json.dumps(geojson_from_plant(model)))
+    back, notes = plant_from_geojson(doc, map_path=model.map)
+    assert PlantFile.model_validate(back) == model and notes == []
+
+
+def _as_qgis_saves(doc: dict) -> dict:
+    """What QGIS writes back: no foreign members, multi-part geometries."""
+    doc = copy.deepcopy(doc)
+    doc.pop("corridorPlant")
+    for f in doc["features"]:
+        g = f["geometry"]
+        if g["type"] in ("Polygon", "LineString"):
+            g["type"], g["coordinates"] = "Multi" + g["type"], [g["coordinates"]]
+    return doc
+
+
+def test_a_lane_redrawn_in_qgis_is_refitted_and_the_plant_validates(tmp_path: Path, capsys) -> None:
+    from corridor.schemas.geojson import lane_points
+
+    doc = _as_qgis_saves(geojson_from_plant(_model("default")))
+    lane = next(f for f in doc["features"] if f["properties"]["id"] == "C1:A1>A2")
+    drawn = [(21.5, 10.5), (24.5, 10.6), (27.5, 10.6), (30.5, 10.5)]  # a gentle bow, 7.5 cm off the old line
+    lane["geometry"]["coordinates"] = [lane_points(drawn)]
+    path = tmp_path / "edited.geojson"
+    path.write_text(json.dumps(doc))
+    out = tmp_path / "edited.yaml"
+    argv = ["plant", "import", str(path), "--map", str(MAPS / "default_map.yaml"), "--output", str(out)]
+    assert main(argv) == 2 and "no corridorPlant extension" in capsys.readouterr().err
+    assert main([*argv, "--base", str(shipped_plant_path("default"))]) == 0
+    captured = capsys.readouterr()
+    assert "note: lane 'C1:A1>A2': line redrawn (or no control points): Bezier of degree" in captured.err
+    assert "valid (72 nodes, 44 segments, 14 stations" in captured.out
+    seg = next(s for s in load_plant(out).model.segments if s.id == "C1:A1>A2")
+    fitted = sample_bezier([tuple(p) for p in seg.control_points], 200)
+    target = sample_bezier(drawn, 2000)
+    assert max(min(math.dist(p, q) for q in target) for p in fitted) <= 0.01
+
+
+def test_a_node_moved_without_its_lanes_and_a_missing_layer_are_named() -> None:
+    doc = json.loads(json.dumps(geojson_from_plant(_model("default"))))
+    node = next(f for f in doc["features"] if f["properties"]["layer"] == "node" and f["properties"]["id"] == 70)
+    node["geometry"]["coordinates"][0] += 0.4
+    doc["features"][0]["properties"].pop("layer")
+    with pytest.raises(LayoutError) as info:
+        plant_from_geojson(doc, map_path="m.yaml")
+    problems = info.value.problems
+    assert "features[0]: needs a geometry and a layer property (zone, lane, node, station), got layer None" in problems
+    assert any(p.startswith("lane 'C1:A1>A2': starts at (21.500, 10.500), 0.400 m from its node 70") for p in problems)
+    nav2 = nav2_route_from_plant(_model("default"))
+    with pytest.raises(LayoutError, match="Nav2 route graphs are export-only"):
+        plant_from_geojson(nav2, map_path="m.yaml")

@@ -1,6 +1,6 @@
 """``corridor plant export PLANT --format lif|geojson|nav2-route [--output FILE]`` and
 ``corridor plant import LAYOUT.json --map MAP_YAML --output PLANT.yaml``: plants to and from the
-VDMA Layout Interchange Format, GeoJSON for QGIS and the Nav2 Route Server graph
+VDMA Layout Interchange Format and GeoJSON for QGIS, and to the Nav2 Route Server graph
 (docs/interchange.md). Registered under ``corridor plant`` by ``commands/plant.py``."""
 
 from __future__ import annotations
@@ -118,6 +118,7 @@ def plant_yaml(plant: dict[str, Any], source: str) -> str:
 
 def run_import(args: argparse.Namespace) -> int:
     from corridor.core.plant import parse_plant_model, read_plant_document, validate_plant_file
+    from corridor.schemas.geojson_import import is_feature_collection, plant_from_geojson
     from corridor.schemas.lif_import import LayoutError, plant_from_layout
 
     layout_path = Path(args.layout_file)
@@ -142,8 +143,11 @@ def run_import(args: argparse.Namespace) -> int:
     base = read_plant_document(Path(args.base)) if args.base else None
     rel_map = os.path.relpath(map_path.resolve(), out.parent.resolve())
     try:
-        plant, notes = plant_from_layout(doc, map_path=rel_map, layout_id=args.layout, base=base,
-                                         tolerance=args.tolerance)
+        if is_feature_collection(doc):
+            plant, notes = plant_from_geojson(doc, map_path=rel_map, base=base, tolerance=args.tolerance)
+        else:
+            plant, notes = plant_from_layout(doc, map_path=rel_map, layout_id=args.layout, base=base,
+                                             tolerance=args.tolerance)
     except LayoutError as exc:
         raise PlantError("layout", str(layout_path), str(exc), exc.problems) from None
     if args.name:
@@ -183,8 +187,9 @@ def add_plant_actions(kinds: argparse._SubParsersAction) -> None:
     exp.add_argument("--format", required=True, choices=FORMATS, help="lif, geojson or nav2-route")
     exp.add_argument("--output", default=None, help="file to write (default: stdout)")
     exp.set_defaults(func=run_export)
-    imp = kinds.add_parser("import", help="a plant file from a LIF layout (docs/interchange.md)")
-    imp.add_argument("layout_file", metavar="LAYOUT.json", help="LIF file")
+    imp = kinds.add_parser("import", help="a plant file from a LIF layout or our GeoJSON (docs/interchange.md)")
+    imp.add_argument("layout_file", metavar="LAYOUT.json",
+                     help="LIF file, or a GeoJSON FeatureCollection written by plant export --format geojson")
     imp.add_argument("--map", required=True, help="ROS map_server YAML of the plant")
     imp.add_argument("--output", required=True, help="plant file to write (YAML)")
     imp.add_argument("--layout", default=None, help="layoutId to import when the file has several")
