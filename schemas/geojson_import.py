@@ -11,6 +11,7 @@ QGIS drops when it saves: then from a base plant. Problems are raised at once as
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -167,7 +168,13 @@ def _lane(label, props, geom, positions, join_tol, tolerance, notes, problems) -
         ends.append(node)
     if any(e is None or e not in positions for e in ends):
         return None
-    control = _points(props.get("control_points"))
+    raw = props.get("control_points")
+    if isinstance(raw, str):  # QGIS may keep a nested list attribute as JSON text
+        try:
+            raw = json.loads(raw)
+        except ValueError:
+            raw = None
+    control = _points(raw)
     if control is not None and len(control) >= 2 and _follows(line, control):
         points = control
     else:

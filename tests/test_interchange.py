@@ -469,6 +469,8 @@ def _as_qgis_saves(doc: dict) -> dict:
     doc = copy.deepcopy(doc)
     doc.pop("corridorPlant")
     for f in doc["features"]:
+        if "control_points" in f["properties"]:  # a nested list attribute, kept as JSON text
+            f["properties"]["control_points"] = json.dumps(f["properties"]["control_points"])
         g = f["geometry"]
         if g["type"] in ("Polygon", "LineString"):
             g["type"], g["coordinates"] = "Multi" + g["type"], [g["coordinates"]]
@@ -491,7 +493,13 @@ def test_a_lane_redrawn_in_qgis_is_refitted_and_the_plant_validates(tmp_path: Pa
     captured = capsys.readouterr()
     assert "note: lane 'C1:A1>A2': line redrawn (or no control points): Bezier of degree" in captured.err
     assert "valid (72 nodes, 44 segments, 14 stations" in captured.out
-    seg = next(s for s in load_plant(out).model.segments if s.id == "C1:A1>A2")
+    assert captured.err.count("line redrawn") == 1  # every other lane kept its control points exactly
+    imported = load_plant(out).model
+    original = _model("default")
+    assert [s for s in imported.segments if s.id != "C1:A1>A2"] == [
+        s for s in original.segments if s.id != "C1:A1>A2"]
+    assert imported.zones == original.zones and imported.stations == original.stations
+    seg = next(s for s in imported.segments if s.id == "C1:A1>A2")
     fitted = sample_bezier([tuple(p) for p in seg.control_points], 200)
     target = sample_bezier(drawn, 2000)
     assert max(min(math.dist(p, q) for q in target) for p in fitted) <= 0.01
