@@ -15,7 +15,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from .lif import NODE_EXT, PLANT_EXT, SEGMENT_EXT, STATION_EXT
-from .nurbs_bezier import FIT_TOLERANCE, bezier_point, to_bezier, trajectory_problems
+from .nurbs_bezier import FIT_TOLERANCE, bezier_point, describe, to_beziers, trajectory_problems
 
 _DECIMAL = re.compile(r"^-?[0-9]+$")
 
@@ -228,34 +228,42 @@ def _import_edges(raw, node_ids, nodes, station_nodes, plant, where, tolerance, 
         start, end = ends
         ext = e.get(SEGMENT_EXT) if isinstance(e.get(SEGMENT_EXT), dict) else {}
         reverse = _reverse(props, label, problems)
-        points = _edge_curve(props, nodes[node_ids[start]], nodes[node_ids[end]], join_tol, label, tolerance,
+        pieces = _edge_curve(props, nodes[node_ids[start]], nodes[node_ids[end]], join_tol, label, tolerance,
                              notes, problems)
-        if points is None:
+        if pieces is None:
             continue
         kind = ext.get("kind") or ("entry" if end in station_nodes else "exit" if start in station_nodes
                                    else "corridor")
-        seg: dict[str, Any] = {
-            "id": ext.get("id", eid),
-            "kind": kind,
-            "direction": "reverse" if reverse else "forward",
-            "from_node": node_ids[start],
-            "to_node": node_ids[end],
-            "control_points": [[x, y] for x, y in points],
-        }
         zone = ext.get("zone")
         if zone is None and kind == "corridor":
             if not corridor_zones:
                 continue  # reported once: the layout has no zones and no base plant gives them
-            zone = _zone_of(points, corridor_zones)
+            middle = pieces[len(pieces) // 2]
+            zone = _zone_of(middle, corridor_zones)
             if zone is None:
-                mx, my = bezier_point(points, 0.5)
+                mx, my = bezier_point(middle, 0.5)
                 problems.append(f"{label}: a corridor edge (it neither ends nor starts at a station) whose midpoint "
                                 f"({mx:.3f}, {my:.3f}) lies in no corridor zone")
                 continue
             assigned += 1
-        if zone is not None:
-            seg["zone"] = zone
-        out.append(seg)
+        # one segment, or one per knot span joined at new nodes
+        ends_of = [node_ids[start]] + [_new_node(nodes, p[-1]) for p in pieces[:-1]] + [node_ids[end]]
+        seg_id = ext.get("id", eid)
+        if len(pieces) > 1:
+            notes.append(f"{label}: as {len(pieces)} segments {seg_id}#1..#{len(pieces)} joined at new node(s) "
+                         f"{ends_of[1:-1]}")
+        for k, points in enumerate(pieces):
+            seg: dict[str, Any] = {
+                "id": seg_id if len(pieces) == 1 else f"{seg_id}#{k + 1}",
+                "kind": kind,
+                "direction": "reverse" if reverse else "forward",
+                "from_node": ends_of[k],
+                "to_node": ends_of[k + 1],
+                "control_points": [[x, y] for x, y in points],
+            }
+            if zone is not None:
+                seg["zone"] = zone
+            out.append(seg)
     if assigned:
         notes.append(f"{assigned} edge(s) neither ending nor starting at a station: corridor lanes of the corridor "
                      "zone holding their midpoint")
@@ -284,12 +292,13 @@ def _reverse(props: list[dict], label: str, problems: list[str]) -> bool:
     return bool(flags and flags.pop())
 
 
-def _edge_curve(props, a, b, join_tol, label, tolerance, notes, problems) -> list | None:
-    """The Bezier control points of an edge running from node position ``a`` to ``b``."""
+def _edge_curve(props, a, b, join_tol, label, tolerance, notes, problems) -> list[list] | None:
+    """The Bezier control points of an edge running from node position ``a`` to ``b``: one list,
+    or one per knot span when no single Bezier follows its trajectory."""
     trajectories = [p["trajectory"] for p in props if "trajectory" in p]
     if not trajectories:
         notes.append(f"{label}: no trajectory, a straight line between its nodes")
-        return [a, b]
+        return [[a, b]]
     first = trajectories[0]
     if any(t != first for t in trajectories[1:]):
         notes.append(f"{label}: the vehicle types' trajectories differ; the first one is used")
@@ -298,20 +307,30 @@ def _edge_curve(props, a, b, join_tol, label, tolerance, notes, problems) -> lis
         problems.extend(f"{label}: {b}" for b in bad)
         return None
     try:
-        conv = to_bezier(first, tolerance)
+        convs = to_beziers(first, tolerance)
     except ValueError as exc:
         problems.append(f"{label}: {exc}")
         return None
-    if not conv.exact:
-        notes.append(f"{label}: {conv.note}")
-    points = conv.control_points
-    for which, node_xy, p in (("starts", a, points[0]), ("ends", b, points[-1])):
+    if len(convs) > 1:
+        notes.append(f"{label}: {describe(first)}: no single Bezier within {tolerance * 100:g} cm; "
+                     + "; ".join(c.note for c in convs))
+    elif not convs[0].exact:
+        notes.append(f"{label}: {convs[0].note}")
+    pieces = [c.control_points for c in convs]
+    for which, node_xy, p in (("starts", a, pieces[0][0]), ("ends", b, pieces[-1][-1])):
         gap = math.hypot(p[0] - node_xy[0], p[1] - node_xy[1])
         if gap > join_tol:
             problems.append(f"{label}: its trajectory {which} at ({p[0]:.3f}, {p[1]:.3f}), {gap:.3f} m from its "
                             f"node at ({node_xy[0]:.3f}, {node_xy[1]:.3f}) (tolerance {join_tol} m)")
             return None
-    return points
+    return pieces
+
+
+def _new_node(nodes: dict[int, tuple[float, float]], xy) -> int:
+    """A new plant node at ``xy``, numbered after every node so far."""
+    nid = max(nodes, default=0) + 1
+    nodes[nid] = (float(xy[0]), float(xy[1]))
+    return nid
 
 
 def _import_stations(raw, node_ids, nodes, node_theta, own, where, problems) -> list[dict]:

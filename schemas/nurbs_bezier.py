@@ -6,8 +6,10 @@
   Bezier of the lowest degree from 3 to ``MAX_FIT_DEGREE`` whose distance to the NURBS (both
   ways, over dense samples) is within the tolerance (default 1 cm). The fit keeps the NURBS end
   points and the directions of its end tangents, so headings at nodes are kept.
-- A NURBS that no Bezier of those degrees follows within the tolerance (a polyline with a corner,
-  a long S-chain) is refused with the deviation reached: split the edge at an intermediate node.
+- A NURBS that no single Bezier of those degrees follows within the tolerance (a line into an
+  arc, a polyline, a long S-chain) is fitted span by span (``to_beziers``): one Bezier per knot
+  interval, joined at the inner knots (the importer makes them nodes). A span that cannot be
+  fitted either (an extreme weight, a curve with a cusp) is refused with the deviation reached.
 
 ``nurbs_point`` (evaluation by de Boor) is the one in ``corridor.schemas.vda5050``.
 """
@@ -121,6 +123,21 @@ def polyline_nurbs(points: Sequence[Sequence[float]]) -> dict[str, Any]:
     return {"degree": 1, "knotVector": knots, "controlPoints": [{"x": x, "y": y} for x, y in pts]}
 
 
+def describe(trajectory: dict[str, Any]) -> str:
+    """``NURBS of degree p, n span(s)[, rational]``."""
+    cps = trajectory["controlPoints"]
+    p = int(trajectory.get("degree", 1))
+    rational = any(float(c.get("weight", 1.0)) != 1.0 for c in cps)
+    return f"NURBS of degree {p}, {len(knot_spans(trajectory))} span(s){', rational' if rational else ''}"
+
+
+def knot_spans(trajectory: dict[str, Any]) -> list[tuple[float, float]]:
+    """The non-empty knot intervals of the NURBS domain, in order."""
+    p = int(trajectory.get("degree", 1))
+    knots = [float(k) for k in trajectory["knotVector"][p: len(trajectory["controlPoints"]) + 1]]
+    return [(a, b) for a, b in zip(knots, knots[1:], strict=False) if b > a]
+
+
 def to_bezier(trajectory: dict[str, Any], tolerance: float = FIT_TOLERANCE) -> Conversion:
     """The Bezier of a well-formed NURBS (see the module notes); ValueError when no Bezier of
     degree <= MAX_FIT_DEGREE follows it within ``tolerance``."""
@@ -129,10 +146,32 @@ def to_bezier(trajectory: dict[str, Any], tolerance: float = FIT_TOLERANCE) -> C
     if is_bezier(trajectory):
         return Conversion([(float(c["x"]), float(c["y"])) for c in cps], True, 0.0, f"Bezier of degree {p}, exact")
     u0, u1 = domain(trajectory)
-    samples = [point_at(trajectory, u0 + (u1 - u0) * k / _SAMPLES) for k in range(_SAMPLES + 1)]
-    rational = any(float(c.get("weight", 1.0)) != 1.0 for c in cps)
-    spans = len({float(k) for k in trajectory["knotVector"][p: len(cps) + 1]}) - 1
-    what = f"NURBS of degree {p}, {spans} span(s){', rational' if rational else ''}"
+    return _fit_interval(trajectory, u0, u1, tolerance, describe(trajectory))
+
+
+def to_beziers(trajectory: dict[str, Any], tolerance: float = FIT_TOLERANCE) -> list[Conversion]:
+    """One Bezier when one follows the NURBS within ``tolerance`` (``to_bezier``), else one per
+    knot span, joined end to end at the inner knots; ValueError when a span cannot be converted."""
+    try:
+        return [to_bezier(trajectory, tolerance)]
+    except ValueError as whole:
+        spans = knot_spans(trajectory)
+        if len(spans) < 2:
+            raise whole from None
+    what = describe(trajectory)
+    out = []
+    for k, (a, b) in enumerate(spans):
+        try:
+            out.append(_fit_interval(trajectory, a, b, tolerance, f"span {k + 1} of {len(spans)}"))
+        except ValueError as exc:
+            raise ValueError(f"{what}: neither as one Bezier nor span by span: {exc}") from None
+    return out
+
+
+def _fit_interval(trajectory: dict[str, Any], u0: float, u1: float, tolerance: float, what: str) -> Conversion:
+    """The lowest-degree Bezier (3 .. MAX_FIT_DEGREE) following the NURBS on [u0, u1]."""
+    params = [u0 + (u1 - u0) * k / _SAMPLES for k in range(_SAMPLES)] + [u1]  # ends exact: pieces join
+    samples = [point_at(trajectory, u) for u in params]
     t0 = _end_tangent(trajectory, u0, u1, start=True)
     t1 = _end_tangent(trajectory, u0, u1, start=False)
     best = math.inf

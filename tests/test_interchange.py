@@ -166,9 +166,9 @@ def test_a_bad_layout_gets_one_line_per_problem_naming_ids_and_values() -> None:
     doc = _default_lif()
     layout = doc["layouts"][0]
     layout["edges"][0]["startNodeId"] = "999"
-    layout["edges"][1]["vehicleTypeEdgeProperties"][0]["trajectory"] = {
-        "degree": 1, "knotVector": [0, 0, 0.5, 1, 1],
-        "controlPoints": [{"x": 0, "y": 0}, {"x": 2, "y": 0}, {"x": 2, "y": 2}]}
+    layout["edges"][1]["vehicleTypeEdgeProperties"][0]["trajectory"] = {  # all but a corner: weight 1000
+        "degree": 2, "knotVector": [0, 0, 0, 1, 1, 1],
+        "controlPoints": [{"x": 0, "y": 0}, {"x": 2, "y": 0, "weight": 1000}, {"x": 2, "y": 2}]}
     layout["edges"][2]["vehicleTypeEdgeProperties"][0]["trajectory"]["knotVector"] = [0, 1]
     layout["stations"][0]["interactionNodeIds"] = ["nowhere"]
     layout["nodes"].append(dict(layout["nodes"][0]))
@@ -177,7 +177,7 @@ def test_a_bad_layout_gets_one_line_per_problem_naming_ids_and_values() -> None:
     problems = info.value.problems
     e0, e1, e2 = (layout["edges"][k]["edgeId"] for k in range(3))
     assert f"edge {e0!r}: startNodeId '999' is not a node of the layout" in problems
-    assert any(p.startswith(f"edge {e1!r}: NURBS of degree 1, 2 span(s): no Bezier") for p in problems)
+    assert any(p.startswith(f"edge {e1!r}: NURBS of degree 2, 1 span(s), rational: no Bezier") for p in problems)
     assert any(p.startswith(f"edge {e2!r}: trajectory knotVector has 2 values") for p in problems)
     station = layout["stations"][0]["stationId"]
     assert f"station {station!r}: interactionNodeId 'nowhere' is not a node of the layout" in problems
@@ -518,3 +518,32 @@ def test_a_node_moved_without_its_lanes_and_a_missing_layer_are_named() -> None:
     nav2 = nav2_route_from_plant(_model("default"))
     with pytest.raises(LayoutError, match="Nav2 route graphs are export-only"):
         plant_from_geojson(nav2, map_path="m.yaml")
+
+
+def test_a_lif_edge_no_single_bezier_follows_becomes_one_segment_per_span(tmp_path: Path, capsys) -> None:
+    """A lane drawn as line, S-bend (arcs of R 3 m left, right, left) and line: one NURBS of five
+    spans that no single Bezier follows within 1 cm, imported as five segments joined at four new
+    nodes, and the plant validates."""
+    doc = _default_lif()
+    edge = next(e for e in doc["layouts"][0]["edges"] if e["edgeId"] == "C1:A1>A2")  # (21.5, 10.5) -> (30.5, 10.5)
+    arcs = [_Motion(k / 3.0, 0.5) for k in (1, -1, -1, 1)]
+    bend = 21.5 + 2.0 + 4 * 3.0 * math.sin(0.5 / 3.0)  # x after the first line and the arcs
+    motions = [_Motion(0.0, 2.0), *arcs, _Motion(0.0, 30.5 - bend)]
+    edge["vehicleTypeEdgeProperties"][0]["trajectory"] = motions_nurbs((21.5, 10.5, 0.0), motions)
+    lif = tmp_path / "bend.json"
+    lif.write_text(json.dumps(doc))
+    out = tmp_path / "bend.yaml"
+    assert main(["plant", "import", str(lif), "--map", str(MAPS / "default_map.yaml"), "--output", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "no single Bezier within 1 cm; span 1 of 5 -> Bezier of degree 3" in captured.err
+    assert "valid (76 nodes, 48 segments, 14 stations" in captured.out
+    segments = [s for s in load_plant(out).model.segments if str(s.id).startswith("C1:A1>A2#")]
+    assert [s.id for s in segments] == [f"C1:A1>A2#{k}" for k in range(1, 6)]
+    assert "as 5 segments C1:A1>A2#1..#5 joined at new node(s) [100, 101, 102, 103]" in captured.err
+    assert segments[0].from_node == 70 and segments[-1].to_node == 71
+    assert all(a.to_node == b.from_node and a.control_points[-1] == b.control_points[0]
+               for a, b in zip(segments, segments[1:], strict=False))
+    traj = edge["vehicleTypeEdgeProperties"][0]["trajectory"]
+    dense = [q for s in segments for q in sample_bezier([tuple(p) for p in s.control_points], 1000)]
+    worst = max(min(math.dist(nurbs_point(traj, k / 200), q) for q in dense) for k in range(201))
+    assert worst <= 0.01
