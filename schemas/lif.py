@@ -100,12 +100,10 @@ def layout_from_plant(
             ext["node"] = None
         else:
             node_id = str(st.node)
-        station: dict[str, Any] = {
-            "stationId": str(st.id),
-            "interactionNodeIds": [node_id],
-            "stationName": st.name or str(st.id),
-            "stationPosition": {"x": x, "y": y, "theta": wrapped},
-        }
+        station: dict[str, Any] = {"stationId": str(st.id), "interactionNodeIds": [node_id]}
+        if st.name:
+            station["stationName"] = st.name
+        station["stationPosition"] = {"x": x, "y": y, "theta": wrapped}
         if ext:
             station[STATION_EXT] = ext
         stations.append(station)

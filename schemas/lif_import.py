@@ -357,14 +357,11 @@ def _import_stations(raw, node_ids, nodes, node_theta, own, where, problems) -> 
             problems.append(f"{label}: {len(refs)} interaction nodes {refs}; a plant station docks at one node")
             continue
         ref = refs[0]
-        node = None
-        if "node" in ext and ext["node"] is None:
-            node = None
-        elif ref not in node_ids:
+        dockless = "node" in ext and ext["node"] is None  # our export's made-up node for it
+        if not dockless and ref not in node_ids:
             problems.append(f"{label}: interactionNodeId {ref!r} is not a node of the layout")
             continue
-        else:
-            node = node_ids[ref]
+        node = None if dockless else node_ids[ref]
         pos = st.get("stationPosition")
         if own:  # our export: stationPosition is the docking pose
             if not isinstance(pos, dict) or not all(finite(pos.get(k)) for k in ("x", "y", "theta")):
@@ -385,7 +382,7 @@ def _import_stations(raw, node_ids, nodes, node_theta, own, where, problems) -> 
         if node is not None:
             station["node"] = node
         name = st.get("stationName")
-        if isinstance(name, str) and name != str(station["id"]):
+        if isinstance(name, str) and name:
             station["name"] = name
         out.append(station)
     return out
