@@ -133,3 +133,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     from corridor.service.commands.interchange import add_plant_actions
 
     add_plant_actions(kinds)
+    from corridor.service.commands.draft import add_draft_parser
+
+    add_draft_parser(kinds)
