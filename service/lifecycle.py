@@ -20,6 +20,7 @@ from typing import Any
 from corridor.core.request import Algorithm, RouteRequest
 from corridor.schemas.keys import QUERYABLES
 
+from . import precompile
 from .admission import plan_key
 from .cache import PlanCache, SingleFlight, warm_up
 from .codec import ServiceError
@@ -85,10 +86,11 @@ class PlanService:
                 endpoint = PlantEndpoint(self, backend)
                 self.endpoints[backend.id] = endpoint
             if self.settings.warm_kernels:
+                precompile.join(log)  # the search kernel a helper compiles on an empty numba cache
                 for endpoint in self.endpoints.values():
                     log.info(
                         "plant %s: numba kernels: one plan to compile them or load them from the numba cache "
-                        "(a first start compiles for 30-60 s; `corridor warm` does it ahead)",
+                        "(an empty numba cache compiles for about 25 CPU seconds; `corridor warm` does it ahead)",
                         endpoint.backend.id,
                     )
                     with compile_log(log) as compiled:
@@ -199,6 +201,10 @@ class PlanService:
         endpoint.clear_static()
         endpoint.leg_cache = new_leg_cache(self)
         dropped = self.cache.invalidate_plant(backend.id, keep_version=backend.version)
+        problem = endpoint.fleet.rebase(backend)
+        if problem is not None:
+            log.error("plant %s: the fleet state held does not fit version %s (%s): nothing blocked", backend.id,
+                      backend.version, problem)  # fmt: skip
         log.info(
             "plant %s: version %s -> %s, %d cached plans dropped",
             backend.id,

@@ -15,13 +15,11 @@ keeps a dearer child out."""
 from __future__ import annotations
 
 import math
-import time
-import warnings
 
 import numpy as np
-from numba import njit, objmode
-from numba.core.errors import NumbaWarning
+from numba import njit
 
+from ..clock import monotonic
 from ..collision import advance, motion_free, new_scratch, pose_collides
 from ..geometry import TWO_PI, wrap_angle_scalar
 from ..heap import heap_pop, heap_push
@@ -32,16 +30,10 @@ from .heuristics import heuristic_cost
 from .nodes import TESTED, UNTESTED, UNTESTED_NEAR, grown, new_nodes, primitive_of
 from .params import S_ANALYTIC, S_APPROX, S_EXHAUSTED, S_ITERATIONS, S_REGION, S_TIMEOUT
 
-# The deadline check re-enters the interpreter for a microsecond every 64 expansions; numba
-# warns that this section cannot run in parallel, which is intended.
-warnings.filterwarnings("ignore", message="Code running in object mode", category=NumbaWarning)
-
 
 @njit(cache=True, nogil=True)
 def _now() -> float:
-    with objmode(t="float64"):
-        t = time.perf_counter()
-    return t
+    return monotonic()  # time.perf_counter's clock; an objmode block compiled on every start
 
 
 @njit(cache=True, nogil=True)
@@ -135,7 +127,7 @@ def search_kernel(start, goal, kp, field, exact, coarse, grid, state_node, cutof
     state[0] = _state_id(sx, sy, st, kp)
     state_node[state[0]] = 0
     h0 = heuristic_cost(sx, sy, st, gx, gy, gt, field, kp)
-    heap_keys, heap_items, heap_size = heap_push(heap_keys, heap_items, heap_size, h0, 0)
+    heap_keys, heap_items, heap_size = heap_push(heap_keys, heap_items, np.int64(heap_size), h0, np.int64(0))
 
     status = S_EXHAUSTED
     goal_node = -1
@@ -227,7 +219,7 @@ def search_kernel(start, goal, kp, field, exact, coarse, grid, state_node, cutof
                 idx = existing
             else:
                 if n_nodes == g_of.shape[0]:
-                    nodes = grown(nodes, n_nodes)
+                    nodes = grown(nodes, np.int64(n_nodes))
                     pose, g_of, parent, prim, state, closed, fine_of, check = nodes
                 idx = n_nodes
                 n_nodes += 1

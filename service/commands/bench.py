@@ -1,6 +1,7 @@
-"""``corridor bench core|service|soak|deadlines|draft``: benchmarks that print their markdown (``core``,
+"""``corridor bench core|service|soak|deadlines|fleet|draft|startup``: benchmarks that print their markdown (``core``,
 ``service`` and ``soak`` update that section of ``--output FILE`` or ``$CORRIDOR_BENCH_REPORT``
-when given); ``deadlines`` prints how late ``timeout`` replies come under load."""
+when given); ``deadlines`` prints how late ``timeout`` replies come under load; ``startup`` times
+``corridor serve`` from spawn to its first answered plan with an empty and a filled numba cache."""
 
 from __future__ import annotations
 
@@ -31,10 +32,20 @@ def _run_deadlines(args: argparse.Namespace) -> int:
     return run_deadline_bench(args)
 
 
+def _run_fleet(args: argparse.Namespace) -> int:
+    from corridor.tools.bench_fleet import run_fleet_bench
+
+    return run_fleet_bench(args)
 def _run_draft(args: argparse.Namespace) -> int:
     from corridor.tools.bench_draft import run_draft_bench
 
     return run_draft_bench(args)
+
+
+def _run_startup(args: argparse.Namespace) -> int:
+    from corridor.tools.startup_probe import run_startup_bench
+
+    return run_startup_bench(args)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -70,6 +81,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     deadlines.add_argument("--clients", default="1,8,32,128", help="comma-separated client counts")
     deadlines.add_argument("--seconds", type=float, default=20.0, help="seconds per client count")
     deadlines.set_defaults(func=_run_deadlines)
+    fleet = kinds.add_parser("fleet", help="1-3 instances behind a Zenoh router: scale, kill one, fleet state")
+    fleet.add_argument("--quick", action="store_true", help="4 s phases (for smoke tests)")
+    add_output_arguments(fleet)
+    fleet.add_argument("--seconds", type=float, default=None, help="seconds per phase (default 20)")
+    fleet.add_argument("--vehicles", type=int, default=50, help="simulated vehicles (default 50)")
+    fleet.add_argument("--block", default="C3", help="the corridor the state phase blocks (default C3)")
+    fleet.add_argument("--seed", type=int, default=13, help="seed of the missions")
+    fleet.set_defaults(func=_run_fleet)
     draft = kinds.add_parser("draft", help="draft plants from the public maps; roadmap vs hybrid_astar on pose pairs")
     add_output_arguments(draft)
     draft.add_argument("--maps-dir", default=None, help="folder of public maps (default ../shared/maps)")
@@ -78,3 +97,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     draft.add_argument("--only", default=None, help="only maps whose name contains this text")
     draft.add_argument("--print-pairs", action="store_true", help="print every pose pair")
     draft.set_defaults(func=_run_draft)
+    startup = kinds.add_parser("startup", help="serve start-up to the first answered plan, cold and warm numba cache")
+    from corridor.tools.startup_probe import add_arguments
+
+    add_arguments(startup)
+    add_output_arguments(startup)
+    startup.set_defaults(func=_run_startup)
