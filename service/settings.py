@@ -1,10 +1,13 @@
-"""Service settings: pydantic-validated, from defaults < settings file < ``CORRIDOR_*`` env < flags.
+"""Service settings: pydantic-settings, from defaults < settings file < ``CORRIDOR_*`` env < flags.
 
 The settings file is YAML or JSON (``--settings FILE`` or ``CORRIDOR_SETTINGS``). Every field
-below may be set in the environment as ``CORRIDOR_<FIELD>`` (upper case); list fields take a
+below may be set in the environment as ``CORRIDOR_<FIELD>`` (any case); list fields take a
 JSON list or a comma-separated string, ``zenoh_options`` a JSON object. Zenoh itself is
 configured only through ``zenoh.Config`` (a JSON5 file and/or ``PATH: value`` options), so TLS,
 access control and router endpoints are configuration, not code.
+
+``ServiceSettings(...)`` is exactly the given values over the defaults (what Python callers and
+tests build); ``load_settings`` adds the settings file and the environment beneath them.
 """
 
 from __future__ import annotations
@@ -12,21 +15,40 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Mapping
+from contextvars import ContextVar
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
+from pydantic_settings import (
+    BaseSettings,
+    InitSettingsSource,
+    PydanticBaseSettingsSource,
+    SettingsConfigDict,
+)
+
+from corridor.core.errors import InputError
 
 if TYPE_CHECKING:
     from corridor.core.plant import CacheLimits
 
 ENV_PREFIX = "CORRIDOR_"
 
+#: The settings file's values while ``load_settings`` builds a ServiceSettings; None otherwise
+#: (then only the values given to the constructor count, over the defaults).
+_FILE_VALUES: ContextVar[dict[str, Any] | None] = ContextVar("corridor_settings_file", default=None)
 
-class ServiceSettings(BaseModel):
+
+class ServiceSettings(BaseSettings):
     """Every tunable of ``corridor serve``; the defaults suit the embedded plant on 2 cores."""
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    model_config = SettingsConfigDict(
+        env_prefix=ENV_PREFIX,
+        case_sensitive=False,
+        extra="forbid",
+        validate_assignment=True,
+        enable_decoding=False,  # list and dict fields from the environment go to the validators below
+    )
 
     plants: list[str] = Field(default_factory=list, description="plant files; empty = the default plant")
     mode: Literal["peer", "client", "router"] | None = Field(
@@ -116,6 +138,21 @@ class ServiceSettings(BaseModel):
             return json.loads(value) if value.strip() else {}
         return value
 
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        """Sources, the first winning: flags (the constructor's values), environment, settings file."""
+        file_values = _FILE_VALUES.get()
+        if file_values is None:
+            return (init_settings,)
+        return (init_settings, env_settings, InitSettingsSource(settings_cls, init_kwargs=file_values))
+
     @model_validator(mode="after")
     def _check_timeouts(self) -> ServiceSettings:
         if self.default_timeout > self.max_timeout:
@@ -147,46 +184,45 @@ class ServiceSettings(BaseModel):
             return max(1, os.cpu_count() or 1)
 
 
-def _read_file(path: str | os.PathLike[str]) -> dict[str, Any]:
-    text = Path(path).read_text()
-    if str(path).endswith(".json"):
-        data = json.loads(text)
-    else:
-        import yaml
+def read_settings_file(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The mapping in a YAML or JSON settings file; InputError (field ``settings``) if it cannot be read."""
+    where = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("settings", where, "settings file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError("settings", where, f"cannot read settings file: {exc}") from None
+    try:
+        if where.endswith(".json"):
+            data = json.loads(text)
+        else:
+            import yaml
 
-        data = yaml.safe_load(text) or {}
+            data = yaml.safe_load(text)
+    except ValueError as exc:
+        raise InputError("settings", where, f"not valid JSON: {exc}") from None
+    except Exception as exc:  # noqa: BLE001 - yaml.YAMLError and its kin: one line naming the file
+        raise InputError("settings", where, f"not valid YAML: {' '.join(str(exc).split())}") from None
+    if data is None:
+        return {}
     if not isinstance(data, dict):
-        raise ValueError(f"settings file {path} must hold a mapping, got {type(data).__name__}")
+        raise InputError("settings", where, f"a settings file holds a mapping, got {type(data).__name__}")
     return data
 
 
-def _from_env(env: Mapping[str, str]) -> dict[str, Any]:
-    values: dict[str, Any] = {}
-    for name in ServiceSettings.model_fields:
-        key = ENV_PREFIX + name.upper()
-        if key in env:
-            values[name] = env[key]
-    return values
-
-
 def load_settings(
-    file: str | os.PathLike[str] | None = None,
-    *,
-    env: Mapping[str, str] | None = None,
-    overrides: Mapping[str, Any] | None = None,
+    file: str | os.PathLike[str] | None = None, *, overrides: Mapping[str, Any] | None = None
 ) -> ServiceSettings:
-    """Merge defaults, the settings file (``file`` or ``$CORRIDOR_SETTINGS``), the environment and
-    ``overrides`` (CLI flags; ``None`` values are ignored) into validated ServiceSettings."""
-    env = os.environ if env is None else env
-    merged: dict[str, Any] = {}
-    file = file or env.get(ENV_PREFIX + "SETTINGS") or None
-    if file:
-        merged.update(_read_file(file))
-    merged.update(_from_env(env))
-    for key, value in (overrides or {}).items():
-        if value is not None:
-            merged[key] = value
-    return ServiceSettings.model_validate(merged)
+    """Validated ServiceSettings from defaults < the settings file (``file``, else
+    ``$CORRIDOR_SETTINGS``) < the ``CORRIDOR_*`` environment < ``overrides`` (CLI flags; ``None``
+    values are ignored). Errors name the field and the value (pydantic ValidationError, InputError)."""
+    file = file or os.environ.get(ENV_PREFIX + "SETTINGS") or None
+    token = _FILE_VALUES.set(read_settings_file(file) if file else {})
+    try:
+        return ServiceSettings(**{k: v for k, v in (overrides or {}).items() if v is not None})
+    finally:
+        _FILE_VALUES.reset(token)
 
 
 def zenoh_config(settings: ServiceSettings) -> Any:
