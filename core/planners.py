@@ -111,6 +111,7 @@ class _Context:
     leg_cache: LegCache | None
     legs: list[LegRecord] = field(default_factory=list)
     ha_time: float = 0.0
+    field_time: float = 0.0  # part of ha_time spent getting heuristic fields
     memo: dict = field(default_factory=dict)  # legs searched for this request (alternatives reuse them)
 
 
@@ -146,7 +147,9 @@ def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, ind
         # lattice: a leg the obstacles cut off is then proven unreachable at once instead of
         # exhausting its time limit, and the search is guided around the obstacles.
         prof = ctx.profile
+        t_field = time.perf_counter()
         heuristic = prof.obstacle_field(ctx.digest, ctx.planner, goal) if ctx.digest else prof.field(goal)
+        ctx.field_time += time.perf_counter() - t_field
         result = ctx.planner.plan(
             start,
             goal,
@@ -230,7 +233,10 @@ def plan_route(plant: Plant, request: RouteRequest, *, leg_cache: LegCache | Non
     digest = obstacles.digest
     if _past(request.deadline):
         return _deadline_passed(algorithm, prof.name, "before planning", t_start)
+    t_obstacles = time.perf_counter()
     checker, planner = prof.with_obstacles(digest, obstacles.circles, obstacles.polygons)
+    if digest:
+        phases["obstacles"] = (time.perf_counter() - t_obstacles) * 1000.0
     if digest and _past(request.deadline):
         return _deadline_passed(algorithm, prof.name, "while the obstacle set was built", t_start)
     ctx = _Context(plant, prof, checker, planner, digest, request.deadline, leg_cache)
@@ -259,7 +265,7 @@ def plan_route(plant: Plant, request: RouteRequest, *, leg_cache: LegCache | Non
         return _failed(result, ctx, fail, t_start)
     except NoPathError as exc:
         result.status, result.error = PlanStatus.NO_PATH, exc
-        phases["hybrid_astar"] = ctx.ha_time * 1000.0
+        _search_phases(phases, ctx)
         phases["total"] = (time.perf_counter() - t_start) * 1000.0
         return result
     t0 = time.perf_counter()
@@ -270,7 +276,7 @@ def plan_route(plant: Plant, request: RouteRequest, *, leg_cache: LegCache | Non
     max_step = _max_step(prof)
     problems += _validate(plant, path, checker, max_step, max_step * prof.vehicle.max_curvature * 1.05, bool(digest))
     phases["validate"] = (time.perf_counter() - t0) * 1000.0
-    phases["hybrid_astar"] = ctx.ha_time * 1000.0
+    _search_phases(phases, ctx)
     phases["total"] = (time.perf_counter() - t_start) * 1000.0
     if problems:
         result.status = PlanStatus.NO_PATH
@@ -279,6 +285,14 @@ def plan_route(plant: Plant, request: RouteRequest, *, leg_cache: LegCache | Non
         return result
     result.path = path
     return result
+
+
+def _search_phases(phases: dict[str, float], ctx: _Context) -> None:
+    """The Hybrid A* legs' time (ms): ``hybrid_astar`` in all, ``field`` of it getting heuristic
+    fields, ``search`` the rest (the searches themselves)."""
+    phases["hybrid_astar"] = ctx.ha_time * 1000.0
+    phases["field"] = ctx.field_time * 1000.0
+    phases["search"] = (ctx.ha_time - ctx.field_time) * 1000.0
 
 
 def _past(deadline: float | None) -> bool:
@@ -345,7 +359,7 @@ def _failed(result: RouteResult, ctx: _Context, fail: _LegFailedError, t_start: 
         result.status = PlanStatus.NO_PATH
         why = res.message or status.value
         result.error = NoPathError("leg", fail.label, f"Hybrid A* leg {fail.label!r} failed ({status}): {why}")
-    result.phases["hybrid_astar"] = ctx.ha_time * 1000.0
+    _search_phases(result.phases, ctx)
     result.phases["total"] = (time.perf_counter() - t_start) * 1000.0
     return result
 

@@ -27,6 +27,7 @@ from .cache import CachedPlan, PlanKey
 from .codec import ServiceError, decode_plan_request, detect_format, request_from_parameters
 from .plan_query import PlanQuery
 from .replies import PlanOutcome, encode_outcome, request_record
+from .telemetry import phase_times
 from .workers import Job, StopReason
 
 if TYPE_CHECKING:
@@ -39,6 +40,14 @@ log = logging.getLogger("corridor.service")
 
 def _ms(seconds: float) -> float:
     return seconds * 1000.0
+
+
+def _phase_times(outcome: PlanOutcome) -> dict[str, float]:
+    """The per-phase times of an encoded outcome, for the telemetry histograms."""
+    timing = outcome.timing
+    if timing is None:
+        return {}
+    return phase_times(timing.decode_ms, timing.encode_ms, timing.phases)
 
 
 def plan_key(backend: PlantBackend, route: RouteRequest) -> PlanKey:
@@ -263,6 +272,7 @@ class PlanAdmission:
             outcome.queue_ms,
             outcome.plan_ms,
             outcome.error_code,
+            _phase_times(outcome),
         )
         endpoint.reply_plan(pq.query, data, pq.fmt)
         backend = endpoint.backend

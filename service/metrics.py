@@ -14,13 +14,19 @@ from typing import TYPE_CHECKING, Any
 
 from prometheus_client.core import CollectorRegistry, CounterMetricFamily, GaugeMetricFamily, HistogramMetricFamily
 
+from .telemetry import PLANNER_PHASES, LogHistogram
+
 if TYPE_CHECKING:
     from .lifecycle import PlanService
 
 #: Upper bounds (seconds) of the latency histograms' buckets.
 BUCKETS_S = (0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0)
-#: Phases of a plan request with a histogram: arrival to reply, waiting for a worker, planning.
-PHASES = ("total", "queue", "plan")
+#: Phases of a plan request with a histogram: arrival to reply (every reply), waiting for a worker
+#: and planning (planned requests), decoding the request and sampling + encoding the reply (every
+#: reply), and the planner's inner phases (planned requests): building the request's obstacle set
+#: (requests with obstacles), heuristic fields, the Hybrid A* searches, validating the path.
+PHASES = ("total", "queue", "plan", "decode", "encode", *PLANNER_PHASES)
+_EMPTY = LogHistogram()
 
 
 class ServiceCollector:
@@ -61,7 +67,9 @@ class ServiceCollector:
         )
         latency = HistogramMetricFamily(
             "corridor_plan_duration_seconds",
-            "Plan request latency by phase: total (arrival to reply), queue (waiting for a worker), plan (planning)",
+            "Plan request latency by phase: total (arrival to reply), queue (waiting for a worker), plan (planning), "
+            "decode, encode (sampling and encoding the reply), obstacles (building the request's obstacle set), "
+            "field (heuristic fields), search (Hybrid A* searches), validate (checking the assembled path)",
             labels=["plant", "algorithm", "phase"],
         )
         queries = CounterMetricFamily(
@@ -87,7 +95,8 @@ class ServiceCollector:
                 cache.add_metric([plant, algorithm, "shared"], agg.shared)
                 cache.add_metric([plant, algorithm, "miss"], agg.misses)
                 for phase in PHASES:
-                    histogram = getattr(agg, phase)
+                    own = phase in ("total", "queue", "plan")
+                    histogram = getattr(agg, phase) if own else agg.phases.get(phase, _EMPTY)
                     counts = histogram.cumulative(bounds_ms)
                     buckets = [(repr(b), c) for b, c in zip(BUCKETS_S, counts, strict=True)]
                     buckets.append(("+Inf", histogram.count))

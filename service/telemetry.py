@@ -15,7 +15,7 @@ import math
 import queue
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 from corridor.schemas.wire import AlgorithmStats, CacheStats, LatencyStats, RequestRecord, TelemetrySummary
@@ -25,6 +25,8 @@ from .codec import encode
 _GROWTH = 1.02
 _LOG_GROWTH = math.log(_GROWTH)
 _MIN_MS = 1e-3
+#: The planner's phases (``RouteResult.phases`` keys) kept as histograms, besides decode and encode.
+PLANNER_PHASES = ("obstacles", "field", "search", "validate")
 
 
 class LogHistogram:
@@ -106,12 +108,25 @@ class _AlgorithmAggregate:
     plan: LogHistogram = field(default_factory=LogHistogram)
     hit_total: LogHistogram = field(default_factory=LogHistogram)
     miss_total: LogHistogram = field(default_factory=LogHistogram)
+    phases: dict[str, LogHistogram] = field(default_factory=dict)  # decode, encode, PLANNER_PHASES
 
     def add(
-        self, status: str, cache: str, total_ms: float, queue_ms: float, plan_ms: float, error_code: str | None
+        self,
+        status: str,
+        cache: str,
+        total_ms: float,
+        queue_ms: float,
+        plan_ms: float,
+        error_code: str | None,
+        phases: Mapping[str, float] | None = None,
     ) -> None:
         self.replies += 1
         self.total.add(total_ms)
+        for name, ms in (phases or {}).items():
+            histogram = self.phases.get(name)
+            if histogram is None:
+                histogram = self.phases[name] = LogHistogram()
+            histogram.add(ms)
         if status == "error":
             self.errors += 1
             code = error_code or "internal"
@@ -141,6 +156,7 @@ class _AlgorithmAggregate:
             self.plan.copy(),
             self.hit_total.copy(),
             self.miss_total.copy(),
+            {name: histogram.copy() for name, histogram in self.phases.items()},
         )
 
     def stats(self, algorithm: str) -> AlgorithmStats:
@@ -160,6 +176,15 @@ class _AlgorithmAggregate:
             hit_total=self.hit_total.stats(),
             miss_total=self.miss_total.stats(),
         )
+
+
+def phase_times(decode_ms: float, encode_ms: float, planner: Mapping[str, float] | None) -> dict[str, float]:
+    """The per-phase times (ms) of one reply: decode and encode (every reply; encode includes
+    sampling the poses), and the planner's ``PLANNER_PHASES`` it reported (planned requests)."""
+    times = {"decode": decode_ms, "encode": encode_ms}
+    if planner:
+        times.update((name, planner[name]) for name in PLANNER_PHASES if name in planner)
+    return times
 
 
 class Telemetry:
@@ -213,6 +238,7 @@ class Telemetry:
             record.queue_ms,
             record.plan_ms,
             record.error_code,
+            phase_times(record.decode_ms, record.encode_ms, record.phases),
         )
         self.publish(lambda: record)
 
@@ -225,16 +251,18 @@ class Telemetry:
         queue_ms: float = 0.0,
         plan_ms: float = 0.0,
         error_code: str | None = None,
+        phases: Mapping[str, float] | None = None,
     ) -> None:
         """Count the reply of a plan request (call before sending it, so a client that asks for
-        telemetry right after its reply sees the reply counted)."""
+        telemetry right after its reply sees the reply counted); ``phases`` (ms by name, see
+        ``phase_times``) feed the per-phase histograms."""
         with self._lock:
             self._replies += 1
             name = algorithm or "unknown"
             aggregate = self._algorithms.get(name)
             if aggregate is None:
                 aggregate = self._algorithms[name] = _AlgorithmAggregate()
-            aggregate.add(status, cache, total_ms, queue_ms, plan_ms, error_code)
+            aggregate.add(status, cache, total_ms, queue_ms, plan_ms, error_code, phases)
 
     def publish(self, build: Callable[[], RequestRecord]) -> None:
         """Queue a record for the publisher thread, which calls ``build`` (so building and

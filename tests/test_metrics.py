@@ -8,7 +8,7 @@ import logging
 import urllib.request
 
 from prometheus_client.parser import text_string_to_metric_families
-from support.service import running_service
+from support.service import WARM_OBSTACLE, running_service
 
 from corridor.clients.client import PlannerClient
 
@@ -63,6 +63,41 @@ def test_metrics_count_requests_by_status_and_algorithm_with_latency_histograms(
     assert counts == sorted(counts) and counts[-1] == 3 and buckets[-1].labels["le"] == "+Inf"
     assert _value(latency, f"{total}_sum", algorithm="roadmap", phase="plan") > 0
     assert _value(metrics["corridor_plan_cache_entries"], "corridor_plan_cache_entries") >= 2
+
+
+def _phase(latency: list, phase: str, algorithm: str = "roadmap") -> tuple[float, float, list[float]]:
+    """(count, sum in seconds, cumulative bucket counts) of one phase's histogram."""
+    name = "corridor_plan_duration_seconds"
+    buckets = [
+        s.value for s in latency
+        if s.name == f"{name}_bucket" and s.labels["phase"] == phase and s.labels["algorithm"] == algorithm
+    ]
+    count = _value(latency, f"{name}_count", algorithm=algorithm, phase=phase)
+    return count, _value(latency, f"{name}_sum", algorithm=algorithm, phase=phase), buckets
+
+
+def test_the_planners_inner_phases_are_histograms() -> None:
+    with running_service(metrics_port=0, metrics_host="127.0.0.1", instance_id="phases-test") as (service, endpoint):
+        with PlannerClient("default", connect=endpoint, multicast_scouting=False) as client:
+            assert client.plan(13, 19).status == "ok"  # planned, no obstacles
+            assert client.plan(13, 19).status == "ok"  # a cache hit: no planner phases
+            assert client.plan(13, 19, obstacles=[WARM_OBSTACLE]).status in ("ok", "error")  # planned, obstacles
+            assert client.plan(13, 999).error.code == "unknown_station"  # refused before planning
+        latency = _scrape(service.metrics.port)["corridor_plan_duration_seconds"]
+    phases = {s.labels["phase"] for s in latency}
+    assert phases == {"total", "queue", "plan", "decode", "encode", "obstacles", "field", "search", "validate"}
+    for phase in phases:
+        count, total, buckets = _phase(latency, phase)
+        assert buckets == sorted(buckets) and buckets[-1] == count, phase
+    assert _phase(latency, "total")[0] == 4
+    assert _phase(latency, "decode")[0] == 4 and _phase(latency, "encode")[0] == 4  # every reply
+    assert _phase(latency, "obstacles")[0] == 1  # only the request with an obstacle
+    plan_count, plan_s, _ = _phase(latency, "plan")
+    field_count, field_s, _ = _phase(latency, "field")
+    search_count, search_s, _ = _phase(latency, "search")
+    assert plan_count == 2 and field_count == 2 and search_count == 2  # the two planned requests
+    assert search_s > 0 and field_s >= 0 and search_s + field_s <= plan_s  # inner phases of planning
+    assert 1 <= _phase(latency, "validate")[0] <= 2  # every planned request whose path was assembled
 
 
 def test_no_metrics_server_unless_asked() -> None:
