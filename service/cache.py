@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import sys
 import threading
-import time
 from collections.abc import Callable, Hashable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -213,21 +212,15 @@ def warm_up(
     label: str = "warm-up",
 ) -> tuple[int, int]:
     """Run ``plan_one(start, goal)`` for every pair on ``workers`` threads with a progress bar on
-    ``stream`` (stderr by default). Returns (ok, failed) counts; ``plan_one`` returns a PlanReply."""
+    ``stream`` (stderr by default; drawn only on a terminal). Returns (ok, failed) counts;
+    ``plan_one`` returns a PlanReply."""
     from concurrent.futures import ThreadPoolExecutor
 
-    stream = sys.stderr if stream is None else stream
-    done = ok = 0
-    started = time.perf_counter()
-    lock = threading.Lock()
+    from .progress import progress
 
-    def show() -> None:
-        width = 30
-        filled = int(width * done / total) if total else width
-        bar = "#" * filled + "-" * (width - filled)
-        rate = done / max(time.perf_counter() - started, 1e-9)
-        stream.write(f"\r{label} [{bar}] {done}/{total} ({rate:.0f}/s)")
-        stream.flush()
+    done = ok = 0
+    lock = threading.Lock()
+    bar = progress(total=total, desc=label, unit="plan", stream=stream)
 
     def run(pair: tuple[Any, Any]) -> None:
         nonlocal done, ok
@@ -235,12 +228,8 @@ def warm_up(
         with lock:
             done += 1
             ok += int(getattr(reply, "status", "") == "ok")
-            if done == total or done % max(1, total // 50) == 0:
-                show()
+            bar.update(1)
 
-    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+    with bar, ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
         list(pool.map(run, pairs))
-    if total:
-        stream.write("\n")
-        stream.flush()
     return ok, done - ok

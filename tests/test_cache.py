@@ -156,7 +156,11 @@ def test_leg_cache_keeps_successful_legs_within_bounds():
 def test_warm_up_runs_every_pair_and_shows_progress():
     import io
 
-    stream = io.StringIO()
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    stream = Terminal()
     seen = []
     lock = threading.Lock()
 
@@ -170,3 +174,6 @@ def test_warm_up_runs_every_pair_and_shows_progress():
     assert sorted(seen) == sorted(pairs)
     assert (ok, failed) == (9, 3)
     assert "12/12" in stream.getvalue()
+    plain = io.StringIO()  # not a terminal: no bar
+    assert warm_up(pairs, plan_one, total=len(pairs), workers=2, stream=plain) == (9, 3)
+    assert plain.getvalue() == ""

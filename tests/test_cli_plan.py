@@ -157,7 +157,7 @@ def test_compare_quick_prints_table_and_csv(small: Path, tmp_path: Path, capsys)
     assert "| roadmap | 3/3 (100%)" in captured.out and "| waypoint |" in captured.out
     assert "| hybrid_astar |" in captured.out
     assert "algorithm,queries,success" in captured.out
-    assert "9/9" in captured.err  # the progress bar: 3 pairs x 3 algorithms
+    assert "9/9" not in captured.err  # no progress bar: stderr is not a terminal (tests/test_progress.py)
     rows = csv_path.read_text().splitlines()
     assert rows[0].startswith("start,goal,algorithm,status") and len(rows) == 1 + 3 * 3
 

@@ -32,7 +32,7 @@ from corridor.core.path import path_metrics, validate_path
 from corridor.core.vehicle import Vehicle
 from corridor.tools.generated_maps import maze_cell_centre, maze_grid
 
-from .benchmark_report import machine_description, write_report
+from .benchmark_report import machine_description, progress_of, write_report
 
 
 @dataclass
@@ -358,7 +358,7 @@ def run_core_bench(args: argparse.Namespace) -> int:
     budget = float(getattr(args, "peer_budget", 10.0)) if peer else None
     sets = [maze_set(count)] + public_sets(maps_dir, count) + narrow_sets(maps_dir, narrow_count)
     results = []
-    for qs in sets:
+    for qs in progress_of(args)(sets, desc="bench core", unit="set"):
         print(f"bench core: {qs.name}: {len(qs.queries)} queries ({qs.note})", file=sys.stderr, flush=True)
         if qs.name.startswith("narrow"):
             for i, (a, b) in enumerate(qs.queries):

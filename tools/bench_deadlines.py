@@ -23,6 +23,7 @@ from corridor.schemas.keys import plant_key
 from corridor.schemas.wire import PlanReply
 
 from .bench_service import _free_port, _percentile, _session, _start_service, _stop
+from .benchmark_report import progress_of
 
 TIMEOUTS = (0.05, 0.1, 0.2, 0.5, 2.0)
 STATIONS = tuple(range(11, 25))
@@ -114,7 +115,7 @@ def run_deadline_bench(args: argparse.Namespace) -> int:
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     proc, _startup, _ready = _start_service(endpoint, "before_ready")
     try:
-        for count in counts:
+        for count in progress_of(args)(counts, desc="deadlines", unit="run"):
             print(run_load(endpoint, count, seconds).line(), flush=True)
     finally:
         _stop(proc)

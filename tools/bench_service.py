@@ -191,11 +191,12 @@ def _stop(proc: subprocess.Popen, stdin: bool = False) -> None:
 
 def run_service_bench(args: argparse.Namespace) -> int:
     """Run the benchmark, print the table, write it to docs/benchmarks.md unless ``--no-write``."""
-    from corridor.tools.benchmark_report import machine_description, write_report
+    from corridor.tools.benchmark_report import machine_description, progress_of, write_report
 
     quick = bool(getattr(args, "quick", False))
     n_rt = getattr(args, "round_trips", None) or (300 if quick else 3000)
     seconds = getattr(args, "seconds", None) or (1.0 if quick else 4.0)
+    bar = progress_of(args)
     print("startup of corridor serve with default settings ...", file=sys.stderr)
     default_proc, default_startup, _ = _start_service(f"tcp/127.0.0.1:{_free_port()}", "background")
     _stop(default_proc)
@@ -230,7 +231,7 @@ def run_service_bench(args: argparse.Namespace) -> int:
         bare_same: list[float] = []  # the query carries the plan request's bytes too
         hits: list[float] = []
         chunk = max(50, n_rt // 10)
-        for _ in range(max(1, n_rt // chunk)):
+        for _ in bar(range(max(1, n_rt // chunk)), desc="round trips", unit="chunk"):
             bare += _timed_gets(echo_session, "bench/echo", None, chunk, warmup=10)
             bare_big += _timed_gets(echo_big_session, "bench/echo", None, chunk, warmup=10)
             bare_same += _timed_gets(echo_big_session, "bench/echo", request, chunk, warmup=10)
@@ -262,7 +263,7 @@ def run_service_bench(args: argparse.Namespace) -> int:
         cold: list[float] = []
         cold_server: list[float] = []
         failures = 0
-        for a, b in pairs:
+        for a, b in bar(pairs, desc="cold plans", unit="plan"):
             payload = msgspec.msgpack.encode({"start": a, "goal": b, "use_cache": False})
             t0 = time.perf_counter()
             data = next(iter(session.get(plan_key, payload=payload, timeout=60))).ok.payload.to_bytes()
@@ -273,7 +274,7 @@ def run_service_bench(args: argparse.Namespace) -> int:
         rows.append(_row("cold roadmap, no caches (all pairs)", cold, f"{failures} failed"))
         rows.append(_row("  of which in the service", cold_server, "query arrival to reply"))
         first_time: list[float] = []
-        for a, b in pairs:
+        for a, b in bar(pairs, desc="new pairs", unit="plan"):
             payload = msgspec.msgpack.encode({"start": a, "goal": b})
             t0 = time.perf_counter()
             next(iter(session.get(plan_key, payload=payload, timeout=60))).ok.payload.to_bytes()
@@ -284,7 +285,7 @@ def run_service_bench(args: argparse.Namespace) -> int:
         rates: list[tuple[int, float, int, float]] = []
         clients = [session] + [_session(service_ep) for _ in range(15)]
         echo_clients = [echo_big_session] + [_session(echo_big_ep) for _ in range(15)]
-        for n in (1, 4, 16):
+        for n in bar((1, 4, 16), desc="throughput", unit="run"):
             rate, errors = _throughput(clients[:n], plan_key, request, n, seconds)
             bare_rate, _ = _throughput(echo_clients[:n], "bench/echo", None, n, seconds / 2)
             rates.append((n, rate, errors, bare_rate))

@@ -32,6 +32,7 @@ from corridor.schemas.keys import plant_key
 from corridor.schemas.wire import PlanReply, TelemetrySummary
 
 from .bench_service import _free_port, _percentile, _session, _start_service, _stop
+from .benchmark_report import progress_of
 
 MB = 1024 * 1024
 MEMORY_MARGIN = 300 * MB
@@ -146,8 +147,10 @@ def _mixed_payloads(poses: list[tuple[float, float, float]], client_tag: str) ->
     return out
 
 
-def memory_phase(goals: int, seed: int) -> dict[str, Any]:
-    """RSS of a default ``corridor serve`` before and while it plans to ``goals`` distinct poses."""
+def memory_phase(goals: int, seed: int, bar: Any = None) -> dict[str, Any]:
+    """RSS of a default ``corridor serve`` before and while it plans to ``goals`` distinct poses
+    (``bar``: a progress-bar factory, ``benchmark_report.progress_of``)."""
+    bar = bar or progress_of(None)
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     proc, _startup, _line = _start_service(endpoint, "background")
     try:
@@ -177,7 +180,7 @@ def memory_phase(goals: int, seed: int) -> dict[str, Any]:
             for p in poses[20:]
         ]
         step = max(1, goals // 10)
-        for begin in range(0, goals, step):
+        for begin in bar(range(0, goals, step), desc="memory", unit="chunk"):
             chunk = payloads[begin : begin + step]
             _drive_list([session], key, chunk, tally)
             samples.append((begin + len(chunk), _rss(proc.pid)))
@@ -231,8 +234,9 @@ def _drive_list(sessions: list[Any], key: str, payloads: list[tuple[bytes, float
         finished.acquire()
 
 
-def clients_phase(counts: list[int], seconds: float, seed: int) -> list[tuple[int, Tally]]:
+def clients_phase(counts: list[int], seconds: float, seed: int, bar: Any = None) -> list[tuple[int, Tally]]:
     """Mixed traffic from each number of concurrent clients against one fresh service."""
+    bar = bar or progress_of(None)
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     proc, _startup, _line = _start_service(endpoint, "before_ready")
     results: list[tuple[int, Tally]] = []
@@ -240,7 +244,7 @@ def clients_phase(counts: list[int], seconds: float, seed: int) -> list[tuple[in
         sessions = [_session(endpoint) for _ in range(min(16, max(counts)))]
         key = plant_key("default", "plan")
         poses = free_goal_poses(400, seed + 1)
-        for count in counts:
+        for count in bar(counts, desc="clients", unit="run"):
             tally = Tally()
             payloads = _mixed_payloads(poses, f"soak{count}")
             print(f"  {count} clients for {seconds:.0f} s ...", file=sys.stderr)
@@ -301,9 +305,9 @@ def run_soak_bench(args: argparse.Namespace) -> int:
     seconds = args.seconds or (3.0 if quick else 60.0)
     counts = [int(c) for c in (args.clients or ("1,8" if quick else "1,8,32,128")).split(",")]
     print(f"memory: {goals} distinct goal poses ...", file=sys.stderr)
-    memory = memory_phase(goals, args.seed) if goals > 0 else None
+    memory = memory_phase(goals, args.seed, progress_of(args)) if goals > 0 else None
     print("clients ...", file=sys.stderr)
-    clients = clients_phase(counts, seconds, args.seed) if seconds > 0 else []
+    clients = clients_phase(counts, seconds, args.seed, progress_of(args)) if seconds > 0 else []
     section, ok = report(memory, clients)
     text = f"{section}\nMachine: {machine_description()}.\n"
     print(text)

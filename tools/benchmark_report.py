@@ -12,7 +12,25 @@ from __future__ import annotations
 import os
 import platform
 import re
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
+
+
+def progress_of(args: object) -> Callable[..., Any]:
+    """The progress-bar factory the CLI hands a benchmark as ``args.progress``
+    (``corridor.service.progress``: tqdm on stderr when it is a terminal, ``--no-progress``), else
+    one that draws nothing (a benchmark run from Python)."""
+    factory = getattr(args, "progress", None)
+    if factory is not None:
+        return factory
+
+    def silent(iterable: Any = None, **options: Any) -> Any:
+        from tqdm import tqdm
+
+        return tqdm(iterable, disable=True, **options)
+
+    return silent
 
 
 def report_path(output: str | os.PathLike[str] | None = None) -> Path | None:

@@ -7,32 +7,42 @@ from __future__ import annotations
 import argparse
 
 
+def _with_progress(args: argparse.Namespace) -> argparse.Namespace:
+    """Hand the benchmark the shared progress bar (``args.progress``): corridor.tools may not
+    import the service, so the command injects it."""
+    from corridor.service.progress import progress_factory
+
+    args.progress = progress_factory(enabled=not args.no_progress)
+    return args
+
+
 def _run_core(args: argparse.Namespace) -> int:
     from corridor.tools.bench_core import run_core_bench
 
-    return run_core_bench(args)
+    return run_core_bench(_with_progress(args))
 
 
 def _run_service(args: argparse.Namespace) -> int:
     from corridor.tools.bench_service import run_service_bench
 
-    return run_service_bench(args)
+    return run_service_bench(_with_progress(args))
 
 
 def _run_soak(args: argparse.Namespace) -> int:
     from corridor.tools.bench_soak import run_soak_bench
 
-    return run_soak_bench(args)
+    return run_soak_bench(_with_progress(args))
 
 
 def _run_deadlines(args: argparse.Namespace) -> int:
     from corridor.tools.bench_deadlines import run_deadline_bench
 
-    return run_deadline_bench(args)
+    return run_deadline_bench(_with_progress(args))
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``bench`` with its ``core`` and ``service`` subcommands."""
+    from corridor.service.progress import add_progress_argument
     from corridor.tools.benchmark_report import add_output_arguments
 
     bench = sub.add_parser("bench", help="run a benchmark; --output FILE records it in a markdown report")
@@ -45,12 +55,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     core.add_argument("--peer", choices=["ompl"], default=None,
                       help="also run OMPL RRTConnect on the narrow sets' queries (dev extra ompl)")
     core.add_argument("--peer-budget", type=float, default=10.0, help="seconds per OMPL query (default 10)")
+    add_progress_argument(core)
     core.set_defaults(func=_run_core)
     service = kinds.add_parser("service", help="Zenoh round trip, cache hits, cold plans, throughput")
     service.add_argument("--quick", action="store_true", help="fewer queries (for smoke tests)")
     add_output_arguments(service)
     service.add_argument("--round-trips", type=int, default=None, help="round trips per latency row (default 3000)")
     service.add_argument("--seconds", type=float, default=None, help="seconds per throughput row (default 4)")
+    add_progress_argument(service)
     service.set_defaults(func=_run_service)
     soak = kinds.add_parser("soak", help="memory under distinct goals; replies and deadlines under 1-128 clients")
     soak.add_argument("--quick", action="store_true", help="200 goals, 1 and 8 clients for 3 s")
@@ -59,8 +71,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     soak.add_argument("--seconds", type=float, default=None, help="seconds per client count (default 60)")
     soak.add_argument("--clients", default=None, help="comma-separated client counts (default 1,8,32,128)")
     soak.add_argument("--seed", type=int, default=7, help="seed of the goal poses and traffic")
+    add_progress_argument(soak)
     soak.set_defaults(func=_run_soak)
     deadlines = kinds.add_parser("deadlines", help="lateness of 'timeout' replies with N concurrent clients")
     deadlines.add_argument("--clients", default="1,8,32,128", help="comma-separated client counts")
     deadlines.add_argument("--seconds", type=float, default=20.0, help="seconds per client count")
+    add_progress_argument(deadlines)
     deadlines.set_defaults(func=_run_deadlines)

@@ -3,7 +3,7 @@ ordered station pair, for every vehicle profile of the plant (or one, ``--vehicl
 p50/p95/max planning time, total and per-pair cusps, the share of pairs where an algorithm has
 more cusps than hybrid_astar on the same pair, the median per-pair length ratio and time ratio
 (speed-up) against hybrid_astar, cusps inside corridor lanes. Prints a table per profile and CSV,
-shows a progress bar on stderr and, with ``--output FILE`` (or ``$CORRIDOR_BENCH_REPORT``), writes
+shows a progress bar on stderr when it is a terminal and, with ``--output FILE`` (or ``$CORRIDOR_BENCH_REPORT``), writes
 the tables into that report (section ``compare`` for the default plant, ``compare-<plant>`` for any
 other)."""
 
@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import sys
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -41,30 +40,6 @@ class Row:
     error: str = ""
 
 
-class Progress:
-    """A one-line progress bar on stderr."""
-
-    def __init__(self, total: int, enabled: bool = True) -> None:
-        self.total, self.done, self.enabled = total, 0, enabled and total > 0
-        self.t0 = time.perf_counter()
-
-    def step(self, text: str) -> None:
-        self.done += 1
-        if not self.enabled:
-            return
-        width = 30
-        filled = int(width * self.done / self.total)
-        elapsed = time.perf_counter() - self.t0
-        eta = elapsed / self.done * (self.total - self.done)
-        sys.stderr.write(
-            f"\r[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} "
-            f"{elapsed:5.0f}s eta {eta:4.0f}s {text[:28]:<28}"
-        )
-        sys.stderr.flush()
-        if self.done == self.total:
-            sys.stderr.write("\n")
-
-
 def _corridor_cusps(path: Any) -> int:
     from corridor.core.path import count_cusps
 
@@ -86,7 +61,7 @@ def run_pairs(
     algorithms,
     vehicle: str | None,
     timeout: float | None,
-    progress: Progress,
+    progress: Any,
     leg_cache: Any = None,
 ) -> list[Row]:
     from corridor.core.path import path_metrics
@@ -109,7 +84,8 @@ def run_pairs(
             else:
                 row.error = result.error.message if result.error is not None else result.status.value
             rows.append(row)
-            progress.step(f"{alg} {a}->{b}")
+            progress.set_postfix_str(f"{alg} {a}->{b}", refresh=False)
+            progress.update(1)
     return rows
 
 
@@ -180,6 +156,7 @@ def summary_csv(summary: list[dict]) -> str:
 
 def run_compare(args: argparse.Namespace) -> int:
     from corridor.service.commands.plan import load_plant_arg
+    from corridor.service.progress import progress as progress_bar
     from corridor.tools.benchmark_report import machine_description, write_report
 
     plant = load_plant_arg(args)
@@ -198,9 +175,10 @@ def run_compare(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     for vehicle in vehicles:
         if pairs:  # warm-up: JIT and the first searches, not counted
-            run_pairs(plant, pairs[:1], algorithms, vehicle, args.timeout, Progress(0, False))
+            run_pairs(plant, pairs[:1], algorithms, vehicle, args.timeout, progress_bar(enabled=False))
     warm_s = time.perf_counter() - t0
-    progress = Progress(len(pairs) * len(algorithms) * len(vehicles), not args.no_progress)
+    total = len(pairs) * len(algorithms) * len(vehicles)
+    progress = progress_bar(total=total, desc="compare", unit="plan", enabled=not args.no_progress)
     rows: list[Row] = []
     sections = []
     csv_text = ""
@@ -215,6 +193,7 @@ def run_compare(args: argparse.Namespace) -> int:
         for s_row in summary:
             s_row["vehicle"] = vehicle
         csv_text += summary_csv(summary)
+    progress.close()
     prof = plant.profile(vehicles[0])
     limit_text = (
         f"{args.timeout:g} s per query"
@@ -333,5 +312,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     from corridor.tools.benchmark_report import add_output_arguments
 
     add_output_arguments(p)
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from corridor.service.progress import add_progress_argument
+
+    add_progress_argument(p)
     p.set_defaults(func=run_compare)

@@ -56,6 +56,7 @@ def run_warm(args: argparse.Namespace) -> int:
 
     from corridor.core.planners import plan_route, route_request
     from corridor.service.commands.plan import load_plant_arg
+    from corridor.service.progress import progress_steps
     from corridor.service.replies import reply_from_route
     from corridor.service.startup_log import compile_log, summary
 
@@ -69,7 +70,10 @@ def run_warm(args: argparse.Namespace) -> int:
         start, goal = str(args.start or ids[0]), str(args.goal or ids[1])
         failed = []
         steps = _steps(plant, _obstacle(args.obstacle, plant, start, goal))
-        for number, (label, algorithm, obstacles) in enumerate(steps, 1):
+        shown = not (args.no_progress or args.quiet)
+        for number, (label, algorithm, obstacles) in enumerate(
+            progress_steps(steps, desc="warm", unit="plan", enabled=shown, loggers=[log]), 1
+        ):
             log.info("[%d/%d] plan %s -> %s with %s", number, len(steps), start, goal, label)
             for attempt in range(1, TRIES + 1):
                 result = plan_route(plant, route_request(start, goal, algorithm, obstacles=obstacles))
@@ -103,4 +107,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--obstacle", default=None, metavar="X,Y,R", help="the request obstacle (default: 0.3 m half-way between)"
     )
     p.add_argument("--quiet", action="store_true", help="log only warnings")
+    from corridor.service.progress import add_progress_argument
+
+    add_progress_argument(p)
     p.set_defaults(func=run_warm)
