@@ -548,7 +548,7 @@ def save_ros_map(grid: GridMap, yaml_path: str | Path, image_name: str | None = 
         pixels[grid.unknown != 0] = PGM_UNKNOWN
     image_path = out.parent / name
     image_path.parent.mkdir(parents=True, exist_ok=True)
-    write_pgm(image_path, np.ascontiguousarray(np.flipud(pixels)))
+    write_pgm(image_path, np.ascontiguousarray(np.flipud(pixels)), comment="written by corridor")
     text = (
         f"image: {name}\n"
         "mode: trinary\n"

@@ -133,15 +133,20 @@ def _keyed(pixels: np.ndarray, maxval: int, key: object) -> Image:
     return Image(np.ascontiguousarray(np.concatenate([image.pixels, alpha[:, :, None]], axis=2)), maxval)
 
 
-def write_pgm(path: str | Path, array: np.ndarray) -> Path:
-    """Write a 2-D uint8 (maxval 255) or uint16 (maxval 65535) array as a binary PGM (P5)."""
+def write_pgm(path: str | Path, array: np.ndarray, *, comment: str = "") -> Path:
+    """Write a 2-D uint8 (maxval 255) or uint16 (maxval 65535, big-endian) array as a binary PGM
+    (P5), with ``comment`` lines in the header (Pillow's writer has none, and a P5 file is only a
+    header and the raster)."""
     arr = np.asarray(array)
     if arr.ndim != 2 or arr.size == 0:
         raise ValueError(f"write_pgm needs a non-empty 2-D array, got shape {arr.shape}")
     if arr.dtype not in (np.uint8, np.uint16):
         raise ValueError(f"write_pgm needs uint8 or uint16, got {arr.dtype}")
+    maxval = 255 if arr.dtype == np.uint8 else 65535
+    notes = "".join(f"# {line}\n" for line in comment.splitlines())
+    header = f"P5\n{notes}{arr.shape[1]} {arr.shape[0]}\n{maxval}\n".encode("ascii")
     out = Path(path)
-    PILImage.fromarray(np.ascontiguousarray(arr)).save(out, format="PPM")  # uint8 -> L, uint16 -> I;16
+    out.write_bytes(header + np.ascontiguousarray(arr, dtype=">u2" if maxval > 255 else np.uint8).tobytes())
     return out
 
 

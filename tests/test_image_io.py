@@ -143,6 +143,12 @@ def test_grey_colour_key_adds_alpha(tmp_path: Path) -> None:
     assert image.channels == 2
     np.testing.assert_array_equal(image.pixels[:, :, 0], grey)
     np.testing.assert_array_equal(image.opacity(), np.where(grey == 3, 0.0, 1.0))
+    rgb = RNG.integers(0, 3, size=(7, 9, 3)).astype(np.uint8)
+    PILImage.fromarray(rgb).save(tmp_path / "c.png", transparency=(1, 2, 0))
+    image = read_image(tmp_path / "c.png")
+    assert image.channels == 4
+    np.testing.assert_array_equal(image.pixels[:, :, :3], rgb)
+    np.testing.assert_array_equal(image.opacity(), np.where(np.all(rgb == (1, 2, 0), axis=2), 0.0, 1.0))
 
 
 def test_bilevel_images_are_black_and_white(tmp_path: Path) -> None:
@@ -178,8 +184,10 @@ def test_ppm_binary_and_ascii(tmp_path: Path) -> None:
 
 def test_writers_round_trip(tmp_path: Path) -> None:
     grey = RNG.integers(0, 256, size=(13, 29)).astype(np.uint8)
-    path = write_pgm(tmp_path / "g.pgm", grey)
+    path = write_pgm(tmp_path / "g.pgm", grey, comment="two\nlines")
     np.testing.assert_array_equal(_p5_raster(path), grey)
+    np.testing.assert_array_equal(np.asarray(PILImage.open(path)), grey)  # Pillow reads what we write
+    assert path.read_bytes().startswith(b"P5\n# two\n# lines\n29 13\n255\n")
     wide = RNG.integers(0, 65536, size=(5, 7)).astype(np.uint16)
     back = read_image(write_pgm(tmp_path / "w.pgm", wide))
     assert back.maxval == 65535
