@@ -272,9 +272,9 @@ class PlanAdmission:
             outcome.queue_ms,
             outcome.plan_ms,
             outcome.error_code,
-            _phase_times(outcome),
         )
         endpoint.reply_plan(pq.query, data, pq.fmt)
+        telemetry.add_phases(pq.algorithm, _phase_times(outcome))  # after the reply: off its latency
         backend = endpoint.backend
         telemetry.publish(lambda: request_record(pq, outcome, backend.id, backend.version, service.instance_id))
         return True

@@ -122,11 +122,7 @@ class _AlgorithmAggregate:
     ) -> None:
         self.replies += 1
         self.total.add(total_ms)
-        for name, ms in (phases or {}).items():
-            histogram = self.phases.get(name)
-            if histogram is None:
-                histogram = self.phases[name] = LogHistogram()
-            histogram.add(ms)
+        self.add_phases(phases)
         if status == "error":
             self.errors += 1
             code = error_code or "internal"
@@ -141,6 +137,13 @@ class _AlgorithmAggregate:
             self.miss_total.add(total_ms)
             self.queue.add(queue_ms)
             self.plan.add(plan_ms)
+
+    def add_phases(self, phases: Mapping[str, float] | None) -> None:
+        for name, ms in (phases or {}).items():
+            histogram = self.phases.get(name)
+            if histogram is None:
+                histogram = self.phases[name] = LogHistogram()
+            histogram.add(ms)
 
     def copy(self) -> _AlgorithmAggregate:
         """An independent copy (a snapshot for the metrics exporter)."""
@@ -263,6 +266,16 @@ class Telemetry:
             if aggregate is None:
                 aggregate = self._algorithms[name] = _AlgorithmAggregate()
             aggregate.add(status, cache, total_ms, queue_ms, plan_ms, error_code, phases)
+
+    def add_phases(self, algorithm: str, phases: Mapping[str, float]) -> None:
+        """Count one reply's per-phase times (``phase_times``) into the per-phase histograms; the
+        service calls it after the reply is sent (``account`` counted the reply itself)."""
+        with self._lock:
+            name = algorithm or "unknown"
+            aggregate = self._algorithms.get(name)
+            if aggregate is None:
+                aggregate = self._algorithms[name] = _AlgorithmAggregate()
+            aggregate.add_phases(phases)
 
     def publish(self, build: Callable[[], RequestRecord]) -> None:
         """Queue a record for the publisher thread, which calls ``build`` (so building and

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 import urllib.request
 
 from prometheus_client.parser import text_string_to_metric_families
@@ -83,7 +84,12 @@ def test_the_planners_inner_phases_are_histograms() -> None:
             assert client.plan(13, 19).status == "ok"  # a cache hit: no planner phases
             assert client.plan(13, 19, obstacles=[WARM_OBSTACLE]).status in ("ok", "error")  # planned, obstacles
             assert client.plan(13, 999).error.code == "unknown_station"  # refused before planning
-        latency = _scrape(service.metrics.port)["corridor_plan_duration_seconds"]
+        deadline = time.monotonic() + 10.0  # phases are counted just after each reply is sent
+        while True:
+            latency = _scrape(service.metrics.port)["corridor_plan_duration_seconds"]
+            if _phase(latency, "decode")[0] == 4 or time.monotonic() > deadline:
+                break
+            time.sleep(0.05)
     phases = {s.labels["phase"] for s in latency}
     assert phases == {"total", "queue", "plan", "decode", "encode", "obstacles", "field", "search", "validate"}
     for phase in phases:
