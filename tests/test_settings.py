@@ -164,3 +164,25 @@ def test_flags_win_over_the_zenoh_config_file(tmp_path: Path) -> None:
     settings.zenoh_options = {"scouting/timeout": 99}  # what serve does with --cfg
     assert _keys(zenoh_config(settings))["scouting/timeout"] == 99
     assert json.loads(zenoh_config(_serve()).get_json("mode")) == "peer"  # our default without a file
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [(None, "settings file not found"), ("a: [1\n", "not valid YAML"), ("queue_sise: 3\n", "queue_sise")],
+)
+def test_serve_with_a_bad_settings_file_exits_2(tmp_path: Path, text: str | None, needle: str) -> None:
+    import os
+    import subprocess
+    import sys
+
+    path = tmp_path / "settings.yaml"
+    if text is not None:
+        path.write_text(text)
+    env = {k: v for k, v in os.environ.items() if not k.upper().startswith("CORRIDOR_")}
+    corridor = Path(sys.executable).with_name("corridor")
+    result = subprocess.run(
+        [str(corridor), "serve", "--settings", str(path)], capture_output=True, text=True, timeout=120, env=env
+    )
+    assert result.returncode == 2
+    assert needle in result.stderr and "Traceback" not in result.stderr
+    assert result.stderr.startswith("error: bad_request:")
