@@ -10,6 +10,8 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import struct
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -112,6 +114,21 @@ def test_jpeg_is_read(tmp_path: Path) -> None:
     image = read_image(tmp_path / "m.jpg")
     assert image.pixels.shape == (16, 24, 1)
     assert np.abs(image.pixels[:, :, 0].astype(int) - grey).max() <= 12  # lossy, but the same picture
+
+
+def _chunk(kind: bytes, body: bytes) -> bytes:
+    return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+
+
+def test_adam7_interlaced_png(tmp_path: Path) -> None:
+    """A 2 x 2 grey PNG, Adam7-interlaced by hand: pass 1 holds (0, 0), pass 6 (0, 1), pass 7 row 1
+    (passes 2-5 are empty at this size); each reduced row has filter byte 0."""
+    grey = np.array([[10, 200], [77, 255]], dtype=np.uint8)
+    raw = bytes([0, grey[0, 0], 0, grey[0, 1], 0, grey[1, 0], grey[1, 1]])
+    ihdr = struct.pack(">IIBBBBB", 2, 2, 8, 0, 0, 0, 1)  # width, height, depth 8, grey, interlace 1
+    data = b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", ihdr) + _chunk(b"IDAT", zlib.compress(raw)) + _chunk(b"IEND", b"")
+    (tmp_path / "i.png").write_bytes(data)
+    np.testing.assert_array_equal(read_image(tmp_path / "i.png").pixels[:, :, 0], grey)
 
 
 def test_sixteen_bit_grey_png_and_pgm(tmp_path: Path) -> None:
