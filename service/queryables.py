@@ -27,6 +27,8 @@ from corridor.schemas.wire import (
 from .admission import PlanAdmission
 from .cache import LegCache
 from .codec import Format, detect_format, encode
+from .fleet_link import FleetLink
+from .fleet_state import FleetStateHolder
 from .plant_backend import PlantBackend
 from .telemetry import Telemetry
 
@@ -86,6 +88,8 @@ class PlantEndpoint:
         self.leg_cache = new_leg_cache(service)
         self.telemetry: Telemetry | None = None
         self.admission = PlanAdmission(service, self)
+        self.fleet = FleetStateHolder(backend.id)
+        self.link = FleetLink(self)
         self._static: dict[tuple[str, Format], bytes] = {}
         self._reply_keys: dict[str, Any] = {}
         self._encodings: dict[str, Any] = {}
@@ -107,6 +111,7 @@ class PlantEndpoint:
             self._publisher = session.declare_publisher(self.keys["records"], encoding=records_encoding)
             publish = self._publisher.put
         self.telemetry = Telemetry(self.backend.id, self.service.instance_id, publish)
+        self.link.declare(session)  # the fleet state first: plans are served under it
         handlers: dict[str, Callable[[Any], None]] = {
             "plan": self.admission.on_plan,
             "stations": self._on_static("stations"),
@@ -120,6 +125,11 @@ class PlantEndpoint:
             self._declared[name] = session.declare_queryable(
                 self.keys[name], _callback(handler), complete=COMPLETE[name]
             )
+        # this instance's own plan key: clients choose an instance from the liveliness tokens
+        self._reply_keys["plan_direct"] = zenoh.KeyExpr(self.keys["plan_direct"])
+        self._declared["plan_direct"] = session.declare_queryable(
+            self.keys["plan_direct"], _callback(self.admission.on_plan), complete=True
+        )
         self._token = session.liveliness().declare_token(self.keys["liveliness"])
 
     def hand_over_plan(self, session: Any) -> None:
@@ -133,6 +143,9 @@ class PlantEndpoint:
         again, now without this instance's complete queryable) before the first goes. Queries
         routed here meanwhile still reach a handler; later ones reach this instance only when no
         other serves the plant (answered ``overloaded``). See docs/service.md, *Drain and failover*."""
+        if self._token is not None:  # clients stop choosing this instance (docs/service.md)
+            self._token.undeclare()
+            self._token = None
         complete = self._declared.pop("plan", None)
         if complete is None:
             return
@@ -149,6 +162,7 @@ class PlantEndpoint:
         if self._token is not None:
             self._token.undeclare()
             self._token = None
+        self.link.close()
         if self.telemetry is not None:
             self.telemetry.close()
         if self._publisher is not None:
@@ -157,8 +171,11 @@ class PlantEndpoint:
 
     # -- replying ----------------------------------------------------------------------------
     def reply_plan(self, query: Any, data: bytes, fmt: Format) -> None:
-        """Send a plan reply and finalise the query (the querier may be gone: logged, not raised)."""
-        self._reply(query, "plan", data, fmt)
+        """Send a plan reply on the key it was asked on (the plant's or this instance's own) and
+        finalise the query (the querier may be gone: logged, not raised)."""
+        direct = self._reply_keys.get("plan_direct")
+        name = "plan_direct" if direct is not None and query.key_expr == direct else "plan"
+        self._reply(query, name, data, fmt)
 
     def _reply(self, query: Any, name: str, data: bytes, fmt: Format) -> None:
         try:
@@ -170,6 +187,10 @@ class PlantEndpoint:
                 query.drop()
             except Exception:  # noqa: BLE001
                 log.debug("query drop failed", exc_info=True)
+
+    def encoding(self, fmt: Format) -> Any:
+        """The Zenoh encoding of ``fmt`` replies."""
+        return self._encodings[fmt]
 
     def clear_static(self) -> None:
         """Forget the encoded stations and plant replies (after a reload)."""
