@@ -33,6 +33,7 @@ from .hit_template import HitTemplate, hit_template
 from .plan_query import PlanQuery
 from .replies import PlanOutcome, encode_outcome, request_record
 from .route_memo import KnownPayload, RouteMemo, with_deadline
+from .telemetry import phase_times
 from .workers import Job, StopReason
 
 if TYPE_CHECKING:
@@ -45,6 +46,14 @@ log = logging.getLogger("corridor.service")
 
 def _ms(seconds: float) -> float:
     return seconds * 1000.0
+
+
+def _phase_times(outcome: PlanOutcome) -> dict[str, float]:
+    """The per-phase times of an encoded outcome, for the telemetry histograms."""
+    timing = outcome.timing
+    if timing is None:
+        return {}
+    return phase_times(timing.decode_ms, timing.encode_ms, timing.phases)
 
 
 def plan_key(backend: PlantBackend, route: RouteRequest) -> PlanKey:
@@ -130,9 +139,10 @@ class PlanAdmission:
         request = known.request
         telemetry.account(request.algorithm, "ok", "hit", _ms(replied - arrived))
         self.endpoint.reply_plan(query, data, "msgpack")
+        decode_ms, encode_ms = _ms(decoded - arrived), _ms(replied - now)
+        telemetry.add_phases(request.algorithm, phase_times(decode_ms, encode_ms, None))  # after the reply
         if telemetry.publishing:
             received_at = time.time() - (time.perf_counter() - arrived)
-            decode_ms, encode_ms = _ms(decoded - arrived), _ms(replied - now)
             telemetry.publish(
                 lambda: self._template_record(known, template, arrived, received_at, decode_ms, encode_ms, replied)
             )
@@ -372,6 +382,7 @@ class PlanAdmission:
             outcome.error_code,
         )
         endpoint.reply_plan(pq.query, data, pq.fmt)
+        telemetry.add_phases(pq.algorithm, _phase_times(outcome))  # after the reply: off its latency
         backend = endpoint.backend
         telemetry.publish(lambda: request_record(pq, outcome, backend.id, backend.version, service.instance_id))
         return True
