@@ -113,6 +113,7 @@ class _Context:
     leg_cache: LegCache | None
     legs: list[LegRecord] = field(default_factory=list)
     ha_time: float = 0.0
+    field_time: float = 0.0  # part of ha_time spent getting heuristic fields
     memo: dict = field(default_factory=dict)  # legs searched for this request (alternatives reuse them)
     use_prepared: bool = False  # take legs between fixed poses from the profile's prepared legs
     prepared_labels: set = field(default_factory=set)  # legs of this plan that are prepared legs
@@ -156,7 +157,9 @@ def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, ind
         # lattice: a leg the obstacles cut off is then proven unreachable at once instead of
         # exhausting its time limit, and the search is guided around the obstacles.
         prof = ctx.profile
+        t_field = time.perf_counter()
         heuristic = prof.obstacle_field(ctx.digest, ctx.planner, goal) if ctx.digest else prof.field(goal)
+        ctx.field_time += time.perf_counter() - t_field
         result = ctx.planner.plan(
             start,
             goal,
@@ -299,7 +302,10 @@ def plan_route(
     digest = obstacles.digest
     if _past(request.deadline):
         return _deadline_passed(algorithm, prof.name, "before planning", t_start)
+    t_obstacles = time.perf_counter()
     checker, planner = prof.with_obstacles(digest, obstacles.circles, obstacles.polygons)
+    if digest:
+        phases["obstacles"] = (time.perf_counter() - t_obstacles) * 1000.0
     if digest and _past(request.deadline):
         return _deadline_passed(algorithm, prof.name, "while the obstacle set was built", t_start)
     ctx = _Context(plant, prof, checker, planner, digest, request.deadline, leg_cache)
@@ -331,7 +337,7 @@ def plan_route(
         return _failed(result, ctx, fail, t_start)
     except NoPathError as exc:
         result.status, result.error = PlanStatus.NO_PATH, exc
-        phases["hybrid_astar"] = ctx.ha_time * 1000.0
+        _search_phases(phases, ctx)
         phases["total"] = (time.perf_counter() - t_start) * 1000.0
         return result
     t0 = time.perf_counter()
@@ -343,7 +349,7 @@ def plan_route(
     heading_tol = max_step * prof.vehicle.max_curvature * 1.05
     problems += _validate(plant, path, checker, max_step, heading_tol, bool(digest), ctx.prepared_labels)
     phases["validate"] = (time.perf_counter() - t0) * 1000.0
-    phases["hybrid_astar"] = ctx.ha_time * 1000.0
+    _search_phases(phases, ctx)
     phases["total"] = (time.perf_counter() - t_start) * 1000.0
     if problems:
         result.status = PlanStatus.NO_PATH
@@ -352,6 +358,14 @@ def plan_route(
         return result
     result.path = path
     return result
+
+
+def _search_phases(phases: dict[str, float], ctx: _Context) -> None:
+    """The Hybrid A* legs' time (ms): ``hybrid_astar`` in all, ``field`` of it getting heuristic
+    fields, ``search`` the rest (the searches themselves)."""
+    phases["hybrid_astar"] = ctx.ha_time * 1000.0
+    phases["field"] = ctx.field_time * 1000.0
+    phases["search"] = (ctx.ha_time - ctx.field_time) * 1000.0
 
 
 def _past(deadline: float | None) -> bool:
@@ -426,7 +440,7 @@ def _failed(result: RouteResult, ctx: _Context, fail: _LegFailedError, t_start: 
         result.status = PlanStatus.NO_PATH
         why = res.message or status.value
         result.error = NoPathError("leg", fail.label, f"Hybrid A* leg {fail.label!r} failed ({status}): {why}")
-    result.phases["hybrid_astar"] = ctx.ha_time * 1000.0
+    _search_phases(result.phases, ctx)
     result.phases["total"] = (time.perf_counter() - t_start) * 1000.0
     return result
 

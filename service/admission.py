@@ -1,7 +1,9 @@
 """Plan admission for one plant: a plan query is decoded and checked (the adapter builds its
 RouteRequest), answered from the cache, joined to an identical request in flight
 (single-flight), or submitted to the worker pool under its client's fair share. Every path ends
-in ``answer`` with one PlanOutcome, at most once per query (``PlanQuery.claim``).
+in ``answer`` with one PlanOutcome, at most once per query (``PlanQuery.claim``), except the
+cache-hit fast path: a payload answered before (``route_memo``) skips decoding and checks, and
+its MessagePack hit is the pre-encoded reply (``hit_template``), counted and recorded the same.
 
 Deadlines: the pool's timer answers a job ``timeout`` at its deadline, waiting or running; a
 single-flight follower has its own timer entry. When a leader ends without a plan for a reason
@@ -19,14 +21,19 @@ import logging
 import time
 from typing import TYPE_CHECKING, Any
 
-from corridor.core.request import RouteRequest
-from corridor.schemas.wire import ErrorInfo
+import msgspec
 
-from .adapter import route_request, target_key
+from corridor.core.request import RouteRequest
+from corridor.schemas.wire import ErrorInfo, PlanRequest, RequestRecord, Timing
+
+from .adapter import target_key
 from .cache import CachedPlan, PlanKey
 from .codec import ServiceError, decode_plan_request, detect_format, request_from_parameters
+from .hit_template import HitTemplate, hit_template
 from .plan_query import PlanQuery
 from .replies import PlanOutcome, encode_outcome, request_record
+from .route_memo import KnownPayload, RouteMemo, with_deadline
+from .telemetry import phase_times
 from .workers import Job, StopReason
 
 if TYPE_CHECKING:
@@ -39,6 +46,14 @@ log = logging.getLogger("corridor.service")
 
 def _ms(seconds: float) -> float:
     return seconds * 1000.0
+
+
+def _phase_times(outcome: PlanOutcome) -> dict[str, float]:
+    """The per-phase times of an encoded outcome, for the telemetry histograms."""
+    timing = outcome.timing
+    if timing is None:
+        return {}
+    return phase_times(timing.decode_ms, timing.encode_ms, timing.phases)
 
 
 def plan_key(backend: PlantBackend, route: RouteRequest) -> PlanKey:
@@ -61,6 +76,7 @@ class PlanAdmission:
         self.service = service
         self.endpoint = endpoint
         self.settings = service.settings
+        self.routes = RouteMemo(service.settings, plan_key)
 
     # -- arrival -----------------------------------------------------------------------------
     def on_plan(self, query: Any) -> None:
@@ -69,19 +85,105 @@ class PlanAdmission:
         telemetry = self.endpoint.telemetry
         assert telemetry is not None
         telemetry.begin()
-        payload = query.payload.to_bytes() if query.payload is not None else None
-        encoding = str(query.encoding) if query.encoding is not None else None
+        zbytes, zencoding = query.payload, query.encoding
+        payload = zbytes.to_bytes() if zbytes is not None else None
+        encoding = str(zencoding) if zencoding is not None else None
+        if payload:
+            known = self.routes.known(payload, encoding, self.endpoint.backend)
+            if known is not None and self.service.taking_plans:
+                try:
+                    self._known(query, known, arrived)  # a payload accepted before: no decoding, no checks
+                    return
+                except Exception:  # noqa: BLE001 - nothing was sent: answered the ordinary way below
+                    log.exception("the cache-hit fast path failed on a plan query")
         parameters = "" if payload else str(query.parameters)
         pq = PlanQuery(query, detect_format(payload, encoding, parameters), arrived, time.time())
+        self._guarded(pq, self._accept, pq, payload, encoding, parameters)
+
+    def _known(self, query: Any, known: KnownPayload, arrived: float) -> None:
+        """A remembered payload: a hit answered from its pre-encoded reply when it has one for
+        the cached entry, else as any request from the cache lookup on."""
+        request = known.request
+        decoded = time.perf_counter()
+        entry = self.service.cache.get(known.key) if self._caching(request) else None
+        template = known.template
+        if entry is not None and template is not None and template.entry is entry:
+            self._template_hit(query, known, template, arrived, decoded)
+            return
+        pq = PlanQuery(query, known.fmt, arrived, time.time(), request=request, route=known.route, plan_key=known.key)
+        pq.decode_ms = _ms(time.perf_counter() - arrived)
+        if entry is not None:
+            self._guarded(pq, self.answer, pq, PlanOutcome.planned(entry, "hit"))
+            if known.fmt == "msgpack":
+                try:
+                    made = hit_template(entry, request, self.service.instance_id)
+                except Exception:  # noqa: BLE001 - answered already; the next hit goes this way again
+                    log.exception("building a cache-hit template failed")
+                    made = None
+                if made is not None:
+                    self.routes.keep_template(known, made)
+            return
+        pq.route = with_deadline(known.route, arrived + known.timeout)
+        self._guarded(pq, self._admit, pq, True)
+
+    def _template_hit(
+        self, query: Any, known: KnownPayload, template: HitTemplate, arrived: float, decoded: float
+    ) -> None:
+        """Answer a hit with its template's bytes: counted, replied, its record queued, as
+        ``answer`` does for any reply (``decoded``: when the request was known)."""
+        now = time.perf_counter()
+        data = template.render(_ms(now - arrived), _ms(decoded - arrived))
+        replied = time.perf_counter()
+        telemetry = self.endpoint.telemetry
+        assert telemetry is not None
+        request = known.request
+        telemetry.account(request.algorithm, "ok", "hit", _ms(replied - arrived))
+        self.endpoint.reply_plan(query, data, "msgpack")
+        decode_ms, encode_ms = _ms(decoded - arrived), _ms(replied - now)
+        telemetry.add_phases(request.algorithm, phase_times(decode_ms, encode_ms, None))  # after the reply
+        if telemetry.publishing:
+            received_at = time.time() - (time.perf_counter() - arrived)
+            telemetry.publish(
+                lambda: self._template_record(known, template, arrived, received_at, decode_ms, encode_ms, replied)
+            )
+
+    def _template_record(
+        self,
+        known: KnownPayload,
+        template: HitTemplate,
+        arrived: float,
+        received_at: float,
+        decode_ms: float,
+        encode_ms: float,
+        replied: float,
+    ) -> RequestRecord:
+        """The RequestRecord of a template hit (built on the telemetry thread): the template's
+        first record with this hit's timings."""
+        first = template.record
+        if first is not None:
+            total_ms = _ms(replied - arrived)
+            return msgspec.structs.replace(
+                first, total_ms=total_ms, decode_ms=decode_ms, encode_ms=encode_ms, received_at=received_at
+            )
+        pq = PlanQuery(None, "msgpack", arrived, received_at, decode_ms, known.request, known.route, known.key)
+        outcome = PlanOutcome.planned(template.entry, "hit")
+        outcome.timing = Timing(decode_ms=decode_ms, encode_ms=encode_ms)
+        outcome.replied = replied
+        backend = self.endpoint.backend
+        template.record = request_record(pq, outcome, backend.id, backend.version, self.service.instance_id)
+        return template.record
+
+    def _guarded(self, pq: PlanQuery, step: Any, *args: Any) -> None:
+        """Run ``step(*args)``; a ServiceError or any other exception is answered as an error."""
         try:
-            self._accept(pq, payload, parameters)
+            step(*args)
         except ServiceError as exc:
             self.fail(pq, exc.info())
         except Exception as exc:  # noqa: BLE001 - the service never dies on a request
             log.exception("internal error on a plan query")
             self.fail(pq, ErrorInfo(code="internal", message=f"{type(exc).__name__}: {exc}"))
 
-    def _accept(self, pq: PlanQuery, payload: bytes | None, parameters: str) -> None:
+    def _accept(self, pq: PlanQuery, payload: bytes | None, encoding: str | None, parameters: str) -> None:
         settings = self.settings
         service = self.service
         backend = self.endpoint.backend
@@ -93,22 +195,28 @@ class PlanAdmission:
             )
         request = decode_plan_request(payload, pq.fmt) if payload else request_from_parameters(parameters)
         pq.request = request
-        pq.route = route_request(request, backend, settings, pq.arrived)
+        pq.route, pq.plan_key = self.routes.route(request, backend, pq.arrived)
         pq.decode_ms = _ms(time.perf_counter() - pq.arrived)
         if not self.service.taking_plans:
             raise ServiceError("overloaded", None, f"instance {service.instance_id} is {service.state}")
+        if payload:
+            self.routes.remember(payload, encoding, pq.fmt, request, pq.route, pq.arrived, pq.plan_key)
         self._admit(pq)
 
-    def _admit(self, pq: PlanQuery) -> None:
-        """Answer from the cache, follow an identical request in flight, or submit a job."""
-        settings = self.settings
+    def _caching(self, request: PlanRequest) -> bool:
+        """The request may be answered from (and fill) the plan cache."""
+        return request.use_cache and self.settings.cache_max_entries > 0
+
+    def _admit(self, pq: PlanQuery, looked_up: bool = False) -> None:
+        """Answer from the cache (unless it was ``looked_up`` already and missed), follow an
+        identical request in flight, or submit a job."""
         service = self.service
         request, route = pq.request, pq.route
         assert request is not None and route is not None
         key = None
-        if request.use_cache and settings.cache_max_entries > 0:
-            key = plan_key(self.endpoint.backend, route)
-            entry = service.cache.get(key)
+        if self._caching(request):
+            key = pq.plan_key if pq.plan_key is not None else plan_key(self.endpoint.backend, route)
+            entry = None if looked_up else service.cache.get(key)
             if entry is not None:
                 self.answer(pq, PlanOutcome.planned(entry, "hit"))
                 return
@@ -274,6 +382,7 @@ class PlanAdmission:
             outcome.error_code,
         )
         endpoint.reply_plan(pq.query, data, pq.fmt)
+        telemetry.add_phases(pq.algorithm, _phase_times(outcome))  # after the reply: off its latency
         backend = endpoint.backend
         telemetry.publish(lambda: request_record(pq, outcome, backend.id, backend.version, service.instance_id))
         return True

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import sys
 import threading
-import time
 from collections.abc import Callable, Hashable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -91,13 +90,7 @@ class CachedPlan:
         if spacing == self.reply.spacing or not self.reply.parts:
             return self.reply.path
         rows, _ = sample_parts(self.reply.parts, spacing)
-        return PathColumns(
-            x=[r[0] for r in rows],
-            y=[r[1] for r in rows],
-            theta=[r[2] for r in rows],
-            gear=[int(r[3]) for r in rows],
-            spacing=float(spacing),
-        )
+        return _columns(rows, spacing)
 
     def raw_parts(
         self, fmt: Format, poses: str = "sampled", spacing: float | None = None
@@ -111,12 +104,16 @@ class CachedPlan:
         raw = self._raw.get((fmt, at)) if native else None
         if raw is None:
             parts = self.reply.parts
+            columns = None
             if at is None:
                 parts = [msgspec.structs.replace(p, start=0, end=0) for p in parts]
             elif not native:
-                _, ranges = sample_parts(parts, at)
+                rows, ranges = sample_parts(parts, at)  # once: the columns and the parts' ranges
+                columns = _columns(rows, at)
                 parts = [msgspec.structs.replace(p, start=a, end=b) for p, (a, b) in zip(parts, ranges, strict=True)]
-            raw = (msgspec.Raw(encode(self.columns(at), fmt)), msgspec.Raw(encode(parts, fmt)))
+            if columns is None:
+                columns = self.columns(at)
+            raw = (msgspec.Raw(encode(columns, fmt)), msgspec.Raw(encode(parts, fmt)))
             if native:
                 self._raw[(fmt, at)] = raw
         return raw
@@ -128,6 +125,17 @@ class CachedPlan:
         (poses as in ``raw_parts``); encode it with ``codec.encode(..., fmt)`` (the same ``fmt``) only."""
         path, parts = self.raw_parts(fmt, poses, spacing)
         return msgspec.structs.replace(self.reply, path=path, parts=parts, **changes)
+
+
+def _columns(rows: list[list[float]], spacing: float) -> PathColumns:
+    """PathColumns of sampled rows (x, y, theta, gear)."""
+    return PathColumns(
+        x=[r[0] for r in rows],
+        y=[r[1] for r in rows],
+        theta=[r[2] for r in rows],
+        gear=[int(r[3]) for r in rows],
+        spacing=float(spacing),
+    )
 
 
 class PlanCache:
@@ -327,21 +335,15 @@ def warm_up(
     label: str = "warm-up",
 ) -> tuple[int, int]:
     """Run ``plan_one(start, goal)`` for every pair on ``workers`` threads with a progress bar on
-    ``stream`` (stderr by default). Returns (ok, failed) counts; ``plan_one`` returns a PlanReply."""
+    ``stream`` (stderr by default; drawn only on a terminal). Returns (ok, failed) counts;
+    ``plan_one`` returns a PlanReply."""
     from concurrent.futures import ThreadPoolExecutor
 
-    stream = sys.stderr if stream is None else stream
-    done = ok = 0
-    started = time.perf_counter()
-    lock = threading.Lock()
+    from .progress import progress
 
-    def show() -> None:
-        width = 30
-        filled = int(width * done / total) if total else width
-        bar = "#" * filled + "-" * (width - filled)
-        rate = done / max(time.perf_counter() - started, 1e-9)
-        stream.write(f"\r{label} [{bar}] {done}/{total} ({rate:.0f}/s)")
-        stream.flush()
+    done = ok = 0
+    lock = threading.Lock()
+    bar = progress(total=total, desc=label, unit="plan", stream=stream)
 
     def run(pair: tuple[Any, Any]) -> None:
         nonlocal done, ok
@@ -349,12 +351,8 @@ def warm_up(
         with lock:
             done += 1
             ok += int(getattr(reply, "status", "") == "ok")
-            if done == total or done % max(1, total // 50) == 0:
-                show()
+            bar.update(1)
 
-    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+    with bar, ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
         list(pool.map(run, pairs))
-    if total:
-        stream.write("\n")
-        stream.flush()
     return ok, done - ok

@@ -14,7 +14,8 @@ process and the measuring client in this one:
   each, one query in flight each), next to the same for the bare queryable with a reply as large.
 
 Round trips are timed from ``get`` to the final reply with the payload as bytes (what any
-client pays); the Python client's decode of a PlanReply is reported on its own row.
+client pays), the four kinds interleaved in chunks of 50; the Python client's decode of a
+PlanReply is reported on its own row.
 """
 
 from __future__ import annotations
@@ -191,11 +192,13 @@ def _stop(proc: subprocess.Popen, stdin: bool = False) -> None:
 
 def run_service_bench(args: argparse.Namespace) -> int:
     """Run the benchmark, print the table, write it to docs/benchmarks.md unless ``--no-write``."""
-    from corridor.tools.benchmark_report import machine_description, write_report
+    from corridor.tools.benchmark_report import machine_description, progress_of, write_report
 
     quick = bool(getattr(args, "quick", False))
     n_rt = getattr(args, "round_trips", None) or (300 if quick else 3000)
     seconds = getattr(args, "seconds", None) or (1.0 if quick else 4.0)
+    load_before = os.getloadavg()[0]
+    bar = progress_of(args)
     print("startup of corridor serve with default settings ...", file=sys.stderr)
     default_proc, default_startup, _ = _start_service(f"tcp/127.0.0.1:{_free_port()}", "background")
     _stop(default_proc)
@@ -224,17 +227,18 @@ def run_service_bench(args: argparse.Namespace) -> int:
         echo_big_session = _session(echo_big_ep)
 
         print("round trips ...", file=sys.stderr)
-        # interleave them so machine noise hits them alike
+        # interleave them in small chunks so machine noise (other work's load changes within
+        # seconds) hits them alike
         bare: list[float] = []
         bare_big: list[float] = []
         bare_same: list[float] = []  # the query carries the plan request's bytes too
         hits: list[float] = []
-        chunk = max(50, n_rt // 10)
-        for _ in range(max(1, n_rt // chunk)):
-            bare += _timed_gets(echo_session, "bench/echo", None, chunk, warmup=10)
-            bare_big += _timed_gets(echo_big_session, "bench/echo", None, chunk, warmup=10)
-            bare_same += _timed_gets(echo_big_session, "bench/echo", request, chunk, warmup=10)
-            hits += _timed_gets(session, plan_key, request, chunk, warmup=10)
+        chunk = 50
+        for _ in bar(range(max(1, n_rt // chunk)), desc="round trips", unit="chunk"):
+            bare += _timed_gets(echo_session, "bench/echo", None, chunk, warmup=5)
+            bare_big += _timed_gets(echo_big_session, "bench/echo", None, chunk, warmup=5)
+            bare_same += _timed_gets(echo_big_session, "bench/echo", request, chunk, warmup=5)
+            hits += _timed_gets(session, plan_key, request, chunk, warmup=5)
         rows.append(_row("bare round trip, empty queryable", bare, "the floor"))
         rows.append(_row(f"bare round trip, {reply_size / 1024:.1f} KiB reply", bare_big, "same bytes as the plan"))
         rows.append(
@@ -262,7 +266,7 @@ def run_service_bench(args: argparse.Namespace) -> int:
         cold: list[float] = []
         cold_server: list[float] = []
         failures = 0
-        for a, b in pairs:
+        for a, b in bar(pairs, desc="cold plans", unit="plan"):
             payload = msgspec.msgpack.encode({"start": a, "goal": b, "use_cache": False})
             t0 = time.perf_counter()
             data = next(iter(session.get(plan_key, payload=payload, timeout=60))).ok.payload.to_bytes()
@@ -273,7 +277,7 @@ def run_service_bench(args: argparse.Namespace) -> int:
         rows.append(_row("cold roadmap, no caches (all pairs)", cold, f"{failures} failed"))
         rows.append(_row("  of which in the service", cold_server, "query arrival to reply"))
         first_time: list[float] = []
-        for a, b in pairs:
+        for a, b in bar(pairs, desc="new pairs", unit="plan"):
             payload = msgspec.msgpack.encode({"start": a, "goal": b})
             t0 = time.perf_counter()
             next(iter(session.get(plan_key, payload=payload, timeout=60))).ok.payload.to_bytes()
@@ -284,7 +288,7 @@ def run_service_bench(args: argparse.Namespace) -> int:
         rates: list[tuple[int, float, int, float]] = []
         clients = [session] + [_session(service_ep) for _ in range(15)]
         echo_clients = [echo_big_session] + [_session(echo_big_ep) for _ in range(15)]
-        for n in (1, 4, 16):
+        for n in bar((1, 4, 16), desc="throughput", unit="run"):
             rate, errors = _throughput(clients[:n], plan_key, request, n, seconds)
             bare_rate, _ = _throughput(echo_clients[:n], "bench/echo", None, n, seconds / 2)
             rates.append((n, rate, errors, bare_rate))
@@ -315,7 +319,8 @@ def run_service_bench(args: argparse.Namespace) -> int:
         "## Service (`corridor bench service`)",
         "",
         f"Machine: {machine_description()}. {'Quick run. ' if quick else ''}Service, empty queryable and client "
-        "in separate processes on one machine, Zenoh TCP on loopback, multicast scouting off.",
+        "in separate processes on one machine, Zenoh TCP on loopback, multicast scouting off. "
+        f"Load average (1 min) at the start / end of the run: {load_before:.2f} / {os.getloadavg()[0]:.2f}.",
         f"Startup of `corridor serve`, spawn to the ready line: {default_startup:.2f} s with default settings "
         f"(heuristic fields in the background after ready); {startup:.2f} s with `prepare: before_ready` "
         "(the service measured below).",
@@ -335,8 +340,8 @@ def run_service_bench(args: argparse.Namespace) -> int:
         lines.append(f"| {n} | {rate:,.0f} | {errors} | {bare_rate:,.0f} |")
     if road is not None:
         notes.append(
-            f"Service-side (telemetry): cache-hit p50 {road.hit_total.p50_ms:.3f} ms, "
-            f"p99 {road.hit_total.p99_ms:.3f} ms "
+            f"Service-side (telemetry, query arrival to the reply's bytes, not the send): cache-hit p50 "
+            f"{road.hit_total.p50_ms:.3f} ms, p99 {road.hit_total.p99_ms:.3f} ms "
             f"over {road.hit_total.count} hits; misses p50 {road.miss_total.p50_ms:.1f} ms."
         )
     lines += ["", "| target | met | measured |", "|---|---|---|"]
