@@ -23,7 +23,7 @@ from .hybrid_astar import HybridAStar, PlanStatus, SearchResult
 from .leg_store import PreparedLeg
 from .part_geometry import PartGeometry, fixed_geometry, leg_geometry
 from .path import Path, PathPart, concat_paths, count_cusps, joint_problems, motion_problems, validate_path
-from .plant import CorridorChain, Plant, Station, VehicleProfile
+from .plant import CorridorChain, EndHeading, Plant, Station, VehicleProfile
 from .request import ALGORITHMS, Algorithm, Pose, RouteRequest, Target, route_request
 
 __all__ = ["ALGORITHMS", "Algorithm", "LegRecord", "RouteRequest", "RouteResult", "plan_route", "route_request"]
@@ -454,6 +454,13 @@ def _blocked_chains(ctx: _Context) -> set[tuple[str, str, str]]:
     return {key for key, chain in ctx.plant.chains.items() if not ctx.checker.path_free(chain.poses)}
 
 
+def _end_headings(ctx: _Context, detach: Pose, attach: Pose) -> tuple[EndHeading, EndHeading]:
+    """The detachment and attachment poses for the zone route, which prices (by ``_cusp_price``)
+    leaving a start's corridor behind its heading and entering a goal's corridor ahead of it."""
+    price = _cusp_price(ctx)
+    return EndHeading(detach[0], detach[1], detach[2], price), EndHeading(attach[0], attach[1], attach[2], price)
+
+
 def _zone_sequence(route: list[Any]) -> list[str]:
     return [node[0] if isinstance(node, tuple) else node for node in route]
 
@@ -484,12 +491,13 @@ def _plan_zoned(ctx: _Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, r
         )
     attempts = 4 if ctx.digest else 1
     last_failure: _LegFailedError | None = None
+    headings = _end_headings(ctx, detach, attach)
     for _ in range(attempts):
         t0 = time.perf_counter()
-        route = plant.route(start_area, goal_area, banned)
+        route = plant.route(start_area, goal_area, banned, headings)
         replace_by_ha: set = set()
         if route is None and banned:
-            route = plant.route(start_area, goal_area)
+            route = plant.route(start_area, goal_area, (), headings)
             if route is not None:
                 replace_by_ha = {n for n in route if n in banned}
                 notes.append(
@@ -520,7 +528,7 @@ def _plan_zoned(ctx: _Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, r
         pieces = ([exit_path] if exit_path else []) + middle + ([entry_path] if entry_path else [])
         pieces = _dock_to_dock_if_cheaper(ctx, s, g, pieces, result)
         if not replace_by_ha:
-            areas = (start_area, goal_area, banned)
+            areas = (start_area, goal_area, banned, headings)
             pieces = _other_routes_if_cheaper(ctx, algorithm, route, pieces, areas, detach, attach, result, ends)
         _keep_records_of(ctx, [p for p in pieces if p.parts[0].kind == "hybrid_astar"])
         return pieces
@@ -547,7 +555,7 @@ def _other_routes_if_cheaper(
     algorithm: Algorithm,
     route: list[Any],
     pieces: list[Path],
-    areas: tuple[str, str, set],
+    areas: tuple[str, str, set, tuple],
     detach: Pose,
     attach: Pose,
     result: RouteResult,
@@ -561,10 +569,10 @@ def _other_routes_if_cheaper(
     forced = _forced_cusps(ends)
     if not ctx.plant.fewest_manoeuvres or _gear_sequence_cusps(pieces) <= forced:
         return pieces
-    start_area, goal_area, banned = areas
+    start_area, goal_area, banned, headings = areas
     kept = (result.alternative, list(result.notes), list(result.waypoints))
     best = (*_plan_cost(ctx, pieces, (None, None)), route, pieces, kept)
-    for other in ctx.plant.routes(start_area, goal_area, ROUTE_ALTERNATIVES + 1, banned)[1:]:
+    for other in ctx.plant.routes(start_area, goal_area, ROUTE_ALTERNATIVES + 1, banned, headings)[1:]:
         if best[1] <= forced:
             break
         result.alternative, result.notes[:], result.waypoints = "planned", list(kept[1]), []

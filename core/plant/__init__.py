@@ -25,7 +25,7 @@ from .load import (
 from .model import CorridorChain, Plant, Pose, Segment, Station, canonical_id
 from .profiles import CacheLimits, VehicleProfile, build_profile
 from .report import ValidationReport, validate_plant_file
-from .routing import zone_route
+from .routing import EndHeading, zone_route
 from .validation import geometry_problems, structure_problems
 
 __all__ = [
@@ -50,5 +50,6 @@ __all__ = [
     "shipped_plant_path",
     "structure_problems",
     "validate_plant_file",
+    "EndHeading",
     "zone_route",
 ]

@@ -31,7 +31,7 @@ from ..lru import LRUStats
 from ..zones import Opening, Zone
 from .lanes import concat_segment_poses, shortest_run
 from .profiles import CacheLimits, VehicleProfile
-from .routing import area_edge_weight, zone_route, zone_routes
+from .routing import EndHeading, area_edge_weight, heading_key, zone_route, zone_routes
 
 Pose = tuple[float, float, float]
 
@@ -211,29 +211,49 @@ class Plant:
         return float(mid[0]), float(mid[1]), op.heading_into(b)
 
     # -- routing (see .routing) ------------------------------------------------------------
-    def route(self, start_area: str, goal_area: str, banned: Iterable[tuple[str, str, str]] = ()) -> list[Any] | None:
+    def route(
+        self,
+        start_area: str,
+        goal_area: str,
+        banned: Iterable[tuple[str, str, str]] = (),
+        ends: tuple[EndHeading | None, EndHeading | None] = (None, None),
+    ) -> list[Any] | None:
         """Dijkstra from ``start_area`` to ``goal_area`` on the route graph: a list of area ids
         and chain keys ``(corridor, from, to)``, or None when they are not connected. A start or
-        goal inside a corridor that has chains enters the graph at that corridor's neighbours.
-        Routes without ``banned`` nodes are computed once per pair of areas."""
+        goal inside a corridor that has chains enters the graph at that corridor's neighbours,
+        the mouth that makes the vehicle turn round priced by ``ends`` (start and goal heading).
+        Routes without ``banned`` nodes are computed once per pair of areas (and turn-round mouths)."""
         banned = tuple(banned)
-        if not banned and (start_area, goal_area) in self._routes:
-            found = self._routes[(start_area, goal_area)]
+        key = (start_area, goal_area, *self._heading_keys(start_area, goal_area, ends))
+        if not banned and key in self._routes:
+            found = self._routes[key]
             return None if found is None else list(found)
         found = zone_route(
-            self.route_graph, self.topology, self.openings, self.chains, self.zones, start_area, goal_area, banned
+            self.route_graph, self.topology, self.openings, self.chains, self.zones, start_area, goal_area, banned,
+            *ends,
         )
         if not banned:
-            self._routes[(start_area, goal_area)] = None if found is None else tuple(found)
+            self._routes[key] = None if found is None else tuple(found)
         return found
 
-    def routes(self, start_area: str, goal_area: str, count: int, banned: Iterable[tuple[str, str, str]] = ()):
+    def routes(
+        self,
+        start_area: str,
+        goal_area: str,
+        count: int,
+        banned: Iterable[tuple[str, str, str]] = (),
+        ends: tuple[EndHeading | None, EndHeading | None] = (None, None),
+    ):
         """Up to ``count`` loop-free routes (as ``route`` gives them) in order of weight, the
         shortest first."""
         return zone_routes(
             self.route_graph, self.topology, self.openings, self.chains, self.zones, start_area, goal_area, count,
-            banned,
+            banned, *ends,
         )
+
+    def _heading_keys(self, start_area: str, goal_area: str, ends) -> tuple:
+        g, t, o = self.route_graph, self.topology, self.openings
+        return heading_key(g, t, o, start_area, ends[0], "start"), heading_key(g, t, o, goal_area, ends[1], "goal")
 
     def area_edge_weight(self, a: str, b: str) -> float:
         """Weight of the route-graph edge between areas ``a`` and ``b``."""

@@ -1,13 +1,26 @@
 """Zone routing: Dijkstra over the route graph (and the next shortest routes, for the
-fewest-manoeuvre alternatives), with the graph augmented for a start or goal inside a chained
-corridor, and the area-to-area edge weight.
+fewest-manoeuvre alternatives), with a start or goal inside a chained corridor joined at its
+neighbours, and the area-to-area edge weight.
+
+A start or goal inside a corridor that has chains is not a node of the route graph. Instead of
+copying the graph per request, each route graph gets one companion graph (built once, kept while
+the route graph lives) holding every chained corridor as a node with its "leave" edges (corridor
+-> neighbour) and "enter" edges (neighbour -> corridor); the edge-weight function of a request
+opens only the leave edges of its start corridor and the enter edges of its goal corridor, so no
+route passes through a corridor area. With the endpoint's heading known (``EndHeading``), a mouth
+that would make the vehicle turn round in its corridor (leaving through the mouth behind the start
+heading, entering through the mouth ahead of the goal heading) costs ``turn_price`` more.
 
 The functions take the plant's graphs and maps as arguments (no Plant import), so ``model`` can
 delegate ``Plant.route`` here and ``build`` can weigh edges without a cycle."""
 
 from __future__ import annotations
 
+import math
+import threading
+import weakref
 from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import networkx as nx
@@ -16,6 +29,16 @@ import numpy as np
 from ..zones import Opening, Zone
 
 ChainKey = tuple[str, str, str]
+
+
+@dataclass(frozen=True)
+class EndHeading:
+    """Where a start or goal pose lies and the price of a turn-round in its corridor (metres)."""
+
+    x: float
+    y: float
+    theta: float
+    turn_price: float
 
 
 def area_edge_weight(zones: Mapping[str, Zone], openings: Mapping[frozenset, Opening], a: str, b: str) -> float:
@@ -35,14 +58,18 @@ def zone_route(
     start_area: str,
     goal_area: str,
     banned: Iterable[ChainKey] = (),
+    start_heading: EndHeading | None = None,
+    goal_heading: EndHeading | None = None,
 ) -> list[Any] | None:
     """Dijkstra from ``start_area`` to ``goal_area``: a list of area ids and chain keys
     ``(corridor, from, to)``, or None when they are not connected. A start or goal inside a
-    corridor that has chains enters the graph at that corridor's neighbours; ``banned`` nodes
-    are not used."""
+    corridor that has chains enters the graph at that corridor's neighbours (priced by its
+    heading when given); ``banned`` nodes are not used."""
     if start_area == goal_area:
         return [start_area]
-    graph, weight = _graph_for(route_graph, topology, openings, chains, zones, start_area, goal_area, banned)
+    graph, weight = _graph_for(
+        route_graph, topology, openings, chains, zones, start_area, goal_area, banned, start_heading, goal_heading
+    )
     try:
         return nx.dijkstra_path(graph, start_area, goal_area, weight=weight)
     except (nx.NetworkXNoPath, nx.NodeNotFound):
@@ -59,6 +86,8 @@ def zone_routes(
     goal_area: str,
     count: int,
     banned: Iterable[ChainKey] = (),
+    start_heading: EndHeading | None = None,
+    goal_heading: EndHeading | None = None,
 ) -> list[list[Any]]:
     """Up to ``count`` loop-free routes from ``start_area`` to ``goal_area`` in order of weight
     (the first is ``zone_route``'s; ties in the order networkx's Yen search gives, which is
@@ -66,7 +95,9 @@ def zone_routes(
     or a chain (another pair of mouths of a corridor with junctions)."""
     if start_area == goal_area:
         return [[start_area]]
-    graph, weight = _graph_for(route_graph, topology, openings, chains, zones, start_area, goal_area, banned)
+    graph, weight = _graph_for(
+        route_graph, topology, openings, chains, zones, start_area, goal_area, banned, start_heading, goal_heading
+    )
     out: list[list[Any]] = []
     try:
         for route in nx.shortest_simple_paths(graph, start_area, goal_area, weight=weight):
@@ -78,6 +109,58 @@ def zone_routes(
     return out
 
 
+def turn_side(openings: Mapping[frozenset, Opening], corridor: str, neighbours: Iterable[str], end: EndHeading,
+              role: str) -> frozenset[str]:
+    """The neighbours of ``corridor`` whose mouth makes the vehicle turn round: for a start, the
+    mouths behind its heading; for a goal, the mouths ahead of it."""
+    c, s = math.cos(end.theta), math.sin(end.theta)
+    out = set()
+    for nb in neighbours:
+        op = openings.get(frozenset((corridor, nb)))
+        if op is None:
+            continue
+        ahead = (op.midpoint[0] - end.x) * c + (op.midpoint[1] - end.y) * s > 0.0
+        if ahead == (role == "goal"):
+            out.add(nb)
+    return frozenset(out)
+
+
+_COMPANIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_LOCK = threading.Lock()
+
+
+def _companion(route_graph, topology, openings, chains, zones) -> tuple[nx.DiGraph, frozenset[str]]:
+    """The route graph plus every chained corridor with its leave and enter edges (built once per
+    route graph and size; edge data ``weight``, ``role`` 'leave' or 'enter' and ``via`` the
+    neighbour zone)."""
+    stamp = (route_graph.number_of_nodes(), route_graph.number_of_edges())
+    with _LOCK:
+        found = _COMPANIONS.get(route_graph)
+    if found is not None and found[0] == stamp:
+        return found[1], found[2]
+    graph = route_graph.copy()
+    by_corridor: dict[str, list[ChainKey]] = {}
+    for key in chains:
+        by_corridor.setdefault(key[0], []).append(key)
+    virtual = frozenset(z for z in zones if z not in route_graph and z in topology)
+    for zid in virtual:
+        for nb in topology.neighbors(zid):
+            if frozenset((zid, nb)) not in openings:
+                continue
+            w = area_edge_weight(zones, openings, zid, nb)
+            if nb in route_graph:
+                graph.add_edge(zid, nb, weight=w, role="leave", via=nb)
+                graph.add_edge(nb, zid, weight=w, role="enter", via=nb)
+            for key in by_corridor.get(nb, ()):
+                if key[1] == zid:
+                    graph.add_edge(zid, key, weight=w, role="leave", via=nb)
+                if key[2] == zid:
+                    graph.add_edge(key, zid, weight=w, role="enter", via=nb)
+    with _LOCK:
+        _COMPANIONS[route_graph] = (stamp, graph, virtual)
+    return graph, virtual
+
+
 def _graph_for(
     route_graph: nx.DiGraph,
     topology: nx.Graph,
@@ -87,34 +170,57 @@ def _graph_for(
     start_area: str,
     goal_area: str,
     banned: Iterable[ChainKey],
+    start_heading: EndHeading | None = None,
+    goal_heading: EndHeading | None = None,
 ):
-    """The route graph with a start or goal inside a chained corridor joined at its neighbours,
-    and the edge-weight function that hides ``banned`` nodes."""
+    """The graph to search (the route graph itself, or its companion when the start or goal is a
+    chained corridor) and the edge-weight function that hides ``banned`` nodes and every corridor
+    area but the start's (left only) and the goal's (entered only)."""
     banned = set(banned)
-    graph = route_graph
-    extra = [z for z in (start_area, goal_area) if z not in graph]
-    if extra:
-        graph = graph.copy()
-        chain_keys = list(chains)
-        for zid in extra:
-            for nb in topology.neighbors(zid):
-                if frozenset((zid, nb)) not in openings:
-                    continue
-                w = area_edge_weight(zones, openings, zid, nb)
-                if nb in route_graph:
-                    if zid == start_area:
-                        graph.add_edge(zid, nb, weight=w)
-                    if zid == goal_area:
-                        graph.add_edge(nb, zid, weight=w)
-                for key in chain_keys:
-                    if key[0] == nb and zid == start_area and key[1] == zid:
-                        graph.add_edge(zid, key, weight=w)
-                    if key[0] == nb and zid == goal_area and key[2] == zid:
-                        graph.add_edge(key, zid, weight=w)
+    if start_area in route_graph and goal_area in route_graph:
+
+        def plain(u, v, data):
+            if v in banned or u in banned:
+                return None
+            return data["weight"]
+
+        return route_graph, plain
+    graph, virtual = _companion(route_graph, topology, openings, chains, zones)
+    start_turn = goal_turn = frozenset()
+    start_price = goal_price = 0.0
+    if start_heading is not None and start_area in virtual:
+        start_turn = turn_side(openings, start_area, topology.neighbors(start_area), start_heading, "start")
+        start_price = start_heading.turn_price
+    if goal_heading is not None and goal_area in virtual:
+        goal_turn = turn_side(openings, goal_area, topology.neighbors(goal_area), goal_heading, "goal")
+        goal_price = goal_heading.turn_price
 
     def weight(u, v, data):
         if v in banned or u in banned:
             return None
+        if u in virtual:
+            if u != start_area:
+                return None
+            return data["weight"] + (start_price if data["via"] in start_turn else 0.0)
+        if v in virtual:
+            if v != goal_area:
+                return None
+            return data["weight"] + (goal_price if data["via"] in goal_turn else 0.0)
         return data["weight"]
 
     return graph, weight
+
+
+def heading_key(
+    route_graph: nx.DiGraph,
+    topology: nx.Graph,
+    openings: Mapping[frozenset, Opening],
+    area: str,
+    end: EndHeading | None,
+    role: str,
+) -> tuple | None:
+    """What of an endpoint's heading the route depends on (None when nothing): for a start or
+    goal inside a chained corridor, its turn-round mouths and their price. Routes are cached by it."""
+    if end is None or area in route_graph or area not in topology:
+        return None
+    return turn_side(openings, area, topology.neighbors(area), end, role), end.turn_price
