@@ -128,7 +128,7 @@ class _LegFailedError(Exception):
 
 
 def _same_pose(a: Sequence[float], b: Sequence[float]) -> bool:
-    return math.hypot(a[0] - b[0], a[1] - b[1]) < 1e-9 and abs(float(wrap_angle(a[2] - b[2]))) < 1e-9
+    return math.hypot(a[0] - b[0], a[1] - b[1]) < 1e-9 and abs(math.remainder(a[2] - b[2], math.tau)) < 1e-9
 
 
 def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, index: int, pos_tol: float = 0.0) -> Path:

@@ -150,6 +150,7 @@ class Plant:
     _runs: dict[tuple, tuple[CorridorChain, ...] | None] = field(default_factory=dict, repr=False)
     _fixed_poses: frozenset | None = field(default=None, repr=False)
     _routes: dict = field(default_factory=dict, repr=False)
+    _zone_boxes: tuple | None = field(default=None, repr=False)  # (zone count, ids, bounds array)
     geometry_memo: dict = field(default_factory=dict, repr=False)  # fixed pieces' PartGeometry (planners)
     topology: nx.Graph = field(default_factory=nx.Graph)
     segment_graph: nx.MultiDiGraph = field(default_factory=nx.MultiDiGraph)
@@ -191,7 +192,14 @@ class Plant:
 
     def areas_at(self, x: float, y: float) -> list[str]:
         """Zones containing the point by the even-odd rule, machine areas first."""
-        found = [z for z in self.zones.values() if z.contains(x, y)]
+        boxes = self._zone_boxes
+        if boxes is None or boxes[0] != len(self.zones):
+            ids = list(self.zones)
+            bounds = np.array([self.zones[z].bounds for z in ids], dtype=float).reshape(-1, 4)
+            boxes = self._zone_boxes = (len(ids), ids, bounds)
+        _, ids, b = boxes
+        near = np.flatnonzero((b[:, 0] <= x) & (x <= b[:, 2]) & (b[:, 1] <= y) & (y <= b[:, 3]))
+        found = [z for z in (self.zones[ids[i]] for i in near) if z.contains(x, y)]
         found.sort(key=lambda z: z.kind != "machine_area")
         return [z.id for z in found]
 
