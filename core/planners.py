@@ -18,7 +18,6 @@ import numpy as np
 
 from .collision import CollisionChecker
 from .errors import CorridorError, InputError, NoPathError, PlanTimeoutError, UnknownStationError
-from .geometry import wrap_angle
 from .hybrid_astar import HybridAStar, PlanStatus, SearchResult
 from .leg_store import PreparedLeg
 from .part_geometry import PartGeometry, fixed_geometry, leg_geometry
@@ -417,7 +416,7 @@ def _piece_joints(pieces: list[Path], position_tol: float = 1e-6, heading_tol: f
     for prev, nxt in zip(pieces, pieces[1:], strict=False):
         a, b = prev.poses[-1], nxt.poses[0]
         gap = math.hypot(b[0] - a[0], b[1] - a[1])
-        turn = abs(float(wrap_angle(b[2] - a[2])))
+        turn = abs(math.remainder(float(b[2]) - float(a[2]), math.tau))
         if gap > position_tol or turn > heading_tol:
             problems.append(
                 f"joint {prev.parts[-1].label or prev.parts[-1].kind} -> {nxt.parts[0].label or nxt.parts[0].kind}: "
