@@ -31,7 +31,7 @@ from ..lru import LRUStats
 from ..zones import Opening, Zone
 from .lanes import concat_segment_poses, shortest_run
 from .profiles import CacheLimits, VehicleProfile
-from .routing import area_edge_weight, zone_route, zone_routes
+from .routing import EndHeading, area_edge_weight, heading_key, zone_route, zone_routes
 
 Pose = tuple[float, float, float]
 
@@ -150,6 +150,7 @@ class Plant:
     _runs: dict[tuple, tuple[CorridorChain, ...] | None] = field(default_factory=dict, repr=False)
     _fixed_poses: frozenset | None = field(default=None, repr=False)
     _routes: dict = field(default_factory=dict, repr=False)
+    _zone_boxes: tuple | None = field(default=None, repr=False)  # (zone count, ids, bounds array)
     geometry_memo: dict = field(default_factory=dict, repr=False)  # fixed pieces' PartGeometry (planners)
     topology: nx.Graph = field(default_factory=nx.Graph)
     segment_graph: nx.MultiDiGraph = field(default_factory=nx.MultiDiGraph)
@@ -191,7 +192,14 @@ class Plant:
 
     def areas_at(self, x: float, y: float) -> list[str]:
         """Zones containing the point by the even-odd rule, machine areas first."""
-        found = [z for z in self.zones.values() if z.contains(x, y)]
+        boxes = self._zone_boxes
+        if boxes is None or boxes[0] != len(self.zones):
+            ids = list(self.zones)
+            bounds = np.array([self.zones[z].bounds for z in ids], dtype=float).reshape(-1, 4)
+            boxes = self._zone_boxes = (len(ids), ids, bounds)
+        _, ids, b = boxes
+        near = np.flatnonzero((b[:, 0] <= x) & (x <= b[:, 2]) & (b[:, 1] <= y) & (y <= b[:, 3]))
+        found = [z for z in (self.zones[ids[i]] for i in near) if z.contains(x, y)]
         found.sort(key=lambda z: z.kind != "machine_area")
         return [z.id for z in found]
 
@@ -211,29 +219,49 @@ class Plant:
         return float(mid[0]), float(mid[1]), op.heading_into(b)
 
     # -- routing (see .routing) ------------------------------------------------------------
-    def route(self, start_area: str, goal_area: str, banned: Iterable[tuple[str, str, str]] = ()) -> list[Any] | None:
+    def route(
+        self,
+        start_area: str,
+        goal_area: str,
+        banned: Iterable[tuple[str, str, str]] = (),
+        ends: tuple[EndHeading | None, EndHeading | None] = (None, None),
+    ) -> list[Any] | None:
         """Dijkstra from ``start_area`` to ``goal_area`` on the route graph: a list of area ids
         and chain keys ``(corridor, from, to)``, or None when they are not connected. A start or
-        goal inside a corridor that has chains enters the graph at that corridor's neighbours.
-        Routes without ``banned`` nodes are computed once per pair of areas."""
+        goal inside a corridor that has chains enters the graph at that corridor's neighbours,
+        the mouth that makes the vehicle turn round priced by ``ends`` (start and goal heading).
+        Routes without ``banned`` nodes are computed once per pair of areas (and turn-round mouths)."""
         banned = tuple(banned)
-        if not banned and (start_area, goal_area) in self._routes:
-            found = self._routes[(start_area, goal_area)]
+        key = (start_area, goal_area, *self._heading_keys(start_area, goal_area, ends))
+        if not banned and key in self._routes:
+            found = self._routes[key]
             return None if found is None else list(found)
         found = zone_route(
-            self.route_graph, self.topology, self.openings, self.chains, self.zones, start_area, goal_area, banned
+            self.route_graph, self.topology, self.openings, self.chains, self.zones, start_area, goal_area, banned,
+            *ends,
         )
         if not banned:
-            self._routes[(start_area, goal_area)] = None if found is None else tuple(found)
+            self._routes[key] = None if found is None else tuple(found)
         return found
 
-    def routes(self, start_area: str, goal_area: str, count: int, banned: Iterable[tuple[str, str, str]] = ()):
+    def routes(
+        self,
+        start_area: str,
+        goal_area: str,
+        count: int,
+        banned: Iterable[tuple[str, str, str]] = (),
+        ends: tuple[EndHeading | None, EndHeading | None] = (None, None),
+    ):
         """Up to ``count`` loop-free routes (as ``route`` gives them) in order of weight, the
         shortest first."""
         return zone_routes(
             self.route_graph, self.topology, self.openings, self.chains, self.zones, start_area, goal_area, count,
-            banned,
+            banned, *ends,
         )
+
+    def _heading_keys(self, start_area: str, goal_area: str, ends) -> tuple:
+        g, t, o = self.route_graph, self.topology, self.openings
+        return heading_key(g, t, o, start_area, ends[0], "start"), heading_key(g, t, o, goal_area, ends[1], "goal")
 
     def area_edge_weight(self, a: str, b: str) -> float:
         """Weight of the route-graph edge between areas ``a`` and ``b``."""
