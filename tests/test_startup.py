@@ -37,8 +37,11 @@ def test_warm_fills_the_numba_cache_and_logs_each_plan() -> None:
         [str(CORRIDOR), "warm", "--from", "13", "--to", "19"], capture_output=True, text=True, timeout=900
     )
     assert result.returncode == 0, result.stderr
-    for step in ("[1/4] plan 13 -> 19 with roadmap", "with waypoint", "with hybrid_astar", "roadmap + obstacle"):
+    steps = ("[1/5] plan 13 -> 19 with roadmap", "with waypoint", "with hybrid_astar", "roadmap + obstacle")
+    for step in (*steps, "[5/5] plan 13 -> 19 with roadmap + polygon obstacle"):
         assert step in result.stderr
+    if cache:  # the polygon kernels a fleet state runs are cached too (the container smoke's failure)
+        assert any(Path(cache).rglob("*grid_map._raster_polygons-*.nbi"))
     assert "corridor.warm: warm in " in result.stderr and "Traceback" not in result.stderr
     if cache:  # the kernels are in this cache now (compiled here or by an earlier run)
         assert any(Path(cache).rglob("*search_kernel-*.nbi"))

@@ -21,9 +21,16 @@ TRIES = 3
 
 
 def _steps(plant: object, obstacle: dict) -> list[tuple[str, str, list]]:
-    """(label, algorithm, obstacles) of every warm-up plan on ``plant``."""
+    """(label, algorithm, obstacles) of every warm-up plan on ``plant``: each algorithm, then one with
+    the disc obstacle and one with a square polygon of the same size in its place (the polygon
+    kernels are also what applying a fleet state runs)."""
     algorithms = list(ALGORITHMS) if plant.has_zones else ["hybrid_astar"]  # type: ignore[attr-defined]
-    return [(a, a, []) for a in algorithms] + [(f"{algorithms[0]} + obstacle", algorithms[0], [obstacle])]
+    x, y, r = obstacle["x"], obstacle["y"], obstacle["radius"]
+    square = {"type": "polygon", "points": [[x - r, y - r], [x + r, y - r], [x + r, y + r], [x - r, y + r]]}
+    return [(a, a, []) for a in algorithms] + [
+        (f"{algorithms[0]} + obstacle", algorithms[0], [obstacle]),
+        (f"{algorithms[0]} + polygon obstacle", algorithms[0], [square]),
+    ]
 
 
 def _obstacle(text: str | None, plant: object, start: str, goal: str) -> dict:
