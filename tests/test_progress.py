@@ -117,5 +117,5 @@ def test_compare_draws_its_bar_on_a_terminal_only(small_plant_path: Path) -> Non
 
 def test_warm_draws_its_bar_on_a_terminal(small_plant_path: Path) -> None:
     rc, text = _on_a_terminal("warm", "--plant", str(small_plant_path))
-    assert rc == 0 and re.search(r"warm: .*4/4", text), text  # three algorithms and one with an obstacle
-    assert "[1/4] plan" in text and "[4/4] plan" in text  # the log lines still come through
+    assert rc == 0 and re.search(r"warm: .*5/5", text), text  # three algorithms, a disc and a polygon obstacle
+    assert "[1/5] plan" in text and "[5/5] plan" in text  # the log lines still come through
