@@ -14,6 +14,8 @@ from typing import Any
 from corridor.core.errors import InputError
 from corridor.schemas.wire import ALGORITHMS
 
+from .reply_options import add_reply_options
+
 
 def add_plant_arguments(p: argparse.ArgumentParser) -> None:
     """``--plant`` plus the options for a bare ROS map YAML."""
@@ -183,21 +185,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--timeout", type=float, default=None, help="planning time limit in seconds")
     p.add_argument("--json", action="store_true", help="print the PlanReply as JSON (docs/wire.md)")
-    p.add_argument(
-        "--poses",
-        choices=["sampled", "none"],
-        default="sampled",
-        help="sampled poses in the reply besides the exact geometry (default: sampled)",
-    )
-    p.add_argument("--spacing", type=float, default=None, help="pose spacing in metres (default: the plant's)")
-    p.add_argument(
-        "--output",
-        choices=["plan", "vda5050", "nav_msgs"],
-        default="plan",
-        help="vda5050: print a VDA 5050 order (JSON); nav_msgs: write a CDR nav_msgs/msg/Path (needs rosbags)",
-    )
-    p.add_argument("--frame-id", default="map", help="frame_id of the nav_msgs/Path (default: map)")
-    p.add_argument("--vda-version", choices=["2.1.0", "3.0.0"], default="2.1.0", help="VDA 5050 version of the order")
-    p.add_argument("--order-id", default=None, help="orderId of the VDA 5050 order (default FROM-TO)")
+    add_reply_options(p)
     p.add_argument("--plot", default=None, metavar="FILE.png", help="draw the plant and the path (needs matplotlib)")
     p.set_defaults(func=run_plan)
