@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
+from support.fleet import zenoh_router
 from support.service import free_port
 
 from corridor.clients.client import PlannerClient
@@ -24,17 +25,6 @@ from corridor.schemas.wire import PlanReply
 
 CORRIDOR = Path(sys.executable).with_name("corridor")
 
-ROUTER_CODE = """
-import signal, sys, zenoh
-config = zenoh.Config()
-config.insert_json5("mode", '"router"')
-config.insert_json5("listen/endpoints", '["tcp/127.0.0.1:%s"]' % sys.argv[1])
-config.insert_json5("scouting/multicast/enabled", "false")
-session = zenoh.open(config)
-print("router ready", flush=True)
-signal.sigwait([signal.SIGTERM, signal.SIGINT])
-session.close()
-"""
 
 #: Goal poses Hybrid A* from station 13 cannot reach before any deadline of a few seconds (it
 #: searches until the deadline): a plan that is still running when a drain ends.
@@ -98,18 +88,8 @@ def _stop(served: Served) -> tuple[int, str]:
 @pytest.fixture
 def router():
     """A Zenoh router (a Python session in router mode) on a free loopback port."""
-    port = free_port()
-    proc = subprocess.Popen([sys.executable, "-c", ROUTER_CODE, str(port)], stdout=subprocess.PIPE, text=True)
-    try:
-        assert proc.stdout is not None and proc.stdout.readline().startswith("router ready")
-        yield f"tcp/127.0.0.1:{port}"
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(10)
+    with zenoh_router() as endpoint:
+        yield endpoint
 
 
 @pytest.fixture
