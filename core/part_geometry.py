@@ -93,36 +93,36 @@ def motions_from_poses(
     poses = np.asarray(poses, dtype=np.float64)
     if len(poses) < 2:
         return (), None
-    kappa, length, gear = _step_motions(poses, radius)
+    kappa_a, length_a, gear_a = _step_motions(poses, radius)
+    kappa, length, gear = kappa_a.tolist(), length_a.tolist(), gear_a.tolist()  # scalar loop below
     n = len(kappa)
-    counts = {0: _pieces(prim_len, spacing), 1: _pieces(prim_arc, spacing)}
-    full = {0: prim_len, 1: prim_arc}
+    counts = (_pieces(prim_len, spacing), _pieces(prim_arc, spacing))
+    full = (prim_len, prim_arc)
+    limit = 1.0 / radius
     motions: list[Motion] = []
     analytic_from: int | None = None
     i = 0
     while i < n:
-        turn = 0 if kappa[i] == 0.0 else 1
-        exact = kappa[i] == 0.0 or abs(abs(kappa[i]) - 1.0 / radius) == 0.0
+        k, g = kappa[i], gear[i]
+        turn = 0 if k == 0.0 else 1
         m = counts[turn]
-        piece = full[turn] / m
-        run = slice(i, i + m)
-        if (
-            analytic_from is None
-            and exact
-            and i + m <= n
-            and np.all(kappa[run] == kappa[i])
-            and np.all(gear[run] == gear[i])
-            and np.all(np.abs(length[run] - piece) <= 1e-6)
-        ):
-            motions.append(Motion(float(kappa[i]), float(full[turn]), int(gear[i])))
-            i += m
-            continue
+        if analytic_from is None and (k == 0.0 or abs(abs(k) - limit) == 0.0) and i + m <= n:
+            piece = full[turn] / m
+            end = i + m
+            if (
+                all(kappa[t] == k for t in range(i, end))
+                and all(gear[t] == g for t in range(i, end))
+                and all(abs(length[t] - piece) <= 1e-6 for t in range(i, end))
+            ):
+                motions.append(Motion(float(k), float(full[turn]), int(g)))
+                i = end
+                continue
         if analytic_from is None:
             analytic_from = len(motions)
         j = i + 1
-        while j < n and kappa[j] == kappa[i] and gear[j] == gear[i]:
+        while j < n and kappa[j] == k and gear[j] == g:
             j += 1
-        motions.append(Motion(float(kappa[i]), float(length[i:j].sum()), int(gear[i])))
+        motions.append(Motion(float(k), float(length_a[i:j].sum()), int(g)))
         i = j
     return tuple(motions), analytic_from
 

@@ -150,7 +150,7 @@ class Plant:
     _runs: dict[tuple, tuple[CorridorChain, ...] | None] = field(default_factory=dict, repr=False)
     _fixed_poses: frozenset | None = field(default=None, repr=False)
     _routes: dict = field(default_factory=dict, repr=False)
-    _zone_boxes: tuple | None = field(default=None, repr=False)  # (zone count, ids, bounds array)
+    _zone_boxes: tuple | None = field(default=None, repr=False)  # (zone count, [(id, kind, bounds, rings)])
     geometry_memo: dict = field(default_factory=dict, repr=False)  # fixed pieces' PartGeometry (planners)
     topology: nx.Graph = field(default_factory=nx.Graph)
     segment_graph: nx.MultiDiGraph = field(default_factory=nx.MultiDiGraph)
@@ -194,14 +194,14 @@ class Plant:
         """Zones containing the point by the even-odd rule, machine areas first."""
         boxes = self._zone_boxes
         if boxes is None or boxes[0] != len(self.zones):
-            ids = list(self.zones)
-            bounds = np.array([self.zones[z].bounds for z in ids], dtype=float).reshape(-1, 4)
-            boxes = self._zone_boxes = (len(ids), ids, bounds)
-        _, ids, b = boxes
-        near = np.flatnonzero((b[:, 0] <= x) & (x <= b[:, 2]) & (b[:, 1] <= y) & (y <= b[:, 3]))
-        found = [z for z in (self.zones[ids[i]] for i in near) if z.contains(x, y)]
-        found.sort(key=lambda z: z.kind != "machine_area")
-        return [z.id for z in found]
+            boxes = self._zone_boxes = (len(self.zones), [_zone_entry(z) for z in self.zones.values()])
+        found = [
+            (kind, zid)
+            for zid, kind, (x0, y0, x1, y1), rings in boxes[1]
+            if x0 <= x <= x1 and y0 <= y <= y1 and _even_odd(x, y, rings)
+        ]
+        found.sort(key=lambda f: f[0] != "machine_area")
+        return [zid for _, zid in found]
 
     def area_of(self, x: float, y: float) -> str | None:
         """The zone of a point (even-odd rule), preferring machine areas where zones overlap."""
@@ -346,3 +346,22 @@ class Plant:
     def cache_stats(self) -> dict[str, dict[str, LRUStats]]:
         """Per vehicle profile, the statistics of each of its caches (see ``VehicleProfile.cache_stats``)."""
         return {name: prof.cache_stats() for name, prof in self.profiles.items()}
+
+
+def _zone_entry(zone: Zone) -> tuple[str, str, tuple[float, float, float, float], list[list[tuple]]]:
+    """A zone's id, kind, bounds and rings as Python floats, for the scalar lookup of ``areas_at``."""
+    rings = [[(float(ax), float(ay)) for ax, ay in np.asarray(r, dtype=np.float64)] for r in zone.rings]
+    return zone.id, zone.kind, zone.bounds, rings
+
+
+def _even_odd(px: float, py: float, rings: list[list[tuple]]) -> bool:
+    """Even-odd rule over the rings' edges (the arithmetic of ``zones.points_in_rings``, one point)."""
+    inside = False
+    for ring in rings:
+        n = len(ring)
+        for i in range(n):
+            ax, ay = ring[i]
+            bx, by = ring[(i + 1) % n]
+            if (ay > py) != (by > py) and px < ax + (py - ay) * (bx - ax) / (by - ay):
+                inside = not inside
+    return inside
