@@ -150,7 +150,7 @@ class Plant:
     _runs: dict[tuple, tuple[CorridorChain, ...] | None] = field(default_factory=dict, repr=False)
     _fixed_poses: frozenset | None = field(default=None, repr=False)
     _routes: dict = field(default_factory=dict, repr=False)
-    _zone_boxes: tuple | None = field(default=None, repr=False)  # (zone count, [(id, kind, bounds, rings)])
+    _zone_boxes: tuple | None = field(default=None, repr=False)  # (count, [(id, kind, bounds, rings)], bounds)
     geometry_memo: dict = field(default_factory=dict, repr=False)  # fixed pieces' PartGeometry (planners)
     topology: nx.Graph = field(default_factory=nx.Graph)
     segment_graph: nx.MultiDiGraph = field(default_factory=nx.MultiDiGraph)
@@ -194,14 +194,14 @@ class Plant:
         """Zones containing the point by the even-odd rule, machine areas first."""
         boxes = self._zone_boxes
         if boxes is None or boxes[0] != len(self.zones):
-            boxes = self._zone_boxes = (len(self.zones), [_zone_entry(z) for z in self.zones.values()])
-        found = [
-            (kind, zid)
-            for zid, kind, (x0, y0, x1, y1), rings in boxes[1]
-            if x0 <= x <= x1 and y0 <= y <= y1 and _even_odd(x, y, rings)
-        ]
-        found.sort(key=lambda f: f[0] != "machine_area")
-        return [zid for _, zid in found]
+            entries = [_zone_entry(z) for z in self.zones.values()]
+            bounds = np.array([e[2] for e in entries], dtype=float).reshape(-1, 4)
+            boxes = self._zone_boxes = (len(entries), entries, bounds)
+        _, entries, b = boxes
+        near = np.flatnonzero((b[:, 0] <= x) & (x <= b[:, 2]) & (b[:, 1] <= y) & (y <= b[:, 3])).tolist()
+        found = [entries[i] for i in near if _even_odd(x, y, entries[i][3])]
+        found.sort(key=lambda e: e[1] != "machine_area")
+        return [e[0] for e in found]
 
     def area_of(self, x: float, y: float) -> str | None:
         """The zone of a point (even-odd rule), preferring machine areas where zones overlap."""
