@@ -175,3 +175,26 @@ def test_builder_writes_a_loadable_ros_map(tmp_path: Path) -> None:
     assert grid.occupied[grid.cell_of(13.0, 7.0)] == 1  # the block between the corridors
     assert grid.occupied[grid.cell_of(13.0, 4.0)] == 0  # corridor C1
     assert yaml.safe_load(path.read_text())["name"] == "small"
+
+
+def test_zone_route_memo_is_a_bounded_lru(tmp_path: Path) -> None:
+    """``Plant.route`` memoises routes in an LRU bounded by ``CacheLimits.zone_route_entries``;
+    an evicted route is recomputed to the same route."""
+    from corridor.core.plant import CacheLimits
+
+    bounded = load_plant(small_plant_file(tmp_path), cache_limits=CacheLimits(zone_route_entries=2))
+    free = load_plant(small_plant_file(tmp_path))
+    areas = sorted(bounded.zones)
+    pairs = [(a, b) for a in areas for b in areas if a != b]
+    assert len(pairs) > 2
+    first = {pair: bounded.route(*pair) for pair in pairs}
+    assert len(bounded.route_memo) == 2
+    assert bounded.route_memo.stats().evictions == len(pairs) - 2
+    assert first == {pair: free.route(*pair) for pair in pairs}
+    assert {pair: bounded.route(*pair) for pair in pairs} == first  # recomputed after eviction
+    assert len(free.route_memo) == len(pairs)
+    # a memoised route is handed out as a fresh list: changing it does not change the memo
+    a, b = pairs[0]
+    got = free.route(a, b)
+    got.append("X")
+    assert free.route(a, b) == first[(a, b)]

@@ -27,7 +27,7 @@ from corridor.schemas.plant_file import PlantFile
 from ..bezier import Bezier
 from ..errors import CorridorError, UnknownStationError, UnknownVehicleError
 from ..grid_map import GridMap
-from ..lru import LRUStats
+from ..lru import LRUCache, LRUStats
 from ..zones import Opening, Zone
 from .lanes import concat_segment_poses, shortest_run
 from .profiles import CacheLimits, VehicleProfile
@@ -149,7 +149,7 @@ class Plant:
     lane_ends: dict[tuple[str, str], list[int]] = field(default_factory=dict)
     _runs: dict[tuple, tuple[CorridorChain, ...] | None] = field(default_factory=dict, repr=False)
     _fixed_poses: frozenset | None = field(default=None, repr=False)
-    _routes: dict = field(default_factory=dict, repr=False)
+    _routes: LRUCache | None = field(default=None, repr=False)  # zone routes without bans (``route``), bounded
     _zone_boxes: tuple | None = field(default=None, repr=False)  # (count, [(id, kind, bounds, rings)], bounds)
     geometry_memo: dict = field(default_factory=dict, repr=False)  # fixed pieces' PartGeometry (planners)
     topology: nx.Graph = field(default_factory=nx.Graph)
@@ -233,16 +233,27 @@ class Plant:
         Routes without ``banned`` nodes are computed once per pair of areas (and turn-round mouths)."""
         banned = tuple(banned)
         key = (start_area, goal_area, *self._heading_keys(start_area, goal_area, ends))
-        if not banned and key in self._routes:
-            found = self._routes[key]
-            return None if found is None else list(found)
+        memo = self.route_memo
+        if not banned:
+            kept = memo.get(key)
+            if kept is not None:
+                return None if kept[0] is None else list(kept[0])
         found = zone_route(
             self.route_graph, self.topology, self.openings, self.chains, self.zones, start_area, goal_area, banned,
             *ends,
         )
         if not banned:
-            self._routes[key] = None if found is None else tuple(found)
+            route = None if found is None else tuple(found)
+            memo.put(key, (route,), _route_nbytes(route))  # wrapped: a memoised "not connected" is (None,)
         return found
+
+    @property
+    def route_memo(self) -> LRUCache:
+        """The LRU memo of ``route`` (routes without banned nodes), bounded by ``cache_limits``."""
+        if self._routes is None:
+            limits = self.cache_limits
+            self._routes = LRUCache(limits.zone_route_entries, limits.zone_route_bytes)
+        return self._routes
 
     def routes(
         self,
@@ -365,3 +376,8 @@ def _even_odd(px: float, py: float, rings: list[list[tuple]]) -> bool:
             if (ay > py) != (by > py) and px < ax + (py - ay) * (bx - ax) / (by - ay):
                 inside = not inside
     return inside
+
+
+def _route_nbytes(route: tuple | None) -> int:
+    """Rough memory of one memoised zone route: the tuple and its nodes (area ids, chain keys)."""
+    return 128 + 96 * (len(route) if route else 0)

@@ -49,6 +49,8 @@ class CacheLimits:
     obstacle_field_bytes: int = 128 * MB
     prepared_leg_entries: int = 65_536
     prepared_leg_bytes: int = 256 * MB
+    zone_route_entries: int = 16_384  # per plant: ``Plant.route``'s memo of zone routes (pair of areas x heading keys)
+    zone_route_bytes: int = 64 * MB
 
 
 def field_nbytes(found: HeuristicField) -> int:
