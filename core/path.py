@@ -71,35 +71,46 @@ def concat_paths(paths: Sequence[Path], join_tol: float = 1e-6) -> Path:
     the gear of the path that leaves it) and re-indexing the parts."""
     chunks: list[np.ndarray] = []
     parts: list[PathPart] = []
+    gears: list[tuple[int, float]] = []  # (row of the joint in the result, gear of the path leaving it)
     count = 0
+    last: list[float] | None = None  # the last pose so far
     for path in paths:
         poses = path.poses
-        if len(poses) == 0:
+        n = len(poses)
+        if n == 0:
             continue
         offset = 0
-        if chunks:
-            last = chunks[-1][-1]
-            gap = math.hypot(poses[0, 0] - last[0], poses[0, 1] - last[1])
-            if gap <= join_tol and abs(float(wrap_angle(poses[0, 2] - last[2]))) <= 1e-6:
-                last[3] = poses[0, 3]
+        if last is not None:
+            x, y, th, gear = poses[0].tolist()
+            gap = math.hypot(x - last[0], y - last[1])
+            if gap <= join_tol and abs(_wrap(th - last[2])) <= 1e-6:
+                gears.append((count - 1, gear))
                 offset = 1
+                if n == 1:
+                    continue
                 poses = poses[1:]
-        if len(poses) == 0:
-            continue
-        chunk = poses.copy()
-        chunks.append(chunk)
+        chunks.append(poses)
+        last = poses[-1].tolist()
         for part in path.parts:
             start = max(part.start - offset, 0) + count
             end = part.end - offset + count
             if end > start:
                 parts.append(PathPart(part.kind, start, end, part.label, part.geometry))
-        count += len(chunk)
+        count += n - offset
     if not chunks:
         return Path(np.zeros((0, 4)), [])
     merged = _merge_adjacent(parts)
     if merged:
         merged[0].start = 0
-    return Path(np.vstack(chunks), merged)
+    joined = np.concatenate(chunks) if len(chunks) > 1 else chunks[0].copy()
+    for row, gear in gears:
+        joined[row, 3] = gear
+    return Path(joined, merged)
+
+
+def _wrap(a: float) -> float:
+    """One Python float wrapped to [-pi, pi) (the formula of ``geometry.wrap_angle``)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _merge_adjacent(parts: list[PathPart]) -> list[PathPart]:
@@ -208,14 +219,20 @@ def joint_problems(path: Path, position_tol: float, heading_tol: float) -> list[
     """Discontinuities at the joints between consecutive parts."""
     problems: list[str] = []
     poses = path.poses
-    for prev, part in zip(path.parts, path.parts[1:], strict=False):
+    parts = path.parts
+    joints = [part.start for prev, part in zip(parts, parts[1:], strict=False) if prev.end == part.start]
+    if joints:  # the joints' steps at once: gap and heading jump of poses[j - 1] -> poses[j]
+        at = np.asarray(joints)
+        d = poses[at] - poses[at - 1]
+        gaps = [math.hypot(dx, dy) for dx, dy in d[:, :2].tolist()]
+        turns = np.abs(wrap_angle(d[:, 2])).tolist()
+        jump = dict(zip(joints, zip(gaps, turns, strict=True), strict=True))
+    for prev, part in zip(parts, parts[1:], strict=False):
         if prev.end != part.start:
             problems.append(f"parts {prev.kind}[{prev.start}:{prev.end}] and {part.kind}[{part.start}:{part.end}] "
                             "do not meet")
             continue
-        a, b = poses[part.start - 1], poses[part.start]
-        gap = math.hypot(b[0] - a[0], b[1] - a[1])
-        turn = abs(float(wrap_angle(b[2] - a[2])))
+        gap, turn = jump[part.start]
         if gap > position_tol or turn > heading_tol:
             problems.append(
                 f"joint {prev.kind}->{part.kind} at pose {part.start}: gap {gap:.4f} m, heading jump {turn:.4f} rad"

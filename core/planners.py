@@ -646,7 +646,7 @@ def _roadmap_middle(
     do not meet), Hybrid A* from each corridor's end to the next one's start, and from the last
     endpoint to the attachment pose. Same area: one leg detachment -> attachment. When a leg needs
     cusps, the alternatives of ``_fewest_manoeuvres`` are tried and the cheapest plan is kept."""
-    slices = [_Slice.whole(ctx.plant, chain) for chain in _route_chains(ctx.plant, route, replace_by_ha)]
+    slices = [_Slice.of(ctx.plant, chain) for chain in _route_chains(ctx.plant, route, replace_by_ha)]
     return _fewest_manoeuvres(ctx, detach, slices, attach, result, ends)
 
 
@@ -683,6 +683,16 @@ class _Slice:
     k1: int
     bounds: tuple[int, ...]  # pose index where each segment starts (and, last, where the chain ends)
     nodes: tuple[int, ...]  # node at each boundary
+
+    @classmethod
+    def of(cls, plant: Plant, chain: CorridorChain) -> _Slice:
+        """``whole`` of a chain, built once per plant (``Plant.geometry_memo``; chains live as long
+        as their plant, in ``Plant.chains`` or its corridor runs)."""
+        key = ("slice", id(chain))
+        kept = plant.geometry_memo.get(key)
+        if kept is None or kept[0] is not chain:
+            kept = plant.geometry_memo[key] = (chain, cls.whole(plant, chain))
+        return kept[1]
 
     @classmethod
     def whole(cls, plant: Plant, chain: CorridorChain) -> _Slice:
@@ -737,18 +747,33 @@ def _assemble(
         if sl.empty:
             skipped.append(sl.chain.label)
             continue
-        target = sl.chain.corridor if sl.k0 == 0 else f"{sl.chain.corridor} node {sl.nodes[sl.k0]}"
-        legs.append((len(pieces), before, i))
-        label = f"{name}>{target}" + _instead_of(skipped)
-        pieces.append(_leg_or_fail(ctx, cursor, sl.start_pose, 0.0, label, len(legs) - 1, sl.chain.corridor))
-        segments = [ctx.plant.segments[k] for k in sl.chain.segments[sl.k0 : sl.k1]]
-        pieces.append(_fixed(ctx.plant, sl.poses, "corridor", sl.label, segments))
+        start = sl.start_pose
+        if not pieces or not _same_pose(cursor, start):
+            # (a corridor part ending where the next one starts needs no leg: the one-pose leg
+            # would add no pose, part, record or cusp to the plan)
+            target = sl.chain.corridor if sl.k0 == 0 else f"{sl.chain.corridor} node {sl.nodes[sl.k0]}"
+            legs.append((len(pieces), before, i))
+            label = f"{name}>{target}" + _instead_of(skipped)
+            pieces.append(_leg_or_fail(ctx, cursor, start, 0.0, label, len(legs) - 1, sl.chain.corridor))
+        pieces.append(_corridor_piece(ctx.plant, sl))
         cursor, before, skipped = sl.end_pose, i, []
         name = sl.chain.corridor if sl.k1 == len(sl.chain.segments) else f"{sl.chain.corridor} node {sl.nodes[sl.k1]}"
     legs.append((len(pieces), before, None))
     label = f"{name}>attachment" + _instead_of(skipped)
     pieces.append(_leg_or_fail(ctx, cursor, attach, 0.0, label, len(legs) - 1, None))
     return pieces, legs
+
+
+def _corridor_piece(plant: Plant, sl: _Slice) -> Path:
+    """The fixed corridor part of a slice (its poses, label and PartGeometry built once per plant)."""
+    key = ("corridor", id(sl.chain), sl.k0, sl.k1)
+    kept = plant.geometry_memo.get(key)
+    if kept is None or kept[0] is not sl.chain:
+        segments = [plant.segments[k] for k in sl.chain.segments[sl.k0 : sl.k1]]
+        piece = _fixed(plant, sl.poses, "corridor", sl.label, segments)
+        kept = plant.geometry_memo[key] = (sl.chain, sl.poses, sl.label, piece.parts[0].geometry)  # a view
+    _, poses, label, geometry = kept
+    return Path(poses.copy(), [PathPart("corridor", 0, len(poses), label, geometry)])
 
 
 def _instead_of(skipped: list[str]) -> str:

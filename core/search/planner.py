@@ -9,7 +9,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..collision import CollisionChecker, Footprint, footprint_circles
+from ..collision import CollisionChecker, Footprint, footprint_circles, on_grid
 from ..errors import InCollisionError, InputError, OutOfMapError, require_finite
 from ..geometry import TWO_PI
 from ..heuristic import HeuristicField, distance_field, lattice_weights
@@ -80,6 +80,7 @@ class HybridAStar:
         self.params = params
         self.lattice = self._build_lattice()
         self._own_workspace = SearchWorkspace()
+        self._kp_memo: dict[tuple[float, float], tuple] = {}  # (tolerances) -> (params, fields before / after deadline)
         self._tables = checker.tables()
         # the exact footprint, tested every half cell as the path validator does; its samples can
         # still miss a cell a corner clips between two of them, which the validator's own samples
@@ -135,6 +136,17 @@ class HybridAStar:
 
     def _kernel_params(self, deadline: float, goal_heading_tolerance: float,
                        goal_position_tolerance: float) -> KernelParams:
+        """The kernel's parameters; all but the deadline are built once per (params, tolerances)."""
+        key = (float(goal_heading_tolerance), float(goal_position_tolerance))
+        kept = self._kp_memo.get(key)
+        if kept is None or kept[0] is not self.params:
+            kp = self._build_kernel_params(0.0, *key)
+            at = KernelParams._fields.index("deadline")
+            kept = self._kp_memo[key] = (self.params, tuple(kp[:at]), tuple(kp[at + 1:]))
+        return KernelParams._make((*kept[1], float(deadline), *kept[2]))
+
+    def _build_kernel_params(self, deadline: float, goal_heading_tolerance: float,
+                             goal_position_tolerance: float) -> KernelParams:
         params, lat, ck = self.params, self.lattice, self.checker
         return KernelParams(
             radius=float(ck.vehicle.min_turning_radius),
@@ -185,15 +197,17 @@ class HybridAStar:
         ``time.perf_counter()`` value; the earlier of it and ``max_planning_time`` applies."""
         t0 = time.perf_counter()
         params = self.params
-        start = tuple(require_finite(f"start.{n}", v) for n, v in zip("xyt", _triple("start", start), strict=True))
-        goal = tuple(require_finite(f"goal.{n}", v) for n, v in zip("xyt", _triple("goal", goal), strict=True))
+        start = _pose_floats("start", start)
+        goal = _pose_floats("goal", goal)
         checks = (("start", start, PlanStatus.INVALID_START), ("goal", goal, PlanStatus.INVALID_GOAL))
+        grid = self.checker.grid
         for label, pose, status in checks:
+            if on_grid(grid, pose[0], pose[1]) and self.checker.pose_free(*pose):
+                continue  # what check_pose tests on a pose of finite floats; it names the failure below
             try:
                 self.checker.check_pose(label, pose)
             except (OutOfMapError, InCollisionError) as exc:
                 return SearchResult(status, None, 0, time.perf_counter() - t0, str(exc), exc)
-        grid = self.checker.grid
         ls = np.array(grid.world_to_local(*start))
         lg = np.array(grid.world_to_local(*goal))
         if heuristic is None or heuristic.goal != goal or heuristic.lattice != self.lattice.field_size:
@@ -266,6 +280,16 @@ def _nseg_of(lengths: np.ndarray) -> int:
         if value != 0.0:
             n = k + 1
     return n
+
+
+def _pose_floats(field_name: str, pose) -> tuple[float, float, float]:
+    """``pose`` as three finite floats (a tuple of three finite Python floats as it is), else
+    InputError naming ``field_name`` and the component (``require_finite``)."""
+    if type(pose) is tuple and len(pose) == 3:
+        x, y, t = pose
+        if type(x) is float and type(y) is float and type(t) is float and math.isfinite(x + y + t):
+            return pose
+    return tuple(require_finite(f"{field_name}.{n}", v) for n, v in zip("xyt", _triple(field_name, pose), strict=True))
 
 
 def _triple(field_name: str, pose) -> tuple:
