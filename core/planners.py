@@ -12,6 +12,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Protocol
 
 import numpy as np
@@ -652,7 +653,20 @@ def _roadmap_middle(
 
 def _route_chains(plant: Plant, route: list[Any], replace_by_ha: set) -> list[CorridorChain]:
     """The corridor chains of a route in order. A stretch of consecutive corridors whose chains do
-    not meet end to start is replaced by the shortest lane path through them (``Plant.corridor_run``)."""
+    not meet end to start is replaced by the shortest lane path through them (``Plant.corridor_run``).
+    Kept per plant for routes without replaced chains (``Plant.route_memo``'s limits)."""
+    if replace_by_ha:
+        return _find_route_chains(plant, route, replace_by_ha)
+    memo = plant.route_chains_memo
+    key = tuple(route)
+    found = memo.get(key)
+    if found is None:
+        found = tuple(_find_route_chains(plant, route, replace_by_ha))
+        memo.put(key, found, 128 + 16 * len(found))  # the chains themselves belong to the plant
+    return list(found)
+
+
+def _find_route_chains(plant: Plant, route: list[Any], replace_by_ha: set) -> list[CorridorChain]:
     stretches: list[list[tuple[str, str, str]]] = []
     previous_was_chain = False
     for node in route:
@@ -715,11 +729,11 @@ class _Slice:
     def poses(self) -> np.ndarray:
         return self.chain.poses[self.bounds[self.k0] : self.bounds[self.k1] + 1]
 
-    @property
+    @cached_property
     def start_pose(self) -> Pose:
         return _pose_of(self.poses[0])
 
-    @property
+    @cached_property
     def end_pose(self) -> Pose:
         return _pose_of(self.poses[-1])
 

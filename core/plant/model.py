@@ -150,6 +150,7 @@ class Plant:
     _runs: dict[tuple, tuple[CorridorChain, ...] | None] = field(default_factory=dict, repr=False)
     _fixed_poses: frozenset | None = field(default=None, repr=False)
     _routes: LRUCache | None = field(default=None, repr=False)  # zone routes without bans (``route``), bounded
+    _route_chains: LRUCache | None = field(default=None, repr=False)  # a route's corridor chains (planners)
     _zone_boxes: tuple | None = field(default=None, repr=False)  # (count, [(id, kind, bounds, rings)], bounds)
     geometry_memo: dict = field(default_factory=dict, repr=False)  # fixed pieces' PartGeometry (planners)
     topology: nx.Graph = field(default_factory=nx.Graph)
@@ -246,6 +247,15 @@ class Plant:
             route = None if found is None else tuple(found)
             memo.put(key, (route,), _route_nbytes(route))  # wrapped: a memoised "not connected" is (None,)
         return found
+
+    @property
+    def route_chains_memo(self) -> LRUCache:
+        """An LRU memo (route -> its corridor chains in driving order) for the planners, bounded
+        like ``route_memo``."""
+        if self._route_chains is None:
+            limits = self.cache_limits
+            self._route_chains = LRUCache(limits.zone_route_entries, limits.zone_route_bytes)
+        return self._route_chains
 
     @property
     def route_memo(self) -> LRUCache:

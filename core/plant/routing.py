@@ -119,7 +119,8 @@ def turn_side(openings: Mapping[frozenset, Opening], corridor: str, neighbours: 
         op = openings.get(frozenset((corridor, nb)))
         if op is None:
             continue
-        ahead = (op.midpoint[0] - end.x) * c + (op.midpoint[1] - end.y) * s > 0.0
+        mx, my = op.midpoint.tolist()  # Python floats: the same arithmetic as on numpy scalars, cheaper
+        ahead = (mx - end.x) * c + (my - end.y) * s > 0.0
         if ahead == (role == "goal"):
             out.add(nb)
     return frozenset(out)

@@ -1,0 +1,312 @@
+"""The cheaper per-request code of the roadmap (issue 15) gives what the code it replaced gave.
+
+Each reference below is the previous implementation, kept here verbatim as the specification:
+``concat_paths`` and ``joint_problems`` (core/path.py), ``motions_from_poses`` (core/part_geometry.py),
+``Plant.areas_at`` (core/plant/model.py), the pose checks and kernel parameters of
+``HybridAStar.plan`` (core/search/planner.py). They are compared on real plans of the default plant
+(every algorithm, pose and station pairs) and on perturbed copies of them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from support.small_plant import small_plant_file
+
+from corridor.core.errors import InputError, require_finite
+from corridor.core.geometry import wrap_angle
+from corridor.core.part_geometry import Motion, _pieces, _step_motions, motions_from_poses
+from corridor.core.path import Path, PathPart, concat_paths, joint_problems
+from corridor.core.planners import plan_route, route_request
+from corridor.core.plant import load_plant
+from corridor.core.search.planner import _pose_floats, _triple
+
+# -- the previous implementations ------------------------------------------------------------------
+
+
+def reference_concat(paths, join_tol=1e-6):
+    chunks, parts, count = [], [], 0
+    for path in paths:
+        poses = path.poses
+        if len(poses) == 0:
+            continue
+        offset = 0
+        if chunks:
+            last = chunks[-1][-1]
+            gap = math.hypot(poses[0, 0] - last[0], poses[0, 1] - last[1])
+            if gap <= join_tol and abs(float(wrap_angle(poses[0, 2] - last[2]))) <= 1e-6:
+                last[3] = poses[0, 3]
+                offset = 1
+                poses = poses[1:]
+        if len(poses) == 0:
+            continue
+        chunk = poses.copy()
+        chunks.append(chunk)
+        for part in path.parts:
+            start = max(part.start - offset, 0) + count
+            end = part.end - offset + count
+            if end > start:
+                parts.append(PathPart(part.kind, start, end, part.label, part.geometry))
+        count += len(chunk)
+    if not chunks:
+        return Path(np.zeros((0, 4)), [])
+    merged = []
+    for part in parts:
+        if merged and merged[-1].end < part.start:
+            merged[-1].end = part.start
+        merged.append(part)
+    if merged:
+        merged[0].start = 0
+    return Path(np.vstack(chunks), merged)
+
+
+def reference_joint_problems(path, position_tol, heading_tol):
+    problems = []
+    poses = path.poses
+    for prev, part in zip(path.parts, path.parts[1:], strict=False):
+        if prev.end != part.start:
+            problems.append(f"parts {prev.kind}[{prev.start}:{prev.end}] and {part.kind}[{part.start}:{part.end}] "
+                            "do not meet")
+            continue
+        a, b = poses[part.start - 1], poses[part.start]
+        gap = math.hypot(b[0] - a[0], b[1] - a[1])
+        turn = abs(float(wrap_angle(b[2] - a[2])))
+        if gap > position_tol or turn > heading_tol:
+            problems.append(
+                f"joint {prev.kind}->{part.kind} at pose {part.start}: gap {gap:.4f} m, heading jump {turn:.4f} rad"
+            )
+    if path.parts and (path.parts[0].start != 0 or path.parts[-1].end != len(poses)):
+        problems.append("parts do not cover the whole path")
+    return problems
+
+
+def reference_motions(poses, radius, prim_len, prim_arc, spacing):
+    poses = np.asarray(poses, dtype=np.float64)
+    if len(poses) < 2:
+        return (), None
+    kappa, length, gear = _step_motions(poses, radius)
+    n = len(kappa)
+    counts = {0: _pieces(prim_len, spacing), 1: _pieces(prim_arc, spacing)}
+    full = {0: prim_len, 1: prim_arc}
+    motions = []
+    analytic_from = None
+    i = 0
+    while i < n:
+        turn = 0 if kappa[i] == 0.0 else 1
+        exact = kappa[i] == 0.0 or abs(abs(kappa[i]) - 1.0 / radius) == 0.0
+        m = counts[turn]
+        piece = full[turn] / m
+        run = slice(i, i + m)
+        if (
+            analytic_from is None
+            and exact
+            and i + m <= n
+            and np.all(kappa[run] == kappa[i])
+            and np.all(gear[run] == gear[i])
+            and np.all(np.abs(length[run] - piece) <= 1e-6)
+        ):
+            motions.append(Motion(float(kappa[i]), float(full[turn]), int(gear[i])))
+            i += m
+            continue
+        if analytic_from is None:
+            analytic_from = len(motions)
+        j = i + 1
+        while j < n and kappa[j] == kappa[i] and gear[j] == gear[i]:
+            j += 1
+        motions.append(Motion(float(kappa[i]), float(length[i:j].sum()), int(gear[i])))
+        i = j
+    return tuple(motions), analytic_from
+
+
+def reference_areas_at(plant, x, y):
+    ids = list(plant.zones)
+    b = np.array([plant.zones[z].bounds for z in ids], dtype=float).reshape(-1, 4)
+    near = np.flatnonzero((b[:, 0] <= x) & (x <= b[:, 2]) & (b[:, 1] <= y) & (y <= b[:, 3]))
+    found = [z for z in (plant.zones[ids[i]] for i in near) if z.contains(x, y)]
+    found.sort(key=lambda z: z.kind != "machine_area")
+    return [z.id for z in found]
+
+
+# -- real plans ------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def plans(default_plant):
+    """OK plans of the default plant: station pairs and free pose pairs, every algorithm."""
+    plant = default_plant
+    ids = sorted(plant.stations)[:5]
+    pairs = [(a, b) for a in ids for b in ids if a != b]
+    prof = plant.profile()
+    rng = np.random.default_rng(15)
+    free = []
+    while len(free) < 8:
+        x = rng.uniform(0, plant.grid.width_m)
+        y = rng.uniform(0, plant.grid.height_m)
+        pose = (float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+        if prof.checker.pose_free(*pose) and plant.area_of(x, y) is not None:
+            free.append(pose)
+    pairs += list(zip(free[::2], free[1::2], strict=True))
+    out = []
+    for a, b in pairs:
+        for algorithm in ("roadmap", "waypoint", "hybrid_astar"):
+            result = plan_route(plant, route_request(a, b, algorithm))
+            if result.ok:
+                out.append(result.path)
+    assert len(out) >= 40
+    return out
+
+
+def _split(path: Path) -> list[Path]:
+    """The path as the pieces it was assembled from: one Path per part, sharing the joint poses."""
+    pieces = []
+    for part in path.parts:
+        lo = max(part.start - 1, 0)
+        poses = path.poses[lo : part.end]
+        pieces.append(Path(poses, [PathPart(part.kind, 0, len(poses), part.label, part.geometry)]))
+    return pieces
+
+
+def _same_path(a: Path, b: Path) -> None:
+    assert np.array_equal(a.poses, b.poses)
+    assert [(p.kind, p.start, p.end, p.label) for p in a.parts] == [(p.kind, p.start, p.end, p.label) for p in b.parts]
+    assert all(p.geometry is q.geometry for p, q in zip(a.parts, b.parts, strict=True))
+
+
+def test_concat_paths_as_before(plans) -> None:
+    rng = np.random.default_rng(1)
+    for path in plans:
+        pieces = _split(path)
+        _same_path(concat_paths(pieces), reference_concat(pieces))
+        # one-pose pieces at joints (the legs between lanes that meet), a gear flip on them, a gap
+        mixed = []
+        for piece in pieces:
+            mixed.append(piece)
+            end = piece.poses[-1:].copy()
+            end[0, 3] = -end[0, 3] if rng.random() < 0.5 else end[0, 3]
+            mixed.append(Path(end, [PathPart("hybrid_astar", 0, 1, "one pose")]))
+        gap = pieces[-1].poses.copy()
+        gap[:, 0] += 1e-3
+        mixed += [gap_path := Path(gap, [PathPart("hybrid_astar", 0, len(gap), "off by 1 mm")]), Path(np.zeros((0, 4)))]
+        _same_path(concat_paths(mixed), reference_concat(mixed))
+        _same_path(concat_paths([gap_path]), reference_concat([gap_path]))
+    assert len(concat_paths([]).poses) == 0
+
+
+def test_joint_problems_as_before(plans) -> None:
+    rng = np.random.default_rng(2)
+    for path in plans:
+        for tol in ((1e-6, 1e-6), (0.05, 0.02), (0.0, 0.0)):
+            assert joint_problems(path, *tol) == reference_joint_problems(path, *tol)
+        bent = Path(path.poses.copy(), [PathPart(p.kind, p.start, p.end, p.label) for p in path.parts])
+        for part in bent.parts[1:]:
+            bent.poses[part.start, :3] += rng.normal(0.0, 0.05, 3)
+        if len(bent.parts) > 2:
+            bent.parts[1].end -= 1  # two parts that do not meet
+        found = joint_problems(bent, 0.01, 0.01)
+        assert found == reference_joint_problems(bent, 0.01, 0.01)
+        assert found or len(bent.parts) == 1
+
+
+def test_motions_from_poses_as_before(plans, default_plant) -> None:
+    prof = default_plant.profile()
+    lat = prof.planner.lattice
+    radius = prof.vehicle.min_turning_radius
+    args = (radius, lat.prim_len, lat.prim_dth * radius, prof.params.path_spacing)
+    legs = 0
+    rng = np.random.default_rng(3)
+    for path in plans:
+        for part in path.parts:
+            if part.kind != "hybrid_astar":
+                continue
+            poses = path.poses[max(part.start - 1, 0) : part.end]
+            legs += 1
+            assert motions_from_poses(poses, *args) == reference_motions(poses, *args)
+            noisy = poses.copy()
+            noisy[:, :2] += rng.normal(0.0, 1e-7, (len(poses), 2))  # off the primitives: all analytic
+            assert motions_from_poses(noisy, *args) == reference_motions(noisy, *args)
+    assert legs >= 30
+
+
+def test_areas_at_as_before(default_plant) -> None:
+    plant = default_plant
+    rng = np.random.default_rng(4)
+    xs = rng.uniform(-1.0, plant.grid.width_m + 1.0, 2000)
+    ys = rng.uniform(-1.0, plant.grid.height_m + 1.0, 2000)
+    corners = [(float(x), float(y)) for z in plant.zones.values() for ring in z.rings for x, y in ring]
+    found = 0
+    for x, y in [*zip(xs.tolist(), ys.tolist(), strict=True), *corners]:
+        got = plant.areas_at(x, y)
+        assert got == reference_areas_at(plant, x, y)
+        found += bool(got)
+    assert found > 500
+
+
+def test_areas_at_as_before_where_zones_overlap(tmp_path) -> None:
+    """Overlapping zones, machine areas listed after corridors: the order (machine areas first,
+    else the plant's order) is kept."""
+
+    def overlap(plant: dict) -> None:
+        corridor = next(z for z in plant["zones"] if z["kind"] == "corridor")
+        x0, y0, x1, y1 = corridor["rect"]
+        plant["zones"] += [
+            {"id": "OV1", "kind": "machine_area", "rect": [x0 + 1.0, y0 - 0.5, x0 + 3.0, y1 + 0.5]},
+            {"id": "OV2", "kind": "corridor", "rect": [x0 + 2.0, y0 - 0.2, x0 + 4.0, y1 + 0.2]},
+        ]
+
+    plant = load_plant(small_plant_file(tmp_path, overlap), validate=False)
+    x0, y0, x1, y1 = plant.zones["OV1"].bounds
+    rng = np.random.default_rng(5)
+    many = 0
+    for x, y in zip(rng.uniform(x0 - 3.0, x1 + 3.0, 3000).tolist(), rng.uniform(y0 - 2, y1 + 2, 3000).tolist(),
+                    strict=True):
+        got = plant.areas_at(x, y)
+        assert got == reference_areas_at(plant, x, y)
+        many += len(got) > 1 and got[0] == "OV1"
+    assert many > 100
+
+
+def test_plan_pose_check_as_before() -> None:
+    def reference(name, pose):
+        return tuple(require_finite(f"{name}.{n}", v) for n, v in zip("xyt", _triple(name, pose), strict=True))
+
+    good = [(1.0, 2.0, 0.5), (np.float64(1.0), 2, 0.5), [1.0, 2.0, 3.0], np.array([1.0, 2.0, 3.0]), (1e308, 1e308, 0.0)]
+    for pose in good:
+        got = _pose_floats("start", pose)
+        assert got == reference("start", pose)
+        assert all(type(v) is float for v in got)
+    bad = [(math.nan, 0.0, 0.0), (0.0, math.inf, 0.0), (0.0, 0.0, -math.inf), (True, 0.0, 0.0), ("a", 0.0, 0.0),
+           (1.0, 2.0), 5.0]
+    for pose in bad:
+        with pytest.raises(InputError) as new:
+            _pose_floats("goal", pose)
+        with pytest.raises(InputError) as old:
+            reference("goal", pose)
+        assert str(new.value) == str(old.value)
+
+
+def test_kernel_params_built_once_are_the_same(default_plant) -> None:
+    planner = default_plant.profile().planner
+    for deadline, tol, pos_tol in ((123.5, 0.0, 0.0), (7.0, 0.35, 0.4), (9e9, 0.0, 0.0), (1.0, 0.35, 0.4)):
+        kept = planner._kernel_params(deadline, tol, pos_tol)
+        built = planner._build_kernel_params(deadline, tol, pos_tol)
+        assert kept == built and type(kept) is type(built)
+        assert [type(v) for v in kept] == [type(v) for v in built]
+
+
+def test_route_chains_memo_gives_the_same_plan(tmp_path) -> None:
+    """A roadmap plan from the per-plant memo of a route's corridor chains equals the first plan,
+    and the memo is bounded by the zone-route limits."""
+    from corridor.core.plant import CacheLimits
+
+    plant = load_plant(small_plant_file(tmp_path), cache_limits=CacheLimits(zone_route_entries=1))
+    ids = sorted(plant.stations)
+    pairs = [(a, b) for a in ids for b in ids if a != b][:6]
+    first = [plan_route(plant, route_request(a, b, "roadmap")) for a, b in pairs]
+    assert all(r.ok for r in first)
+    assert len(plant.route_chains_memo) == 1
+    again = [plan_route(plant, route_request(a, b, "roadmap")) for a, b in pairs]
+    for a, b in zip(first, again, strict=True):
+        _same_path(a.path, b.path)
+        assert a.route == b.route
