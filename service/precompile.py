@@ -1,16 +1,20 @@
-"""Cold start on two cores: compile the Hybrid A* search kernel and the other kernels of a plan
-in a helper process while the service compiles the analytic expansion and loads its plant.
+"""Cold start on two cores: split the numba kernels of a first plan between this process and a
+helper process, so that each kernel compiles once and both cores compile all the time.
 
-numba compiles under the GIL, one kernel after another, and the search kernel (with the
-Reeds-Shepp, collision, heap and heuristic kernels it calls) is most of a cold start. With an
-empty numba cache, ``start()`` spawns ``python -m corridor.service.precompile``, which compiles
-that kernel on a tiny synthetic map into the numba cache (``cache=True``; same
-``NUMBA_CACHE_DIR``), with the heuristic field, path tracing and path check kernels. Meanwhile
-this process compiles the analytic expansion (``main_first()``, a third of the search kernel;
-the helper waits for it in the cache before it compiles the search kernel around it), then loads
-the plant (the map kernels); ``join()`` then waits for the helper, so the first plan loads every
-kernel from the cache instead of compiling it again.
-With a filled cache nothing is spawned. ``CORRIDOR_PRECOMPILE=0`` turns it off.
+numba compiles under the GIL, one kernel after another; a kernel's callees compile inside it
+unless they are already compiled or in the numba cache (``cache=True``, same ``NUMBA_CACHE_DIR``).
+With an empty numba cache, ``start()`` spawns ``python -m corridor.service.precompile``:
+
+- the helper (:func:`compile_search_kernel`): the Reeds-Shepp candidates, the heuristic cost, the
+  search kernel's small callees, then the search kernel itself (the longest chain);
+- this process meanwhile (``main_first()``, :func:`compile_main_share`): the map kernels, the motion
+  test, the analytic expansion, then the other kernels of a plan (path tracing, heuristic field,
+  path checks); then it loads the plant.
+
+Each side waits (briefly, polling the cache's index files) for a kernel the other side compiles
+before the step that calls it, so it loads it instead of compiling it too. ``join()`` then waits
+for the helper, and the first plan loads every kernel from the cache. With a filled cache nothing
+is spawned. ``CORRIDOR_PRECOMPILE=0`` turns it off. ``tests/test_startup.py`` checks the split.
 """
 
 from __future__ import annotations
@@ -138,9 +142,26 @@ def abandon() -> None:
         _helper = None
 
 
+def _tiny_rs_candidates() -> None:
+    """Compile the Reeds-Shepp candidate words (needs no map): a third of the analytic expansion."""
+    import numpy as np
+
+    from corridor.core.reeds_shepp import MAX_CANDIDATES, MAX_SEGMENTS, rs_candidates
+
+    rs_candidates(0.0, 0.0, 0.0, 1.0, 0.5, 0.3, 0.4, np.empty((MAX_CANDIDATES, MAX_SEGMENTS), dtype=np.int64),
+                  np.empty((MAX_CANDIDATES, MAX_SEGMENTS)), np.empty(MAX_CANDIDATES, dtype=np.int64))
+
+
+def _motion_test(planner) -> None:
+    """Compile the continuous motion test (covering circles, exact polygon raster) of a primitive."""
+    from corridor.core.collision import motion_free, new_scratch
+
+    exact = planner._exact  # noqa: SLF001 - the kernel's own argument types
+    motion_free(0.5, 1.5, 0.0, 0, 0.1, 0.4, exact, planner._tables, new_scratch(exact.polygon))  # noqa: SLF001
+
+
 def compile_analytic() -> None:
-    """Compile the analytic expansion (Reeds-Shepp candidates, sorting, motion tests), about a
-    third of the search kernel, in this process (the main one, before it loads the plant)."""
+    """Compile the analytic expansion (Reeds-Shepp candidates, word costs, motion tests) on a tiny map."""
     import numpy as np
 
     from corridor.core.collision import new_scratch
@@ -153,40 +174,109 @@ def compile_analytic() -> None:
                         new_scratch(exact.polygon), np.zeros(MAX_SEGMENTS, dtype=np.int64), np.zeros(MAX_SEGMENTS))
 
 
-def _analytic_cached() -> bool:
-    return any(any(d.rglob("*analytic_completion-*.nbi")) for d in _cache_dirs() if d.is_dir())
+def _search_callees(planner, wait: float) -> None:
+    """Compile the small kernels the search kernel calls, with its argument types, while the main
+    process compiles the analytic expansion; the motion test of a node after the main process has
+    cached the motion test of a primitive (at most ``wait`` s). ``tests/test_startup.py`` checks
+    that the search kernel then compiles nothing it calls (a changed signature here would)."""
+    import numpy as np
+
+    from corridor.core.collision import new_scratch
+    from corridor.core.heap import heap_pop, heap_push
+    from corridor.core.search.analytic import analytic_countdown
+    from corridor.core.search.costs import primitive_cost, proximity
+    from corridor.core.search.kernel import _drop, _in_lattice, _now, _state_id, _test_node
+    from corridor.core.search.nodes import TESTED, grown, new_nodes, primitive_of
+
+    kp = _kernel_params(planner)
+    exact, coarse, grid = planner._exact, planner._coarse, planner._tables  # noqa: SLF001
+    nodes = grown(new_nodes(2), np.int64(1))
+    keys, items = np.empty(4), np.empty(4, dtype=np.int64)
+    keys, items, size = heap_push(keys, items, np.int64(0), 1.0, np.int64(0))
+    heap_pop(keys, items, size)
+    _state_id(0.5, 0.5, 0.0, kp)
+    _in_lattice(0.5, 0.5, kp)
+    proximity(0.5, 0.5, 0.0, exact.circles, grid.distance, grid.resolution, kp.inflation_radius)
+    primitive_cost(0.1, 0, 1, 0, 1, 0.0, kp)
+    primitive_of(0)
+    primitive_of(np.int8(0))
+    nodes.state[0] = 0
+    _drop(nodes.closed, nodes.state, np.int64(0), np.full(1, -1, dtype=np.int32))
+    _now()
+    analytic_countdown(1.0, kp)
+    _wait_cached(_MOTION_TEST, wait)
+    nodes.check[0] = TESTED  # returns at once; compiling it is the point
+    _test_node(nodes.pose, nodes.parent, nodes.prim, nodes.fine, nodes.check, np.int64(0), kp, exact, coarse, grid,
+               new_scratch(exact.polygon))
 
 
-def compile_search_kernel(wait_for_analytic: float = 60.0) -> None:
-    """The helper's work: compile the other kernels of a plan (:func:`other_plan_kernels`) and the
-    heuristic cost (Reeds-Shepp distance), then, once the main process has put the analytic
-    expansion into the cache (at most ``wait_for_analytic`` s), run the search kernel once: it
-    compiles around the cached analytic expansion with the service's argument types and stops at
-    its iteration limit."""
+# numba cache index names (module.function) each side waits for before the step that calls them
+_MAP_KERNELS = ("distance.obstacle_distance", "collision._row_prefix", "heuristic.lattice_weights")
+_RS_CANDIDATES = ("reeds_shepp.rs_candidates",)
+_ANALYTIC = ("analytic.analytic_completion",)
+_MOTION_TEST = ("collision.motion_free",)
+
+
+def _cached(names: tuple[str, ...]) -> bool:
+    dirs = [d for d in _cache_dirs() if d.is_dir()]
+    return all(any(any(d.rglob(f"{name}-*.nbi")) for d in dirs) for name in names)
+
+
+def _wait_cached(names: tuple[str, ...], timeout: float) -> bool:
+    """Wait (at most ``timeout`` s) until the other process has put these kernels into the numba
+    cache, so this one loads them instead of compiling them too; False on a timeout (then this
+    process compiles them itself: only time is lost)."""
+    until = time.perf_counter() + timeout
+    while not _cached(names):
+        if time.perf_counter() > until:
+            return False
+        time.sleep(0.05)
+    return True
+
+
+def compile_search_kernel(wait: float = 60.0) -> None:
+    """The helper's work, the longest chain of a cold start: the Reeds-Shepp candidates (no map
+    needed), then (once the main process has cached the map kernels) the heuristic cost, then
+    (once it has cached the analytic expansion, at most ``wait`` s each) one run of the search
+    kernel on a tiny map: it compiles around the cached kernels with the service's argument types
+    and stops at its iteration limit."""
     from corridor.core.search.heuristics import heuristic_cost
 
-    other_plan_kernels()  # first: they need no map, and meanwhile the main process caches the map kernels
+    _tiny_rs_candidates()
+    _wait_cached(_MAP_KERNELS, wait)
     planner, goal, field = _tiny_search()
     heuristic_cost(0.5, 1.5, 0.0, *goal, field.values, _kernel_params(planner))
-    until = time.perf_counter() + wait_for_analytic
-    while not _analytic_cached() and time.perf_counter() < until:
-        time.sleep(0.05)
+    _search_callees(planner, wait)
+    _wait_cached(_ANALYTIC, wait)
     planner.plan((0.5, 1.5, 0.0), goal, heuristic=field)
 
 
+def compile_main_share(wait: float = 60.0) -> None:
+    """The main process's share, meanwhile: the map kernels (a tiny map), the motion test, the
+    analytic expansion around the helper's cached Reeds-Shepp candidates (waiting at most
+    ``wait`` s for them), then the kernels of a plan outside the search (:func:`other_plan_kernels`)."""
+    planner, _goal, _field = _tiny_search()
+    _motion_test(planner)
+    _wait_cached(_RS_CANDIDATES, wait)
+    compile_analytic()
+    other_plan_kernels()
+
+
 def main_first(log: logging.Logger) -> None:
-    """In the main process right after ``start()`` spawned a helper: compile the analytic
-    expansion (the helper's search kernel then loads it from the cache). Nothing without a helper."""
+    """In the main process right after ``start()`` spawned a helper: compile the main process's
+    share (:func:`compile_main_share`); the helper's search kernel then loads it from the cache.
+    Nothing without a helper."""
     if _helper is None:
         return
     from .startup_log import compile_log
 
-    log.info("compiling the analytic expansion kernels here while the helper compiles the rest of the search")
+    log.info("compiling the map, motion-test and analytic expansion kernels here while the helper "
+             "compiles the search kernel around them")
     try:
         with compile_log(log):
-            compile_analytic()
-    except Exception:  # noqa: BLE001 - only a speed-up: the helper compiles it itself after its wait
-        log.warning("compiling the analytic expansion ahead failed", exc_info=True)
+            compile_main_share()
+    except Exception:  # noqa: BLE001 - only a speed-up: the helper and the first plan compile what is missing
+        log.warning("compiling kernels ahead of the helper failed", exc_info=True)
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@ starts compiling, and ``corridor serve`` logs before each slow phase with the el
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import subprocess
@@ -136,21 +137,56 @@ def test_precompile_helper_only_for_an_empty_numba_cache(tmp_path, monkeypatch) 
     precompile.join(log)
 
 
-def test_precompile_splits_the_search_kernel_between_two_processes(tmp_path) -> None:
-    """The main process compiles the analytic expansion; the helper then compiles the search kernel
-    around it (loading it from the cache, not compiling it again) and the other kernels of a plan."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
-    main = "from corridor.service.precompile import compile_analytic; compile_analytic()"
-    first = subprocess.run([sys.executable, "-c", main], capture_output=True, text=True, env=env, timeout=900)
-    assert first.returncode == 0, first.stderr
-    (analytic,) = tmp_path.rglob("analytic.analytic_completion-*.nbi")
-    stamp = analytic.stat().st_mtime_ns
-    names = {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")}
-    assert "kernel.search_kernel" not in names
-    result = subprocess.run(
-        [sys.executable, "-m", "corridor.service.precompile"], capture_output=True, text=True, env=env, timeout=900
-    )
+_RECORD_COMPILES = """
+import json, sys
+from numba.core import event
+
+class Compiles(event.Listener):
+    def __init__(self):
+        self.stack, self.rows = [], []
+    def on_start(self, ev):
+        func = ev.data["dispatcher"].py_func
+        self.stack.append(func.__module__ + "." + func.__qualname__)
+    def on_end(self, ev):
+        name = self.stack.pop()
+        self.rows.append([name, self.stack[-1] if self.stack else None])
+
+compiles = Compiles()
+event.register("numba:compile", compiles)
+from corridor.service import precompile
+getattr(precompile, sys.argv[1])(wait=0.0)
+print(json.dumps(compiles.rows))
+"""
+
+
+def _compiled_in_a_fresh_process(step: str, env: dict[str, str]) -> list[tuple[str, str | None]]:
+    """(kernel, the kernel whose compile compiled it) for each numba compile of ``step``."""
+    result = subprocess.run([sys.executable, "-c", _RECORD_COMPILES, step], capture_output=True, text=True, env=env,
+                            timeout=900)
     assert result.returncode == 0, result.stderr
+    return [tuple(row) for row in json.loads(result.stdout.strip().splitlines()[-1])]
+
+
+def test_precompile_splits_the_kernels_between_two_processes(tmp_path) -> None:
+    """The main process's share (map kernels, motion test, analytic expansion, the other kernels of
+    a plan) and the helper's (Reeds-Shepp candidates, heuristic cost, the search kernel's small
+    callees, then the search kernel) compile each kernel once between them: the helper loads the
+    main share from the numba cache, and the search kernel, compiled last, compiles none of our
+    kernels it calls (they are all cached or compiled ahead), so nothing waits on a second compile."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    main_share = _compiled_in_a_fresh_process("compile_main_share", env)
+    main_names = {name for name, _by in main_share if name.startswith("corridor.")}
+    assert {"corridor.core.search.analytic.analytic_completion", "corridor.core.collision.motion_free",
+            "corridor.core.search.trace.trace_path"} <= main_names
+    assert "corridor.core.search.kernel.search_kernel" not in main_names
+    stamps = {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*.nbi")}
+
+    helper = _compiled_in_a_fresh_process("compile_search_kernel", env)
+    ours = [(name, by) for name, by in helper if name.startswith("corridor.")]
+    kernel = "corridor.core.search.kernel.search_kernel"
+    assert kernel in {name for name, _by in ours}
+    assert not main_names & {name for name, _by in ours}, "compiled in both processes"
+    assert [name for name, by in ours if by == kernel] == [], "the search kernel compiled kernels it calls"
+    assert all(p.stat().st_mtime_ns == stamp for p, stamp in stamps.items())  # loaded, not compiled again
     names = {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")}
     assert {"kernel.search_kernel", "heuristic.distance_field", "trace.trace_path"} <= names
-    assert analytic.stat().st_mtime_ns == stamp  # loaded from the cache, not compiled again

@@ -34,18 +34,34 @@ def analytic_completion(x, y, th, arrive_dir, gx, gy, gt, kp, fp, grid, scratch,
             costs[i] = math.inf
         else:
             costs[i] = reeds_shepp_cost(types[i], lengths[i], nsegs[i], arrive_dir, kp)
-    order = np.argsort(costs)
     tries = min(count, kp.analytic_candidates)
-    for t in range(tries):
-        i = order[t]
-        if costs[i] == math.inf:
+    for _t in range(tries):
+        i = _cheapest(costs, count)
+        if i < 0:
             break
+        costs_i = costs[i]
+        costs[i] = math.inf  # taken: the next round picks the next cheapest
         if _word_free(x, y, th, types[i], lengths[i], nsegs[i], kp.radius, fp, grid, scratch):
             for k in range(MAX_SEGMENTS):
                 out_types[k] = types[i, k]
                 out_lengths[k] = lengths[i, k]
-            return nsegs[i], costs[i]
+            return nsegs[i], costs_i
     return 0, math.inf
+
+
+@njit(cache=True, nogil=True)
+def _cheapest(costs, count) -> int:
+    """Index of the smallest finite cost among the first ``count`` (the lowest index on a tie),
+    -1 when none is finite. The few tries of :func:`analytic_completion` pick their words with it
+    instead of sorting all candidates (``np.argsort`` compiles numba's quicksort, about a second
+    of a cold start)."""
+    best = -1
+    best_cost = math.inf
+    for i in range(count):
+        if costs[i] < best_cost:
+            best_cost = costs[i]
+            best = i
+    return best
 
 
 @njit(cache=True, nogil=True)

@@ -105,7 +105,7 @@ def search_kernel(start, goal, kp, field, exact, coarse, grid, state_node, cutof
     rs_lengths = np.zeros(MAX_SEGMENTS)
     scratch = new_scratch(exact.polygon)
     exact_circles, distance, resolution = exact.circles, grid.distance, grid.resolution
-    nodes = new_nodes(4096)
+    nodes = new_nodes(np.int64(4096))  # int64, not a literal: the specialisation precompile caches
     # the node arrays as locals (field access on the tuple in the loop costs reference counting)
     pose, g_of, parent, prim, state, closed, fine_of, check = nodes
     heap_keys = np.empty(4096)
@@ -188,7 +188,7 @@ def search_kernel(start, goal, kp, field, exact, coarse, grid, state_node, cutof
             if not _in_lattice(cx, cy, kp):
                 continue
             sid = _state_id(cx, cy, ct, kp)
-            existing = state_node[sid]
+            existing = np.int64(state_node[sid])  # int64 like a popped node: one _test_node specialisation
             if existing >= 0 and closed[existing] != 0:
                 continue
             # 5. cost: keep the child only if it improves its lattice state and can reach the goal
