@@ -333,17 +333,18 @@ def warm_up(
     workers: int = 1,
     stream: Any = None,
     label: str = "warm-up",
+    show_progress: bool = True,
 ) -> tuple[int, int]:
     """Run ``plan_one(start, goal)`` for every pair on ``workers`` threads with a progress bar on
     ``stream`` (stderr by default; drawn only on a terminal). Returns (ok, failed) counts;
-    ``plan_one`` returns a PlanReply."""
+    ``plan_one`` returns a PlanReply; ``show_progress`` False: no bar at all."""
     from concurrent.futures import ThreadPoolExecutor
 
     from .progress import progress
 
     done = ok = 0
     lock = threading.Lock()
-    bar = progress(total=total, desc=label, unit="plan", stream=stream)
+    bar = progress(total=total, desc=label, unit="plan", stream=stream, enabled=show_progress)
 
     def run(pair: tuple[Any, Any]) -> None:
         nonlocal done, ok

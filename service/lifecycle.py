@@ -146,7 +146,8 @@ class PlanService:
             return reply
 
         ok, failed = warm_up(
-            pairs, plan_one, total=len(pairs), workers=self.pool.workers, label=f"warm-up {backend.id}"
+            pairs, plan_one, total=len(pairs), workers=self.pool.workers, label=f"warm-up {backend.id}",
+            show_progress=self.settings.progress_bars(),
         )
         log.info("warm-up of %s: %d station pairs cached, %d failed", backend.id, ok, failed)
         return ok, failed

@@ -112,6 +112,9 @@ class ServiceSettings(BaseSettings):
     )
     warm_kernels: bool = Field(True, description="plan one station pair before 'ready' (numba JIT / cache load)")
     warm_up: bool = Field(False, description="plan every ordered station pair into the cache before 'ready'")
+    progress: bool = Field(
+        True, description="draw the warm-up's progress bar when stderr is a terminal and the log format is text"
+    )
     publish_records: bool = Field(True, description="publish one RequestRecord per plan request")
     drain_timeout: float = Field(10.0, ge=0, description="seconds to finish in-flight requests on shutdown")
     log_level: Literal["debug", "info", "warning", "error"] = Field("info", description="service log level")
@@ -182,6 +185,11 @@ class ServiceSettings(BaseSettings):
             return max(1, len(os.sched_getaffinity(0)))
         except AttributeError:  # pragma: no cover - not Linux
             return max(1, os.cpu_count() or 1)
+
+    def progress_bars(self) -> bool:
+        """Whether long work (``warm_up``) may draw a progress bar: ``progress`` and text logs (JSON
+        logs are read by a machine). The bar itself appears only when stderr is a terminal."""
+        return self.progress and self.log_format == "text"
 
 
 def read_settings_file(path: str | os.PathLike[str]) -> dict[str, Any]:

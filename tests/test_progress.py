@@ -69,13 +69,13 @@ def test_progress_steps_writes_log_lines_above_the_bar() -> None:
 def test_bench_commands_take_no_progress(monkeypatch: pytest.MonkeyPatch) -> None:
     terminal = TerminalText()
     monkeypatch.setattr(sys, "stderr", terminal)
-    for kind in ("core", "service", "soak", "deadlines"):
+    for kind in ("core", "service", "soak", "deadlines", "startup"):
         args = build_parser().parse_args(["bench", kind])
         assert list(progress_of(_with_progress(args))(range(2), desc=f"bench {kind}")) == [0, 1]
         quiet = build_parser().parse_args(["bench", kind, "--no-progress"])
         assert list(progress_of(_with_progress(quiet))(range(2), desc=f"quiet {kind}")) == [0, 1]
     text = terminal.getvalue()
-    assert all(f"bench {kind}" in text for kind in ("core", "service", "soak", "deadlines"))
+    assert all(f"bench {kind}" in text for kind in ("core", "service", "soak", "deadlines", "startup"))
     assert "quiet" not in text
     assert list(progress_of(argparse.Namespace())(range(2))) == [0, 1]  # called from Python: no bar
 
@@ -119,3 +119,23 @@ def test_warm_draws_its_bar_on_a_terminal(small_plant_path: Path) -> None:
     rc, text = _on_a_terminal("warm", "--plant", str(small_plant_path))
     assert rc == 0 and re.search(r"warm: .*5/5", text), text  # three algorithms, a disc and a polygon obstacle
     assert "[1/5] plan" in text and "[5/5] plan" in text  # the log lines still come through
+
+
+def test_serve_warm_up_bar_follows_no_progress_and_the_log_format() -> None:
+    """``serve --warm-up`` draws its bar on a terminal; ``--no-progress`` or JSON logs (read by a
+    machine) turn it off."""
+    from corridor.service.cache import warm_up
+    from corridor.service.commands.serve import _overrides
+    from corridor.service.settings import load_settings
+
+    def settings(*argv: str):
+        return load_settings(None, overrides=_overrides(build_parser().parse_args(["serve", *argv])))
+
+    for argv, drawn in ((("--warm-up",), True), (("--warm-up", "--no-progress"), False),
+                        (("--warm-up", "--log-format", "json"), False)):
+        terminal = TerminalText()
+        shown = settings(*argv).progress_bars()
+        ok, failed = warm_up([(1, 2), (2, 1)], lambda a, b: argparse.Namespace(status="ok"), total=2,
+                             stream=terminal, label="warm-up test", show_progress=shown)
+        assert (ok, failed) == (2, 0)
+        assert ("2/2" in terminal.getvalue()) is drawn, argv

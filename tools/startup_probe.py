@@ -21,6 +21,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 KEYS = ("first_line_s", "ready_s", "first_plan_s", "cpu_s")
 
@@ -148,17 +149,23 @@ def _head() -> str:
 
 
 def run_probe(
-    runs: int = 3, *, clone: bool = False, echo: bool = False, before: str | None = None
+    runs: int = 3, *, clone: bool = False, echo: bool = False, before: str | None = None, progress: Any = None
 ) -> list[dict]:
     """``runs`` cold starts, each with a fresh numba cache (and a fresh clone with ``clone``),
     each followed by a warm start on the cache it left; with ``before``, a fresh clone at that
-    revision is measured the same way ahead of each run. One dict (rev, cold, warm) per start pair."""
+    revision is measured the same way ahead of each run. One dict (rev, cold, warm) per start pair.
+    ``progress``: a progress-bar factory (``benchmark_report.progress_of``), one step per pair."""
+    from .benchmark_report import progress_of
+
+    pairs = [rev for _ in range(runs) for rev in ([before] if before else []) + [None]]
+    bar = (progress or progress_of(None))(total=len(pairs), desc="bench startup", unit="start pair")
     results = []
-    for _ in range(runs):
-        for rev in ([before] if before else []) + [None]:
+    with bar:
+        for rev in pairs:
             results.append(_start_pair(rev, clone, echo))
             last = results[-1]
-            print(f"{last['rev']}: " + "; ".join(_line(k, last[k]) for k in ("cold", "warm")), flush=True)
+            bar.write(f"{last['rev']}: " + "; ".join(_line(k, last[k]) for k in ("cold", "warm")))
+            bar.update(1)
     return results
 
 
@@ -203,7 +210,10 @@ def run_startup_bench(args: argparse.Namespace) -> int:
 
     command = (f"corridor bench startup --runs {args.runs}" + (" --clone" if args.clone else "")
                + (f" --before {args.before}" if args.before else ""))
-    results = run_probe(args.runs, clone=args.clone, echo=args.echo, before=args.before)
+    from .benchmark_report import progress_of
+
+    bars = progress_of(args) if not args.echo else None  # --echo prints the service's log instead
+    results = run_probe(args.runs, clone=args.clone, echo=args.echo, before=args.before, progress=bars)
     text = markdown(results, args.clone, command)
     print(text)
     written = write_report("startup", text, args)

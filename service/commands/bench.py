@@ -45,6 +45,8 @@ def _run_fleet(args: argparse.Namespace) -> int:
     from corridor.tools.bench_fleet import run_fleet_bench
 
     return run_fleet_bench(args)
+
+
 def _run_draft(args: argparse.Namespace) -> int:
     from corridor.tools.bench_draft import run_draft_bench
 
@@ -54,7 +56,7 @@ def _run_draft(args: argparse.Namespace) -> int:
 def _run_startup(args: argparse.Namespace) -> int:
     from corridor.tools.startup_probe import run_startup_bench
 
-    return run_startup_bench(args)
+    return run_startup_bench(_with_progress(args))
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -116,4 +118,5 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     add_arguments(startup)
     add_output_arguments(startup)
+    add_progress_argument(startup)
     startup.set_defaults(func=_run_startup)

@@ -20,6 +20,7 @@ def _overrides(args: argparse.Namespace) -> dict:
         "queue_size": args.queue_size,
         "instance_id": args.instance_id,
         "warm_up": True if args.warm_up else None,
+        "progress": False if args.no_progress else None,
         "multicast_scouting": False if args.no_multicast else None,
         "log_level": args.log_level,
         "log_format": args.log_format,
@@ -97,6 +98,8 @@ def run_serve(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``serve``."""
+    from corridor.service.progress import add_progress_argument
+
     from .request import add_zenoh_arguments
 
     p = sub.add_parser(
@@ -118,6 +121,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--queue-size", type=int, default=None, help="waiting requests before 'overloaded'")
     p.add_argument("--instance-id", default=None, help="id in the liveliness token")
     p.add_argument("--warm-up", action="store_true", help="plan every station pair into the cache first")
+    add_progress_argument(p)
     p.add_argument("--log-level", choices=["debug", "info", "warning", "error"], default=None)
     p.add_argument(
         "--log-format", choices=["text", "json"], default=None, help="log lines as text (default) or JSON objects"
