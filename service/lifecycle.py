@@ -90,7 +90,7 @@ class PlanService:
                 for endpoint in self.endpoints.values():
                     log.info(
                         "plant %s: numba kernels: one plan to compile them or load them from the numba cache "
-                        "(an empty numba cache compiles for about 25 CPU seconds; `corridor warm` does it ahead)",
+                        "(an empty numba cache compiles for about 18 CPU seconds; `corridor warm` does it ahead)",
                         endpoint.backend.id,
                     )
                     with compile_log(log) as compiled:
@@ -146,7 +146,8 @@ class PlanService:
             return reply
 
         ok, failed = warm_up(
-            pairs, plan_one, total=len(pairs), workers=self.pool.workers, label=f"warm-up {backend.id}"
+            pairs, plan_one, total=len(pairs), workers=self.pool.workers, label=f"warm-up {backend.id}",
+            show_progress=self.settings.progress_bars(),
         )
         log.info("warm-up of %s: %d station pairs cached, %d failed", backend.id, ok, failed)
         return ok, failed
