@@ -129,11 +129,16 @@ def test_pool_gives_a_second_client_workers_while_one_floods():
         refused = [pool.submit(rec.job(f"f{i}", 0.2, 30.0, "flood")) for i in range(12)]
         assert refused.count(None) == 8  # alone it may fill the queue
         assert pool.submit(rec.job("calm", 0.05, 30.0, "calm")) is None  # evicts a flood job
-        time.sleep(0.6)
+        waited_until = time.perf_counter() + 20.0  # order, not a wall-clock bound: a loaded machine is slow
+        while not {"calm", "f2"} <= rec.ends.keys() and time.perf_counter() < waited_until:
+            time.sleep(0.01)
     finally:
         pool.close(5.0)
     how, at = rec.ends["calm"]
-    assert how == "ran" and at < 0.5, rec.ends  # next worker free, ahead of 6 waiting flood jobs
+    assert how == "ran", rec.ends
+    # f0 and f1 were running; calm takes the first free worker, ahead of the 6 waiting flood jobs
+    # (first-come order would run f2 .. f6 before it)
+    assert rec.ends["f2"][0] == "ran" and at < rec.ends["f2"][1], rec.ends
     assert sum(1 for h, _ in rec.ends.values() if h == "evicted/waiting") == 1
 
 
