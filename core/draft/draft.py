@@ -19,7 +19,8 @@ from ..grid_map import GridMap
 from ..vehicle import Vehicle
 from .lanes import Frame, LaneBuilder, LaneSegment
 from .layout import AREA, JUNCTION, PASSAGE, Contact, ZoneBox, find_contacts, layout_zones, small_components
-from .passages import find_passages
+from .passages import Passage, find_passages
+from .reach import linking_passages, standing_regions
 from .stations import StationSpec, fit_station
 
 #: Obstacles are grown by this much (m) before passages are detected, so dotted walls of SLAM
@@ -34,14 +35,26 @@ SIDE_CLEARANCE = 0.1
 TURN_FACTOR = 1.08
 
 
+@dataclass(frozen=True)
+class NarrowPassage:
+    """A passage too narrow for the vehicle that links no areas: ``rect`` (x0, y0, x1, y1, m),
+    ``width`` (m), ``note`` (where and why, as printed)."""
+
+    rect: tuple[float, float, float, float]
+    width: float
+    note: str
+
+
 @dataclass
 class DraftResult:
-    """The plant document, what was left out and why (``notes``), counts and step times (s)."""
+    """The plant document, what was left out and why (``notes``), counts and step times (s);
+    ``narrow``: the too-narrow passages that were left out (a warning each, also in ``notes``)."""
 
     document: dict
     notes: list[str] = field(default_factory=list)
     summary: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    narrow: list[NarrowPassage] = field(default_factory=list)
 
 
 def _r(v: float) -> float:
@@ -58,8 +71,10 @@ def draft_plant(
     unknown_is_obstacle: bool = True,
 ) -> DraftResult:
     """Draft a plant for ``vehicle`` on ``grid`` (``map_ref`` = the map path as written in the
-    document). Raises PlantError naming where the map cannot hold a lane when no passage is wide
-    enough for the vehicle, InputError for a station that cannot be fitted."""
+    document). A passage too narrow for the vehicle is a note unless it is the only link between
+    floor the vehicle can stand on: then PlantError names it and the areas it links. Without any
+    passage that fits, the plant holds machine areas and their connections only (no lanes).
+    InputError for a station that cannot be fitted."""
     if abs(grid.origin_yaw) > 1e-9:
         raise InputError("map.origin", list(grid.origin), "the drafter needs a map with yaw 0")
     t0 = time.perf_counter()
@@ -71,13 +86,17 @@ def draft_plant(
     min_true, max_true = width + SIDE_CLEARANCE, 2.0 * radius + width
     occupied = np.ascontiguousarray(grid.occupied)
     specks = small_components(occupied != 0, max(1, int((SPECK / res) ** 2)))
-    free = obstacle_distance(np.where(specks, 0, occupied).astype(np.uint8), res) > DETECTION_MARGIN + 1e-9
+    clearance = obstacle_distance(np.where(specks, 0, occupied).astype(np.uint8), res)
+    free = clearance > DETECTION_MARGIN + 1e-9
     timings["clearance"] = time.perf_counter() - t0
     t = time.perf_counter()
     grown = _grown(res)  # each wall grows by this much
     lo, hi = max(min_true - 2 * grown, res), max_true - 2 * grown
     passages = find_passages(free, res, lo, hi)
     narrow = [p for p in find_passages(free, res, res, lo - 1e-9) if p.length_cells * res >= 1.0]
+    frame = Frame(grid.origin_x, grid.origin_y, res)
+    if narrow:
+        _refuse_narrow_links(free, clearance, narrow, frame, vehicle, min_true, map_ref)
     timings["passages"] = time.perf_counter() - t
     t = time.perf_counter()
     zones, labels = layout_zones(free, passages, math.ceil(max_true / res))
@@ -86,7 +105,6 @@ def draft_plant(
     _name_zones(zones)
     timings["layout"] = time.perf_counter() - t
     t = time.perf_counter()
-    frame = Frame(grid.origin_x, grid.origin_y, res)
     lanes = LaneBuilder(zones, contacts, frame, TURN_FACTOR * radius).build()
     timings["lanes"] = time.perf_counter() - t
     t = time.perf_counter()
@@ -96,16 +114,8 @@ def draft_plant(
     kept, gaps = _drop_gaps(kept)
     notes += dropped + gaps
     timings["lane_checks"] = time.perf_counter() - t
-    if not passages and narrow:
-        problems = [_narrow_note(p, frame, min_true) for p in narrow[:20]]
-        raise PlantError(
-            "map",
-            map_ref,
-            f"the map cannot hold a lane for a {width:.2f} m wide vehicle: {len(narrow)} passage(s) are narrower "
-            f"than the {min_true:.2f} m it needs, e.g. {problems[0]}",
-            problems,
-        )
-    notes += [_narrow_note(p, frame, min_true) for p in narrow[:20]]
+    left_out = [_narrow_passage(p, frame, min_true) for p in narrow[:20]]
+    notes += [n.note for n in left_out]
     doc = _document(name, map_ref, unknown_is_obstacle, vehicle, zones, contacts, frame, lanes.nodes, kept)
     t = time.perf_counter()
     _add_stations(doc, stations, checker, spacing, zones, frame, lanes.nodes)
@@ -119,8 +129,9 @@ def draft_plant(
         "segments": len(doc["segments"]),
         "nodes": len(doc["nodes"]),
         "stations": len(doc["stations"]),
+        "narrow": len(narrow),
     }
-    return DraftResult(doc, notes, summary, timings)
+    return DraftResult(doc, notes, summary, timings, left_out)
 
 
 def _grown(res: float) -> float:
@@ -128,14 +139,59 @@ def _grown(res: float) -> float:
     return math.floor(DETECTION_MARGIN / res + 1e-9) * res
 
 
-def _narrow_note(p, frame: Frame, need: float) -> str:
+def _narrow_text(p: Passage, frame: Frame, need: float) -> tuple[tuple[float, float, float, float], float, str]:
     x0, y0 = frame.ox + p.c0 * frame.res, frame.oy + p.r0 * frame.res
     x1, y1 = frame.ox + p.c1 * frame.res, frame.oy + p.r1 * frame.res
     w = (p.width_cells * frame.res) + 2 * _grown(frame.res)
-    return (
+    text = (
         f"passage ({x0:.2f}, {y0:.2f})-({x1:.2f}, {y1:.2f}) is about {w:.2f} m wide, narrower than the "
         f"{need:.2f} m the vehicle needs: no lane"
     )
+    return (x0, y0, x1, y1), w, text
+
+
+def _narrow_passage(p: Passage, frame: Frame, need: float) -> NarrowPassage:
+    """The note for a narrow passage that links no areas (a dead end or a slot beside open floor)."""
+    rect, w, text = _narrow_text(p, frame, need)
+    return NarrowPassage(tuple(_r(v) for v in rect), _r(w), f"{text} (it links no areas: left out)")
+
+
+def _refuse_narrow_links(free, clearance, narrow, frame: Frame, vehicle: Vehicle, need: float, map_ref: str) -> None:
+    """PlantError when a too-narrow passage is the only link between floor regions the vehicle can
+    stand on (cells with room for its width and, along one axis, its length)."""
+    res = frame.res
+    length = float(np.ptp(vehicle.collision_polygon[:, 0]))
+    # a cell centre at clearance d lies in a gap about 2 d - res wide
+    regions = standing_regions(clearance, free, 0.5 * (need + res) - 1e-9, math.ceil(length / res))
+    links = linking_passages(free, regions, narrow)
+    if not links:
+        return
+    centres = _region_centres(regions, clearance, frame)
+    problems = []
+    for p, linked in links[:20]:
+        _, _, text = _narrow_text(p, frame, need)
+        around = " and ".join(f"the floor around ({centres[k][0]:.2f}, {centres[k][1]:.2f})" for k in linked[:4])
+        problems.append(f"{text}, and it is the only link between {around}")
+    width = float(np.ptp(vehicle.collision_polygon[:, 1]))
+    raise PlantError(
+        "map",
+        map_ref,
+        f"the map cannot hold a lane for a {width:.2f} m wide vehicle where it needs one: {len(links)} passage(s) "
+        f"narrower than the {need:.2f} m it needs are the only link between areas, e.g. {problems[0]}",
+        problems,
+    )
+
+
+def _region_centres(regions: np.ndarray, clearance: np.ndarray, frame: Frame) -> dict[int, tuple[float, float]]:
+    """Per region, the world position of its cell farthest from obstacles (the middle of a room)."""
+    rr, cc = np.nonzero(regions >= 0)
+    lab, d = regions[rr, cc], clearance[rr, cc]
+    order = np.lexsort((-d, lab))  # by label, then clearance descending
+    first = np.flatnonzero(np.r_[True, lab[order][1:] != lab[order][:-1]])
+    out = {}
+    for i in order[first].tolist():
+        out[int(lab[i])] = (frame.ox + (cc[i] + 0.5) * frame.res, frame.oy + (rr[i] + 0.5) * frame.res)
+    return out
 
 
 def _used_contacts(zones: list[ZoneBox], contacts: list[Contact]) -> list[Contact]:
