@@ -6,6 +6,7 @@ node numbers, stations, and a planned path coloured by part with a legend.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path as FsPath
 from typing import Any
 
@@ -47,12 +48,21 @@ def _ring_path(rings: list[np.ndarray]):
     return MplPath(verts, codes)
 
 
-def plot_plant(plant: Any, out: str | FsPath, result: Any = None, *, title: str = "", dpi: int = 110) -> FsPath:
-    """Draw ``plant`` (and the RouteResult ``result`` if given) into a PNG at ``out``."""
+def plot_plant(
+    plant: Any,
+    out: str | FsPath,
+    result: Any = None,
+    *,
+    title: str = "",
+    dpi: int = 110,
+    warnings: Sequence[tuple[Sequence[float], str]] = (),
+) -> FsPath:
+    """Draw ``plant`` (and the RouteResult ``result`` if given) into a PNG at ``out``; each of
+    ``warnings`` = (``[x0, y0, x1, y1]``, label) is drawn as an orange box with its label."""
     plt = _pyplot()
     from matplotlib import transforms
     from matplotlib.lines import Line2D
-    from matplotlib.patches import PathPatch
+    from matplotlib.patches import PathPatch, Rectangle
 
     grid = plant.grid
     fig, ax = plt.subplots(figsize=(16, 10.5))
@@ -136,6 +146,13 @@ def plot_plant(plant: Any, out: str | FsPath, result: Any = None, *, title: str 
         ax.text(
             x, y - 1.0 if np.sin(th) > 0 else y + 0.6, f"S{st.id}", fontsize=8, weight="bold", ha="center", zorder=5
         )
+    for (x0, y0, x1, y1), label in warnings:
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor="none", edgecolor="#ff7f0e", lw=1.6,
+                               hatch="///", zorder=5))
+        ax.text(x1 + 0.2, 0.5 * (y0 + y1), label, fontsize=7, color="#b35900", va="center", zorder=5)
+    if warnings:
+        handles.append(PathPatch(_ring_path([np.array([[0, 0], [1, 0], [1, 1]])]), facecolor="none",
+                                 edgecolor="#ff7f0e", hatch="///", label="warning (see the notes)"))
     if result is not None and getattr(result, "path", None) is not None:
         poses = result.path.poses
         seen = set()

@@ -91,13 +91,21 @@ def run_draft(args: argparse.Namespace) -> int:
         f"{s['junctions']} junctions, {s['machine_areas']} machine areas, {s['lanes']} lanes "
         f"({s['segments']} segments), {s['stations']} stations"
     )
+    if s["passages"] == 0:
+        print("areas only: no passage of the map is corridor-shaped for this vehicle, so the plant has machine "
+              "areas and their connections and no lanes; roadmap plans there with Hybrid A* legs inside the areas")
+    for narrow in result.narrow:
+        print(f"warning: {narrow.note}")
+    narrow_notes = {n.note for n in result.narrow}
     for note in result.notes:
-        print(f"note: {note}")
+        if note not in narrow_notes:
+            print(f"note: {note}")
     if args.plot:
         from corridor.core.plant import load_plant
         from corridor.tools.plotting import plot_plant
 
-        plot_plant(load_plant(args.output), args.plot, title=f"draft of {Path(args.map).name}")
+        marks = [(n.rect, f"{n.width:.2f} m: too narrow") for n in result.narrow]
+        plot_plant(load_plant(args.output), args.plot, title=f"draft of {Path(args.map).name}", warnings=marks)
         print(f"plot: {args.plot}")
     return 0
 
