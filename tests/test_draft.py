@@ -205,3 +205,97 @@ def test_station_in_a_wall_is_an_error_naming_it(tmp_path: Path) -> None:
         draft_to_file(str(_corridor_map(tmp_path, 1.4)), SMALL, 0.6, str(tmp_path / "p.yaml"),
                       [StationSpec("9", (0.2, 0.2, 0.0))])
     assert err.value.field == "stations[9].pose" and "collides" in err.value.message
+
+
+CARTER = SHARED_MAPS / "isaac_warehouse" / "carter_warehouse_navigation.yaml"
+CARTER_VEHICLE = [[-0.3, -0.25], [0.5, -0.25], [0.5, 0.25], [-0.3, 0.25]]  # 0.8 x 0.5 m, radius 0.8 m
+
+
+def _areas_only_plans_valid(plant_path: Path, count: int, seed: int) -> None:
+    """Random pose pairs planned with roadmap on a plant without lanes: every one solved, valid
+    under a fresh collision checker, from the start to the goal, without corridor parts."""
+    plant = load_plant(plant_path)
+    assert plant.segments == {} and plant.chains == {}
+    prof = plant.profile()
+    checker = CollisionChecker(plant.grid, prof.vehicle)
+    pairs = _uniform_far_pairs(prof.checker, prof.planner, count, seed, 0.4)
+    assert len(pairs) == count
+    for a, b in pairs:
+        res = plan_route(plant, route_request(a, b, "roadmap"))
+        assert res.ok, (a, b, res.error)
+        assert validate_path(res.path, checker, 0.075, 0.075 * prof.vehicle.max_curvature * 1.05) == []
+        assert np.allclose(res.path.poses[0, :2], a[:2]) and np.allclose(res.path.poses[-1, :2], b[:2])
+        assert all(p.kind != "corridor" for p in res.path.parts)
+
+
+@pytest.mark.skipif(not CARTER.exists(), reason="shared maps folder absent")
+def test_carter_open_floor_drafts_an_areas_only_plant_with_the_slivers_as_warnings(tmp_path: Path) -> None:
+    out = tmp_path / "carter.yaml"
+    result, report = draft_to_file(str(CARTER), CARTER_VEHICLE, 0.8, str(out))
+    assert report.ok, report.errors[:3]
+    s = result.summary
+    assert s["passages"] == 0 and s["lanes"] == 0 and s["machine_areas"] >= 1
+    assert report.summary["zones"] == s["machine_areas"]
+    # the five slivers along the west wall, 0.40-0.55 m wide, are warnings, not errors
+    assert len(result.narrow) == 5
+    for n in result.narrow:
+        assert -10.3 < n.rect[0] < n.rect[2] < -9.7 and 0.35 <= n.width < 0.6
+        assert n.note in result.notes and "links no areas" in n.note
+    assert main(["validate", str(out)]) == 0
+    _areas_only_plans_valid(out, 6, 11)
+
+
+def _open_floor_with_sliver(tmp_path: Path) -> Path:
+    """A 10 x 6 m room (x 1-11, y 1-7) with a dead-end slot 0.4 m wide and 2.5 m deep off its north
+    wall (x 5.8-6.2, y 7-9.5), at 0.05 m."""
+    res = 0.05
+    occ = np.ones((int(10.5 / res), int(12 / res)), dtype=np.uint8)
+    occ[int(1 / res) : int(7 / res), int(1 / res) : int(11 / res)] = 0
+    occ[int(7 / res) : int(9.5 / res), int(round(5.8 / res)) : int(round(6.2 / res))] = 0
+    path = tmp_path / "open_floor.yaml"
+    save_ros_map(GridMap(occ, res), path)
+    return path
+
+
+def test_open_floor_with_a_dead_end_sliver_drafts_areas_only_and_plans(tmp_path: Path) -> None:
+    out = tmp_path / "open.yaml"
+    result, report = draft_to_file(str(_open_floor_with_sliver(tmp_path)), SMALL, 0.6, str(out))
+    assert report.ok, report.errors[:3]
+    assert result.summary["passages"] == 0 and result.summary["lanes"] == 0
+    assert len(result.narrow) == 1
+    (x0, y0, x1, y1), w = result.narrow[0].rect, result.narrow[0].width
+    assert 5.7 < x0 < x1 < 6.3 and 7.0 <= y0 < y1 <= 9.5 and y1 - y0 > 2.0 and 0.35 <= w <= 0.45
+    assert "links no areas" in result.narrow[0].note and "narrower than the 0.50 m" in result.narrow[0].note
+    _areas_only_plans_valid(out, 5, 3)
+
+
+def test_cli_open_floor_prints_areas_only_and_the_warning_and_plots_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    out, png = tmp_path / "open.yaml", tmp_path / "open.png"
+    code = main(["plant", "draft", str(_open_floor_with_sliver(tmp_path)), "--footprint", str(SMALL),
+                 "--turning-radius", "0.6", "--output", str(out), "--plot", str(png)])
+    text = capsys.readouterr().out
+    assert code == 0 and "0 corridors" in text and "0 lanes" in text and "areas only" in text
+    warnings = [line for line in text.splitlines() if line.startswith("warning: ")]
+    assert len(warnings) == 1 and "(5.8" in warnings[0] and "narrower than" in warnings[0], text
+    assert png.stat().st_size > 10_000
+    assert main(["validate", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["plan", "--plant", str(out), "--from", "2.5,2.5,0", "--to", "9.0,5.5,3.14",
+                 "--algorithm", "roadmap", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["status"] == "ok"
+
+
+def test_areas_only_plant_between_unconnected_rooms_is_a_clear_routing_error(tmp_path: Path) -> None:
+    res = 0.05
+    occ = np.ones((int(8 / res), int(16 / res)), dtype=np.uint8)
+    occ[int(1 / res) : int(7 / res), int(1 / res) : int(7 / res)] = 0
+    occ[int(1 / res) : int(7 / res), int(9 / res) : int(15 / res)] = 0
+    save_ros_map(GridMap(occ, res), tmp_path / "apart.yaml")
+    result, report = draft_to_file(str(tmp_path / "apart.yaml"), SMALL, 0.6, str(tmp_path / "p.yaml"))
+    assert report.ok and result.summary["machine_areas"] == 2 and result.summary["lanes"] == 0
+    plant = load_plant(tmp_path / "p.yaml")
+    res_ = plan_route(plant, route_request((4.0, 4.0, 0.0), (12.0, 4.0, 0.0), "roadmap"))
+    assert not res_.ok and "cannot be reached" in str(res_.error)
+    assert plan_route(plant, route_request((2.5, 2.5, 0.0), (5.5, 5.5, 1.5), "roadmap")).ok

@@ -140,9 +140,12 @@ def _grown(res: float) -> float:
 
 
 def _narrow_text(p: Passage, frame: Frame, need: float) -> tuple[tuple[float, float, float, float], float, str]:
-    x0, y0 = frame.ox + p.c0 * frame.res, frame.oy + p.r0 * frame.res
-    x1, y1 = frame.ox + p.c1 * frame.res, frame.oy + p.r1 * frame.res
-    w = (p.width_cells * frame.res) + 2 * _grown(frame.res)
+    """Rect (the walls across, the grown map's ends along), width and 'where and why' of a narrow passage."""
+    g = _grown(frame.res)
+    gx, gy = (0.0, g) if p.horizontal else (g, 0.0)
+    x0, y0 = frame.ox + p.c0 * frame.res - gx, frame.oy + p.r0 * frame.res - gy
+    x1, y1 = frame.ox + p.c1 * frame.res + gx, frame.oy + p.r1 * frame.res + gy
+    w = (p.width_cells * frame.res) + 2 * g
     text = (
         f"passage ({x0:.2f}, {y0:.2f})-({x1:.2f}, {y1:.2f}) is about {w:.2f} m wide, narrower than the "
         f"{need:.2f} m the vehicle needs: no lane"
