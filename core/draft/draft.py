@@ -102,6 +102,11 @@ def draft_plant(
     zones, labels = layout_zones(free, passages, math.ceil(max_true / res))
     contacts = _open_contacts(grid, zones, _used_contacts(zones, find_contacts(labels)))
     _junctions_need_passages(zones, contacts, max(2, math.ceil(0.5 * width / res)))
+    inscribed = _inscribed_radius(vehicle)
+    zones, contacts, slivers = _drop_unreachable_areas(zones, contacts, clearance, inscribed - res)
+    if slivers:
+        notes.append(f"{slivers} machine-area sliver(s) along walls left out: every cell is closer than "
+                     f"{inscribed:.2f} m (the vehicle's reference point to its outline) to an obstacle")
     _name_zones(zones)
     timings["layout"] = time.perf_counter() - t
     t = time.perf_counter()
@@ -130,6 +135,7 @@ def draft_plant(
         "nodes": len(doc["nodes"]),
         "stations": len(doc["stations"]),
         "narrow": len(narrow),
+        "slivers_left_out": slivers,
     }
     return DraftResult(doc, notes, summary, timings, left_out)
 
@@ -253,6 +259,49 @@ def _open_contacts(grid: GridMap, zones: list[ZoneBox], contacts: list[Contact])
         if key not in ok:
             ok[key] = derive_opening(zone(zones[ct.a]), zone(zones[ct.b]), is_free=is_free, spacing=res / 2) is not None
     return [ct for ct in contacts if ok[frozenset((ct.a, ct.b))]]
+
+
+def _inscribed_radius(vehicle: Vehicle) -> float:
+    """Distance from the vehicle's reference point to the nearest edge of its collision outline
+    (0 when the point lies outside it): a free pose has at least this clearance."""
+    poly = np.asarray(vehicle.collision_polygon, dtype=float)
+    a, b = poly, np.roll(poly, -1, axis=0)
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", -a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18), 0.0, 1.0)
+    d = float(np.min(np.hypot(*(a + t[:, None] * ab).T)))
+    x, y = poly[:, 0], poly[:, 1]
+    inside = False
+    for i in range(len(poly)):  # even-odd test of the origin
+        j = i - 1
+        if (y[i] > 0) != (y[j] > 0) and 0 < x[j] + (0 - y[j]) * (x[i] - x[j]) / (y[i] - y[j]):
+            inside = not inside
+    return d if inside else 0.0
+
+
+def _drop_unreachable_areas(
+    zones: list[ZoneBox], contacts: list[Contact], clearance: np.ndarray, min_clearance: float
+) -> tuple[list[ZoneBox], list[Contact], int]:
+    """Leave out machine-area rectangles no free pose can have its reference point in (every cell's
+    ``clearance`` below ``min_clearance``: slivers along SLAM walls) unless they touch a corridor
+    zone; zones are renumbered and contacts remapped. Returns zones, contacts, how many were dropped."""
+    if min_clearance <= 0:
+        return zones, contacts, 0
+    next_to_corridor = {ct.a for ct in contacts if zones[ct.b].kind == "corridor"}
+    keep = [
+        z for z in zones
+        if z.role != AREA or z.index in next_to_corridor or clearance[z.r0 : z.r1, z.c0 : z.c1].max() >= min_clearance
+    ]
+    if len(keep) == len(zones):
+        return zones, contacts, 0
+    new_index = {z.index: k for k, z in enumerate(keep)}
+    for k, z in enumerate(keep):
+        z.index = k
+    kept_contacts = [
+        Contact(new_index[ct.a], new_index[ct.b], ct.side, ct.at, ct.lo, ct.hi)
+        for ct in contacts
+        if ct.a in new_index and ct.b in new_index
+    ]
+    return keep, kept_contacts, len(zones) - len(keep)
 
 
 def _junctions_need_passages(zones: list[ZoneBox], contacts: list[Contact], min_cells: int) -> None:
