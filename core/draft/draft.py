@@ -19,6 +19,7 @@ from ..grid_map import GridMap
 from ..vehicle import Vehicle
 from .lanes import Frame, LaneBuilder, LaneSegment
 from .layout import AREA, JUNCTION, PASSAGE, Contact, ZoneBox, find_contacts, layout_zones, small_components
+from .merge import merge_areas
 from .passages import Passage, find_passages
 from .reach import linking_passages, standing_regions
 from .stations import StationSpec, fit_station
@@ -100,13 +101,17 @@ def draft_plant(
     timings["passages"] = time.perf_counter() - t
     t = time.perf_counter()
     zones, labels = layout_zones(free, passages, math.ceil(max_true / res))
-    contacts = _open_contacts(grid, zones, _used_contacts(zones, find_contacts(labels)))
+    touching = find_contacts(labels)
+    contacts = _open_contacts(grid, zones, _used_contacts(zones, touching))
     _junctions_need_passages(zones, contacts, max(2, math.ceil(0.5 * width / res)))
     inscribed = _inscribed_radius(vehicle)
-    zones, contacts, slivers = _drop_unreachable_areas(zones, contacts, clearance, inscribed - res)
+    zones, (contacts, touching), slivers = _drop_unreachable_areas(zones, (contacts, touching), clearance,
+                                                                   inscribed - res)
     if slivers:
         notes.append(f"{slivers} machine-area sliver(s) along walls left out: every cell is closer than "
                      f"{inscribed:.2f} m (the vehicle's reference point to its outline) to an obstacle")
+    rectangles = sum(z.role == AREA for z in zones)
+    zones, contacts, rings = merge_areas(zones, contacts, touching)
     _name_zones(zones)
     timings["layout"] = time.perf_counter() - t
     t = time.perf_counter()
@@ -121,7 +126,7 @@ def draft_plant(
     timings["lane_checks"] = time.perf_counter() - t
     left_out = [_narrow_passage(p, frame, min_true) for p in narrow[:20]]
     notes += [n.note for n in left_out]
-    doc = _document(name, map_ref, unknown_is_obstacle, vehicle, zones, contacts, frame, lanes.nodes, kept)
+    doc = _document(name, map_ref, unknown_is_obstacle, vehicle, zones, contacts, frame, lanes.nodes, kept, rings)
     t = time.perf_counter()
     _add_stations(doc, stations, checker, spacing, zones, frame, lanes.nodes)
     timings["stations"] = time.perf_counter() - t
@@ -130,6 +135,7 @@ def draft_plant(
         "passages": len(passages),
         "junctions": sum(z.role == JUNCTION for z in zones),
         "machine_areas": sum(z.role == AREA for z in zones),
+        "area_rectangles": rectangles,
         "lanes": len(kept),
         "segments": len(doc["segments"]),
         "nodes": len(doc["nodes"]),
@@ -273,35 +279,39 @@ def _inscribed_radius(vehicle: Vehicle) -> float:
     inside = False
     for i in range(len(poly)):  # even-odd test of the origin
         j = i - 1
-        if (y[i] > 0) != (y[j] > 0) and 0 < x[j] + (0 - y[j]) * (x[i] - x[j]) / (y[i] - y[j]):
+        if (y[i] > 0) != (y[j] > 0) and x[j] + (0 - y[j]) * (x[i] - x[j]) / (y[i] - y[j]) > 0:
             inside = not inside
     return d if inside else 0.0
 
 
 def _drop_unreachable_areas(
-    zones: list[ZoneBox], contacts: list[Contact], clearance: np.ndarray, min_clearance: float
-) -> tuple[list[ZoneBox], list[Contact], int]:
+    zones: list[ZoneBox], contact_lists: Sequence[list[Contact]], clearance: np.ndarray, min_clearance: float
+) -> tuple[list[ZoneBox], list[list[Contact]], int]:
     """Leave out machine-area rectangles no free pose can have its reference point in (every cell's
     ``clearance`` below ``min_clearance``: slivers along SLAM walls) unless they touch a corridor
-    zone; zones are renumbered and contacts remapped. Returns zones, contacts, how many were dropped."""
+    zone; zones are renumbered and each list of contacts (the first: the connections) remapped.
+    Returns zones, the contact lists, how many zones were dropped."""
     if min_clearance <= 0:
-        return zones, contacts, 0
-    next_to_corridor = {ct.a for ct in contacts if zones[ct.b].kind == "corridor"}
+        return zones, list(contact_lists), 0
+    next_to_corridor = {ct.a for ct in contact_lists[0] if zones[ct.b].kind == "corridor"}
     keep = [
         z for z in zones
         if z.role != AREA or z.index in next_to_corridor or clearance[z.r0 : z.r1, z.c0 : z.c1].max() >= min_clearance
     ]
     if len(keep) == len(zones):
-        return zones, contacts, 0
+        return zones, list(contact_lists), 0
     new_index = {z.index: k for k, z in enumerate(keep)}
     for k, z in enumerate(keep):
         z.index = k
-    kept_contacts = [
-        Contact(new_index[ct.a], new_index[ct.b], ct.side, ct.at, ct.lo, ct.hi)
-        for ct in contacts
-        if ct.a in new_index and ct.b in new_index
+    lists = [
+        [
+            Contact(new_index[ct.a], new_index[ct.b], ct.side, ct.at, ct.lo, ct.hi)
+            for ct in contacts
+            if ct.a in new_index and ct.b in new_index
+        ]
+        for contacts in contact_lists
     ]
-    return keep, kept_contacts, len(zones) - len(keep)
+    return keep, lists, len(zones) - len(keep)
 
 
 def _junctions_need_passages(zones: list[ZoneBox], contacts: list[Contact], min_cells: int) -> None:
@@ -424,9 +434,13 @@ def _line_poses(ctrl: np.ndarray, spacing: float) -> np.ndarray:
     return out
 
 
-def _document(name, map_ref, unknown_is_obstacle, vehicle, zones, contacts, frame, nodes, lanes) -> dict:
+def _document(name, map_ref, unknown_is_obstacle, vehicle, zones, contacts, frame, nodes, lanes, rings) -> dict:
     zone_docs = []
     for z in sorted(zones, key=lambda z: (z.id[0], int(z.id[1:]))):
+        if z.index in rings:
+            ring = [[_r(frame.ox + c * frame.res), _r(frame.oy + r * frame.res)] for c, r in rings[z.index]]
+            zone_docs.append({"id": z.id, "kind": z.kind, "polygon": ring})
+            continue
         x0, y0, x1, y1 = frame.box(z)
         zone_docs.append({"id": z.id, "kind": z.kind, "rect": [_r(x0), _r(y0), _r(x1), _r(y1)]})
     pairs = sorted({tuple(sorted((zones[ct.a].id, zones[ct.b].id))) for ct in contacts})
@@ -470,7 +484,12 @@ def _document(name, map_ref, unknown_is_obstacle, vehicle, zones, contacts, fram
 
 
 def _add_stations(doc, stations, checker, spacing, zones, frame, nodes) -> None:
-    boxes = [frame.box(z) for z in zones]
+    res = frame.res
+    boxes = [
+        (frame.ox + c0 * res, frame.oy + r0 * res, frame.ox + c1 * res, frame.oy + r1 * res)
+        for z in zones
+        for r0, r1, c0, c1 in (z.parts or [(z.r0, z.r1, z.c0, z.c1)])
+    ]
 
     def in_zone(x: float, y: float) -> bool:
         return any(b[0] <= x <= b[2] and b[1] <= y <= b[3] for b in boxes)

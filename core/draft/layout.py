@@ -19,7 +19,8 @@ PASSAGE, JUNCTION, AREA = "passage", "junction", "area"
 @dataclass
 class ZoneBox:
     """A draft zone: rows ``[r0, r1)``, columns ``[c0, c1)``; ``role`` passage / junction / area;
-    ``horizontal`` = the axis lanes run along (a passage's length, a junction's longer side)."""
+    ``horizontal`` = the axis lanes run along (a passage's length, a junction's longer side);
+    ``parts`` = the rectangles of a merged machine area (then the rows and columns are their bounds)."""
 
     index: int
     role: str
@@ -29,6 +30,8 @@ class ZoneBox:
     c1: int
     horizontal: bool
     id: str = ""
+    #: a merged machine area (core/draft/merge.py): its rectangles (r0, r1, c0, c1); the box is their bounds
+    parts: list[tuple[int, int, int, int]] | None = None
 
     @property
     def kind(self) -> str:
