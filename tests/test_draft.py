@@ -299,3 +299,47 @@ def test_areas_only_plant_between_unconnected_rooms_is_a_clear_routing_error(tmp
     res_ = plan_route(plant, route_request((4.0, 4.0, 0.0), (12.0, 4.0, 0.0), "roadmap"))
     assert not res_.ok and "cannot be reached" in str(res_.error)
     assert plan_route(plant, route_request((2.5, 2.5, 0.0), (5.5, 5.5, 1.5), "roadmap")).ok
+
+
+def test_outline_of_merged_rectangles_is_one_simple_ring_or_none() -> None:
+    from corridor.core.draft.merge import outline
+
+    # an L: 4 x 2 cells plus 2 x 2 cells on top of its left half -> 6 corners, counter-clockwise
+    ring = outline([(0, 2, 0, 4), (2, 4, 0, 2)], 48)
+    assert ring is not None and len(ring) == 6
+    area2 = sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(ring, ring[1:] + ring[:1], strict=True))
+    assert area2 == 2 * (8 + 4)  # positive: counter-clockwise, 12 cells
+    # a frame around a hole, two cells meeting only at a corner, too many corners: no ring
+    assert outline([(0, 1, 0, 3), (2, 3, 0, 3), (1, 2, 0, 1), (1, 2, 2, 3)], 48) is None
+    assert outline([(0, 1, 0, 1), (1, 2, 1, 2)], 48) is None
+    assert outline([(0, 2, 0, 4), (2, 4, 0, 2)], 5) is None
+
+
+def test_l_shaped_floor_drafts_one_polygon_area_that_plans(tmp_path: Path) -> None:
+    res = 0.05
+    occ = np.ones((int(10 / res), int(12 / res)), dtype=np.uint8)
+    occ[int(1 / res) : int(9 / res), int(1 / res) : int(11 / res)] = 0
+    occ[int(5 / res) : int(9 / res), int(6 / res) : int(11 / res)] = 1  # the north-east quarter is a block
+    save_ros_map(GridMap(occ, res), tmp_path / "l.yaml")
+    out = tmp_path / "l_plant.yaml"
+    result, report = draft_to_file(str(tmp_path / "l.yaml"), SMALL, 0.6, str(out))
+    assert report.ok and result.summary["area_rectangles"] >= 2 and result.summary["machine_areas"] == 1
+    (zone,) = yaml.safe_load(out.read_text())["zones"]
+    assert "polygon" in zone and 6 <= len(zone["polygon"]) <= 12  # the inner corner is rounded by a cell or two
+    plant = load_plant(out)
+    assert plant.areas_at(3.0, 7.0) and plant.areas_at(9.0, 3.0) and not plant.areas_at(9.0, 7.0)
+    res_ = plan_route(plant, route_request((3.0, 7.0, -math.pi / 2), (9.0, 3.0, 0.0), "roadmap"))
+    assert res_.ok, res_.error
+
+
+def test_depot_areas_merge_into_fewer_polygon_zones(tmp_path: Path) -> None:
+    path = SHARED_MAPS / "nav2_warehouse_depot" / "depot.yaml"
+    if not path.exists():
+        pytest.skip("shared maps folder absent")
+    out = tmp_path / "depot.json"
+    result, report = draft_to_file(str(path), [[-0.2, -0.35], [1.0, -0.35], [1.0, 0.35], [-0.2, 0.35]], 1.0, str(out))
+    s = result.summary
+    assert report.ok and s["machine_areas"] < 200 < s["area_rectangles"]
+    zones = json.loads(out.read_text())["zones"]
+    assert sum("polygon" in z for z in zones) >= 10
+    assert len(load_plant(out).chains) == s["lanes"]  # every lane is still a corridor chain
