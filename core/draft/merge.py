@@ -3,8 +3,9 @@
 The rectangle cover cuts open floor with scattered obstacles (SLAM walls, diagonal racks) into
 hundreds of strips. Adjacent machine-area rectangles are merged, longest contact first, while the
 union stays one simple orthogonal ring (no hole, no two cells touching only at a corner) of at most
-``max_vertices`` corners, and while no corridor or junction would touch the merged area twice
-(each corridor zone keeps one opening per neighbour, as the lanes were drawn).
+``max_vertices`` corners. A rectangle that touches a corridor or junction stays as drawn: the
+loader derives one opening per pair of zones (the longest shared edge), which must stay the one the
+lanes use, and the route's corridor mouths (``Plant.route``) stay the zones they were drafted as.
 
 Cells of the detection grid as elsewhere in the drafter (row 0 = lowest y); a ring is a list of
 corners ``(col, row)``, counter-clockwise."""
@@ -73,17 +74,13 @@ def merge_areas(
 ) -> tuple[list[ZoneBox], list[Contact], dict[int, list[tuple[int, int]]]]:
     """Merge adjacent machine areas (see the module docstring) connected by ``contacts`` (the
     connections); ``touching`` = every contact, also those that are no connection (a passage's
-    long sides): a merged area touches each corridor zone through one of its rectangles at most,
-    so the opening the loader derives (the longest shared edge) stays the one the lanes use.
+    long sides): an area touching a corridor zone in any way is not merged.
     Returns the zones (renumbered; a merged area keeps its first rectangle's entry with the union's
     bounding box and ``parts``), the contacts remapped to them (those inside a merged area dropped)
     and the ring of every merged area by its new index."""
     parent = list(range(len(zones)))
     parts = {z.index: [(z.r0, z.r1, z.c0, z.c1)] for z in zones if z.role == AREA}
-    corridor_nbrs: dict[int, set[int]] = {i: set() for i in parts}
-    for ct in touching:
-        if ct.a in parts and zones[ct.b].kind == "corridor":
-            corridor_nbrs[ct.a].add(ct.b)
+    fixed = {ct.a for ct in touching if ct.a in parts and zones[ct.b].kind == "corridor"}
     rings: dict[int, list[tuple[int, int]]] = {}
 
     def find(i: int) -> int:
@@ -98,7 +95,7 @@ def merge_areas(
     )
     for ct in candidates:
         ra, rb = find(ct.a), find(ct.b)
-        if ra == rb or corridor_nbrs[ra] & corridor_nbrs[rb]:
+        if ra == rb or ra in fixed or rb in fixed:
             continue
         ring = outline(parts[ra] + parts[rb], max_vertices)
         if ring is None:
@@ -106,7 +103,6 @@ def merge_areas(
         keep, gone = min(ra, rb), max(ra, rb)
         parent[gone] = keep
         parts[keep] += parts.pop(gone)
-        corridor_nbrs[keep] |= corridor_nbrs.pop(gone)
         rings[keep] = ring
         rings.pop(gone, None)
     out: list[ZoneBox] = []
