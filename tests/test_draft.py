@@ -343,3 +343,16 @@ def test_depot_areas_merge_into_fewer_polygon_zones(tmp_path: Path) -> None:
     zones = json.loads(out.read_text())["zones"]
     assert sum("polygon" in z for z in zones) >= 10
     assert len(load_plant(out).chains) == s["lanes"]  # every lane is still a corridor chain
+
+
+def test_simple_union_agrees_with_tracing_the_outline() -> None:
+    from corridor.core.draft.merge import outline, simple_union
+
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        parts = []
+        for _ in range(int(rng.integers(1, 5))):
+            r0, c0 = (int(v) for v in rng.integers(0, 6, 2))
+            parts.append((r0, r0 + int(rng.integers(1, 4)), c0, c0 + int(rng.integers(1, 4))))
+        for cap in (4, 8, 48):
+            assert simple_union(parts, cap) == (outline(parts, cap) is not None), (parts, cap)

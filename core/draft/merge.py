@@ -30,6 +30,20 @@ def _mask(parts: list[tuple[int, int, int, int]]) -> tuple[np.ndarray, int, int]
     return m, r0, c0
 
 
+def simple_union(parts: list[tuple[int, int, int, int]], max_vertices: int) -> bool:
+    """Whether the union of the rectangles ``parts`` is one simple ring of at most ``max_vertices``
+    corners, from its 2 x 2 cell windows: a window with two diagonal cells is a corner the ring would
+    touch itself at; windows with one or three cells are the corners; with no diagonal windows
+    the Euler number (pieces less holes) is (n1 - n3) / 4, which must be 1."""
+    m, _, _ = _mask(parts)
+    a, b, c, d = m[:-1, :-1], m[:-1, 1:], m[1:, :-1], m[1:, 1:]
+    if np.any((a & d & ~b & ~c) | (b & c & ~a & ~d)):
+        return False
+    count = a.astype(np.int8) + b + c + d
+    n1, n3 = int(np.count_nonzero(count == 1)), int(np.count_nonzero(count == 3))
+    return n1 + n3 <= max_vertices and n1 - n3 == 4
+
+
 def outline(parts: list[tuple[int, int, int, int]], max_vertices: int) -> list[tuple[int, int]] | None:
     """The counter-clockwise ring of corners ``(col, row)`` around the union of the rectangles
     ``parts``, or None when the union is not one simple ring of at most ``max_vertices`` corners."""
@@ -97,14 +111,17 @@ def merge_areas(
         ra, rb = find(ct.a), find(ct.b)
         if ra == rb or ra in fixed or rb in fixed:
             continue
-        ring = outline(parts[ra] + parts[rb], max_vertices)
-        if ring is None:
+        if not simple_union(parts[ra] + parts[rb], max_vertices):
             continue
         keep, gone = min(ra, rb), max(ra, rb)
         parent[gone] = keep
         parts[keep] += parts.pop(gone)
-        rings[keep] = ring
-        rings.pop(gone, None)
+    for k, ps in parts.items():
+        if len(ps) > 1:
+            ring = outline(ps, max_vertices)
+            if ring is None:  # simple_union said it is one simple ring
+                raise RuntimeError(f"merged area {k}: its outline is not one simple ring")
+            rings[k] = ring
     out: list[ZoneBox] = []
     new_index: dict[int, int] = {}
     for z in zones:
