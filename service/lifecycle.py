@@ -90,7 +90,7 @@ class PlanService:
                 for endpoint in self.endpoints.values():
                     log.info(
                         "plant %s: numba kernels: one plan to compile them or load them from the numba cache "
-                        "(an empty numba cache compiles for about 18 CPU seconds; `corridor warm` does it ahead)",
+                        "(an empty numba cache compiles for about 20 CPU seconds; `corridor warm` does it ahead)",
                         endpoint.backend.id,
                     )
                     with compile_log(log) as compiled:
