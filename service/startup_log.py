@@ -14,6 +14,7 @@ import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import TextIO
 
 
 @dataclass
@@ -69,3 +70,33 @@ def summary(stats: CompileStats, seconds: float, what: str) -> str:
         f"{what} in {seconds:.2f} s: compiled {len(stats.kernels)} numba kernels in {stats.seconds:.1f} s "
         "(cached for the next start)"
     )
+
+
+@contextlib.contextmanager
+def first_compile_notice(stream: TextIO | None = None, what: str = "the planner's numba kernels") -> Iterator[None]:
+    """While the block runs, write one line to ``stream`` (stderr) when numba starts compiling the
+    first kernel, so a first CLI run on an empty numba cache does not sit silent for seconds."""
+    import sys
+
+    from numba.core import event
+
+    out = sys.stderr if stream is None else stream
+    said = threading.Event()
+
+    class _Notice(event.Listener):
+        def on_start(self, ev: event.Event) -> None:
+            if not said.is_set():
+                said.set()
+                with contextlib.suppress(OSError, ValueError):  # a closed stderr: say nothing
+                    out.write(f"note: compiling {what} (a first run: seconds; they are cached for later runs)\n")
+                    out.flush()
+
+        def on_end(self, ev: event.Event) -> None:
+            pass
+
+    listener = _Notice()
+    event.register("numba:compile", listener)
+    try:
+        yield
+    finally:
+        event.unregister("numba:compile", listener)

@@ -190,3 +190,27 @@ def test_precompile_splits_the_kernels_between_two_processes(tmp_path) -> None:
     assert all(p.stat().st_mtime_ns == stamp for p, stamp in stamps.items())  # loaded, not compiled again
     names = {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")}
     assert {"kernel.search_kernel", "heuristic.distance_field", "trace.trace_path"} <= names
+
+
+def test_a_first_plan_compiles_outside_the_search_time_limit(tmp_path) -> None:
+    """On an empty numba cache (no helper, CORRIDOR_PRECOMPILE=0) ``corridor plan`` compiles the
+    search kernel inside its first search; the compiling does not count against the leg's
+    ``max_planning_time`` (it used to time out after 64 expansions), and the run says it compiles."""
+    import yaml
+
+    from corridor.core.plant.load import default_plant_path
+
+    source = default_plant_path()
+    doc = yaml.safe_load(source.read_text())
+    doc["map"] = str(source.parent / doc["map"])
+    doc["vehicles"][0]["search"] = {"max_planning_time": 1.0}  # less than compiling the kernel takes
+    plant = tmp_path / "plant.yaml"
+    plant.write_text(yaml.safe_dump(doc))
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), CORRIDOR_PRECOMPILE="0")
+    argv = [str(Path(sys.executable).with_name("corridor")), "plan", "--plant", str(plant), "--from", "13",
+            "--to", "19", "--algorithm", "hybrid_astar"]
+    first = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=900)
+    assert first.returncode == 0, first.stderr
+    assert "note: compiling the planner's numba kernels" in first.stderr
+    again = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=300)
+    assert again.returncode == 0 and "compiling" not in again.stderr, again.stderr

@@ -210,14 +210,21 @@ class HybridAStar:
                 return SearchResult(status, None, 0, time.perf_counter() - t0, str(exc), exc)
         ls = np.array(grid.world_to_local(*start))
         lg = np.array(grid.world_to_local(*goal))
+        compiling = 0.0  # numba compiling (or loading) kernels on their first use: outside max_planning_time
         if heuristic is None or heuristic.goal != goal or heuristic.lattice != self.lattice.field_size:
+            first_use = not distance_field.signatures
+            began = time.perf_counter()
             heuristic = self.heuristic_field(goal)
+            compiling += time.perf_counter() - began if first_use else 0.0
         lat = self.lattice
-        limit = t0 + params.max_planning_time
-        deadline = limit if deadline is None else min(deadline, limit)
-        kp = self._kernel_params(deadline, goal_heading_tolerance, goal_position_tolerance)
         ws = workspace or self._own_workspace
         state_node = ws.ensure(lat.nx * lat.ny * lat.bins)
+        if not search_kernel.signatures:
+            compiling += self._first_kernel_run(ls, lg, heuristic, state_node, goal_heading_tolerance,
+                                                goal_position_tolerance)
+        limit = t0 + compiling + params.max_planning_time
+        deadline = limit if deadline is None else min(deadline, limit)
+        kp = self._kernel_params(deadline, goal_heading_tolerance, goal_position_tolerance)
         if heuristic.at(*self._inscribed_centre(*ls)) == math.inf:
             return SearchResult(PlanStatus.NO_PATH, None, 0, time.perf_counter() - t0,
                                 "goal unreachable: no free corridor wide enough for the vehicle connects "
@@ -237,6 +244,17 @@ class HybridAStar:
                                   f"tests every {self._fallbacks[0].spacing:.4f} m and with a footprint padded by "
                                   f"{self._fallbacks[1].spacing / 2:.4f} m")
         return result
+
+    def _first_kernel_run(self, ls, lg, heuristic: HeuristicField, state_node, heading_tolerance: float,
+                          position_tolerance: float) -> float:
+        """Seconds of one kernel run that stops at its first expansion: on the first search of a
+        process it compiles the kernel (an empty numba cache: seconds) or loads it from the cache,
+        so that this does not count against ``max_planning_time`` (a first ``corridor plan`` on a
+        fresh clone timed out after 64 expansions)."""
+        began = time.perf_counter()
+        kp = self._kernel_params(began + 3600.0, heading_tolerance, position_tolerance)._replace(max_iterations=0)
+        search_kernel(ls, lg, kp, heuristic.values, self._exact, self._coarse, self._tables, state_node, cutoff_cell())
+        return time.perf_counter() - began
 
     def _search(self, ls, lg, goal, kp, heuristic, state_node, exact: Footprint, t0: float) -> SearchResult:
         """One kernel run with ``exact`` as the fine footprint, and its result in the world frame."""
