@@ -131,6 +131,24 @@ def test_two_rooms_and_a_corridor_draft_has_lanes_both_ways(tmp_path: Path) -> N
     assert res.ok and "corridor" in [p.kind for p in res.path.parts]
 
 
+def test_a_drafted_plant_file_gets_the_usual_file_mode(tmp_path: Path) -> None:
+    """The draft is written through a temporary file (0600 from mkstemp); the plant file others
+    (a container's user) must read gets 0666 less the umask, or keeps the mode of the file it replaces."""
+    import os
+
+    out = tmp_path / "rooms.yaml"
+    map_path = str(_corridor_map(tmp_path, 1.4))
+    old_umask = os.umask(0o022)
+    try:
+        draft_to_file(map_path, SMALL, 0.6, str(out))
+        assert out.stat().st_mode & 0o777 == 0o644
+        out.chmod(0o640)
+        draft_to_file(map_path, SMALL, 0.6, str(out))
+        assert out.stat().st_mode & 0o777 == 0o640
+    finally:
+        os.umask(old_umask)
+
+
 def test_map_too_narrow_for_the_vehicle_is_a_clear_error_and_writes_nothing(tmp_path: Path) -> None:
     map_path = _corridor_map(tmp_path, 0.45)
     out = tmp_path / "narrow.yaml"

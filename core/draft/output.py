@@ -53,6 +53,7 @@ def draft_to_file(
     fd, tmp = tempfile.mkstemp(prefix=".draft-", suffix=out.suffix or ".yaml", dir=out_dir)
     os.close(fd)
     tmp_path = Path(tmp)
+    os.chmod(tmp_path, _file_mode(out))  # mkstemp makes it 0600: a plant file others must read
     try:
         dump_document(result.document, tmp_path)
         report = validate_plant_file(tmp_path)
@@ -67,6 +68,15 @@ def draft_to_file(
             tmp_path.unlink()
     report.path = str(out)
     return result, report
+
+
+def _file_mode(path: Path) -> int:
+    """The mode a new file gets here (0666 less the umask), or that of the file it replaces."""
+    if path.exists():
+        return path.stat().st_mode & 0o777
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
 
 
 def _footprint(value: Any) -> np.ndarray:
