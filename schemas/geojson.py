@@ -3,7 +3,8 @@
 One FeatureCollection in the plant's map frame, in metres. Each feature's ``layer`` property
 says what it is: ``zone`` (Polygon with its holes), ``lane`` (LineString along a segment's Bezier,
 sampled every <= ``LANE_STEP`` m, in driving order from ``from_node`` to ``to_node``), ``node``
-(Point), ``station`` (Point at the docking pose, heading in ``theta``); points, rings and
+(Point), ``station`` (Point at the docking pose, heading in ``theta``), ``opening`` (LineString
+across the free space between two connected zones, derived by the loaded plant; export only); points, rings and
 control points are exact, lane samples rounded to 0.1 mm. The ``crs`` member is the
 legacy GeoJSON 2008 form naming EPSG:3857, as the Nav2 route graphs do, so QGIS treats the
 coordinates as planar metres (do not reproject: they are not geographic).
@@ -65,8 +66,19 @@ def feature(geometry_type: str, coordinates: Any, properties: dict[str, Any]) ->
     return {"type": "Feature", "properties": properties, "geometry": geometry}
 
 
-def geojson_from_plant(model: PlantFile) -> dict[str, Any]:
-    """The QGIS FeatureCollection of a plant file model: zones, lanes, nodes, stations, and the
+def opening_feature(a: Any, b: Any, p0: Sequence[float], p1: Sequence[float], heading_into_b: float,
+                    source: str) -> dict[str, Any]:
+    """One ``opening`` feature: the free-space segment between zones ``a`` and ``b`` that the
+    waypoint planner crosses (derived when a plant loads; export only)."""
+    width = math.dist(p0, p1)
+    return feature("LineString", [_xy(p0), _xy(p1)], {"layer": "opening", "id": f"{a}|{b}", "a": a, "b": b,
+                                                      "width": round(width, 4), "heading_into_b": heading_into_b,
+                                                      "source": source})
+
+
+def geojson_from_plant(model: PlantFile, openings: Sequence[dict[str, Any]] = ()) -> dict[str, Any]:
+    """The QGIS FeatureCollection of a plant file model: zones, lanes, nodes, stations, the
+    ``openings`` features given (:func:`opening_feature`, derived from the loaded plant), and the
     rest of the plant file in the ``corridorPlant`` foreign member (kept by our import, dropped
     by QGIS when it saves)."""
     from .lif import plant_extension
@@ -93,6 +105,7 @@ def geojson_from_plant(model: PlantFile) -> dict[str, Any]:
         x, y, theta = st.pose
         features.append(feature("Point", [x, y], {"layer": "station", "id": st.id, "name": st.name,
                                                   "theta": theta, "node": st.node}))
+    features.extend(openings)
     ext = plant_extension(model)
     ext.pop("zones", None)  # the zone features carry them
     return {"type": "FeatureCollection", "name": model.name, "crs": CRS_METRES, "corridorPlant": ext,

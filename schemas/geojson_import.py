@@ -23,6 +23,8 @@ from .nurbs_bezier import FIT_TOLERANCE, bezier_point, polyline_nurbs, to_bezier
 #: (m; the export rounds samples to 0.1 mm).
 UNEDITED = 0.001
 LAYERS = ("zone", "lane", "node", "station")
+#: Layers the export writes that a plant derives again when it loads: read past.
+DERIVED_LAYERS = ("opening",)
 
 
 def is_feature_collection(doc: Any) -> bool:
@@ -49,6 +51,8 @@ def plant_from_geojson(
         props = f.get("properties") if isinstance(f, dict) else None
         geom = f.get("geometry") if isinstance(f, dict) else None
         layer = props.get("layer") if isinstance(props, dict) else None
+        if layer in DERIVED_LAYERS:
+            continue
         if layer not in LAYERS or not isinstance(geom, dict):
             problems.append(f"features[{i}]: needs a geometry and a layer property ({', '.join(LAYERS)}), "
                             f"got layer {layer!r}")

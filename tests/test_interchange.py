@@ -351,6 +351,30 @@ def test_cli_export_then_import_gives_back_an_identical_valid_plant(tmp_path: Pa
     assert sorted(plant.stations) == sorted(str(s.id) for s in original.stations)
 
 
+def test_cli_geojson_has_one_opening_per_connection_across_the_zones_and_imports_back(tmp_path: Path) -> None:
+    """The export's ``opening`` features are the loaded plant's openings (a segment on the shared
+    boundary of the two zones, the heading into ``b``); the import reads past them."""
+    from corridor.core.plant import load_plant
+
+    source = shipped_plant_path("warehouse")
+    out = tmp_path / "w.geojson"
+    assert main(["plant", "export", str(source), "--format", "geojson", "--output", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    openings = [f for f in doc["features"] if f["properties"]["layer"] == "opening"]
+    plant = load_plant(source)
+    assert len(openings) == len(plant.openings) > 0
+    for f in openings:
+        p, (p0, p1) = f["properties"], f["geometry"]["coordinates"]
+        op = plant.opening(p["a"], p["b"])
+        assert p["id"] == f"{p['a']}|{p['b']}" and p["width"] == pytest.approx(math.dist(p0, p1), abs=1e-4)
+        assert p0 == pytest.approx(op.p0.tolist()) and p1 == pytest.approx(op.p1.tolist())
+        ahead = (0.5 * (p0[0] + p1[0]) + 0.05 * math.cos(p["heading_into_b"]),
+                 0.5 * (p0[1] + p1[1]) + 0.05 * math.sin(p["heading_into_b"]))
+        assert plant.zones[p["b"]].contains(*ahead), p  # the heading points into b
+    back, _notes = plant_from_geojson(doc, map_path=str(MAPS / "warehouse_map.yaml"))
+    assert PlantFile.model_validate(back).segments == _model("warehouse").segments
+
+
 @pytest.mark.parametrize("fmt", ["geojson", "nav2-route"])
 def test_cli_exports_geojson_and_nav2_route_to_stdout(fmt: str, capsys) -> None:
     assert main(["plant", "export", str(shipped_plant_path("warehouse")), "--format", fmt]) == 0

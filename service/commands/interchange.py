@@ -45,8 +45,27 @@ def read_plant_model(path: str | None) -> Any:
     return model
 
 
-def export_document(model: Any, fmt: str) -> dict[str, Any]:
-    """The exported document of a plant file model in ``fmt`` (one of FORMATS)."""
+def opening_features(plant_path: Path) -> list[dict[str, Any]]:
+    """The ``opening`` GeoJSON features of a plant file: the openings its connections get when
+    the plant loads (derived from the zones and the map, or explicit), one per connection."""
+    from corridor.core.plant import load_plant
+    from corridor.schemas.geojson import opening_feature
+
+    plant = load_plant(plant_path)
+    features = []
+    for op in plant.openings.values():
+        features.append(opening_feature(op.a, op.b, [float(v) for v in op.p0], [float(v) for v in op.p1],
+                                        round(op.heading_into(op.b), 6) + 0.0, op.source))  # no -0.0
+    return sorted(features, key=lambda f: f["properties"]["id"])
+
+
+def _openings(doc: dict[str, Any]) -> int:
+    return sum(f.get("properties", {}).get("layer") == "opening" for f in doc.get("features", ()))
+
+
+def export_document(model: Any, fmt: str, plant_path: Path | None = None) -> dict[str, Any]:
+    """The exported document of a plant file model in ``fmt`` (one of FORMATS); for GeoJSON with
+    ``plant_path``, also the plant's openings (:func:`opening_features`)."""
     from corridor.schemas.geojson import geojson_from_plant
     from corridor.schemas.lif import layout_from_plant
     from corridor.schemas.nav2_route import nav2_route_from_plant
@@ -55,16 +74,18 @@ def export_document(model: Any, fmt: str) -> dict[str, Any]:
     if fmt == "lif":
         return layout_from_plant(model, creator=f"corridor {package_version()}")
     if fmt == "geojson":
-        return geojson_from_plant(model)
+        return geojson_from_plant(model, opening_features(plant_path) if plant_path else ())
     if fmt == "nav2-route":
         return nav2_route_from_plant(model)
     raise InputError("format", fmt, f"use one of {', '.join(FORMATS)}")
 
 
 def run_export(args: argparse.Namespace) -> int:
+    from corridor.core.plant import default_plant_path
+
     model = read_plant_model(args.plant_path)
     try:
-        doc = export_document(model, args.format)
+        doc = export_document(model, args.format, Path(args.plant_path) if args.plant_path else default_plant_path())
     except ValueError as exc:
         raise InputError("plant", args.plant_path or model.name, f"cannot export as {args.format}: {exc}") from None
     text = json.dumps(doc, indent=1 if args.format == "lif" else None) + "\n"
@@ -80,7 +101,7 @@ def run_export(args: argparse.Namespace) -> int:
                f"NURBS), {len(model.stations)} stations, vehicle types {[v.name for v in model.vehicles]}; zones, "
                "connections, profiles and planning settings in the corridorPlant extension",
         "geojson": f"GeoJSON {len(model.zones)} zones, {len(model.segments)} lanes, {len(model.nodes)} nodes, "
-                   f"{len(model.stations)} stations (map-frame metres, tagged EPSG:3857)",
+                   f"{len(model.stations)} stations, {_openings(doc)} openings (map-frame metres, tagged EPSG:3857)",
         "nav2-route": f"Nav2 route graph {len(model.nodes)} nodes, {len(model.segments)} edges",
     }[args.format]
     _note(f"plant {model.name}: {what}" + (f" -> {args.output}" if args.output else ""))
