@@ -19,12 +19,14 @@ is spawned. ``CORRIDOR_PRECOMPILE=0`` turns it off. ``tests/test_startup.py`` ch
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import resource
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 _KERNEL = "search_kernel"
@@ -260,6 +262,20 @@ def compile_main_share(wait: float = 60.0) -> None:
     _wait_cached(_RS_CANDIDATES, wait)
     compile_analytic()
     other_plan_kernels()
+
+
+@contextlib.contextmanager
+def split_compile(log: logging.Logger) -> Iterator[None]:
+    """Around a CLI command's plant loading (``plan``, ``warm``): on an empty numba cache, split
+    compiling the kernels of a plan with the helper as ``serve`` does (``start``, ``main_first``,
+    then ``join`` after the block), so the plans after it load them from the cache; otherwise nothing."""
+    if start(log):
+        main_first(log)
+    try:
+        yield
+        join(log)
+    finally:
+        abandon()
 
 
 def main_first(log: logging.Logger) -> None:

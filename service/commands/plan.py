@@ -7,11 +7,9 @@ Exit status: 0 path found, 1 planning failed (no_path / timeout: the message nam
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import logging
 import sys
-from collections.abc import Iterator
 from typing import Any
 
 from corridor.core.errors import InputError
@@ -120,23 +118,6 @@ def with_pose_choice(reply: Any, poses: str, spacing: float | None) -> Any:
     return entry.reply_for("json", poses, spacing)
 
 
-@contextlib.contextmanager
-def first_plan_kernels() -> Iterator[None]:
-    """Around loading the plant: on an empty numba cache, split compiling the kernels
-    of a plan with a helper process as ``serve`` does (``service/precompile.py``), so the plan
-    after the block loads them from the cache; otherwise nothing."""
-    from corridor.service import precompile
-
-    log = logging.getLogger("corridor.plan")
-    if precompile.start(log):
-        precompile.main_first(log)
-    try:
-        yield
-        precompile.join(log)
-    finally:
-        precompile.abandon()
-
-
 def run_plan(args: argparse.Namespace) -> int:
     """``corridor plan``; a first run on an empty numba cache says that it compiles."""
     from corridor.service.startup_log import first_compile_notice
@@ -151,11 +132,12 @@ def _plan_and_print(args: argparse.Namespace) -> int:
     import msgspec
 
     from corridor.core.planners import plan_route, route_request
+    from corridor.service import precompile
     from corridor.service.replies import reply_from_route
 
     start = parse_target(args.start, "from")
     goal = parse_target(args.goal, "to")
-    with first_plan_kernels():
+    with precompile.split_compile(logging.getLogger("corridor.plan")):
         plant = load_plant_arg(args)
     deadline = time.perf_counter() + args.timeout if args.timeout else None
     request = route_request(

@@ -4,8 +4,9 @@ next ``corridor serve``/``plan`` loads them in about a second instead of compili
 It loads the plant (the map kernels), then plans between the plant's first two stations (or
 ``--from``/``--to``) with each algorithm and once with a request obstacle (the search,
 Reeds-Shepp, collision and heuristic kernels of every code path), building each reply as the
-service does. A leg may time out while its kernels compile: such a plan is tried again (up to
-three times); the kernels are cached either way. Exit 0 when every plan ran."""
+service does. On an empty cache a helper process compiles the search kernel meanwhile, as for
+``serve`` (``service/precompile.py``). A first search compiles outside its time limit; a plan that
+still times out is tried again (up to three times). Exit 0 when every plan ran."""
 
 from __future__ import annotations
 
@@ -62,6 +63,7 @@ def run_warm(args: argparse.Namespace) -> int:
     log.info("warming numba kernels into %s", cache)
 
     from corridor.core.planners import plan_route, route_request
+    from corridor.service import precompile
     from corridor.service.commands.plan import load_plant_arg
     from corridor.service.progress import progress_steps
     from corridor.service.replies import reply_from_route
@@ -69,7 +71,8 @@ def run_warm(args: argparse.Namespace) -> int:
 
     with compile_log(log) as compiled:
         log.info("loading the plant")
-        plant = load_plant_arg(args)
+        with precompile.split_compile(log):  # an empty cache: a helper compiles the search kernel meanwhile
+            plant = load_plant_arg(args)
         ids = list(plant.stations)
         if len(ids) < 2:
             log.warning("plant %s has fewer than two stations: only the map kernels were compiled", plant.name)
