@@ -127,6 +127,35 @@ def motions_from_poses(
     return tuple(motions), analytic_from
 
 
+def search_motions(
+    prims: Sequence[int], shot_types: Sequence[int], shot_lengths: Sequence[float], radius: float, prim_len: float,
+    prim_arc: float,
+) -> tuple[tuple[Motion, ...], int | None]:
+    """The motions of a Hybrid A* leg from what the search drove, without its sampled poses: one
+    Motion per primitive index in ``prims`` (start to goal; ``p % 3 - 1`` the turn, ``p < 3``
+    forward), then the analytic shot's Reeds-Shepp segments (types 0 straight, 1 left, 2 right;
+    signed lengths in metres, zero-length ones skipped, consecutive ones of one curvature and gear
+    joined, as :func:`motions_from_poses` recovers them); its first index, None without a shot."""
+    inverse = 1.0 / radius
+    curvature = (-inverse, 0.0, inverse)  # by turn + 1
+    motions = [
+        Motion(curvature[p % 3], prim_len if p % 3 == 1 else prim_arc, 1 if p < 3 else -1) for p in prims
+    ]
+    if not len(shot_lengths):
+        return tuple(motions), None
+    analytic_from = len(motions)
+    seg_curvature = (0.0, inverse, -inverse)  # by segment type
+    for seg, length in zip(shot_types, shot_lengths, strict=True):
+        if length == 0.0:
+            continue
+        kappa, gear = seg_curvature[int(seg)], 1 if length > 0.0 else -1
+        if len(motions) > analytic_from and motions[-1].curvature == kappa and motions[-1].gear == gear:
+            motions[-1] = Motion(kappa, motions[-1].length + abs(length), gear)
+        else:
+            motions.append(Motion(kappa, abs(float(length)), gear))
+    return tuple(motions), (analytic_from if len(motions) > analytic_from else None)
+
+
 def leg_geometry(poses: np.ndarray, radius: float, prim_len: float, prim_arc: float, spacing: float) -> PartGeometry:
     """The PartGeometry of a Hybrid A* leg's poses (see ``motions_from_poses``)."""
     motions, analytic_from = motions_from_poses(poses, radius, prim_len, prim_arc, spacing)

@@ -179,7 +179,7 @@ def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, ind
     if not result.ok or result.path is None:
         raise _LegFailedError(label, result, index)
     poses = result.path.poses.copy()
-    return Path(poses, [PathPart("hybrid_astar", 0, len(poses), label, _leg_geometry(ctx, poses))])
+    return Path(poses, [PathPart("hybrid_astar", 0, len(poses), label, _leg_geometry(ctx, poses, result=result))])
 
 
 def _prepared_leg(ctx: _Context, start: Pose, goal: Pose, label: str, index: int) -> Path | None:
@@ -203,7 +203,8 @@ def _prepared_leg(ctx: _Context, start: Pose, goal: Pose, label: str, index: int
         found = result.ok and result.path is not None
         if found and not len(prof.checker.path_collisions(result.path.poses)):
             poses = np.ascontiguousarray(result.path.poses, dtype=np.float64)
-            leg = PreparedLeg(poses, _leg_geometry(ctx, poses, prof.planner), result.expansions, result.time_s * 1000)
+            geometry = _leg_geometry(ctx, poses, prof.planner, result)
+            leg = PreparedLeg(poses, geometry, result.expansions, result.time_s * 1000)
             prof.legs.put(key, leg)
         elif not found and (result.status is PlanStatus.TIMEOUT or not ctx.digest):
             elapsed = time.perf_counter() - t0
@@ -229,8 +230,13 @@ def _pose3(pose: Sequence[float]) -> Pose:
     return float(pose[0]), float(pose[1]), float(pose[2])
 
 
-def _leg_geometry(ctx: _Context, poses: np.ndarray, planner: HybridAStar | None = None):
-    """The primitive sequence of a leg, recovered from its poses and the planner's primitive set."""
+def _leg_geometry(ctx: _Context, poses: np.ndarray, planner: HybridAStar | None = None,
+                  result: SearchResult | None = None) -> PartGeometry:
+    """The primitive sequence of a leg: what its search drove (``SearchResult.motions``), else
+    recovered from its poses and the planner's primitive set."""
+    if result is not None and result.motions is not None:
+        p = poses[0]
+        return PartGeometry((float(p[0]), float(p[1]), float(p[2])), *result.motions)
     lat = (planner or ctx.planner).lattice
     radius = ctx.profile.vehicle.min_turning_radius
     return leg_geometry(poses, radius, lat.prim_len, lat.prim_dth * radius, ctx.planner.params.path_spacing)

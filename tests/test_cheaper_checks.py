@@ -229,6 +229,67 @@ def test_motions_from_poses_as_before(plans, default_plant) -> None:
     assert legs >= 30
 
 
+def _same_motions(driven, recovered) -> None:
+    """Motions of one leg: the same structure (curvature, gear, where the shot starts) exactly,
+    the lengths up to rounding (the shot's from its word, recovered ones summed from the poses)."""
+    (a, a_from), (b, b_from) = driven, recovered
+    assert a_from == b_from
+    assert [(m.curvature, m.gear) for m in a] == [(m.curvature, m.gear) for m in b]
+    assert all(math.isclose(m.length, n.length, rel_tol=1e-12, abs_tol=1e-12) for m, n in zip(a, b, strict=True))
+
+
+def test_search_motions_are_the_recovered_ones(default_plant) -> None:
+    """``SearchResult.motions`` (what the search drove) against ``motions_from_poses`` (the code
+    the legs' geometry came from before) on real searches of the default plant: exact analytic
+    shots from the start, primitives then a shot, legs ending in a goal region."""
+    prof = default_plant.profile()
+    planner = prof.planner
+    lat = planner.lattice
+    radius = prof.vehicle.min_turning_radius
+    args = (radius, lat.prim_len, lat.prim_dth * radius, prof.params.path_spacing)
+    rng = np.random.default_rng(6)
+    poses = []
+    while len(poses) < 24:
+        pose = (float(rng.uniform(0, default_plant.grid.width_m)), float(rng.uniform(0, default_plant.grid.height_m)),
+                float(rng.uniform(-math.pi, math.pi)))
+        if prof.checker.pose_free(*pose):
+            poses.append(pose)
+    counts = {"shot only": 0, "primitives and shot": 0, "region": 0}
+    for start, goal in zip(poses[::2], poses[1::2], strict=True):
+        near = (start[0] + 1.5 * math.cos(start[2]), start[1] + 1.5 * math.sin(start[2]), start[2] + 0.3)
+        for g, tol, pos_tol in ((goal, 0.0, 0.0), (near, 0.0, 0.0), (goal, 0.35, 0.4)):
+            if not prof.checker.pose_free(*g):
+                continue
+            result = planner.plan(start, g, goal_heading_tolerance=tol, goal_position_tolerance=pos_tol)
+            if not result.ok:
+                continue
+            _same_motions(result.motions, motions_from_poses(result.path.poses, *args))
+            motions, shot = result.motions
+            kind = "region" if pos_tol else "shot only" if shot == 0 else "primitives and shot" if shot else None
+            if kind:
+                counts[kind] += 1
+    assert all(n >= 2 for n in counts.values()), counts
+
+
+def test_leg_geometry_of_plans_is_the_recovered_one(plans, default_plant) -> None:
+    prof = default_plant.profile()
+    lat = prof.planner.lattice
+    radius = prof.vehicle.min_turning_radius
+    args = (radius, lat.prim_len, lat.prim_dth * radius, prof.params.path_spacing)
+    legs = 0
+    for path in plans:
+        for part in path.parts:
+            if part.kind != "hybrid_astar" or not part.geometry.motions:
+                continue
+            poses = path.poses[max(part.start - 1, 0) : part.end]
+            g = part.geometry
+            assert math.hypot(g.start[0] - poses[0, 0], g.start[1] - poses[0, 1]) < 1e-9
+            assert abs(math.remainder(g.start[2] - poses[0, 2], math.tau)) < 1e-9  # the joint keeps the piece's pose
+            _same_motions((g.motions, g.analytic_from), reference_motions(poses, *args))
+            legs += 1
+    assert legs >= 30
+
+
 def test_areas_at_as_before(default_plant) -> None:
     plant = default_plant
     rng = np.random.default_rng(4)

@@ -81,6 +81,9 @@ class SearchResult:
     message: str = ""
     error: CorridorError | None = None
     goal_error: float = 0.0
+    # what the search drove to the path's end: (motions, index of the analytic shot's first or
+    # None), ``corridor.core.part_geometry.search_motions``; None when not known
+    motions: tuple | None = None
 
     @property
     def ok(self) -> bool:

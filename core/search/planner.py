@@ -13,6 +13,7 @@ from ..collision import CollisionChecker, Footprint, footprint_circles, on_grid
 from ..errors import InCollisionError, InputError, OutOfMapError, require_finite
 from ..geometry import TWO_PI
 from ..heuristic import HeuristicField, distance_field, lattice_weights
+from ..part_geometry import search_motions
 from ..path import Path, PathPart
 from ..vehicle import pad_polygon
 from .cutoff import cutoff_cell
@@ -260,11 +261,27 @@ class HybridAStar:
         poses = grid.poses_local_to_world(local)
         path = Path(poses, [PathPart("hybrid_astar", 0, len(poses))])
         goal_error = math.hypot(poses[-1, 0] - goal[0], poses[-1, 1] - goal[1])
+        motions = self._driven(goal_node, node_parent, node_prim, rs_types, rs_lengths, rs_nseg)
         if status == S_APPROX:
             return SearchResult(PlanStatus.APPROXIMATE, path, expansions, time.perf_counter() - t0,
                                 f"ended {goal_error:.3f} m from the goal (tolerance {params.tolerance:g} m)",
-                                goal_error=goal_error)
-        return SearchResult(PlanStatus.OK, path, expansions, time.perf_counter() - t0, goal_error=goal_error)
+                                goal_error=goal_error, motions=motions)
+        return SearchResult(PlanStatus.OK, path, expansions, time.perf_counter() - t0, goal_error=goal_error,
+                            motions=motions)
+
+    def _driven(self, goal_node, node_parent, node_prim, rs_types, rs_lengths, rs_nseg) -> tuple:
+        """The motions of the traced path (``part_geometry.search_motions``): the primitives of the
+        nodes from the start to ``goal_node``, then the first ``rs_nseg`` segments of the shot."""
+        chain = []
+        node = int(goal_node)
+        parent = int(node_parent[node])
+        while parent >= 0:  # indexed, not .tolist(): a long search has many more nodes than the path
+            chain.append(int(node_prim[node]))
+            node, parent = parent, int(node_parent[parent])
+        chain.reverse()
+        lat, radius = self.lattice, self.checker.vehicle.min_turning_radius
+        return search_motions(chain, rs_types[:rs_nseg].tolist(), rs_lengths[:rs_nseg].tolist(), radius,
+                              lat.prim_len, lat.prim_dth * radius)
 
 
 def _padded(checker: CollisionChecker, pad: float) -> Footprint:
