@@ -32,9 +32,18 @@ def on_grid(grid: GridMap, x: float, y: float) -> bool:
     """``grid.contains(x, y)`` for any finite point: a point far off the grid (``x = 1e308``,
     whose cell index overflows) is simply outside."""
     lx, ly, _ = grid.world_to_local(x, y)
+    return local_on_grid(grid, lx, ly)
+
+
+def local_on_grid(grid: GridMap, lx: float, ly: float) -> bool:
+    """``on_grid`` of the point whose local coordinates are ``lx, ly`` (``grid.world_to_local``):
+    the cell test of ``grid.contains`` on them, without converting the point again (finite local
+    coordinates come only from a finite world point, so its finiteness test is implied)."""
     if not (abs(lx) <= 2.0 * grid.width_m + 1.0 and abs(ly) <= 2.0 * grid.height_m + 1.0):
         return False  # also catches inf/nan after the frame change
-    return grid.contains(x, y)
+    res = grid.resolution
+    rows, cols = grid.occupied.shape
+    return 0 <= math.floor(ly / res) < rows and 0 <= math.floor(lx / res) < cols
 
 
 @njit(cache=True, nogil=True)
@@ -486,6 +495,12 @@ class CollisionChecker:
         lx, ly, lt = self.grid.world_to_local(x, y, theta)
         return self.local_pose_free(lx, ly, lt)
 
+    def pose_free_on_grid(self, x: float, y: float, theta: float) -> bool:
+        """``on_grid(grid, x, y) and pose_free(x, y, theta)`` for finite floats, converting the
+        pose to the local frame once."""
+        lx, ly, lt = self.grid.world_to_local(x, y, theta)
+        return local_on_grid(self.grid, lx, ly) and self.local_pose_free(lx, ly, lt)
+
     def check_pose(self, field_name: str, pose: tuple[float, float, float]) -> tuple[float, float, float]:
         """Validate a world pose: finite numbers, inside the map, footprint collision-free.
 
@@ -496,11 +511,12 @@ class CollisionChecker:
             raise InputError(field_name, pose, "must be three numbers x, y, theta") from None
         for name, value in (("x", x), ("y", y), ("theta", theta)):
             require_finite(f"{field_name}.{name}", value)
-        if not on_grid(self.grid, x, y):
+        lx, ly, lt = self.grid.world_to_local(x, y, theta)  # once: ``on_grid`` and ``pose_free`` of the pose
+        if not local_on_grid(self.grid, lx, ly):
             raise OutOfMapError(
                 field_name, (x, y, theta), f"is outside the map ({self._extent_text()})"
             )
-        if not self.pose_free(x, y, theta):
+        if not self.local_pose_free(lx, ly, lt):
             raise InCollisionError(field_name, (round(x, 3), round(y, 3), round(theta, 3)),
                                    self._collision_text(x, y, theta))
         return x, y, theta

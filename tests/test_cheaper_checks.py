@@ -120,6 +120,13 @@ def reference_motions(poses, radius, prim_len, prim_arc, spacing):
     return tuple(motions), analytic_from
 
 
+def reference_on_grid(grid, x, y):
+    lx, ly, _ = grid.world_to_local(x, y)
+    if not (abs(lx) <= 2.0 * grid.width_m + 1.0 and abs(ly) <= 2.0 * grid.height_m + 1.0):
+        return False
+    return grid.contains(x, y)
+
+
 def reference_areas_at(plant, x, y):
     ids = list(plant.zones)
     b = np.array([plant.zones[z].bounds for z in ids], dtype=float).reshape(-1, 4)
@@ -326,6 +333,43 @@ def test_areas_at_as_before_where_zones_overlap(tmp_path) -> None:
         assert got == reference_areas_at(plant, x, y)
         many += len(got) > 1 and got[0] == "OV1"
     assert many > 100
+
+
+def test_on_grid_and_pose_checks_as_before(default_plant) -> None:
+    """``on_grid`` (one frame conversion), ``pose_free_on_grid`` and ``check_pose`` against the
+    previous code: points inside, on and just off every edge, far off, not finite; a rotated grid."""
+    from corridor.core.collision import CollisionChecker, on_grid
+    from corridor.core.errors import CorridorError
+    from corridor.core.grid_map import GridMap
+
+    plant = default_plant
+    checker = plant.profile().checker
+    turned = CollisionChecker(GridMap(plant.grid.occupied, plant.grid.resolution, -3.3, 7.1, 0.7), checker.vehicle)
+    rng = np.random.default_rng(7)
+    for ck in (checker, turned):
+        grid = ck.grid
+        w, h = grid.width_m, grid.height_m
+        local = [(float(a), float(b)) for a, b in zip(rng.uniform(-1, w + 1, 3000), rng.uniform(-1, h + 1, 3000),
+                                                      strict=True)]
+        local += [(u, v) for u in (0.0, -1e-12, w, w - 1e-9, w + 1e-12, 5.0) for v in (0.0, -1e-15, h, h - 1e-9, 3.0)]
+        points = [grid.local_to_world(u, v)[:2] for u, v in local]
+        points += [(1e308, 0.0), (-1e308, 1e308), (math.inf, 1.0), (1.0, -math.inf), (math.nan, 2.0), (2.0, math.nan)]
+        inside = 0
+        for x, y in points:
+            assert on_grid(grid, x, y) == reference_on_grid(grid, x, y), (x, y)
+            inside += on_grid(grid, x, y)
+            theta = float(rng.uniform(-math.pi, math.pi))
+            if not (math.isfinite(x) and math.isfinite(y)):
+                continue
+            expected = reference_on_grid(grid, x, y) and ck.pose_free(x, y, theta)
+            assert ck.pose_free_on_grid(x, y, theta) == expected
+            try:
+                ck.check_pose("start", (x, y, theta))
+                passed = True
+            except CorridorError:
+                passed = False
+            assert passed == expected
+        assert 1000 < inside < len(points)
 
 
 def test_plan_pose_check_as_before() -> None:

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..collision import CollisionChecker, Footprint, footprint_circles, on_grid
+from ..collision import CollisionChecker, Footprint, footprint_circles
 from ..errors import InCollisionError, InputError, OutOfMapError, require_finite
 from ..geometry import TWO_PI
 from ..heuristic import HeuristicField, distance_field, lattice_weights
@@ -203,7 +203,7 @@ class HybridAStar:
         checks = (("start", start, PlanStatus.INVALID_START), ("goal", goal, PlanStatus.INVALID_GOAL))
         grid = self.checker.grid
         for label, pose, status in checks:
-            if on_grid(grid, pose[0], pose[1]) and self.checker.pose_free(*pose):
+            if self.checker.pose_free_on_grid(*pose):
                 continue  # what check_pose tests on a pose of finite floats; it names the failure below
             try:
                 self.checker.check_pose(label, pose)
