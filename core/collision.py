@@ -572,7 +572,7 @@ class CollisionChecker:
         flags = path_segment_collisions(
             local, self.polygon, self.prefix, self.distance, self.grid.resolution, self.circles, self.reach
         )
-        return np.flatnonzero(flags)
+        return flags.nonzero()[0]  # np.flatnonzero of the 1-D flags, without its wrappers
 
     def path_free(self, poses: np.ndarray) -> bool:
         """True when the whole world-frame path is collision-free under the continuous check."""

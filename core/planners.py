@@ -785,15 +785,19 @@ def _assemble(
 
 
 def _corridor_piece(plant: Plant, sl: _Slice) -> Path:
-    """The fixed corridor part of a slice (its poses, label and PartGeometry built once per plant)."""
+    """The fixed corridor part of a slice, built once per plant: one Path shared by every plan
+    (its poses a read-only view of the chain's). Pieces are only read while a plan is assembled
+    (``concat_paths`` makes the returned path's own arrays and parts)."""
     key = ("corridor", id(sl.chain), sl.k0, sl.k1)
     kept = plant.geometry_memo.get(key)
     if kept is None or kept[0] is not sl.chain:
         segments = [plant.segments[k] for k in sl.chain.segments[sl.k0 : sl.k1]]
-        piece = _fixed(plant, sl.poses, "corridor", sl.label, segments)
-        kept = plant.geometry_memo[key] = (sl.chain, sl.poses, sl.label, piece.parts[0].geometry)  # a view
-    _, poses, label, geometry = kept
-    return Path(poses.copy(), [PathPart("corridor", 0, len(poses), label, geometry)])
+        poses = sl.poses.view()
+        poses.flags.writeable = False
+        piece = _fixed(plant, poses, "corridor", sl.label, segments)
+        piece.poses = poses  # the view itself, not _fixed's copy
+        kept = plant.geometry_memo[key] = (sl.chain, piece)
+    return kept[1]
 
 
 def _instead_of(skipped: list[str]) -> str:

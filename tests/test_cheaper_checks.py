@@ -415,3 +415,24 @@ def test_route_chains_memo_gives_the_same_plan(tmp_path) -> None:
     for a, b in zip(first, again, strict=True):
         _same_path(a.path, b.path)
         assert a.route == b.route
+
+
+def test_shared_corridor_pieces_are_read_only_and_not_returned(default_plant) -> None:
+    """The corridor pieces built once per plant are read-only views of their chain, shared by
+    every plan; a returned path owns its poses (writing them leaves the next plan unchanged)."""
+    from corridor.core.planners import _corridor_piece, _Slice
+
+    plant = default_plant
+    ids = sorted(plant.stations)
+    first = plan_route(plant, route_request(ids[0], ids[-1], "roadmap"))
+    assert first.ok and any(p.kind == "corridor" for p in first.path.parts)
+    kept = first.path.poses.copy()
+    first.path.poses[:, :2] += 1.0  # a caller changing its own path
+    again = plan_route(plant, route_request(ids[0], ids[-1], "roadmap"))
+    assert np.array_equal(again.path.poses, kept)
+    chain = next(iter(plant.chains.values()))
+    piece = _corridor_piece(plant, _Slice.of(plant, chain))
+    assert piece is _corridor_piece(plant, _Slice.of(plant, chain))
+    assert not piece.poses.flags.writeable and np.shares_memory(piece.poses, chain.poses)
+    with pytest.raises(ValueError):
+        piece.poses[0, 0] = 0.0
