@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -136,23 +137,36 @@ class GridMap:
         return (self.origin_x + c * x - s * y, self.origin_y + s * x + c * y, theta + self.origin_yaw)
 
     def poses_world_to_local(self, poses: np.ndarray) -> np.ndarray:
-        """(N, >=3) world poses -> local poses (float64 copy; columns after the third are copied)."""
+        """(N, >=3) world poses -> local poses (float64 copy; columns after the third are copied).
+        The arithmetic of :meth:`world_to_local` per pose, on both columns at once."""
         out = _pose_array(poses)
-        c, s = math.cos(self.origin_yaw), math.sin(self.origin_yaw)
-        dx, dy = out[:, 0] - self.origin_x, out[:, 1] - self.origin_y
-        out[:, 0], out[:, 1] = c * dx + s * dy, -s * dx + c * dy
+        origin, from_x, from_y = self._to_local_rows
+        d = out[:, :2] - origin  # dx, dy
+        out[:, :2] = d[:, :1] * from_x + d[:, 1:2] * from_y  # c dx + s dy, (-s) dx + c dy
         out[:, 2] -= self.origin_yaw
         return out
 
     def poses_local_to_world(self, poses: np.ndarray) -> np.ndarray:
-        """(N, >=3) local poses -> world poses (float64 copy; columns after the third are copied)."""
+        """(N, >=3) local poses -> world poses (float64 copy; columns after the third are copied).
+        The arithmetic of :meth:`local_to_world` per pose (``a - s y`` as ``a + (-s) y``, which
+        IEEE defines as the same), on both columns at once."""
         out = _pose_array(poses)
-        c, s = math.cos(self.origin_yaw), math.sin(self.origin_yaw)
-        lx, ly = out[:, 0].copy(), out[:, 1].copy()
-        out[:, 0] = self.origin_x + c * lx - s * ly
-        out[:, 1] = self.origin_y + s * lx + c * ly
+        origin, from_x, from_y = self._to_world_rows
+        out[:, :2] = (origin + out[:, :1] * from_x) + out[:, 1:2] * from_y
         out[:, 2] += self.origin_yaw
         return out
+
+    @cached_property
+    def _to_local_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(origin, factors of dx, factors of dy) of the (N, 2) world -> local conversion."""
+        c, s = math.cos(self.origin_yaw), math.sin(self.origin_yaw)
+        return np.array([self.origin_x, self.origin_y]), np.array([c, -s]), np.array([s, c])
+
+    @cached_property
+    def _to_world_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(origin, factors of x, factors of y) of the (N, 2) local -> world conversion."""
+        c, s = math.cos(self.origin_yaw), math.sin(self.origin_yaw)
+        return np.array([self.origin_x, self.origin_y]), np.array([c, s]), np.array([-s, c])
 
     def _local_cell(self, x: float, y: float) -> tuple[float, float]:
         lx, ly, _ = self.world_to_local(x, y)

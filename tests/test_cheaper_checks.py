@@ -127,6 +127,25 @@ def reference_on_grid(grid, x, y):
     return grid.contains(x, y)
 
 
+def reference_world_to_local(grid, poses):
+    out = np.array(poses, dtype=np.float64)
+    c, s = math.cos(grid.origin_yaw), math.sin(grid.origin_yaw)
+    dx, dy = out[:, 0] - grid.origin_x, out[:, 1] - grid.origin_y
+    out[:, 0], out[:, 1] = c * dx + s * dy, -s * dx + c * dy
+    out[:, 2] -= grid.origin_yaw
+    return out
+
+
+def reference_local_to_world(grid, poses):
+    out = np.array(poses, dtype=np.float64)
+    c, s = math.cos(grid.origin_yaw), math.sin(grid.origin_yaw)
+    lx, ly = out[:, 0].copy(), out[:, 1].copy()
+    out[:, 0] = grid.origin_x + c * lx - s * ly
+    out[:, 1] = grid.origin_y + s * lx + c * ly
+    out[:, 2] += grid.origin_yaw
+    return out
+
+
 def reference_areas_at(plant, x, y):
     ids = list(plant.zones)
     b = np.array([plant.zones[z].bounds for z in ids], dtype=float).reshape(-1, 4)
@@ -370,6 +389,29 @@ def test_on_grid_and_pose_checks_as_before(default_plant) -> None:
                 passed = False
             assert passed == expected
         assert 1000 < inside < len(points)
+
+
+def test_pose_array_frames_bit_for_bit_as_before(default_plant) -> None:
+    """The (N, 2)-at-once frame conversions give exactly the previous column-by-column results
+    (same IEEE operations), on real plans and random poses, origins with and without yaw."""
+    from corridor.core.grid_map import GridMap
+
+    occupied = default_plant.grid.occupied
+    grids = [default_plant.grid, GridMap(occupied, 0.066667, -10.0, -10.0, 0.0),
+             GridMap(occupied, 0.05, -3.3, 7.1, 0.7), GridMap(occupied, 0.1, 1e5, -2e-7, -math.pi)]
+    rng = np.random.default_rng(8)
+    arrays = [rng.uniform(-50, 50, (n, 4)) for n in (0, 1, 2, 17, 1000)] + [rng.uniform(-1, 1, (5, 3))]
+    arrays += [np.array([[0.0, -0.0, -0.0, 1.0], [-0.0, 0.0, 0.0, -1.0], [math.inf, 1.0, math.nan, 1.0]])]
+    plan = plan_route(default_plant, route_request(*sorted(default_plant.stations)[:2], "roadmap"))
+    arrays.append(plan.path.poses)
+    for grid in grids:
+        for poses in arrays:
+            for new, old in ((grid.poses_world_to_local, reference_world_to_local),
+                             (grid.poses_local_to_world, reference_local_to_world)):
+                with np.errstate(invalid="ignore"):  # inf x 0 in the row that is not finite, both ways
+                    got, want = new(poses), old(grid, poses)
+                assert got.dtype == want.dtype and got.shape == want.shape
+                assert got.tobytes() == want.tobytes()  # bit for bit, signs of zero and NaNs included
 
 
 def test_plan_pose_check_as_before() -> None:
