@@ -1,8 +1,9 @@
 """What each part of a path is, exactly: fixed Bezier segments of the plant, or a start pose and
 a sequence of constant-curvature motions (Hybrid A* primitives, then the Reeds-Shepp shot).
 
-The Hybrid A* search returns sampled poses only; ``motions_from_poses`` recovers its primitive
-sequence exactly from them: every step between two sampled poses lies on one line or circle, so
+A Hybrid A* search reports what it drove (``search_motions``: its primitives, then the
+Reeds-Shepp shot's word). From sampled poses alone, ``motions_from_poses`` recovers the primitive
+sequence exactly: every step between two sampled poses lies on one line or circle, so
 its signed curvature and length follow from the chord and the heading change, and the steps of
 one primitive (or one Reeds-Shepp segment) are equal pieces of it. Sampling the recovered motions
 as the search does (``corridor.schemas.path_sampling``) gives the same poses back.
