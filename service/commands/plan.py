@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 from typing import Any
 
@@ -118,16 +119,26 @@ def with_pose_choice(reply: Any, poses: str, spacing: float | None) -> Any:
 
 
 def run_plan(args: argparse.Namespace) -> int:
+    """``corridor plan``; a first run on an empty numba cache says that it compiles."""
+    from corridor.service.startup_log import first_compile_notice
+
+    with first_compile_notice():
+        return _plan_and_print(args)
+
+
+def _plan_and_print(args: argparse.Namespace) -> int:
     import time
 
     import msgspec
 
     from corridor.core.planners import plan_route, route_request
+    from corridor.service import precompile
     from corridor.service.replies import reply_from_route
 
-    plant = load_plant_arg(args)
     start = parse_target(args.start, "from")
     goal = parse_target(args.goal, "to")
+    with precompile.split_compile(logging.getLogger("corridor.plan")):
+        plant = load_plant_arg(args)
     deadline = time.perf_counter() + args.timeout if args.timeout else None
     request = route_request(
         start,
