@@ -478,3 +478,24 @@ def test_shared_corridor_pieces_are_read_only_and_not_returned(default_plant) ->
     assert not piece.poses.flags.writeable and np.shares_memory(piece.poses, chain.poses)
     with pytest.raises(ValueError):
         piece.poses[0, 0] = 0.0
+
+
+def test_compiled_is_numbas_signatures_test(default_plant) -> None:
+    """``compiled(kernel)`` (asked of numba until it says yes) is ``bool(kernel.signatures)``
+    before and after a kernel's first call."""
+    from numba import njit
+
+    from corridor.core.search.kernel import search_kernel
+    from corridor.core.search.planner import compiled
+
+    @njit
+    def twice(x):
+        return 2 * x
+
+    assert compiled(twice) is False and not twice.signatures
+    assert twice(2) == 4
+    assert compiled(twice) is True and bool(twice.signatures)
+    assert compiled(twice) is True
+    ids = sorted(default_plant.stations)
+    assert plan_route(default_plant, route_request(ids[0], ids[1], "hybrid_astar")).ok
+    assert compiled(search_kernel) is bool(search_kernel.signatures) is True

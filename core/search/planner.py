@@ -44,6 +44,20 @@ FINE_RADIUS_REACH = 3.0
 FIELD_CELL_LATTICES = 2
 
 
+_COMPILED: set = set()  # kernels seen compiled in this process (numba never drops an overload)
+
+
+def compiled(kernel) -> bool:
+    """``bool(kernel.signatures)``, asked of numba once per kernel and process after it holds one
+    (``Dispatcher.signatures`` builds its list anew: ~9 us, on every search)."""
+    if kernel in _COMPILED:
+        return True
+    if kernel.signatures:
+        _COMPILED.add(kernel)
+        return True
+    return False
+
+
 class SearchWorkspace:
     """The big per-search arrays (state -> node index). Not thread-safe: one per thread."""
 
@@ -213,14 +227,14 @@ class HybridAStar:
         lg = np.array(grid.world_to_local(*goal))
         compiling = 0.0  # numba compiling (or loading) kernels on their first use: outside max_planning_time
         if heuristic is None or heuristic.goal != goal or heuristic.lattice != self.lattice.field_size:
-            first_use = not distance_field.signatures
+            first_use = not compiled(distance_field)
             began = time.perf_counter()
             heuristic = self.heuristic_field(goal)
             compiling += time.perf_counter() - began if first_use else 0.0
         lat = self.lattice
         ws = workspace or self._own_workspace
         state_node = ws.ensure(lat.nx * lat.ny * lat.bins)
-        if not search_kernel.signatures:
+        if not compiled(search_kernel):
             compiling += self._first_kernel_run(ls, lg, heuristic, state_node, goal_heading_tolerance,
                                                 goal_position_tolerance)
         limit = t0 + compiling + params.max_planning_time
