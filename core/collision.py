@@ -39,10 +39,10 @@ def local_on_grid(grid: GridMap, lx: float, ly: float) -> bool:
     """``on_grid`` of the point whose local coordinates are ``lx, ly`` (``grid.world_to_local``):
     the cell test of ``grid.contains`` on them, without converting the point again (finite local
     coordinates come only from a finite world point, so its finiteness test is implied)."""
-    if not (abs(lx) <= 2.0 * grid.width_m + 1.0 and abs(ly) <= 2.0 * grid.height_m + 1.0):
-        return False  # also catches inf/nan after the frame change
     res = grid.resolution
-    rows, cols = grid.occupied.shape
+    rows, cols = grid.occupied.shape  # width_m = cols * res, height_m = rows * res
+    if not (abs(lx) <= 2.0 * (cols * res) + 1.0 and abs(ly) <= 2.0 * (rows * res) + 1.0):
+        return False  # also catches inf/nan after the frame change
     return 0 <= math.floor(ly / res) < rows and 0 <= math.floor(lx / res) < cols
 
 

@@ -306,10 +306,16 @@ class HybridAStar:
         nodes from the start to ``goal_node``, then the first ``rs_nseg`` segments of the shot."""
         chain = []
         node = int(goal_node)
-        parent = int(node_parent[node])
-        while parent >= 0:  # indexed, not .tolist(): a long search has many more nodes than the path
-            chain.append(int(node_prim[node]))
-            node, parent = parent, int(node_parent[parent])
+        if len(node_parent) <= 256:  # a short search: Python lists are cheaper to walk
+            parents, prims = node_parent.tolist(), node_prim.tolist()
+            while parents[node] >= 0:
+                chain.append(prims[node])
+                node = parents[node]
+        else:  # indexed, not .tolist(): a long search has many more nodes than the path
+            parent = int(node_parent[node])
+            while parent >= 0:
+                chain.append(int(node_prim[node]))
+                node, parent = parent, int(node_parent[parent])
         chain.reverse()
         lat, radius = self.lattice, self.checker.vehicle.min_turning_radius
         return search_motions(chain, rs_types[:rs_nseg].tolist(), rs_lengths[:rs_nseg].tolist(), radius,
