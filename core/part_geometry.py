@@ -1,8 +1,9 @@
 """What each part of a path is, exactly: fixed Bezier segments of the plant, or a start pose and
 a sequence of constant-curvature motions (Hybrid A* primitives, then the Reeds-Shepp shot).
 
-The Hybrid A* search returns sampled poses only; ``motions_from_poses`` recovers its primitive
-sequence exactly from them: every step between two sampled poses lies on one line or circle, so
+A Hybrid A* search reports what it drove (``search_motions``: its primitives, then the
+Reeds-Shepp shot's word). From sampled poses alone, ``motions_from_poses`` recovers the primitive
+sequence exactly: every step between two sampled poses lies on one line or circle, so
 its signed curvature and length follow from the chord and the heading change, and the steps of
 one primitive (or one Reeds-Shepp segment) are equal pieces of it. Sampling the recovered motions
 as the search does (``corridor.schemas.path_sampling``) gives the same poses back.
@@ -125,6 +126,35 @@ def motions_from_poses(
         motions.append(Motion(float(k), float(length_a[i:j].sum()), int(g)))
         i = j
     return tuple(motions), analytic_from
+
+
+def search_motions(
+    prims: Sequence[int], shot_types: Sequence[int], shot_lengths: Sequence[float], radius: float, prim_len: float,
+    prim_arc: float,
+) -> tuple[tuple[Motion, ...], int | None]:
+    """The motions of a Hybrid A* leg from what the search drove, without its sampled poses: one
+    Motion per primitive index in ``prims`` (start to goal; ``p % 3 - 1`` the turn, ``p < 3``
+    forward), then the analytic shot's Reeds-Shepp segments (types 0 straight, 1 left, 2 right;
+    signed lengths in metres, zero-length ones skipped, consecutive ones of one curvature and gear
+    joined, as :func:`motions_from_poses` recovers them); its first index, None without a shot."""
+    inverse = 1.0 / radius
+    curvature = (-inverse, 0.0, inverse)  # by turn + 1
+    motions = [
+        Motion(curvature[p % 3], prim_len if p % 3 == 1 else prim_arc, 1 if p < 3 else -1) for p in prims
+    ]
+    if not len(shot_lengths):
+        return tuple(motions), None
+    analytic_from = len(motions)
+    seg_curvature = (0.0, inverse, -inverse)  # by segment type
+    for seg, length in zip(shot_types, shot_lengths, strict=True):
+        if length == 0.0:
+            continue
+        kappa, gear = seg_curvature[int(seg)], 1 if length > 0.0 else -1
+        if len(motions) > analytic_from and motions[-1].curvature == kappa and motions[-1].gear == gear:
+            motions[-1] = Motion(kappa, motions[-1].length + abs(length), gear)
+        else:
+            motions.append(Motion(kappa, abs(float(length)), gear))
+    return tuple(motions), (analytic_from if len(motions) > analytic_from else None)
 
 
 def leg_geometry(poses: np.ndarray, radius: float, prim_len: float, prim_arc: float, spacing: float) -> PartGeometry:

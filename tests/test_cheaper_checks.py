@@ -120,6 +120,32 @@ def reference_motions(poses, radius, prim_len, prim_arc, spacing):
     return tuple(motions), analytic_from
 
 
+def reference_on_grid(grid, x, y):
+    lx, ly, _ = grid.world_to_local(x, y)
+    if not (abs(lx) <= 2.0 * grid.width_m + 1.0 and abs(ly) <= 2.0 * grid.height_m + 1.0):
+        return False
+    return grid.contains(x, y)
+
+
+def reference_world_to_local(grid, poses):
+    out = np.array(poses, dtype=np.float64)
+    c, s = math.cos(grid.origin_yaw), math.sin(grid.origin_yaw)
+    dx, dy = out[:, 0] - grid.origin_x, out[:, 1] - grid.origin_y
+    out[:, 0], out[:, 1] = c * dx + s * dy, -s * dx + c * dy
+    out[:, 2] -= grid.origin_yaw
+    return out
+
+
+def reference_local_to_world(grid, poses):
+    out = np.array(poses, dtype=np.float64)
+    c, s = math.cos(grid.origin_yaw), math.sin(grid.origin_yaw)
+    lx, ly = out[:, 0].copy(), out[:, 1].copy()
+    out[:, 0] = grid.origin_x + c * lx - s * ly
+    out[:, 1] = grid.origin_y + s * lx + c * ly
+    out[:, 2] += grid.origin_yaw
+    return out
+
+
 def reference_areas_at(plant, x, y):
     ids = list(plant.zones)
     b = np.array([plant.zones[z].bounds for z in ids], dtype=float).reshape(-1, 4)
@@ -229,6 +255,67 @@ def test_motions_from_poses_as_before(plans, default_plant) -> None:
     assert legs >= 30
 
 
+def _same_motions(driven, recovered) -> None:
+    """Motions of one leg: the same structure (curvature, gear, where the shot starts) exactly,
+    the lengths up to rounding (the shot's from its word, recovered ones summed from the poses)."""
+    (a, a_from), (b, b_from) = driven, recovered
+    assert a_from == b_from
+    assert [(m.curvature, m.gear) for m in a] == [(m.curvature, m.gear) for m in b]
+    assert all(math.isclose(m.length, n.length, rel_tol=1e-12, abs_tol=1e-12) for m, n in zip(a, b, strict=True))
+
+
+def test_search_motions_are_the_recovered_ones(default_plant) -> None:
+    """``SearchResult.motions`` (what the search drove) against ``motions_from_poses`` (the code
+    the legs' geometry came from before) on real searches of the default plant: exact analytic
+    shots from the start, primitives then a shot, legs ending in a goal region."""
+    prof = default_plant.profile()
+    planner = prof.planner
+    lat = planner.lattice
+    radius = prof.vehicle.min_turning_radius
+    args = (radius, lat.prim_len, lat.prim_dth * radius, prof.params.path_spacing)
+    rng = np.random.default_rng(6)
+    poses = []
+    while len(poses) < 24:
+        pose = (float(rng.uniform(0, default_plant.grid.width_m)), float(rng.uniform(0, default_plant.grid.height_m)),
+                float(rng.uniform(-math.pi, math.pi)))
+        if prof.checker.pose_free(*pose):
+            poses.append(pose)
+    counts = {"shot only": 0, "primitives and shot": 0, "region": 0}
+    for start, goal in zip(poses[::2], poses[1::2], strict=True):
+        near = (start[0] + 1.5 * math.cos(start[2]), start[1] + 1.5 * math.sin(start[2]), start[2] + 0.3)
+        for g, tol, pos_tol in ((goal, 0.0, 0.0), (near, 0.0, 0.0), (goal, 0.35, 0.4)):
+            if not prof.checker.pose_free(*g):
+                continue
+            result = planner.plan(start, g, goal_heading_tolerance=tol, goal_position_tolerance=pos_tol)
+            if not result.ok:
+                continue
+            _same_motions(result.motions, motions_from_poses(result.path.poses, *args))
+            motions, shot = result.motions
+            kind = "region" if pos_tol else "shot only" if shot == 0 else "primitives and shot" if shot else None
+            if kind:
+                counts[kind] += 1
+    assert all(n >= 2 for n in counts.values()), counts
+
+
+def test_leg_geometry_of_plans_is_the_recovered_one(plans, default_plant) -> None:
+    prof = default_plant.profile()
+    lat = prof.planner.lattice
+    radius = prof.vehicle.min_turning_radius
+    args = (radius, lat.prim_len, lat.prim_dth * radius, prof.params.path_spacing)
+    legs = 0
+    for path in plans:
+        for part in path.parts:
+            if part.kind != "hybrid_astar" or not part.geometry.motions:
+                continue
+            poses = path.poses[max(part.start - 1, 0) : part.end]
+            g = part.geometry
+            assert math.hypot(g.start[0] - poses[0, 0], g.start[1] - poses[0, 1]) < 1e-9
+            assert abs(math.remainder(g.start[2] - poses[0, 2], math.tau)) < 1e-9  # the joint keeps the piece's pose
+            _same_motions((g.motions, g.analytic_from), reference_motions(poses, *args))
+            legs += 1
+    assert legs >= 30
+
+
 def test_areas_at_as_before(default_plant) -> None:
     plant = default_plant
     rng = np.random.default_rng(4)
@@ -265,6 +352,66 @@ def test_areas_at_as_before_where_zones_overlap(tmp_path) -> None:
         assert got == reference_areas_at(plant, x, y)
         many += len(got) > 1 and got[0] == "OV1"
     assert many > 100
+
+
+def test_on_grid_and_pose_checks_as_before(default_plant) -> None:
+    """``on_grid`` (one frame conversion), ``pose_free_on_grid`` and ``check_pose`` against the
+    previous code: points inside, on and just off every edge, far off, not finite; a rotated grid."""
+    from corridor.core.collision import CollisionChecker, on_grid
+    from corridor.core.errors import CorridorError
+    from corridor.core.grid_map import GridMap
+
+    plant = default_plant
+    checker = plant.profile().checker
+    turned = CollisionChecker(GridMap(plant.grid.occupied, plant.grid.resolution, -3.3, 7.1, 0.7), checker.vehicle)
+    rng = np.random.default_rng(7)
+    for ck in (checker, turned):
+        grid = ck.grid
+        w, h = grid.width_m, grid.height_m
+        local = [(float(a), float(b)) for a, b in zip(rng.uniform(-1, w + 1, 3000), rng.uniform(-1, h + 1, 3000),
+                                                      strict=True)]
+        local += [(u, v) for u in (0.0, -1e-12, w, w - 1e-9, w + 1e-12, 5.0) for v in (0.0, -1e-15, h, h - 1e-9, 3.0)]
+        points = [grid.local_to_world(u, v)[:2] for u, v in local]
+        points += [(1e308, 0.0), (-1e308, 1e308), (math.inf, 1.0), (1.0, -math.inf), (math.nan, 2.0), (2.0, math.nan)]
+        inside = 0
+        for x, y in points:
+            assert on_grid(grid, x, y) == reference_on_grid(grid, x, y), (x, y)
+            inside += on_grid(grid, x, y)
+            theta = float(rng.uniform(-math.pi, math.pi))
+            if not (math.isfinite(x) and math.isfinite(y)):
+                continue
+            expected = reference_on_grid(grid, x, y) and ck.pose_free(x, y, theta)
+            assert ck.pose_free_on_grid(x, y, theta) == expected
+            try:
+                ck.check_pose("start", (x, y, theta))
+                passed = True
+            except CorridorError:
+                passed = False
+            assert passed == expected
+        assert 1000 < inside < len(points)
+
+
+def test_pose_array_frames_bit_for_bit_as_before(default_plant) -> None:
+    """The (N, 2)-at-once frame conversions give exactly the previous column-by-column results
+    (same IEEE operations), on real plans and random poses, origins with and without yaw."""
+    from corridor.core.grid_map import GridMap
+
+    occupied = default_plant.grid.occupied
+    grids = [default_plant.grid, GridMap(occupied, 0.066667, -10.0, -10.0, 0.0),
+             GridMap(occupied, 0.05, -3.3, 7.1, 0.7), GridMap(occupied, 0.1, 1e5, -2e-7, -math.pi)]
+    rng = np.random.default_rng(8)
+    arrays = [rng.uniform(-50, 50, (n, 4)) for n in (0, 1, 2, 17, 1000)] + [rng.uniform(-1, 1, (5, 3))]
+    arrays += [np.array([[0.0, -0.0, -0.0, 1.0], [-0.0, 0.0, 0.0, -1.0], [math.inf, 1.0, math.nan, 1.0]])]
+    plan = plan_route(default_plant, route_request(*sorted(default_plant.stations)[:2], "roadmap"))
+    arrays.append(plan.path.poses)
+    for grid in grids:
+        for poses in arrays:
+            for new, old in ((grid.poses_world_to_local, reference_world_to_local),
+                             (grid.poses_local_to_world, reference_local_to_world)):
+                with np.errstate(invalid="ignore"):  # inf x 0 in the row that is not finite, both ways
+                    got, want = new(poses), old(grid, poses)
+                assert got.dtype == want.dtype and got.shape == want.shape
+                assert got.tobytes() == want.tobytes()  # bit for bit, signs of zero and NaNs included
 
 
 def test_plan_pose_check_as_before() -> None:
@@ -310,3 +457,45 @@ def test_route_chains_memo_gives_the_same_plan(tmp_path) -> None:
     for a, b in zip(first, again, strict=True):
         _same_path(a.path, b.path)
         assert a.route == b.route
+
+
+def test_shared_corridor_pieces_are_read_only_and_not_returned(default_plant) -> None:
+    """The corridor pieces built once per plant are read-only views of their chain, shared by
+    every plan; a returned path owns its poses (writing them leaves the next plan unchanged)."""
+    from corridor.core.planners import _corridor_piece, _Slice
+
+    plant = default_plant
+    ids = sorted(plant.stations)
+    first = plan_route(plant, route_request(ids[0], ids[-1], "roadmap"))
+    assert first.ok and any(p.kind == "corridor" for p in first.path.parts)
+    kept = first.path.poses.copy()
+    first.path.poses[:, :2] += 1.0  # a caller changing its own path
+    again = plan_route(plant, route_request(ids[0], ids[-1], "roadmap"))
+    assert np.array_equal(again.path.poses, kept)
+    chain = next(iter(plant.chains.values()))
+    piece = _corridor_piece(plant, _Slice.of(plant, chain))
+    assert piece is _corridor_piece(plant, _Slice.of(plant, chain))
+    assert not piece.poses.flags.writeable and np.shares_memory(piece.poses, chain.poses)
+    with pytest.raises(ValueError):
+        piece.poses[0, 0] = 0.0
+
+
+def test_compiled_is_numbas_signatures_test(default_plant) -> None:
+    """``compiled(kernel)`` (asked of numba until it says yes) is ``bool(kernel.signatures)``
+    before and after a kernel's first call."""
+    from numba import njit
+
+    from corridor.core.search.kernel import search_kernel
+    from corridor.core.search.planner import compiled
+
+    @njit
+    def twice(x):
+        return 2 * x
+
+    assert compiled(twice) is False and not twice.signatures
+    assert twice(2) == 4
+    assert compiled(twice) is True and bool(twice.signatures)
+    assert compiled(twice) is True
+    ids = sorted(default_plant.stations)
+    assert plan_route(default_plant, route_request(ids[0], ids[1], "hybrid_astar")).ok
+    assert compiled(search_kernel) is bool(search_kernel.signatures) is True

@@ -9,10 +9,11 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..collision import CollisionChecker, Footprint, footprint_circles, on_grid
+from ..collision import CollisionChecker, Footprint, footprint_circles
 from ..errors import InCollisionError, InputError, OutOfMapError, require_finite
 from ..geometry import TWO_PI
 from ..heuristic import HeuristicField, distance_field, lattice_weights
+from ..part_geometry import search_motions
 from ..path import Path, PathPart
 from ..vehicle import pad_polygon
 from .cutoff import cutoff_cell
@@ -41,6 +42,20 @@ SWEEP_PAD_CELLS = 0.25
 FINE_RADIUS_REACH = 3.0
 # the 2D heuristic field's cells are this many lattice cells wide (4x fewer cells to fill per goal)
 FIELD_CELL_LATTICES = 2
+
+
+_COMPILED: set = set()  # kernels seen compiled in this process (numba never drops an overload)
+
+
+def compiled(kernel) -> bool:
+    """``bool(kernel.signatures)``, asked of numba once per kernel and process after it holds one
+    (``Dispatcher.signatures`` builds its list anew: ~9 us, on every search)."""
+    if kernel in _COMPILED:
+        return True
+    if kernel.signatures:
+        _COMPILED.add(kernel)
+        return True
+    return False
 
 
 class SearchWorkspace:
@@ -202,7 +217,7 @@ class HybridAStar:
         checks = (("start", start, PlanStatus.INVALID_START), ("goal", goal, PlanStatus.INVALID_GOAL))
         grid = self.checker.grid
         for label, pose, status in checks:
-            if on_grid(grid, pose[0], pose[1]) and self.checker.pose_free(*pose):
+            if self.checker.pose_free_on_grid(*pose):
                 continue  # what check_pose tests on a pose of finite floats; it names the failure below
             try:
                 self.checker.check_pose(label, pose)
@@ -212,14 +227,14 @@ class HybridAStar:
         lg = np.array(grid.world_to_local(*goal))
         compiling = 0.0  # numba compiling (or loading) kernels on their first use: outside max_planning_time
         if heuristic is None or heuristic.goal != goal or heuristic.lattice != self.lattice.field_size:
-            first_use = not distance_field.signatures
+            first_use = not compiled(distance_field)
             began = time.perf_counter()
             heuristic = self.heuristic_field(goal)
             compiling += time.perf_counter() - began if first_use else 0.0
         lat = self.lattice
         ws = workspace or self._own_workspace
         state_node = ws.ensure(lat.nx * lat.ny * lat.bins)
-        if not search_kernel.signatures:
+        if not compiled(search_kernel):
             compiling += self._first_kernel_run(ls, lg, heuristic, state_node, goal_heading_tolerance,
                                                 goal_position_tolerance)
         limit = t0 + compiling + params.max_planning_time
@@ -278,11 +293,33 @@ class HybridAStar:
         poses = grid.poses_local_to_world(local)
         path = Path(poses, [PathPart("hybrid_astar", 0, len(poses))])
         goal_error = math.hypot(poses[-1, 0] - goal[0], poses[-1, 1] - goal[1])
+        motions = self._driven(goal_node, node_parent, node_prim, rs_types, rs_lengths, rs_nseg)
         if status == S_APPROX:
             return SearchResult(PlanStatus.APPROXIMATE, path, expansions, time.perf_counter() - t0,
                                 f"ended {goal_error:.3f} m from the goal (tolerance {params.tolerance:g} m)",
-                                goal_error=goal_error)
-        return SearchResult(PlanStatus.OK, path, expansions, time.perf_counter() - t0, goal_error=goal_error)
+                                goal_error=goal_error, motions=motions)
+        return SearchResult(PlanStatus.OK, path, expansions, time.perf_counter() - t0, goal_error=goal_error,
+                            motions=motions)
+
+    def _driven(self, goal_node, node_parent, node_prim, rs_types, rs_lengths, rs_nseg) -> tuple:
+        """The motions of the traced path (``part_geometry.search_motions``): the primitives of the
+        nodes from the start to ``goal_node``, then the first ``rs_nseg`` segments of the shot."""
+        chain = []
+        node = int(goal_node)
+        if len(node_parent) <= 256:  # a short search: Python lists are cheaper to walk
+            parents, prims = node_parent.tolist(), node_prim.tolist()
+            while parents[node] >= 0:
+                chain.append(prims[node])
+                node = parents[node]
+        else:  # indexed, not .tolist(): a long search has many more nodes than the path
+            parent = int(node_parent[node])
+            while parent >= 0:
+                chain.append(int(node_prim[node]))
+                node, parent = parent, int(node_parent[parent])
+        chain.reverse()
+        lat, radius = self.lattice, self.checker.vehicle.min_turning_radius
+        return search_motions(chain, rs_types[:rs_nseg].tolist(), rs_lengths[:rs_nseg].tolist(), radius,
+                              lat.prim_len, lat.prim_dth * radius)
 
 
 def _padded(checker: CollisionChecker, pad: float) -> Footprint:
