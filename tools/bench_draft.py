@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import json
 import math
 import tempfile
@@ -71,8 +72,9 @@ def _ends_match(path, start, goal) -> bool:
     )
 
 
-def bench_map(spec: DraftMap, path: Path, pairs: int, seed: int, workdir: Path, log) -> dict:
-    """Draft, validate, load and plan ``pairs`` pose pairs on one map; a result row."""
+def bench_map(spec: DraftMap, path: Path, pairs: int, seed: int, workdir: Path, log, repeats: int = 3) -> dict:
+    """Draft, validate, load and plan ``pairs`` pose pairs on one map; a result row. The timed
+    pass plans every pair ``repeats`` times; a pair's time is the median of them."""
     out = workdir / (path.parent.name + "_" + path.stem + ".json")
     t0 = time.perf_counter()
     result, report = draft_to_file(str(path), spec.footprint(), spec.radius, str(out))
@@ -100,16 +102,21 @@ def bench_map(spec: DraftMap, path: Path, pairs: int, seed: int, workdir: Path, 
             with contextlib.suppress(Exception):  # failures are reported by the timed pass
                 plan_route(plant, route_request(a, b, alg))
             cold[alg].append((time.perf_counter() - t0) * 1000.0)
+    gc.collect()
+    gc.freeze()  # the plant, its fields and legs are long-lived, as in the service (no full GC pass in a plan)
     for i, (a, b) in enumerate(pairs_list):
         order = algorithms if i % 2 == 0 else algorithms[::-1]
         for alg in order:
-            t0 = time.perf_counter()
-            try:
-                res = plan_route(plant, route_request(a, b, alg))
-                error = None if res.ok else str(res.error)
-            except Exception as exc:  # noqa: BLE001 - a bad-input error is a failure of this pair
-                res, error = None, f"{type(exc).__name__}: {exc}"
-            times[alg].append((time.perf_counter() - t0) * 1000.0)
+            runs = []
+            for _ in range(max(1, repeats)):
+                t0 = time.perf_counter()
+                try:
+                    res = plan_route(plant, route_request(a, b, alg))
+                    error = None if res.ok else str(res.error)
+                except Exception as exc:  # noqa: BLE001 - a bad-input error is a failure of this pair
+                    res, error = None, f"{type(exc).__name__}: {exc}"
+                runs.append((time.perf_counter() - t0) * 1000.0)
+            times[alg].append(float(np.median(runs)))  # the last run's result is checked below
             if res is not None and alg == "roadmap":
                 for key in ("dijkstra", "hybrid_astar"):
                     phases.setdefault(key, []).append(res.phases.get(key, 0.0))
@@ -121,6 +128,7 @@ def bench_map(spec: DraftMap, path: Path, pairs: int, seed: int, workdir: Path, 
             if problems or not _ends_match(res.path, a, b):
                 invalid[alg] += 1
                 failures.append(f"{alg} {a} -> {b}: invalid path: {(problems or ['ends do not match'])[0]}")
+    gc.unfreeze()
     rm, ha = float(np.median(times["roadmap"])), float(np.median(times["hybrid_astar"]))
     ratios = [h / r for r, h in zip(times["roadmap"], times["hybrid_astar"], strict=True) if r > 0]
     return {
@@ -150,7 +158,7 @@ def bench_map(spec: DraftMap, path: Path, pairs: int, seed: int, workdir: Path, 
     }
 
 
-def render(rows: list[dict], load: str, pairs: int) -> str:
+def render(rows: list[dict], load: str, pairs: int, repeats: int = 3) -> str:
     """The markdown section."""
     lines = [
         "## `corridor bench draft` (drafted plants, roadmap vs hybrid_astar on random pose pairs)",
@@ -161,8 +169,10 @@ def render(rows: list[dict], load: str, pairs: int) -> str:
         "`bench core`'s narrow sets: uniform free positions, random headings, goal >= 40 % of the diagonal away), "
         "planned with `roadmap` and `hybrid_astar` in the same run, alternating which goes first. A first pass "
         "plans every pair once and computes the 2D heuristic fields its legs need (`cold p50`: shared goal fields "
-        "land on whichever algorithm goes first); the timed pass plans them again with every field cached, as the "
-        "service keeps them (the convention of `bench core`'s `plan` column). Times are `plan_route` wall times; "
+        f"land on whichever algorithm goes first); the timed pass plans each pair {repeats} times more with every "
+        "field cached and the long-lived objects frozen out of the garbage collector, as the service keeps them (the "
+        "convention of `bench core`'s `plan` column and of `compare`); a pair's time is the median of those "
+        "runs. Times are `plan_route` wall times; "
         "every path is checked by `validate_path` with a fresh collision checker and its ends against the request. "
         "`zone route` = roadmap's Dijkstra phase (`Plant.route`), `legs` = its Hybrid A* legs (both medians).",
         "",
@@ -188,7 +198,8 @@ def render(rows: list[dict], load: str, pairs: int) -> str:
         lines += ["", "Failures (first 5 per map):", ""] + fails
     lines += [
         "",
-        "Reproduce: `corridor bench draft --output docs/benchmarks.md` (`--pairs`, `--seed`, `--maps-dir`).",
+        "Reproduce: `corridor bench draft --output docs/benchmarks.md` "
+        "(`--pairs`, `--repeats`, `--seed`, `--maps-dir`).",
     ]
     return "\n".join(lines)
 
@@ -208,7 +219,7 @@ def run_draft_bench(args: argparse.Namespace) -> int:
             if not path.exists():
                 print(f"{spec.name}: {path} absent, skipped")
                 continue
-            rows.append(bench_map(spec, path, args.pairs, args.seed + i, Path(tmp), print))
+            rows.append(bench_map(spec, path, args.pairs, args.seed + i, Path(tmp), print, args.repeats))
             r = rows[-1]
             print(f"  roadmap {r['ok']['roadmap']}/{r['pairs']} ok, {r['invalid']['roadmap']} invalid, "
                   f"p50 {r['rm_p50']:.1f} ms; hybrid_astar {r['ok']['hybrid_astar']}/{r['pairs']}, "
@@ -218,7 +229,7 @@ def run_draft_bench(args: argparse.Namespace) -> int:
     if not rows:
         print(f"no maps found in {maps_dir}")
         return 1
-    markdown = render(rows, load, args.pairs)
+    markdown = render(rows, load, args.pairs, args.repeats)
     print(markdown)
     written = write_report("draft", markdown, args)
     if written:

@@ -109,6 +109,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_output_arguments(draft)
     draft.add_argument("--maps-dir", default=None, help="folder of public maps (default ../shared/maps)")
     draft.add_argument("--pairs", type=int, default=60, help="pose pairs per map (default 60)")
+    draft.add_argument("--repeats", type=int, default=3, help="timed plans per pair and algorithm; a pair's time "
+                       "is their median (default 3)")
     draft.add_argument("--seed", type=int, default=2026, help="seed of the first map's pairs (+1 per map)")
     draft.add_argument("--only", default=None, help="only maps whose name contains this text")
     draft.add_argument("--print-pairs", action="store_true", help="print every pose pair")
