@@ -35,13 +35,14 @@ _started = 0.0
 
 
 def _cache_dirs() -> list[Path]:
-    """Where numba keeps the index files of our kernels: NUMBA_CACHE_DIR, else next to the
-    sources, or (sources not writable) numba's user-wide cache folder."""
+    """Where numba keeps the index files of our kernels: NUMBA_CACHE_DIR, else in the
+    ``__pycache__`` folder next to each source (anywhere below ``core/``), or (sources not
+    writable) numba's user-wide cache folder."""
     configured = os.environ.get("NUMBA_CACHE_DIR")
     if configured:
         return [Path(configured)]
     user = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "numba"
-    return [Path(__file__).resolve().parents[1] / "core" / "search" / "__pycache__", user]
+    return [Path(__file__).resolve().parents[1] / "core", user]
 
 
 def search_kernel_cached() -> bool:

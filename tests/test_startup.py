@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 CORRIDOR = Path(sys.executable).with_name("corridor")
 
 
@@ -214,3 +216,33 @@ def test_a_first_plan_compiles_outside_the_search_time_limit(tmp_path) -> None:
     assert "note: compiling the planner's numba kernels" in first.stderr
     again = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=300)
     assert again.returncode == 0 and "compiling" not in again.stderr, again.stderr
+
+
+_WHERE_NUMBA_WRITES = """
+import json
+from corridor.core import collision, distance, heuristic, reeds_shepp
+from corridor.core.search import analytic, kernel
+from corridor.service import precompile
+
+kernels = [distance.obstacle_distance, collision._row_prefix, heuristic.lattice_weights, reeds_shepp.rs_candidates,
+           collision.motion_free, analytic.analytic_completion, kernel.search_kernel]
+print(json.dumps({"written": [k._cache._cache_path for k in kernels],
+                  "searched": [str(d) for d in precompile._cache_dirs()]}))
+"""
+
+
+@pytest.mark.parametrize("numba_cache_dir", [False, True])
+def test_precompile_looks_for_kernels_where_numba_writes_them(tmp_path, numba_cache_dir: bool) -> None:
+    """Each side of the split waits for kernels the other puts into the numba cache: it must look
+    where numba writes their index files, with NUMBA_CACHE_DIR and without it (next to each
+    source: a README first start waited its full timeout for kernels it never found)."""
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    if numba_cache_dir:
+        env["NUMBA_CACHE_DIR"] = str(tmp_path)
+    result = subprocess.run([sys.executable, "-c", _WHERE_NUMBA_WRITES], capture_output=True, text=True, env=env,
+                            timeout=300)
+    assert result.returncode == 0, result.stderr
+    found = json.loads(result.stdout.strip().splitlines()[-1])
+    searched = [Path(d).resolve() for d in found["searched"]]
+    for written in found["written"]:
+        assert any(Path(written).resolve().is_relative_to(d) for d in searched), (written, searched)
