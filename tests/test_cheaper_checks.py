@@ -235,11 +235,16 @@ def test_joint_problems_as_before(plans) -> None:
         assert found or len(bent.parts) == 1
 
 
-def test_motions_from_poses_as_before(plans, default_plant) -> None:
-    prof = default_plant.profile()
+def _motion_args(plant) -> tuple[float, float, float, float]:
+    """(turning radius, primitive length, primitive arc, path spacing) of the plant's default profile."""
+    prof = plant.profile()
     lat = prof.planner.lattice
     radius = prof.vehicle.min_turning_radius
-    args = (radius, lat.prim_len, lat.prim_dth * radius, prof.params.path_spacing)
+    return radius, lat.prim_len, lat.prim_dth * radius, prof.params.path_spacing
+
+
+def test_motions_from_poses_as_before(plans, default_plant) -> None:
+    args = _motion_args(default_plant)
     legs = 0
     rng = np.random.default_rng(3)
     for path in plans:
@@ -298,10 +303,7 @@ def test_search_motions_are_the_recovered_ones(default_plant) -> None:
 
 
 def test_leg_geometry_of_plans_is_the_recovered_one(plans, default_plant) -> None:
-    prof = default_plant.profile()
-    lat = prof.planner.lattice
-    radius = prof.vehicle.min_turning_radius
-    args = (radius, lat.prim_len, lat.prim_dth * radius, prof.params.path_spacing)
+    args = _motion_args(default_plant)
     legs = 0
     for path in plans:
         for part in path.parts:
