@@ -225,13 +225,23 @@ def _cached(names: tuple[str, ...]) -> bool:
     return all(any(any(d.rglob(f"{name}-*.nbi")) for d in dirs) for name in names)
 
 
+def _other_gone(parent: int) -> bool:
+    """In the main process: the helper has exited; in the helper: its parent (``parent``) has."""
+    if _helper is not None:
+        return _helper.poll() is not None
+    return os.getppid() != parent
+
+
 def _wait_cached(names: tuple[str, ...], timeout: float) -> bool:
     """Wait (at most ``timeout`` s) until the other process has put these kernels into the numba
     cache, so this one loads them instead of compiling them too; False on a timeout (then this
-    process compiles them itself: only time is lost)."""
+    process compiles them itself: only time is lost). It stops waiting at once when the other
+    process is gone: the helper exited (in the main process) or the main process did (the helper
+    then belongs to init)."""
     until = time.perf_counter() + timeout
+    parent = os.getppid()
     while not _cached(names):
-        if time.perf_counter() > until:
+        if _other_gone(parent) or time.perf_counter() > until:
             return False
         time.sleep(0.05)
     return True

@@ -246,3 +246,23 @@ def test_precompile_looks_for_kernels_where_numba_writes_them(tmp_path, numba_ca
     searched = [Path(d).resolve() for d in found["searched"]]
     for written in found["written"]:
         assert any(Path(written).resolve().is_relative_to(d) for d in searched), (written, searched)
+
+
+def test_waiting_for_the_helper_stops_when_it_is_gone(tmp_path, monkeypatch) -> None:
+    """A helper that died leaves nothing to wait for: the main process stops waiting at once
+    (then compiles the kernel itself) instead of sitting out the 60 s timeout."""
+    import time
+
+    from corridor.service import precompile
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    log = logging.getLogger("corridor.test.precompile")
+    assert precompile.start(log)
+    try:
+        precompile._helper.kill()  # noqa: SLF001
+        precompile._helper.wait(30)  # noqa: SLF001
+        began = time.perf_counter()
+        assert precompile._wait_cached(("never.compiled",), 30.0) is False  # noqa: SLF001
+        assert time.perf_counter() - began < 1.0
+    finally:
+        precompile.abandon()
