@@ -87,9 +87,15 @@ def publish_state(
 
 def held_states(session: zenoh.Session, plant: str, timeout: float = 2.0) -> list[FleetState]:
     """The fleet state each instance of ``plant`` holds (instances that hold none do not answer)."""
+    return sorted(query_states(session, plant_key(plant, "state"), timeout), key=lambda s: s.source)
+
+
+def query_states(session: zenoh.Session, key: str, timeout: float) -> list[FleetState]:
+    """The FleetState replies of every queryable on ``key`` in reply order (undecodable ones
+    skipped); what ``held_states`` and a joining instance ask its peers."""
     states = []
     replies = session.get(
-        plant_key(plant, "state"),
+        key,
         target=zenoh.QueryTarget.ALL,
         consolidation=zenoh.ConsolidationMode.NONE,
         timeout=timeout,
@@ -101,4 +107,4 @@ def held_states(session: zenoh.Session, plant: str, timeout: float = 2.0) -> lis
             states.append(msgspec.msgpack.decode(reply.ok.payload.to_bytes(), type=FleetState))
         except (msgspec.DecodeError, msgspec.ValidationError):
             continue
-    return sorted(states, key=lambda s: s.source)
+    return states
