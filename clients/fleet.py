@@ -87,15 +87,9 @@ def publish_state(
 
 def held_states(session: zenoh.Session, plant: str, timeout: float = 2.0) -> list[FleetState]:
     """The fleet state each instance of ``plant`` holds (instances that hold none do not answer)."""
-    return sorted(query_states(session, plant_key(plant, "state"), timeout), key=lambda s: s.source)
-
-
-def query_states(session: zenoh.Session, key: str, timeout: float) -> list[FleetState]:
-    """The FleetState replies of every queryable on ``key`` in reply order (undecodable ones
-    skipped); what ``held_states`` and a joining instance ask its peers."""
     states = []
     replies = session.get(
-        key,
+        plant_key(plant, "state"),
         target=zenoh.QueryTarget.ALL,
         consolidation=zenoh.ConsolidationMode.NONE,
         timeout=timeout,
@@ -107,4 +101,4 @@ def query_states(session: zenoh.Session, key: str, timeout: float) -> list[Fleet
             states.append(msgspec.msgpack.decode(reply.ok.payload.to_bytes(), type=FleetState))
         except (msgspec.DecodeError, msgspec.ValidationError):
             continue
-    return states
+    return sorted(states, key=lambda s: s.source)

@@ -88,10 +88,24 @@ class FleetLink:
         self._fetch_state(session)
 
     def _fetch_state(self, session: Any) -> None:
-        from corridor.clients.fleet import query_states
+        import zenoh
 
-        states = query_states(session, self.endpoint.keys["state"], STATE_FETCH_S)
-        newest = max(states, key=lambda state: state.seq, default=None)  # the first of equal seqs, as before
+        newest: FleetState | None = None
+        replies = session.get(
+            self.endpoint.keys["state"],
+            target=zenoh.QueryTarget.ALL,
+            consolidation=zenoh.ConsolidationMode.NONE,
+            timeout=STATE_FETCH_S,
+        )
+        for reply in replies:
+            if reply.ok is None:
+                continue
+            try:
+                state = msgspec.msgpack.decode(reply.ok.payload.to_bytes(), type=FleetState)
+            except (msgspec.DecodeError, msgspec.ValidationError):
+                continue
+            if newest is None or state.seq > newest.seq:
+                newest = state
         if newest is not None:
             log.info("plant %s: fleet state seq %d from %s", newest.plant, newest.seq, newest.source or "a peer")
             applied = threading.Event()  # applied on the fleet thread, in order with live samples
