@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
-from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -140,10 +139,8 @@ class GridMap:
         """(N, >=3) world poses -> local poses (float64 copy; columns after the third are copied).
         The arithmetic of :meth:`world_to_local` per pose, on both columns at once."""
         out = _pose_array(poses)
-        origin, from_x, from_y = self._to_local_rows
-        d = out[:, :2] - origin  # dx, dy
-        out[:, :2] = d[:, :1] * from_x + d[:, 1:2] * from_y  # c dx + s dy, (-s) dx + c dy
-        out[:, 2] -= self.origin_yaw
+        c, s = math.cos(self.origin_yaw), math.sin(self.origin_yaw)
+        _rows_to_local(out, self.origin_x, self.origin_y, c, s, self.origin_yaw)
         return out
 
     def poses_local_to_world(self, poses: np.ndarray) -> np.ndarray:
@@ -151,22 +148,9 @@ class GridMap:
         The arithmetic of :meth:`local_to_world` per pose (``a - s y`` as ``a + (-s) y``, which
         IEEE defines as the same), on both columns at once."""
         out = _pose_array(poses)
-        origin, from_x, from_y = self._to_world_rows
-        out[:, :2] = (origin + out[:, :1] * from_x) + out[:, 1:2] * from_y
-        out[:, 2] += self.origin_yaw
+        c, s = math.cos(self.origin_yaw), math.sin(self.origin_yaw)
+        _rows_to_world(out, self.origin_x, self.origin_y, c, s, self.origin_yaw)
         return out
-
-    @cached_property
-    def _to_local_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(origin, factors of dx, factors of dy) of the (N, 2) world -> local conversion."""
-        c, s = math.cos(self.origin_yaw), math.sin(self.origin_yaw)
-        return np.array([self.origin_x, self.origin_y]), np.array([c, -s]), np.array([s, c])
-
-    @cached_property
-    def _to_world_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(origin, factors of x, factors of y) of the (N, 2) local -> world conversion."""
-        c, s = math.cos(self.origin_yaw), math.sin(self.origin_yaw)
-        return np.array([self.origin_x, self.origin_y]), np.array([c, s]), np.array([-s, c])
 
     def _local_cell(self, x: float, y: float) -> tuple[float, float]:
         lx, ly, _ = self.world_to_local(x, y)
@@ -246,10 +230,35 @@ def _origin(field: str, value: Any) -> tuple[float, float, float]:
 
 
 def _pose_array(poses: np.ndarray) -> np.ndarray:
-    arr = np.array(poses, dtype=np.float64)
+    arr = np.array(poses, dtype=np.float64, order="C")  # C order: one specialisation of the frame kernels
     if arr.ndim != 2 or arr.shape[1] < 3:
         raise InputError("poses", getattr(arr, "shape", None), "must be an (N, >=3) array of poses")
     return arr
+
+
+@njit(cache=True, nogil=True)
+def _rows_to_local(out: np.ndarray, ox: float, oy: float, c: float, s: float, yaw: float) -> None:
+    """In place, per row: ``GridMap.world_to_local``'s arithmetic (c dx + s dy, (-s) dx + c dy)."""
+    ms = -s
+    for i in range(out.shape[0]):
+        dx = out[i, 0] - ox
+        dy = out[i, 1] - oy
+        out[i, 0] = dx * c + dy * s
+        out[i, 1] = dx * ms + dy * c
+        out[i, 2] -= yaw
+
+
+@njit(cache=True, nogil=True)
+def _rows_to_world(out: np.ndarray, ox: float, oy: float, c: float, s: float, yaw: float) -> None:
+    """In place, per row: ``GridMap.local_to_world``'s arithmetic (``a - s y`` as ``a + (-s) y``,
+    which IEEE defines as the same)."""
+    ms = -s
+    for i in range(out.shape[0]):
+        x = out[i, 0]
+        y = out[i, 1]
+        out[i, 0] = (ox + x * c) + y * ms
+        out[i, 1] = (oy + x * s) + y * c
+        out[i, 2] += yaw
 
 
 # -- obstacle rasterisation ----------------------------------------------------------------------------

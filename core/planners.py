@@ -118,6 +118,16 @@ class _Context:
     use_prepared: bool = False  # take legs between fixed poses from the profile's prepared legs
     prepared_labels: set = field(default_factory=set)  # legs of this plan that are prepared legs
     notes: list = field(default_factory=list)
+    checked: frozenset = frozenset()  # poses ``checker.check_pose`` passed for this request (its start and goal)
+    fixed_free: bool = False  # the plant's fixed poses are free for ``checker`` (validated, no request obstacles)
+
+    def ends_checked(self, start: Sequence[float], goal: Sequence[float]) -> bool:
+        """True when both poses are known free for ``checker``, so a leg's search need not test them."""
+        return self._checked(start) and self._checked(goal)
+
+    def _checked(self, pose: Sequence[float]) -> bool:
+        key = (float(pose[0]), float(pose[1]), float(pose[2]))
+        return key in self.checked or (self.fixed_free and self.plant.is_fixed_pose(key))
 
 
 @dataclass
@@ -168,6 +178,7 @@ def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, ind
             deadline=ctx.deadline,
             heuristic=heuristic,
             workspace=ctx.profile.workspace(),
+            checked_ends=ctx.ends_checked(start, goal),
         )
         if result.ok and ctx.leg_cache is not None:
             ctx.leg_cache.put(key, result)
@@ -321,6 +332,8 @@ def plan_route(
     for role, ep in (("start", s), ("goal", g)):
         if digest or ep.station is None or not plant.validated or plant.problems:
             checker.check_pose(role, ep.pose)  # a station's pose was checked when the plant was validated
+    ctx.checked = frozenset((_pose3(s.pose), _pose3(g.pose)))
+    ctx.fixed_free = not digest and plant.validated and not plant.problems
     if algorithm is not Algorithm.HYBRID_ASTAR and not plant.has_zones:
         raise InputError(
             "algorithm",

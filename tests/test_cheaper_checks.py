@@ -501,3 +501,34 @@ def test_compiled_is_numbas_signatures_test(default_plant) -> None:
     ids = sorted(default_plant.stations)
     assert plan_route(default_plant, route_request(ids[0], ids[1], "hybrid_astar")).ok
     assert compiled(search_kernel) is bool(search_kernel.signatures) is True
+
+
+def test_leg_ends_vouched_for_are_free_for_the_searching_checker(default_plant, monkeypatch) -> None:
+    """A leg's search skips its start and goal tests only for poses known free for its checker:
+    the request's own start and goal, and, without request obstacles, the plant's fixed poses.
+    Waypoints are tested, and a fixed pose under a request obstacle is not vouched for."""
+    from corridor.core.search.planner import HybridAStar
+
+    calls = []
+    real_plan = HybridAStar.plan
+
+    def observed(self, start, goal, **kwargs):
+        calls.append((self.checker, start, goal, kwargs.get("checked_ends", False)))
+        return real_plan(self, start, goal, **kwargs)
+
+    monkeypatch.setattr(HybridAStar, "plan", observed)
+    plant = default_plant
+    ids = sorted(plant.stations)
+    chain = next(iter(plant.chains.values()))
+    lane_start = (float(chain.poses[0, 0]), float(chain.poses[0, 1]))
+    requests = [route_request(ids[0], ids[-1], alg) for alg in ("roadmap", "waypoint", "hybrid_astar")]
+    disc = {"type": "circle", "x": lane_start[0], "y": lane_start[1], "radius": 0.3}
+    requests.append(route_request(ids[1], ids[-2], "roadmap", obstacles=[disc]))
+    for request in requests:
+        plan_route(plant, request, prepared_legs=False)
+    vouched = [c for c in calls if c[3]]
+    assert vouched and len(vouched) < len(calls)  # some legs vouched for, some (waypoint legs) tested
+    for checker, start, goal, _ in vouched:
+        for pose in (start, goal):
+            assert checker.grid.contains(pose[0], pose[1]) and checker.pose_free(*pose)
+    assert any(c[0] is not plant.profile().checker for c in calls)  # the obstacle request searched with its own

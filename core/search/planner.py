@@ -29,7 +29,7 @@ from .params import (
     SearchParams,
     SearchResult,
 )
-from .trace import trace_path
+from .trace import driven_primitives, trace_path
 
 # padding (in cells) of the footprint the search checks primitives with (see kernel)
 COARSE_PAD_CELLS = 2.0
@@ -97,6 +97,7 @@ class HybridAStar:
         self._own_workspace = SearchWorkspace()
         self._kp_memo: dict[tuple[float, float], tuple] = {}  # (tolerances) -> (params, fields before / after deadline)
         self._tables = checker.tables()
+        self._inscribed = float(checker.circles[0, 0]), float(checker.circles[0, 1])  # its centre, vehicle frame
         # the exact footprint, tested every half cell as the path validator does; its samples can
         # still miss a cell a corner clips between two of them, which the validator's own samples
         # may catch: such a path is re-planned with tests every eighth of a cell, then with the
@@ -145,9 +146,9 @@ class HybridAStar:
         return HeuristicField((float(goal[0]), float(goal[1]), float(goal[2])), cell, values)
 
     def _inscribed_centre(self, x: float, y: float, th: float) -> tuple[float, float]:
-        circles = self.checker.circles
+        cx, cy = self._inscribed
         c, s = math.cos(th), math.sin(th)
-        return x + c * circles[0, 0] - s * circles[0, 1], y + s * circles[0, 0] + c * circles[0, 1]
+        return x + c * cx - s * cy, y + s * cx + c * cy
 
     def _kernel_params(self, deadline: float, goal_heading_tolerance: float,
                        goal_position_tolerance: float) -> KernelParams:
@@ -206,24 +207,29 @@ class HybridAStar:
         deadline: float | None = None,
         heuristic: HeuristicField | None = None,
         workspace: SearchWorkspace | None = None,
+        checked_ends: bool = False,
     ) -> SearchResult:
         """Plan from ``start`` to ``goal`` (world poses). With a heading (and position) tolerance
         the goal is a region: any pose within it ends the search. ``deadline`` is an absolute
-        ``time.perf_counter()`` value; the earlier of it and ``max_planning_time`` applies."""
+        ``time.perf_counter()`` value; the earlier of it and ``max_planning_time`` applies.
+        ``checked_ends``: the caller vouches that both poses passed ``check_pose`` on this
+        planner's checker (they are not tested again)."""
         t0 = time.perf_counter()
         params = self.params
         start = _pose_floats("start", start)
         goal = _pose_floats("goal", goal)
-        checks = (("start", start, PlanStatus.INVALID_START), ("goal", goal, PlanStatus.INVALID_GOAL))
         grid = self.checker.grid
-        for label, pose, status in checks:
-            if self.checker.pose_free_on_grid(*pose):
-                continue  # what check_pose tests on a pose of finite floats; it names the failure below
-            try:
-                self.checker.check_pose(label, pose)
-            except (OutOfMapError, InCollisionError) as exc:
-                return SearchResult(status, None, 0, time.perf_counter() - t0, str(exc), exc)
-        ls = np.array(grid.world_to_local(*start))
+        if not checked_ends:
+            checks = (("start", start, PlanStatus.INVALID_START), ("goal", goal, PlanStatus.INVALID_GOAL))
+            for label, pose, status in checks:
+                if self.checker.pose_free_on_grid(*pose):
+                    continue  # what check_pose tests on a pose of finite floats; it names the failure below
+                try:
+                    self.checker.check_pose(label, pose)
+                except (OutOfMapError, InCollisionError) as exc:
+                    return SearchResult(status, None, 0, time.perf_counter() - t0, str(exc), exc)
+        local_start = grid.world_to_local(*start)
+        ls = np.array(local_start)
         lg = np.array(grid.world_to_local(*goal))
         compiling = 0.0  # numba compiling (or loading) kernels on their first use: outside max_planning_time
         if heuristic is None or heuristic.goal != goal or heuristic.lattice != self.lattice.field_size:
@@ -240,7 +246,7 @@ class HybridAStar:
         limit = t0 + compiling + params.max_planning_time
         deadline = limit if deadline is None else min(deadline, limit)
         kp = self._kernel_params(deadline, goal_heading_tolerance, goal_position_tolerance)
-        if heuristic.at(*self._inscribed_centre(*ls)) == math.inf:
+        if heuristic.at(*self._inscribed_centre(*local_start)) == math.inf:
             return SearchResult(PlanStatus.NO_PATH, None, 0, time.perf_counter() - t0,
                                 "goal unreachable: no free corridor wide enough for the vehicle connects "
                                 "start and goal")
@@ -304,19 +310,7 @@ class HybridAStar:
     def _driven(self, goal_node, node_parent, node_prim, rs_types, rs_lengths, rs_nseg) -> tuple:
         """The motions of the traced path (``part_geometry.search_motions``): the primitives of the
         nodes from the start to ``goal_node``, then the first ``rs_nseg`` segments of the shot."""
-        chain = []
-        node = int(goal_node)
-        if len(node_parent) <= 256:  # a short search: Python lists are cheaper to walk
-            parents, prims = node_parent.tolist(), node_prim.tolist()
-            while parents[node] >= 0:
-                chain.append(prims[node])
-                node = parents[node]
-        else:  # indexed, not .tolist(): a long search has many more nodes than the path
-            parent = int(node_parent[node])
-            while parent >= 0:
-                chain.append(int(node_prim[node]))
-                node, parent = parent, int(node_parent[parent])
-        chain.reverse()
+        chain = driven_primitives(np.int64(goal_node), node_parent, node_prim).tolist()
         lat, radius = self.lattice, self.checker.vehicle.min_turning_radius
         return search_motions(chain, rs_types[:rs_nseg].tolist(), rs_lengths[:rs_nseg].tolist(), radius,
                               lat.prim_len, lat.prim_dth * radius)
@@ -331,7 +325,7 @@ def _padded(checker: CollisionChecker, pad: float) -> Footprint:
 
 def _nseg_of(lengths: np.ndarray) -> int:
     n = 0
-    for k, value in enumerate(lengths):
+    for k, value in enumerate(lengths.tolist()):
         if value != 0.0:
             n = k + 1
     return n

@@ -76,3 +76,19 @@ def trace_path(goal_node, node_pose, node_parent, node_prim, prim_len, prim_dth,
     if rows >= 2:
         out[rows - 1, 3] = out[rows - 2, 3]
     return out[:rows].copy()
+
+
+@njit(cache=True, nogil=True)
+def driven_primitives(goal_node, node_parent, node_prim) -> np.ndarray:
+    """The primitive index of each node from the start's child to ``goal_node``, start first."""
+    n = 0
+    cur = goal_node
+    while node_parent[cur] >= 0:
+        n += 1
+        cur = node_parent[cur]
+    out = np.empty(n, dtype=np.int64)
+    cur = goal_node
+    for k in range(n - 1, -1, -1):
+        out[k] = node_prim[cur]
+        cur = node_parent[cur]
+    return out
