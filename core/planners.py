@@ -116,7 +116,9 @@ class _Context:
     field_time: float = 0.0  # part of ha_time spent getting heuristic fields
     memo: dict = field(default_factory=dict)  # legs searched for this request (alternatives reuse them)
     use_prepared: bool = False  # take legs between fixed poses from the profile's prepared legs
-    prepared_labels: set = field(default_factory=set)  # legs of this plan that are prepared legs
+    # legs of this plan whose poses were swept with ``checker`` already: prepared legs (when stored,
+    # or against the request's obstacles) and searched ones (``HybridAStar.plan`` sweeps every path it returns)
+    swept_labels: set = field(default_factory=set)
     notes: list = field(default_factory=list)
     checked: frozenset = frozenset()  # poses ``checker.check_pose`` passed for this request (its start and goal)
     fixed_free: bool = False  # the plant's fixed poses are free for ``checker`` (validated, no request obstacles)
@@ -189,6 +191,8 @@ def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, ind
     ctx.legs.append(LegRecord(label, elapsed * 1000.0, 0 if cached else result.expansions, result.status, cached))
     if not result.ok or result.path is None:
         raise _LegFailedError(label, result, index)
+    if ctx.planner.checker is ctx.checker:
+        ctx.swept_labels.add(label)  # the search swept its path with this checker (the leg key holds the digest)
     poses = result.path.poses.copy()
     return Path(poses, [PathPart("hybrid_astar", 0, len(poses), label, _leg_geometry(ctx, poses, result=result))])
 
@@ -232,7 +236,7 @@ def _prepared_leg(ctx: _Context, start: Pose, goal: Pose, label: str, index: int
     elapsed = time.perf_counter() - t0
     ctx.ha_time += elapsed
     ctx.legs.append(LegRecord(label, elapsed * 1000.0, 0 if hit else leg.expansions, PlanStatus.OK, hit, True))
-    ctx.prepared_labels.add(label)
+    ctx.swept_labels.add(label)
     poses = leg.poses.copy()
     return Path(poses, [PathPart("hybrid_astar", 0, len(poses), label, leg.geometry)])
 
@@ -366,7 +370,7 @@ def plan_route(
     t0 = time.perf_counter()
     max_step = _max_step(prof)
     heading_tol = max_step * prof.vehicle.max_curvature * 1.05
-    problems += _validate(plant, path, checker, max_step, heading_tol, bool(digest), ctx.prepared_labels)
+    problems += _validate(plant, path, checker, max_step, heading_tol, bool(digest), ctx.swept_labels)
     phases["validate"] = (time.perf_counter() - t0) * 1000.0
     _search_phases(phases, ctx)
     phases["total"] = (time.perf_counter() - t_start) * 1000.0
@@ -405,21 +409,22 @@ def _validate(
     max_step: float,
     heading_tol: float,
     obstacles: bool,
-    prepared: set | frozenset = frozenset(),
+    swept: set | frozenset = frozenset(),
 ) -> list[str]:
     """Every problem of the assembled path. The fixed parts (exit, corridor, entry) of a plant that
-    passed validation were swept with this very checker at load, and the prepared legs (labels in
-    ``prepared``) when they were stored, so without request obstacles the continuous collision
-    check covers the other Hybrid A* legs and every joint (one pose either side); with obstacles,
-    or on an unvalidated plant, it covers the whole path. Continuity, curvature and gears are
-    checked on the whole path in every case."""
+    passed validation were swept with this very checker at load, and the Hybrid A* legs labelled
+    in ``swept`` when they were searched or stored (a joint adds no motion: each piece starts at
+    the pose where the previous one ends), so without request obstacles the continuous collision
+    check covers the other legs, one pose either side; with obstacles, or on an unvalidated plant,
+    it covers the whole path. Continuity, curvature and gears are checked on the whole path in
+    every case."""
     if obstacles or plant.problems or not plant.validated:
         return validate_path(path, checker, max_step, heading_tol)
     problems = motion_problems(path.poses, max_step, checker.vehicle.max_curvature)
     problems += joint_problems(path, max_step * (1.0 + 1e-6) + 1e-9, heading_tol)
     n = len(path.poses)
     for part in path.parts:
-        if part.kind != "hybrid_astar" or part.label in prepared:
+        if part.kind != "hybrid_astar" or part.label in swept:
             continue
         lo, hi = max(part.start - 1, 0), min(part.end + 1, n)
         hits = checker.path_collisions(path.poses[lo:hi])

@@ -532,3 +532,27 @@ def test_leg_ends_vouched_for_are_free_for_the_searching_checker(default_plant, 
         for pose in (start, goal):
             assert checker.grid.contains(pose[0], pose[1]) and checker.pose_free(*pose)
     assert any(c[0] is not plant.profile().checker for c in calls)  # the obstacle request searched with its own
+
+
+def test_validation_sweeps_every_leg_no_search_swept(default_plant) -> None:
+    """``_validate`` leaves out of its collision check only the legs named as swept with its checker
+    (searched or prepared legs), and finds a collision in any other leg."""
+    from corridor.core.planners import _max_step, _validate
+
+    plant = default_plant
+    prof = plant.profile()
+    ids = sorted(plant.stations)
+    path = plan_route(plant, route_request(ids[0], ids[-1], "roadmap"), prepared_legs=False).path
+    leg = next(p for p in path.parts if p.kind == "hybrid_astar" and p.end - p.start > 4)
+    occupied = np.argwhere(plant.grid.occupied != 0)[len(np.argwhere(plant.grid.occupied != 0)) // 2]
+    wall = plant.grid.cell_center(int(occupied[0]), int(occupied[1]))
+    broken = Path(path.poses.copy(), path.parts)
+    middle = (leg.start + leg.end) // 2
+    broken.poses[middle, :2] = wall  # a pose of that leg on an occupied cell
+    step = _max_step(prof)
+    tol = step * prof.vehicle.max_curvature * 1.05
+    assert not _validate(plant, path, prof.checker, step, tol, False, set())
+    unswept = _validate(plant, broken, prof.checker, step, tol, False, set())
+    assert any(f"collision at pose {middle}" in p and repr(leg.label) in p for p in unswept)
+    trusted = _validate(plant, broken, prof.checker, step, tol, False, {leg.label})
+    assert not any("collision" in p for p in trusted) and trusted  # the jump is still a motion problem
