@@ -556,3 +556,35 @@ def test_validation_sweeps_every_leg_no_search_swept(default_plant) -> None:
     assert any(f"collision at pose {middle}" in p and repr(leg.label) in p for p in unswept)
     trusted = _validate(plant, broken, prof.checker, step, tol, False, {leg.label})
     assert not any("collision" in p for p in trusted) and trusted  # the jump is still a motion problem
+
+
+def test_areas_at_cell_index_as_before_with_polygons_and_holes(tmp_path) -> None:
+    """The cell index of ``areas_at`` (cells no zone edge crosses answer at once) gives the
+    previous answers with polygon zones, diagonal edges and holes, on cell boundaries too, and
+    decides most points without the exact test."""
+
+    def polygons(plant: dict) -> None:
+        plant["zones"] += [
+            {"id": "P1", "kind": "machine_area", "polygon": [[10.5, 5.2], [15.5, 5.5], [14.5, 8.8], [11.0, 7.5]],
+             "holes": [[[12.0, 6.0], [13.5, 6.0], [12.8, 7.0]]]},
+            {"id": "P2", "kind": "corridor", "polygon": [[14.0, 6.0], [16.0, 6.0], [16.0, 7.0], [14.0, 7.0]]},
+        ]
+
+    plant = load_plant(small_plant_file(tmp_path, polygons), validate=False)
+    rng = np.random.default_rng(6)
+    points = list(zip(rng.uniform(-1, plant.grid.width_m + 1, 6000).tolist(),
+                      rng.uniform(-1, plant.grid.height_m + 1, 6000).tolist(), strict=True))
+    plant.areas_at(0.0, 0.0)
+    index = plant._zone_index
+    points += [(index.x0 + i * index.cell, index.y0 + j * index.cell) for i in range(0, 200, 7)
+               for j in range(0, 120, 5)]  # on cell boundaries
+    points += [(float(x), float(y)) for z in plant.zones.values() for ring in z.rings for x, y in ring]
+    decided = inside = 0
+    for x, y in points:
+        got = plant.areas_at(x, y)
+        assert got == reference_areas_at(plant, x, y), (x, y)
+        inside += bool(got)
+        decided += bool(got) and index.decided(x, y) is not None
+    assert inside > 1000 and decided > 0.7 * inside
+    assert plant.areas_at(14.2, 6.5) == ["P1", "P2"]  # overlap: machine areas first
+    assert any(plant.areas_at(x, y) == ["P1"] for x, y in points) and plant.areas_at(12.8, 6.3) == []

@@ -32,6 +32,7 @@ from ..zones import Opening, Zone
 from .lanes import concat_segment_poses, shortest_run
 from .profiles import CacheLimits, VehicleProfile
 from .routing import EndHeading, area_edge_weight, heading_key, zone_route, zone_routes
+from .zone_index import ZoneIndex, build_zone_index
 
 Pose = tuple[float, float, float]
 
@@ -152,6 +153,7 @@ class Plant:
     _routes: LRUCache | None = field(default=None, repr=False)  # zone routes without bans (``route``), bounded
     _route_chains: LRUCache | None = field(default=None, repr=False)  # a route's corridor chains (planners)
     _zone_boxes: tuple | None = field(default=None, repr=False)  # (count, [(id, kind, bounds, rings)], bounds)
+    _zone_index: ZoneIndex | None = field(default=None, repr=False)  # the cells ``areas_at`` answers at once
     geometry_memo: dict = field(default_factory=dict, repr=False)  # fixed pieces' PartGeometry (planners)
     topology: nx.Graph = field(default_factory=nx.Graph)
     segment_graph: nx.MultiDiGraph = field(default_factory=nx.MultiDiGraph)
@@ -199,6 +201,12 @@ class Plant:
             bounds = np.array([e[2] for e in entries], dtype=float).reshape(-1, 4)
             boxes = self._zone_boxes = (len(entries), entries, bounds)
         _, entries, b = boxes
+        index = self._zone_index
+        if index is None or index.count != len(entries):
+            index = self._zone_index = build_zone_index(entries, b)
+        decided = index.decided(x, y)
+        if decided is not None:
+            return decided
         near = np.flatnonzero((b[:, 0] <= x) & (x <= b[:, 2]) & (b[:, 1] <= y) & (y <= b[:, 3])).tolist()
         found = [entries[i] for i in near if _even_odd(x, y, entries[i][3])]
         found.sort(key=lambda e: e[1] != "machine_area")
@@ -351,6 +359,7 @@ class Plant:
         """Precompute the heuristic fields of every fixed goal for the given (default: all)
         profiles, so the first requests pay no field cost. Returns seconds per profile."""
         out: dict[str, float] = {}
+        self.areas_at(0.0, 0.0)  # builds the zone lookup (its cell index: up to 0.1 s on a large drafted plant)
         goals = self.fixed_goals()
         for name in vehicles or list(self.profiles):
             prof = self.profile(name)
