@@ -505,12 +505,15 @@ class CollisionChecker:
         """Validate a world pose: finite numbers, inside the map, footprint collision-free.
 
         Returns the pose as floats; raises InputError, OutOfMapError or InCollisionError."""
-        try:
-            x, y, theta = (float(v) for v in pose)
-        except (TypeError, ValueError):
-            raise InputError(field_name, pose, "must be three numbers x, y, theta") from None
-        for name, value in (("x", x), ("y", y), ("theta", theta)):
-            require_finite(f"{field_name}.{name}", value)
+        if type(pose) is tuple and len(pose) == 3 and all(type(v) is float for v in pose) and math.isfinite(sum(pose)):
+            x, y, theta = pose  # three finite Python floats already (what every request pose is by now)
+        else:
+            try:
+                x, y, theta = (float(v) for v in pose)
+            except (TypeError, ValueError):
+                raise InputError(field_name, pose, "must be three numbers x, y, theta") from None
+            for name, value in (("x", x), ("y", y), ("theta", theta)):
+                require_finite(f"{field_name}.{name}", value)
         lx, ly, lt = self.grid.world_to_local(x, y, theta)  # once: ``on_grid`` and ``pose_free`` of the pose
         if not local_on_grid(self.grid, lx, ly):
             raise OutOfMapError(

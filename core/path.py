@@ -215,11 +215,30 @@ def motion_problems(
     return problems
 
 
+@njit(cache=True, nogil=True)
+def joints_within(poses: np.ndarray, at: np.ndarray, position_tol: float, heading_tol: float) -> bool:
+    """True when every step ``poses[j - 1] -> poses[j]``, j in ``at``, is within both tolerances
+    (the gap and heading jump ``joint_problems`` reports)."""
+    for j in at:
+        if math.hypot(poses[j, 0] - poses[j - 1, 0], poses[j, 1] - poses[j - 1, 1]) > position_tol:
+            return False
+        if abs(wrap_angle_scalar(poses[j, 2] - poses[j - 1, 2])) > heading_tol:
+            return False
+    return True
+
+
 def joint_problems(path: Path, position_tol: float, heading_tol: float) -> list[str]:
     """Discontinuities at the joints between consecutive parts."""
     problems: list[str] = []
     poses = path.poses
     parts = path.parts
+    starts = [part.start for part in parts]
+    ends = [part.end for part in parts]
+    # every part meets the next one (the common case): all joints' steps at once, and the messages
+    # below only when one is out of tolerance
+    meet = len(parts) > 1 and ends[:-1] == starts[1:] and starts[0] == 0 and ends[-1] == len(poses)
+    if meet and joints_within(poses, np.array(starts[1:]), position_tol, heading_tol):
+        return problems
     joints = [part.start for prev, part in zip(parts, parts[1:], strict=False) if prev.end == part.start]
     if joints:  # the joints' steps at once: gap and heading jump of poses[j - 1] -> poses[j]
         at = np.asarray(joints)

@@ -439,9 +439,9 @@ def _piece_joints(pieces: list[Path], position_tol: float = 1e-6, heading_tol: f
     """Each piece must start exactly where the previous one ends (position and heading)."""
     problems = []
     for prev, nxt in zip(pieces, pieces[1:], strict=False):
-        a, b = prev.poses[-1], nxt.poses[0]
+        a, b = prev.poses[-1].tolist(), nxt.poses[0].tolist()  # Python floats: the same values, cheaper
         gap = math.hypot(b[0] - a[0], b[1] - a[1])
-        turn = abs(math.remainder(float(b[2]) - float(a[2]), math.tau))
+        turn = abs(math.remainder(b[2] - a[2], math.tau))
         if gap > position_tol or turn > heading_tol:
             problems.append(
                 f"joint {prev.parts[-1].label or prev.parts[-1].kind} -> {nxt.parts[0].label or nxt.parts[0].kind}: "

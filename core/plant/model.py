@@ -31,7 +31,7 @@ from ..lru import LRUCache, LRUStats
 from ..zones import Opening, Zone
 from .lanes import concat_segment_poses, shortest_run
 from .profiles import CacheLimits, VehicleProfile
-from .routing import EndHeading, area_edge_weight, heading_key, zone_route, zone_routes
+from .routing import EndHeading, area_edge_weight, corridor_mouths, turn_side_of, zone_route, zone_routes
 from .zone_index import ZoneIndex, build_zone_index
 
 Pose = tuple[float, float, float]
@@ -154,6 +154,7 @@ class Plant:
     _route_chains: LRUCache | None = field(default=None, repr=False)  # a route's corridor chains (planners)
     _zone_boxes: tuple | None = field(default=None, repr=False)  # (count, [(id, kind, bounds, rings)], bounds)
     _zone_index: ZoneIndex | None = field(default=None, repr=False)  # the cells ``areas_at`` answers at once
+    _mouths: tuple | None = field(default=None, repr=False)  # (stamp, area -> (its corridor_mouths,) or ())
     geometry_memo: dict = field(default_factory=dict, repr=False)  # fixed pieces' PartGeometry (planners)
     topology: nx.Graph = field(default_factory=nx.Graph)
     segment_graph: nx.MultiDiGraph = field(default_factory=nx.MultiDiGraph)
@@ -289,8 +290,26 @@ class Plant:
         )
 
     def _heading_keys(self, start_area: str, goal_area: str, ends) -> tuple:
-        g, t, o = self.route_graph, self.topology, self.openings
-        return heading_key(g, t, o, start_area, ends[0], "start"), heading_key(g, t, o, goal_area, ends[1], "goal")
+        """``heading_key`` of the start and the goal, from the corridors' mouths kept per plant."""
+        return self._heading_key(start_area, ends[0], "start"), self._heading_key(goal_area, ends[1], "goal")
+
+    def _heading_key(self, area: str, end: EndHeading | None, role: str) -> tuple | None:
+        """What of an endpoint's heading the route depends on (None when nothing): for a start or
+        goal inside a chained corridor, its turn-round mouths (``turn_side``) and their price."""
+        if end is None:
+            return None
+        stamp = (self.route_graph.number_of_nodes(), self.topology.number_of_edges(), len(self.openings))
+        if self._mouths is None or self._mouths[0] != stamp:
+            self._mouths = (stamp, {})
+        mouths = self._mouths[1].get(area)
+        if mouths is None:
+            if area in self.route_graph or area not in self.topology:
+                mouths = self._mouths[1][area] = ()  # not a chained corridor: no key
+            else:
+                mouths = self._mouths[1][area] = (corridor_mouths(self.openings, area, self.topology.neighbors(area)),)
+        if not mouths:
+            return None
+        return turn_side_of(mouths[0], end, role), end.turn_price
 
     def area_edge_weight(self, a: str, b: str) -> float:
         """Weight of the route-graph edge between areas ``a`` and ``b``."""

@@ -113,17 +113,26 @@ def turn_side(openings: Mapping[frozenset, Opening], corridor: str, neighbours: 
               role: str) -> frozenset[str]:
     """The neighbours of ``corridor`` whose mouth makes the vehicle turn round: for a start, the
     mouths behind its heading; for a goal, the mouths ahead of it."""
-    c, s = math.cos(end.theta), math.sin(end.theta)
-    out = set()
+    return turn_side_of(corridor_mouths(openings, corridor, neighbours), end, role)
+
+
+def corridor_mouths(openings: Mapping[frozenset, Opening], corridor: str,
+                    neighbours: Iterable[str]) -> tuple[tuple[str, float, float], ...]:
+    """(neighbour, opening midpoint x, y) of each neighbour of ``corridor`` it has an opening to."""
+    out = []
     for nb in neighbours:
         op = openings.get(frozenset((corridor, nb)))
-        if op is None:
-            continue
-        mx, my = op.midpoint.tolist()  # Python floats: the same arithmetic as on numpy scalars, cheaper
-        ahead = (mx - end.x) * c + (my - end.y) * s > 0.0
-        if ahead == (role == "goal"):
-            out.add(nb)
-    return frozenset(out)
+        if op is not None:
+            mx, my = op.midpoint.tolist()  # Python floats: the same arithmetic as on numpy scalars, cheaper
+            out.append((nb, mx, my))
+    return tuple(out)
+
+
+def turn_side_of(mouths: Iterable[tuple[str, float, float]], end: EndHeading, role: str) -> frozenset[str]:
+    """``turn_side`` of a corridor's ``corridor_mouths``."""
+    c, s = math.cos(end.theta), math.sin(end.theta)
+    goal = role == "goal"
+    return frozenset(nb for nb, mx, my in mouths if ((mx - end.x) * c + (my - end.y) * s > 0.0) == goal)
 
 
 _COMPANIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -210,18 +219,3 @@ def _graph_for(
         return data["weight"]
 
     return graph, weight
-
-
-def heading_key(
-    route_graph: nx.DiGraph,
-    topology: nx.Graph,
-    openings: Mapping[frozenset, Opening],
-    area: str,
-    end: EndHeading | None,
-    role: str,
-) -> tuple | None:
-    """What of an endpoint's heading the route depends on (None when nothing): for a start or
-    goal inside a chained corridor, its turn-round mouths and their price. Routes are cached by it."""
-    if end is None or area in route_graph or area not in topology:
-        return None
-    return turn_side(openings, area, topology.neighbors(area), end, role), end.turn_price
