@@ -11,6 +11,7 @@ as the search does (``corridor.schemas.path_sampling``) gives the same poses bac
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -128,6 +129,15 @@ def motions_from_poses(
     return tuple(motions), analytic_from
 
 
+@functools.lru_cache(maxsize=64)
+def _primitive_motions(radius: float, prim_len: float, prim_arc: float) -> tuple[Motion, ...]:
+    """The Motion of each of the six primitives (index ``p``: turn ``p % 3 - 1``, forward when
+    ``p < 3``), made once per primitive set and shared (a Motion is immutable)."""
+    inverse = 1.0 / radius
+    curvature = (-inverse, 0.0, inverse)  # by turn + 1
+    return tuple(Motion(curvature[p % 3], prim_len if p % 3 == 1 else prim_arc, 1 if p < 3 else -1) for p in range(6))
+
+
 def search_motions(
     prims: Sequence[int], shot_types: Sequence[int], shot_lengths: Sequence[float], radius: float, prim_len: float,
     prim_arc: float,
@@ -137,14 +147,12 @@ def search_motions(
     forward), then the analytic shot's Reeds-Shepp segments (types 0 straight, 1 left, 2 right;
     signed lengths in metres, zero-length ones skipped, consecutive ones of one curvature and gear
     joined, as :func:`motions_from_poses` recovers them); its first index, None without a shot."""
-    inverse = 1.0 / radius
-    curvature = (-inverse, 0.0, inverse)  # by turn + 1
-    motions = [
-        Motion(curvature[p % 3], prim_len if p % 3 == 1 else prim_arc, 1 if p < 3 else -1) for p in prims
-    ]
+    by_primitive = _primitive_motions(radius, prim_len, prim_arc)
+    motions = [by_primitive[p] for p in prims]
     if not len(shot_lengths):
         return tuple(motions), None
     analytic_from = len(motions)
+    inverse = 1.0 / radius
     seg_curvature = (0.0, inverse, -inverse)  # by segment type
     for seg, length in zip(shot_types, shot_lengths, strict=True):
         if length == 0.0:

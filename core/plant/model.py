@@ -298,7 +298,7 @@ class Plant:
         goal inside a chained corridor, its turn-round mouths (``turn_side``) and their price."""
         if end is None:
             return None
-        stamp = (self.route_graph.number_of_nodes(), self.topology.number_of_edges(), len(self.openings))
+        stamp = (len(self.route_graph), len(self.topology), len(self.openings))  # O(1) (not number_of_edges)
         if self._mouths is None or self._mouths[0] != stamp:
             self._mouths = (stamp, {})
         mouths = self._mouths[1].get(area)
