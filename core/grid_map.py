@@ -140,7 +140,7 @@ class GridMap:
         The arithmetic of :meth:`world_to_local` per pose, on both columns at once."""
         out = _pose_array(poses)
         c, s = math.cos(self.origin_yaw), math.sin(self.origin_yaw)
-        _rows_to_local(out, self.origin_x, self.origin_y, c, s, self.origin_yaw)
+        rows_to_local(out, self.origin_x, self.origin_y, c, s, self.origin_yaw)
         return out
 
     def poses_local_to_world(self, poses: np.ndarray) -> np.ndarray:
@@ -149,7 +149,7 @@ class GridMap:
         IEEE defines as the same), on both columns at once."""
         out = _pose_array(poses)
         c, s = math.cos(self.origin_yaw), math.sin(self.origin_yaw)
-        _rows_to_world(out, self.origin_x, self.origin_y, c, s, self.origin_yaw)
+        rows_to_world(out, self.origin_x, self.origin_y, c, s, self.origin_yaw)
         return out
 
     def _local_cell(self, x: float, y: float) -> tuple[float, float]:
@@ -237,7 +237,7 @@ def _pose_array(poses: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
-def _rows_to_local(out: np.ndarray, ox: float, oy: float, c: float, s: float, yaw: float) -> None:
+def rows_to_local(out: np.ndarray, ox: float, oy: float, c: float, s: float, yaw: float) -> None:
     """In place, per row: ``GridMap.world_to_local``'s arithmetic (c dx + s dy, (-s) dx + c dy)."""
     ms = -s
     for i in range(out.shape[0]):
@@ -249,7 +249,7 @@ def _rows_to_local(out: np.ndarray, ox: float, oy: float, c: float, s: float, ya
 
 
 @njit(cache=True, nogil=True)
-def _rows_to_world(out: np.ndarray, ox: float, oy: float, c: float, s: float, yaw: float) -> None:
+def rows_to_world(out: np.ndarray, ox: float, oy: float, c: float, s: float, yaw: float) -> None:
     """In place, per row: ``GridMap.local_to_world``'s arithmetic (``a - s y`` as ``a + (-s) y``,
     which IEEE defines as the same)."""
     ms = -s

@@ -81,7 +81,7 @@ def other_plan_kernels() -> None:
     from corridor.core.heuristic import distance_field
     from corridor.core.path import joints_within, motion_problems
     from corridor.core.reeds_shepp import MAX_SEGMENTS
-    from corridor.core.search.trace import driven_primitives, trace_path
+    from corridor.core.search.trace import finish_leg, trace_path
 
     distance_field(np.ones((2, 2), dtype=np.uint16), 0, 0, 1.0)
     motion_problems(np.zeros((2, 4)), 0.1, 1.0)
@@ -89,7 +89,10 @@ def other_plan_kernels() -> None:
     outline_clearance(np.zeros((1, 4)), np.zeros((4, 2)), np.ones((2, 2)), 1.0)
     trace_path(0, np.zeros((1, 3)), np.full(1, -1, dtype=np.int32), np.full(1, -1, dtype=np.int8), 0.1, 0.1, 1.0,
                np.zeros(MAX_SEGMENTS, dtype=np.int64), np.zeros(MAX_SEGMENTS), 0, 0.05)
-    driven_primitives(np.int64(0), np.full(1, -1, dtype=np.int32), np.full(1, -1, dtype=np.int8))
+    planner = _tiny_search()[0]
+    finish_leg(np.int64(0), np.zeros((1, 3)), np.full(1, -1, dtype=np.int32), np.full(1, -1, dtype=np.int8), 0.1, 0.1,
+               1.0, np.zeros(MAX_SEGMENTS, dtype=np.int64), np.zeros(MAX_SEGMENTS), False, 0.05, np.zeros(3),
+               planner._frame, planner._sweep, planner.checker.reach)
     grid = GridMap(np.zeros((1, 1), dtype=np.uint8), 1.0)
     grid.poses_local_to_world(grid.poses_world_to_local(np.zeros((1, 4))))  # the frame kernels
 

@@ -84,6 +84,9 @@ class SearchResult:
     # what the search drove to the path's end: (motions, index of the analytic shot's first or
     # None), ``corridor.core.part_geometry.search_motions``; None when not known
     motions: tuple | None = None
+    # True when the path passed the validator's continuous sweep with the planner's checker
+    # (``CollisionChecker.path_collisions``), False when it did not, None when not tested
+    swept_clear: bool | None = None
 
     @property
     def ok(self) -> bool:

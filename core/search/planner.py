@@ -29,7 +29,7 @@ from .params import (
     SearchParams,
     SearchResult,
 )
-from .trace import driven_primitives, trace_path
+from .trace import finish_leg
 
 # padding (in cells) of the footprint the search checks primitives with (see kernel)
 COARSE_PAD_CELLS = 2.0
@@ -98,6 +98,10 @@ class HybridAStar:
         self._kp_memo: dict[tuple[float, float], tuple] = {}  # (tolerances) -> (params, fields before / after deadline)
         self._tables = checker.tables()
         self._inscribed = float(checker.circles[0, 0]), float(checker.circles[0, 1])  # its centre, vehicle frame
+        grid = checker.grid
+        yaw = float(grid.origin_yaw)  # the frame and sweep arrays of finish_leg (as the grid and checker convert)
+        self._frame = (float(grid.origin_x), float(grid.origin_y), math.cos(yaw), math.sin(yaw), yaw)
+        self._sweep = (checker.polygon, checker.prefix, checker.distance, float(grid.resolution), checker.circles)
         # the exact footprint, tested every half cell as the path validator does; its samples can
         # still miss a cell a corner clips between two of them, which the validator's own samples
         # may catch: such a path is re-planned with tests every eighth of a cell, then with the
@@ -251,14 +255,14 @@ class HybridAStar:
                                 "goal unreachable: no free corridor wide enough for the vehicle connects "
                                 "start and goal")
         result = self._search(ls, lg, goal, kp, heuristic, state_node, self._exact, t0)
-        touches = result.path is not None and len(self.checker.path_collisions(result.path.poses)) > 0
+        touches = result.path is not None and not result.swept_clear  # the validator's sweep, by finish_leg
         for fallback in self._fallbacks:
             if not touches:
                 break
             retry = self._search(ls, lg, goal, kp, heuristic, state_node, fallback, t0)
             retry.expansions += result.expansions
             result = retry
-            touches = result.path is not None and len(self.checker.path_collisions(result.path.poses)) > 0
+            touches = result.path is not None and not result.swept_clear
         if touches:
             result = SearchResult(PlanStatus.NO_PATH, None, result.expansions, time.perf_counter() - t0,
                                   "every path found touches an obstacle between collision samples, also with "
@@ -279,7 +283,7 @@ class HybridAStar:
 
     def _search(self, ls, lg, goal, kp, heuristic, state_node, exact: Footprint, t0: float) -> SearchResult:
         """One kernel run with ``exact`` as the fine footprint, and its result in the world frame."""
-        params, lat, grid = self.params, self.lattice, self.checker.grid
+        params, lat = self.params, self.lattice
         status, goal_node, expansions, node_pose, node_parent, node_prim, _n, rs_types, rs_lengths = search_kernel(
             ls, lg, kp, heuristic.values, exact, self._coarse, self._tables, state_node, cutoff_cell())
         elapsed = time.perf_counter() - t0
@@ -291,28 +295,26 @@ class HybridAStar:
             }[status]
             final = PlanStatus.TIMEOUT if status == S_TIMEOUT else PlanStatus.NO_PATH
             return SearchResult(final, None, expansions, elapsed, message)
-        rs_nseg = _nseg_of(rs_lengths) if status == S_ANALYTIC else 0
-        local = trace_path(goal_node, node_pose, node_parent, node_prim, lat.prim_len, lat.prim_dth,
-                           kp.radius, rs_types, rs_lengths, rs_nseg, params.path_spacing)
-        if status == S_ANALYTIC:
-            local[-1, :3] = lg  # exact goal (sampling already ends there up to rounding)
-        poses = grid.poses_local_to_world(local)
+        # the traced path (the exact goal after a shot: sampling ends there up to rounding) in the
+        # world frame, the driven primitives, and the validator's sweep of it, in one kernel call
+        poses, prims, rs_nseg, clear = finish_leg(
+            np.int64(goal_node), node_pose, node_parent, node_prim, lat.prim_len, lat.prim_dth, kp.radius, rs_types,
+            rs_lengths, status == S_ANALYTIC, params.path_spacing, lg, self._frame, self._sweep, self.checker.reach)
         path = Path(poses, [PathPart("hybrid_astar", 0, len(poses))])
         goal_error = math.hypot(poses[-1, 0] - goal[0], poses[-1, 1] - goal[1])
-        motions = self._driven(goal_node, node_parent, node_prim, rs_types, rs_lengths, rs_nseg)
+        motions = self._driven(prims, rs_types, rs_lengths, rs_nseg)
         if status == S_APPROX:
             return SearchResult(PlanStatus.APPROXIMATE, path, expansions, time.perf_counter() - t0,
                                 f"ended {goal_error:.3f} m from the goal (tolerance {params.tolerance:g} m)",
-                                goal_error=goal_error, motions=motions)
+                                goal_error=goal_error, motions=motions, swept_clear=clear)
         return SearchResult(PlanStatus.OK, path, expansions, time.perf_counter() - t0, goal_error=goal_error,
-                            motions=motions)
+                            motions=motions, swept_clear=clear)
 
-    def _driven(self, goal_node, node_parent, node_prim, rs_types, rs_lengths, rs_nseg) -> tuple:
-        """The motions of the traced path (``part_geometry.search_motions``): the primitives of the
-        nodes from the start to ``goal_node``, then the first ``rs_nseg`` segments of the shot."""
-        chain = driven_primitives(np.int64(goal_node), node_parent, node_prim).tolist()
+    def _driven(self, prims: np.ndarray, rs_types, rs_lengths, rs_nseg: int) -> tuple:
+        """The motions of the traced path (``part_geometry.search_motions``): the driven primitives,
+        then the first ``rs_nseg`` segments of the shot."""
         lat, radius = self.lattice, self.checker.vehicle.min_turning_radius
-        return search_motions(chain, rs_types[:rs_nseg].tolist(), rs_lengths[:rs_nseg].tolist(), radius,
+        return search_motions(prims.tolist(), rs_types[:rs_nseg].tolist(), rs_lengths[:rs_nseg].tolist(), radius,
                               lat.prim_len, lat.prim_dth * radius)
 
 
@@ -321,14 +323,6 @@ def _padded(checker: CollisionChecker, pad: float) -> Footprint:
     polygon = np.ascontiguousarray(pad_polygon(checker.polygon, pad))
     reach = float(np.max(np.hypot(polygon[:, 0], polygon[:, 1])))
     return Footprint(polygon, footprint_circles(polygon), reach, 2.0 * pad)
-
-
-def _nseg_of(lengths: np.ndarray) -> int:
-    n = 0
-    for k, value in enumerate(lengths.tolist()):
-        if value != 0.0:
-            n = k + 1
-    return n
 
 
 def _pose_floats(field_name: str, pose) -> tuple[float, float, float]:

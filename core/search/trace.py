@@ -7,6 +7,8 @@ import numpy as np
 from numba import njit
 
 from ..arrays import copy_rows
+from ..collision import path_segment_collisions
+from ..grid_map import rows_to_local, rows_to_world
 from ..reeds_shepp import MAX_SEGMENTS, SEG_L, SEG_R, SEG_S, rs_sample, rs_sample_count
 
 
@@ -92,3 +94,37 @@ def driven_primitives(goal_node, node_parent, node_prim) -> np.ndarray:
         out[k] = node_prim[cur]
         cur = node_parent[cur]
     return out
+
+
+@njit(cache=True, nogil=True)
+def finish_leg(goal_node, node_pose, node_parent, node_prim, prim_len, prim_dth, radius, rs_types, rs_lengths,
+               analytic, spacing, goal, frame, sweep, reach):
+    """What a search's arrays give, in one call: the traced path in the world frame (``trace_path``
+    with the shot when ``analytic``, its last pose the exact local ``goal`` then; ``frame`` = origin
+    x, y, cos, sin and yaw of the grid), the driven primitives, the shot's segment count, and
+    whether the path passes the validator's sweep (``CollisionChecker.path_collisions`` with the
+    checker's arrays ``sweep`` = (polygon, prefix, distance, resolution, circles) and ``reach``:
+    the same frame conversions and test)."""
+    nseg = 0
+    if analytic:
+        for k in range(rs_lengths.shape[0]):
+            if rs_lengths[k] != 0.0:
+                nseg = k + 1
+    poses = trace_path(goal_node, node_pose, node_parent, node_prim, prim_len, prim_dth, radius, rs_types,
+                       rs_lengths, np.int64(nseg), spacing)
+    if analytic:
+        poses[-1, 0] = goal[0]
+        poses[-1, 1] = goal[1]
+        poses[-1, 2] = goal[2]
+    ox, oy, c, s, yaw = frame
+    rows_to_world(poses, ox, oy, c, s, yaw)
+    local = poses[:, :3].copy()
+    rows_to_local(local, ox, oy, c, s, yaw)
+    polygon, prefix, distance, resolution, circles = sweep
+    flags = path_segment_collisions(local, polygon, prefix, distance, resolution, circles, reach)
+    clear = True
+    for i in range(flags.shape[0]):
+        if flags[i] != 0:
+            clear = False
+            break
+    return poses, driven_primitives(goal_node, node_parent, node_prim), nseg, clear
