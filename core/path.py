@@ -138,11 +138,23 @@ def curvatures(poses: np.ndarray, eps: float = 1e-9) -> np.ndarray:
 
 
 def count_cusps(poses: np.ndarray) -> int:
-    """Number of gear changes along the path."""
+    """Number of gear changes along the path (the direction flags of all poses but the last)."""
     if len(poses) < 3:
         return 0
+    if poses.dtype == np.float64 and poses.ndim == 2 and poses.shape[1] == 4 and poses.flags.c_contiguous:
+        return int(_gear_changes_of(poses))
     d = poses[:-1, 3]
     return int(np.count_nonzero(d[1:] != d[:-1]))
+
+
+@njit(cache=True, nogil=True)
+def _gear_changes_of(poses: np.ndarray) -> int:
+    """``count_cusps`` of an (N, 4) array, in one pass."""
+    n = 0
+    for i in range(1, poses.shape[0] - 1):
+        if poses[i, 3] != poses[i - 1, 3]:
+            n += 1
+    return n
 
 
 def path_metrics(poses: np.ndarray, checker: CollisionChecker | None = None) -> PathMetrics:

@@ -588,3 +588,28 @@ def test_areas_at_cell_index_as_before_with_polygons_and_holes(tmp_path) -> None
     assert inside > 1000 and decided > 0.7 * inside
     assert plant.areas_at(14.2, 6.5) == ["P1", "P2"]  # overlap: machine areas first
     assert any(plant.areas_at(x, y) == ["P1"] for x, y in points) and plant.areas_at(12.8, 6.3) == []
+
+
+def test_count_cusps_in_one_pass_as_before(plans) -> None:
+    """``count_cusps`` (one numba pass over C-ordered (N, 4) poses) counts what the numpy
+    comparison counted, on real plans, random gear flags, NaN flags and other layouts."""
+    from corridor.core.path import count_cusps
+
+    def reference(poses):
+        if len(poses) < 3:
+            return 0
+        d = poses[:-1, 3]
+        return int(np.count_nonzero(d[1:] != d[:-1]))
+
+    rng = np.random.default_rng(12)
+    arrays = [p.poses for p in plans]
+    for n in (0, 1, 2, 3, 4, 17, 300):
+        poses = rng.normal(size=(n, 4))
+        poses[:, 3] = rng.choice([-1.0, 1.0], n)
+        arrays += [poses, np.asfortranarray(poses), poses.astype(np.float32)]
+    nan = np.zeros((6, 4))
+    nan[:, 3] = [1.0, np.nan, np.nan, 1.0, -1.0, 1.0]
+    arrays.append(nan)
+    for poses in arrays:
+        assert count_cusps(poses) == reference(poses)
+    assert sum(count_cusps(p.poses) for p in plans) > 0
