@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from ..clock import monotonic
-from ..collision import advance, motion_free, new_scratch, pose_collides
+from ..collision import Footprint, GridTables, advance, motion_free, new_scratch, pose_collides
 from ..geometry import TWO_PI, wrap_angle_scalar
 from ..heap import heap_pop, heap_push
 from ..reeds_shepp import MAX_SEGMENTS
@@ -28,7 +28,7 @@ from .analytic import analytic_completion, analytic_countdown
 from .costs import primitive_cost, proximity
 from .heuristics import heuristic_cost
 from .nodes import TESTED, UNTESTED, UNTESTED_NEAR, grown, new_nodes, primitive_of
-from .params import S_ANALYTIC, S_APPROX, S_EXHAUSTED, S_ITERATIONS, S_REGION, S_TIMEOUT
+from .params import S_ANALYTIC, S_APPROX, S_EXHAUSTED, S_ITERATIONS, S_REGION, S_TIMEOUT, KernelParams
 
 
 @njit(cache=True, nogil=True)
@@ -92,11 +92,19 @@ def _drop(closed, state, idx, state_node) -> None:
 
 
 @njit(cache=True, nogil=True)
-def search_kernel(start, goal, kp, field, exact, coarse, grid, state_node, cutoff):
+def search_kernel(start, goal, kp_values, field, exact_values, coarse_values, tables_values, state_node, cutoff):
     """The Hybrid A* search in the grid's local frame towards ``goal`` with the 2D heuristic
-    ``field``. ``state_node`` (lattice state -> node id, all -1) is left all -1; ``cutoff[0]`` is a
-    deadline another thread may lower while the search runs (``search.cutoff``). Returns (status,
-    goal_node, expansions, node poses (n, 3), parents, primitives, n, rs_types, rs_lengths)."""
+    ``field``. ``kp_values``, ``exact_values``, ``coarse_values`` and ``tables_values`` are the
+    fields of the KernelParams, the exact and coarse Footprints and the GridTables as plain tuples
+    (numba's dispatcher types a plain tuple's items in C; a NamedTuple argument it types in
+    Python, about 5 us a search). ``state_node`` (lattice state -> node id, all -1) is left all
+    -1; ``cutoff[0]`` is a deadline another thread may lower while the search runs
+    (``search.cutoff``). Returns (status, goal_node, expansions, node poses (n, 3), parents,
+    primitives, n, rs_types, rs_lengths)."""
+    kp = KernelParams(*kp_values)  # the named tuples its callees take (compiled for these types)
+    exact = Footprint(*exact_values)
+    coarse = Footprint(*coarse_values)
+    grid = GridTables(*tables_values)
     gx, gy, gt = goal[0], goal[1], goal[2]
     region = kp.goal_position_tolerance > 0.0
     n_prims = 6 if kp.allow_reverse else 3

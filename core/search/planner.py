@@ -112,6 +112,8 @@ class HybridAStar:
                            _padded(checker, SWEEP_PAD_CELLS * checker.grid.resolution))
         # the footprint used for primitives, padded so sparse sub-step tests cover the sweep
         self._coarse = _padded(checker, COARSE_PAD_CELLS * checker.grid.resolution)
+        # search_kernel takes plain tuples
+        self._coarse_values, self._tables_values = tuple(self._coarse), tuple(self._tables)
 
     def _build_lattice(self) -> _Lattice:
         grid = self.checker.grid
@@ -278,14 +280,16 @@ class HybridAStar:
         fresh clone timed out after 64 expansions)."""
         began = time.perf_counter()
         kp = self._kernel_params(began + 3600.0, heading_tolerance, position_tolerance)._replace(max_iterations=0)
-        search_kernel(ls, lg, kp, heuristic.values, self._exact, self._coarse, self._tables, state_node, cutoff_cell())
+        search_kernel(ls, lg, tuple(kp), heuristic.values, tuple(self._exact), tuple(self._coarse), tuple(self._tables),
+                      state_node, cutoff_cell())
         return time.perf_counter() - began
 
     def _search(self, ls, lg, goal, kp, heuristic, state_node, exact: Footprint, t0: float) -> SearchResult:
         """One kernel run with ``exact`` as the fine footprint, and its result in the world frame."""
         params, lat = self.params, self.lattice
         status, goal_node, expansions, node_pose, node_parent, node_prim, _n, rs_types, rs_lengths = search_kernel(
-            ls, lg, kp, heuristic.values, exact, self._coarse, self._tables, state_node, cutoff_cell())
+            ls, lg, tuple(kp), heuristic.values, tuple(exact), self._coarse_values, self._tables_values, state_node,
+            cutoff_cell())
         elapsed = time.perf_counter() - t0
         if goal_node < 0:
             message = {
