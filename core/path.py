@@ -83,7 +83,7 @@ def concat_paths(paths: Sequence[Path], join_tol: float = 1e-6) -> Path:
         if last is not None:
             x, y, th, gear = poses[0].tolist()
             gap = math.hypot(x - last[0], y - last[1])
-            if gap <= join_tol and abs(_wrap(th - last[2])) <= 1e-6:
+            if gap <= join_tol and abs((th - last[2] + math.pi) % _TAU - math.pi) <= 1e-6:  # _wrap, inline
                 gears.append((count - 1, gear))
                 offset = 1
                 if n == 1:
@@ -91,35 +91,32 @@ def concat_paths(paths: Sequence[Path], join_tol: float = 1e-6) -> Path:
                 poses = poses[1:]
         chunks.append(poses)
         last = poses[-1].tolist()
+        base = count - offset
         for part in path.parts:
-            start = max(part.start - offset, 0) + count
-            end = part.end - offset + count
+            start = part.start - offset
+            start = (start if start > 0 else 0) + count
+            end = part.end + base
             if end > start:
+                if parts and parts[-1].end < start:  # a part ends where the next one starts
+                    parts[-1].end = start
                 parts.append(PathPart(part.kind, start, end, part.label, part.geometry))
         count += n - offset
     if not chunks:
         return Path(np.zeros((0, 4)), [])
-    merged = _merge_adjacent(parts)
-    if merged:
-        merged[0].start = 0
+    if parts:
+        parts[0].start = 0
     joined = np.concatenate(chunks) if len(chunks) > 1 else chunks[0].copy()
     for row, gear in gears:
         joined[row, 3] = gear
-    return Path(joined, merged)
+    return Path(joined, parts)
+
+
+_TAU = 2.0 * math.pi  # the modulus of ``_wrap``
 
 
 def _wrap(a: float) -> float:
     """One Python float wrapped to [-pi, pi) (the formula of ``geometry.wrap_angle``)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def _merge_adjacent(parts: list[PathPart]) -> list[PathPart]:
-    out: list[PathPart] = []
-    for part in parts:
-        if out and out[-1].end < part.start:
-            out[-1].end = part.start
-        out.append(part)
-    return out
 
 
 def step_lengths(poses: np.ndarray) -> np.ndarray:
