@@ -123,13 +123,12 @@ class _Context:
     checked: frozenset = frozenset()  # poses ``checker.check_pose`` passed for this request (its start and goal)
     fixed_free: bool = False  # the plant's fixed poses are free for ``checker`` (validated, no request obstacles)
 
-    def ends_checked(self, start: Sequence[float], goal: Sequence[float]) -> bool:
-        """True when both poses are known free for ``checker``, so a leg's search need not test them."""
-        return self._checked(start) and self._checked(goal)
-
-    def _checked(self, pose: Sequence[float]) -> bool:
-        key = (float(pose[0]), float(pose[1]), float(pose[2]))
-        return key in self.checked or (self.fixed_free and self.plant.is_fixed_pose(key))
+    def ends_checked(self, start: Pose, goal: Pose, start_fixed: bool, goal_fixed: bool) -> bool:
+        """True when both poses (float triples; ``*_fixed``: one of the plant's fixed poses) are
+        known free for ``checker``, so a leg's search need not test them."""
+        fixed_free = self.fixed_free
+        return (start in self.checked or (fixed_free and start_fixed)) and (
+            goal in self.checked or (fixed_free and goal_fixed))
 
 
 @dataclass
@@ -146,15 +145,17 @@ def _same_pose(a: Sequence[float], b: Sequence[float]) -> bool:
 def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, index: int, pos_tol: float = 0.0) -> Path:
     """One Hybrid A* leg (or its cached result); raises _LegFailedError. ``pos_tol`` > 0 makes the
     goal a disc of that radius (with the heading window ``tol``)."""
+    start, goal = _pose3(start), _pose3(goal)  # Python floats: the leg key, set lookups and the search take them
     if _same_pose(start, goal):
-        geometry = PartGeometry((float(start[0]), float(start[1]), float(start[2])))
+        geometry = PartGeometry(start)
         return Path(np.array([[start[0], start[1], start[2], 1.0]]), [PathPart("hybrid_astar", 0, 1, label, geometry)])
-    fixed = ctx.use_prepared and tol == 0.0 and pos_tol == 0.0
-    if fixed and ctx.plant.is_fixed_pose(start) and ctx.plant.is_fixed_pose(goal):
+    fixed_poses = ctx.plant.fixed_poses
+    start_fixed, goal_fixed = start in fixed_poses, goal in fixed_poses
+    if ctx.use_prepared and tol == 0.0 and pos_tol == 0.0 and start_fixed and goal_fixed:
         prepared = _prepared_leg(ctx, start, goal, label, index)
         if prepared is not None:
             return prepared
-    key = ("leg", ctx.plant.version, ctx.profile.name, tuple(start), tuple(goal), float(tol), ctx.digest)
+    key = ("leg", ctx.plant.version, ctx.profile.name, start, goal, float(tol), ctx.digest)
     if pos_tol > 0.0:
         key += (float(pos_tol),)
     t0 = time.perf_counter()
@@ -180,7 +181,7 @@ def _run_leg(ctx: _Context, start: Pose, goal: Pose, tol: float, label: str, ind
             deadline=ctx.deadline,
             heuristic=heuristic,
             workspace=ctx.profile.workspace(),
-            checked_ends=ctx.ends_checked(start, goal),
+            checked_ends=ctx.ends_checked(start, goal, start_fixed, goal_fixed),
         )
         if result.ok and ctx.leg_cache is not None:
             ctx.leg_cache.put(key, result)

@@ -356,6 +356,11 @@ class Plant:
         """True when ``pose`` is one of the roadmap's fixed poses, where prepared legs start and
         end: a station's docking, detachment or attachment pose, or the start or end of a
         corridor segment or chain (exactly, as the planner takes them from the pose arrays)."""
+        return (float(pose[0]), float(pose[1]), float(pose[2])) in self.fixed_poses
+
+    @property
+    def fixed_poses(self) -> frozenset:
+        """Every fixed pose (``is_fixed_pose``) as a float triple."""
         if self._fixed_poses is None:
             poses: set[Pose] = set(self.fixed_goals())
             for st in self.stations.values():
@@ -365,7 +370,7 @@ class Plant:
             poses |= {(float(r[0]), float(r[1]), float(r[2])) for r in rows}
             poses |= {seg.end_pose for seg in self.segments.values()}
             self._fixed_poses = frozenset((float(p[0]), float(p[1]), float(p[2])) for p in poses)
-        return (float(pose[0]), float(pose[1]), float(pose[2])) in self._fixed_poses
+        return self._fixed_poses
 
     def pin_fixed_goals(self) -> None:
         """Register the fixed goals with every profile, so their fields live in the cache that
