@@ -782,25 +782,48 @@ def _assemble(
     legs: list[tuple[int, int | None, int | None]] = []
     cursor, name, before = detach, "detachment", None
     skipped: list[str] = []
+    run: list[_Slice] = []  # consecutive lane slices meeting end to start, added as one piece
     for i, sl in enumerate(slices):
         if sl.empty:
             skipped.append(sl.chain.label)
             continue
         start = sl.start_pose
-        if not pieces or not _same_pose(cursor, start):
+        if (not pieces and not run) or not _same_pose(cursor, start):
             # (a corridor part ending where the next one starts needs no leg: the one-pose leg
             # would add no pose, part, record or cusp to the plan)
+            if run:
+                pieces.append(_lane_run(ctx.plant, run))
+                run = []
             target = sl.chain.corridor if sl.k0 == 0 else f"{sl.chain.corridor} node {sl.nodes[sl.k0]}"
             legs.append((len(pieces), before, i))
             label = f"{name}>{target}" + _instead_of(skipped)
             pieces.append(_leg_or_fail(ctx, cursor, start, 0.0, label, len(legs) - 1, sl.chain.corridor))
-        pieces.append(_corridor_piece(ctx.plant, sl))
+        run.append(sl)
         cursor, before, skipped = sl.end_pose, i, []
         name = sl.chain.corridor if sl.k1 == len(sl.chain.segments) else f"{sl.chain.corridor} node {sl.nodes[sl.k1]}"
+    if run:
+        pieces.append(_lane_run(ctx.plant, run))
     legs.append((len(pieces), before, None))
     label = f"{name}>attachment" + _instead_of(skipped)
     pieces.append(_leg_or_fail(ctx, cursor, attach, 0.0, label, len(legs) - 1, None))
     return pieces, legs
+
+
+def _lane_run(plant: Plant, run: list[_Slice]) -> Path:
+    """The corridor parts of consecutive slices that meet end to start, joined into one fixed
+    piece (``concat_paths``: the same poses, parts and joint gears as the parts one by one), built
+    once per plant for each run (``Plant.lane_run_memo``) and shared read-only like the parts."""
+    if len(run) == 1:
+        return _corridor_piece(plant, run[0])
+    key = tuple((id(sl.chain), sl.k0, sl.k1) for sl in run)
+    memo = plant.lane_run_memo
+    kept = memo.get(key)
+    if kept is None or any(a is not b.chain for a, b in zip(kept[0], run, strict=True)):
+        piece = concat_paths([_corridor_piece(plant, sl) for sl in run])
+        piece.poses.flags.writeable = False
+        kept = (tuple(sl.chain for sl in run), piece)
+        memo.put(key, kept, 256 + int(piece.poses.nbytes) + 128 * len(piece.parts))
+    return kept[1]
 
 
 def _corridor_piece(plant: Plant, sl: _Slice) -> Path:

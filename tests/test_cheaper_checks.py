@@ -613,3 +613,25 @@ def test_count_cusps_in_one_pass_as_before(plans) -> None:
     for poses in arrays:
         assert count_cusps(poses) == reference(poses)
     assert sum(count_cusps(p.poses) for p in plans) > 0
+
+
+def test_lane_runs_join_to_the_same_path(plans, default_plant) -> None:
+    """Joining consecutive lane pieces first (``planners._lane_run``) gives the path the pieces
+    give one by one: concat_paths is associative over pieces that meet (poses, parts, joint gears)."""
+    from corridor.core.planners import _lane_run, _Slice
+
+    for path in plans:
+        pieces = _split(path)
+        for lo in range(1, len(pieces)):
+            for hi in range(lo + 1, len(pieces) + 1):
+                grouped = [*pieces[:lo], concat_paths(pieces[lo:hi]), *pieces[hi:]]
+                _same_path(concat_paths(grouped), concat_paths(pieces))
+    plant = default_plant
+    chain = max(plant.chains.values(), key=lambda c: len(c.segments))
+    assert len(chain.segments) >= 2
+    whole = _Slice.of(plant, chain)
+    run = [whole.trimmed(0, 1), whole.trimmed(1, len(chain.segments))]
+    joined = _lane_run(plant, run)
+    assert joined is _lane_run(plant, run) and not joined.poses.flags.writeable  # kept, shared read-only
+    assert np.array_equal(joined.poses, _lane_run(plant, [whole]).poses)
+    assert [p.label for p in joined.parts] == [sl.label for sl in run]

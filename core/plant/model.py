@@ -152,6 +152,7 @@ class Plant:
     _fixed_poses: frozenset | None = field(default=None, repr=False)
     _routes: LRUCache | None = field(default=None, repr=False)  # zone routes without bans (``route``), bounded
     _route_chains: LRUCache | None = field(default=None, repr=False)  # a route's corridor chains (planners)
+    _lane_runs: LRUCache | None = field(default=None, repr=False)  # joined consecutive lane pieces (planners)
     _zone_boxes: tuple | None = field(default=None, repr=False)  # (count, [(id, kind, bounds, rings)], bounds)
     _zone_index: ZoneIndex | None = field(default=None, repr=False)  # the cells ``areas_at`` answers at once
     _mouths: tuple | None = field(default=None, repr=False)  # (stamp, area -> (its corridor_mouths,) or ())
@@ -265,6 +266,15 @@ class Plant:
             limits = self.cache_limits
             self._route_chains = LRUCache(limits.zone_route_entries, limits.zone_route_bytes)
         return self._route_chains
+
+    @property
+    def lane_run_memo(self) -> LRUCache:
+        """An LRU memo (consecutive lane slices -> their joined fixed piece) for the planners,
+        bounded like ``route_memo`` (entries, and bytes of the joined poses)."""
+        if self._lane_runs is None:
+            limits = self.cache_limits
+            self._lane_runs = LRUCache(limits.zone_route_entries, limits.zone_route_bytes)
+        return self._lane_runs
 
     @property
     def route_memo(self) -> LRUCache:
