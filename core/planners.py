@@ -788,7 +788,8 @@ def _assemble(
             skipped.append(sl.chain.label)
             continue
         start = sl.start_pose
-        if (not pieces and not run) or not _same_pose(cursor, start):
+        meets = type(cursor) is tuple and cursor == start  # the common case, before the tolerant test
+        if (not pieces and not run) or not (meets or _same_pose(cursor, start)):
             # (a corridor part ending where the next one starts needs no leg: the one-pose leg
             # would add no pose, part, record or cusp to the plan)
             if run:
