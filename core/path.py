@@ -38,6 +38,8 @@ class Path:
 
     poses: np.ndarray
     parts: list[PathPart] = field(default_factory=list)
+    # results of checks of a shared, read-only fixed piece of the planners, kept with it (planners._motion_problems)
+    fixed_checks: dict | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         self.poses = np.ascontiguousarray(self.poses, dtype=np.float64).reshape(-1, 4)

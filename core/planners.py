@@ -371,7 +371,8 @@ def plan_route(
     t0 = time.perf_counter()
     max_step = _max_step(prof)
     heading_tol = max_step * prof.vehicle.max_curvature * 1.05
-    problems += _validate(plant, path, checker, max_step, heading_tol, bool(digest), ctx.swept_labels)
+    problems += _validate(plant, path, checker, max_step, heading_tol, bool(digest), ctx.swept_labels, pieces,
+                          prof.name)
     phases["validate"] = (time.perf_counter() - t0) * 1000.0
     _search_phases(phases, ctx)
     phases["total"] = (time.perf_counter() - t_start) * 1000.0
@@ -411,6 +412,8 @@ def _validate(
     heading_tol: float,
     obstacles: bool,
     swept: set | frozenset = frozenset(),
+    pieces: Sequence[Path] = (),
+    profile: str = "",
 ) -> list[str]:
     """Every problem of the assembled path. The fixed parts (exit, corridor, entry) of a plant that
     passed validation were swept with this very checker at load, and the Hybrid A* legs labelled
@@ -418,10 +421,11 @@ def _validate(
     the pose where the previous one ends), so without request obstacles the continuous collision
     check covers the other legs, one pose either side; with obstacles, or on an unvalidated plant,
     it covers the whole path. Continuity, curvature and gears are checked on the whole path in
-    every case."""
+    every case, piece by piece when the ``pieces`` it was assembled from are given
+    (``_motion_problems``)."""
     if obstacles or plant.problems or not plant.validated:
         return validate_path(path, checker, max_step, heading_tol)
-    problems = motion_problems(path.poses, max_step, checker.vehicle.max_curvature)
+    problems = _motion_problems(path, pieces, max_step, checker.vehicle.max_curvature, profile)
     problems += joint_problems(path, max_step * (1.0 + 1e-6) + 1e-9, heading_tol)
     n = len(path.poses)
     for part in path.parts:
@@ -434,6 +438,33 @@ def _validate(
             x, y, th = path.poses[i, :3]
             problems.append(f"collision at pose {i} ({x:.2f}, {y:.2f}, {th:.2f}) in leg {part.label!r}")
     return problems
+
+
+def _motion_problems(path: Path, pieces: Sequence[Path], max_step: float, max_curvature: float,
+                     profile: str) -> list[str]:
+    """``motion_problems`` of ``path``, assembled from ``pieces`` (joints within 1e-6, as
+    ``_piece_joints`` requires), checked piece by piece: every step of the path is a step of one
+    piece (a joint pose is the end of one piece and the dropped start of the next) and a joint
+    pose keeps the gear of the piece leaving it, so the path passes when every piece does. The
+    shared corridor pieces (``_corridor_piece``, ``_lane_run``) keep their results per profile
+    (``Path.fixed_checks``); when a piece fails, the whole path is checked for the messages (pose
+    indices of the path)."""
+    if not pieces:
+        return motion_problems(path.poses, max_step, max_curvature)
+    for piece in pieces:
+        if piece.parts and piece.parts[0].kind == "corridor":  # a shared piece: checked once per profile
+            checks = piece.fixed_checks
+            if checks is None:
+                checks = piece.fixed_checks = {}
+            key = ("motion", profile, max_step, max_curvature)
+            failed = checks.get(key)
+            if failed is None:
+                failed = checks[key] = bool(motion_problems(piece.poses, max_step, max_curvature))
+        else:
+            failed = bool(motion_problems(piece.poses, max_step, max_curvature))
+        if failed:
+            return motion_problems(path.poses, max_step, max_curvature)
+    return []
 
 
 def _piece_joints(pieces: list[Path], position_tol: float = 1e-6, heading_tol: float = 1e-6) -> list[str]:

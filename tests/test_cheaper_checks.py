@@ -635,3 +635,34 @@ def test_lane_runs_join_to_the_same_path(plans, default_plant) -> None:
     assert joined is _lane_run(plant, run) and not joined.poses.flags.writeable  # kept, shared read-only
     assert np.array_equal(joined.poses, _lane_run(plant, [whole]).poses)
     assert [p.label for p in joined.parts] == [sl.label for sl in run]
+
+
+def test_motion_check_piece_by_piece_is_the_whole_paths(plans, default_plant) -> None:
+    """Checking the motions piece by piece (``planners._motion_problems``, corridor pieces' results
+    kept) gives the whole path's answer: none on real plans, the whole path's messages on copies
+    with a kink, a gap or a wrong gear flag in any piece."""
+    from corridor.core.path import motion_problems
+    from corridor.core.planners import _max_step, _motion_problems
+
+    prof = default_plant.profile()
+    step, limit = _max_step(prof), prof.vehicle.max_curvature
+    rng = np.random.default_rng(9)
+    broken_found = 0
+    for path in plans:
+        pieces = _split(path)
+        assert _motion_problems(path, pieces, step, limit, prof.name) == []
+        assert _motion_problems(path, pieces, step, limit, prof.name) == []  # kept results
+        for fault in ("kink", "gap", "gear"):
+            poses = path.poses.copy()
+            i = int(rng.integers(1, len(poses) - 1))
+            if fault == "kink":
+                poses[i, 2] += 0.5
+            elif fault == "gap":
+                poses[i:, 0] += 0.5
+            else:
+                poses[i, 3] = -poses[i, 3]
+            broken = Path(poses, path.parts)
+            got = _motion_problems(broken, _split(broken), step, limit, prof.name)
+            assert got == motion_problems(poses, step, limit)
+            broken_found += bool(got)
+    assert broken_found > len(plans)
