@@ -703,23 +703,38 @@ def _roadmap_middle(
     do not meet), Hybrid A* from each corridor's end to the next one's start, and from the last
     endpoint to the attachment pose. Same area: one leg detachment -> attachment. When a leg needs
     cusps, the alternatives of ``_fewest_manoeuvres`` are tried and the cheapest plan is kept."""
-    slices = [_Slice.of(ctx.plant, chain) for chain in _route_chains(ctx.plant, route, replace_by_ha)]
-    return _fewest_manoeuvres(ctx, detach, slices, attach, result, ends)
+    plan = _route_plan(ctx.plant, route, replace_by_ha)
+    return _fewest_manoeuvres(ctx, detach, list(plan.slices), attach, result, ends, plan.steps)
 
 
-def _route_chains(plant: Plant, route: list[Any], replace_by_ha: set) -> list[CorridorChain]:
-    """The corridor chains of a route in order. A stretch of consecutive corridors whose chains do
-    not meet end to start is replaced by the shortest lane path through them (``Plant.corridor_run``).
-    Kept per plant for routes without replaced chains (``Plant.route_memo``'s limits)."""
+@dataclass(frozen=True)
+class _RoutePlan:
+    """A route's corridor chains as whole slices, and the steps that assemble them
+    (``_assembly_steps``): what a roadmap plan of the route needs besides its request."""
+
+    slices: tuple[_Slice, ...]
+    steps: tuple
+
+
+def _route_plan(plant: Plant, route: list[Any], replace_by_ha: set) -> _RoutePlan:
+    """The ``_RoutePlan`` of a route: its corridor chains in order (``_find_route_chains``) and
+    their assembly. Kept per plant for routes without replaced chains (``Plant.route_chains_memo``,
+    bounded like ``Plant.route_memo``)."""
     if replace_by_ha:
-        return _find_route_chains(plant, route, replace_by_ha)
+        return _make_route_plan(plant, _find_route_chains(plant, route, replace_by_ha))
     memo = plant.route_chains_memo
     key = tuple(route)
     found = memo.get(key)
     if found is None:
-        found = tuple(_find_route_chains(plant, route, replace_by_ha))
-        memo.put(key, found, 128 + 16 * len(found))  # the chains themselves belong to the plant
-    return list(found)
+        found = _make_route_plan(plant, _find_route_chains(plant, route, replace_by_ha))
+        pieces = sum(int(step[1].poses.nbytes) for step in found.steps if step[0] == "piece")
+        memo.put(key, found, 256 + 96 * (len(found.slices) + len(found.steps)) + pieces)
+    return found
+
+
+def _make_route_plan(plant: Plant, chains: list[CorridorChain]) -> _RoutePlan:
+    slices = tuple(_Slice.of(plant, chain) for chain in chains)
+    return _RoutePlan(slices, _assembly_steps(plant, slices))
 
 
 def _find_route_chains(plant: Plant, route: list[Any], replace_by_ha: set) -> list[CorridorChain]:
@@ -809,9 +824,16 @@ def _assemble(
 ) -> tuple[list[Path], list[tuple[int, int | None, int | None]]]:
     """Legs and fixed corridor parts for ``slices`` (empty slices skipped). Also returns, per leg,
     (piece index, slice before it, slice after it)."""
-    pieces: list[Path] = []
-    legs: list[tuple[int, int | None, int | None]] = []
-    cursor, name, before = detach, "detachment", None
+    return _run_steps(ctx, detach, _assembly_steps(ctx.plant, slices), attach)
+
+
+def _assembly_steps(plant: Plant, slices: Sequence[_Slice]) -> tuple:
+    """What ``_assemble`` does for ``slices``, without the request: ``("piece", Path)`` for a
+    run of lane slices that meet end to start (``_lane_run``), ``("leg", start, goal, label,
+    corridor, slice before, slice after)`` for a Hybrid A* leg (start None: the detachment pose;
+    goal None: the attachment pose)."""
+    steps: list[tuple] = []
+    cursor, name, before = None, "detachment", None  # cursor None: the detachment pose
     skipped: list[str] = []
     run: list[_Slice] = []  # consecutive lane slices meeting end to start, added as one piece
     for i, sl in enumerate(slices):
@@ -819,25 +841,40 @@ def _assemble(
             skipped.append(sl.chain.label)
             continue
         start = sl.start_pose
-        meets = type(cursor) is tuple and cursor == start  # the common case, before the tolerant test
-        if (not pieces and not run) or not (meets or _same_pose(cursor, start)):
-            # (a corridor part ending where the next one starts needs no leg: the one-pose leg
-            # would add no pose, part, record or cusp to the plan)
+        # (a corridor part ending where the next one starts needs no leg: the one-pose leg would
+        # add no pose, part, record or cusp to the plan; the first slice always has one)
+        if cursor is None or not (cursor == start or _same_pose(cursor, start)):
             if run:
-                pieces.append(_lane_run(ctx.plant, run))
+                steps.append(("piece", _lane_run(plant, run)))
                 run = []
             target = sl.chain.corridor if sl.k0 == 0 else f"{sl.chain.corridor} node {sl.nodes[sl.k0]}"
-            legs.append((len(pieces), before, i))
             label = f"{name}>{target}" + _instead_of(skipped)
-            pieces.append(_leg_or_fail(ctx, cursor, start, 0.0, label, len(legs) - 1, sl.chain.corridor))
+            steps.append(("leg", cursor, start, label, sl.chain.corridor, before, i))
         run.append(sl)
         cursor, before, skipped = sl.end_pose, i, []
         name = sl.chain.corridor if sl.k1 == len(sl.chain.segments) else f"{sl.chain.corridor} node {sl.nodes[sl.k1]}"
     if run:
-        pieces.append(_lane_run(ctx.plant, run))
-    legs.append((len(pieces), before, None))
-    label = f"{name}>attachment" + _instead_of(skipped)
-    pieces.append(_leg_or_fail(ctx, cursor, attach, 0.0, label, len(legs) - 1, None))
+        steps.append(("piece", _lane_run(plant, run)))
+    steps.append(("leg", cursor, None, f"{name}>attachment" + _instead_of(skipped), None, before, None))
+    return tuple(steps)
+
+
+def _run_steps(
+    ctx: _Context, detach: Pose, steps: tuple, attach: Pose
+) -> tuple[list[Path], list[tuple[int, int | None, int | None]]]:
+    """The pieces of ``_assembly_steps``' steps (legs searched in driving order) and, per leg,
+    (piece index, slice before it, slice after it)."""
+    pieces: list[Path] = []
+    legs: list[tuple[int, int | None, int | None]] = []
+    for step in steps:
+        if step[0] == "piece":
+            pieces.append(step[1])
+            continue
+        _, start, goal, label, corridor, before, after = step
+        legs.append((len(pieces), before, after))
+        start = detach if start is None else start
+        goal = attach if goal is None else goal
+        pieces.append(_leg_or_fail(ctx, start, goal, 0.0, label, len(legs) - 1, corridor))
     return pieces, legs
 
 
@@ -915,14 +952,16 @@ def _fewest_manoeuvres(
     attach: Pose,
     result: RouteResult,
     ends: tuple[Path | None, Path | None],
+    steps: tuple | None = None,
 ) -> list[Path]:
-    """The planned pieces, or, when a Hybrid A* leg between fixed pieces needs cusps, the cheapest
+    """The planned pieces (of ``slices``, or of their assembly ``steps`` when given), or, when a
+    Hybrid A* leg between fixed pieces needs cusps, the cheapest
     of the alternatives (cost = length + a cusp price per cusp, ``_cusp_price``): a free Hybrid A*
     stretch instead of the first or last segments of the lane next to that leg (the leg then joins
     the lane at a later node, or leaves it at an earlier one, or skips it), and one free Hybrid A*
     stretch from the detachment to the attachment pose instead of all lanes. The alternative taken
     is in ``result.alternative`` and in the labels of the changed parts."""
-    pieces, legs = _assemble(ctx, detach, slices, attach)
+    pieces, legs = _assemble(ctx, detach, slices, attach) if steps is None else _run_steps(ctx, detach, steps, attach)
     cusps = _leg_cusps(pieces, legs)
     if not any(cusps) or not ctx.plant.fewest_manoeuvres:
         return pieces
