@@ -487,7 +487,7 @@ class CollisionChecker:
         """Exact test of a pose given in the grid's local frame."""
         return not pose_collides(
             x, y, theta, self.polygon, self.prefix, self.distance, self.grid.resolution, self.circles,
-            new_scratch(self.polygon),
+            np.empty((3, self.polygon.shape[0])),  # new_scratch's array, without a numba call
         )
 
     def pose_free(self, x: float, y: float, theta: float) -> bool:
