@@ -666,3 +666,49 @@ def test_motion_check_piece_by_piece_is_the_whole_paths(plans, default_plant) ->
             assert got == motion_problems(poses, step, limit)
             broken_found += bool(got)
     assert broken_found > len(plans)
+
+
+def test_finish_leg_sweep_is_the_validators(default_plant) -> None:
+    """``finish_leg`` answers whether its traced path passes ``CollisionChecker.path_collisions``
+    (the same frame conversions and test): on real searches and on node chains driven into a wall."""
+    from corridor.core.reeds_shepp import MAX_SEGMENTS
+    from corridor.core.search.trace import finish_leg
+
+    plant = default_plant
+    prof = plant.profile()
+    planner, checker = prof.planner, prof.checker
+    lat = planner.lattice
+    radius = checker.vehicle.min_turning_radius
+    rng = np.random.default_rng(21)
+    occupied = np.argwhere(plant.grid.occupied != 0)
+    answers = set()
+    for _ in range(200):
+        row, col = occupied[rng.integers(len(occupied))]
+        wall_x, wall_y = plant.grid.cell_center(int(row), int(col))
+        heading = float(rng.uniform(-math.pi, math.pi))
+        back = float(rng.uniform(0.5, 3.0))
+        start = (wall_x - back * math.cos(heading), wall_y - back * math.sin(heading), heading)
+        if not plant.grid.contains(start[0], start[1]) or not checker.pose_free(*start):
+            continue
+        ls = plant.grid.world_to_local(*start)
+        steps = int(rng.integers(1, max(2, int(2.0 * back / lat.prim_len))))  # short of the wall, or into it
+        node_pose = np.zeros((steps + 1, 3))
+        node_pose[0] = ls
+        for k in range(1, steps + 1):  # straight primitives towards (and into) the wall
+            x, y, th = node_pose[k - 1]
+            node_pose[k] = (x + lat.prim_len * math.cos(th), y + lat.prim_len * math.sin(th), th)
+        parent = np.arange(-1, steps, dtype=np.int32)
+        prim = np.full(steps + 1, 1, dtype=np.int8)
+        poses, prims, nseg, clear = finish_leg(
+            np.int64(steps), node_pose, parent, prim, lat.prim_len, lat.prim_dth, radius,
+            np.zeros(MAX_SEGMENTS, dtype=np.int64), np.zeros(MAX_SEGMENTS), False, planner.params.path_spacing,
+            np.zeros(3), planner._frame, planner._sweep, checker.reach)
+        assert clear == (len(checker.path_collisions(poses)) == 0)
+        assert prims.tolist() == [1] * steps and nseg == 0
+        np.testing.assert_allclose(poses[-1, :2], plant.grid.local_to_world(*node_pose[-1])[:2], atol=1e-9)
+        answers.add(clear)
+    assert answers == {True, False}
+    ids = sorted(plant.stations)
+    for a, b in [(ids[0], ids[-1]), (ids[1], ids[-2])]:
+        path = plan_route(plant, route_request(a, b, "hybrid_astar")).path
+        assert len(checker.path_collisions(path.poses)) == 0
