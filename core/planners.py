@@ -458,8 +458,8 @@ def _motion_problems(path: Path, pieces: Sequence[Path], max_step: float, max_cu
                 checks = piece.fixed_checks = {}
             key = ("motion", profile, max_step, max_curvature)
             failed = checks.get(key)
-            if failed is None:
-                failed = checks[key] = bool(motion_problems(piece.poses, max_step, max_curvature))
+            if failed is None:  # (a writeable copy: numba would compile another specialisation for read-only arrays)
+                failed = checks[key] = bool(motion_problems(piece.poses.copy(), max_step, max_curvature))
         else:
             failed = bool(motion_problems(piece.poses, max_step, max_curvature))
         if failed:

@@ -266,3 +266,43 @@ def test_waiting_for_the_helper_stops_when_it_is_gone(tmp_path, monkeypatch) -> 
         assert time.perf_counter() - began < 1.0
     finally:
         precompile.abandon()
+
+
+def test_plans_give_kernels_no_read_only_arrays(default_plant) -> None:
+    """A plan hands numba no read-only array (the plant's shared lane pieces are read-only): numba
+    compiles a separate specialisation for one, which the precompile split does not cover, so a
+    cold service would compile it inside its first request (1-3 s after 'ready')."""
+    import math
+
+    import numpy as np
+    from numba.core import types
+    from numba.core.registry import CPUDispatcher
+
+    import corridor.core.collision
+    import corridor.core.grid_map
+    import corridor.core.path
+    import corridor.core.search.trace
+    from corridor.core.planners import plan_route, route_request
+
+    plant = default_plant
+    prof = plant.profile()
+    ids = sorted(plant.stations)
+    rng = np.random.default_rng(30)
+    poses = []
+    while len(poses) < 6:
+        x, y = rng.uniform(0, plant.grid.width_m), rng.uniform(0, plant.grid.height_m)
+        pose = (float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+        if prof.checker.pose_free(*pose) and plant.area_of(x, y) is not None:
+            poses.append(pose)
+    pairs = [("13", "19"), (ids[0], ids[-1]), (ids[2], ids[-3]), *zip(poses[::2], poses[1::2], strict=True)]
+    for a, b in pairs:
+        for algorithm in ("roadmap", "waypoint", "hybrid_astar"):
+            plan_route(plant, route_request(a, b, algorithm))
+    kernels = [obj for module in (corridor.core.path, corridor.core.collision, corridor.core.grid_map,
+                                  corridor.core.search.trace)
+               for obj in vars(module).values() if isinstance(obj, CPUDispatcher)]
+    assert len(kernels) > 10
+    at_load = {"_row_prefix", "obstacle_distance"}  # take the plant's read-only grid while it loads, before 'ready'
+    read_only = [(k.py_func.__name__, sig) for k in kernels if k.py_func.__name__ not in at_load
+                 for sig in k.signatures if any(isinstance(t, types.Array) and not t.mutable for t in sig)]
+    assert not read_only
