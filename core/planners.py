@@ -962,8 +962,10 @@ def _fewest_manoeuvres(
     stretch from the detachment to the attachment pose instead of all lanes. The alternative taken
     is in ``result.alternative`` and in the labels of the changed parts."""
     pieces, legs = _assemble(ctx, detach, slices, attach) if steps is None else _run_steps(ctx, detach, steps, attach)
+    if not ctx.plant.fewest_manoeuvres:
+        return pieces
     cusps = _leg_cusps(pieces, legs)
-    if not any(cusps) or not ctx.plant.fewest_manoeuvres:
+    if not any(cusps):
         return pieces
     best = (*_plan_cost(ctx, pieces, ends), pieces, slices, "planned")
     for _ in range(3):
