@@ -251,8 +251,8 @@ def _leg_geometry(ctx: _Context, poses: np.ndarray, planner: HybridAStar | None 
     """The primitive sequence of a leg: what its search drove (``SearchResult.motions``), else
     recovered from its poses and the planner's primitive set."""
     if result is not None and result.motions is not None:
-        p = poses[0]
-        return PartGeometry((float(p[0]), float(p[1]), float(p[2])), *result.motions)
+        x, y, th = poses[0, :3].tolist()  # Python floats: the values of float(poses[0, k])
+        return PartGeometry((x, y, th), *result.motions)
     lat = (planner or ctx.planner).lattice
     radius = ctx.profile.vehicle.min_turning_radius
     return leg_geometry(poses, radius, lat.prim_len, lat.prim_dth * radius, ctx.planner.params.path_spacing)

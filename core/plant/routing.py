@@ -131,8 +131,12 @@ def corridor_mouths(openings: Mapping[frozenset, Opening], corridor: str,
 def turn_side_of(mouths: Iterable[tuple[str, float, float]], end: EndHeading, role: str) -> frozenset[str]:
     """``turn_side`` of a corridor's ``corridor_mouths``."""
     c, s = math.cos(end.theta), math.sin(end.theta)
-    goal = role == "goal"
-    return frozenset(nb for nb, mx, my in mouths if ((mx - end.x) * c + (my - end.y) * s > 0.0) == goal)
+    x, y, goal = end.x, end.y, role == "goal"
+    out = []
+    for nb, mx, my in mouths:
+        if ((mx - x) * c + (my - y) * s > 0.0) == goal:
+            out.append(nb)
+    return frozenset(out)
 
 
 _COMPANIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
