@@ -85,7 +85,7 @@ def concat_paths(paths: Sequence[Path], join_tol: float = 1e-6) -> Path:
         if last is not None:
             x, y, th, gear = poses[0].tolist()
             gap = math.hypot(x - last[0], y - last[1])
-            if gap <= join_tol and abs((th - last[2] + math.pi) % _TAU - math.pi) <= 1e-6:  # _wrap, inline
+            if gap <= join_tol and abs(_wrap(th - last[2])) <= 1e-6:
                 gears.append((count - 1, gear))
                 offset = 1
                 if n == 1:
@@ -113,9 +113,6 @@ def concat_paths(paths: Sequence[Path], join_tol: float = 1e-6) -> Path:
     return Path(joined, parts)
 
 
-_TAU = 2.0 * math.pi  # the modulus of ``_wrap``
-
-
 def _wrap(a: float) -> float:
     """One Python float wrapped to [-pi, pi) (the formula of ``geometry.wrap_angle``)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
@@ -140,10 +137,23 @@ def count_cusps(poses: np.ndarray) -> int:
     """Number of gear changes along the path (the direction flags of all poses but the last)."""
     if len(poses) < 3:
         return 0
-    if poses.dtype == np.float64 and poses.ndim == 2 and poses.shape[1] == 4 and poses.flags.c_contiguous:
+    if poses.dtype == np.float64 and poses.ndim == 2 and poses.shape[1] == 4 and _kernel_ready(poses):
         return int(_gear_changes_of(poses))
     d = poses[:-1, 3]
     return int(np.count_nonzero(d[1:] != d[:-1]))
+
+
+def _kernel_ready(poses: np.ndarray) -> bool:
+    """C-contiguous and writeable: what the kernels here are compiled for (numba compiles another
+    specialisation for a read-only array, such as the plant's shared lane pieces, which the
+    precompile split does not cover: a cold service would compile it inside a request)."""
+    return poses.flags.c_contiguous and poses.flags.writeable
+
+
+def _kernel_rows(poses: np.ndarray) -> np.ndarray:
+    """``poses`` as a float64 array the kernels here take (``_kernel_ready``), copied only if needed."""
+    arr = np.ascontiguousarray(poses, dtype=np.float64)
+    return arr if arr.flags.writeable else arr.copy()
 
 
 @njit(cache=True, nogil=True)
@@ -204,7 +214,7 @@ def motion_problems(
     """Continuity and kinematic problems: steps longer than ``max_step``, curvature above
     ``max_curvature`` (relative tolerance), direction flags that disagree with the motion."""
     problems: list[str] = []
-    poses = np.ascontiguousarray(poses, dtype=np.float64)
+    poses = _kernel_rows(poses)
     if len(poses) < 2:
         return problems
     gap, bend, wrong, flag = _first_motion_faults(
@@ -248,7 +258,7 @@ def joint_problems(path: Path, position_tol: float, heading_tol: float) -> list[
     # every part meets the next one (the common case): all joints' steps at once, and the messages
     # below only when one is out of tolerance
     meet = len(parts) > 1 and ends[:-1] == starts[1:] and starts[0] == 0 and ends[-1] == len(poses)
-    if meet and joints_within(poses, np.array(starts[1:]), position_tol, heading_tol):
+    if meet and joints_within(_kernel_rows(poses), np.array(starts[1:]), position_tol, heading_tol):
         return problems
     joints = [part.start for prev, part in zip(parts, parts[1:], strict=False) if prev.end == part.start]
     if joints:  # the joints' steps at once: gap and heading jump of poses[j - 1] -> poses[j]

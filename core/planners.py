@@ -458,8 +458,8 @@ def _motion_problems(path: Path, pieces: Sequence[Path], max_step: float, max_cu
                 checks = piece.fixed_checks = {}
             key = ("motion", profile, max_step, max_curvature)
             failed = checks.get(key)
-            if failed is None:  # (a writeable copy: numba would compile another specialisation for read-only arrays)
-                failed = checks[key] = bool(motion_problems(piece.poses.copy(), max_step, max_curvature))
+            if failed is None:
+                failed = checks[key] = bool(motion_problems(piece.poses, max_step, max_curvature))
         else:
             failed = bool(motion_problems(piece.poses, max_step, max_curvature))
         if failed:
@@ -952,16 +952,16 @@ def _fewest_manoeuvres(
     attach: Pose,
     result: RouteResult,
     ends: tuple[Path | None, Path | None],
-    steps: tuple | None = None,
+    steps: tuple,
 ) -> list[Path]:
-    """The planned pieces (of ``slices``, or of their assembly ``steps`` when given), or, when a
+    """The planned pieces (of ``slices``' assembly ``steps``, ``_assembly_steps``), or, when a
     Hybrid A* leg between fixed pieces needs cusps, the cheapest
     of the alternatives (cost = length + a cusp price per cusp, ``_cusp_price``): a free Hybrid A*
     stretch instead of the first or last segments of the lane next to that leg (the leg then joins
     the lane at a later node, or leaves it at an earlier one, or skips it), and one free Hybrid A*
     stretch from the detachment to the attachment pose instead of all lanes. The alternative taken
     is in ``result.alternative`` and in the labels of the changed parts."""
-    pieces, legs = _assemble(ctx, detach, slices, attach) if steps is None else _run_steps(ctx, detach, steps, attach)
+    pieces, legs = _run_steps(ctx, detach, steps, attach)
     if not ctx.plant.fewest_manoeuvres:
         return pieces
     cusps = _leg_cusps(pieces, legs)

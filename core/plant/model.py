@@ -155,7 +155,7 @@ class Plant:
     _lane_runs: LRUCache | None = field(default=None, repr=False)  # joined consecutive lane pieces (planners)
     _zone_boxes: tuple | None = field(default=None, repr=False)  # (count, [(id, kind, bounds, rings)], bounds)
     _zone_index: ZoneIndex | None = field(default=None, repr=False)  # the cells ``areas_at`` answers at once
-    _mouths: tuple | None = field(default=None, repr=False)  # (stamp, area -> (its corridor_mouths,) or ())
+    _mouths: tuple | None = field(default=None, repr=False)  # (stamp, area -> its corridor_mouths or None)
     geometry_memo: dict = field(default_factory=dict, repr=False)  # fixed pieces' PartGeometry (planners)
     topology: nx.Graph = field(default_factory=nx.Graph)
     segment_graph: nx.MultiDiGraph = field(default_factory=nx.MultiDiGraph)
@@ -311,15 +311,14 @@ class Plant:
         stamp = (len(self.route_graph), len(self.topology), len(self.openings))  # O(1) (not number_of_edges)
         if self._mouths is None or self._mouths[0] != stamp:
             self._mouths = (stamp, {})
-        mouths = self._mouths[1].get(area)
+        by_area = self._mouths[1]
+        if area not in by_area:  # None: not a chained corridor, no key
+            chained = area not in self.route_graph and area in self.topology
+            by_area[area] = corridor_mouths(self.openings, area, self.topology.neighbors(area)) if chained else None
+        mouths = by_area[area]
         if mouths is None:
-            if area in self.route_graph or area not in self.topology:
-                mouths = self._mouths[1][area] = ()  # not a chained corridor: no key
-            else:
-                mouths = self._mouths[1][area] = (corridor_mouths(self.openings, area, self.topology.neighbors(area)),)
-        if not mouths:
             return None
-        return turn_side_of(mouths[0], end, role), end.turn_price
+        return turn_side_of(mouths, end, role), end.turn_price
 
     def area_edge_weight(self, a: str, b: str) -> float:
         """Weight of the route-graph edge between areas ``a`` and ``b``."""
