@@ -1,0 +1,1 @@
+"""Traffic: time-windowed cell reservations so several vehicles' plans never overlap (issue 25)."""
