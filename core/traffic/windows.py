@@ -16,7 +16,7 @@ class Window:
     plan_id: str = ""
 
 
-class Blocked(Exception):
+class Blocked(Exception):  # noqa: N818 (the name is fixed by the traffic contract)
     """No schedule fits: `vehicle` holds `resource` (or the horizon ran out); `reason` says which."""
 
     def __init__(self, vehicle: str, resource: str, reason: str) -> None:

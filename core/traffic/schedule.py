@@ -1,0 +1,297 @@
+"""The traffic scheduler (docs/traffic.md): a path's timed poses with waits at wait points, so that
+its cell windows are disjoint from every window other vehicles were granted; SIPP over the chain of
+wait points, backtracking when the stand at the next point is cut short."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..timing import PartTiming
+from .cells import CellGrid, Samples, cell_spans, convex_hull, merge_sorted, sample_poses
+from .timeline import time_path, wait_points
+from .windows import Blocked, Window
+
+__all__ = ["Blocked", "TimedPlan", "TrafficSettings", "Wait", "Window", "WindowLookup", "schedule", "time_path"]
+
+#: resources, after -> other vehicles' windows on them ending after ``after``, sorted by start.
+WindowLookup = Callable[[Iterable[str], float], Mapping[str, Sequence[Window]]]
+
+#: A part: (kind, start, end, its PartTiming or its duration in s).
+Part = tuple[str, int, int, "float | PartTiming"]
+
+#: Times are pushed this far (s) past a conflicting window's edge.
+EPS = 1e-6
+
+
+@dataclass(frozen=True)
+class TrafficSettings:
+    """Cell size (m), footprint inflation (m), time margin on each window (s), scheduling horizon (s)."""
+
+    cell: float = 0.5
+    margin_m: float = 0.10
+    margin_s: float = 1.0
+    horizon_s: float = 600.0
+
+    def __post_init__(self) -> None:
+        for name, low in (("cell", 0.0), ("margin_m", -1.0), ("margin_s", -1.0), ("horizon_s", 0.0)):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and (value > low if low == 0.0 else value >= 0.0)):
+                raise ValueError(f"traffic_{name}: {value!r} must be a {'positive' if low == 0.0 else 'non-negative'}"
+                                 " finite number")
+
+
+@dataclass(frozen=True)
+class Wait:
+    """The vehicle stands at pose ``index`` (x, y, theta) from ``start`` for ``duration`` s."""
+
+    index: int
+    x: float
+    y: float
+    theta: float
+    start: float
+    duration: float
+
+
+@dataclass(frozen=True)
+class TimedPlan:
+    """Times per pose (a wait pose's time is its departure), the waits, departure (the first pose's
+    time) and arrival, the merged windows to grant, and each part's start and end times."""
+
+    t: np.ndarray
+    waits: tuple[Wait, ...]
+    depart_at: float
+    arrive_at: float
+    windows: tuple[Window, ...]
+    part_start_t: tuple[float, ...]
+    part_end_t: tuple[float, ...]
+
+
+def footprint_polygon(footprint) -> np.ndarray:
+    """The vehicle-frame polygon of a ``VehicleProfile``, a ``Vehicle`` or an (M, 2) array (padded
+    collision polygon where there is one)."""
+    vehicle = getattr(footprint, "vehicle", footprint)
+    return np.asarray(getattr(vehicle, "collision_polygon", vehicle), dtype=np.float64)
+
+
+class _Others:
+    """Other vehicles' windows per cell key, as arrays (start, end) and their holders."""
+
+    def __init__(self, grid: CellGrid, keys: np.ndarray, lookup: WindowLookup, after: float, vehicle: str):
+        names = {int(k): grid.name(int(k)) for k in keys.tolist()}
+        found = lookup(list(names.values()), after)
+        self.by_key: dict[int, tuple[np.ndarray, np.ndarray, list[Window]]] = {}
+        for key, name in names.items():
+            rows = [w for w in found.get(name, ()) if w.vehicle != vehicle]
+            if rows:
+                self.by_key[key] = (np.array([w.start for w in rows]), np.array([w.end for w in rows]), rows)
+
+    def forbidden(self, keys: np.ndarray, lo: np.ndarray, hi: np.ndarray, m: float):
+        """Departure times d (relative to nothing: absolute) for which some cell's piece
+        [d + lo - m, d + hi + m] meets another window: closed intervals sorted by start, with the windows."""
+        starts, ends, who = [], [], []
+        for key, a, b in zip(keys.tolist(), lo.tolist(), hi.tolist(), strict=True):
+            rows = self.by_key.get(key)
+            if rows is None:
+                continue
+            ws, we, wins = rows
+            starts.append(ws - b - m)
+            ends.append(we - a + m)
+            who += wins
+        if not starts:
+            return np.zeros(0), np.zeros(0), []
+        s, e = np.concatenate(starts), np.concatenate(ends)
+        order = np.argsort(s, kind="stable")
+        return s[order], e[order], [who[i] for i in order.tolist()]
+
+    def windows_on(self, keys: Iterable[int]) -> tuple[np.ndarray, np.ndarray, list[Window]]:
+        """All windows on these cells."""
+        parts = [self.by_key[k] for k in set(keys) if k in self.by_key]
+        if not parts:
+            return np.zeros(0), np.zeros(0), []
+        return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
+                [w for p in parts for w in p[2]])
+
+
+def _earliest(forbid, lb: float) -> tuple[float, Window | None]:
+    """The earliest d >= lb outside every forbidden interval, and the window that pushed it last."""
+    s, e, who = forbid
+    d, pusher = lb, None
+    for i in range(len(s)):
+        if s[i] > d:
+            break
+        if e[i] >= d:
+            d, pusher = e[i] + EPS, who[i]
+    return d, pusher
+
+
+@dataclass
+class _Segment:
+    first: int
+    last: int
+    duration: float
+    keys: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    stand: np.ndarray  # cells of the stand at ``first``
+
+
+def _segments(tau: np.ndarray, waits: list[int], samples: Samples, k: np.ndarray, prev: np.ndarray, nxt: np.ndarray,
+              keys: np.ndarray) -> list[_Segment]:
+    """The stretches between consecutive wait points: each cell's piece relative to the departure
+    from the first point, and the cells of the stand there (its sample and the one before)."""
+    out = []
+    order = np.argsort(k, kind="stable")
+    k, prev, nxt, keys = k[order], prev[order], nxt[order], keys[order]
+    for a, b in zip(waits, waits[1:], strict=False):
+        lo_row, hi_row = np.searchsorted(k, a, "left"), np.searchsorted(k, b, "right")
+        lo = tau[np.maximum(prev[lo_row:hi_row], a)] - tau[a]
+        hi = tau[np.minimum(nxt[lo_row:hi_row], b)] - tau[a]
+        cells, lo, hi = cell_spans(keys[lo_row:hi_row], lo, hi)
+        before = int(samples.prev[np.searchsorted(samples.index, a)])
+        rows = slice(np.searchsorted(k, before, "left"), np.searchsorted(k, a, "right"))
+        stand = np.unique(keys[rows])
+        out.append(_Segment(a, b, float(tau[b] - tau[a]), cells, lo, hi, stand))
+    return out
+
+
+def schedule(
+    plant_geometry: CellGrid,
+    footprint,
+    poses: np.ndarray,
+    parts: Sequence[Part],
+    depart_at: float,
+    vehicle: str,
+    lookup: WindowLookup,
+    settings: TrafficSettings,
+    plan_id: str = "",
+) -> TimedPlan:
+    """The earliest timed plan of ``poses`` (parts ``(kind, start, end, PartTiming or duration)``)
+    leaving no earlier than ``depart_at`` whose windows meet no other vehicle's (``lookup``);
+    raises ``Blocked`` when the goal is held open-ended or nothing fits within the horizon."""
+    poses = np.asarray(poses, dtype=np.float64)
+    n = len(poses)
+    if n == 0:
+        raise ValueError("poses: empty path")
+    m = settings.margin_s
+    bounds = [(kind, int(a), int(b)) for kind, a, b, _ in parts]
+    tau = time_path(poses, bounds, [p[3] for p in parts], 0.0)
+    waits = wait_points(bounds, n)
+    polygon = footprint_polygon(footprint)
+    samples = sample_poses(poses, convex_hull(polygon), settings.margin_m, waits)
+    k, prev, nxt, keys = plant_geometry.touched(poses, polygon, samples)
+    others = _Others(plant_geometry, np.unique(keys), lookup, depart_at - m, vehicle)
+    goal_keys = np.unique(keys[k == n - 1])
+    _goal_not_held(plant_geometry, others, goal_keys, vehicle)
+    segs = _segments(tau, waits, samples, k, prev, nxt, keys)
+    forbid = [others.forbidden(sg.keys, sg.lo, sg.hi, m) for sg in segs]
+    depart, arrive = _sipp(plant_geometry, segs, forbid, others, goal_keys, depart_at, settings, vehicle)
+    return _timed_plan(plant_geometry, poses, bounds, tau, segs, depart, arrive, goal_keys, depart_at, settings,
+                       vehicle, plan_id)
+
+
+def _goal_not_held(grid: CellGrid, others: _Others, goal_keys: np.ndarray, vehicle: str) -> None:
+    _, ends, wins = others.windows_on(goal_keys.tolist())
+    for end, w in zip(ends.tolist(), wins, strict=True):
+        if math.isinf(end):
+            raise Blocked(w.vehicle, w.resource, f"the goal of vehicle {vehicle!r} is held open-ended by vehicle "
+                          f"{w.vehicle!r} (standing there with no plan to leave)")
+
+
+def _sipp(grid, segs, forbid, others: _Others, goal_keys, depart_at: float, settings: TrafficSettings,
+          vehicle: str) -> tuple[list[float], list[float]]:
+    """Departure and arrival per wait point: earliest departures, backtracking one wait point
+    whenever the stand at a point is cut short by another window."""
+    m = settings.margin_s
+    count = len(segs)
+    lb = [depart_at] * (count + 1)
+    arrive = [depart_at] * (count + 1)
+    depart = [depart_at] * (count + 1)
+    s = 0
+    limit = depart_at + settings.horizon_s
+    stand_rows = [others.windows_on(sg.stand.tolist()) for sg in segs]
+    goal_rows = others.windows_on(goal_keys.tolist())
+    while s <= count:
+        if s == count:  # the goal stand: from arrival, open-ended
+            starts, ends, wins = goal_rows
+            late = ends >= arrive[s] - m
+            if not late.any():
+                break
+            i = int(np.argmax(np.where(late, ends, -np.inf)))
+            need = float(ends[i]) + m + EPS
+            lb[s - 1] = max(lb[s - 1], need - segs[s - 1].duration)
+            s -= 1
+            _check_horizon(lb[s], limit, wins[i], vehicle, settings)
+            continue
+        d, pusher = _earliest(forbid[s], max(arrive[s], lb[s]))
+        if d > limit:
+            _check_horizon(d, limit, pusher, vehicle, settings)
+        starts, ends, wins = stand_rows[s]
+        cut = (ends >= arrive[s] - m) & (starts <= d + m)
+        if cut.any():
+            i = int(np.argmax(np.where(cut, ends, -np.inf)))
+            w = wins[i]
+            if s == 0 or math.isinf(ends[i]):
+                where = "its start" if s == 0 else f"its wait point at pose {segs[s].first}"
+                raise Blocked(w.vehicle, w.resource, f"vehicle {vehicle!r} cannot stand at {where}: vehicle "
+                              f"{w.vehicle!r} holds {w.resource} from {w.start:.3f} s")
+            lb[s - 1] = max(lb[s - 1], float(ends[i]) + m + EPS - segs[s - 1].duration)
+            s -= 1
+            continue
+        depart[s] = d
+        arrive[s + 1] = d + segs[s].duration
+        s += 1
+    return depart, arrive
+
+
+def _check_horizon(d: float, limit: float, pusher: Window | None, vehicle: str, settings: TrafficSettings) -> None:
+    if d <= limit:
+        return
+    holder, resource = (pusher.vehicle, pusher.resource) if pusher is not None else ("", "")
+    if pusher is not None and math.isinf(pusher.end):
+        reason = f"vehicle {holder!r} stands on {resource} with no plan to leave, in the way of vehicle {vehicle!r}"
+    else:
+        reason = (f"no schedule for vehicle {vehicle!r} within the horizon of {settings.horizon_s:g} s "
+                  f"(last held up by vehicle {holder!r} on {resource})")
+    raise Blocked(holder, resource, reason)
+
+
+def _timed_plan(grid: CellGrid, poses, bounds, tau, segs, depart, arrive, goal_keys, depart_at: float,
+                settings: TrafficSettings, vehicle: str, plan_id: str) -> TimedPlan:
+    m = settings.margin_s
+    n = len(poses)
+    t = np.empty(n)
+    t[0] = depart[0]
+    arrival_at: dict[int, float] = {}
+    keys, lo, hi = [], [], []
+    waits: list[Wait] = []
+    for s, sg in enumerate(segs):
+        t[sg.first + 1: sg.last + 1] = depart[s] + tau[sg.first + 1: sg.last + 1] - tau[sg.first]
+        t[sg.first] = depart[s]
+        arrival_at[sg.first] = arrive[s]
+        if depart[s] > arrive[s] + EPS:
+            x, y, th = poses[sg.first, :3].tolist()
+            waits.append(Wait(sg.first, x, y, th, arrive[s], depart[s] - arrive[s]))
+        keys += [sg.keys, sg.stand]
+        lo += [depart[s] + sg.lo - m, np.full(len(sg.stand), arrive[s] if s == 0 else arrive[s] - m)]
+        hi += [depart[s] + sg.hi + m, np.full(len(sg.stand), depart[s] + m)]
+    arrive_at = arrive[len(segs)] if segs else depart_at
+    if not segs:
+        t[:] = depart_at
+    keys.append(goal_keys)
+    lo.append(np.full(len(goal_keys), arrive_at - m))
+    hi.append(np.full(len(goal_keys), math.inf))
+    all_keys = np.concatenate(keys).astype(np.int64)
+    all_lo = np.maximum(np.concatenate(lo), depart_at)
+    all_hi = np.concatenate(hi)
+    order = np.lexsort((all_lo, all_keys))
+    mk, ms, me = merge_sorted(all_keys[order], all_lo[order], all_hi[order])
+    name = grid.name
+    windows = [Window(vehicle, name(k), a, b, plan_id) for k, a, b in zip(mk.tolist(), ms.tolist(), me.tolist(),
+                                                                           strict=True)]
+    starts = tuple(float(t[max(a - 1, 0)]) for _, a, _ in bounds)
+    ends = tuple(float(arrival_at.get(b - 1, t[b - 1])) if b - 1 != n - 1 else float(arrive_at) for _, _, b in bounds)
+    return TimedPlan(t, tuple(waits), float(t[0]), float(arrive_at), tuple(windows), starts, ends)
