@@ -26,6 +26,9 @@ Part = tuple[str, int, int, "float | PartTiming"]
 #: Times are pushed this far (s) past a conflicting window's edge.
 EPS = 1e-6
 
+#: Shorter waits (s) are not reported (their pose still leaves at the pushed time).
+MIN_WAIT = 1e-3
+
 
 @dataclass(frozen=True)
 class TrafficSettings:
@@ -272,7 +275,7 @@ def _timed_plan(grid: CellGrid, poses, bounds, tau, segs, depart, arrive, goal_k
         t[sg.first + 1: sg.last + 1] = depart[s] + tau[sg.first + 1: sg.last + 1] - tau[sg.first]
         t[sg.first] = depart[s]
         arrival_at[sg.first] = arrive[s]
-        if depart[s] > arrive[s] + EPS:
+        if depart[s] > arrive[s] + MIN_WAIT:
             x, y, th = poses[sg.first, :3].tolist()
             waits.append(Wait(sg.first, x, y, th, arrive[s], depart[s] - arrive[s]))
         keys += [sg.keys, sg.stand]
@@ -295,3 +298,14 @@ def _timed_plan(grid: CellGrid, poses, bounds, tau, segs, depart, arrive, goal_k
     starts = tuple(float(t[max(a - 1, 0)]) for _, a, _ in bounds)
     ends = tuple(float(arrival_at.get(b - 1, t[b - 1])) if b - 1 != n - 1 else float(arrive_at) for _, _, b in bounds)
     return TimedPlan(t, tuple(waits), float(t[0]), float(arrive_at), tuple(windows), starts, ends)
+
+
+def standing_windows(plant_geometry: CellGrid, footprint, pose: Sequence[float], since: float, vehicle: str,
+                     settings: TrafficSettings, plan_id: str = "") -> tuple[Window, ...]:
+    """The open-ended windows of a vehicle standing at ``pose`` (x, y, theta) from ``since``: what a
+    vehicle without a plan holds where it stands (the cells of the pose, footprint inflated by the margin)."""
+    polygon = footprint_polygon(footprint)
+    row = np.array([[float(pose[0]), float(pose[1]), float(pose[2]), 1.0]])
+    samples = sample_poses(row, convex_hull(polygon), settings.margin_m)
+    _, _, _, keys = plant_geometry.touched(row, polygon, samples)
+    return tuple(Window(vehicle, plant_geometry.name(k), since, math.inf, plan_id) for k in np.unique(keys).tolist())
