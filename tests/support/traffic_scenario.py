@@ -4,7 +4,6 @@ with the roadmap planner, scheduled one after the other against a dict of grante
 from __future__ import annotations
 
 import functools
-import math
 from collections.abc import Iterable
 
 from corridor.core.planners import plan_route, route_request
@@ -74,9 +73,6 @@ def planned(start: str, goal: str):
     return result.path, path_parts(result.path, plant.profile(None).speeds)
 
 
-def default_grid(settings: TrafficSettings = TrafficSettings()) -> CellGrid:
-    return CellGrid.of_plant(default_backend().plant, settings.cell)
-
-
-def no_end() -> float:
-    return math.inf
+def default_grid(cell: float = TrafficSettings.cell) -> CellGrid:
+    """The traffic grid of the default plant."""
+    return CellGrid.of_plant(default_backend().plant, cell)
