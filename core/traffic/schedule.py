@@ -214,9 +214,11 @@ def _sipp(grid, segs, forbid, others: _Others, goal_keys, depart_at: float, sett
     arrive = [depart_at] * (count + 1)
     depart = [depart_at] * (count + 1)
     s = 0
-    limit = depart_at + settings.horizon_s
+    offsets = np.concatenate(([0.0], np.cumsum([sg.duration for sg in segs])))
+    limits = depart_at + offsets + settings.horizon_s  # the waits add up to at most the horizon
     stand_rows = [others.windows_on(sg.stand.tolist()) for sg in segs]
     goal_rows = others.windows_on(goal_keys.tolist())
+    last: Window | None = None  # the window that last pushed a lower bound
     while s <= count:
         if s == count:  # the goal stand: from arrival, open-ended
             starts, ends, wins = goal_rows
@@ -227,11 +229,12 @@ def _sipp(grid, segs, forbid, others: _Others, goal_keys, depart_at: float, sett
             need = float(ends[i]) + m + EPS
             lb[s - 1] = max(lb[s - 1], need - segs[s - 1].duration)
             s -= 1
-            _check_horizon(lb[s], limit, wins[i], vehicle, settings)
+            last = wins[i]
+            _check_horizon(lb[s], limits[s], last, vehicle, settings)
             continue
         d, pusher = _earliest(forbid[s], max(arrive[s], lb[s]))
-        if d > limit:
-            _check_horizon(d, limit, pusher, vehicle, settings)
+        last = pusher or last
+        _check_horizon(d, limits[s], last, vehicle, settings)
         starts, ends, wins = stand_rows[s]
         cut = (ends >= arrive[s] - m) & (starts <= d + m)
         if cut.any():
@@ -243,6 +246,7 @@ def _sipp(grid, segs, forbid, others: _Others, goal_keys, depart_at: float, sett
                               f"{w.vehicle!r} holds {w.resource} from {w.start:.3f} s")
             lb[s - 1] = max(lb[s - 1], float(ends[i]) + m + EPS - segs[s - 1].duration)
             s -= 1
+            last = w
             continue
         depart[s] = d
         arrive[s + 1] = d + segs[s].duration
@@ -257,7 +261,7 @@ def _check_horizon(d: float, limit: float, pusher: Window | None, vehicle: str, 
     if pusher is not None and math.isinf(pusher.end):
         reason = f"vehicle {holder!r} stands on {resource} with no plan to leave, in the way of vehicle {vehicle!r}"
     else:
-        reason = (f"no schedule for vehicle {vehicle!r} within the horizon of {settings.horizon_s:g} s "
+        reason = (f"no schedule for vehicle {vehicle!r} within the horizon of {settings.horizon_s:g} s of waiting "
                   f"(last held up by vehicle {holder!r} on {resource})")
     raise Blocked(holder, resource, reason)
 
@@ -309,3 +313,34 @@ def standing_windows(plant_geometry: CellGrid, footprint, pose: Sequence[float],
     samples = sample_poses(row, convex_hull(polygon), settings.margin_m)
     _, _, _, keys = plant_geometry.touched(row, polygon, samples)
     return tuple(Window(vehicle, plant_geometry.name(k), since, math.inf, plan_id) for k in np.unique(keys).tolist())
+
+
+def alternatives(
+    plant_geometry: CellGrid,
+    footprint,
+    candidates: Sequence[tuple[np.ndarray, Sequence[Part]]],
+    depart_at: float,
+    vehicle: str,
+    lookup: WindowLookup,
+    settings: TrafficSettings,
+    plan_id: str = "",
+) -> tuple[int, TimedPlan]:
+    """Each candidate path ``(poses, parts)`` scheduled (``schedule``): the index and timed plan of
+    the earliest arrival (the first on a tie). Candidates are the roadmap's zone-route alternatives
+    (``corridor.core.planners.zone_route_paths``). Raises the first candidate's ``Blocked`` when
+    none can be scheduled."""
+    best: tuple[int, TimedPlan] | None = None
+    first_block: Blocked | None = None
+    for i, (poses, parts) in enumerate(candidates):
+        try:
+            timed = schedule(plant_geometry, footprint, poses, parts, depart_at, vehicle, lookup, settings, plan_id)
+        except Blocked as blocked:
+            first_block = first_block or blocked
+            continue
+        if best is None or timed.arrive_at < best[1].arrive_at:
+            best = (i, timed)
+    if best is None:
+        if first_block is None:
+            raise ValueError("candidates: no path to schedule")
+        raise first_block
+    return best
