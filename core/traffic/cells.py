@@ -209,6 +209,10 @@ class CellGrid:
             found = self._names[key] = f"{zone or 'free'}/{i},{j}"
         return found
 
+    def names_known(self) -> dict[int, str]:
+        """The names given so far, by cell key (read-only for callers: a fast path of ``name``)."""
+        return self._names
+
     def square(self, key: int) -> tuple[float, float, float]:
         """(x0, y0, size) of a cell's square."""
         i, j = unpack_key(int(key))

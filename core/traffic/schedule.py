@@ -81,54 +81,71 @@ def footprint_polygon(footprint) -> np.ndarray:
 
 
 class _Others:
-    """Other vehicles' windows per cell key, as arrays (start, end) and their holders."""
+    """Other vehicles' windows on the plan's cells, flat and grouped by cell key (``keys``,
+    ``offsets`` into ``starts``, ``ends``, ``wins``)."""
 
     def __init__(self, grid: CellGrid, keys: np.ndarray, lookup: WindowLookup, after: float, vehicle: str):
-        names = {int(k): grid.name(int(k)) for k in keys.tolist()}
-        found = lookup(list(names.values()), after)
-        self.by_key: dict[int, tuple[np.ndarray, np.ndarray, list[Window]]] = {}
-        for key, name in names.items():
-            rows = [w for w in found.get(name, ()) if w.vehicle != vehicle]
+        name, known = grid.name, grid.names_known()
+        cells = keys.tolist()
+        names = [known.get(k) or name(k) for k in cells]
+        found = lookup(names, after)
+        with_rows, offsets, wins = [], [0], []
+        for key, resource in zip(cells, names, strict=True):
+            rows = found.get(resource)
             if rows:
-                self.by_key[key] = (np.array([w.start for w in rows]), np.array([w.end for w in rows]), rows)
+                rows = [w for w in rows if w.vehicle != vehicle]
+                if rows:
+                    with_rows.append(key)
+                    wins += rows
+                    offsets.append(len(wins))
+        self.keys = np.array(with_rows, dtype=np.int64)
+        self.offsets = np.array(offsets, dtype=np.int64)
+        self.starts = np.array([w.start for w in wins], dtype=np.float64)
+        self.ends = np.array([w.end for w in wins], dtype=np.float64)
+        self.wins = wins
+
+    def rows_of(self, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Indices of the windows on ``keys``, and for each the position of its key in ``keys``."""
+        if len(self.keys) == 0 or len(keys) == 0:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        pos = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
+        hit = self.keys[pos] == keys
+        which = np.flatnonzero(hit)
+        first, last = self.offsets[pos[which]], self.offsets[pos[which] + 1]
+        counts = last - first
+        owner = np.repeat(which, counts)
+        base = np.repeat(first - np.r_[0, np.cumsum(counts)[:-1]], counts)
+        return base + np.arange(int(counts.sum())), owner
 
     def forbidden(self, keys: np.ndarray, lo: np.ndarray, hi: np.ndarray, m: float):
-        """Departure times d (relative to nothing: absolute) for which some cell's piece
-        [d + lo - m, d + hi + m] meets another window: closed intervals sorted by start, with the windows."""
-        starts, ends, who = [], [], []
-        for key, a, b in zip(keys.tolist(), lo.tolist(), hi.tolist(), strict=True):
-            rows = self.by_key.get(key)
-            if rows is None:
-                continue
-            ws, we, wins = rows
-            starts.append(ws - b - m)
-            ends.append(we - a + m)
-            who += wins
-        if not starts:
-            return np.zeros(0), np.zeros(0), []
-        s, e = np.concatenate(starts), np.concatenate(ends)
+        """Departure times d for which some cell's piece [d + lo - m, d + hi + m] meets another
+        window: closed intervals (start, end, window index) sorted by start."""
+        rows, owner = self.rows_of(keys)
+        s = self.starts[rows] - hi[owner] - m
+        e = self.ends[rows] - lo[owner] + m
         order = np.argsort(s, kind="stable")
-        return s[order], e[order], [who[i] for i in order.tolist()]
+        return s[order], e[order], rows[order]
 
     def windows_on(self, keys: Iterable[int]) -> tuple[np.ndarray, np.ndarray, list[Window]]:
         """All windows on these cells."""
-        parts = [self.by_key[k] for k in set(keys) if k in self.by_key]
-        if not parts:
-            return np.zeros(0), np.zeros(0), []
-        return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
-                [w for p in parts for w in p[2]])
+        rows, _ = self.rows_of(np.unique(np.asarray(list(keys), dtype=np.int64)))
+        return self.starts[rows], self.ends[rows], [self.wins[i] for i in rows.tolist()]
 
 
-def _earliest(forbid, lb: float) -> tuple[float, Window | None]:
-    """The earliest d >= lb outside every forbidden interval, and the window that pushed it last."""
+def _earliest(forbid, lb: float, wins: list[Window]) -> tuple[float, Window | None]:
+    """The earliest d >= lb outside every forbidden interval (sorted by start; each one met pushes
+    d past its end), and the window that pushed it last."""
     s, e, who = forbid
-    d, pusher = lb, None
-    for i in range(len(s)):
-        if s[i] > d:
-            break
-        if e[i] >= d:
-            d, pusher = e[i] + EPS, who[i]
-    return d, pusher
+    if len(s) == 0:
+        return lb, None
+    reach = np.maximum.accumulate(e) + EPS
+    before = np.maximum(lb, np.r_[-np.inf, reach[:-1]])  # d before interval i
+    free = np.flatnonzero(s > before)
+    stop = int(free[0]) if len(free) else len(s)
+    if stop == 0 or reach[stop - 1] <= lb:
+        return lb, None
+    pushed = int(np.argmax(e[:stop]))
+    return float(reach[stop - 1]), wins[int(who[pushed])]
 
 
 @dataclass
@@ -232,7 +249,7 @@ def _sipp(grid, segs, forbid, others: _Others, goal_keys, depart_at: float, sett
             last = wins[i]
             _check_horizon(lb[s], limits[s], last, vehicle, settings)
             continue
-        d, pusher = _earliest(forbid[s], max(arrive[s], lb[s]))
+        d, pusher = _earliest(forbid[s], max(arrive[s], lb[s]), others.wins)
         last = pusher or last
         _check_horizon(d, limits[s], last, vehicle, settings)
         starts, ends, wins = stand_rows[s]
@@ -296,9 +313,9 @@ def _timed_plan(grid: CellGrid, poses, bounds, tau, segs, depart, arrive, goal_k
     all_hi = np.concatenate(hi)
     order = np.lexsort((all_lo, all_keys))
     mk, ms, me = merge_sorted(all_keys[order], all_lo[order], all_hi[order])
-    name = grid.name
-    windows = [Window(vehicle, name(k), a, b, plan_id) for k, a, b in zip(mk.tolist(), ms.tolist(), me.tolist(),
-                                                                           strict=True)]
+    name, known = grid.name, grid.names_known()
+    rows = zip(mk.tolist(), ms.tolist(), me.tolist(), strict=True)
+    windows = [Window(vehicle, known.get(k) or name(k), a, b, plan_id) for k, a, b in rows]
     starts = tuple(float(t[max(a - 1, 0)]) for _, a, _ in bounds)
     ends = tuple(float(arrival_at.get(b - 1, t[b - 1])) if b - 1 != n - 1 else float(arrive_at) for _, _, b in bounds)
     return TimedPlan(t, tuple(waits), float(t[0]), float(arrive_at), tuple(windows), starts, ends)
