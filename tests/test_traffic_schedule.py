@@ -9,6 +9,10 @@ import pytest
 from support.spacetime import TimedTrack, overlaps
 from support.traffic_scenario import SEVEN, WindowDict, default_grid, planned
 
+from corridor.core.path import validate_path
+from corridor.core.planners import route_request
+from corridor.core.planners.route_alternatives import zone_route_paths
+from corridor.core.planners.validation import step_limit
 from corridor.core.traffic.schedule import (
     Blocked,
     TimedPlan,
@@ -18,7 +22,7 @@ from corridor.core.traffic.schedule import (
     standing_windows,
     time_path,
 )
-from corridor.core.traffic.timeline import wait_points
+from corridor.core.traffic.timeline import path_parts, wait_points
 
 T0 = 1_800_000_000.0
 SETTINGS = TrafficSettings()
@@ -132,14 +136,17 @@ def test_no_schedule_within_the_horizon_is_blocked(default_plant):
     assert caught.value.vehicle == "a" and "horizon" in caught.value.reason
 
 
-def test_alternatives_take_the_earliest_arrival(default_plant):
+def test_zone_route_alternatives_are_valid_paths_and_the_earliest_arrival_wins(default_plant):
     store = WindowDict()
-    _plan(store, "a", "11", "15", T0)
+    _plan(store, "a", "11", "15", T0)  # holds corridor C1 A1 -> A2
+    results = zone_route_paths(default_plant, route_request("14", "12", "roadmap"), 3)
+    assert len(results) >= 2 and len({tuple(r.route) for r in results}) == len(results)
+    for r in results:
+        assert validate_path(r.path, r.checker, step_limit(default_plant.profile(None))) == []
     profile = default_plant.profile(None)
-    slow, slow_parts = planned("14", "12")
-    fast, fast_parts = planned("14", "17")  # another goal stands in for another route here
-    best, timed = alternatives(default_grid(), profile, [(slow.poses, slow_parts), (fast.poses, fast_parts)], T0,
-                               "b", store.lookup_for("b"), SETTINGS, "b:alt")
-    each = [schedule(default_grid(), profile, p.poses, parts, T0, "b", store.lookup_for("b"), SETTINGS)
-            for p, parts in ((slow, slow_parts), (fast, fast_parts))]
-    assert best == int(np.argmin([e.arrive_at for e in each])) and timed.arrive_at == min(e.arrive_at for e in each)
+    candidates = [(r.path.poses, path_parts(r.path, profile.speeds)) for r in results]
+    best, timed = alternatives(default_grid(), profile, candidates, T0, "b", store.lookup_for("b"), SETTINGS, "b:alt")
+    each = [schedule(default_grid(), profile, poses, parts, T0, "b", store.lookup_for("b"), SETTINGS)
+            for poses, parts in candidates]
+    arrivals = [e.arrive_at for e in each]
+    assert best == int(np.argmin(arrivals)) and timed.arrive_at == min(arrivals)

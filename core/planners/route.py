@@ -21,7 +21,8 @@ from .zoned import plan_zoned
 
 
 def plan_route(
-    plant: Plant, request: RouteRequest, *, leg_cache: LegCache | None = None, prepared_legs: bool = True
+    plant: Plant, request: RouteRequest, *, leg_cache: LegCache | None = None, prepared_legs: bool = True,
+    route_rank: int = 0,
 ) -> RouteResult:
     """Plan ``request`` (see ``corridor.core.request``) on ``plant``.
 
@@ -70,7 +71,7 @@ def plan_route(
         if algorithm is Algorithm.HYBRID_ASTAR:
             plan = Plan([run_leg(ctx, s.pose, g.pose, 0.0, "start>goal", 0)])
         else:
-            plan = plan_zoned(ctx, s, g, algorithm)
+            plan = plan_zoned(ctx, s, g, algorithm, route_rank)
     except LegFailedError as fail:
         return _result(ctx, algorithm, t_start, *_leg_failure(fail))
     except NoPathError as exc:

@@ -25,11 +25,13 @@ from .route_nodes import zone_sequence
 REROUTE_ATTEMPTS = 4
 
 
-def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm) -> Plan:
+def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, route_rank: int = 0) -> Plan:
     """The plan of ``algorithm`` (``roadmap`` or ``waypoint``) from ``s`` to ``g``: exit path,
-    the legs and corridor parts of the zone route, entry path. Raises LegFailedError (the last
-    failure when re-routing did not help), NoPathError (no zone route) or InputError (an end in
-    no zone)."""
+    the legs and corridor parts of the zone route, entry path; ``route_rank`` > 0: along the
+    rank-th next shortest zone route instead, without the fewest-manoeuvre alternatives (the
+    traffic scheduler's zone-route alternatives, ``route_alternatives.zone_route_paths``).
+    Raises LegFailedError (the last failure when re-routing did not help), NoPathError (no zone
+    route) or InputError (an end in no zone)."""
     inp, log = ctx.inputs, ctx.log
     plant = inp.plant
     phases, notes = log.phases, log.notes
@@ -59,9 +61,9 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm) -> 
     headings = _end_headings(ctx, detach, attach)
     for _ in range(REROUTE_ATTEMPTS if inp.digest else 1):
         t0 = time.perf_counter()
-        route = plant.route(start_area, goal_area, banned, headings)
+        route = _ranked_route(plant, start_area, goal_area, banned, headings, route_rank)
         replace_by_ha: set = set()
-        if route is None and banned:
+        if route is None and banned and not route_rank:
             route = plant.route(start_area, goal_area, (), headings)
             if route is not None:
                 replace_by_ha = {n for n in route if n in banned}
@@ -73,6 +75,9 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm) -> 
         if route is None:
             if last_failure is not None:
                 raise last_failure
+            if route_rank:
+                raise NoPathError("route_rank", route_rank, f"zone {goal_area} has fewer than {route_rank + 1} "
+                                  f"zone routes from zone {start_area}")
             raise NoPathError(
                 "goal",
                 g.station.id if g.station else g.pose,
@@ -91,6 +96,9 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm) -> 
             continue
         pieces = ([exit_path] if exit_path else []) + middle.pieces + ([entry_path] if entry_path else [])
         plan = Plan(pieces, middle.alternative, middle.waypoints, log.tried_route)
+        if route_rank:
+            keep_records_of(ctx, plan.pieces)
+            return plan
         plan = dock_to_dock_if_cheaper(ctx, s, g, plan)
         if not replace_by_ha:
             areas = (start_area, goal_area, banned, headings)
@@ -99,6 +107,15 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm) -> 
         return plan
     assert last_failure is not None
     raise last_failure
+
+
+def _ranked_route(plant, start_area: str, goal_area: str, banned: set, headings, rank: int):
+    """The shortest zone route (``Plant.route``), or for ``rank`` > 0 the rank-th next one (None when
+    there are not that many)."""
+    if not rank:
+        return plant.route(start_area, goal_area, banned, headings)
+    found = plant.routes(start_area, goal_area, rank + 1, banned, headings)
+    return found[rank] if len(found) > rank else None
 
 
 def _blocked_chains(ctx: Context) -> set[tuple[str, str, str]]:
