@@ -253,7 +253,7 @@ def _sipp(grid, segs, forbid, others: _Others, goal_keys, depart_at: float, sett
         last = pusher or last
         _check_horizon(d, limits[s], last, vehicle, settings)
         starts, ends, wins = stand_rows[s]
-        cut = (ends >= arrive[s] - m) & (starts <= d + m)
+        cut = (ends >= arrive[s] - (m if s else 0.0)) & (starts <= d + m)  # the start stand begins at depart_at
         if cut.any():
             i = int(np.argmax(np.where(cut, ends, -np.inf)))
             w = wins[i]
