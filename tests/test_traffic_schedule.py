@@ -9,6 +9,7 @@ import pytest
 from support.spacetime import TimedTrack, overlaps
 from support.traffic_scenario import SEVEN, WindowDict, default_grid, planned
 
+from corridor.core.errors import InputError
 from corridor.core.path import validate_path
 from corridor.core.planners import route_request
 from corridor.core.planners.route_alternatives import zone_route_paths
@@ -150,3 +151,40 @@ def test_zone_route_alternatives_are_valid_paths_and_the_earliest_arrival_wins(d
             for poses, parts in candidates]
     arrivals = [e.arrive_at for e in each]
     assert best == int(np.argmin(arrivals)) and timed.arrive_at == min(arrivals)
+
+
+def test_a_vehicle_whose_start_another_plan_drives_through_is_blocked(default_plant):
+    store = WindowDict()
+    first = _plan(store, "a", "11", "15", T0)
+    path, _ = planned("11", "15")
+    mid = len(path.poses) // 2
+    back = np.ascontiguousarray(path.poses[mid::-1])  # from a pose on a's path (reached after T0) back towards 11
+    assert first.t[mid] > T0 + 10
+    with pytest.raises(Blocked) as caught:
+        schedule(default_grid(), default_plant.profile(None), back, [("hybrid_astar", 0, len(back), 30.0)], T0, "b",
+                 store.lookup_for("b"), SETTINGS, "b")
+    assert caught.value.vehicle == "a" and "its start" in caught.value.reason
+
+
+def test_standing_windows_are_open_ended_on_the_pose_cells(default_plant):
+    pose = default_plant.stations["20"].pose
+    stand = standing_windows(default_grid(), default_plant.profile(None), pose, T0, "p", SETTINGS, "s")
+    assert stand and all(w.start == T0 and w.end == float("inf") and w.plan_id == "s" for w in stand)
+    assert {w.resource.split("/")[0] for w in stand} == {default_plant.stations["20"].zone}
+
+
+@pytest.mark.parametrize(("field", "value"), [("cell", 0.0), ("margin_s", -1.0), ("horizon_s", float("nan")),
+                                              ("margin_m", "0.1")])
+def test_bad_settings_name_the_setting(field, value):
+    with pytest.raises(InputError) as caught:
+        TrafficSettings(**{field: value})
+    assert caught.value.field == f"traffic_{field}" and f"traffic_{field}=" in str(caught.value)
+
+
+def test_a_part_given_as_a_duration_is_driven_at_one_speed(default_plant):
+    path, parts = planned("11", "14")
+    t = time_path(path.poses, [p[:3] for p in parts], [p[3].duration for p in parts], 0.0)
+    assert t[-1] == pytest.approx(sum(p[3].duration for p in parts)) and np.all(np.diff(t) >= 0)
+    with pytest.raises(InputError) as caught:
+        time_path(path.poses, [p[:3] for p in parts], [1.0], 0.0)
+    assert caught.value.field == "part_durations"

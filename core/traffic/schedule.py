@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
 from ..timing import PartTiming
 from .cells import CellGrid, Samples, cell_spans, convex_hull, merge_sorted, sample_poses
 from .timeline import time_path, wait_points
@@ -40,11 +41,13 @@ class TrafficSettings:
     horizon_s: float = 600.0
 
     def __post_init__(self) -> None:
-        for name, low in (("cell", 0.0), ("margin_m", -1.0), ("margin_s", -1.0), ("horizon_s", 0.0)):
+        for name in ("cell", "margin_m", "margin_s", "horizon_s"):
             value = getattr(self, name)
-            if not (math.isfinite(value) and (value > low if low == 0.0 else value >= 0.0)):
-                raise ValueError(f"traffic_{name}: {value!r} must be a {'positive' if low == 0.0 else 'non-negative'}"
-                                 " finite number")
+            positive = name in ("cell", "horizon_s")
+            number = isinstance(value, int | float) and math.isfinite(value)
+            if not (number and (value > 0 if positive else value >= 0)):
+                raise InputError(f"traffic_{name}", value, f"must be a {'positive' if positive else 'non-negative'} "
+                                 "finite number")
 
 
 @dataclass(frozen=True)
@@ -195,7 +198,7 @@ def schedule(
     poses = np.asarray(poses, dtype=np.float64)
     n = len(poses)
     if n == 0:
-        raise ValueError("poses: empty path")
+        raise InputError("poses", "[]", "the path to schedule is empty")
     m = settings.margin_s
     bounds = [(kind, int(a), int(b)) for kind, a, b, _ in parts]
     tau = time_path(poses, bounds, [p[3] for p in parts], 0.0)
@@ -358,6 +361,6 @@ def alternatives(
             best = (i, timed)
     if best is None:
         if first_block is None:
-            raise ValueError("candidates: no path to schedule")
+            raise InputError("candidates", "[]", "no path to schedule")
         raise first_block
     return best

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..errors import InputError
 from ..path import step_lengths
 from ..timing import PartTiming
 
@@ -32,7 +33,7 @@ def time_path(
     poses = np.asarray(poses, dtype=np.float64)
     n = len(poses)
     if len(part_bounds) != len(part_durations):
-        raise ValueError(f"part_durations: {len(part_durations)} values for {len(part_bounds)} parts")
+        raise InputError("part_durations", len(part_durations), f"{len(part_bounds)} parts need as many durations")
     ds = step_lengths(poses) if n > 1 else np.zeros(0)
     dt = np.zeros(max(n - 1, 0))
     for (_kind, start, end), timing in zip(part_bounds, part_durations, strict=True):
