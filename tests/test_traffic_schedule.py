@@ -188,3 +188,14 @@ def test_a_part_given_as_a_duration_is_driven_at_one_speed(default_plant):
     with pytest.raises(InputError) as caught:
         time_path(path.poses, [p[:3] for p in parts], [1.0], 0.0)
     assert caught.value.field == "part_durations"
+
+
+def test_a_one_pose_plan_stands_where_it_is(default_plant):
+    store = WindowDict()
+    pose = np.array([[*default_plant.stations["20"].pose, 1.0]])
+    timed = schedule(default_grid(), default_plant.profile(None), pose, [], T0, "c", store.lookup_for("c"), SETTINGS)
+    assert timed.t.tolist() == [T0] and timed.arrive_at == T0 and all(w.end == float("inf") for w in timed.windows)
+    store.grant("c", timed.windows, T0)
+    with pytest.raises(Blocked) as caught:
+        schedule(default_grid(), default_plant.profile(None), pose, [], T0 + 5, "d", store.lookup_for("d"), SETTINGS)
+    assert caught.value.vehicle == "c"

@@ -246,6 +246,10 @@ def _sipp(grid, segs, forbid, others: _Others, goal_keys, depart_at: float, sett
             if not late.any():
                 break
             i = int(np.argmax(np.where(late, ends, -np.inf)))
+            if s == 0:  # a path of one pose: nowhere to wait before the stand
+                w = wins[i]
+                raise Blocked(w.vehicle, w.resource, f"vehicle {vehicle!r} cannot stand at its goal: vehicle "
+                              f"{w.vehicle!r} holds {w.resource} until {w.end:.3f} s")
             need = float(ends[i]) + m + EPS
             lb[s - 1] = max(lb[s - 1], need - segs[s - 1].duration)
             s -= 1
