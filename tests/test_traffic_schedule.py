@@ -199,3 +199,11 @@ def test_a_one_pose_plan_stands_where_it_is(default_plant):
     with pytest.raises(Blocked) as caught:
         schedule(default_grid(), default_plant.profile(None), pose, [], T0 + 5, "d", store.lookup_for("d"), SETTINGS)
     assert caught.value.vehicle == "c"
+
+
+def test_warm_up_schedules_on_an_empty_grid():
+    from corridor.core.traffic.schedule import warm
+
+    timed = warm()
+    cells = {w.resource for w in timed.windows}
+    assert timed.arrive_at == pytest.approx(1.0) and "free/0,0" in cells and "free/-2,-2" in cells

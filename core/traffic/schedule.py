@@ -368,3 +368,12 @@ def alternatives(
             raise InputError("candidates", "[]", "no path to schedule")
         raise first_block
     return best
+
+
+def warm() -> TimedPlan:
+    """Compile (or load from the numba cache) the traffic kernels: one tiny schedule on an empty grid,
+    for a service's warm-up, so the first reserved request does not pay it. Returns that plan."""
+    poses = np.array([[0.0, 0.0, 0.0, 1.0], [0.5, 0.0, 0.0, 1.0], [1.0, 0.0, 0.0, 1.0]])
+    box = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]])
+    return schedule(CellGrid(0.5, 0.0, 0.0), box, poses, [("hybrid_astar", 0, 3, 1.0)], 0.0, "warm-up",
+                    lambda r, a: {}, TrafficSettings())
