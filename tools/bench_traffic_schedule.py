@@ -8,13 +8,15 @@ left then, so later goals are not held for ever); a mission that cannot be sched
 plan drives through its start: the bench's vehicles stand nowhere before they depart) is redrawn.
 Then the N-th mission is scheduled ``--repeats`` times against the N - 1 granted plans (nothing
 granted): p50 / p99 of that latency, with the number of windows it was checked against. The
-scheduler alone is timed (no planning, no store I/O).
+scheduler alone is timed (no planning, no store I/O); the thread's CPU time is printed beside the
+wall time, and the load average, since a shared machine stretches the wall time.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import time
 from collections.abc import Iterable
@@ -108,18 +110,21 @@ def main(argv: list[str] | None = None) -> int:
     print(f"planned and scheduled {args.vehicles} missions in {time.perf_counter() - began:.1f} s "
           f"(seed {args.seed}, {redrawn} redrawn because blocked at their start)")
     lookup = index.lookup_for(vehicle)
-    times = []
+    times, cpu = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         timed = schedule(grid, profile, path.poses, parts, depart, vehicle, lookup, settings, vehicle)
         times.append((time.perf_counter() - start) * 1000.0)
+        cpu.append((time.thread_time() - start_cpu) * 1000.0)
     windows = sum(len(r) for r in index.rows.values())
     times.sort()
     p99 = times[min(len(times) - 1, math.ceil(0.99 * len(times)) - 1)]
     print(f"{args.vehicles - 1} granted plans, {windows} windows")
     print(f"vehicle {args.vehicles} ({a} -> {b}, {len(path.poses)} poses, {path.length:.1f} m, "
           f"{len(timed.waits)} waits, {sum(w.duration for w in timed.waits):.1f} s waiting): "
-          f"schedule p50 {statistics.median(times):.2f} ms, p99 {p99:.2f} ms over {repeats} runs")
+          f"schedule p50 {statistics.median(times):.2f} ms, p99 {p99:.2f} ms over {repeats} runs "
+          f"(CPU time p50 {statistics.median(cpu):.2f} ms; load average {os.getloadavg()[0]:.1f} "
+          f"on {os.cpu_count()} cores)")
     return 0
 
 
