@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from support.spacetime import TimedTrack, convex_polygons_overlap, poses_at
+from support.spacetime import TimedTrack, cells_under, poses_at, world_polygon
 from support.traffic_scenario import default_grid, planned
 
 from corridor.core.path import step_lengths
@@ -19,20 +19,6 @@ from corridor.core.traffic.timeline import time_path, wait_points
 
 def _bounds(parts):
     return [p[:3] for p in parts], [p[3] for p in parts]
-
-
-def _cells_under(polygon: np.ndarray, grid) -> list[str]:
-    """Names of the cells whose squares the world polygon overlaps (own SAT, no cell model code)."""
-    (x0, y0), (x1, y1) = polygon.min(axis=0), polygon.max(axis=0)
-    out = []
-    for i in range(math.floor((x0 - grid.origin_x) / grid.size), math.floor((x1 - grid.origin_x) / grid.size) + 1):
-        for j in range(math.floor((y0 - grid.origin_y) / grid.size), math.floor((y1 - grid.origin_y) / grid.size) + 1):
-            sx, sy = grid.origin_x + i * grid.size, grid.origin_y + j * grid.size
-            square = np.array([[sx, sy], [sx + grid.size, sy], [sx + grid.size, sy + grid.size], [sx, sy + grid.size]])
-            if convex_polygons_overlap(polygon, square):
-                zone = grid.area_of(sx + grid.size / 2, sy + grid.size / 2) if grid.area_of else None
-                out.append(f"{zone or 'free'}/{i},{j}")
-    return out
 
 
 @pytest.mark.parametrize(("start", "goal"), [("11", "20"), ("17", "14")])
@@ -48,10 +34,8 @@ def test_cell_windows_contain_the_footprint_at_random_times(default_plant, start
     at = poses_at([TimedTrack(path.poses, t)], times)
     checked = 0
     for when, pose in zip(times.tolist(), at, strict=True):
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        world = np.column_stack((pose[0] + c * polygon[:, 0] - s * polygon[:, 1],
-                                 pose[1] + s * polygon[:, 0] + c * polygon[:, 1]))
-        for name in _cells_under(world, grid):
+        world = world_polygon(polygon, pose)
+        for name in cells_under(world, grid):
             assert name in windows, f"cell {name} under the footprint at t={when:.3f} has no window"
             first, last = windows[name]
             assert first <= when <= last, f"cell {name} at t={when:.3f} outside its window [{first:.3f}, {last:.3f}]"

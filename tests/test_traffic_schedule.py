@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from support.spacetime import TimedTrack, overlaps
+from support.spacetime import TimedTrack, cells_under, overlaps, poses_at, world_polygon
 from support.traffic_scenario import SEVEN, WindowDict, default_grid, planned
 
 from corridor.core.errors import InputError
@@ -89,6 +89,20 @@ def test_head_on_in_one_corridor_waits_until_the_corridor_is_free(default_plant)
     assert overlaps(tracks, polygon) == []
     plain = {v: [_plain(s, g, T0)] for v, (s, g) in missions.items()}
     assert overlaps(plain, polygon), "unscheduled head-on plans should overlap (else this test cannot fail)"
+    _assert_windows_hold_the_footprint("b", tracks["b"], timed["b"], polygon)
+
+
+def _assert_windows_hold_the_footprint(vehicle: str, tracks: list[TimedTrack], timed: TimedPlan,
+                                       polygon: np.ndarray) -> None:
+    """At random times from depart_at to past the arrival (waits included), every cell under the
+    exact footprint lies in one of the plan's windows on it."""
+    held: dict[str, list] = {}
+    for w in timed.windows:
+        held.setdefault(w.resource, []).append((w.start, w.end))
+    times = np.sort(np.random.default_rng(7).uniform(T0, timed.arrive_at + 20.0, 200))
+    for when, pose in zip(times.tolist(), poses_at(tracks, times), strict=True):
+        for name in cells_under(world_polygon(polygon, pose), default_grid()):
+            assert any(a <= when <= b for a, b in held.get(name, ())), f"{vehicle}: {name} at t={when - T0:.2f} s"
 
 
 def test_seven_vehicles_there_and_on_again_never_overlap(default_plant):

@@ -45,7 +45,8 @@ def poses_at(tracks: Sequence[TimedTrack], times: np.ndarray) -> np.ndarray:
     return out
 
 
-def _world(polygon: np.ndarray, pose: np.ndarray) -> np.ndarray:
+def world_polygon(polygon: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """A vehicle-frame polygon placed at ``pose`` (x, y, theta)."""
     c, s = math.cos(pose[2]), math.sin(pose[2])
     return np.column_stack((pose[0] + c * polygon[:, 0] - s * polygon[:, 1],
                             pose[1] + s * polygon[:, 0] + c * polygon[:, 1]))
@@ -85,7 +86,7 @@ def overlaps(vehicles: dict[str, Sequence[TimedTrack]], polygon: np.ndarray, ste
             cb = _centres(at[b], centre)
             near = np.flatnonzero(np.hypot(*(ca - cb).T) <= 2 * reach)
             for n in near.tolist():
-                if convex_polygons_overlap(_world(polygon, at[a][n]), _world(polygon, at[b][n])):
+                if convex_polygons_overlap(world_polygon(polygon, at[a][n]), world_polygon(polygon, at[b][n])):
                     found.append(Overlap(a, b, float(times[n])))
     return found
 
@@ -93,3 +94,19 @@ def overlaps(vehicles: dict[str, Sequence[TimedTrack]], polygon: np.ndarray, ste
 def _centres(poses: np.ndarray, centre: np.ndarray) -> np.ndarray:
     c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
     return np.column_stack((poses[:, 0] + c * centre[0] - s * centre[1], poses[:, 1] + s * centre[0] + c * centre[1]))
+
+
+def cells_under(polygon: np.ndarray, grid) -> list[str]:
+    """Names (``"<zone>/<i>,<j>"``) of the grid cells whose squares the world polygon overlaps,
+    found with the separating-axis test here (no code of the cell model but the naming rule)."""
+    (x0, y0), (x1, y1) = polygon.min(axis=0), polygon.max(axis=0)
+    size = grid.size
+    out = []
+    for i in range(math.floor((x0 - grid.origin_x) / size), math.floor((x1 - grid.origin_x) / size) + 1):
+        for j in range(math.floor((y0 - grid.origin_y) / size), math.floor((y1 - grid.origin_y) / size) + 1):
+            sx, sy = grid.origin_x + i * size, grid.origin_y + j * size
+            square = np.array([[sx, sy], [sx + size, sy], [sx + size, sy + size], [sx, sy + size]])
+            if convex_polygons_overlap(polygon, square):
+                zone = grid.area_of(sx + size / 2, sy + size / 2) if grid.area_of else None
+                out.append(f"{zone or 'free'}/{i},{j}")
+    return out
