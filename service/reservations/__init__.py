@@ -1,0 +1,6 @@
+"""Reservation stores: the windows granted to vehicles on resources (issue 25), embedded (in process,
+persisted in SQLite) or shared by several instances in PostgreSQL (an exclusion constraint)."""
+
+from corridor.service.reservations.store import GrantConflict, ReservationStore, open_store
+
+__all__ = ["GrantConflict", "ReservationStore", "open_store"]

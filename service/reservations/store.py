@@ -1,0 +1,99 @@
+"""The reservation store's contract (``ReservationStore``), its conflict error and ``open_store``,
+which picks the embedded store (in process, persisted in SQLite) or PostgreSQL from a URL.
+
+Windows are half-open, ``[start, end)``: a window ending at t and another starting at t do not
+overlap (PostgreSQL's ``&&`` on ``'[)'`` ranges); ``end`` may be ``math.inf`` (an open-ended stand).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Protocol
+
+from corridor.core.errors import InputError
+from corridor.core.traffic.windows import Window
+
+
+class GrantConflict(Exception):  # noqa: N818 (the name is fixed by the design, docs/fleet.md)
+    """A grant (or shift) refused: ``vehicle`` holds ``resource`` over ``window``, which overlaps
+    ``requested`` (the refused window, when known). Nothing was changed."""
+
+    def __init__(self, vehicle: str, resource: str, window: Window, requested: Window | None = None) -> None:
+        self.vehicle = vehicle
+        self.resource = resource
+        self.window = window
+        self.requested = requested
+        asked = f" (asked [{requested.start}, {requested.end}) for {requested.vehicle!r})" if requested else ""
+        super().__init__(f"vehicle {vehicle!r} holds {resource} over [{window.start}, {window.end}){asked}")
+
+
+class ReservationStore(Protocol):
+    """Granted windows per plant; every method is safe to call from several threads."""
+
+    def windows_on(
+        self, plant: str, resources: Iterable[str], after: float, exclude_vehicle: str | None = None
+    ) -> dict[str, list[Window]]:
+        """Per asked resource (each one a key, maybe empty), the windows ending after ``after``,
+        sorted by start, without ``exclude_vehicle``'s."""
+        ...
+
+    def grant(self, plant: str, vehicle: str, windows: Sequence[Window], truncate_at: float) -> None:
+        """One transaction: ``vehicle``'s own windows ending after ``truncate_at`` end there (deleted
+        when they start at or after it), and its own windows on a resource of ``windows`` end where
+        its first new window there starts; then ``windows`` are inserted. Raises ``GrantConflict``
+        naming the holder, changing nothing, when a window overlaps another vehicle's."""
+        ...
+
+    def release(self, plant: str, vehicle: str, after: float | None = None) -> int:
+        """Cancel: drop ``vehicle``'s windows (from ``after`` on: those starting at or after it go,
+        one spanning it ends there); returns how many windows were dropped or cut."""
+        ...
+
+    def shift(self, plant: str, vehicle: str, after: float, by: float) -> list[Window]:
+        """Re-time a late vehicle: its windows starting at or after ``after`` move ``by`` seconds
+        later, one spanning ``after`` ends ``by`` later; returns the changed windows. Raises
+        ``GrantConflict`` (nothing changed) when a moved window overlaps another vehicle's."""
+        ...
+
+    def expire(self, plant: str, before: float) -> int:
+        """Drop the windows ending at or before ``before``; returns how many."""
+        ...
+
+    def active(self, plant: str, now: float) -> list[Window]:
+        """The windows ending after ``now``, by vehicle, start, resource."""
+        ...
+
+    def vehicles(self, plant: str) -> dict[str, Window]:
+        """Each vehicle's last window (latest end, then latest start): where it stands."""
+        ...
+
+    def close(self) -> None:
+        """Release the store's connections or file."""
+        ...
+
+
+SQLITE_PREFIX = "sqlite:///"
+POSTGRES_PREFIXES = ("postgresql://", "postgres://")
+
+
+def open_store(url: str | None, path: Path | None) -> ReservationStore:
+    """The store ``url`` names: None -> embedded, persisted at ``path`` (None: in memory only);
+    ``sqlite:///FILE`` -> embedded, persisted in FILE; ``postgresql://...`` -> PostgreSQL (needs
+    the ``reservations`` extra, psycopg 3). Any other URL is an ``InputError`` on ``reservations``."""
+    if url is None or url == "":
+        from corridor.service.reservations.embedded import EmbeddedStore
+
+        return EmbeddedStore(path)
+    if url.startswith(SQLITE_PREFIX):
+        from corridor.service.reservations.embedded import EmbeddedStore
+
+        file = url[len(SQLITE_PREFIX):]
+        if not file:
+            raise InputError("reservations", url, "sqlite:/// needs a file path (sqlite:///var/lib/corridor/r.db)")
+        return EmbeddedStore(Path(file))
+    if url.startswith(POSTGRES_PREFIXES):
+        from corridor.service.reservations.postgres import PostgresStore
+
+        return PostgresStore(url)
+    raise InputError("reservations", url, "expected sqlite:///FILE or postgresql://USER@HOST:PORT/DB")
