@@ -23,6 +23,7 @@ x-planner: &planner
   restart: unless-stopped
   depends_on:
     - zenoh-router
+    - postgres
   # The service drains for up to CORRIDOR_DRAIN_TIMEOUT (10 s) after SIGTERM.
   stop_grace_period: 20s
   # To serve your own plant, mount the folder with the plant file and its map, and name it:
@@ -42,6 +43,10 @@ x-planner-env: &planner-env
   # prometheus service below scrapes them. The endpoint has no authentication (docs/security.md).
   CORRIDOR_METRICS_PORT: "9464"
   CORRIDOR_METRICS_HOST: 0.0.0.0
+  # The planners share one reservations store (timed, reserved plans: docs/fleet.md). The image
+  # needs the `reservations` extra (psycopg 3), which the Dockerfile does not install yet: build
+  # one that does before relying on this. Change the password for a real site.
+  CORRIDOR_RESERVATIONS: postgresql://corridor:corridor@postgres:5432/corridor
 
 services:
   zenoh-router:
@@ -54,6 +59,20 @@ services:
       - "7447:7447/tcp"
     environment:
       RUST_LOG: info
+
+  # The shared reservations store: its exclusion constraint refuses overlapping windows whichever
+  # planner asks (docs/fleet.md, "Reservations store"). Only the host's loopback reaches it.
+  postgres:
+    image: postgres:15
+    restart: unless-stopped
+    environment:
+      POSTGRES_USER: corridor
+      POSTGRES_PASSWORD: corridor
+      POSTGRES_DB: corridor
+    volumes:
+      - reservations:/var/lib/postgresql/data
+    ports:
+      - "127.0.0.1:5432:5432/tcp"
 
   planner-a:
     <<: *planner
@@ -87,3 +106,6 @@ services:
       - ./deploy/prometheus.yml:/etc/prometheus/prometheus.yml:ro
     ports:
       - "127.0.0.1:9090:9090/tcp"
+
+volumes:
+  reservations:

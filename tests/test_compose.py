@@ -26,9 +26,24 @@ def test_compose_runs_a_router_and_three_planners():
         assert env["CORRIDOR_MODE"] == "peer" and env["CORRIDOR_CONNECT"] == "tcp/zenoh-router:7447"
         assert env["CORRIDOR_MULTICAST_SCOUTING"] == "false"
         assert env["CORRIDOR_INSTANCE_ID"] == name
-        assert service["depends_on"] == ["zenoh-router"] and service["build"] == "."
+        assert service["depends_on"] == ["zenoh-router", "postgres"] and service["build"] == "."
+        assert env["CORRIDOR_RESERVATIONS"].startswith("postgresql://")
         ids.add(env["CORRIDOR_INSTANCE_ID"])
     assert len(ids) == 3
+
+
+def test_compose_postgres_is_the_planners_reservations_store():
+    """One PostgreSQL 15 (the store's exclusion constraint, docs/fleet.md), its data in a named
+    volume, its port on the host's loopback only."""
+    compose = yaml.safe_load((ROOT / "compose.yaml").read_text())
+    postgres = compose["services"]["postgres"]
+    assert postgres["image"] == "postgres:15"
+    assert postgres["ports"] == ["127.0.0.1:5432:5432/tcp"]
+    volume = postgres["volumes"][0].split(":")[0]
+    assert volume in compose["volumes"]
+    env = postgres["environment"]
+    url = compose["services"]["planner-a"]["environment"]["CORRIDOR_RESERVATIONS"]
+    assert url == f"postgresql://{env['POSTGRES_USER']}:{env['POSTGRES_PASSWORD']}@postgres:5432/{env['POSTGRES_DB']}"
 
 
 def test_compose_prometheus_scrapes_the_three_planners():

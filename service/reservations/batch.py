@@ -9,7 +9,7 @@ from dataclasses import replace
 
 from corridor.core.errors import InputError
 from corridor.core.traffic.windows import Window
-from corridor.service.reservations.store import GrantConflict
+from corridor.service.reservations.conflict import GrantConflict
 
 
 def checked_batch(vehicle: str, windows: Sequence[Window]) -> list[Window]:

@@ -21,7 +21,7 @@ from corridor.service.reservations.batch import (
     released,
     shifted,
 )
-from corridor.service.reservations.store import GrantConflict
+from corridor.service.reservations.conflict import GrantConflict
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS reservations (

@@ -15,7 +15,7 @@ from typing import Any, TypeVar
 from corridor.core.errors import InputError
 from corridor.core.traffic.windows import Window
 from corridor.service.reservations.batch import checked_batch, checked_shift, first_starts
-from corridor.service.reservations.store import GrantConflict
+from corridor.service.reservations.conflict import GrantConflict
 
 TABLE = "corridor_reservations"
 RANGE = "corridor_timerange"  # a range of float8 seconds since the epoch, '[)'
