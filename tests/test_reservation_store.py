@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import os
 import random
+import sys
 import threading
 import uuid
 from collections.abc import Iterator
@@ -212,3 +213,10 @@ def test_open_store_names_a_bad_url(tmp_path: Path):
             open_store(url, None)
         assert bad.value.field == "reservations" and bad.value.value == url
     assert isinstance(open_store(None, None), EmbeddedStore)  # in memory only
+
+
+def test_postgres_url_without_psycopg_is_a_clear_error(monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.setitem(sys.modules, "psycopg", None)  # import psycopg raises ImportError
+    with pytest.raises(InputError) as bad:
+        open_store("postgresql://corridor@127.0.0.1:5432/corridor", None)
+    assert bad.value.field == "reservations" and "corridor[reservations]" in bad.value.message
