@@ -1,7 +1,8 @@
 """The PostgreSQL reservation store, shared by every instance serving a plant: one table whose
-exclusion constraint (``btree_gist``: ``EXCLUDE USING gist (plant WITH =, resource WITH =, span WITH
-&&)``) makes the database refuse any overlapping window on a resource, whichever instance asks and
-whatever dies mid-grant; each grant is one transaction. Needs ``psycopg`` 3 (the ``reservations``
+exclusion constraint (``btree_gist``: ``EXCLUDE USING gist (resource WITH =, plant WITH =, span WITH
+&&)``; resource first: a GiST index splits on its first column, and a site has few plants) makes
+the database refuse any overlapping window on a resource, whichever instance asks and whatever
+dies mid-grant; each grant is one transaction. Needs ``psycopg`` 3 (the ``reservations``
 extra), imported only when such a store is opened. One connection per thread, opened again after
 the server restarts or the connection breaks (an operation is retried once on a new connection)."""
 
@@ -29,10 +30,11 @@ CREATE TABLE IF NOT EXISTS {TABLE} (
     plant text NOT NULL, resource text NOT NULL, vehicle text NOT NULL, plan_id text NOT NULL DEFAULT '',
     start_t float8 NOT NULL, end_t float8 NOT NULL CHECK (start_t < end_t),
     span {RANGE} GENERATED ALWAYS AS ({RANGE}(start_t, end_t, '[)')) STORED,
-    CONSTRAINT {TABLE}_no_overlap EXCLUDE USING gist (plant WITH =, resource WITH =, span WITH &&)
-        DEFERRABLE INITIALLY IMMEDIATE
+    CONSTRAINT {TABLE}_no_overlap EXCLUDE USING gist (resource WITH =, plant WITH =, span WITH &&)
+        DEFERRABLE INITIALLY IMMEDIATE  -- checked per statement: a shift moves a vehicle's windows together
 );
 CREATE INDEX IF NOT EXISTS {TABLE}_vehicle ON {TABLE} (plant, vehicle);
+CREATE INDEX IF NOT EXISTS {TABLE}_resource ON {TABLE} (plant, resource, end_t);
 """
 COLUMNS = "vehicle, resource, start_t, end_t, plan_id"
 #: How often a grant or shift is tried when the database breaks a deadlock between two grants or
@@ -140,7 +142,7 @@ class PostgresStore:
         names = list(dict.fromkeys(resources))
         rows = self._run(lambda conn: conn.execute(
             f"SELECT {COLUMNS} FROM {TABLE} WHERE plant = %s AND resource = ANY(%s)"
-            f" AND span && {RANGE}(%s, 'Infinity', '()') AND vehicle IS DISTINCT FROM %s ORDER BY start_t",
+            " AND end_t > %s AND vehicle IS DISTINCT FROM %s ORDER BY start_t",
             (plant, names, after, exclude_vehicle),
         ).fetchall())
         found: dict[str, list[Window]] = {r: [] for r in names}
@@ -165,12 +167,11 @@ class PostgresStore:
                          " AND r.resource = f.resource AND r.start_t >= f.s", (cut_resources, cut_at, plant, vehicle))
             conn.execute(f"UPDATE {TABLE} r SET end_t = f.s FROM {cuts} WHERE r.plant = %s AND r.vehicle = %s"
                          " AND r.resource = f.resource AND r.end_t > f.s", (cut_resources, cut_at, plant, vehicle))
-            with conn.cursor() as cur:
-                cur.executemany(
-                    f"INSERT INTO {TABLE} (plant, resource, vehicle, plan_id, start_t, end_t)"
-                    " VALUES (%s, %s, %s, %s, %s, %s)",
-                    [(plant, w.resource, vehicle, w.plan_id, w.start, w.end) for w in ordered],
-                )
+            with conn.cursor() as cur, cur.copy(
+                f"COPY {TABLE} (plant, resource, vehicle, plan_id, start_t, end_t) FROM STDIN"
+            ) as copy:
+                for w in ordered:
+                    copy.write_row((plant, w.resource, vehicle, w.plan_id, w.start, w.end))
 
         self._refusing(plant, vehicle, ordered, work)
 
