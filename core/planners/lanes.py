@@ -12,6 +12,7 @@ from .assembly import PlacedLegs, Step, assemble, run_steps
 from .context import Context
 from .fewest import IMPROVEMENT_ROUNDS, Candidate, Ends, better, forced_cusps, leg_cusps, plan_cost
 from .fixed import Slice
+from .free_ends import free_pose
 from .legs import LegFailedError, run_leg
 from .results import PLANNED, Plan
 
@@ -44,9 +45,10 @@ def lanes_if_cheaper(ctx: Context, detach: Pose, slices: list[Slice], attach: Po
     forced = forced_cusps(ends)
     cost, n_cusps = plan_cost(ctx, pieces, ends)
     best = LaneCandidate(cost, n_cusps, pieces, slices, PLANNED)
+    free_ends = (free_pose(ctx, detach), free_pose(ctx, attach))
     for _ in range(IMPROVEMENT_ROUNDS):
         improved = False
-        for cand in _trimmed_lanes(slices, legs, cusps):
+        for cand in _trimmed_lanes(slices, legs, cusps, free_ends):
             if best.cusps <= forced:
                 break  # nothing can have fewer cusps: the remaining candidates could not be taken
             try:
@@ -60,7 +62,8 @@ def lanes_if_cheaper(ctx: Context, detach: Pose, slices: list[Slice], attach: Po
         slices = best.slices
         if not improved or not any(cusps):
             break
-    if any(cusps) and slices and best.cusps > forced:
+    if any(cusps) and slices and best.cusps > forced and not any(free_ends):
+        # (with a free end, free_ends.hybrid_astar_if_fewer_cusps is this request's free stretch)
         try:
             free = [run_leg(ctx, detach, attach, 0.0, "detachment>attachment (free, no lanes)", 0)]
         except LegFailedError:
@@ -74,18 +77,20 @@ def lanes_if_cheaper(ctx: Context, detach: Pose, slices: list[Slice], attach: Po
     return Plan(best.pieces, best.alternative)
 
 
-def _trimmed_lanes(slices: list[Slice], legs: PlacedLegs, cusps: list[int]) -> list[list[Slice]]:
+def _trimmed_lanes(slices: list[Slice], legs: PlacedLegs, cusps: list[int],
+                   free_ends: tuple[bool, bool] = (False, False)) -> list[list[Slice]]:
     """The slices with the lane after (or before) each leg that needs cusps joined later (left
-    earlier) by one or two segments, or skipped."""
+    earlier) by one or two segments, or skipped. Not where that would re-plan a leg from a free
+    detachment pose or to a free attachment pose (``free_ends``): each would be a fresh search."""
     out = []
     for (_, step), n in zip(legs, cusps, strict=True):
         if not n:
             continue
-        if step.after is not None:
+        if step.after is not None and not (free_ends[0] and step.start is None):
             sl = slices[step.after]
             heads = sorted({k for k in (sl.k0 + 1, sl.k0 + 2, sl.k1) if sl.k0 < k <= sl.k1})  # 1, 2 or all dropped
             out += [_replace(slices, step.after, sl.trimmed(k, sl.k1)) for k in heads]
-        if step.before is not None:
+        if step.before is not None and not (free_ends[1] and step.goal is None):
             sl = slices[step.before]
             tails = sorted({k for k in (sl.k1 - 1, sl.k1 - 2, sl.k0) if sl.k0 <= k < sl.k1}, reverse=True)
             out += [_replace(slices, step.before, sl.trimmed(sl.k0, k)) for k in tails]

@@ -12,6 +12,7 @@ from ..path import Path
 from ..request import Pose
 from .context import Context
 from .fewest import IMPROVEMENT_ROUNDS, Candidate, Ends, better, forced_cusps, gear_changes, plan_cost
+from .free_ends import free_pose
 from .legs import LegFailedError, leg_or_fail
 from .poses import pose3
 from .results import Plan
@@ -42,7 +43,9 @@ def waypoint_middle(ctx: Context, route: list[RouteNode], detach: Pose, attach: 
     keep = list(range(len(pairs)))
     pieces, reached = waypoint_legs(ctx, zones, pairs, waypoints, keep, detach, attach)
     cusps = [gear_changes(p.poses, into_lane=False) for p in pieces]
-    if not (any(cusps) and plant.fewest_manoeuvres):
+    if not (any(cusps) and plant.fewest_manoeuvres) or free_pose(ctx, detach) or free_pose(ctx, attach):
+        # (with a free end every plan without a waypoint is searched afresh: the request's one
+        # alternative is free_ends.hybrid_astar_if_fewer_cusps)
         return Plan(pieces, waypoints=reached)
     forced = forced_cusps(ends)
     cost, n_cusps = plan_cost(ctx, pieces, ends)

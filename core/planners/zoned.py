@@ -16,6 +16,7 @@ from .alternatives import dock_to_dock_if_cheaper, other_routes_if_cheaper, plan
 from .context import Context
 from .endpoints import Endpoint, find_entry_path, find_exit_path
 from .fewest import Ends, cusp_price
+from .free_ends import has_free_end, hybrid_astar_if_fewer_cusps
 from .legs import LegFailedError
 from .results import Plan
 from .route_nodes import zone_sequence
@@ -91,6 +92,10 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm) -> 
             continue
         pieces = ([exit_path] if exit_path else []) + middle.pieces + ([entry_path] if entry_path else [])
         plan = Plan(pieces, middle.alternative, middle.waypoints, log.tried_route)
+        if has_free_end(s, g):
+            plan = hybrid_astar_if_fewer_cusps(ctx, s, g, plan, ends)
+            keep_records_of(ctx, plan.pieces)
+            return plan
         plan = dock_to_dock_if_cheaper(ctx, s, g, plan)
         if not replace_by_ha:
             areas = (start_area, goal_area, banned, headings)

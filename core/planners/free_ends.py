@@ -1,0 +1,50 @@
+"""Fleet-shaped requests (docs/planners.md, Free poses): a start or goal that is a free pose, not
+a station. Its leg to or from the roadmap is a fresh search, so the fewest-manoeuvres
+alternatives that would re-plan it (other lane entries, other zone routes, one free stretch) are
+replaced by one bounded alternative: Hybrid A*'s own plan from the start to the goal pose, taken
+when it has fewer cusps."""
+
+from __future__ import annotations
+
+from ..request import Pose
+from .context import Context
+from .endpoints import Endpoint
+from .fewest import NO_ENDS, Ends, forced_cusps, gear_sequence_cusps, plan_cost
+from .legs import LegFailedError, run_leg
+from .results import Plan
+
+#: The alternative of a plan replaced by Hybrid A*'s own plan.
+FREE_START_TO_GOAL = "free Hybrid A* from the start to the goal pose (hybrid_astar's plan)"
+#: The label of that leg.
+FREE_LEG_LABEL = "start>goal (free)"
+
+
+def free_pose(ctx: Context, pose: Pose) -> bool:
+    """True when ``pose`` (a detachment or attachment pose) is no fixed pose of the plant: a leg
+    from or to it is searched afresh for each request, never prepared."""
+    return not ctx.inputs.plant.is_fixed_pose(pose)
+
+
+def has_free_end(s: Endpoint, g: Endpoint) -> bool:
+    """True when the start or the goal is a free pose rather than a station."""
+    return s.station is None or g.station is None
+
+
+def hybrid_astar_if_fewer_cusps(ctx: Context, s: Endpoint, g: Endpoint, plan: Plan, ends: Ends) -> Plan:
+    """The fewest-manoeuvres alternative of a request with a free end: when ``plan`` has more
+    cusps than its fixed ends force, one Hybrid A* search from the start to the goal pose (the
+    search ``hybrid_astar`` runs for this request, so the leg cache shares it), taken when it has
+    fewer cusps. Its cost is one plain Hybrid A* plan, where re-planning the free leg for every
+    lane entry and zone route cost several."""
+    if not ctx.inputs.plant.fewest_manoeuvres or gear_sequence_cusps(plan.pieces) <= forced_cusps(ends):
+        return plan
+    try:
+        free = [run_leg(ctx, s.pose, g.pose, 0.0, FREE_LEG_LABEL, 0)]
+    except LegFailedError:
+        return plan
+    _, cusps = plan_cost(ctx, plan.pieces, NO_ENDS)
+    free_cost, free_cusps = plan_cost(ctx, free, NO_ENDS)
+    if free_cusps >= cusps:
+        return plan
+    ctx.log.notes.append(f"fewest manoeuvres: {FREE_START_TO_GOAL} ({free_cusps} cusps, cost {free_cost:.1f} m)")
+    return Plan(free, FREE_START_TO_GOAL, (), plan.route)
