@@ -29,6 +29,10 @@ def _run_core(args: argparse.Namespace) -> int:
 
 
 def _run_service(args: argparse.Namespace) -> int:
+    if args.requests == "pose-station":
+        from corridor.tools.bench_pose_station import run_pose_station_bench
+
+        return run_pose_station_bench(_with_progress(args))
     if args.uncached:
         from corridor.tools.bench_uncached import run_uncached_bench
 
@@ -139,6 +143,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     service.add_argument("--seconds", type=seconds, default=None, help="seconds per throughput row (default 4)")
     service.add_argument("--uncached", action="store_true",
                          help="instead: per-phase medians of uncached plans on both shipped plants (issue 23)")
+    service.add_argument("--requests", choices=["pose-station"], default=None,
+                         help="instead: pose-station = random free poses (machine areas, lanes, junctions) to "
+                         "random stations on both shipped plants, per algorithm p50/p95/max and cusps")
+    service.add_argument("--pose-requests", type=positive_int, default=None,
+                         help="requests per plant of --requests pose-station (default 60, --quick 12)")
     soak = _kind(kinds, "soak", _run_soak, "memory under distinct goals; replies and deadlines under 1-128 clients",
                  "200 goals, 1 and 8 clients for 3 s")
     soak.add_argument("--goals", type=positive_int, default=None,
