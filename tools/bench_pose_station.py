@@ -100,9 +100,10 @@ def measure_plant(path: Path, count: int, seed: int, bar: Any) -> list[dict[str,
         for _kind, start, goal in requests[:3]:  # warm-up, not counted
             for algorithm in ALGORITHMS:
                 _plan(session, key, start, goal, algorithm)
-        for kind, start, goal in bar(requests, desc=path.stem, unit="request"):
+        for i, (kind, start, goal) in enumerate(bar(requests, desc=path.stem, unit="request")):
             row: dict[str, Any] = {"kind": kind, "start": start, "goal": goal}
-            for algorithm in ALGORITHMS:
+            # the order turns per request: the first plan towards a goal expands its field for the others
+            for algorithm in ALGORITHMS[i % 3:] + ALGORITHMS[: i % 3]:
                 reply = _plan(session, key, start, goal, algorithm)
                 ok = reply.status == "ok" and reply.metrics is not None
                 row[algorithm] = (reply.timing.total_ms, reply.metrics.cusps) if ok else None
@@ -162,7 +163,7 @@ def run_pose_station_bench(args: argparse.Namespace) -> int:
         f"Machine: {machine_description()}. {'Quick run. ' if quick else ''}One warm `corridor serve` per plant "
         f"(prepared before ready), Zenoh TCP on loopback; {count} random free poses per plant (machine areas, "
         "lanes, junctions in turn; seed 23, 24) to random stations, `use_cache: false`, the algorithms "
-        f"interleaved per request. Load average (1 min) at the start / end: {load_before:.2f} / "
+        f"interleaved per request (their order turning). Load average (1 min) at the start / end: {load_before:.2f} / "
         f"{os.getloadavg()[0]:.2f}. Times are the replies' `total_ms`; speed-up = per-request median of "
         "hybrid_astar's time over the algorithm's; cusps = mean cusps per path; more cusps = requests whose path "
         "has more cusps than hybrid_astar's.",

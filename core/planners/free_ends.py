@@ -6,6 +6,10 @@ when it has fewer cusps."""
 
 from __future__ import annotations
 
+import math
+
+from ..reeds_shepp import all_paths
+from ..reeds_shepp_path import SEG_S
 from ..request import Pose
 from .context import Context
 from .endpoints import Endpoint
@@ -28,6 +32,39 @@ def free_pose(ctx: Context, pose: Pose) -> bool:
 def has_free_end(s: Endpoint, g: Endpoint) -> bool:
     """True when the start or the goal is a free pose rather than a station."""
     return s.station is None or g.station is None
+
+
+def start_leg_turns(ctx: Context, detach: Pose, joins: Pose) -> bool:
+    """The cheap cusp decision for a free start: True when the Reeds-Shepp path from ``detach``
+    to the pose ``joins`` where the plan joins the roadmap that the search's own costs prefer
+    (reverse, turning and cusp penalties of the profile; obstacles ignored) starts in reverse
+    or changes gear. Obstacles only add manoeuvres, so such a start leg turns the vehicle
+    round: the plan would have more cusps than its ends force, and its fewest-manoeuvres
+    alternative is Hybrid A*'s own plan (``free_start_plan``)."""
+    prof = ctx.inputs.profile
+    params = prof.params
+    best_cost, turns = math.inf, False
+    for rs in all_paths(detach, joins, prof.vehicle.min_turning_radius):
+        cost = params.cusp_penalty * rs.cusps
+        for seg, length in zip(rs.types, rs.lengths, strict=True):
+            cost += abs(length) * (params.reverse_penalty if length < 0 else 1.0) * (
+                1.0 if seg == SEG_S else params.non_straight_penalty)
+        if cost < best_cost:
+            best_cost, turns = cost, rs.cusps > 0 or (bool(rs.lengths) and rs.lengths[0] < 0)
+    return turns
+
+
+def free_start_plan(ctx: Context, s: Endpoint, g: Endpoint, route) -> Plan | None:
+    """Hybrid A*'s own plan from the start to the goal pose, taken at once for a start whose leg
+    to the roadmap turns the vehicle round (``start_leg_turns``): one search instead of the start
+    leg and then this search. None when that search finds nothing (the roadmap plan follows)."""
+    try:
+        free = [run_leg(ctx, s.pose, g.pose, 0.0, FREE_LEG_LABEL, 0)]
+    except LegFailedError:
+        return None
+    _, cusps = plan_cost(ctx, free, NO_ENDS)
+    ctx.log.notes.append(f"fewest manoeuvres: {FREE_START_TO_GOAL} ({cusps} cusps; the start leg turns round)")
+    return Plan(free, FREE_START_TO_GOAL, (), route)
 
 
 def hybrid_astar_if_fewer_cusps(ctx: Context, s: Endpoint, g: Endpoint, plan: Plan, ends: Ends) -> Plan:

@@ -16,9 +16,10 @@ from .alternatives import dock_to_dock_if_cheaper, other_routes_if_cheaper, plan
 from .context import Context
 from .endpoints import Endpoint, find_entry_path, find_exit_path
 from .fewest import Ends, cusp_price
-from .free_ends import has_free_end, hybrid_astar_if_fewer_cusps
+from .free_ends import free_start_plan, has_free_end, hybrid_astar_if_fewer_cusps, start_leg_turns
 from .legs import LegFailedError
 from .results import Plan
+from .roadmap import route_plan
 from .route_nodes import zone_sequence
 
 #: Zone routes tried with request obstacles: the first, and up to three re-routes round the
@@ -80,6 +81,13 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm) -> 
                 f"zone {goal_area} cannot be reached from zone {start_area}",
             )
         log.tried_route = zone_sequence(route)
+        if s.station is None and plant.fewest_manoeuvres and start_leg_turns(
+            ctx, detach, _join_pose(ctx, algorithm, route, replace_by_ha, attach)
+        ):
+            plan = free_start_plan(ctx, s, g, log.tried_route)
+            if plan is not None:
+                keep_records_of(ctx, plan.pieces)
+                return plan
         try:
             middle = plan_between(ctx, algorithm, route, detach, attach, replace_by_ha, ends)
         except LegFailedError as fail:
@@ -104,6 +112,17 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm) -> 
         return plan
     assert last_failure is not None
     raise last_failure
+
+
+def _join_pose(ctx: Context, algorithm: Algorithm, route: list, replace_by_ha: set, attach: Pose) -> Pose:
+    """Where the plan's first leg from the detachment pose goes: roadmap's first lane pose (its
+    first assembly step), waypoint's first waypoint; the attachment pose when there is none."""
+    plant = ctx.inputs.plant
+    if algorithm is Algorithm.ROADMAP:
+        first = route_plan(plant, route, replace_by_ha).steps[0]
+        return attach if first.goal is None else first.goal
+    zones = zone_sequence(route)
+    return plant.waypoint(zones[0], zones[1]) if len(zones) > 1 else attach
 
 
 def _blocked_chains(ctx: Context) -> set[tuple[str, str, str]]:
