@@ -158,7 +158,7 @@ def run_pose_station_bench(args: argparse.Namespace) -> int:
     load_before = os.getloadavg()[0]
     results = {label: measure_plant(path, count, 23 + i, bar) for i, (label, path) in enumerate(shipped_plants())}
     lines = [
-        "## Service, pose -> station (`corridor bench service --requests pose-station`)",
+        "## issue23-fleet: pose -> station through the service (`corridor bench service --requests pose-station`)",
         "",
         f"Machine: {machine_description()}. {'Quick run. ' if quick else ''}One warm `corridor serve` per plant "
         f"(prepared before ready), Zenoh TCP on loopback; {count} random free poses per plant (machine areas, "

@@ -34,24 +34,33 @@ def has_free_end(s: Endpoint, g: Endpoint) -> bool:
     return s.station is None or g.station is None
 
 
-def start_leg_turns(ctx: Context, detach: Pose, joins: Pose) -> bool:
-    """The cheap cusp decision for a free start: True when the Reeds-Shepp path from ``detach``
-    to the pose ``joins`` where the plan joins the roadmap that the search's own costs prefer
-    (reverse, turning and cusp penalties of the profile; obstacles ignored) starts in reverse
-    or changes gear. Obstacles only add manoeuvres, so such a start leg turns the vehicle
-    round: the plan would have more cusps than its ends force, and its fewest-manoeuvres
-    alternative is Hybrid A*'s own plan (``free_start_plan``)."""
+def preferred_gears(ctx: Context, a: Pose, b: Pose) -> tuple[int, bool]:
+    """(cusps, starts in reverse) of the Reeds-Shepp path from ``a`` to ``b`` that the search's
+    own costs prefer (the profile's reverse, turning and cusp penalties; obstacles ignored)."""
     prof = ctx.inputs.profile
     params = prof.params
-    best_cost, turns = math.inf, False
-    for rs in all_paths(detach, joins, prof.vehicle.min_turning_radius):
+    best_cost, gears = math.inf, (0, False)
+    for rs in all_paths(a, b, prof.vehicle.min_turning_radius):
         cost = params.cusp_penalty * rs.cusps
         for seg, length in zip(rs.types, rs.lengths, strict=True):
             cost += abs(length) * (params.reverse_penalty if length < 0 else 1.0) * (
                 1.0 if seg == SEG_S else params.non_straight_penalty)
         if cost < best_cost:
-            best_cost, turns = cost, rs.cusps > 0 or (bool(rs.lengths) and rs.lengths[0] < 0)
-    return turns
+            best_cost, gears = cost, (rs.cusps, bool(rs.lengths) and rs.lengths[0] < 0)
+    return gears
+
+
+def start_leg_turns(ctx: Context, detach: Pose, joins: Pose, goal: Pose, forced: int) -> bool:
+    """The cheap cusp decision for a free start: True when the preferred Reeds-Shepp path
+    (``preferred_gears``) from ``detach`` to the pose ``joins`` where the plan joins the roadmap
+    starts in reverse or changes gear (obstacles only add manoeuvres: the start leg turns the
+    vehicle round, and the plan would have more cusps than its ends force), or when the one from
+    ``detach`` straight to ``goal`` has fewer cusps than the ``forced`` ones (the vehicle stands
+    to reverse into the dock at once). Then Hybrid A*'s own plan is the plan (``free_start_plan``)."""
+    cusps, reverse_start = preferred_gears(ctx, detach, joins)
+    if cusps > 0 or reverse_start:
+        return True
+    return forced > 0 and preferred_gears(ctx, detach, goal)[0] < forced
 
 
 def free_start_plan(ctx: Context, s: Endpoint, g: Endpoint, route) -> Plan | None:

@@ -15,7 +15,7 @@ from ..search import PlanStatus
 from .alternatives import dock_to_dock_if_cheaper, other_routes_if_cheaper, plan_between
 from .context import Context
 from .endpoints import Endpoint, find_entry_path, find_exit_path
-from .fewest import Ends, cusp_price
+from .fewest import Ends, cusp_price, forced_cusps
 from .free_ends import free_start_plan, has_free_end, hybrid_astar_if_fewer_cusps, start_leg_turns
 from .legs import LegFailedError
 from .results import Plan
@@ -82,7 +82,7 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm) -> 
             )
         log.tried_route = zone_sequence(route)
         if s.station is None and plant.fewest_manoeuvres and start_leg_turns(
-            ctx, detach, _join_pose(ctx, algorithm, route, replace_by_ha, attach)
+            ctx, detach, _join_pose(ctx, algorithm, route, replace_by_ha, attach), g.pose, forced_cusps(ends)
         ):
             plan = free_start_plan(ctx, s, g, log.tried_route)
             if plan is not None:
