@@ -32,6 +32,8 @@ from .processes import free_port, stop_process
 
 #: Where the start poses are drawn, in turn.
 POSE_KINDS = ("machine area", "lane", "junction")
+#: The start of the alternative of a plan that is Hybrid A*'s own (core.planners.free_ends).
+TOOK_HA = "free Hybrid A* from the start to the goal pose"
 #: Issue 23's targets: roadmap p50 speed-up, the share of requests with more cusps than hybrid_astar.
 SPEEDUP_P50, MORE_CUSPS_SHARE = 3.0, 0.02
 
@@ -107,6 +109,7 @@ def measure_plant(path: Path, count: int, seed: int, bar: Any) -> list[dict[str,
                 reply = _plan(session, key, start, goal, algorithm)
                 ok = reply.status == "ok" and reply.metrics is not None
                 row[algorithm] = (reply.timing.total_ms, reply.metrics.cusps) if ok else None
+                row[f"{algorithm} took hybrid_astar's plan"] = ok and (reply.alternative or "").startswith(TOOK_HA)
             rows.append(row)
         session.close()
     finally:
@@ -128,11 +131,13 @@ def summary_lines(label: str, rows: list[dict[str, Any]]) -> tuple[list[str], li
         more = sum(1 for r in both if r[algorithm][1] > r["hybrid_astar"][1])
         more_share[algorithm] = more / len(both) if both else 1.0
         cusps = statistics.mean(r[algorithm][1] for r in ok) if ok else float("nan")
+        took = sum(1 for r in ok if r[f"{algorithm} took hybrid_astar's plan"])
         p50s[algorithm], p95s[algorithm] = _percentile(times, 0.5), _percentile(times, 0.95)
         lines.append(
             f"| {label} | {algorithm} | {len(ok)}/{len(rows)} | {p50s[algorithm]:.2f} | {p95s[algorithm]:.2f} | "
             f"{max(times, default=float('nan')):.2f} | "
-            f"{statistics.median(ratios) if ratios else float('nan'):.2f}x | {cusps:.2f} | {more}/{len(both)} |"
+            f"{statistics.median(ratios) if ratios else float('nan'):.2f}x | {cusps:.2f} | {more}/{len(both)} | "
+            f"{took if algorithm != 'hybrid_astar' else '-'} |"
         )
     rm50, ha50, ha95 = p50s["roadmap"], p50s["hybrid_astar"], p95s["hybrid_astar"]
     checks = [
@@ -166,10 +171,11 @@ def run_pose_station_bench(args: argparse.Namespace) -> int:
         f"interleaved per request (their order turning). Load average (1 min) at the start / end: {load_before:.2f} / "
         f"{os.getloadavg()[0]:.2f}. Times are the replies' `total_ms`; speed-up = per-request median of "
         "hybrid_astar's time over the algorithm's; cusps = mean cusps per path; more cusps = requests whose path "
-        "has more cusps than hybrid_astar's.",
+        "has more cusps than hybrid_astar's; took ha plan = replies whose plan is hybrid_astar's own "
+        "(docs/planners.md, A free start or goal).",
         "",
-        "| plant | algorithm | ok | p50 ms | p95 ms | max ms | speed-up | cusps | more cusps |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| plant | algorithm | ok | p50 ms | p95 ms | max ms | speed-up | cusps | more cusps | took ha plan |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     checks = []
     for label, rows in results.items():

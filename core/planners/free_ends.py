@@ -34,33 +34,39 @@ def has_free_end(s: Endpoint, g: Endpoint) -> bool:
     return s.station is None or g.station is None
 
 
-def preferred_gears(ctx: Context, a: Pose, b: Pose) -> tuple[int, bool]:
-    """(cusps, starts in reverse) of the Reeds-Shepp path from ``a`` to ``b`` that the search's
-    own costs prefer (the profile's reverse, turning and cusp penalties; obstacles ignored)."""
+def preferred_gears(ctx: Context, a: Pose, b: Pose) -> tuple[float, ...]:
+    """The signed segment lengths (negative: reverse) of the Reeds-Shepp path from ``a`` to ``b``
+    that the search's own costs prefer (the profile's reverse, turning and cusp penalties;
+    obstacles ignored); empty when there is none."""
     prof = ctx.inputs.profile
     params = prof.params
-    best_cost, gears = math.inf, (0, False)
+    best_cost, best = math.inf, ()
     for rs in all_paths(a, b, prof.vehicle.min_turning_radius):
         cost = params.cusp_penalty * rs.cusps
         for seg, length in zip(rs.types, rs.lengths, strict=True):
             cost += abs(length) * (params.reverse_penalty if length < 0 else 1.0) * (
                 1.0 if seg == SEG_S else params.non_straight_penalty)
         if cost < best_cost:
-            best_cost, gears = cost, (rs.cusps, bool(rs.lengths) and rs.lengths[0] < 0)
-    return gears
+            best_cost, best = cost, rs.lengths
+    return best
 
 
 def start_leg_turns(ctx: Context, detach: Pose, joins: Pose, goal: Pose, forced: int) -> bool:
     """The cheap cusp decision for a free start: True when the preferred Reeds-Shepp path
     (``preferred_gears``) from ``detach`` to the pose ``joins`` where the plan joins the roadmap
-    starts in reverse or changes gear (obstacles only add manoeuvres: the start leg turns the
-    vehicle round, and the plan would have more cusps than its ends force), or when the one from
-    ``detach`` straight to ``goal`` has fewer cusps than the ``forced`` ones (the vehicle stands
-    to reverse into the dock at once). Then Hybrid A*'s own plan is the plan (``free_start_plan``)."""
-    cusps, reverse_start = preferred_gears(ctx, detach, joins)
-    if cusps > 0 or reverse_start:
+    changes gear (obstacles only add manoeuvres: the start leg turns the vehicle round, and the
+    plan would have more cusps than its ends force; a mere reverse start is no cusp), or when
+    the ends force a cusp and the preferred one from ``detach`` straight to ``goal`` is driven in
+    reverse all the way (the vehicle stands to back into the dock at once). Then Hybrid A*'s own
+    plan is the plan (``free_start_plan``)."""
+    if _gear_changes(preferred_gears(ctx, detach, joins)) > 0:
         return True
-    return forced > 0 and preferred_gears(ctx, detach, goal)[0] < forced
+    straight = preferred_gears(ctx, detach, goal)
+    return forced > 0 and bool(straight) and all(length < 0 for length in straight)
+
+
+def _gear_changes(lengths: tuple[float, ...]) -> int:
+    return sum(1 for a, b in zip(lengths, lengths[1:], strict=False) if (a > 0) != (b > 0))
 
 
 def free_start_plan(ctx: Context, s: Endpoint, g: Endpoint, route) -> Plan | None:
