@@ -15,9 +15,11 @@ from ..search import PlanStatus
 from .alternatives import dock_to_dock_if_cheaper, other_routes_if_cheaper, plan_between
 from .context import Context
 from .endpoints import Endpoint, find_entry_path, find_exit_path
-from .fewest import Ends, cusp_price
+from .fewest import Ends, cusp_price, forced_cusps
+from .free_ends import free_start_plan, has_free_end, hybrid_astar_if_fewer_cusps, start_leg_turns
 from .legs import LegFailedError
 from .results import Plan
+from .roadmap import route_plan
 from .route_nodes import zone_sequence
 
 #: Zone routes tried with request obstacles: the first, and up to three re-routes round the
@@ -84,6 +86,13 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, rou
                 f"zone {goal_area} cannot be reached from zone {start_area}",
             )
         log.tried_route = zone_sequence(route)
+        if not route_rank and s.station is None and plant.fewest_manoeuvres and start_leg_turns(
+            ctx, detach, _join_pose(ctx, algorithm, route, replace_by_ha, attach), g.pose, forced_cusps(ends)
+        ):
+            plan = free_start_plan(ctx, s, g, log.tried_route)
+            if plan is not None:
+                keep_records_of(ctx, plan.pieces)
+                return plan
         try:
             middle = plan_between(ctx, algorithm, route, detach, attach, replace_by_ha, ends)
         except LegFailedError as fail:
@@ -96,7 +105,9 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, rou
             continue
         pieces = ([exit_path] if exit_path else []) + middle.pieces + ([entry_path] if entry_path else [])
         plan = Plan(pieces, middle.alternative, middle.waypoints, log.tried_route)
-        if route_rank:
+        if route_rank or has_free_end(s, g):
+            if not route_rank:  # a ranked route stays that route: it is one of the scheduler's alternatives
+                plan = hybrid_astar_if_fewer_cusps(ctx, s, g, plan, ends)
             keep_records_of(ctx, plan.pieces)
             return plan
         plan = dock_to_dock_if_cheaper(ctx, s, g, plan)
@@ -116,6 +127,17 @@ def _ranked_route(plant, start_area: str, goal_area: str, banned: set, headings,
         return plant.route(start_area, goal_area, banned, headings)
     found = plant.routes(start_area, goal_area, rank + 1, banned, headings)
     return found[rank] if len(found) > rank else None
+
+
+def _join_pose(ctx: Context, algorithm: Algorithm, route: list, replace_by_ha: set, attach: Pose) -> Pose:
+    """Where the plan's first leg from the detachment pose goes: roadmap's first lane pose (its
+    first assembly step), waypoint's first waypoint; the attachment pose when there is none."""
+    plant = ctx.inputs.plant
+    if algorithm is Algorithm.ROADMAP:
+        first = route_plan(plant, route, replace_by_ha).steps[0]
+        return attach if first.goal is None else first.goal
+    zones = zone_sequence(route)
+    return plant.waypoint(zones[0], zones[1]) if len(zones) > 1 else attach
 
 
 def _blocked_chains(ctx: Context) -> set[tuple[str, str, str]]:

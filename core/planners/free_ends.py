@@ -1,0 +1,102 @@
+"""Fleet-shaped requests (docs/planners.md, Free poses): a start or goal that is a free pose, not
+a station. Its leg to or from the roadmap is a fresh search, so the fewest-manoeuvres
+alternatives that would re-plan it (other lane entries, other zone routes, one free stretch) are
+replaced by one bounded alternative: Hybrid A*'s own plan from the start to the goal pose, taken
+when it has fewer cusps."""
+
+from __future__ import annotations
+
+import math
+
+from ..reeds_shepp import all_paths
+from ..reeds_shepp_path import SEG_S
+from ..request import Pose
+from .context import Context
+from .endpoints import Endpoint
+from .fewest import NO_ENDS, Ends, forced_cusps, gear_sequence_cusps, plan_cost
+from .legs import LegFailedError, run_leg
+from .results import Plan
+
+#: The alternative of a plan replaced by Hybrid A*'s own plan.
+FREE_START_TO_GOAL = "free Hybrid A* from the start to the goal pose (hybrid_astar's plan)"
+#: The label of that leg.
+FREE_LEG_LABEL = "start>goal (free)"
+
+
+def free_pose(ctx: Context, pose: Pose) -> bool:
+    """True when ``pose`` (a detachment or attachment pose) is no fixed pose of the plant: a leg
+    from or to it is searched afresh for each request, never prepared."""
+    return not ctx.inputs.plant.is_fixed_pose(pose)
+
+
+def has_free_end(s: Endpoint, g: Endpoint) -> bool:
+    """True when the start or the goal is a free pose rather than a station."""
+    return s.station is None or g.station is None
+
+
+def preferred_gears(ctx: Context, a: Pose, b: Pose) -> tuple[float, ...]:
+    """The signed segment lengths (negative: reverse) of the Reeds-Shepp path from ``a`` to ``b``
+    that the search's own costs prefer (the profile's reverse, turning and cusp penalties;
+    obstacles ignored); empty when there is none."""
+    prof = ctx.inputs.profile
+    params = prof.params
+    best_cost, best = math.inf, ()
+    for rs in all_paths(a, b, prof.vehicle.min_turning_radius):
+        cost = params.cusp_penalty * rs.cusps
+        for seg, length in zip(rs.types, rs.lengths, strict=True):
+            cost += abs(length) * (params.reverse_penalty if length < 0 else 1.0) * (
+                1.0 if seg == SEG_S else params.non_straight_penalty)
+        if cost < best_cost:
+            best_cost, best = cost, rs.lengths
+    return best
+
+
+def start_leg_turns(ctx: Context, detach: Pose, joins: Pose, goal: Pose, forced: int) -> bool:
+    """The cheap cusp decision for a free start: True when the preferred Reeds-Shepp path
+    (``preferred_gears``) from ``detach`` to the pose ``joins`` where the plan joins the roadmap
+    changes gear (obstacles only add manoeuvres: the start leg turns the vehicle round, and the
+    plan would have more cusps than its ends force; a mere reverse start is no cusp), or when
+    the ends force a cusp and the preferred one from ``detach`` straight to ``goal`` is driven in
+    reverse all the way (the vehicle stands to back into the dock at once). Then Hybrid A*'s own
+    plan is the plan (``free_start_plan``)."""
+    if _gear_changes(preferred_gears(ctx, detach, joins)) > 0:
+        return True
+    straight = preferred_gears(ctx, detach, goal)
+    return forced > 0 and bool(straight) and all(length < 0 for length in straight)
+
+
+def _gear_changes(lengths: tuple[float, ...]) -> int:
+    return sum(1 for a, b in zip(lengths, lengths[1:], strict=False) if (a > 0) != (b > 0))
+
+
+def free_start_plan(ctx: Context, s: Endpoint, g: Endpoint, route) -> Plan | None:
+    """Hybrid A*'s own plan from the start to the goal pose, taken at once for a start whose leg
+    to the roadmap turns the vehicle round (``start_leg_turns``): one search instead of the start
+    leg and then this search. None when that search finds nothing (the roadmap plan follows)."""
+    try:
+        free = [run_leg(ctx, s.pose, g.pose, 0.0, FREE_LEG_LABEL, 0)]
+    except LegFailedError:
+        return None
+    _, cusps = plan_cost(ctx, free, NO_ENDS)
+    ctx.log.notes.append(f"fewest manoeuvres: {FREE_START_TO_GOAL} ({cusps} cusps; the start leg turns round)")
+    return Plan(free, FREE_START_TO_GOAL, (), route)
+
+
+def hybrid_astar_if_fewer_cusps(ctx: Context, s: Endpoint, g: Endpoint, plan: Plan, ends: Ends) -> Plan:
+    """The fewest-manoeuvres alternative of a request with a free end: when ``plan`` has more
+    cusps than its fixed ends force, one Hybrid A* search from the start to the goal pose (the
+    search ``hybrid_astar`` runs for this request, so the leg cache shares it), taken when it has
+    fewer cusps. Its cost is one plain Hybrid A* plan, where re-planning the free leg for every
+    lane entry and zone route cost several."""
+    if not ctx.inputs.plant.fewest_manoeuvres or gear_sequence_cusps(plan.pieces) <= forced_cusps(ends):
+        return plan
+    try:
+        free = [run_leg(ctx, s.pose, g.pose, 0.0, FREE_LEG_LABEL, 0)]
+    except LegFailedError:
+        return plan
+    _, cusps = plan_cost(ctx, plan.pieces, NO_ENDS)
+    free_cost, free_cusps = plan_cost(ctx, free, NO_ENDS)
+    if free_cusps >= cusps:
+        return plan
+    ctx.log.notes.append(f"fewest manoeuvres: {FREE_START_TO_GOAL} ({free_cusps} cusps, cost {free_cost:.1f} m)")
+    return Plan(free, FREE_START_TO_GOAL, (), plan.route)
