@@ -78,16 +78,24 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, rou
             if last_failure is not None:
                 raise last_failure
             if route_rank:
-                raise NoPathError("route_rank", route_rank, f"zone {goal_area} has fewer than {route_rank + 1} "
-                                  f"zone routes from zone {start_area}")
+                raise NoPathError(
+                    "route_rank",
+                    route_rank,
+                    f"zone {goal_area} has fewer than {route_rank + 1} zone routes from zone {start_area}",
+                )
             raise NoPathError(
                 "goal",
                 g.station.id if g.station else g.pose,
                 f"zone {goal_area} cannot be reached from zone {start_area}",
             )
         log.tried_route = zone_sequence(route)
-        if not route_rank and s.station is None and plant.fewest_manoeuvres and start_leg_turns(
-            ctx, detach, _join_pose(ctx, algorithm, route, replace_by_ha, attach), g.pose, forced_cusps(ends)
+        if (
+            not route_rank
+            and s.station is None
+            and plant.fewest_manoeuvres
+            and start_leg_turns(
+                ctx, detach, _join_pose(ctx, algorithm, route, replace_by_ha, attach), g.pose, forced_cusps(ends)
+            )
         ):
             plan = free_start_plan(ctx, s, g, log.tried_route)
             if plan is not None:
