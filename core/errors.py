@@ -6,6 +6,14 @@ from typing import Any
 
 from corridor.schemas.geometry import finite_float
 
+#: Why planning found no path (``NoPathError.reason``, ``PlanTimeoutError.reason``, the wire
+#: ErrorInfo's ``reason``): the goal cannot be reached (proven by the 2D field or an exhausted
+#: search), the expansion budget or the deadline ended a search, every path found touched an
+#: obstacle between collision samples, or the assembled path failed validation.
+UNREACHABLE, ITERATION_LIMIT, DEADLINE, SWEPT_COLLISION, VALIDATION = (
+    "unreachable", "iteration_limit", "deadline", "swept_collision", "validation")
+NO_PATH_REASONS = (UNREACHABLE, ITERATION_LIMIT, DEADLINE, SWEPT_COLLISION, VALIDATION)
+
 
 class CorridorError(Exception):
     """Base error. ``code`` is the wire error code (a subclass sets its own with
@@ -50,11 +58,18 @@ class UnknownVehicleError(InputError, code="unknown_vehicle"):
 
 
 class NoPathError(CorridorError, code="no_path"):
-    """No collision-free path (a leg's search was exhausted, or zones are not connected)."""
+    """No collision-free path (a leg's search was exhausted, or zones are not connected);
+    ``reason`` is one of ``NO_PATH_REASONS`` (None: not known)."""
+
+    def __init__(self, field: str, value: Any, message: str, reason: str | None = None) -> None:
+        super().__init__(field, value, message)
+        self.reason = reason
 
 
 class PlanTimeoutError(CorridorError, code="timeout"):
-    """A leg ran out of time."""
+    """A leg (or the request) ran out of time: ``reason`` is ``DEADLINE``."""
+
+    reason = DEADLINE
 
 
 class PlantError(InputError):

@@ -34,6 +34,10 @@ ErrorCode = Literal[
     "internal",
     "unreachable",
 ]
+#: Why planning found no path (``corridor.core.errors.NO_PATH_REASONS``): the goal cannot be
+#: reached, a search's expansion budget or the deadline ended it, every path found touched an
+#: obstacle between collision samples, or the assembled path failed validation.
+NoPathReason = Literal["unreachable", "iteration_limit", "deadline", "swept_collision", "validation"]
 PartKind = Literal["exit", "corridor", "hybrid_astar", "entry"]
 #: Which sampled poses a plan reply carries: none (geometry only) or sampled at ``spacing``.
 PoseSampling = Literal["none", "sampled"]
@@ -285,11 +289,13 @@ class Timing(msgspec.Struct):
 
 
 class ErrorInfo(msgspec.Struct):
-    """A failure: machine code, human message, and the field at fault when there is one."""
+    """A failure: machine code, human message, and the field at fault when there is one. A
+    ``no_path`` or ``timeout`` of planning also says why (``reason``; the message names the leg)."""
 
     code: ErrorCode
     message: str
     field: str | None = None
+    reason: NoPathReason | None = None
 
 
 class PlanReply(msgspec.Struct, omit_defaults=False):

@@ -68,7 +68,9 @@ def error_info(exc: BaseException) -> ErrorInfo:
         return ErrorInfo(code="internal", message=str(exc))
     code = exc.code if exc.code in _CODES else "internal"
     text = f"{exc.field}={exc.value!r}: {exc.message}" if exc.field else exc.message
-    return ErrorInfo(code=code, message=text, field=None if exc.field is None else str(exc.field))  # type: ignore[arg-type]
+    reason = getattr(exc, "reason", None)  # NoPathError, PlanTimeoutError
+    return ErrorInfo(code=code, message=text, field=None if exc.field is None else str(exc.field),  # type: ignore[arg-type]
+                     reason=reason)  # type: ignore[arg-type]
 
 
 def internal_error(exc: BaseException) -> ErrorInfo:

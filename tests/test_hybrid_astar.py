@@ -186,6 +186,7 @@ RANGES = {
     "analytic_expansion_ratio": (0.0, "must be > 0"), "max_planning_time": (0.0, "must be > 0"),
     "lattice_resolution": (0.0, "must be > 0"), "path_spacing": (-0.05, "must be > 0"),
     "max_iterations": (0, "must be >= 1"), "analytic_candidates": (0, "must be >= 1"),
+    "stall_expansions": (-1, "must be >= 0"),
 }
 
 
@@ -206,7 +207,8 @@ def test_the_parameter_table_fills_the_kernel_and_matches_the_docs() -> None:
     from pathlib import Path
 
     facade = {"radius", "prim_len", "prim_dth", "deadline", "goal_position_tolerance", "goal_heading_tolerance",
-              "lattice", "nx", "ny", "bins", "field_cell", "inscribed_x", "inscribed_y", "fine_radius"}
+              "lattice", "nx", "ny", "bins", "field_cell", "inscribed_x", "inscribed_y", "fine_radius",
+              "time_sign"}
     filled = [row.kernel for row in PARAMETERS if row.kernel is not None]
     assert len(set(filled)) == len(filled) and set(filled) | facade == set(KernelParams._fields)
     assert set(filled).isdisjoint(facade)

@@ -45,9 +45,10 @@ class PlanLog:
     """What planning a request accumulates: phase times (ms), leg records, the Hybrid A* time (s)
     and the part of it spent getting heuristic fields, the labels of legs whose poses were swept
     with the request's checker already (prepared legs, and searched ones: ``HybridAStar.plan``
-    sweeps every path it returns), the notes, and the zone sequence last tried."""
+    sweeps every path it returns), the notes, the zone sequence last tried, and the goals that
+    stalled a forward search (its other legs there search reversed first)."""
 
-    __slots__ = ("field_time", "ha_time", "legs", "notes", "phases", "swept_labels", "tried_route")
+    __slots__ = ("field_time", "ha_time", "legs", "notes", "phases", "swept_labels", "tight_goals", "tried_route")
 
     def __init__(self) -> None:
         self.phases: dict[str, float] = {}
@@ -57,6 +58,7 @@ class PlanLog:
         self.swept_labels: set[str] = set()
         self.notes: list[str] = []
         self.tried_route: list[str] = []
+        self.tight_goals: set = set()  # goals that stalled a forward search (``HybridAStar.plan``)
 
     def record_leg(self, label: str, elapsed: float, expansions: int, status: PlanStatus,
                    cached: bool = False, prepared: bool = False) -> None:

@@ -73,6 +73,7 @@ def run_leg(ctx: Context, start: Pose, goal: Pose, tol: float, label: str, index
             heuristic=heuristic,
             workspace=prof.workspace(),
             checked_ends=inp.ends_checked(start, goal, start_fixed, goal_fixed),
+            tight_goals=log.tight_goals,
         )
         if result.ok and leg_cache is not None:
             leg_cache.put(key, result)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import time
 
-from ..errors import CorridorError, InputError, NoPathError, PlanTimeoutError
+from ..errors import UNREACHABLE, VALIDATION, CorridorError, InputError, NoPathError, PlanTimeoutError
 from ..path import Path, concat_paths
 from ..plant import Plant
 from ..request import Algorithm, RouteRequest
@@ -87,7 +87,8 @@ def plan_route(
     phases["validate"] = (time.perf_counter() - t0) * 1000.0
     if problems:
         why = "the assembled path failed validation: " + "; ".join(problems)
-        return _result(ctx, algorithm, t_start, PlanStatus.NO_PATH, NoPathError("path", algorithm.value, why), plan)
+        error = NoPathError("path", algorithm.value, why, VALIDATION)
+        return _result(ctx, algorithm, t_start, PlanStatus.NO_PATH, error, plan)
     return _result(ctx, algorithm, t_start, PlanStatus.OK, None, plan, path)
 
 
@@ -108,14 +109,17 @@ def _result(ctx: Context, algorithm: Algorithm, t_start: float, status: PlanStat
 
 
 def _leg_failure(fail: LegFailedError) -> tuple[PlanStatus, CorridorError]:
-    """The status and error of a plan whose leg ``fail`` failed."""
+    """The status and error of a plan whose leg ``fail`` failed: the message names the leg and
+    the reason (``corridor.core.errors.NO_PATH_REASONS``), which the error also holds."""
     res = fail.result
     status = res.status
     if status is PlanStatus.TIMEOUT:
-        why = f"Hybrid A* leg {fail.label!r} timed out: {res.message}"
+        why = f"Hybrid A* leg {fail.label!r} timed out (deadline): {res.message}"
         return PlanStatus.TIMEOUT, PlanTimeoutError("leg", fail.label, why)
     why = res.message or status.value
-    return PlanStatus.NO_PATH, NoPathError("leg", fail.label, f"Hybrid A* leg {fail.label!r} failed ({status}): {why}")
+    reason = res.reason or UNREACHABLE  # invalid start / goal of a leg: no path can reach it
+    return PlanStatus.NO_PATH, NoPathError("leg", fail.label, f"Hybrid A* leg {fail.label!r} failed ({reason}): {why}",
+                                           reason)
 
 
 def _deadline_passed(algorithm: Algorithm, vehicle: str, when: str, t_start: float) -> RouteResult:

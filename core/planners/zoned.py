@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import time
 
-from ..errors import InputError, NoPathError
+from ..errors import UNREACHABLE, InputError, NoPathError
 from ..path import Path
 from ..plant import EndHeading
 from ..request import Algorithm, Pose
@@ -77,6 +77,7 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm) -> 
                 "goal",
                 g.station.id if g.station else g.pose,
                 f"zone {goal_area} cannot be reached from zone {start_area}",
+                UNREACHABLE,
             )
         log.tried_route = zone_sequence(route)
         try:

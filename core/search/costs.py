@@ -45,14 +45,15 @@ def primitive_cost(length, turn, gear, arrive_turn, arrive_dir, closeness, kp) -
     """Cost of a primitive of ``length`` m with ``turn`` and ``gear`` entered after a primitive of
     ``arrive_turn`` / ``arrive_dir`` (0 at the start): turns cost non_straight_penalty (plus
     change_penalty when the turn direction changes), reverse costs reverse_penalty, being close
-    to obstacles (``closeness`` 0..1) up to 1 + cost_penalty times more, a gear change cusp_penalty."""
+    to obstacles (``closeness`` 0..1) up to 1 + cost_penalty times more, a gear change cusp_penalty.
+    In a reversed search (``kp.time_sign`` -1) a motion is driven in the other gear."""
     cost = length
     if turn != 0:
         if arrive_turn == turn:
             cost *= kp.non_straight_penalty
         else:
             cost *= kp.non_straight_penalty + kp.change_penalty
-    if gear < 0:
+    if gear * kp.time_sign < 0.0:  # the gear it is driven in (a reversed search flips it)
         cost *= kp.reverse_penalty
     if kp.cost_penalty > 0.0:
         cost *= 1.0 + kp.cost_penalty * closeness
@@ -74,7 +75,7 @@ def reeds_shepp_cost(types, lengths, nseg, arrive_dir, kp) -> float:
         g = 1 if lengths[k] > 0.0 else -1
         w = seg
         cost += w
-        if g < 0:
+        if g * kp.time_sign < 0.0:
             cost += w * (kp.reverse_penalty - 1.0)
         if prev != 0 and g != prev:
             cost += kp.cusp_penalty
@@ -83,7 +84,7 @@ def reeds_shepp_cost(types, lengths, nseg, arrive_dir, kp) -> float:
     for k in range(nseg):
         if types[k] != SEG_S:
             w = abs(lengths[k])
-            if lengths[k] < 0.0:
+            if lengths[k] * kp.time_sign < 0.0:
                 w *= kp.reverse_penalty
             extra += w * (kp.non_straight_penalty - 1.0)
     return cost + extra

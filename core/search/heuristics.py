@@ -39,10 +39,12 @@ def heuristic_cost(x, y, th, gx, gy, gt, field, kp) -> float:
 def _gear_factor(cx, cy, th, h2, field, kp) -> float:
     """1 + (reverse_penalty - 1) x gear_heuristic when the field rises ahead of the vehicle and
     falls behind it (the goal lies behind), else 1. Probes the field one cell ahead of and behind
-    the inscribed-circle centre (cx, cy)."""
-    cell = kp.field_cell
+    the inscribed-circle centre (cx, cy); in a reversed search (``kp.time_sign`` -1) "ahead" is
+    behind the vehicle (it drives each motion the other way)."""
+    cell = kp.field_cell * kp.time_sign  # a reversed search: the vehicle's front points the other way in time
     dx = math.cos(th) * cell
     dy = math.sin(th) * cell
+    cell = kp.field_cell
     ahead = _probe(field, cx + dx, cy + dy, cell)
     behind = _probe(field, cx - dx, cy - dy, cell)
     if behind < h2 and (ahead == math.inf or ahead > h2):

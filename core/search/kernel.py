@@ -29,7 +29,16 @@ from .analytic import analytic_completion, analytic_countdown
 from .costs import primitive_cost, proximity
 from .heuristics import heuristic_cost
 from .nodes import TESTED, UNTESTED, UNTESTED_NEAR, grown, new_nodes, primitive_of
-from .params import S_ANALYTIC, S_APPROX, S_EXHAUSTED, S_ITERATIONS, S_REGION, S_TIMEOUT, KernelParams
+from .params import (
+    S_ANALYTIC,
+    S_APPROX,
+    S_EXHAUSTED,
+    S_ITERATIONS,
+    S_REGION,
+    S_STALLED,
+    S_TIMEOUT,
+    KernelParams,
+)
 
 
 @njit(cache=True, nogil=True)
@@ -147,6 +156,8 @@ def search_kernel(start, goal, kp_values, field_values, exact_values, coarse_val
     countdown = 0
     best_node = 0
     best_dist = math.hypot(gx - sx, gy - sy)
+    best_h = h0  # stall detection: the least heuristic expanded, and the expansion that lowered it last
+    progress_at = 0
 
     while heap_size > 0:
         # 1. pop the cheapest open node and test the motion that reached it
@@ -176,6 +187,12 @@ def search_kernel(start, goal, kp_values, field_values, exact_values, coarse_val
         # 2. goal test for an exact goal = 3. analytic shot: a collision-free Reeds-Shepp path
         # to the goal ends the search; tried more often as the goal gets closer
         h = f - g
+        if h < best_h - kp.lattice:
+            best_h = h
+            progress_at = expansions
+        elif kp.stall_expansions > 0 and expansions - progress_at > kp.stall_expansions:
+            status = S_STALLED
+            break
         if countdown <= 0 or h < 2.0 * kp.lattice:
             nseg = 0
             if fine == 0:

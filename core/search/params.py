@@ -23,6 +23,8 @@ class PlanStatus(StrEnum):
     INVALID_GOAL = "invalid_goal"
 
 
+#: SearchParams.stall_expansions' default (docs/parameters.md, Stalled searches)
+STALL_EXPANSIONS = 4000
 _SAME = "same"  # ``_param``'s kernel default: the KernelParams field of the parameter's own name
 _ROW = "parameter"  # the dataclass field metadata key of a parameter's declaration
 
@@ -60,6 +62,8 @@ class SearchParams:
     cost_penalty: float = _param(2.0, "step cost times 1 + cost_penalty * proximity", ge=0.0)
     inflation_radius: float = _param(0.6, "m: clearance below which cost_penalty applies", ge=0.0)
     gear_heuristic: float = _param(0.5, "share of reverse_penalty - 1 where the goal lies behind", ge=0.0, le=1.0)
+    stall_expansions: int = _param(STALL_EXPANSIONS, "expansions without heuristic progress before a search falls back "
+                                   "(0: never)", ge=0)
 
     def validated(self) -> SearchParams:
         """Return self after checking every value (in field order), raising InputError naming the field."""
@@ -129,6 +133,8 @@ class SearchResult:
     # True when the path passed the validator's continuous sweep with the planner's checker
     # (``CollisionChecker.path_collisions``), False when it did not, None when not tested
     swept_clear: bool | None = None
+    # why a search found no path (``corridor.core.errors.NO_PATH_REASONS``), None when it did
+    reason: str | None = None
 
     @property
     def ok(self) -> bool:
@@ -168,7 +174,9 @@ class KernelParams(NamedTuple):
     inflation_radius: float
     fine_radius: float  # exact-footprint retries within this cost / heuristic of start / goal
     gear_heuristic: float  # 0..1: field x (1 + (reverse_penalty - 1) x this) where the goal lies behind
+    stall_expansions: int  # > 0: end with S_STALLED after this many expansions without heuristic progress
+    time_sign: float  # 1.0; -1.0: a reversed search (real goal -> real start), motions priced in the gear driven
 
 
 # Kernel outcome codes
-S_ANALYTIC, S_REGION, S_EXHAUSTED, S_TIMEOUT, S_ITERATIONS, S_APPROX = 0, 1, 2, 3, 4, 5
+S_ANALYTIC, S_REGION, S_EXHAUSTED, S_TIMEOUT, S_ITERATIONS, S_APPROX, S_STALLED = 0, 1, 2, 3, 4, 5, 6

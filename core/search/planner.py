@@ -24,12 +24,14 @@ from .params import (
     S_APPROX,
     S_EXHAUSTED,
     S_ITERATIONS,
+    S_STALLED,
     S_TIMEOUT,
     KernelParams,
     PlanStatus,
     SearchParams,
     SearchResult,
 )
+from .runs import STALLED, SearchRun, reversed_motions, reversed_poses, stop_reason, unreachable
 from .trace import finish_leg
 
 # padding (in cells) of the footprint the search checks primitives with (see kernel)
@@ -169,7 +171,8 @@ class HybridAStar:
 
     def _kernel_params(self, deadline: float, goal_heading_tolerance: float,
                        goal_position_tolerance: float) -> KernelParams:
-        """The kernel's parameters; all but the deadline are built once per (params, tolerances)."""
+        """The kernel's parameters (a forward search); all but the deadline are built once per
+        (params, tolerances)."""
         key = (float(goal_heading_tolerance), float(goal_position_tolerance))
         kept = self._kp_memo.get(key)
         if kept is None or kept[0] is not self.params:
@@ -198,6 +201,7 @@ class HybridAStar:
             inscribed_x=float(ck.circles[0, 0]),
             inscribed_y=float(ck.circles[0, 1]),
             fine_radius=float(FINE_RADIUS_REACH * ck.reach),
+            time_sign=1.0,
             **self.params.kernel_fields(),
         )
 
@@ -213,12 +217,14 @@ class HybridAStar:
         heuristic: HeuristicField | None = None,
         workspace: SearchWorkspace | None = None,
         checked_ends: bool = False,
+        tight_goals: set | None = None,
     ) -> SearchResult:
         """Plan from ``start`` to ``goal`` (world poses). With a heading (and position) tolerance
         the goal is a region: any pose within it ends the search. ``deadline`` is an absolute
         ``time.perf_counter()`` value; the earlier of it and ``max_planning_time`` applies.
         ``checked_ends``: the caller vouches that both poses passed ``check_pose`` on this
-        planner's checker (they are not tested again)."""
+        planner's checker (they are not tested again). ``tight_goals``: goals known to stall a
+        forward search (``_searched``), kept by the caller; a goal that does is added."""
         t0 = time.perf_counter()
         start = _pose_floats("start", start)
         goal = _pose_floats("goal", goal)
@@ -249,13 +255,13 @@ class HybridAStar:
                 heuristic.at(-1.0, -1.0)  # compiles (or loads) the backward search on a cell outside the field
                 compiling += time.perf_counter() - began
             return self._plan(t0, start, goal, local_start, ls, lg, heuristic, compiling, deadline, workspace,
-                              goal_heading_tolerance, goal_position_tolerance)
+                              goal_heading_tolerance, goal_position_tolerance, tight_goals)
         finally:
             if held:
                 heuristic.lock.release()
 
     def _plan(self, t0, start, goal, local_start, ls, lg, heuristic, compiling, deadline, workspace,
-              goal_heading_tolerance, goal_position_tolerance) -> SearchResult:
+              goal_heading_tolerance, goal_position_tolerance, tight_goals=None) -> SearchResult:
         """``plan`` once the field is held: the kernel runs (and its fallbacks)."""
         params = self.params
         lat = self.lattice
@@ -268,15 +274,14 @@ class HybridAStar:
         deadline = limit if deadline is None else min(deadline, limit)
         kp = self._kernel_params(deadline, goal_heading_tolerance, goal_position_tolerance)
         if heuristic.at(*self._inscribed_centre(*local_start)) == math.inf:
-            return SearchResult(PlanStatus.NO_PATH, None, 0, time.perf_counter() - t0,
-                                "goal unreachable: no free corridor wide enough for the vehicle connects "
-                                "start and goal")
-        result = self._search(ls, lg, goal, kp, heuristic, state_node, self._exact, t0)
+            return unreachable(0, t0)
+        run, result = self._searched(SearchRun(ls, lg, goal, kp, heuristic, False), start, state_node, t0, tight_goals)
+        run = run._replace(kp=run.kp._replace(stall_expansions=0))  # retries as before: no stall ends them
         touches = result.path is not None and not result.swept_clear  # the validator's sweep, by finish_leg
         for fallback in self._fallbacks:
             if not touches:
                 break
-            retry = self._search(ls, lg, goal, kp, heuristic, state_node, fallback, t0)
+            retry = self._search(run, state_node, fallback, t0)
             retry.expansions += result.expansions
             result = retry
             touches = result.path is not None and not result.swept_clear
@@ -284,8 +289,59 @@ class HybridAStar:
             result = SearchResult(PlanStatus.NO_PATH, None, result.expansions, time.perf_counter() - t0,
                                   "every path found touches an obstacle between collision samples, also with "
                                   f"tests every {self._fallbacks[0].spacing:.4f} m and with a footprint padded by "
-                                  f"{self._fallbacks[1].spacing / 2:.4f} m")
+                                  f"{self._fallbacks[1].spacing / 2:.4f} m", reason="swept_collision")
         return result
+
+    def _searched(self, run: SearchRun, start, state_node, t0: float,
+                  tight_goals: set | None) -> tuple[SearchRun, SearchResult]:
+        """The forward search and its fallbacks when it stalls (``stall_expansions`` without
+        heuristic progress: typically a goal only a few exact poses reach, pressed against a wall
+        or against the lane, that the search floods around). First a reversed search from the goal
+        to the start (the tight end is then its start, which it leaves with primitives instead of
+        hitting it with an analytic shot), its path driven the other way; an exhausted reversed
+        search proves the goal unreachable. If that stalls too, the forward search runs again
+        without the stall limit (until the iteration limit or the deadline, as without stall
+        detection). A goal in ``tight_goals`` (a set the caller keeps, such as one request's:
+        its goals that stalled a forward search which the reversed one then solved) is searched
+        reversed first. Returns the run that gave the result and the result."""
+        kp = run.kp
+        reversible = kp.allow_reverse and kp.goal_position_tolerance == 0.0 and kp.goal_heading_tolerance == 0.0
+        spent = 0
+        if reversible and tight_goals is not None and run.goal in tight_goals:
+            back = self._reversed(run, start)
+            if back is None:
+                return run, unreachable(0, t0)
+            result = self._search(back, state_node, self._exact, t0)
+            if result.path is not None or result.reason != STALLED:
+                return back, result
+            spent, reversible = result.expansions, False
+        result = self._search(run, state_node, self._exact, t0)
+        result.expansions += spent
+        if result.reason != STALLED:
+            return run, result
+        if reversible:
+            back = self._reversed(run, start)
+            if back is None:
+                return run, unreachable(result.expansions, t0)
+            reversed_result = self._search(back, state_node, self._exact, t0)
+            reversed_result.expansions += result.expansions
+            if reversed_result.path is not None or reversed_result.reason != STALLED:
+                if reversed_result.path is not None and tight_goals is not None:
+                    tight_goals.add(run.goal)
+                return back, reversed_result
+            result = reversed_result
+        again = run._replace(kp=kp._replace(stall_expansions=0))
+        final = self._search(again, state_node, self._exact, t0)
+        final.expansions += result.expansions
+        return again, final
+
+    def _reversed(self, run: SearchRun, start) -> SearchRun | None:
+        """The reversed run of ``run`` (from its goal to ``start``, the world start), None when the
+        2D field towards the start proves the goal unreachable."""
+        field = self.heuristic_field(start)
+        if field.at(*self._inscribed_centre(*(float(v) for v in run.lg))) == math.inf:
+            return None
+        return SearchRun(run.lg, run.ls, start, run.kp._replace(time_sign=-1.0, tolerance=0.0), field, True)
 
     def _first_kernel_run(self, ls, lg, heuristic: HeuristicField, state_node, heading_tolerance: float,
                           position_tolerance: float) -> float:
@@ -299,11 +355,13 @@ class HybridAStar:
                       tuple(self._tables), state_node, cutoff_cell())
         return time.perf_counter() - began
 
-    def _search(self, ls, lg, goal, kp, heuristic, state_node, exact: Footprint, t0: float) -> SearchResult:
-        """One kernel run with ``exact`` as the fine footprint, and its result in the world frame."""
+    def _search(self, run: SearchRun, state_node, exact: Footprint, t0: float) -> SearchResult:
+        """One kernel run with ``exact`` as the fine footprint, and its result in the world frame
+        (a reversed run's path driven from the real start to the real goal)."""
         params, lat = self.params, self.lattice
+        ls, lg, goal, kp = run.ls, run.lg, run.goal, run.kp
         status, goal_node, expansions, node_pose, node_parent, node_prim, _n, rs_types, rs_lengths = search_kernel(
-            ls, lg, tuple(kp), tuple(heuristic.state), tuple(exact), self._coarse_values, self._tables_values,
+            ls, lg, tuple(kp), tuple(run.heuristic.state), tuple(exact), self._coarse_values, self._tables_values,
             state_node, cutoff_cell())
         elapsed = time.perf_counter() - t0
         if goal_node < 0:
@@ -311,22 +369,27 @@ class HybridAStar:
                 S_EXHAUSTED: "search exhausted: goal unreachable",
                 S_TIMEOUT: f"time limit reached after {expansions} expansions",
                 S_ITERATIONS: f"iteration limit {params.max_iterations} reached",
+                S_STALLED: f"no heuristic progress in {kp.stall_expansions} expansions",
             }[status]
             final = PlanStatus.TIMEOUT if status == S_TIMEOUT else PlanStatus.NO_PATH
-            return SearchResult(final, None, expansions, elapsed, message)
+            return SearchResult(final, None, expansions, elapsed, message, reason=stop_reason(status))
         # the traced path (the exact goal after a shot: sampling ends there up to rounding) in the
         # world frame, the driven primitives, and the validator's sweep of it, in one kernel call
         poses, prims, rs_nseg, clear = finish_leg(
             np.int64(goal_node), node_pose, node_parent, node_prim, lat.prim_len, lat.prim_dth, kp.radius, rs_types,
             rs_lengths, status == S_ANALYTIC, params.path_spacing, lg, self._frame, self._sweep, self.checker.reach)
+        motions = self._driven(prims, rs_types, rs_lengths, rs_nseg)
+        if run.reversed:
+            poses, motions = reversed_poses(poses), reversed_motions(motions)
+            goal = (float(poses[-1, 0]), float(poses[-1, 1]), float(poses[-1, 2]))  # the search's start: exact
         path = Path(poses, [PathPart("hybrid_astar", 0, len(poses))])
         goal_error = math.hypot(poses[-1, 0] - goal[0], poses[-1, 1] - goal[1])
-        motions = self._driven(prims, rs_types, rs_lengths, rs_nseg)
         if status == S_APPROX:
             return SearchResult(PlanStatus.APPROXIMATE, path, expansions, time.perf_counter() - t0,
                                 f"ended {goal_error:.3f} m from the goal (tolerance {params.tolerance:g} m)",
                                 goal_error=goal_error, motions=motions, swept_clear=clear)
-        return SearchResult(PlanStatus.OK, path, expansions, time.perf_counter() - t0, goal_error=goal_error,
+        note = "found by a reversed search from the goal after the forward search stalled" if run.reversed else ""
+        return SearchResult(PlanStatus.OK, path, expansions, time.perf_counter() - t0, note, goal_error=goal_error,
                             motions=motions, swept_clear=clear)
 
     def _driven(self, prims: np.ndarray, rs_types, rs_lengths, rs_nseg: int) -> tuple:

@@ -6,6 +6,7 @@ when given); ``deadlines`` prints how late ``timeout`` replies come under load; 
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Callable
 
 from .argtypes import counts, positive_int, seconds, seed
@@ -23,6 +24,14 @@ def _with_progress(args: argparse.Namespace) -> argparse.Namespace:
 
 
 def _run_core(args: argparse.Namespace) -> int:
+    stall = args.stall_expansions
+    if stall is not None and (not args.hard or stall < 0):
+        print(f"error: --stall-expansions={stall}: needs --hard and a count >= 0", file=sys.stderr)
+        return 2
+    if args.hard:
+        from corridor.tools.bench_hard import run_hard_bench
+
+        return run_hard_bench(_with_progress(args))
     from corridor.tools.bench_core import run_core_bench
 
     return run_core_bench(_with_progress(args))
@@ -132,6 +141,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="also run OMPL RRTConnect on every set's queries: ompl = pip bindings (dev extra "
                       "ompl), native = C++ against Debian's libompl-dev, both = the two rows")
     core.add_argument("--peer-budget", type=seconds, default=10.0, help="seconds per OMPL query (default 10)")
+    core.add_argument("--hard", action="store_true",
+                      help="only the hard goals (tools/hard_goals.json: poses against walls and station fronts, "
+                      "headings against the lane) on both shipped plants, every algorithm: solved / p50 / p95")
+    core.add_argument("--stall-expansions", type=int, default=None, metavar="N",
+                      help="with --hard: the planners' stall_expansions (0: no stall fallback, as before it existed)")
     service = _kind(kinds, "service", _run_service, "Zenoh round trip, cache hits, cold plans, throughput",
                     "fewer queries (for smoke tests)")
     service.add_argument("--round-trips", type=positive_int, default=None,

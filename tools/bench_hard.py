@@ -1,0 +1,107 @@
+"""``corridor bench core --hard``: the hard goals of ``tools/hard_goals.json`` (poses pressed
+against walls, station fronts, headings against the lane; each proven reachable) on both
+shipped plants, planned by every algorithm through ``plan_route`` on a prepared plant: solved
+count, p50 / p95 / max wall time per plan (ms), and the failures' reasons.
+``--stall-expansions 0`` measures the search without its stall fallback (as before it existed)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from corridor.core.path import validate_path
+from corridor.core.planners import ALGORITHMS, plan_route, route_request
+from corridor.core.plant import Plant, load_plant, shipped_plant_path
+
+from .benchmark_report import machine_description, write_report
+from .hard_goals import load_hard_goals
+
+QUERY_SECONDS = 10.0  # each query's deadline
+
+
+def _target(plant: Plant, value: Any) -> Any:
+    return value if isinstance(value, str) else tuple(float(v) for v in value)
+
+
+def with_stall_expansions(plant: Plant, stall: int | None) -> None:
+    """Set every profile planner's ``stall_expansions`` (None: keep the plant's)."""
+    if stall is None:
+        return
+    for prof in plant.profiles.values():
+        prof.planner.params = replace(prof.planner.params, stall_expansions=int(stall))
+
+
+def run_hard_plant(name: str, queries: list[dict[str, Any]], stall: int | None = None,
+                   algorithms: tuple[str, ...] = tuple(ALGORITHMS)) -> list[dict[str, Any]]:
+    """One row per algorithm: the plant ``name``'s hard queries planned once each."""
+    plant = load_plant(shipped_plant_path(name))
+    plant.prepare()
+    with_stall_expansions(plant, stall)
+    ids = sorted(plant.stations)
+    rows = []
+    for algorithm in algorithms:
+        plan_route(plant, route_request(ids[0], ids[1], algorithm))  # warm-up: kernels loaded, workspaces
+        times, failures, invalid = [], [], 0
+        for query in queries:
+            t0 = time.perf_counter()
+            request = route_request(_target(plant, query["start"]), _target(plant, query["goal"]), algorithm,
+                                    deadline=t0 + QUERY_SECONDS)
+            result = plan_route(plant, request)
+            times.append((time.perf_counter() - t0) * 1000.0)
+            if result.ok:
+                if validate_path(result.path, result.checker, 0.08) or len(result.checker.path_collisions(
+                        result.path.poses)):
+                    invalid += 1
+            else:
+                reason = getattr(result.error, "reason", None) or result.status.value
+                failures.append(f"{query['kind']} {query['goal']}: {reason}")
+        rows.append({"plant": name, "algorithm": algorithm, "queries": len(queries),
+                     "solved": len(queries) - len(failures), "invalid": invalid,
+                     "p50": float(np.median(times)) if times else math.nan,
+                     "p95": float(np.percentile(times, 95)) if times else math.nan,
+                     "max": max(times, default=math.nan), "failures": failures})
+    return rows
+
+
+def render_hard(rows: list[dict[str, Any]], stall: int | None) -> str:
+    """The markdown table of ``run_hard_plant`` rows."""
+    setting = "the plants' stall_expansions" if stall is None else f"stall_expansions {stall}"
+    lines = [
+        f"Hard goals (tools/hard_goals.json), {setting}; wall time of `plan_route` per query on a prepared plant, "
+        f"{machine_description()}, load average {os.getloadavg()[0]:.2f}.",
+        "",
+        "| plant | algorithm | solved | invalid | p50 ms | p95 ms | max ms |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(f"| {r['plant']} | {r['algorithm']} | {r['solved']}/{r['queries']} | {r['invalid']} | "
+                     f"{r['p50']:.1f} | {r['p95']:.1f} | {r['max']:.1f} |")
+    failed = [f"- {r['plant']} {r['algorithm']}: {f}" for r in rows for f in r["failures"]]
+    if failed:
+        lines += ["", "Failures:", *failed]
+    return "\n".join(lines)
+
+
+def run_hard_bench(args: argparse.Namespace) -> int:
+    """``corridor bench core --hard``: print (and record unless ``--no-write``) the table."""
+    stall = getattr(args, "stall_expansions", None)
+    goals = load_hard_goals()
+    rows = []
+    for name, queries in goals.items():
+        if args.quick:
+            queries = queries[:6]
+        print(f"bench core --hard: {name}: {len(queries)} queries", file=sys.stderr, flush=True)
+        rows += run_hard_plant(name, queries, stall)
+    markdown = render_hard(rows, stall)
+    print(markdown)
+    path = write_report("core-hard", markdown, args)
+    if path is not None:
+        print(f"written to {path}", file=sys.stderr)
+    return 0 if all(r["invalid"] == 0 for r in rows) else 1
