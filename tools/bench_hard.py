@@ -1,7 +1,8 @@
 """``corridor bench core --hard``: the hard goals of ``tools/hard_goals.json`` (poses pressed
 against walls, station fronts, headings against the lane; each proven reachable) on both
 shipped plants, planned by every algorithm through ``plan_route`` on a prepared plant: solved
-count, p50 / p95 / max wall time per plan (ms), and the failures' reasons.
+count, p50 / p95 / max wall time per plan (ms), the expansions of its legs (load-independent),
+and the failures' reasons.
 ``--stall-expansions 0`` measures the search without its stall fallback (as before it existed)."""
 
 from __future__ import annotations
@@ -48,13 +49,14 @@ def run_hard_plant(name: str, queries: list[dict[str, Any]], stall: int | None =
     rows = []
     for algorithm in algorithms:
         plan_route(plant, route_request(ids[0], ids[1], algorithm))  # warm-up: kernels loaded, workspaces
-        times, failures, invalid = [], [], 0
+        times, expansions, failures, invalid = [], [], [], 0
         for query in queries:
             t0 = time.perf_counter()
             request = route_request(_target(plant, query["start"]), _target(plant, query["goal"]), algorithm,
                                     deadline=t0 + QUERY_SECONDS)
             result = plan_route(plant, request)
             times.append((time.perf_counter() - t0) * 1000.0)
+            expansions.append(sum(leg.expansions for leg in result.legs))
             if result.ok:
                 if validate_path(result.path, result.checker, 0.08) or len(result.checker.path_collisions(
                         result.path.poses)):
@@ -66,7 +68,9 @@ def run_hard_plant(name: str, queries: list[dict[str, Any]], stall: int | None =
                      "solved": len(queries) - len(failures), "invalid": invalid,
                      "p50": float(np.median(times)) if times else math.nan,
                      "p95": float(np.percentile(times, 95)) if times else math.nan,
-                     "max": max(times, default=math.nan), "failures": failures})
+                     "max": max(times, default=math.nan), "failures": failures,
+                     "exp_p50": float(np.median(expansions)) if expansions else math.nan,
+                     "exp_p95": float(np.percentile(expansions, 95)) if expansions else math.nan})
     return rows
 
 
@@ -77,12 +81,12 @@ def render_hard(rows: list[dict[str, Any]], stall: int | None) -> str:
         f"Hard goals (tools/hard_goals.json), {setting}; wall time of `plan_route` per query on a prepared plant, "
         f"{machine_description()}, load average {os.getloadavg()[0]:.2f}.",
         "",
-        "| plant | algorithm | solved | invalid | p50 ms | p95 ms | max ms |",
-        "|---|---|---|---|---|---|---|",
+        "| plant | algorithm | solved | invalid | p50 ms | p95 ms | max ms | expansions p50 / p95 |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(f"| {r['plant']} | {r['algorithm']} | {r['solved']}/{r['queries']} | {r['invalid']} | "
-                     f"{r['p50']:.1f} | {r['p95']:.1f} | {r['max']:.1f} |")
+                     f"{r['p50']:.1f} | {r['p95']:.1f} | {r['max']:.1f} | {r['exp_p50']:,.0f} / {r['exp_p95']:,.0f} |")
     failed = [f"- {r['plant']} {r['algorithm']}: {f}" for r in rows for f in r["failures"]]
     if failed:
         lines += ["", "Failures:", *failed]
