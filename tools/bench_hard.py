@@ -1,7 +1,8 @@
 """``corridor bench core --hard``: the hard goals of ``tools/hard_goals.json`` (poses pressed
 against walls, station fronts, headings against the lane; each proven reachable) on both
 shipped plants, planned by every algorithm through ``plan_route`` on a prepared plant: solved
-count, p50 / p95 / max wall time per plan (ms), the expansions of its legs (load-independent),
+count, p50 / p95 / max wall time per plan (ms), its thread CPU time (less load-sensitive), the
+expansions of the legs the plan kept (load-independent; alternatives tried and dropped not counted),
 and the failures' reasons.
 ``--stall-expansions 0`` measures the search without its stall fallback (as before it existed)."""
 
@@ -49,13 +50,14 @@ def run_hard_plant(name: str, queries: list[dict[str, Any]], stall: int | None =
     rows = []
     for algorithm in algorithms:
         plan_route(plant, route_request(ids[0], ids[1], algorithm))  # warm-up: kernels loaded, workspaces
-        times, expansions, failures, invalid = [], [], [], 0
+        times, cpu, expansions, failures, invalid = [], [], [], [], 0
         for query in queries:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             request = route_request(_target(plant, query["start"]), _target(plant, query["goal"]), algorithm,
                                     deadline=t0 + QUERY_SECONDS)
             result = plan_route(plant, request)
             times.append((time.perf_counter() - t0) * 1000.0)
+            cpu.append((time.thread_time() - c0) * 1000.0)
             expansions.append(sum(leg.expansions for leg in result.legs))
             if result.ok:
                 if validate_path(result.path, result.checker, 0.08) or len(result.checker.path_collisions(
@@ -69,6 +71,8 @@ def run_hard_plant(name: str, queries: list[dict[str, Any]], stall: int | None =
                      "p50": float(np.median(times)) if times else math.nan,
                      "p95": float(np.percentile(times, 95)) if times else math.nan,
                      "max": max(times, default=math.nan), "failures": failures,
+                     "cpu_p50": float(np.median(cpu)) if cpu else math.nan,
+                     "cpu_p95": float(np.percentile(cpu, 95)) if cpu else math.nan,
                      "exp_p50": float(np.median(expansions)) if expansions else math.nan,
                      "exp_p95": float(np.percentile(expansions, 95)) if expansions else math.nan})
     return rows
@@ -78,15 +82,17 @@ def render_hard(rows: list[dict[str, Any]], stall: int | None) -> str:
     """The markdown table of ``run_hard_plant`` rows."""
     setting = "the plants' stall_expansions" if stall is None else f"stall_expansions {stall}"
     lines = [
-        f"Hard goals (tools/hard_goals.json), {setting}; wall time of `plan_route` per query on a prepared plant, "
+        f"Hard goals (tools/hard_goals.json), {setting}; wall and thread CPU time of `plan_route` per query on a "
+        "prepared plant (expansions: of the legs the plan kept), "
         f"{machine_description()}, load average {os.getloadavg()[0]:.2f}.",
         "",
-        "| plant | algorithm | solved | invalid | p50 ms | p95 ms | max ms | expansions p50 / p95 |",
-        "|---|---|---|---|---|---|---|---|",
+        "| plant | algorithm | solved | invalid | p50 ms | p95 ms | max ms | CPU p50 / p95 ms | expansions p50 / p95 |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(f"| {r['plant']} | {r['algorithm']} | {r['solved']}/{r['queries']} | {r['invalid']} | "
-                     f"{r['p50']:.1f} | {r['p95']:.1f} | {r['max']:.1f} | {r['exp_p50']:,.0f} / {r['exp_p95']:,.0f} |")
+                     f"{r['p50']:.1f} | {r['p95']:.1f} | {r['max']:.1f} | {r['cpu_p50']:.1f} / {r['cpu_p95']:.1f} | "
+                     f"{r['exp_p50']:,.0f} / {r['exp_p95']:,.0f} |")
     failed = [f"- {r['plant']} {r['algorithm']}: {f}" for r in rows for f in r["failures"]]
     if failed:
         lines += ["", "Failures:", *failed]

@@ -74,6 +74,7 @@ def run_leg(ctx: Context, start: Pose, goal: Pose, tol: float, label: str, index
             workspace=prof.workspace(),
             checked_ends=inp.ends_checked(start, goal, start_fixed, goal_fixed),
             tight_goals=log.tight_goals,
+            fields=(lambda pose: prof.obstacle_field(digest, inp.planner, pose)) if digest else prof.field,
         )
         if result.ok and leg_cache is not None:
             leg_cache.put(key, result)

@@ -3,8 +3,10 @@ checker, validates a request, runs the kernel and turns its arrays into a world-
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -218,13 +220,15 @@ class HybridAStar:
         workspace: SearchWorkspace | None = None,
         checked_ends: bool = False,
         tight_goals: set | None = None,
+        fields: Callable[[tuple[float, float, float]], HeuristicField] | None = None,
     ) -> SearchResult:
         """Plan from ``start`` to ``goal`` (world poses). With a heading (and position) tolerance
         the goal is a region: any pose within it ends the search. ``deadline`` is an absolute
         ``time.perf_counter()`` value; the earlier of it and ``max_planning_time`` applies.
         ``checked_ends``: the caller vouches that both poses passed ``check_pose`` on this
         planner's checker (they are not tested again). ``tight_goals``: goals known to stall a
-        forward search (``_searched``), kept by the caller; a goal that does is added."""
+        forward search (``_searched``), kept by the caller; a goal that does is added. ``fields``:
+        where a reversed search gets its field towards ``start`` (a shared cache), else built anew."""
         t0 = time.perf_counter()
         start = _pose_floats("start", start)
         goal = _pose_floats("goal", goal)
@@ -255,13 +259,13 @@ class HybridAStar:
                 heuristic.at(-1.0, -1.0)  # compiles (or loads) the backward search on a cell outside the field
                 compiling += time.perf_counter() - began
             return self._plan(t0, start, goal, local_start, ls, lg, heuristic, compiling, deadline, workspace,
-                              goal_heading_tolerance, goal_position_tolerance, tight_goals)
+                              goal_heading_tolerance, goal_position_tolerance, tight_goals, fields)
         finally:
             if held:
                 heuristic.lock.release()
 
     def _plan(self, t0, start, goal, local_start, ls, lg, heuristic, compiling, deadline, workspace,
-              goal_heading_tolerance, goal_position_tolerance, tight_goals=None) -> SearchResult:
+              goal_heading_tolerance, goal_position_tolerance, tight_goals=None, fields=None) -> SearchResult:
         """``plan`` once the field is held: the kernel runs (and its fallbacks)."""
         params = self.params
         lat = self.lattice
@@ -275,16 +279,18 @@ class HybridAStar:
         kp = self._kernel_params(deadline, goal_heading_tolerance, goal_position_tolerance)
         if heuristic.at(*self._inscribed_centre(*local_start)) == math.inf:
             return unreachable(0, t0)
-        run, result = self._searched(SearchRun(ls, lg, goal, kp, heuristic, False), start, state_node, t0, tight_goals)
-        run = run._replace(kp=run.kp._replace(stall_expansions=0))  # retries as before: no stall ends them
-        touches = result.path is not None and not result.swept_clear  # the validator's sweep, by finish_leg
-        for fallback in self._fallbacks:
-            if not touches:
-                break
-            retry = self._search(run, state_node, fallback, t0)
-            retry.expansions += result.expansions
-            result = retry
-            touches = result.path is not None and not result.swept_clear
+        with contextlib.ExitStack() as held:  # the locks of the reversed searches' fields
+            run, result = self._searched(SearchRun(ls, lg, goal, kp, heuristic, False), start, state_node, t0,
+                                         tight_goals, (fields, held))
+            run = run._replace(kp=run.kp._replace(stall_expansions=0))  # retries as before: no stall ends them
+            touches = result.path is not None and not result.swept_clear  # the validator's sweep, by finish_leg
+            for fallback in self._fallbacks:
+                if not touches:
+                    break
+                retry = self._search(run, state_node, fallback, t0)
+                retry.expansions += result.expansions
+                result = retry
+                touches = result.path is not None and not result.swept_clear
         if touches:
             result = SearchResult(PlanStatus.NO_PATH, None, result.expansions, time.perf_counter() - t0,
                                   "every path found touches an obstacle between collision samples, also with "
@@ -293,7 +299,7 @@ class HybridAStar:
         return result
 
     def _searched(self, run: SearchRun, start, state_node, t0: float,
-                  tight_goals: set | None) -> tuple[SearchRun, SearchResult]:
+                  tight_goals: set | None, fields: tuple) -> tuple[SearchRun, SearchResult]:
         """The forward search and its fallbacks when it stalls (``stall_expansions`` without
         heuristic progress: typically a goal only a few exact poses reach, pressed against a wall
         or against the lane, that the search floods around). First a reversed search from the goal
@@ -303,12 +309,13 @@ class HybridAStar:
         without the stall limit (until the iteration limit or the deadline, as without stall
         detection). A goal in ``tight_goals`` (a set the caller keeps, such as one request's:
         its goals that stalled a forward search which the reversed one then solved) is searched
-        reversed first. Returns the run that gave the result and the result."""
+        reversed first. ``fields``: (``plan``'s ``fields``, the ExitStack that holds their locks).
+        Returns the run that gave the result and the result."""
         kp = run.kp
         reversible = kp.allow_reverse and kp.goal_position_tolerance == 0.0 and kp.goal_heading_tolerance == 0.0
         spent = 0
         if reversible and tight_goals is not None and run.goal in tight_goals:
-            back = self._reversed(run, start)
+            back = self._reversed(run, start, *fields)
             if back is None:
                 return run, unreachable(0, t0)
             result = self._search(back, state_node, self._exact, t0)
@@ -320,7 +327,7 @@ class HybridAStar:
         if result.reason != STALLED:
             return run, result
         if reversible:
-            back = self._reversed(run, start)
+            back = self._reversed(run, start, *fields)
             if back is None:
                 return run, unreachable(result.expansions, t0)
             reversed_result = self._search(back, state_node, self._exact, t0)
@@ -335,10 +342,19 @@ class HybridAStar:
         final.expansions += result.expansions
         return again, final
 
-    def _reversed(self, run: SearchRun, start) -> SearchRun | None:
+    def _reversed(self, run: SearchRun, start, fields, held: contextlib.ExitStack) -> SearchRun | None:
         """The reversed run of ``run`` (from its goal to ``start``, the world start), None when the
-        2D field towards the start proves the goal unreachable."""
-        field = self.heuristic_field(start)
+        2D field towards the start proves the goal unreachable. Its field comes from ``plan``'s
+        ``fields`` when given (held as ``plan`` holds its own; one another search holds gives way to
+        a private fresh one), else is built anew."""
+        field = fields(start) if fields is not None else None
+        if field is None or field.goal != start or field.lattice != self.lattice.field_size:
+            field = self.heuristic_field(start)
+        if not field.complete:
+            if field.lock.acquire(blocking=False):
+                held.callback(field.lock.release)
+            else:
+                field = self.heuristic_field(start)
         if field.at(*self._inscribed_centre(*(float(v) for v in run.lg))) == math.inf:
             return None
         return SearchRun(run.lg, run.ls, start, run.kp._replace(time_sign=-1.0, tolerance=0.0), field, True)
