@@ -326,7 +326,7 @@ class HybridAStar:
         result.expansions += spent
         if result.reason != STALLED:
             return run, result
-        if reversible:
+        if reversible and time.perf_counter() < min(kp.deadline, cutoff_cell()[0]):  # no new field when late
             back = self._reversed(run, start, *fields)
             if back is None:
                 return run, unreachable(result.expansions, t0)
