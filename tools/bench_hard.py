@@ -1,4 +1,4 @@
-"""``corridor bench core --hard``: the hard goals of ``tools/hard_goals.json`` (poses pressed
+"""``corridor bench core --hard``: the hard goals of ``maps/hard_goals.json`` (poses pressed
 against walls, station fronts, headings against the lane; each proven reachable) on both
 shipped plants, planned by every algorithm through ``plan_route`` on a prepared plant: solved
 count, p50 / p95 / max wall time per plan (ms), its thread CPU time (less load-sensitive), the
@@ -82,7 +82,7 @@ def render_hard(rows: list[dict[str, Any]], stall: int | None) -> str:
     """The markdown table of ``run_hard_plant`` rows."""
     setting = "the plants' stall_expansions" if stall is None else f"stall_expansions {stall}"
     lines = [
-        f"Hard goals (tools/hard_goals.json), {setting}; wall and thread CPU time of `plan_route` per query on a "
+        f"Hard goals (maps/hard_goals.json), {setting}; wall and thread CPU time of `plan_route` per query on a "
         "prepared plant (expansions: of the legs the plan kept), "
         f"{machine_description()}, load average {os.getloadavg()[0]:.2f}.",
         "",

@@ -2,8 +2,9 @@
 search finds hard: pressed against a wall of a lane, a machine area or a station front, with the
 heading along or against the lane. Drawn with a fixed seed on each shipped plant and kept only
 when proven reachable (a search with a long budget found a valid, continuously checked path);
-the kept queries live in ``tools/hard_goals.json``, which ``python -m corridor.tools.hard_goals``
-rewrites (minutes: every candidate is searched)."""
+the kept queries live in ``maps/hard_goals.json`` (package data of ``corridor.maps``), which
+``python -m corridor.tools.hard_goals`` rewrites from a checkout (minutes: every candidate is
+searched)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import math
 import sys
 import time
 from dataclasses import replace
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +24,7 @@ from corridor.core.plant import Plant, load_plant, shipped_plant_path
 from corridor.core.search import HybridAStar
 
 #: The data file the bench reads.
-HARD_GOALS_FILE = Path(__file__).with_name("hard_goals.json")
+HARD_GOALS_FILE = Path(str(resources.files("corridor.maps") / "hard_goals.json"))
 SEED = 23
 PLANTS = ("default", "warehouse")
 PER_KIND = 5  # candidates kept per kind and plant

@@ -142,7 +142,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                       "ompl), native = C++ against Debian's libompl-dev, both = the two rows")
     core.add_argument("--peer-budget", type=seconds, default=10.0, help="seconds per OMPL query (default 10)")
     core.add_argument("--hard", action="store_true",
-                      help="only the hard goals (tools/hard_goals.json: poses against walls and station fronts, "
+                      help="only the hard goals (maps/hard_goals.json: poses against walls and station fronts, "
                       "headings against the lane) on both shipped plants, every algorithm: solved / p50 / p95")
     core.add_argument("--stall-expansions", type=int, default=None, metavar="N",
                       help="with --hard: the planners' stall_expansions (0: no stall fallback, as before it existed)")
