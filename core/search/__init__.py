@@ -6,7 +6,9 @@ package by concept (after Nav2 Smac's layout):
 - ``kernel``: the search loop (pop, goal test, analytic shot, expand, cost, push);
 - ``nodes``: the node arrays; ``costs``: primitive, proximity and Reeds-Shepp costs;
 - ``heuristics``: the search heuristic; ``analytic``: the analytic Reeds-Shepp expansion;
-- ``trace``: sampling the found path; ``planner``: the HybridAStar facade;
+- ``trace``: sampling the found path; ``planner``: the HybridAStar facade (and its fallbacks
+  when a search stalls); ``runs``: one kernel run (forward, or reversed from the goal) and why it
+  stopped;
 - ``cutoff``: deadlines imposed from outside (``cut_searches``, ``release_cut``).
 
 States are continuous poses kept one per (x, y, heading-bin) cell of a lattice; motion

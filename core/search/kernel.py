@@ -1,5 +1,10 @@
 """The Hybrid A* loop (numba): pop, test, goal test, analytic shot, expand, cost, push.
 
+With ``stall_expansions`` > 0 the loop ends with S_STALLED after that many expansions in a row
+that did not lower the least heuristic expanded by a lattice cell (``HybridAStar`` then falls
+back, docs/planners.md *Stalled searches*); ``time_sign`` -1 runs it reversed (real goal to real
+start, each motion priced in the gear it will be driven in).
+
 Two footprints: ``coarse`` is the exact one padded by two cells, tested every two cells along a
 motion (cheap, valid because the padding covers the sweep between tests); ``exact`` is tested
 every half cell. A motion the coarse test rejects is retried exactly from poses that are free
