@@ -56,18 +56,32 @@ def part_timing(
         turn = np.abs(wrap_angle(np.diff(poses[:, 2])))
     else:
         ds, turn = steps
-    kappa = turn / np.maximum(ds, 1e-12)
-    gear = poses[:-1, 3]
-    cap = np.where(gear < 0, limits.reverse, limits.corridor if kind == "corridor" else limits.forward)
-    with np.errstate(divide="ignore"):
-        bend = np.sqrt(limits.lateral_acceleration / np.maximum(kappa, 1e-12))
-    speed = np.minimum(cap, bend)
-    speed = np.maximum(np.floor(speed / SPEED_STEP + 1e-9) * SPEED_STEP, SPEED_STEP)
-    speed = np.where(speed >= cap - 1e-12, cap, speed)
-    lengths, speeds = _merge_runs(np.ascontiguousarray(ds), np.ascontiguousarray(speed, dtype=np.float64))
+    cap = limits.corridor if kind == "corridor" else limits.forward
+    lengths, speeds = _speed_runs(np.ascontiguousarray(ds, dtype=np.float64),
+                                  np.ascontiguousarray(turn, dtype=np.float64),
+                                  np.ascontiguousarray(poses[:-1, 3], dtype=np.float64),
+                                  float(limits.reverse), float(cap), float(limits.lateral_acceleration))
     pieces = list(zip(lengths.tolist(), speeds.tolist(), strict=True))
     duration = float(sum(length / v for length, v in pieces))
     return PartTiming(tuple((a, round(b, 6)) for a, b in pieces), duration)
+
+
+@njit(cache=True, nogil=True)
+def _speed_runs(
+    ds: np.ndarray, turn: np.ndarray, gear: np.ndarray, reverse: float, forward: float, lateral: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each step's speed (its gear's cap ``reverse`` / ``forward``, or less on the curvature
+    ``turn / ds`` by the lateral acceleration, rounded down to ``SPEED_STEP``), consecutive steps
+    of equal speed merged (``_merge_runs``)."""
+    n = ds.shape[0]
+    speed = np.empty(n)
+    for i in range(n):
+        kappa = turn[i] / max(ds[i], 1e-12)
+        cap = reverse if gear[i] < 0 else forward
+        v = min(cap, math.sqrt(lateral / max(kappa, 1e-12)))
+        v = max(math.floor(v / SPEED_STEP + 1e-9) * SPEED_STEP, SPEED_STEP)
+        speed[i] = cap if v >= cap - 1e-12 else v
+    return _merge_runs(ds, speed)
 
 
 @njit(cache=True, nogil=True)

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 import msgspec
 
+from corridor.core.request import Algorithm, RouteRequest
 from corridor.schemas.wire import ErrorInfo, PlanRequest, RequestRecord, Timing
 
 from .cache import CachedPlan, PlanKey, plan_key
@@ -47,6 +48,10 @@ if TYPE_CHECKING:
     from .instance import Instance, ServedPlant
 
 log = logging.getLogger("corridor.service")
+
+
+#: Run short plans (``PlanAdmission._short``) on the Zenoh thread when a worker is free.
+INLINE_PLANS = True
 
 
 def _ms(seconds: float) -> float:
@@ -251,10 +256,26 @@ class PlanAdmission:
             deadline=pq.deadline,
             client=pq.client,
         )
+        if self._short(route) and instance.pool.run_inline(job):
+            return  # answered on this thread: no hand-off to a worker for a plan this short
         refused = instance.pool.submit(job)
         if refused is not None:
             self.fail(pq, ErrorInfo(code="overloaded", message=f"{refused}; retry later or ask another instance"))
             self._readmit_followers(key)
+
+    def _short(self, route: RouteRequest) -> bool:
+        """A plan of ``route`` is short enough to run on the Zenoh thread when the pool is idle
+        (``INLINE_PLANS``): a roadmap station pair of a prepared plant (its legs are kept), no
+        obstacles of the request or the fleet state (nothing to search around)."""
+        return (
+            INLINE_PLANS
+            and route.algorithm is Algorithm.ROADMAP
+            and isinstance(route.start, str)
+            and isinstance(route.goal, str)
+            and not route.obstacles
+            and not self.fleet.obstacles
+            and self.plant.backend.prepared
+        )
 
     def _readmit(self, pq: PlanQuery) -> None:
         """Admit a follower again whose leader ended without a plan for the leader's own reason."""

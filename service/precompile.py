@@ -82,12 +82,13 @@ def other_plan_kernels() -> None:
     from corridor.core.path import count_cusps, joints_within, motion_problems
     from corridor.core.reeds_shepp import MAX_SEGMENTS
     from corridor.core.search.trace import finish_leg, trace_path
-    from corridor.core.timing import _merge_runs
+    from corridor.core.timing import _merge_runs, _speed_runs
 
     motion_problems(np.zeros((2, 4)), 0.1, 1.0)
     joints_within(np.zeros((2, 4)), np.array([1]), 0.1, 0.1)
     count_cusps(np.zeros((3, 4)))
     _merge_runs(np.zeros(2), np.ones(2))
+    _speed_runs(np.ones(2), np.zeros(2), np.ones(2), 0.3, 1.0, 0.5)
     outline_clearance(np.zeros((1, 4)), np.zeros((4, 2)), np.ones((2, 2)), 1.0)
     bounded_outline_clearance(np.zeros((1, 3)), np.zeros((4, 2)), np.zeros((2, 3)), 1.0, np.ones((2, 2)), 1.0, 0.5)
     trace_path(0, np.zeros((1, 3)), np.full(1, -1, dtype=np.int32), np.full(1, -1, dtype=np.int8), 0.1, 0.1, 1.0,

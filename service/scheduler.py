@@ -169,6 +169,10 @@ class FairQueue(Generic[T]):
         self._running[client] = self._running.get(client, 0) + 1
         return client, item
 
+    def started(self, client: str) -> None:
+        """An item of ``client`` runs without having waited (counted as ``pop`` counts it)."""
+        self._running[client] = self._running.get(client, 0) + 1
+
     def finished(self, client: str) -> None:
         """An item ``pop`` returned for ``client`` is done."""
         left = self._running.get(client, 0) - 1

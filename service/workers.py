@@ -127,6 +127,39 @@ class WorkerPool:
             self._stop(evicted, "evicted", running=False)
         return None
 
+    def run_inline(self, job: Job) -> bool:
+        """Run ``job`` on the calling thread, now, when a worker would take it at once (the pool
+        accepts, nothing waits, fewer jobs run than there are workers); False, with nothing done,
+        otherwise (``submit`` it then). It counts as running (deadline timer, ``busy``, drain),
+        without the hand-off to a worker thread: for short plans, answered on the Zenoh thread."""
+        ident = threading.get_ident()
+        with self._cond:
+            if not self._accepting or len(self._queue) or len(self._running) >= self.workers or ident in self._running:
+                return False
+            job.state = "running"
+            job.enqueued_at = time.perf_counter()
+            job.timer = self.timer.schedule(job.deadline, lambda: self._on_deadline(job))
+            self._running[ident] = job
+            self._queue.started(job.client)
+        try:
+            job.run(0.0)
+        except Exception:  # noqa: BLE001 - the job owns its reply
+            log.exception("planning job failed outside its own error handling")
+        finally:
+            self._finish(ident, job)
+            release_cut(ident)
+        return True
+
+    def _finish(self, ident: int, job: Job) -> None:
+        """``job``, run on the thread ``ident``, is done: its timer cancelled, a waiting job woken."""
+        with self._cond:
+            job.state = "done"
+            if job.timer is not None:
+                job.timer.cancel()
+            self._running.pop(ident, None)
+            self._queue.finished(job.client)
+            self._cond.notify_all()
+
     def _stop(self, job: Job, reason: StopReason, *, running: bool) -> None:
         try:
             job.stop(reason, time.perf_counter() - job.enqueued_at, running)
@@ -164,13 +197,7 @@ class WorkerPool:
                 except Exception:  # noqa: BLE001 - a worker never dies; the job owns its reply
                     log.exception("planning job failed outside its own error handling")
                 finally:
-                    with self._cond:
-                        job.state = "done"
-                        if job.timer is not None:
-                            job.timer.cancel()
-                        self._running.pop(ident, None)
-                        self._queue.finished(job.client)
-                        self._cond.notify_all()
+                    self._finish(ident, job)
         finally:
             release_cut(ident)
 

@@ -54,3 +54,39 @@ def test_speed_limits_come_from_the_plant_file(small_plant_path):
     assert prof.speeds == SpeedLimits(forward=0.5, reverse=0.2)
     with pytest.raises(InputError):
         SpeedLimits(forward=0.0)
+
+
+def _reference_timing(poses: np.ndarray, kind: str, limits: SpeedLimits) -> tuple:
+    """The time profile by the definition, one numpy step at a time (what the kernel replaced)."""
+    from corridor.core.geometry import wrap_angle
+
+    d = np.diff(poses[:, :2], axis=0)
+    ds = np.hypot(d[:, 0], d[:, 1])
+    kappa = np.abs(wrap_angle(np.diff(poses[:, 2]))) / np.maximum(ds, 1e-12)
+    gear = poses[:-1, 3]
+    cap = np.where(gear < 0, limits.reverse, limits.corridor if kind == "corridor" else limits.forward)
+    speed = np.minimum(cap, np.sqrt(limits.lateral_acceleration / np.maximum(kappa, 1e-12)))
+    speed = np.maximum(np.floor(speed / 0.05 + 1e-9) * 0.05, 0.05)
+    speed = np.where(speed >= cap - 1e-12, cap, speed)
+    pieces: list[list[float]] = []
+    for length, v in zip(ds.tolist(), speed.tolist(), strict=True):
+        if pieces and pieces[-1][1] == v:
+            pieces[-1][0] += length
+        else:
+            pieces.append([length, v])
+    return tuple((a, round(b, 6)) for a, b in pieces), float(sum(a / b for a, b in pieces))
+
+
+@pytest.mark.parametrize("kind", ["hybrid_astar", "corridor", "exit"])
+def test_the_time_profile_kernel_equals_the_definition_exactly(kind):
+    rng = np.random.default_rng(5)
+    limits = SpeedLimits(forward=1.1, reverse=0.35, corridor=1.4, lateral_acceleration=0.45)
+    for n in (2, 3, 17, 240):
+        steps = rng.uniform(0.0, 0.2, n)
+        heading = np.cumsum(rng.normal(0.0, 0.08, n))
+        gear = np.where(rng.random(n) < 0.3, -1.0, 1.0)
+        gear[: n // 2] = gear[0]  # runs of one gear, as paths have
+        xy = np.cumsum(np.column_stack([steps * np.cos(heading), steps * np.sin(heading)]), axis=0)
+        poses = np.column_stack([xy, heading, gear])
+        timing = part_timing(poses, kind, limits)
+        assert (timing.pieces, timing.duration) == _reference_timing(poses, kind, limits), n
