@@ -183,13 +183,8 @@ def plan_reply(
 
 def path_columns(poses: np.ndarray, spacing: float) -> PathColumns:
     """The wire columns of (N, 4) poses sampled at ``spacing``."""
-    return PathColumns(
-        x=poses[:, 0].tolist(),
-        y=poses[:, 1].tolist(),
-        theta=poses[:, 2].tolist(),
-        gear=poses[:, 3].astype(np.int64).tolist(),
-        spacing=float(spacing),
-    )
+    x, y, theta = poses[:, :3].T.tolist()  # one conversion for the three float columns
+    return PathColumns(x=x, y=y, theta=theta, gear=poses[:, 3].astype(np.int64).tolist(), spacing=float(spacing))
 
 
 def wire_geometry(geometry: CorePartGeometry | None, widths: Callable[[str], tuple[float, float]] | None = None

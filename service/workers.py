@@ -151,14 +151,17 @@ class WorkerPool:
         return True
 
     def _finish(self, ident: int, job: Job) -> None:
-        """``job``, run on the thread ``ident``, is done: its timer cancelled, a waiting job woken."""
+        """``job``, run on the thread ``ident``, is done: its timer cancelled; ``close`` woken when
+        it waits for the running jobs (idle workers are not: a finished job queues nothing, and
+        waking them costs the GIL hand-offs of every reply)."""
         with self._cond:
             job.state = "done"
             if job.timer is not None:
                 job.timer.cancel()
             self._running.pop(ident, None)
             self._queue.finished(job.client)
-            self._cond.notify_all()
+            if not self._accepting:
+                self._cond.notify_all()
 
     def _stop(self, job: Job, reason: StopReason, *, running: bool) -> None:
         try:
