@@ -50,6 +50,9 @@ class PlanOptions(TypedDict, total=False):
 
     algorithm: Algorithm
     vehicle: str | None
+    profile: str | None
+    depart_at: float | None
+    reserve: bool
     obstacles: Iterable[ObstacleLike]
     timeout: float | None
     use_cache: bool
@@ -102,7 +105,9 @@ def as_obstacle(value: Any) -> Obstacle:
 @dataclass(frozen=True, kw_only=True)
 class PlanCall:
     """The arguments of ``plan(start, goal, **options)``: ``start`` and ``goal`` (station ids or
-    ``(x, y, theta)`` poses), then the options ``algorithm``, ``vehicle``, ``obstacles``,
+    ``(x, y, theta)`` poses), then the options ``algorithm``, ``vehicle`` (the vehicle's id),
+    ``profile``, ``depart_at`` and ``reserve`` (a timed plan; its poses always come sampled from
+    the service, which times them), ``obstacles``,
     ``timeout`` (seconds; None: the client's), ``use_cache``, ``request_id``, ``poses`` ("local":
     the reply carries geometry only and the client samples it, at ``spacing`` or the planner's;
     "sampled": the service sends them; "none") and ``vda5050`` (the plan as a VDA 5050 order too,
@@ -112,6 +117,9 @@ class PlanCall:
     goal: TargetLike
     algorithm: Algorithm = "roadmap"
     vehicle: str | None = None
+    profile: str | None = None
+    depart_at: float | None = None
+    reserve: bool = False
     obstacles: Iterable[ObstacleLike] = ()
     timeout: float | None = None
     use_cache: bool = True
@@ -133,23 +141,32 @@ class PlanCall:
         if self.poses not in POSE_CHOICES:
             raise ValueError(f"poses={self.poses!r}: use one of {', '.join(POSE_CHOICES)}")
         own = self.timeout if left is None else max(MIN_RETRY_S, left - REPLY_MARGIN_S)
+        sampled = self.poses == "sampled" or (self.poses == "local" and self.timed)
         return PlanRequest(
             start=as_target(self.start),
             goal=as_target(self.goal),
             algorithm=self.algorithm,
             vehicle=self.vehicle,
+            profile=self.profile,
+            depart_at=self.depart_at,
+            reserve=self.reserve,
             obstacles=[as_obstacle(o) for o in self.obstacles],
             timeout=own,
             request_id=self.request_id,
             use_cache=self.use_cache,
-            poses="sampled" if self.poses == "sampled" else "none",
-            spacing=self.spacing if self.poses == "sampled" else None,
+            poses="sampled" if sampled else "none",
+            spacing=self.spacing if sampled else None,
             vda5050=as_vda5050(self.vda5050),
         )
 
+    @property
+    def timed(self) -> bool:
+        """A timed plan (``depart_at`` or ``reserve``): the service samples and times its poses."""
+        return self.depart_at is not None or self.reserve
+
     def finish(self, reply: PlanReply) -> PlanReply:
-        """The reply the caller gets: sampled here when the poses are ``local``."""
-        return with_sampled_poses(reply, self.spacing) if self.poses == "local" else reply
+        """The reply the caller gets: sampled here when the poses are ``local`` (and it is not timed)."""
+        return with_sampled_poses(reply, self.spacing) if self.poses == "local" and not self.timed else reply
 
 
 def with_sampled_poses(reply: PlanReply, spacing: float | None = None) -> PlanReply:

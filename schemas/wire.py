@@ -33,6 +33,7 @@ ErrorCode = Literal[
     "overloaded",
     "internal",
     "unreachable",
+    "blocked",
 ]
 PartKind = Literal["exit", "corridor", "hybrid_astar", "entry"]
 #: Which sampled poses a plan reply carries: none (geometry only) or sampled at ``spacing``.
@@ -127,12 +128,20 @@ class Vda5050State(msgspec.Struct, tag_field="kind", tag="vda5050_state", forbid
 
 
 class PlanRequest(msgspec.Struct, forbid_unknown_fields=True, omit_defaults=True):
-    """A plan query on ``corridor/<plant>/plan``."""
+    """A plan query on ``corridor/<plant>/plan``. ``vehicle`` is the vehicle's id, ``profile`` the
+    vehicle profile (default: the plant's default); deprecated for one release: a ``vehicle`` that
+    names a profile of the plant, with no ``profile`` and ``reserve`` false, selects that profile.
+    ``depart_at`` (s since the Unix epoch, default now) asks for a timed plan (``path.t``);
+    ``reserve`` (needs ``vehicle``) schedules it against the windows other vehicles hold and
+    reserves what it sweeps (docs/traffic.md)."""
 
     start: Target | Vda5050State
     goal: Target
     algorithm: Algorithm = "roadmap"
     vehicle: str | None = None
+    profile: str | None = None
+    depart_at: float | None = None
+    reserve: bool = False
     obstacles: list[Obstacle] = []
     timeout: float | None = None
     request_id: str | None = None
@@ -156,13 +165,16 @@ class PathPose(msgspec.Struct, array_like=False):
 class PathColumns(msgspec.Struct):
     """Sampled poses as columns of equal length: x, y (m), theta (rad, (-pi, pi]) and gear
     (+1 forward, -1 reverse: the gear used to leave the pose; the last repeats the previous),
-    sampled at ``spacing`` metres (see corridor.schemas.path_sampling). Indexing gives PathPose."""
+    sampled at ``spacing`` metres (see corridor.schemas.path_sampling); ``t``: for a timed plan
+    the time (s since the epoch) the vehicle is at each pose, never before ``depart_at`` and
+    non-decreasing (a wait: the time it arrives there), else empty. Indexing gives PathPose."""
 
     x: list[float] = []
     y: list[float] = []
     theta: list[float] = []
     gear: list[int] = []
     spacing: float = 0.0
+    t: list[float] = []  # timed plans: the planned time of each pose (s since the epoch), else empty
 
     @classmethod
     def from_poses(cls, poses: list[PathPose], spacing: float = 0.0) -> PathColumns:
@@ -238,7 +250,9 @@ class PathPart(msgspec.Struct):
     """A labelled part of the path with its exact ``geometry`` and ``length`` (m). ``start``
     (inclusive) and ``end`` (exclusive) index the reply's sampled poses (both 0 without them);
     consecutive parts share no pose, the pose at ``end - 1`` joins the pose at ``end``.
-    ``speeds`` is its time profile (constant-speed pieces in driving order), ``duration`` in s."""
+    ``speeds`` is its time profile (constant-speed pieces in driving order), ``duration`` in s.
+    A timed plan's ``start_t``/``end_t`` (s since the epoch): when the vehicle starts driving the
+    part (after any wait before it) and when it ends it; null otherwise."""
 
     kind: PartKind
     start: int
@@ -248,6 +262,8 @@ class PathPart(msgspec.Struct):
     geometry: PartGeometry | None = None
     duration: float = 0.0
     speeds: list[SpeedPiece] = []
+    start_t: float | None = None
+    end_t: float | None = None
 
 
 class PathMetrics(msgspec.Struct):
@@ -292,11 +308,26 @@ class ErrorInfo(msgspec.Struct):
     field: str | None = None
 
 
+class WaitInfo(msgspec.Struct):
+    """A wait of a timed plan: at sampled pose ``index`` (the pose x, y, theta), from ``start``
+    (s since the epoch) for ``duration`` seconds."""
+
+    index: int
+    x: float
+    y: float
+    theta: float
+    start: float
+    duration: float
+
+
 class PlanReply(msgspec.Struct, omit_defaults=False):
     """The answer to a PlanRequest; also what ``corridor plan --json`` prints. ``parts`` carry
     the exact geometry; ``path`` the sampled poses the request asked for (none by default);
     ``spacing`` is the planner's path spacing (sampling the geometry at it gives its poses);
-    ``vda5050_order`` the VDA 5050 order when the request asked for one."""
+    ``vda5050_order`` the VDA 5050 order when the request asked for one; ``vehicle`` the vehicle
+    profile planned for. A timed plan (request ``depart_at`` or ``reserve``) carries ``depart_at``,
+    ``arrive_at`` (s since the epoch), its ``waits`` and ``path.t``; a reserved one ``reserved``
+    true and the ``plan_id`` its windows are held under."""
 
     status: Literal["ok", "error"]
     algorithm: str = ""
@@ -317,6 +348,11 @@ class PlanReply(msgspec.Struct, omit_defaults=False):
     shared: bool = False
     instance: str = ""
     alternative: str | None = None  # roadmap/waypoint: the fewest-manoeuvre alternative taken ("planned": none)
+    depart_at: float | None = None
+    arrive_at: float | None = None
+    waits: list[WaitInfo] = []
+    reserved: bool = False
+    plan_id: str = ""
 
 
 # ---------------------------------------------------------------------------------------------

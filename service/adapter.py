@@ -46,7 +46,7 @@ def route_request(
         max_timeout=settings.max_timeout,
         max_request_id_chars=settings.max_request_id_chars,
     )
-    vehicle = backend.vehicle_name(request.vehicle)
+    vehicle = profile_name(request, backend)
     if isinstance(request.start, Vda5050State):
         try:
             start = state_target(request.start.state, backend.plant)
@@ -66,6 +66,37 @@ def route_request(
         obstacles=core_obstacles(request.obstacles),
         deadline=arrived + timeout,
     )
+
+
+def profile_name(request: PlanRequest, backend: PlantBackend) -> str:
+    """The vehicle profile a request plans for: ``profile``, else (deprecated, for one release) a
+    ``vehicle`` naming a profile of the plant when ``reserve`` is false, else the plant's default.
+    ServiceError(unknown_vehicle) naming ``profile`` for a profile the plant does not have."""
+    if request.profile is not None:
+        try:
+            return backend.vehicle_name(request.profile)
+        except ServiceError as exc:
+            raise ServiceError("unknown_vehicle", "profile", exc.message.replace("vehicle=", "profile=", 1)) from None
+    if request.vehicle is not None and not request.reserve and request.vehicle in backend.plant.profiles:
+        return request.vehicle
+    return backend.vehicle_name(None)
+
+
+def check_traffic(request: PlanRequest) -> None:
+    """The traffic fields: ``depart_at`` a finite time >= 0 (s since the epoch), ``reserve`` only
+    with a ``vehicle`` id, ids non-empty; raises ServiceError(bad_request) naming the field."""
+    if request.depart_at is not None:
+        check_finite("depart_at", request.depart_at)
+        if request.depart_at < 0:
+            raise ServiceError(
+                "bad_request", "depart_at", f"depart_at={request.depart_at} must be >= 0 (s since the Unix epoch)"
+            )
+    for name in ("vehicle", "profile"):
+        value = getattr(request, name)
+        if value is not None and not value.strip():
+            raise ServiceError("bad_request", name, f"{name}={value!r} must not be empty")
+    if request.reserve and request.vehicle is None:
+        raise ServiceError("bad_request", "vehicle", "reserve=true needs the vehicle's id in vehicle")
 
 
 def check_finite(field: str, value: float) -> None:
@@ -89,6 +120,7 @@ def check_request(
         raise ServiceError(
             "bad_request", "v", f"unsupported wire version {request.v}; this service speaks {WIRE_VERSION}"
         )
+    check_traffic(request)
     rid = request.request_id
     if rid is not None and max_request_id_chars is not None and len(rid) > max_request_id_chars:
         raise ServiceError(

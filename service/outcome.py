@@ -21,6 +21,7 @@ from .cache import CachedPlan
 from .codec import encode
 from .plan_query import PlanQuery
 from .replies import target_text
+from .traffic.timed import TimedFields, timed_shell
 from .vda_settings import VdaSettings
 
 log = logging.getLogger("corridor.service")
@@ -54,6 +55,7 @@ class PlanOutcome:
     replied: float = 0.0
     service: dict[str, float] | None = None  # the service's phases on the worker (``SERVICE_PHASES``), ms
     ready: float = 0.0  # perf_counter when the worker handed the outcome back (0: not planned here)
+    timed: TimedFields | None = None  # a reserved plan's schedule (a timed request without: free-running)
 
     @classmethod
     def planned(cls, plan: CachedPlan, cache: CacheUse, queue_ms: float = 0.0, plan_ms: float = 0.0) -> PlanOutcome:
@@ -173,17 +175,13 @@ def encode_outcome(
                 log.exception("building the VDA 5050 order failed")
                 failed = ValueError(f"the order could not be built from this plan ({type(exc).__name__}: {exc})")
                 return _encode_failure(pq, _order_failure(outcome, entry.reply, failed), instance)
-    shell = entry.reply_for(
-        pq.fmt,
-        poses,
-        spacing,
-        vda5050_order=order,
-        cache_hit=not computed,
-        shared=cache == "shared",
-        request_id=pq.request_id,
-        instance=instance,
-        timing=timing,
-    )
+    per_request = dict(vda5050_order=order, cache_hit=not computed, shared=cache == "shared",
+                       request_id=pq.request_id, instance=instance, timing=timing)
+    fields = timed_fields(pq, outcome)
+    if fields is not None:
+        shell = timed_shell(entry, fields, poses, spacing, **per_request)
+    else:
+        shell = entry.reply_for(pq.fmt, poses, spacing, **per_request)
     t1 = time.perf_counter()
     if outcome.ready:
         timing.phases["reply_fields"] = _ms(t1 - t0)
@@ -196,6 +194,17 @@ def encode_outcome(
     outcome.timing = timing
     outcome.replied = t2
     return data
+
+
+def timed_fields(pq: PlanQuery, outcome: PlanOutcome) -> TimedFields | None:
+    """How the reply of a timed request is timed: the reserved schedule, else free-running from
+    its ``depart_at`` (default: when it arrived); None for an untimed request."""
+    if outcome.timed is not None:
+        return outcome.timed
+    request = pq.request
+    if request is None or (request.depart_at is None and not request.reserve):
+        return None
+    return TimedFields(request.depart_at if request.depart_at is not None else pq.received_at)
 
 
 def _order_failure(outcome: PlanOutcome, reply: PlanReply, exc: ValueError) -> PlanOutcome:

@@ -87,8 +87,8 @@ def with_deadline(route: RouteRequest, deadline: float | None) -> RouteRequest:
 
 def memo_key(request: PlanRequest) -> tuple | None:
     """The fields ``route_request`` reads, or None when the request is not remembered (a pose
-    target, obstacles, VDA 5050 options)."""
-    if request.obstacles or request.vda5050 is not None:
+    target, obstacles, VDA 5050 options, a timed plan: its reply is timed per request)."""
+    if request.obstacles or request.vda5050 is not None or request.depart_at is not None or request.reserve:
         return None
     start, goal = _station(request.start), _station(request.goal)
     if start is None or goal is None:
@@ -101,6 +101,7 @@ def memo_key(request: PlanRequest) -> tuple | None:
         goal,
         request.algorithm,
         request.vehicle,
+        request.profile,
         request.timeout,
         request.spacing,
     )

@@ -67,7 +67,7 @@ def test_every_spelling_of_a_station_is_one_route_and_one_cache_key():
         (b'{"start": 13, "goal": "nope"}', "unknown_station", "goal", "goal='nope': unknown station; known: "),
         (b'{"start": "--13", "goal": 19}', "unknown_station", "start", "start='--13'"),
         ('{"start": "\u00b2", "goal": 19}'.encode(), "unknown_station", "start", "unknown station"),
-        (b'{"start": 13, "goal": 19, "vehicle": "truck"}', "unknown_vehicle", "vehicle", "vehicle='truck'"),
+        (b'{"start": 13, "goal": 19, "profile": "truck"}', "unknown_vehicle", "profile", "profile='truck'"),
         (b'{"start": "  ", "goal": 19}', "bad_request", "start", "empty station id"),
         (b'{"start": {"kind": "pose", "x": 1, "y": 2, "theta": NaN}, "goal": 19}', None, None, None),
         (b'{"start": 13, "goal": {"kind": "pose", "x": 1e999, "y": 2}}', "bad_request", "goal.x", "out of range"),
@@ -100,7 +100,7 @@ def test_a_pose_that_is_not_finite_is_a_bad_request_naming_the_axis(axis):
 
 def test_the_adapter_checks_the_vehicle_before_the_stations():
     with pytest.raises(ServiceError) as info:
-        _route(b'{"start": 999, "goal": 19, "vehicle": "truck"}')
+        _route(b'{"start": 999, "goal": 19, "profile": "truck"}')
     assert info.value.code == "unknown_vehicle"
 
 

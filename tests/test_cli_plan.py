@@ -48,7 +48,7 @@ def test_plan_json_is_a_plan_reply(small: Path, capsys) -> None:
     ("args", "code", "said"),
     [
         (["--from", "1", "--to", "42"], "unknown_station", "--to '42'"),
-        (["--from", "1", "--to", "2", "--vehicle", "truck"], "unknown_vehicle", "--vehicle 'truck'"),
+        (["--from", "1", "--to", "2", "--profile", "truck"], "unknown_vehicle", "--profile 'truck'"),
         (["--from", "13.0,7.0,0", "--to", "2"], "in_collision", "--from '13.0,7.0,0'"),
         (["--from=-3,1,0", "--to", "2"], "out_of_map", "--from '-3,1,0'"),
         (["--from", "1,2,x", "--to", "2"], "bad_request", "--from '1,2,x'"),

@@ -56,7 +56,7 @@ def test_the_same_bytes_again_are_a_hit_with_the_same_plan(served):
     [
         ({"start": 13, "goal": 17, "timeout": -1.0}, "bad_request", "timeout"),
         ({"start": 13, "goal": 999}, "unknown_station", "goal"),
-        ({"start": 13, "goal": 17, "vehicle": "hovercraft"}, "unknown_vehicle", "vehicle"),
+        ({"start": 13, "goal": 17, "profile": "hovercraft"}, "unknown_vehicle", "profile"),
         ({"start": 13, "goal": 17, "spacing": 0.0}, "bad_request", "spacing"),
     ],
 )

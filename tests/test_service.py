@@ -172,7 +172,7 @@ def test_every_planning_error_is_a_reply_naming_the_field(client, stations):
     cases = [
         ({"start": 999, "goal": 19}, "unknown_station", "start"),
         ({"start": 13, "goal": "nope"}, "unknown_station", "goal"),
-        ({"start": 13, "goal": 19, "vehicle": "truck"}, "unknown_vehicle", "vehicle"),
+        ({"start": 13, "goal": 19, "profile": "truck"}, "unknown_vehicle", "profile"),
         ({"start": (-50.0, -50.0, 0.0), "goal": 19}, "out_of_map", "start"),
         ({"start": 13, "goal": (26.0, 5.0, 0.0)}, "in_collision", "goal"),
         ({"start": 13, "goal": 19, "obstacles": _box_around(s13.x, s13.y)}, "no_path", None),
@@ -281,7 +281,7 @@ def test_telemetry_adds_up_and_records_are_published():
             c.plan(13, 19),
             c.plan(13, 19, algorithm="waypoint"),
             c.plan(13, 999),
-            c.plan(13, 19, vehicle="x"),
+            c.plan(13, 19, profile="x"),
             c.plan(19, 13, use_cache=False),
         ]
         summary = c.telemetry()

@@ -28,6 +28,27 @@ def seconds(text: str) -> float:
     return value
 
 
+def epoch_time(text: str) -> float:
+    """A departure time: seconds since the Unix epoch (finite, >= 0), or ``now`` / ``now+S``
+    (S seconds from now, S >= 0)."""
+    import time
+
+    must = "must be seconds since the Unix epoch (>= 0), now or now+SECONDS"
+    body = text.strip()
+    base = 0.0
+    if body.startswith("now"):
+        base, body = time.time(), body[3:].lstrip("+").strip() or "0"
+        if text.strip()[3:4] not in ("", "+"):
+            raise _refuse(text, must)
+    try:
+        value = float(body)
+    except ValueError:
+        raise _refuse(text, must) from None
+    if not (math.isfinite(value) and value >= 0):
+        raise _refuse(text, must)
+    return base + value
+
+
 def _whole_number(text: str, least: int) -> int:
     must = f"must be a whole number >= {least}"
     try:

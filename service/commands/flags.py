@@ -142,9 +142,11 @@ def add_obstacle_arguments(p: argparse.ArgumentParser, help: str = OBSTACLE_HELP
 
 
 def add_route_arguments(p: argparse.ArgumentParser) -> None:
-    """``--from``, ``--to``, ``--algorithm``, ``--vehicle`` and the obstacle options of a plan
-    (``plan`` and ``request`` alike)."""
+    """``--from``, ``--to``, ``--algorithm``, ``--vehicle``, ``--profile``, the timed-plan options
+    (``--depart-at``, ``--reserve``) and the obstacle options of a plan (``plan`` and ``request`` alike)."""
     from corridor.schemas.wire import ALGORITHMS
+
+    from .argtypes import epoch_time
 
     p.add_argument(
         "--from",
@@ -157,7 +159,25 @@ def add_route_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--algorithm", choices=list(ALGORITHMS), default=ALGORITHMS[0], help="planner (default: %(default)s)"
     )
-    p.add_argument("--vehicle", default=None, metavar="NAME", help="vehicle profile (default: the plant's default)")
+    p.add_argument(
+        "--vehicle",
+        default=None,
+        metavar="ID",
+        help="the vehicle's id (deprecated for one release: a profile name without --profile selects that profile)",
+    )
+    p.add_argument("--profile", default=None, metavar="NAME", help="vehicle profile (default: the plant's default)")
+    p.add_argument(
+        "--depart-at",
+        type=epoch_time,
+        default=None,
+        metavar="TIME",
+        help="a timed plan departing at TIME: seconds since the Unix epoch, now or now+SECONDS (path.t)",
+    )
+    p.add_argument(
+        "--reserve",
+        action="store_true",
+        help="schedule the plan against the other vehicles' reservations and reserve it (needs --vehicle; service)",
+    )
     add_obstacle_arguments(p)
 
 

@@ -139,6 +139,8 @@ def _plan_and_print(args: argparse.Namespace) -> int:
     from .reply_options import read_state_start, vda_cli_options, warn_unused_vda_options
 
     warn_unused_vda_options(args)
+    if args.reserve:
+        raise InputError("reserve", True, "reservations are held by the service: use corridor request --reserve")
 
     state = read_state_start(args.start)
     start = None if state is not None else parse_target(args.start, "from")
@@ -161,13 +163,17 @@ def _plan_and_print(args: argparse.Namespace) -> int:
         start,
         goal,
         args.algorithm,
-        vehicle=args.vehicle,
+        vehicle=_local_profile(args, plant),
         obstacles=args.obstacles or [],
         deadline=deadline,
     )
     result = plan_route(plant, request)
     poses = "sampled" if args.emit == "nav_msgs" else pose_choice(args)  # a nav_msgs/Path is poses
     reply = with_pose_choice(reply_from_route(result, plant), poses, args.spacing)
+    if args.depart_at is not None and reply.status == "ok":
+        from corridor.service.traffic.timed import timed_reply
+
+        reply = timed_reply(reply, reply.path, list(reply.parts), args.depart_at)
     if args.plot is not None:
         from corridor.tools.plotting import plot_plant
 
@@ -193,6 +199,19 @@ def _plan_and_print(args: argparse.Namespace) -> int:
         print(f"error: {err.code}: {err.message}", file=sys.stderr)
         return 1
     return 0
+
+
+def _local_profile(args: argparse.Namespace, plant: Any) -> str | None:
+    """The profile of a local plan: ``--profile``, else (deprecated) a ``--vehicle`` naming a
+    profile, else the plant's default; an unknown ``--profile`` is an InputError naming it."""
+    if args.profile is not None:
+        if args.profile not in plant.profiles:
+            from corridor.core.errors import UnknownVehicleError
+
+            raise UnknownVehicleError("profile", args.profile, f"unknown vehicle profile; this plant has "
+                                      f"{sorted(plant.profiles)}")
+        return args.profile
+    return args.vehicle if args.vehicle in plant.profiles else None
 
 
 def _local_order(args: argparse.Namespace, reply: Any, plant: Any, release: Any, driving: Any) -> dict:
