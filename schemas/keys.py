@@ -20,6 +20,14 @@ STATE_APPLIED = "state/applied"
 #: The fleet-wide plan cache: ``corridor/<plant>/cache/<instance>`` (``SharedPlan`` samples).
 CACHE = "cache"
 
+#: Traffic (docs/traffic.md): the active reservations (a JSON list, read-only queryable), a cancel
+#: (query ``{vehicle}``), a vehicle's progress (put ``corridor/<plant>/traffic/progress/<vehicle>``)
+#: and the service's notices to a vehicle whose plan a late vehicle's re-timing touched.
+RESERVATIONS = "reservations"
+TRAFFIC_CANCEL = "traffic/cancel"
+TRAFFIC_PROGRESS = "traffic/progress"
+TRAFFIC_NOTICE = "traffic/notice"
+
 MSGPACK_ENCODING = "application/msgpack"
 JSON_ENCODING = "application/json"
 
@@ -49,7 +57,16 @@ def key_expressions(plant: str, instance: str = "<instance>") -> dict[str, str]:
     keys["state"] = plant_key(plant, STATE)
     keys["state_applied"] = plant_key(plant, f"{STATE_APPLIED}/{instance}")
     keys["cache"] = plant_key(plant, f"{CACHE}/{instance}")
+    keys["reservations"] = plant_key(plant, RESERVATIONS)
+    keys["traffic_cancel"] = plant_key(plant, TRAFFIC_CANCEL)
+    keys["traffic_progress"] = plant_key(plant, f"{TRAFFIC_PROGRESS}/*")
+    keys["traffic_notice"] = plant_key(plant, f"{TRAFFIC_NOTICE}/<vehicle>")
     return keys
+
+
+def notice_key(plant: str, vehicle: str) -> str:
+    """``corridor/<plant>/traffic/notice/<vehicle>``: where the service tells a vehicle to re-plan."""
+    return plant_key(plant, f"{TRAFFIC_NOTICE}/{vehicle}")
 
 
 def encoding_of(fmt: str) -> str:

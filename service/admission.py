@@ -39,6 +39,7 @@ from .plan_query import PlanQuery
 from .replies import error_reply, internal_error, plan_reply
 from .route_memo import KnownPayload, RouteMemo, with_deadline
 from .telemetry import Telemetry, phase_times
+from .traffic.reserved import TrafficDesk, reserved_outcome
 from .vda_settings import chord_check, vda_settings
 from .workers import Job, StopReason
 
@@ -95,6 +96,7 @@ class PlanAdmission:
         self.share = share
         self.telemetry: Telemetry | None = None  # the endpoint's, set when the endpoint is declared
         self.routes = RouteMemo(instance.settings, plan_key)
+        self.traffic: TrafficDesk | None = None  # the plant's reserved plans (set by the endpoint)
 
     # -- arrival -----------------------------------------------------------------------------
     def on_plan(self, query: Any) -> None:
@@ -388,6 +390,8 @@ class PlanAdmission:
             return False
         instance = self.instance
         settings = self.settings
+        if self.traffic is not None:  # a reserved request: scheduled and granted here
+            outcome = reserved_outcome(self.traffic, pq, outcome, self.plant.backend)
         vda = None
         if pq.request is not None and pq.request.vda5050 is not None and outcome.plan is not None:
             backend, request = self.plant.backend, pq.request

@@ -29,6 +29,8 @@ from .plan_shares import SHARES_PROBE, SHARES_PROBE_NAME, PlanShares, query_dige
 from .plant_backend import PlantBackend
 from .replies import static_reply
 from .telemetry import Telemetry
+from .traffic.keys import TrafficKeys
+from .traffic.reserved import TrafficDesk
 
 log = logging.getLogger("corridor.service")
 
@@ -104,6 +106,10 @@ class PlantEndpoint:
         self.fleet = FleetStateHolder(backend.id, instance.settings)
         self.link = FleetLink(instance, self.plant, self.fleet, self.keys)
         self.admission = PlanAdmission(instance, self.plant, self.fleet, self.reply_plan, self.link.publish_plan)
+        self.traffic = TrafficDesk(backend.id, instance.settings)  # reserved plans (docs/traffic.md)
+        self.traffic_keys = TrafficKeys(self.traffic, lambda: self.plant.backend, self.keys)
+        self.admission.traffic = self.traffic
+        self.traffic.granted = self.traffic_keys.remember
         self.shares = PlanShares(instance.id, instance.settings.share_grace_s)
         self._static: dict[tuple[str, Format], bytes] = {}
         self._reply_keys: dict[str, Any] = {}
@@ -158,6 +164,7 @@ class PlantEndpoint:
         self._declared["plan_direct"] = session.declare_queryable(
             self.keys["plan_direct"], _callback(self._on_direct_plan), complete=True
         )
+        self.traffic_keys.declare(session)
         # the token last: when the others see it, this instance answers its share already
         self._token = session.liveliness().declare_token(self.keys["liveliness"])
 
@@ -202,6 +209,7 @@ class PlantEndpoint:
             self._token = None
         self.shares.close()
         self.link.close()
+        self.traffic_keys.close()
         if self.telemetry is not None:
             self.telemetry.close()
         if self._publisher is not None:

@@ -160,6 +160,19 @@ class ServiceSettings(BaseSettings):
         "127.0.0.1", description="address the metrics server binds (loopback: the endpoint has no authentication)"
     )
 
+    traffic_cell: float = Field(0.5, gt=0, description="traffic: side (m) of the grid cells reservations hold")
+    traffic_margin_m: float = Field(0.10, ge=0, description="traffic: footprint inflation (m) of reserved cells")
+    traffic_margin_s: float = Field(1.0, ge=0, description="traffic: safety margin (s) around every reserved window")
+    traffic_horizon_s: float = Field(
+        600.0, gt=0, description="traffic: longest wait (s) a reserved plan may be scheduled with before 'blocked'"
+    )
+    reservations: str | None = Field(
+        None, description="reservation store: sqlite:///FILE or postgresql://...; unset: embedded, under state_dir"
+    )
+    state_dir: str | None = Field(
+        None, description="directory of the service's state (the embedded reservations.sqlite); unset: in memory"
+    )
+
     @field_validator("plants", "connect", "listen", mode="before")
     @classmethod
     def _split_list(cls, value: Any) -> Any:

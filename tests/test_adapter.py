@@ -140,6 +140,10 @@ def test_key_expressions_are_built_in_one_place():
         "state": "corridor/p/state",
         "state_applied": "corridor/p/state/applied/i",
         "cache": "corridor/p/cache/i",
+        "reservations": "corridor/p/reservations",
+        "traffic_cancel": "corridor/p/traffic/cancel",
+        "traffic_progress": "corridor/p/traffic/progress/*",
+        "traffic_notice": "corridor/p/traffic/notice/<vehicle>",
     }
     assert keys.liveliness_key("p", "*") == "corridor/p/service/*"
     assert (keys.encoding_of("json"), keys.encoding_of("msgpack")) == ("application/json", "application/msgpack")

@@ -31,6 +31,8 @@ def _overrides(args: argparse.Namespace) -> dict:
         "log_format": args.log_format,
         "metrics_port": args.metrics_port,
         "metrics_host": args.metrics_host,
+        "reservations": args.reservations,
+        "state_dir": args.state_dir,
     }
     return values
 
@@ -176,5 +178,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--metrics-host", default=None, metavar="HOST",
         help="address the metrics server binds (default 127.0.0.1; it has no authentication, see docs/security.md)",
+    )
+    p.add_argument(
+        "--reservations", default=None, metavar="URL",
+        help="traffic reservation store: sqlite:///FILE or postgresql://... (default: embedded, under --state-dir)",
+    )
+    p.add_argument(
+        "--state-dir", default=None, metavar="DIR",
+        help="directory of the service's state: the embedded reservations.sqlite (default: in memory only)",
     )
     p.set_defaults(func=run_serve)

@@ -88,10 +88,11 @@ def waited(drive: float, waits: Sequence[DriveWait], at_start: bool) -> float:
 def timed_reply(reply: PlanReply, path: PathColumns, parts: list[PathPart], depart_at: float,
                 waits: Sequence[DriveWait] = (), **changes: object) -> PlanReply:
     """``reply`` with ``path``/``parts`` (its sampled poses, possibly none, and parts indexing
-    them) timed from ``depart_at`` with ``waits``: ``path.t`` (time of arrival at each pose),
-    the parts' ``start_t``/``end_t``, ``depart_at``, ``arrive_at`` and ``waits``."""
+    them) timed for a vehicle standing at its start from ``depart_at``, with ``waits``:
+    ``path.t`` (when the vehicle leaves each pose: after the wait there, if any), the parts'
+    ``start_t``/``end_t``, ``depart_at`` (when it leaves the start), ``arrive_at`` and ``waits``."""
     drive = part_drive_times(parts, path.x, path.y)
-    times = [depart_at + float(d) + waited(float(d), waits, False) for d in drive]
+    times = [depart_at + float(d) + waited(float(d), waits, True) for d in drive]
     timed_parts = []
     for part, (a, b) in zip(parts, part_drive_bounds(parts), strict=True):
         timed_parts.append(msgspec.structs.replace(
@@ -106,8 +107,9 @@ def timed_reply(reply: PlanReply, path: PathColumns, parts: list[PathPart], depa
     total = sum(p.duration for p in parts)
     arrive = depart_at + total + waited(total, waits, True)
     timed_path = msgspec.structs.replace(path, t=times)
-    return msgspec.structs.replace(reply, path=timed_path, parts=timed_parts, depart_at=depart_at,
-                                   arrive_at=arrive, waits=info, **changes)
+    return msgspec.structs.replace(reply, path=timed_path, parts=timed_parts,
+                                   depart_at=depart_at + waited(0.0, waits, True), arrive_at=arrive, waits=info,
+                                   **changes)
 
 
 @dataclass(frozen=True)
