@@ -1,5 +1,5 @@
 """``corridor compare``: the paper's comparison of hybrid_astar, roadmap and waypoint over every
-ordered station pair, for every vehicle profile of the plant (or one, ``--vehicle``): success,
+ordered station pair, for every vehicle profile of the plant (or one, ``--profile``): success,
 p50/p95/max planning time, total and per-pair cusps, the share of pairs where an algorithm has
 more cusps than hybrid_astar on the same pair, the median per-pair length ratio and time ratio
 (speed-up) against hybrid_astar, cusps inside corridor lanes. Prints a table per profile and CSV,
@@ -24,6 +24,7 @@ from corridor.schemas.wire import ALGORITHMS as WIRE_ALGORITHMS
 
 from .argtypes import positive_int, seconds
 from .files import require_output_folder, require_report_file
+from .flags import add_deprecated_alias
 
 #: The baseline (plain Hybrid A*) first, then the paper's two planners.
 ALGORITHMS = ("hybrid_astar", *(a for a in WIRE_ALGORITHMS if a != "hybrid_astar"))
@@ -347,9 +348,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         ["corridor compare --quick", "corridor compare --plant maps/warehouse_plant.yaml --limit 20 --csv runs.csv"],
     )
     add_plant_arguments(p)
-    p.add_argument(
-        "--vehicle", default=None, metavar="NAME", help="one vehicle profile (default: every profile of the plant)"
+    profile = p.add_argument(
+        "--profile", dest="vehicle", default=None, metavar="NAME",
+        help="one vehicle profile (default: every profile of the plant)",
     )
+    add_deprecated_alias(p, "--vehicle", profile)
     p.add_argument(
         "--algorithms", default=",".join(ALGORITHMS), metavar="LIST", help="comma-separated (default: all three)"
     )
