@@ -100,11 +100,16 @@ def _timing(pq: PlanQuery, outcome: PlanOutcome, source: Timing | None) -> Timin
     )
 
 
-def vda_order(reply: PlanReply, options: Vda5050Request, request_id: str | None, settings: VdaSettings):
+def vda_order(reply: PlanReply, options: Vda5050Request, request_id: str | None, settings: VdaSettings,
+              first_wait: float | None = None):
     """The VDA 5050 order (or, continuing a driving order, the update) a request's ``vda5050``
     options ask for, of an ok reply with geometry; a ValueError when the options do not fit the
-    plan (a release node it does not pass, an update it does not stitch to)."""
+    plan (a release node it does not pass, an update it does not stitch to). ``first_wait``: the
+    drive time (s) of a timed plan's first wait; unless the options release less than all, the
+    base then ends at the last node the vehicle reaches by then, without waiting (issue 25)."""
     release = None if options.release is None else Release(options.release.kind, options.release.value)
+    if first_wait is not None and (release is None or release.kind == "all"):
+        release = Release("time", first_wait)
     common = dict(
         release=release,
         map_id=options.map_id,
@@ -162,13 +167,15 @@ def encode_outcome(
         timing.phases["hand_back"] = _ms(t0 - outcome.ready)
     request = pq.request
     order = None
+    fields = timed_fields(pq, outcome)
+    first_wait = fields.waits[0].drive_s if fields is not None and fields.waits else None
     if request is None:
         poses, spacing = "none", None
     else:
         poses, spacing = request.poses, request.spacing
         if request.vda5050 is not None:
             try:
-                order = vda_order(entry.reply, request.vda5050, request.request_id, vda or VdaSettings())
+                order = vda_order(entry.reply, request.vda5050, request.request_id, vda or VdaSettings(), first_wait)
             except ValueError as exc:  # the options do not fit this plan: an error reply naming the option
                 return _encode_failure(pq, _order_failure(outcome, entry.reply, exc), instance)
             except Exception as exc:  # noqa: BLE001 - a fault building the order still gets a reply
@@ -177,7 +184,6 @@ def encode_outcome(
                 return _encode_failure(pq, _order_failure(outcome, entry.reply, failed), instance)
     per_request = dict(vda5050_order=order, cache_hit=not computed, shared=cache == "shared",
                        request_id=pq.request_id, instance=instance, timing=timing)
-    fields = timed_fields(pq, outcome)
     if fields is not None:
         shell = timed_shell(entry, fields, poses, spacing, **per_request)
     else:

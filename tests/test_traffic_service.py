@@ -60,6 +60,23 @@ def _track(reply) -> TimedTrack:
     return TimedTrack(poses, np.asarray(reply.path.t), tuple((w.index, w.start, w.duration) for w in reply.waits))
 
 
+def _assert_base_ends_before_the_first_wait(reply) -> None:
+    """The VDA 5050 order of a timed plan with waits: its base ends at the last node the vehicle
+    reaches before its first wait (at the wait pose at the latest), the rest is horizon."""
+    nodes = reply.vda5050_order["nodes"]
+    released = [n for n in nodes if n["released"]]
+    assert 1 <= len(released) < len(nodes)
+    assert all(n["released"] for n in nodes[: len(released)])  # a prefix
+    wait = reply.waits[0]
+    xy = np.column_stack([reply.path.x, reply.path.y])
+    last = released[-1]["nodePosition"]
+    reached = int(np.argmin(np.hypot(xy[:, 0] - last["x"], xy[:, 1] - last["y"])))
+    assert reached <= wait.index + 1
+    following = nodes[len(released)]["nodePosition"]  # the first horizon node lies past the wait
+    beyond = int(np.argmin(np.hypot(xy[:, 0] - following["x"], xy[:, 1] - following["y"])))
+    assert beyond > wait.index
+
+
 def test_a_timed_plan_carries_times_from_its_departure(served):
     _, _, client, _ = served
     depart = time.time() + 100.0
@@ -90,11 +107,12 @@ def test_two_reserved_vehicles_head_on_never_overlap(served):
     _, _, client, _ = served
     depart = time.time() + 30.0
     a = client.plan("11", "15", vehicle="head-a", reserve=True, depart_at=depart, poses="sampled")
-    b = client.plan("14", "12", vehicle="head-b", reserve=True, depart_at=depart, poses="sampled")
+    b = client.plan("14", "12", vehicle="head-b", reserve=True, depart_at=depart, poses="sampled", vda5050={})
     for reply in (a, b):
         _assert_timed_and_valid(reply, depart)
         assert reply.reserved and "@" in reply.plan_id
     assert not a.waits and b.waits and sum(w.duration for w in b.waits) > 1.0
+    _assert_base_ends_before_the_first_wait(b)
     polygon = np.asarray(default_backend().plant.profile(None).vehicle.footprint)
     assert overlaps({"a": [_track(a)], "b": [_track(b)]}, polygon) == []
     listed = _reservations(client)
