@@ -39,7 +39,7 @@ from .plan_query import PlanQuery
 from .replies import error_reply, internal_error, plan_reply
 from .route_memo import KnownPayload, RouteMemo, with_deadline
 from .telemetry import Telemetry, phase_times
-from .traffic.reserved import TrafficDesk, reserved_outcome
+from .traffic.reserved import TrafficDesk, alternative_plans, reserved_outcome
 from .vda_settings import chord_check, vda_settings
 from .workers import Job, StopReason
 
@@ -391,7 +391,9 @@ class PlanAdmission:
         instance = self.instance
         settings = self.settings
         if self.traffic is not None:  # a reserved request: scheduled and granted here
-            outcome = reserved_outcome(self.traffic, pq, outcome, self.plant.backend)
+            backend = self.plant.backend
+            outcome = reserved_outcome(self.traffic, pq, outcome, backend,
+                                       lambda: alternative_plans(backend, self.fleet, pq.route))
         vda = None
         if pq.request is not None and pq.request.vda5050 is not None and outcome.plan is not None:
             backend, request = self.plant.backend, pq.request

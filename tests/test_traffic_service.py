@@ -106,8 +106,8 @@ def test_bad_traffic_values_are_errors_naming_the_field(served, fields, field):
 def test_two_reserved_vehicles_head_on_never_overlap(served):
     _, _, client, _ = served
     depart = time.time() + 30.0
-    a = client.plan("11", "15", vehicle="head-a", reserve=True, depart_at=depart, poses="sampled")
-    b = client.plan("14", "12", vehicle="head-b", reserve=True, depart_at=depart, poses="sampled", vda5050={})
+    a = client.plan("11", "15", vehicle="head-a", reserve=True, depart_at=depart, poses="sampled", timeout=30.0)
+    b = client.plan("14", "12", vehicle="head-b", reserve=True, depart_at=depart, poses="sampled", timeout=30.0, vda5050={})
     for reply in (a, b):
         _assert_timed_and_valid(reply, depart)
         assert reply.reserved and "@" in reply.plan_id
@@ -122,12 +122,12 @@ def test_two_reserved_vehicles_head_on_never_overlap(served):
     assert any(w["end"] is None for w in listed if w["vehicle"] == "head-a")  # it stands at its goal
 
     # a third vehicle sent to a's goal: blocked, naming a and the resource
-    c = client.plan("13", "15", vehicle="head-c", reserve=True, depart_at=depart, poses="sampled")
+    c = client.plan("13", "15", vehicle="head-c", reserve=True, depart_at=depart, poses="sampled", timeout=30.0)
     assert c.status == "error" and c.error.code == "blocked"
     assert "head-a" in c.error.message and "/" in c.error.message
 
     # a's next reserved plan must start where it stands (15), not at 13
-    away = client.plan("13", "19", vehicle="head-a", reserve=True, depart_at=a.arrive_at + 1.0, poses="sampled")
+    away = client.plan("13", "19", vehicle="head-a", reserve=True, depart_at=a.arrive_at + 1.0, poses="sampled", timeout=30.0)
     assert away.status == "error" and (away.error.code, away.error.field) == ("bad_request", "start")
 
     assert _cancel(client, "head-a")["released"] > 0
@@ -139,7 +139,7 @@ def test_the_embedded_store_keeps_its_windows_over_a_restart(tmp_path):
     depart = time.time() + 60.0
     with running_service(state_dir=str(tmp_path)) as (_, endpoint):
         c = client_for(endpoint)
-        reply = c.plan("11", "15", vehicle="kept", reserve=True, depart_at=depart)
+        reply = c.plan("11", "15", vehicle="kept", reserve=True, depart_at=depart, timeout=30.0)
         assert reply.status == "ok" and reply.reserved
         before = _reservations(c)
         c.close()
@@ -149,3 +149,42 @@ def test_the_embedded_store_keeps_its_windows_over_a_restart(tmp_path):
         after = _reservations(c)
         c.close()
     assert after == before
+
+
+def test_a_late_vehicle_is_re_timed_or_told_with_the_vehicle_it_meets(served):
+    _, _, client, _ = served
+    got: list[dict] = []
+    subscriber = client.session.declare_subscriber(
+        "corridor/default/traffic/notice/*", lambda s: got.append(json.loads(s.payload.to_bytes())))
+    try:
+        depart = time.time() - 20.0  # planned to have left 20 s ago
+        p = client.plan("11", "15", vehicle="late-p", reserve=True, depart_at=depart, timeout=30.0)
+        assert p.status == "ok", p.error
+        def last_end() -> float:  # the end of its last driving window (its goal stand is open-ended)
+            return max(w["end"] for w in _reservations(client) if w["vehicle"] == "late-p" and w["end"] is not None)
+
+        before = last_end()
+        start = p.parts[0].geometry.start
+        client.session.put("corridor/default/traffic/progress/late-p", json.dumps({"x": start[0], "y": start[1]}))
+        deadline = time.monotonic() + 10.0
+        moved = before
+        while time.monotonic() < deadline and moved < before + 15.0:
+            time.sleep(0.1)
+            moved = last_end()
+        assert moved > before + 15.0  # its windows from the reported pose on moved by its lateness
+
+        # a second vehicle now scheduled head-on after the re-timed plan: p late again meets it
+        q = client.plan("14", "12", vehicle="late-q", reserve=True, depart_at=time.time(), timeout=30.0)
+        assert q.status == "ok", q.error
+        time.sleep(2.0)  # p still at its start: later than its margin (1 s) again
+        client.session.put("corridor/default/traffic/progress/late-p", json.dumps({"x": start[0], "y": start[1]}))
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and not any(n["vehicle"] == "late-q" for n in got):
+            time.sleep(0.1)
+        told = {n["vehicle"] for n in got}
+        assert {"late-p", "late-q"} <= told
+        assert all("late" in n["reason"] for n in got)
+    finally:
+        subscriber.undeclare()
+        for vehicle in ("late-p", "late-q"):
+            _cancel(client, vehicle)

@@ -29,9 +29,11 @@ from ..replies import error_reply
 from .timed import DriveWait, TimedFields
 
 if TYPE_CHECKING:
+    from corridor.core.request import RouteRequest
     from corridor.schemas.wire import PathPart, PlanRequest
 
     from ..cache import CachedPlan
+    from ..fleet_state import FleetStateHolder
     from ..plan_query import PlanQuery
     from ..plant_backend import PlantBackend
     from ..settings import ServiceSettings
@@ -117,34 +119,47 @@ class TrafficDesk:
                 f"a reserved plan starts there (within {START_REACH_M} m and {START_REACH_RAD} rad)",
             )
 
-    def reserve(self, request: PlanRequest, entry: CachedPlan, backend: PlantBackend, depart_at: float
-                ) -> TimedFields:
+    def reserve(self, request: PlanRequest, entry: CachedPlan, backend: PlantBackend, depart_at: float,
+                others: Callable[[], list[CachedPlan]] | None = None) -> tuple[TimedFields, CachedPlan]:
         """Schedule the cached plan ``entry`` for ``request.vehicle`` from ``depart_at`` and grant
         its windows (again, up to GRANT_ATTEMPTS times, when another instance granted in between).
-        ServiceError: ``blocked`` naming the vehicle and resource, ``bad_request`` on ``start``."""
+        When it would wait, ``others()`` (the zone-route alternatives) are scheduled too and the
+        earliest arrival is granted. Returns the schedule and the plan granted. ServiceError:
+        ``blocked`` naming the vehicle and resource, ``bad_request`` on ``start``."""
         vehicle = request.vehicle
         assert vehicle is not None
-        reply = entry.reply
-        poses = np.asarray(entry.path_poses, dtype=np.float64)
-        if poses.shape[1] < 4:  # a shared plan's poses carry no gear: the reply's columns do
-            poses = np.column_stack([reply.path.x, reply.path.y, reply.path.theta, reply.path.gear]).astype(float)
-        self.check_start(vehicle, poses[0])
-        parts = schedule_parts(list(reply.parts))
-        profile = backend.plant.profile(reply.vehicle)
+        first = candidate(entry)
+        self.check_start(vehicle, first[1][0])
+        profile = backend.plant.profile(entry.reply.vehicle)
         grid = self.grid(backend)
-        plan_id = plan_id_for(poses[-1, :3])
 
         def lookup(resources: Iterable[str], after: float) -> dict[str, list[Window]]:
             return self.store.windows_on(self.plant, resources, after, exclude_vehicle=vehicle)
 
+        def timed_of(option: tuple[CachedPlan, np.ndarray, list]) -> TimedPlan:
+            _, poses, parts = option
+            return schedule(grid, profile, poses, parts, depart_at, vehicle, lookup, self.settings,
+                            plan_id_for(poses[-1, :3]))
+
         conflict: GrantConflict | None = None
+        extra: list[tuple[CachedPlan, np.ndarray, list]] | None = None
         for _ in range(GRANT_ATTEMPTS):
             try:
-                timed = schedule(grid, profile, poses, parts, depart_at, vehicle, lookup, self.settings, plan_id)
+                best, timed = first, timed_of(first)
             except Blocked as blocked:
-                field = "goal" if "goal" in blocked.reason else "depart_at"
-                raise ServiceError("blocked", field, f"vehicle {vehicle!r} is blocked by vehicle "
-                                   f"{blocked.vehicle!r} on {blocked.resource}: {blocked.reason}") from None
+                best, timed, failed = None, None, blocked  # an alternative may still get through
+            if timed is None or timed.waits:
+                if extra is None:
+                    extra = [candidate(e) for e in others()] if others is not None else []
+                for option in extra:
+                    try:
+                        other = timed_of(option)
+                    except Blocked:
+                        continue
+                    if timed is None or other.arrive_at < timed.arrive_at - 1e-6:
+                        best, timed = option, other
+            if timed is None or best is None:
+                raise blocked_error(vehicle, failed)
             try:
                 self.store.grant(self.plant, vehicle, timed.windows, truncate_at=timed.depart_at)
             except GrantConflict as exc:
@@ -152,12 +167,30 @@ class TrafficDesk:
                 log.info("traffic: grant of %s conflicted with vehicle %s on %s; rescheduling",
                          vehicle, exc.vehicle, exc.resource)
                 continue
+            chosen, poses, parts = best
+            plan_id = timed.windows[0].plan_id if timed.windows else plan_id_for(poses[-1, :3])
             if self.granted is not None:
                 self.granted(vehicle, plan_id, poses[:, :2], timed.t)
-            return TimedFields(depart_at, drive_waits(timed, poses, parts), reserved=True, plan_id=plan_id)
+            return TimedFields(depart_at, drive_waits(timed, poses, parts), reserved=True, plan_id=plan_id), chosen
         assert conflict is not None
         raise ServiceError("blocked", "vehicle", f"vehicle {vehicle!r}: every grant conflicted, last with vehicle "
                            f"{conflict.vehicle!r} on {conflict.resource}; retry")
+
+
+def candidate(entry: CachedPlan) -> tuple[CachedPlan, np.ndarray, list[tuple[str, int, int, PartTiming]]]:
+    """A plan as the scheduler takes it: the plan, its planner poses (x, y, theta, gear), its parts."""
+    reply = entry.reply
+    poses = np.asarray(entry.path_poses, dtype=np.float64)
+    if poses.ndim != 2 or poses.shape[1] < 4:  # a shared plan's poses carry no gear: the reply's columns do
+        poses = np.column_stack([reply.path.x, reply.path.y, reply.path.theta, reply.path.gear]).astype(float)
+    return entry, poses, schedule_parts(list(reply.parts))
+
+
+def blocked_error(vehicle: str, blocked: Blocked) -> ServiceError:
+    """The ``blocked`` error reply of a Blocked schedule."""
+    field = "goal" if "goal" in blocked.reason else "depart_at"
+    return ServiceError("blocked", field, f"vehicle {vehicle!r} is blocked by vehicle {blocked.vehicle!r} on "
+                        f"{blocked.resource}: {blocked.reason}")
 
 
 def drive_waits(timed: TimedPlan, poses: np.ndarray, parts: list[tuple[str, int, int, PartTiming]]
@@ -167,16 +200,50 @@ def drive_waits(timed: TimedPlan, poses: np.ndarray, parts: list[tuple[str, int,
     return tuple(DriveWait(float(tau[w.index]), float(w.duration)) for w in timed.waits)
 
 
-def reserved_outcome(desk: TrafficDesk, pq: PlanQuery, outcome: PlanOutcome, backend: PlantBackend) -> PlanOutcome:
-    """``outcome`` of a reserved request (``pq.request.reserve``) with its schedule granted, or the
-    error outcome the schedule ended in; any other outcome as it is."""
+def reserved_outcome(desk: TrafficDesk, pq: PlanQuery, outcome: PlanOutcome, backend: PlantBackend,
+                     others: Callable[[], list[CachedPlan]] | None = None) -> PlanOutcome:
+    """``outcome`` of a reserved request (``pq.request.reserve``) with its schedule granted (its
+    plan the zone-route alternative ``others()`` gives when that arrives earlier), or the error
+    outcome the schedule ended in; any other outcome as it is."""
     request = pq.request
     if request is None or not request.reserve or outcome.plan is None or outcome.timed is not None:
         return outcome
     depart_at = request.depart_at if request.depart_at is not None else pq.received_at
     try:
-        outcome.timed = desk.reserve(request, outcome.plan, backend, depart_at)
+        outcome.timed, outcome.plan = desk.reserve(request, outcome.plan, backend, depart_at, others)
     except ServiceError as exc:
         failed = error_reply(exc.info(), pq.algorithm, backend.plant, vehicle=outcome.plan.reply.vehicle)
         return PlanOutcome.failed(failed, outcome.queue_ms, outcome.plan_ms)
     return outcome
+
+
+def alternative_plans(backend: PlantBackend, fleet: FleetStateHolder, route: RouteRequest | None,
+                      count: int = 3) -> list[CachedPlan]:
+    """The plans of ``route`` along the next ``count - 1`` shortest zone routes (under the fleet
+    state, as any plan), for the scheduler to compare; none for ``hybrid_astar`` or a plant
+    without zones. Never cached: only the plain plan is."""
+    from corridor.core.errors import CorridorError
+    from corridor.core.planners import plan_route
+    from corridor.core.request import Algorithm
+
+    from ..cache import CachedPlan  # noqa: F811 - at run time (the module's is for typing)
+    from ..replies import reply_from_route
+
+    plant = backend.plant
+    if route is None or route.algorithm is Algorithm.HYBRID_ASTAR or not plant.has_zones:
+        return []
+    planned = fleet.planning(route, None).route
+    found: list[CachedPlan] = []
+    for rank in range(1, count):
+        try:
+            result = plan_route(plant, planned, route_rank=rank)
+        except CorridorError:
+            break
+        if not result.ok or result.path is None:
+            if result.error is not None and getattr(result.error, "field", None) == "route_rank":
+                break
+            continue
+        reply = reply_from_route(result, plant)
+        if reply.status == "ok":
+            found.append(CachedPlan(reply, 0, result.path.poses))
+    return found
