@@ -107,7 +107,8 @@ def test_two_reserved_vehicles_head_on_never_overlap(served):
     _, _, client, _ = served
     depart = time.time() + 30.0
     a = client.plan("11", "15", vehicle="head-a", reserve=True, depart_at=depart, poses="sampled", timeout=30.0)
-    b = client.plan("14", "12", vehicle="head-b", reserve=True, depart_at=depart, poses="sampled", timeout=30.0, vda5050={})
+    b = client.plan("14", "12", vehicle="head-b", reserve=True, depart_at=depart, poses="sampled", timeout=30.0,
+                    vda5050={})
     for reply in (a, b):
         _assert_timed_and_valid(reply, depart)
         assert reply.reserved and "@" in reply.plan_id
@@ -127,7 +128,8 @@ def test_two_reserved_vehicles_head_on_never_overlap(served):
     assert "head-a" in c.error.message and "/" in c.error.message
 
     # a's next reserved plan must start where it stands (15), not at 13
-    away = client.plan("13", "19", vehicle="head-a", reserve=True, depart_at=a.arrive_at + 1.0, poses="sampled", timeout=30.0)
+    away = client.plan("13", "19", vehicle="head-a", reserve=True, depart_at=a.arrive_at + 1.0, poses="sampled",
+                       timeout=30.0)
     assert away.status == "error" and (away.error.code, away.error.field) == ("bad_request", "start")
 
     assert _cancel(client, "head-a")["released"] > 0
