@@ -63,6 +63,27 @@ def test_plan_bad_input_exits_2_with_one_line(small: Path, capsys, args, code, s
     assert "bad_request" not in err and "Traceback" not in err and err.count("\n") == 1
 
 
+def test_plan_depart_at_times_the_poses_and_a_profile_named_by_vehicle_still_works(small: Path, capsys) -> None:
+    argv = ["--from", "1", "--to", "2", "--json", "--poses", "sampled", "--depart-at", "1000", "--vehicle", "forklift"]
+    assert main(["plan", "--plant", str(small), *argv]) == 0
+    reply = msgspec.json.decode(capsys.readouterr().out, type=PlanReply)
+    assert reply.status == "ok" and reply.vehicle == "forklift"
+    assert len(reply.path.t) == len(reply.path.x) and reply.path.t[0] == reply.depart_at == 1000.0
+    assert all(b >= a for a, b in zip(reply.path.t, reply.path.t[1:], strict=False))
+    assert reply.arrive_at == pytest.approx(1000.0 + reply.duration) == pytest.approx(reply.path.t[-1])
+
+
+@pytest.mark.parametrize("args", [["--reserve", "--vehicle", "agv1"], ["--depart-at", "nan"], ["--depart-at", "-5"],
+                                  ["--depart-at", "now-3"]])
+def test_plan_refuses_a_reservation_and_bad_departures(small: Path, capsys, args) -> None:
+    try:
+        rc = main(["plan", "--plant", str(small), "--from", "1", "--to", "2", *args])
+    except SystemExit as exc:  # argparse's usage error
+        rc = exc.code
+    err = capsys.readouterr().err
+    assert rc == 2 and ("--reserve" in err or "--depart-at" in err) and "Traceback" not in err
+
+
 def test_unknown_station_lists_the_known_ones(small: Path, capsys) -> None:
     assert main(["plan", "--plant", str(small), "--from", "1", "--to", "42"]) == 2
     assert "known: 1, 2, 3" in capsys.readouterr().err
