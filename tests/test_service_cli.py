@@ -26,17 +26,20 @@ def _corridor(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
 
 
 @pytest.fixture(scope="module")
-def served():
-    """``corridor serve`` on a free port, endpoints and queue size from CORRIDOR_* variables."""
+def served(tmp_path_factory):
+    """``corridor serve`` on a free port, endpoints, queue size and reservation store from
+    CORRIDOR_* variables."""
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
-    env = dict(os.environ, CORRIDOR_LISTEN=endpoint, CORRIDOR_QUEUE_SIZE="17", CORRIDOR_INSTANCE_ID="cli-test")
+    store = tmp_path_factory.mktemp("reservations") / "r.sqlite"
+    env = dict(os.environ, CORRIDOR_LISTEN=endpoint, CORRIDOR_QUEUE_SIZE="17", CORRIDOR_INSTANCE_ID="cli-test",
+               CORRIDOR_RESERVATIONS=f"sqlite:///{store}")
     began = time.perf_counter()
     logged = start_logged([str(CORRIDOR), "serve", "--no-multicast"], env)
     try:
         assert logged.ready.wait(120), logged.output()[-3000:]
         startup = time.perf_counter() - began
-        yield {"endpoint": endpoint, "proc": logged.proc, "lines": logged.lines, "startup": startup}
+        yield {"endpoint": endpoint, "proc": logged.proc, "lines": logged.lines, "startup": startup, "store": store}
     finally:
         logged.stop(grace=None)
 
@@ -52,6 +55,22 @@ def test_ready_line_names_every_key_expression(served):
     assert "corridor/default/service/cli-test" in line
     assert "queue 17" in line
     print(f"corridor serve: spawn to ready line {served['startup']:.2f} s; {line.strip()}")
+
+
+@pytest.mark.service
+def test_request_reserve_prints_a_reserved_timed_plan(served):
+    endpoint = served["endpoint"]
+    route = ("--from", "11", "--to", "15", "--connect", endpoint, "--no-multicast", "--timeout", "30")
+    reply = _corridor("request", *route, "--vehicle", "cli-a", "--reserve", "--depart-at", "now+30", "--json",
+                      "--poses", "sampled", timeout=120)
+    assert reply.returncode == 0, reply.stderr
+    plan = msgspec.json.decode(reply.stdout, type=PlanReply)
+    assert plan.reserved and plan.plan_id and len(plan.path.t) == len(plan.path.x) > 100
+    assert plan.path.t[0] >= time.time() and served["store"].exists()  # the store CORRIDOR_RESERVATIONS names
+    again = _corridor("request", *route, "--vehicle", "cli-b", "--reserve", "--depart-at", "now+30", timeout=120)
+    assert again.returncode == 1 and "blocked" in again.stderr and "cli-a" in again.stderr
+    refused = _corridor("request", *route, "--reserve")
+    assert refused.returncode == 1 and "bad_request (vehicle)" in refused.stderr
 
 
 @pytest.mark.service

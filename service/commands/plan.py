@@ -86,6 +86,10 @@ def summary_text(reply: Any, result: Any) -> str:
             f"min clearance {m.min_clearance:.3f} m"
         )
         lines.append(f"duration {reply.duration:.1f} s at the vehicle's speed limits")
+    if reply.depart_at is not None:
+        from .request import timed_line
+
+        lines.append(timed_line(reply))
     for part in reply.parts:
         lines.append(f"  {part.kind:<12} [{part.start:>5}, {part.end:>5})  {part.label}  {part.duration:.1f} s")
     t = reply.timing

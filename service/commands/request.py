@@ -147,6 +147,19 @@ def parse_target(text: str, flag: str) -> Any:
     return text
 
 
+def timed_line(reply: Any) -> str:
+    """One line of a timed reply: departure, arrival (UTC), waits, and the reservation."""
+    import datetime
+
+    def utc(t: float) -> str:
+        return datetime.datetime.fromtimestamp(t, datetime.UTC).strftime("%H:%M:%S.%f")[:-3]
+
+    waited = sum(w.duration for w in reply.waits)
+    held = f", reserved as {reply.plan_id}" if reply.reserved else ""
+    return (f"departs {utc(reply.depart_at)} UTC, arrives {utc(reply.arrive_at)} UTC, "
+            f"{len(reply.waits)} waits ({waited:.1f} s){held}")
+
+
 def _summary(reply: Any) -> str:
     lines = [
         f"{reply.algorithm} {reply.plant} (version {reply.plant_version}) vehicle {reply.vehicle}: "
@@ -160,6 +173,8 @@ def _summary(reply: Any) -> str:
             f"length {m.length:.2f} m, cusps {m.cusps}, max curvature {m.max_curvature:.3f} 1/m, "
             f"heading change {m.heading_change:.2f} rad, min clearance {m.min_clearance:.3f} m"
         )
+    if reply.depart_at is not None:
+        lines.append(timed_line(reply))
     for part in reply.parts:
         lines.append(f"  {part.kind:<12} [{part.start:>5}, {part.end:>5})  {part.label}")
     t = reply.timing
