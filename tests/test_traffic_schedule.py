@@ -6,9 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from support.spacetime import TimedTrack, overlaps
+from support.spacetime import TimedTrack, cells_under, overlaps, poses_at, world_polygon
 from support.traffic_scenario import SEVEN, WindowDict, default_grid, planned
 
+from corridor.core.errors import InputError
 from corridor.core.path import validate_path
 from corridor.core.planners import route_request
 from corridor.core.planners.route_alternatives import zone_route_paths
@@ -88,6 +89,20 @@ def test_head_on_in_one_corridor_waits_until_the_corridor_is_free(default_plant)
     assert overlaps(tracks, polygon) == []
     plain = {v: [_plain(s, g, T0)] for v, (s, g) in missions.items()}
     assert overlaps(plain, polygon), "unscheduled head-on plans should overlap (else this test cannot fail)"
+    _assert_windows_hold_the_footprint("b", tracks["b"], timed["b"], polygon)
+
+
+def _assert_windows_hold_the_footprint(vehicle: str, tracks: list[TimedTrack], timed: TimedPlan,
+                                       polygon: np.ndarray) -> None:
+    """At random times from depart_at to past the arrival (waits included), every cell under the
+    exact footprint lies in one of the plan's windows on it."""
+    held: dict[str, list] = {}
+    for w in timed.windows:
+        held.setdefault(w.resource, []).append((w.start, w.end))
+    times = np.sort(np.random.default_rng(7).uniform(T0, timed.arrive_at + 20.0, 200))
+    for when, pose in zip(times.tolist(), poses_at(tracks, times), strict=True):
+        for name in cells_under(world_polygon(polygon, pose), default_grid()):
+            assert any(a <= when <= b for a, b in held.get(name, ())), f"{vehicle}: {name} at t={when - T0:.2f} s"
 
 
 def test_seven_vehicles_there_and_on_again_never_overlap(default_plant):
@@ -150,3 +165,59 @@ def test_zone_route_alternatives_are_valid_paths_and_the_earliest_arrival_wins(d
             for poses, parts in candidates]
     arrivals = [e.arrive_at for e in each]
     assert best == int(np.argmin(arrivals)) and timed.arrive_at == min(arrivals)
+
+
+def test_a_vehicle_whose_start_another_plan_drives_through_is_blocked(default_plant):
+    store = WindowDict()
+    first = _plan(store, "a", "11", "15", T0)
+    path, _ = planned("11", "15")
+    mid = len(path.poses) // 2
+    back = np.ascontiguousarray(path.poses[mid::-1])  # from a pose on a's path (reached after T0) back towards 11
+    assert first.t[mid] > T0 + 10
+    with pytest.raises(Blocked) as caught:
+        schedule(default_grid(), default_plant.profile(None), back, [("hybrid_astar", 0, len(back), 30.0)], T0, "b",
+                 store.lookup_for("b"), SETTINGS, "b")
+    assert caught.value.vehicle == "a" and "its start" in caught.value.reason
+
+
+def test_standing_windows_are_open_ended_on_the_pose_cells(default_plant):
+    pose = default_plant.stations["20"].pose
+    stand = standing_windows(default_grid(), default_plant.profile(None), pose, T0, "p", SETTINGS, "s")
+    assert stand and all(w.start == T0 and w.end == float("inf") and w.plan_id == "s" for w in stand)
+    assert {w.resource.split("/")[0] for w in stand} == {default_plant.stations["20"].zone}
+
+
+@pytest.mark.parametrize(("field", "value"), [("cell", 0.0), ("margin_s", -1.0), ("horizon_s", float("nan")),
+                                              ("margin_m", "0.1")])
+def test_bad_settings_name_the_setting(field, value):
+    with pytest.raises(InputError) as caught:
+        TrafficSettings(**{field: value})
+    assert caught.value.field == f"traffic_{field}" and f"traffic_{field}=" in str(caught.value)
+
+
+def test_a_part_given_as_a_duration_is_driven_at_one_speed(default_plant):
+    path, parts = planned("11", "14")
+    t = time_path(path.poses, [p[:3] for p in parts], [p[3].duration for p in parts], 0.0)
+    assert t[-1] == pytest.approx(sum(p[3].duration for p in parts)) and np.all(np.diff(t) >= 0)
+    with pytest.raises(InputError) as caught:
+        time_path(path.poses, [p[:3] for p in parts], [1.0], 0.0)
+    assert caught.value.field == "part_durations"
+
+
+def test_a_one_pose_plan_stands_where_it_is(default_plant):
+    store = WindowDict()
+    pose = np.array([[*default_plant.stations["20"].pose, 1.0]])
+    timed = schedule(default_grid(), default_plant.profile(None), pose, [], T0, "c", store.lookup_for("c"), SETTINGS)
+    assert timed.t.tolist() == [T0] and timed.arrive_at == T0 and all(w.end == float("inf") for w in timed.windows)
+    store.grant("c", timed.windows, T0)
+    with pytest.raises(Blocked) as caught:
+        schedule(default_grid(), default_plant.profile(None), pose, [], T0 + 5, "d", store.lookup_for("d"), SETTINGS)
+    assert caught.value.vehicle == "c"
+
+
+def test_warm_up_schedules_on_an_empty_grid():
+    from corridor.core.traffic.schedule import warm
+
+    timed = warm()
+    cells = {w.resource for w in timed.windows}
+    assert timed.arrive_at == pytest.approx(1.0) and "free/0,0" in cells and "free/-2,-2" in cells

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
 from ..timing import PartTiming
 from .cells import CellGrid, Samples, cell_spans, convex_hull, merge_sorted, sample_poses
 from .timeline import time_path, wait_points
@@ -40,11 +41,13 @@ class TrafficSettings:
     horizon_s: float = 600.0
 
     def __post_init__(self) -> None:
-        for name, low in (("cell", 0.0), ("margin_m", -1.0), ("margin_s", -1.0), ("horizon_s", 0.0)):
+        for name in ("cell", "margin_m", "margin_s", "horizon_s"):
             value = getattr(self, name)
-            if not (math.isfinite(value) and (value > low if low == 0.0 else value >= 0.0)):
-                raise ValueError(f"traffic_{name}: {value!r} must be a {'positive' if low == 0.0 else 'non-negative'}"
-                                 " finite number")
+            positive = name in ("cell", "horizon_s")
+            number = isinstance(value, int | float) and math.isfinite(value)
+            if not (number and (value > 0 if positive else value >= 0)):
+                raise InputError(f"traffic_{name}", value, f"must be a {'positive' if positive else 'non-negative'} "
+                                 "finite number")
 
 
 @dataclass(frozen=True)
@@ -195,7 +198,7 @@ def schedule(
     poses = np.asarray(poses, dtype=np.float64)
     n = len(poses)
     if n == 0:
-        raise ValueError("poses: empty path")
+        raise InputError("poses", "[]", "the path to schedule is empty")
     m = settings.margin_s
     bounds = [(kind, int(a), int(b)) for kind, a, b, _ in parts]
     tau = time_path(poses, bounds, [p[3] for p in parts], 0.0)
@@ -243,6 +246,10 @@ def _sipp(grid, segs, forbid, others: _Others, goal_keys, depart_at: float, sett
             if not late.any():
                 break
             i = int(np.argmax(np.where(late, ends, -np.inf)))
+            if s == 0:  # a path of one pose: nowhere to wait before the stand
+                w = wins[i]
+                raise Blocked(w.vehicle, w.resource, f"vehicle {vehicle!r} cannot stand at its goal: vehicle "
+                              f"{w.vehicle!r} holds {w.resource} until {w.end:.3f} s")
             need = float(ends[i]) + m + EPS
             lb[s - 1] = max(lb[s - 1], need - segs[s - 1].duration)
             s -= 1
@@ -253,7 +260,7 @@ def _sipp(grid, segs, forbid, others: _Others, goal_keys, depart_at: float, sett
         last = pusher or last
         _check_horizon(d, limits[s], last, vehicle, settings)
         starts, ends, wins = stand_rows[s]
-        cut = (ends >= arrive[s] - m) & (starts <= d + m)
+        cut = (ends >= arrive[s] - (m if s else 0.0)) & (starts <= d + m)  # the start stand begins at depart_at
         if cut.any():
             i = int(np.argmax(np.where(cut, ends, -np.inf)))
             w = wins[i]
@@ -358,6 +365,15 @@ def alternatives(
             best = (i, timed)
     if best is None:
         if first_block is None:
-            raise ValueError("candidates: no path to schedule")
+            raise InputError("candidates", "[]", "no path to schedule")
         raise first_block
     return best
+
+
+def warm() -> TimedPlan:
+    """Compile (or load from the numba cache) the traffic kernels: one tiny schedule on an empty grid,
+    for a service's warm-up, so the first reserved request does not pay it. Returns that plan."""
+    poses = np.array([[0.0, 0.0, 0.0, 1.0], [0.5, 0.0, 0.0, 1.0], [1.0, 0.0, 0.0, 1.0]])
+    box = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]])
+    return schedule(CellGrid(0.5, 0.0, 0.0), box, poses, [("hybrid_astar", 0, 3, 1.0)], 0.0, "warm-up",
+                    lambda r, a: {}, TrafficSettings())
