@@ -55,26 +55,13 @@ def warm_kernels(backend: PlantBackend) -> float:
         algorithm = Algorithm.ROADMAP if plant.has_zones else Algorithm.HYBRID_ASTAR
         try:
             # the reply too: its path metrics kernels would otherwise load inside a request
-            result = plan_route(plant, RouteRequest(ids[0], ids[1], algorithm))
-            reply_from_route(result, plant)
-            warm_traffic(plant, result)  # and the traffic scheduler's cell kernels (reserved plans)
+            reply_from_route(plan_route(plant, RouteRequest(ids[0], ids[1], algorithm)), plant)
+            from corridor.core.traffic.schedule import warm
+
+            warm()  # the traffic scheduler's cell kernels (reserved plans)
         except Exception:  # noqa: BLE001 - a warm-up failure must not stop the service
             log.warning("kernel warm-up plan %s -> %s failed", ids[0], ids[1], exc_info=True)
     return time.perf_counter() - began
-
-
-def warm_traffic(plant: Any, result: Any) -> None:
-    """Schedule a warm-up plan against no windows: the traffic scheduler's numba kernels compile
-    (or load) here, not inside the first reserved request's deadline."""
-    if not result.ok or result.path is None:
-        return
-    from corridor.core.traffic.cells import CellGrid
-    from corridor.core.traffic.schedule import TrafficSettings, schedule
-    from corridor.core.traffic.timeline import path_parts
-
-    profile = plant.profile(result.vehicle)
-    schedule(CellGrid.of_plant(plant, TrafficSettings.cell), profile, result.path.poses,
-             path_parts(result.path, profile.speeds), 0.0, "warm-up", lambda resources, after: {}, TrafficSettings())
 
 
 class PlanService:
