@@ -21,6 +21,7 @@ from .cache import CachedPlan
 from .codec import encode
 from .plan_query import PlanQuery
 from .replies import target_text
+from .traffic.timed import TimedFields, timed_shell
 from .vda_settings import VdaSettings
 
 log = logging.getLogger("corridor.service")
@@ -54,6 +55,7 @@ class PlanOutcome:
     replied: float = 0.0
     service: dict[str, float] | None = None  # the service's phases on the worker (``SERVICE_PHASES``), ms
     ready: float = 0.0  # perf_counter when the worker handed the outcome back (0: not planned here)
+    timed: TimedFields | None = None  # a reserved plan's schedule (a timed request without: free-running)
 
     @classmethod
     def planned(cls, plan: CachedPlan, cache: CacheUse, queue_ms: float = 0.0, plan_ms: float = 0.0) -> PlanOutcome:
@@ -98,11 +100,16 @@ def _timing(pq: PlanQuery, outcome: PlanOutcome, source: Timing | None) -> Timin
     )
 
 
-def vda_order(reply: PlanReply, options: Vda5050Request, request_id: str | None, settings: VdaSettings):
+def vda_order(reply: PlanReply, options: Vda5050Request, request_id: str | None, settings: VdaSettings,
+              first_wait: float | None = None):
     """The VDA 5050 order (or, continuing a driving order, the update) a request's ``vda5050``
     options ask for, of an ok reply with geometry; a ValueError when the options do not fit the
-    plan (a release node it does not pass, an update it does not stitch to)."""
+    plan (a release node it does not pass, an update it does not stitch to). ``first_wait``: the
+    drive time (s) of a timed plan's first wait; unless the options release less than all, the
+    base then ends at the last node the vehicle reaches by then, without waiting (issue 25)."""
     release = None if options.release is None else Release(options.release.kind, options.release.value)
+    if first_wait is not None and (release is None or release.kind == "all"):
+        release = Release("time", first_wait)
     common = dict(
         release=release,
         map_id=options.map_id,
@@ -160,30 +167,27 @@ def encode_outcome(
         timing.phases["hand_back"] = _ms(t0 - outcome.ready)
     request = pq.request
     order = None
+    fields = timed_fields(pq, outcome)
+    first_wait = fields.waits[0].drive_s if fields is not None and fields.waits else None
     if request is None:
         poses, spacing = "none", None
     else:
         poses, spacing = request.poses, request.spacing
         if request.vda5050 is not None:
             try:
-                order = vda_order(entry.reply, request.vda5050, request.request_id, vda or VdaSettings())
+                order = vda_order(entry.reply, request.vda5050, request.request_id, vda or VdaSettings(), first_wait)
             except ValueError as exc:  # the options do not fit this plan: an error reply naming the option
                 return _encode_failure(pq, _order_failure(outcome, entry.reply, exc), instance)
             except Exception as exc:  # noqa: BLE001 - a fault building the order still gets a reply
                 log.exception("building the VDA 5050 order failed")
                 failed = ValueError(f"the order could not be built from this plan ({type(exc).__name__}: {exc})")
                 return _encode_failure(pq, _order_failure(outcome, entry.reply, failed), instance)
-    shell = entry.reply_for(
-        pq.fmt,
-        poses,
-        spacing,
-        vda5050_order=order,
-        cache_hit=not computed,
-        shared=cache == "shared",
-        request_id=pq.request_id,
-        instance=instance,
-        timing=timing,
-    )
+    per_request = dict(vda5050_order=order, cache_hit=not computed, shared=cache == "shared",
+                       request_id=pq.request_id, instance=instance, timing=timing)
+    if fields is not None:
+        shell = timed_shell(entry, fields, poses, spacing, **per_request)
+    else:
+        shell = entry.reply_for(pq.fmt, poses, spacing, **per_request)
     t1 = time.perf_counter()
     if outcome.ready:
         timing.phases["reply_fields"] = _ms(t1 - t0)
@@ -196,6 +200,17 @@ def encode_outcome(
     outcome.timing = timing
     outcome.replied = t2
     return data
+
+
+def timed_fields(pq: PlanQuery, outcome: PlanOutcome) -> TimedFields | None:
+    """How the reply of a timed request is timed: the reserved schedule, else free-running from
+    its ``depart_at`` (default: when it arrived); None for an untimed request."""
+    if outcome.timed is not None:
+        return outcome.timed
+    request = pq.request
+    if request is None or (request.depart_at is None and not request.reserve):
+        return None
+    return TimedFields(request.depart_at if request.depart_at is not None else pq.received_at)
 
 
 def _order_failure(outcome: PlanOutcome, reply: PlanReply, exc: ValueError) -> PlanOutcome:
