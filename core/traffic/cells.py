@@ -155,8 +155,9 @@ def _touched(poses: np.ndarray, hull: np.ndarray, radii: np.ndarray, ox: float, 
                     cap *= 2
                     grown_k = np.empty(cap, dtype=np.int64)
                     grown_key = np.empty(cap, dtype=np.int64)
-                    grown_k[:count] = out_k[:count]
-                    grown_key[:count] = out_key[:count]
+                    for q in range(count):  # a loop, not a slice assignment (cold-start cost, test_startup)
+                        grown_k[q] = out_k[q]
+                        grown_key[q] = out_key[q]
                     out_k = grown_k
                     out_key = grown_key
                 out_k[count] = k
