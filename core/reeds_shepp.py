@@ -75,7 +75,7 @@ def rs_candidates(x0, y0, th0, x1, y1, th1, radius, types_out, lengths_out, nseg
     cp = math.cos(phi)
     xb = x * cp + y * sp
     yb = x * sp - y * cp
-    count = 0
+    count = np.int64(0)  # not a literal: _same_path compiles once (int64), not also for Literal[int](0)
     dup_tol = _TIE * radius
     for fid in range(N_FORMULAS):
         nvar = 8 if WORD_BACKWARDS[fid] else 4

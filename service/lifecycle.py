@@ -115,7 +115,9 @@ class PlanService:
                 endpoint = PlantEndpoint(self.instance, backend)
                 self.endpoints[backend.id] = endpoint
             if self.settings.warm_kernels:
-                precompile.join(log)  # the search kernel a helper compiles on an empty numba cache
+                # the search kernel a helper compiles on an empty numba cache (it goes on with the
+                # kernels no first plan needs while this process gets ready and answers)
+                precompile.join(log, first_plan=True)
                 for endpoint in self.endpoints.values():
                     log.info(
                         "plant %s: numba kernels: one plan to compile them or load them from the numba cache "
@@ -126,6 +128,7 @@ class PlanService:
                         seconds = warm_kernels(endpoint.backend)
                     log.info(summary(compiled, seconds, f"plant {endpoint.backend.id}: numba kernels warm"))
             if self.settings.prepare == "before_ready" or self.settings.warm_up:
+                precompile.join(log)  # its background kernels: the complete backward search
                 for endpoint in self.endpoints.values():
                     self._prepare(endpoint.backend, self.pool.workers)
             if self.settings.warm_up:
@@ -150,10 +153,19 @@ class PlanService:
         pending = [e.backend for e in self.endpoints.values() if not e.backend.prepared]
         if self.settings.prepare == "background" and pending:
             self._preparer = threading.Thread(
-                target=lambda: [self._prepare(b, 1) for b in pending], name="prepare", daemon=True
+                target=self._prepare_after_helper, args=(pending,), name="prepare", daemon=True
             )
             self._preparer.start()
         return self
+
+    def _prepare_after_helper(self, backends: list[PlantBackend]) -> None:
+        """The background preparation: after the compile helper (if one still runs) has cached the
+        complete backward search, so this process loads it rather than compiling it too."""
+        precompile.join(log)
+        for backend in backends:
+            if self._closed.is_set():
+                return
+            self._prepare(backend, 1)
 
     def _prepare(self, backend: PlantBackend, threads: int) -> None:
         log.info(
@@ -278,6 +290,7 @@ class PlanService:
             )
         self.timer.close()
         self.state = "stopped"
+        precompile.abandon()  # a compile helper still at its background kernels (the preparer waits for it)
         if self._preparer is not None:
             self._preparer.join(5.0)  # stops after the field being computed
         if self.metrics is not None:

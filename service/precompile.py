@@ -13,8 +13,12 @@ With an empty numba cache, ``start()`` spawns ``python -m corridor.service.preco
 
 Each side waits (briefly, polling the cache's index files) for a kernel the other side compiles
 before the step that calls it, so it loads it instead of compiling it too. ``join()`` then waits
-for the helper, and the first plan loads every kernel from the cache. With a filled cache nothing
-is spawned. ``CORRIDOR_PRECOMPILE=0`` turns it off. ``tests/test_startup.py`` checks the split.
+for the helper, and the first plan loads every kernel from the cache. ``serve`` joins with
+``first_plan=True``: it goes on as soon as the search kernel is cached, while the helper compiles
+the kernels no first plan needs (:func:`background_kernels`: the complete backward search of the
+prepared fixed goals) into the cache in the background; the background preparation joins the
+helper before it starts. With a filled cache nothing is spawned. ``CORRIDOR_PRECOMPILE=0`` turns
+it off. ``tests/test_startup.py`` checks the split.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ import os
 import resource
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -32,6 +37,7 @@ from pathlib import Path
 _KERNEL = "search_kernel"
 _helper: subprocess.Popen | None = None
 _started = 0.0
+_joining = threading.Event()  # a thread waits in join(): abandon() only kills the helper then
 
 
 def _cache_dirs() -> list[Path]:
@@ -98,6 +104,11 @@ def other_plan_kernels() -> None:
                planner._frame, planner._sweep, planner.checker.reach)
     grid = GridMap(np.zeros((1, 1), dtype=np.uint8), 1.0)
     grid.poses_local_to_world(grid.poses_world_to_local(np.zeros((1, 4))))  # the frame kernels
+
+
+def background_kernels() -> None:
+    """The kernels no first plan needs, which the helper compiles after the search kernel while
+    the service answers: the complete backward search of the prepared fixed goals."""
     complete_field_kernels()
 
 
@@ -108,26 +119,37 @@ def complete_field_kernels() -> None:
     planner.heuristic_field(goal, complete=True)
 
 
-def join(log: logging.Logger, timeout: float = 600.0) -> None:
-    """Wait for the helper (if one runs). A failed helper only costs time: the first plan
-    compiles what is missing itself."""
+def join(log: logging.Logger, timeout: float = 600.0, *, first_plan: bool = False) -> None:
+    """Wait for the helper (if one runs). With ``first_plan``, only until the search kernel is in
+    the numba cache (the kernels of a first plan are then all there): the helper goes on with
+    :func:`background_kernels`, and a later ``join()`` waits for it. A failed helper only costs
+    time: the first plan compiles what is missing itself."""
     global _helper
     if _helper is None:
         return
+    if first_plan and _wait_cached((f"kernel.{_KERNEL}",), timeout) and _helper.poll() is None:
+        log.info("helper cached the search kernel in %.1f s; it compiles the kernels no first plan "
+                 "needs in the background (process %d)", time.perf_counter() - _started, _helper.pid)
+        return
+    _joining.set()
     try:
         _, err = _helper.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
         _helper.kill()
         _, err = _helper.communicate()
+    finally:
+        _joining.clear()
+    if _helper is None:  # abandoned meanwhile
+        return
     if _helper.returncode == 0:
         used = resource.getrusage(resource.RUSAGE_CHILDREN)
         log.info(
-            "helper compiled the search kernel in %.1f s (%.1f s CPU; this process %.1f s CPU so far)",
+            "helper compiled its kernels in %.1f s (%.1f s CPU; this process %.1f s CPU so far)",
             time.perf_counter() - _started, used.ru_utime + used.ru_stime, time.process_time(),
         )
     else:
         tail = (err or "").strip().splitlines()[-1:] or ["no output"]
-        log.warning("search kernel helper failed (exit %s): %s", _helper.returncode, tail[0])
+        log.warning("kernel compile helper failed (exit %s): %s", _helper.returncode, tail[0])
     _helper = None
 
 
@@ -158,10 +180,11 @@ def _kernel_params(planner):
 def abandon() -> None:
     """Stop a helper still running (the service stops before it needed it)."""
     global _helper
-    if _helper is not None:
-        _helper.kill()
-        _helper.communicate()
-        _helper = None
+    helper, _helper = _helper, None
+    if helper is not None:
+        helper.kill()
+        if not _joining.is_set():  # else the joining thread's communicate() returns and reaps it
+            helper.communicate()
 
 
 def _tiny_rs_candidates() -> None:
@@ -220,8 +243,7 @@ def _search_callees(planner, wait: float) -> None:
     _in_lattice(0.5, 0.5, kp)
     proximity(0.5, 0.5, 0.0, exact.circles, grid.distance, grid.resolution, kp.inflation_radius)
     primitive_cost(0.1, 0, 1, 0, 1, 0.0, kp)
-    primitive_of(0)
-    primitive_of(np.int8(0))
+    primitive_of(np.int64(0))
     nodes.state[0] = 0
     _drop(nodes.closed, nodes.state, np.int64(0), np.zeros(1, dtype=np.int32))
     _now()
@@ -272,7 +294,7 @@ def compile_search_kernel(wait: float = 60.0) -> None:
     needed), then (once the main process has cached the map kernels) the heuristic cost, then
     (once it has cached the analytic expansion, at most ``wait`` s each) one run of the search
     kernel on a tiny map: it compiles around the cached kernels with the service's argument types
-    and stops at its iteration limit."""
+    and stops at its iteration limit; then :func:`background_kernels`."""
     from corridor.core.search.heuristics import heuristic_cost
 
     _tiny_rs_candidates()
@@ -282,6 +304,7 @@ def compile_search_kernel(wait: float = 60.0) -> None:
     _search_callees(planner, wait)
     _wait_cached(_ANALYTIC, wait)
     planner.plan((0.5, 1.5, 0.0), goal, heuristic=field)
+    background_kernels()
 
 
 def compile_main_share(wait: float = 60.0) -> None:

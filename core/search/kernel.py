@@ -73,7 +73,7 @@ def _test_node(pose, parent, prim, fine, check, idx, kp, exact, coarse, grid, sc
     if check[idx] == TESTED:
         return True
     par = parent[idx]
-    turn, gear = primitive_of(prim[idx])
+    turn, gear = primitive_of(np.int64(prim[idx]))  # one specialisation: int64
     s = gear * (kp.prim_len if turn == 0 else kp.prim_dth * kp.radius)
     free, child_fine = _primitive_free(pose[par, 0], pose[par, 1], pose[par, 2], turn, s, pose[idx, 0],
                                        pose[idx, 1], pose[idx, 2], fine[par], check[idx] == UNTESTED_NEAR, kp,
@@ -167,7 +167,7 @@ def search_kernel(start, goal, kp_values, field_values, exact_values, coarse_val
         x, y, th = pose[cur, 0], pose[cur, 1], pose[cur, 2]
         g = g_of[cur]
         fine = fine_of[cur]
-        arrive_turn, arrive_dir = primitive_of(prim[cur])
+        arrive_turn, arrive_dir = primitive_of(np.int64(prim[cur]))
         d_goal = math.hypot(gx - x, gy - y)
         if d_goal < best_dist:
             best_dist = d_goal

@@ -1,0 +1,74 @@
+"""A cold ``corridor serve`` (empty numba cache) gets ready and answers plans while its compile
+helper still compiles the kernels no first plan needs, and the plans after that helper finished
+are the same plans."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+CORRIDOR = Path(sys.executable).with_name("corridor")
+
+
+def _poses(reply) -> np.ndarray:
+    return np.column_stack([reply.path.x, reply.path.y, reply.path.theta, reply.path.gear])
+
+
+@pytest.mark.service
+def test_cold_serve_answers_before_the_background_compile_and_the_same_after(tmp_path) -> None:
+    from support.service import free_port
+
+    from corridor.clients.client import PlannerClient
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    proc = subprocess.Popen(
+        [str(CORRIDOR), "serve", "-l", endpoint, "--no-multicast-scouting"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+    )
+    lines: list[str] = []
+    ready, helper_done = threading.Event(), threading.Event()
+
+    def pump() -> None:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            lines.append(line)
+            if " ready in " in line:
+                ready.set()
+            if "helper compiled its kernels" in line:
+                helper_done.set()
+
+    reader = threading.Thread(target=pump, daemon=True)
+    reader.start()
+    client = None
+    try:
+        assert ready.wait(900), "".join(lines)[-3000:]
+        text = "".join(lines)
+        background = text.find("compiles the kernels no first plan needs in the background")
+        assert 0 <= background < text.find(" ready in "), text  # ready without waiting for the helper
+        client = PlannerClient("default", connect=endpoint, multicast_scouting=False, timeout=120.0)
+        first = client.plan(13, 19, algorithm="roadmap", poses="sampled", timeout=120.0)
+        assert first.status == "ok", first
+        assert helper_done.wait(600), "".join(lines)[-3000:]
+        time.sleep(0.5)  # the background preparation loads the complete backward search now
+        again = client.plan(13, 19, algorithm="roadmap", poses="sampled", timeout=120.0, use_cache=False)
+        assert again.status == "ok", again
+        assert not again.cache_hit and len(first.path.x) > 10
+        assert np.array_equal(_poses(first), _poses(again))
+        assert not any("compiling numba kernel core.field_search.expand_all" in line for line in lines), (
+            "the background preparation compiled the complete backward search the helper caches"
+        )
+    finally:
+        if client is not None:
+            client.close()
+        proc.terminate()
+        proc.wait(30)
+        reader.join(5)
+    assert "Traceback" not in "".join(lines)
