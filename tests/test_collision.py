@@ -180,3 +180,21 @@ def test_in_collision_error_names_the_pose_and_the_clearance_found_and_needed() 
     assert "(0.670, 1.020, 0.000)" in text and "clearance 0.030 m" in text and "0.050 m needed" in text
     assert checker.footprint_clearance(0.8, 1.02, 0.0) == 0.0  # overlapping
     assert checker.pose_free(0.5, 1.02, 0.0) and checker.footprint_clearance(0.5, 1.02, 0.0) > 0.05
+
+
+def test_clearance_is_the_outline_clearance_of_every_pose_at_most_the_bound() -> None:
+    """``clearance`` visits poses by their covering-circle bound (through the binary heap) and
+    samples few outlines, yet equals the outline clearance sampled at every pose, capped at the bound."""
+    from corridor.core.collision_path import outline_clearance
+
+    occupied = np.zeros((80, 120), dtype=np.uint8)
+    occupied[30:50, 55:65] = 1
+    occupied[:, :2] = 1
+    checker = CollisionChecker(GridMap(occupied, 0.05), Vehicle.rectangle(0.5, 0.3, 0.1, 0.4))
+    rng = np.random.default_rng(7)
+    poses = np.column_stack([rng.uniform(0.9, 2.2, 300), rng.uniform(0.5, 3.5, 300), rng.uniform(-3, 3, 300)])
+    local = checker._local(poses)  # noqa: SLF001 - the kernel's own frame
+    every = float(outline_clearance(local, checker.outline, checker.distance, checker.grid.resolution))
+    assert 0.0 < every < 1.0
+    for bound in (math.inf, every + 0.3, every, every / 2, 0.0):
+        assert checker.clearance(poses, bound) == min(bound, every)
