@@ -83,7 +83,7 @@ def other_plan_kernels() -> None:
     the planner's argument types."""
     import numpy as np
 
-    from corridor.core.collision import bounded_outline_clearance, outline_clearance
+    from corridor.core.collision import bounded_outline_clearance
     from corridor.core.grid_map import GridMap
     from corridor.core.path import count_cusps, joints_within, motion_problems
     from corridor.core.reeds_shepp import MAX_SEGMENTS
@@ -94,7 +94,6 @@ def other_plan_kernels() -> None:
     joints_within(np.zeros((2, 4)), np.array([1]), 0.1, 0.1)
     count_cusps(np.zeros((3, 4)))
     _merge_runs(np.zeros(2), np.ones(2))
-    outline_clearance(np.zeros((1, 4)), np.zeros((4, 2)), np.ones((2, 2)), 1.0)
     bounded_outline_clearance(np.zeros((1, 3)), np.zeros((4, 2)), np.zeros((2, 3)), 1.0, np.ones((2, 2)), 1.0, 0.5)
     trace_path(0, np.zeros((1, 3)), np.full(1, -1, dtype=np.int32), np.full(1, -1, dtype=np.int8), 0.1, 0.1, 1.0,
                np.zeros(MAX_SEGMENTS, dtype=np.int64), np.zeros(MAX_SEGMENTS), 0, 0.05)
