@@ -1,7 +1,7 @@
 """Measure ``corridor serve`` start-up as a user sees it: seconds from spawn to the first log line,
 to the ready line and to the first answered plan (13 -> 19, roadmap), and the CPU seconds (user +
-sys, the service and its helper processes) spent until that answer, with an empty numba cache
-(cold) and then with the cache that start left (warm).
+sys of the service's process tree: its helper processes, waited for or still running) spent until
+that answer, with an empty numba cache (cold) and then with the cache that start left (warm).
 
 ``--clone`` measures a fresh ``git clone`` of the checkout (no ``__pycache__``) installed with
 ``pip install -e . --no-deps`` into a new venv that takes its dependencies from this one;
@@ -27,13 +27,31 @@ from .processes import free_port, stop_process
 KEYS = ("first_line_s", "ready_s", "first_plan_s", "cpu_s")
 
 
-def _cpu_seconds(pid: int) -> float:
-    """user + sys of ``pid`` and its waited-for children, from /proc (nan where unavailable)."""
+def _stat_fields(pid: int) -> list[str] | None:
     try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     except OSError:
+        return None
+
+
+def _cpu_seconds(pid: int) -> float:
+    """user + sys of the process tree of ``pid``: itself with its waited-for children and every
+    live descendant (a compile helper still running in the background), from /proc (nan where
+    unavailable)."""
+    if _stat_fields(pid) is None:
         return float("nan")
-    ticks = sum(int(v) for v in fields[11:15])  # utime stime cutime cstime
+    children: dict[int, list[int]] = {}
+    for entry in Path("/proc").iterdir():
+        fields = _stat_fields(int(entry.name)) if entry.name.isdigit() else None
+        if fields is not None:
+            children.setdefault(int(fields[1]), []).append(int(entry.name))  # ppid
+    ticks, todo = 0, [pid]
+    while todo:
+        current = todo.pop()
+        fields = _stat_fields(current)
+        if fields is not None:
+            ticks += sum(int(v) for v in fields[11:15])  # utime stime cutime cstime
+            todo.extend(children.get(current, []))
     return ticks / os.sysconf("SC_CLK_TCK")
 
 
@@ -175,7 +193,8 @@ def markdown(results: list[dict], clone: bool, command: str) -> str:
         f"`{command}` on {machine_description()}, {'fresh clones' if clone else 'this checkout'}; "
         "`corridor serve` from spawn to the first log line, the ready line and the first ok reply to "
         "`13 -> 19` roadmap; `cpu` is the service's user+sys seconds (with its compile helper) until "
-        "that reply; `load` the 1-minute load average when the start began. Targets (issue 12): cold "
+        "that reply (its process tree: a helper still compiling in the background too); `load` the "
+        "1-minute load average when the start began. Targets (issue 12): cold "
         "first plan <= 15 s, warm <= 2 s.",
         "",
         "| rev | cache | first line (s) | ready (s) | first plan (s) | cpu (s) | load |",
