@@ -10,7 +10,6 @@ from numba import njit
 
 from .collision_pose import new_scratch, pose_collides
 from .geometry import SQRT2, wrap_angle_scalar
-from .heap import heap_pop, heap_push
 
 
 @njit(cache=True, nogil=True)
@@ -158,16 +157,18 @@ def bounded_outline_clearance(
             v = dist[int(math.floor(oy * inv_res)), int(math.floor(ox * inv_res))] - circles[i, 2]
             lo = min(lo, v)
         lower[p] = lo - SQRT2 * resolution - 0.5 * resolution - 1e-9  # (rounding)
-    # smallest bound first through the search's binary heap (already compiled for it), not
-    # np.argsort (numba's quicksort compiles for about 3 CPU seconds on a cold start); the result
-    # is the same in any order: every pose whose bound is below the final clearance is sampled
-    keys, items, size = np.empty(n), np.empty(n, dtype=np.int64), np.int64(0)
-    for p in range(n):
-        keys, items, size = heap_push(keys, items, size, lower[p], np.int64(p))
-    while size > 0:
-        key, p, size = heap_pop(keys, items, size)
-        if key >= best:
-            break
+    # the pose of the smallest bound first (it sets a tight ``best``), then the others in order,
+    # skipping every bound at or above ``best``: the result is the same in any order (every pose
+    # whose bound is below the final clearance is sampled), and no sort is needed (np.argsort
+    # compiles numba's quicksort for about 3 CPU seconds on a cold start)
+    first = 0
+    for p in range(1, n):
+        if lower[p] < lower[first]:
+            first = p
+    for k in range(-1, n):
+        p = first if k < 0 else k
+        if lower[p] >= best or (k >= 0 and p == first):
+            continue
         value = _pose_outline_clearance(poses[p, 0], poses[p, 1], poses[p, 2], polygon, dist, resolution, best)
         if value < 0.0:
             return 0.0
