@@ -54,12 +54,12 @@ def test_cold_serve_answers_before_the_background_compile_and_the_same_after(tmp
         background = text.find("compiles the kernels no first plan needs in the background")
         assert 0 <= background < text.find(" ready in "), text  # ready without waiting for the helper
         client = PlannerClient("default", connect=endpoint, multicast_scouting=False, timeout=120.0)
-        first = client.plan(13, 19, algorithm="roadmap", poses="sampled", timeout=120.0)
-        assert first.status == "ok", first
+        first = client.plan(13, 19, algorithm="roadmap", timeout=30.0)
+        assert first.status == "ok", first.error
         assert helper_done.wait(600), "".join(lines)[-3000:]
         time.sleep(0.5)  # the background preparation loads the complete backward search now
-        again = client.plan(13, 19, algorithm="roadmap", poses="sampled", timeout=120.0, use_cache=False)
-        assert again.status == "ok", again
+        again = client.plan(13, 19, algorithm="roadmap", timeout=30.0, use_cache=False)
+        assert again.status == "ok", again.error
         assert not again.cache_hit and len(first.path.x) > 10
         assert np.array_equal(_poses(first), _poses(again))
         assert not any("compiling numba kernel core.field_search.expand_all" in line for line in lines), (
