@@ -157,11 +157,18 @@ def bounded_outline_clearance(
             v = dist[int(math.floor(oy * inv_res)), int(math.floor(ox * inv_res))] - circles[i, 2]
             lo = min(lo, v)
         lower[p] = lo - SQRT2 * resolution - 0.5 * resolution - 1e-9  # (rounding)
-    order = np.argsort(lower)
-    for k in range(n):
-        p = order[k]
-        if lower[p] >= best:
-            break
+    # the pose of the smallest bound first (it sets a tight ``best``), then the others in order,
+    # skipping every bound at or above ``best``: the result is the same in any order (every pose
+    # whose bound is below the final clearance is sampled), and no sort is needed (np.argsort
+    # compiles numba's quicksort for about 3 CPU seconds on a cold start)
+    first = 0
+    for p in range(1, n):
+        if lower[p] < lower[first]:
+            first = p
+    for k in range(-1, n):
+        p = first if k < 0 else k
+        if lower[p] >= best or (k >= 0 and p == first):
+            continue
         value = _pose_outline_clearance(poses[p, 0], poses[p, 1], poses[p, 2], polygon, dist, resolution, best)
         if value < 0.0:
             return 0.0
