@@ -1,0 +1,105 @@
+"""The outside space-time check on hand-built tracks whose overlaps are known geometrically."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from corridor.core.vehicle import Vehicle
+from corridor.tools.spacetime_check import TimedTrack, overlaps, poses_at
+
+#: 2.0 m long, 1.0 m wide, reference point 0.5 m ahead of the rear edge: front 1.5, rear 0.5.
+FORKLIFT = Vehicle.rectangle(2.0, 1.0, 0.5, 2.0)
+
+
+def straight(vehicle: str, a: tuple, b: tuple, t0: float, t1: float, n: int = 41) -> TimedTrack:
+    """Drive from a to b (x, y) at constant speed over [t0, t1], heading along the line."""
+    theta = math.atan2(b[1] - a[1], b[0] - a[0])
+    s = np.linspace(0.0, 1.0, n)
+    poses = np.column_stack([a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]), np.full(n, theta)])
+    return TimedTrack(vehicle, poses, t0 + s * (t1 - t0))
+
+
+def test_a_crossing_is_found_when_both_are_at_the_junction():
+    a = straight("a", (-10, 0), (10, 0), 0.0, 20.0)
+    b = straight("b", (0, -10), (0, 10), 0.0, 20.0)
+    found = overlaps([a, b], FORKLIFT)
+    assert len(found) == 1
+    hit = found[0]
+    assert (hit.a, hit.b) == ("a", "b")
+    assert hit.start < 10.0 < hit.end
+    # b one minute later passes a junction a has left long ago
+    assert overlaps([a, straight("b", (0, -10), (0, 10), 60.0, 80.0)], FORKLIFT) == []
+
+
+def test_a_head_on_starts_when_the_fronts_touch():
+    a = straight("a", (-10, 0), (10, 0), 0.0, 20.0)
+    b = straight("b", (10, 0), (-10, 0), 0.0, 20.0)
+    found = overlaps([a, b], FORKLIFT)
+    assert len(found) == 1
+    # fronts at -8.5 + t and 8.5 - t touch at t = 8.5; sampled every 0.05 s
+    assert 8.5 - 1e-9 <= found[0].start <= 8.55 + 1e-9
+    # ... and (driving through each other) part when the rears pass: -10.5 + t = 10.5 - t
+    assert 10.45 - 1e-9 <= found[0].end <= 10.5 + 1e-9
+
+
+def test_a_vehicle_standing_at_its_goal_is_hit_by_a_later_plan():
+    a = straight("a", (-10, 0), (0, 0), 0.0, 10.0)  # then stands at (0, 0) heading 0 to the end
+    b = straight("b", (0, -10), (0, 10), 20.0, 40.0)  # crosses (0, 0) at t = 30
+    found = overlaps([a, b], FORKLIFT)
+    assert len(found) == 1 and found[0].start > 20.0 and found[0].start < 30.0 < found[0].end
+    # with a next plan leaving at t = 15 (away along +x), a is gone when b passes
+    a_next = straight("a", (0, 0), (20, 0), 15.0, 25.0)
+    assert overlaps([a_next, a, b], FORKLIFT) == []
+    # ... but a next plan leaving after b passed keeps a standing there through the crossing
+    a_late = straight("a", (0, 0), (20, 0), 50.0, 60.0)
+    assert len(overlaps([a, a_late, b], FORKLIFT)) == 1
+
+
+def test_a_vehicle_stands_at_its_start_until_its_first_timed_pose():
+    a = straight("a", (0, 0), (20, 0), 30.0, 50.0)  # stands at (0, 0) from t = 0 to 30
+    b = straight("b", (0, -10), (0, 10), 0.0, 20.0)  # crosses (0, 0) at t = 10
+    assert len(overlaps([a, b], FORKLIFT)) == 1
+
+
+@pytest.mark.parametrize("theta", [0.0, 0.7, -2.3])
+def test_near_misses_one_centimetre_apart_are_not_overlaps(theta):
+    c, s = math.cos(theta), math.sin(theta)
+    side = np.array([-s, c])
+    ahead = np.array([c, s])
+
+    def track(name: str, origin: np.ndarray, heading: float, t0: float = 0.0) -> TimedTrack:
+        poses = np.array([[*origin, heading], [*origin, heading]])
+        return TimedTrack(name, poses, np.array([t0, t0 + 5.0]))
+
+    # side by side, same heading: widths 1.0, centre lines 1.01 apart -> 1 cm gap
+    a = track("a", np.zeros(2), theta)
+    assert overlaps([a, track("b", 1.01 * side, theta)], FORKLIFT) == []
+    assert len(overlaps([a, track("b", 0.99 * side, theta)], FORKLIFT)) == 1
+    # nose to nose: fronts 1.5 m ahead of each reference point, 1 cm between the noses
+    assert overlaps([a, track("b", 3.01 * ahead, theta + math.pi)], FORKLIFT) == []
+    assert len(overlaps([a, track("b", 2.99 * ahead, theta + math.pi)], FORKLIFT)) == 1
+    # a corner 1 cm off the other's side (rotated 45 degrees, inside the bounding circles)
+    corner_gap = 0.5 + 0.5 * math.sqrt(2) + 0.01
+    assert overlaps([a, track("b", corner_gap * side, theta + math.pi / 4)], FORKLIFT) == []
+    # a head-on run that stops 1 cm short: a drives to x = -1.505, b to x = 1.505 (fronts 1 cm apart)
+    run_a = straight("a", (-10, 0), (-1.505, 0), 0.0, 8.5)
+    run_b = straight("b", (10, 0), (1.505, 0), 0.0, 8.5)
+    assert overlaps([run_a, run_b], FORKLIFT) == []
+
+
+def test_heading_is_interpolated_the_short_way_round():
+    t = np.array([0.0, 1.0])
+    poses = np.array([[0.0, 0.0, 3.0], [1.0, 0.0, -3.0]])
+    mid = poses_at(t, poses, np.array([0.5]))[0]
+    assert mid[0] == pytest.approx(0.5)
+    assert abs(abs(mid[2]) - math.pi) < 0.05  # through pi, not through 0
+
+
+def test_bad_tracks_are_refused_naming_the_vehicle():
+    with pytest.raises(ValueError, match="t of vehicle v7"):
+        TimedTrack("v7", np.zeros((3, 4)), np.array([0.0, 2.0, 1.0]))
+    with pytest.raises(ValueError, match="v8"):
+        TimedTrack("v8", np.zeros((3, 4)), np.zeros(2))

@@ -1,0 +1,181 @@
+"""An outside space-time check of timed plans (issue 25), independent of the reservation cells.
+
+Each vehicle's timeline is its timed plans in order (``TimedTrack``): it stands at its first
+plan's start from the check's first instant until that plan's first timed pose, follows the
+timed poses (positions interpolated linearly, the heading the short way round), and stands at
+each goal until its next plan's first pose time (after its last plan: to the check's end). Every
+pair of footprints is tested every ``step`` seconds: a broad phase by bounding circles, then an
+exact separating-axis test of the two convex footprints (closed sets: touching counts).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+#: Samples per chunk of the pairwise broad phase (bounds the memory: chunk x vehicles^2 distances).
+CHUNK = 512
+
+
+@dataclass(frozen=True)
+class TimedTrack:
+    """One timed plan of ``vehicle``: poses (N, >=3: x, y, theta[, gear]) and their times t (N,),
+    non-decreasing, seconds (any common origin)."""
+
+    vehicle: str
+    poses: np.ndarray
+    t: np.ndarray
+
+    def __post_init__(self) -> None:
+        poses = np.asarray(self.poses, dtype=np.float64)
+        t = np.asarray(self.t, dtype=np.float64).reshape(-1)
+        if poses.ndim != 2 or poses.shape[1] < 3 or len(poses) == 0:
+            raise ValueError(f"poses of vehicle {self.vehicle}: must be an (N, 3 or 4) array, got {poses.shape}")
+        if len(t) != len(poses):
+            raise ValueError(f"t of vehicle {self.vehicle}: {len(t)} times for {len(poses)} poses")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(poses[:, :3]))):
+            raise ValueError(f"track of vehicle {self.vehicle}: poses and times must be finite")
+        if np.any(np.diff(t) < 0):
+            raise ValueError(f"t of vehicle {self.vehicle}: must be non-decreasing")
+        object.__setattr__(self, "poses", poses[:, :3])
+        object.__setattr__(self, "t", t)
+
+
+@dataclass(frozen=True)
+class Overlap:
+    """Footprints of vehicles ``a`` and ``b`` overlap at every sample from ``start`` to ``end``
+    (one run of consecutive samples); ``where``: the two reference points at ``start``."""
+
+    a: str
+    b: str
+    start: float
+    end: float
+    where: tuple[tuple[float, float], tuple[float, float]]
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """The counter-clockwise convex hull of 2-D ``points`` (monotone chain)."""
+    pts = sorted({(float(x), float(y)) for x, y in np.asarray(points, dtype=np.float64)})
+    if len(pts) < 3:
+        raise ValueError("footprint: needs at least 3 distinct points")
+
+    def cross(o: tuple, a: tuple, b: tuple) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list[tuple] = []
+    upper: list[tuple] = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def footprint_polygon(footprint: Any) -> np.ndarray:
+    """The convex footprint (M, 2) in the vehicle frame: of a ``Vehicle`` (its unpadded footprint)
+    or of an array of points; a non-convex footprint is replaced by its hull (conservative)."""
+    points = getattr(footprint, "footprint", footprint)
+    return convex_hull(np.asarray(points, dtype=np.float64))
+
+
+def _timeline(tracks: list[TimedTrack]) -> tuple[np.ndarray, np.ndarray]:
+    """One vehicle's plans joined into one (t, poses) timeline: a goal pose is repeated at the
+    next plan's first time, so interpolation stands there until then."""
+    times: list[np.ndarray] = []
+    poses: list[np.ndarray] = []
+    for k, track in enumerate(tracks):
+        if k:
+            times.append(track.t[:1])
+            poses.append(tracks[k - 1].poses[-1:])
+        times.append(track.t)
+        poses.append(track.poses)
+    return np.concatenate(times), np.concatenate(poses)
+
+
+def poses_at(t: np.ndarray, poses: np.ndarray, when: np.ndarray) -> np.ndarray:
+    """Poses (len(when), 3) on the timeline (t, poses): standing before its first and after its
+    last time, linear between timed poses (the heading the short way round); at repeated times
+    the latest pose counts."""
+    idx = np.clip(np.searchsorted(t, when, side="right") - 1, 0, len(t) - 1)
+    nxt = np.minimum(idx + 1, len(t) - 1)
+    dt = t[nxt] - t[idx]
+    frac = np.where(dt > 0, (when - t[idx]) / np.where(dt > 0, dt, 1.0), 0.0)
+    frac = np.clip(frac, 0.0, 1.0)
+    a, b = poses[idx], poses[nxt]
+    turn = np.remainder(b[:, 2] - a[:, 2] + np.pi, 2 * np.pi) - np.pi
+    out = a + (b - a) * frac[:, None]
+    out[:, 2] = a[:, 2] + turn * frac
+    return out
+
+
+def placed(polygon: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """The footprint ``polygon`` (M, 2) placed at each pose (K, 3): world corners (K, M, 2)."""
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    x = poses[:, :1] + c * polygon[None, :, 0] - s * polygon[None, :, 1]
+    y = poses[:, 1:2] + s * polygon[None, :, 0] + c * polygon[None, :, 1]
+    return np.stack([x, y], axis=-1)
+
+
+def polygons_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Whether convex polygons a[k] and b[k] (K, M, 2, counter-clockwise) share a point: no edge
+    normal of either separates their projections (separating-axis theorem)."""
+    edges = np.concatenate([np.roll(a, -1, axis=1) - a, np.roll(b, -1, axis=1) - b], axis=1)
+    normals = np.stack([edges[..., 1], -edges[..., 0]], axis=-1)  # (K, 2M, 2)
+    pa = np.einsum("kad,kmd->kam", normals, a)  # (K, 2M axes, M corners)
+    pb = np.einsum("kad,kmd->kam", normals, b)
+    separated = (pa.max(axis=2) < pb.min(axis=2)) | (pb.max(axis=2) < pa.min(axis=2))
+    return ~separated.any(axis=1)
+
+
+def overlaps(tracks: Sequence[TimedTrack], footprint: Any, step: float = 0.05) -> list[Overlap]:
+    """Every run of samples (every ``step`` s from the first to the last timed pose of all
+    tracks) at which two vehicles' footprints overlap; tracks of one vehicle are its plans, taken
+    in order of their first time. ``footprint``: a ``Vehicle`` or (M, 2) points, one for all."""
+    if not step > 0:
+        raise ValueError(f"step: must be > 0, got {step}")
+    polygon = footprint_polygon(footprint)
+    radius = float(np.max(np.hypot(polygon[:, 0], polygon[:, 1])))
+    by_vehicle: dict[str, list[TimedTrack]] = {}
+    for track in tracks:
+        by_vehicle.setdefault(track.vehicle, []).append(track)
+    names = sorted(by_vehicle)
+    if len(names) < 2:
+        return []
+    lines = [_timeline(sorted(by_vehicle[v], key=lambda tr: float(tr.t[0]))) for v in names]
+    t0 = min(float(t[0]) for t, _ in lines)
+    t1 = max(float(t[-1]) for t, _ in lines)
+    samples = t0 + step * np.arange(int(np.floor((t1 - t0) / step + 1e-9)) + 1)
+    hits: dict[tuple[int, int], list[tuple[int, tuple]]] = {}
+    first_sample = 0
+    for lo in range(0, len(samples), CHUNK):
+        when = samples[lo : lo + CHUNK]
+        at = np.stack([poses_at(t, p, when) for t, p in lines], axis=1)  # (S, V, 3)
+        d = np.hypot(at[:, :, None, 0] - at[:, None, :, 0], at[:, :, None, 1] - at[:, None, :, 1])
+        s_idx, i_idx, j_idx = np.nonzero(np.triu(d <= 2 * radius + 1e-9, k=1))
+        if len(s_idx):
+            pa, pb = at[s_idx, i_idx], at[s_idx, j_idx]
+            hit = polygons_overlap(placed(polygon, pa), placed(polygon, pb))
+            for s, i, j, a, b in zip(s_idx[hit], i_idx[hit], j_idx[hit], pa[hit], pb[hit], strict=True):
+                where = ((float(a[0]), float(a[1])), (float(b[0]), float(b[1])))
+                hits.setdefault((int(i), int(j)), []).append((first_sample + int(s), where))
+        first_sample += len(when)
+    found: list[Overlap] = []
+    for (i, j), rows in hits.items():
+        rows.sort(key=lambda r: r[0])
+        run_start, run_where, prev = rows[0][0], rows[0][1], rows[0][0]
+        for s, where in rows[1:] + [(None, None)]:
+            if s is not None and s == prev + 1:
+                prev = s
+                continue
+            found.append(Overlap(names[i], names[j], float(samples[run_start]), float(samples[prev]), run_where))
+            if s is not None:
+                run_start, run_where, prev = s, where, s
+    found.sort(key=lambda o: (o.start, o.a, o.b))
+    return found
