@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from .argtypes import counts, positive_int, seconds, seed
+from .argtypes import counts, plant_names, positive_int, seconds, seed
 from .files import require_report_file
 from .parsers import add_actions, add_command
 
@@ -60,6 +60,12 @@ def _run_draft(args: argparse.Namespace) -> int:
     from corridor.tools.bench_draft import run_draft_bench
 
     return run_draft_bench(args)
+
+
+def _run_traffic(args: argparse.Namespace) -> int:
+    from corridor.tools.bench_traffic import run_traffic_bench
+
+    return run_traffic_bench(args)
 
 
 def _run_startup(args: argparse.Namespace) -> int:
@@ -114,8 +120,8 @@ def _checked(func: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Na
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``bench`` with its ``core``, ``service``, ``soak``, ``deadlines``, ``fleet``, ``draft`` and
-    ``startup`` subcommands."""
+    """Add ``bench`` with its ``core``, ``service``, ``soak``, ``deadlines``, ``fleet``, ``draft``,
+    ``traffic`` and ``startup`` subcommands."""
     from corridor.service.progress import add_progress_argument
     from corridor.tools.benchmark_report import add_output_arguments
     from corridor.tools.startup_probe import add_arguments
@@ -165,6 +171,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     draft.add_argument("--seed", type=seed, default=2026, help="seed of the first map's pairs (+1 per map)")
     draft.add_argument("--only", default=None, help="only maps whose name contains this text")
     draft.add_argument("--print-pairs", action="store_true", help="print every pose pair")
+    traffic = _kind(kinds, "traffic", _run_traffic, "a simulated fleet in simulated time: reservations vs none vs "
+                    "a corridor mutex (issue 25)", progress=False)
+    traffic.add_argument("--vehicles", type=counts, default="10,30,60", help="comma-separated fleet sizes "
+                         "(default 10,30,60)")
+    traffic.add_argument("--plant", type=plant_names, default="warehouse,default", help="comma-separated plants: "
+                         "default, warehouse or a plant file (default warehouse,default)")
+    traffic.add_argument("--minutes", type=seconds, default=30.0, help="simulated minutes per run (default 30)")
+    traffic.add_argument("--delays", action="store_true", help="half the missions pause a random 0-5 s once")
+    traffic.add_argument("--seed", type=seed, default=7, help="seed of the sites and missions (default 7)")
+    traffic.add_argument("--json", action="store_true", help="print the results as JSON instead of markdown")
     startup = add_command(
         kinds, "startup", "serve start-up to the first answered plan, cold and warm numba cache",
         "Time 'corridor serve' from spawn to its first answered plan, with an empty and with a filled numba\n"

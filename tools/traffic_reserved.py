@@ -1,0 +1,162 @@
+"""The ``reserved`` mode of ``corridor bench traffic``: helper A's scheduler
+(``corridor.core.traffic.schedule``) against an in-memory window table, in process."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from .traffic_routes import Route
+from .traffic_sim import Car, Simulation
+
+#: Windows ending this long (s) before now are dropped.
+EXPIRE_AFTER_S = 5.0
+
+
+class WindowTable:
+    """Granted windows per resource and per vehicle (the bench's in-memory reservation store)."""
+
+    def __init__(self) -> None:
+        self.by_resource: dict[str, list[Any]] = {}
+        self.by_vehicle: dict[str, list[Any]] = {}
+
+    def lookup_for(self, vehicle: str):
+        """The ``WindowLookup`` of ``vehicle``: other vehicles' windows ending after ``after``."""
+
+        def lookup(resources, after: float) -> dict[str, list[Any]]:
+            found = {}
+            for r in resources:
+                rows = [w for w in self.by_resource.get(r, ()) if w.vehicle != vehicle and w.end > after]
+                if rows:
+                    found[r] = sorted(rows, key=lambda w: w.start)
+            return found
+
+        return lookup
+
+    def replace_windows(self, vehicle: str, windows: list[Any]) -> None:
+        """``vehicle``'s windows become ``windows``."""
+        for w in self.by_vehicle.get(vehicle, ()):
+            self.by_resource[w.resource].remove(w)
+        self.by_vehicle[vehicle] = list(windows)
+        for w in windows:
+            self.by_resource.setdefault(w.resource, []).append(w)
+
+    def grant(self, vehicle: str, windows: Any, truncate_at: float) -> None:
+        """Contract 2's ``grant`` without the conflict check: own windows cut at ``truncate_at``."""
+        kept = [w if w.end <= truncate_at else replace(w, end=truncate_at)
+                for w in self.by_vehicle.get(vehicle, ()) if w.start < truncate_at]
+        self.replace_windows(vehicle, kept + list(windows))
+
+    def clashes(self, vehicle: str, skip: set[str]) -> set[str]:
+        """Vehicles (not in ``skip``) holding a window that overlaps one of ``vehicle``'s."""
+        found = set()
+        for w in self.by_vehicle.get(vehicle, ()):
+            for o in self.by_resource.get(w.resource, ()):
+                if o.vehicle != vehicle and o.vehicle not in skip and o.start < w.end and w.start < o.end:
+                    found.add(o.vehicle)
+        return found
+
+    def expire(self, before: float) -> None:
+        for vehicle, windows in list(self.by_vehicle.items()):
+            if any(w.end < before for w in windows):
+                self.replace_windows(vehicle, [w for w in windows if w.end >= before])
+
+
+def shifted(w: Any, at: float, seconds: float) -> Any:
+    """A window as the vehicle pausing ``seconds`` at ``at`` holds it."""
+    if w.end <= at:
+        return w
+    if w.start < at:
+        return replace(w, end=w.end + seconds)
+    return replace(w, start=w.start + seconds, end=w.end + seconds)
+
+
+class ReservedSimulation(Simulation):
+    """Every mission scheduled by ``corridor.core.traffic.schedule`` and granted before it departs."""
+
+    mode = "reserved"
+
+    def setup(self) -> None:
+        from corridor.core.traffic.cells import CellGrid, path_cell_windows
+        from corridor.core.traffic.schedule import TrafficSettings, footprint_polygon
+
+        self.settings = TrafficSettings()
+        self.grid = CellGrid.of_plant(self.book.plant, self.settings.cell)
+        self.table = WindowTable()
+        self.plan_ids = itertools.count(1)
+        self.last_expire = 0.0
+        from corridor.core.traffic.windows import Window
+
+        polygon = footprint_polygon(self.book.profile)
+        for car in self.cars:  # each vehicle stands at its start, open-ended, until its first plan
+            pose = np.array([[*self.book.sites[car.site].pose, 1.0]])
+            cells = path_cell_windows(self.grid, pose, polygon, np.zeros(1), self.settings.margin_m)
+            self.table.grant(car.name, [Window(car.name, r, 0.0, math.inf, "start") for r in sorted(cells)], 0.0)
+
+    def depart(self, car: Car, dest: int, route: Route, now: float) -> bool:
+        from corridor.core.traffic.schedule import schedule
+        from corridor.core.traffic.windows import Blocked
+
+        if now - self.last_expire > 60.0:
+            self.table.expire(now - EXPIRE_AFTER_S)
+            self.last_expire = now
+        t0 = time.perf_counter()
+        try:
+            plan = schedule(self.grid, self.book.profile, route.poses, route.parts, now, car.name,
+                            self.table.lookup_for(car.name), self.settings, f"p{next(self.plan_ids)}")
+        except Blocked:
+            self.out.latency_ms.append((time.perf_counter() - t0) * 1000.0)
+            self.out.blocked += 1
+            return False
+        self.table.grant(car.name, plan.windows, now)
+        self.out.latency_ms.append((time.perf_counter() - t0) * 1000.0)
+        t, poses = timeline_of(plan, route.poses)
+        self.begin(car, dest, route, t, poses)
+        car.wake_at = float(plan.arrive_at)
+        self.push(car.wake_at, car, "wake")
+        return True
+
+    def pause(self, car: Car, at: float, seconds: float) -> None:
+        """Re-time: the late vehicle and every vehicle its moved windows meet pause ``seconds``."""
+        moved: set[str] = set()
+        todo = [car.name]
+        by_name = {c.name: c for c in self.cars}
+        while todo:
+            name = todo.pop()
+            if name in moved:
+                continue
+            moved.add(name)
+            self.table.replace_windows(name, [shifted(w, at, seconds) for w in self.table.by_vehicle.get(name, ())])
+            todo += sorted(self.table.clashes(name, moved))
+        for name in moved:
+            other = by_name[name]
+            if other.t is not None:
+                self.shift(other, at, seconds)
+            if other.delay is not None and other is not car and other.delay[0] > at:
+                other.delay = (other.delay[0] + seconds, other.delay[1])
+                self.push(other.delay[0], other, "delay")
+        car.delay = None
+        self.out.retimed += len(moved) - 1
+
+
+def timeline_of(plan: Any, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A timed plan's timeline with its waits as stands: a wait pose's time is its departure, so
+    the pose is repeated at the wait's start."""
+    t = np.asarray(plan.t, dtype=np.float64)
+    at = {w.index: w.start for w in plan.waits}
+    if not at:
+        return t, poses
+    order = []
+    times = []
+    for i in range(len(t)):
+        if i in at:
+            order.append(i)
+            times.append(at[i])
+        order.append(i)
+        times.append(t[i])
+    return np.array(times), poses[np.array(order)]
