@@ -7,7 +7,7 @@ stations, plus parking poses when there are more vehicles than stations can keep
 ``mutex`` (one vehicle per corridor zone at a time) and ``reserved`` (``corridor.core.traffic``'s
 scheduler, in process). Per mode: missions per hour, mean and p95 delay against the unconstrained
 plan time, conflicts (``spacetime_check``: overlapping footprints at the same time, every 0.05 s),
-deadlocks (vehicles whose mission is older than the deadlock limit at the end), and the reserved
+deadlocks (vehicles short of their goal 600 s after the run, no mission started meanwhile), the reserved
 plan's scheduling latency p50/p99. Paths are planned once per ordered site pair (roadmap, in
 process) and reused.
 """
@@ -28,8 +28,6 @@ from .spacetime_check import overlaps
 from .traffic_routes import RouteBook, sites_for
 from .traffic_sim import MODES, MutexSimulation, Outcome, Simulation
 
-#: Mission age (s) at the end of the run that counts as a deadlock (at most half the run).
-DEADLOCK_S = 600.0
 CHECK_STEP_S = 0.05
 
 
@@ -68,7 +66,7 @@ def simulation_class(mode: str) -> type[Simulation]:
 
 def run_mode(book: RouteBook, mode: str, vehicles: int, seconds: float, seed: int, delays: bool) -> dict[str, Any]:
     """One mode's simulation and its outside check, as a row of numbers."""
-    sim = simulation_class(mode)(book, vehicles, seconds, seed, delays, min(DEADLOCK_S, seconds / 2))
+    sim = simulation_class(mode)(book, vehicles, seconds, seed, delays)
     out: Outcome = sim.run()
     t0 = time.perf_counter()
     found = overlaps(out.tracks, book.profile.vehicle, CHECK_STEP_S)
@@ -136,7 +134,10 @@ def markdown(results: list[dict[str, Any]], command: str) -> str:
         "Sites: the stations, plus parking poses when there are more vehicles than stations can keep "
         "moving. Delay: arrival minus (ready + unconstrained plan time). Conflicts: runs of overlapping "
         "footprints found by the outside check (`corridor.tools.spacetime_check`, every 0.05 s). Latency: "
-        "the in-process `schedule` call (paths are planned once per site pair and reused).", "",
+        "the in-process `schedule` call (paths are planned once per site pair and reused). Deadlocks: vehicles "
+        "short of their goal 600 s after the run (no mission starts after it). Blocked requests: `Blocked` "
+        "replies (the vehicle tries again 5 s later); re-timed: vehicles paused because a late one's moved "
+        "windows met theirs.", "",
         "| plant | vehicles | sites | mode | missions/h | delay mean s | delay p95 s | conflicts | deadlocks | "
         "blocked requests | re-timed | latency p50 ms | latency p99 ms |",
         "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",

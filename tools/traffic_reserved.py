@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import itertools
-import math
 import time
 from dataclasses import replace
 from typing import Any
@@ -82,21 +81,30 @@ class ReservedSimulation(Simulation):
     mode = "reserved"
 
     def setup(self) -> None:
-        from corridor.core.traffic.cells import CellGrid, path_cell_windows
-        from corridor.core.traffic.schedule import TrafficSettings, footprint_polygon
+        from corridor.core.traffic.cells import CellGrid
+        from corridor.core.traffic.schedule import TrafficSettings, standing_windows
 
         self.settings = TrafficSettings()
         self.grid = CellGrid.of_plant(self.book.plant, self.settings.cell)
         self.table = WindowTable()
         self.plan_ids = itertools.count(1)
         self.last_expire = 0.0
-        from corridor.core.traffic.windows import Window
-
-        polygon = footprint_polygon(self.book.profile)
+        self._warm_up()
         for car in self.cars:  # each vehicle stands at its start, open-ended, until its first plan
-            pose = np.array([[*self.book.sites[car.site].pose, 1.0]])
-            cells = path_cell_windows(self.grid, pose, polygon, np.zeros(1), self.settings.margin_m)
-            self.table.grant(car.name, [Window(car.name, r, 0.0, math.inf, "start") for r in sorted(cells)], 0.0)
+            pose = self.book.sites[car.site].pose
+            self.table.grant(car.name, list(standing_windows(self.grid, self.book.profile, pose, 0.0, car.name,
+                                                             self.settings, "start")), 0.0)
+
+    def _warm_up(self) -> None:
+        """One unmeasured schedule (numba kernels load or compile on first use)."""
+        from corridor.core.traffic.schedule import schedule
+
+        for a, b in ((0, 1), (1, 0), (0, 2)):
+            route = self.book.route(a, b)
+            if route is not None:
+                schedule(self.grid, self.book.profile, route.poses, route.parts, 0.0, "warm-up", lambda r, t: {},
+                         self.settings, "warm-up")
+                return
 
     def depart(self, car: Car, dest: int, route: Route, now: float) -> bool:
         from corridor.core.traffic.schedule import schedule

@@ -2,7 +2,8 @@
 
 Every vehicle starts at its own site, and at a site picks another free one (neither held by a
 standing vehicle nor the goal of another) with a fixed seed, drives there, stands ``DWELL_S`` and
-picks again. Modes:
+picks again; after the run no mission starts, and one under way that has not ended ``DRAIN_S``
+later counts as a deadlock. Modes:
 
 - ``none``: the plain route timed at the profile's speeds, no reservations;
 - ``mutex``: one vehicle per corridor zone: a vehicle waits at a corridor's first pose until no
@@ -34,6 +35,9 @@ RETRY_S = 5.0
 DELAY_P = 0.5
 MAX_DELAY_S = 5.0
 MODES = ("none", "mutex", "reserved")
+#: After the run, missions under way get this long (s, the default traffic horizon) to end;
+#: a vehicle still short of its goal then is a deadlock.
+DRAIN_S = 600.0
 
 
 @dataclass
@@ -89,13 +93,13 @@ class Simulation:
     mode = "none"
 
     def __init__(self, book: RouteBook, vehicles: int, seconds: float, seed: int, delays: bool,
-                 deadlock_after: float):
+                 drain: float = DRAIN_S):
         self.book = book
         self.rng = random.Random(seed)
         self.delay_rng = random.Random(seed + 1)
         self.seconds = seconds
         self.delays = delays
-        self.deadlock_after = deadlock_after
+        self.drain = drain
         order = list(range(len(book.sites)))
         random.Random(seed).shuffle(order)
         self.cars = [Car(f"v{i:02d}", order[i]) for i in range(vehicles)]
@@ -116,23 +120,24 @@ class Simulation:
         for i, car in enumerate(self.cars):
             car.ready_at = 0.01 * i
             self.push(car.ready_at, car, "ready")
-        while self._events and self._events[0][0] <= self.seconds:
+        while self._events and self._events[0][0] <= self.seconds + self.drain:
             at, _, index, kind = heapq.heappop(self._events)
             car = self.cars[index]
+            if kind == "ready" and at > self.seconds:
+                continue  # no new missions after the run, the drain only lets missions under way end
             if kind == "ready":
                 self.start(car, at)
             elif kind == "wake" and at == car.wake_at:
                 self.wake(car, at)
             elif kind == "delay" and car.delay is not None and at == car.delay[0]:
                 self.pause(car, at, car.delay[1])
-        end = self.seconds
         for car in self.cars:
             if car.t is not None:
                 car.tracks.append(TimedTrack(car.name, car.poses, car.t))
-            if car.dest is not None and end - car.ready_at > self.deadlock_after:
+            if car.dest is not None:  # its goal not reached within the drain after the run
                 self.out.deadlocks += 1
             self.out.tracks += car.tracks
-        self.out.sim_s = end
+        self.out.sim_s = self.seconds
         self.out.wall_s = time.perf_counter() - wall
         return self.out
 
@@ -168,7 +173,7 @@ class Simulation:
 
     def arrive(self, car: Car, now: float) -> None:
         car.tracks.append(TimedTrack(car.name, car.poses, car.t))
-        self.out.missions += 1
+        self.out.missions += now <= self.seconds
         self.out.delays.append(now - car.ready_at - car.route.duration)
         car.site, car.dest, car.route, car.t, car.poses, car.delay = car.dest, None, None, None, None, None
         car.wake_at = math.inf
