@@ -4,7 +4,8 @@ Each vehicle's timeline is its timed plans in order (``TimedTrack``): it stands 
 plan's start from the check's first instant until that plan's first timed pose, follows the
 timed poses (positions interpolated linearly, the heading the short way round), and stands at
 each goal until its next plan's first pose time (after its last plan: to the check's end). Every
-pair of footprints is tested every ``step`` seconds: a broad phase by bounding circles, then an
+pair of footprints is tested every ``step`` seconds: a broad phase by bounding circles (about the
+footprint corners' mean), then an
 exact separating-axis test of the two convex footprints (closed sets: touching counts).
 """
 
@@ -141,7 +142,8 @@ def overlaps(tracks: Sequence[TimedTrack], footprint: Any, step: float = 0.05) -
     if not step > 0:
         raise ValueError(f"step: must be > 0, got {step}")
     polygon = footprint_polygon(footprint)
-    radius = float(np.max(np.hypot(polygon[:, 0], polygon[:, 1])))
+    centre = polygon.mean(axis=0)  # bounding circles about the corners' mean, not the reference point
+    radius = float(np.max(np.hypot(polygon[:, 0] - centre[0], polygon[:, 1] - centre[1])))
     by_vehicle: dict[str, list[TimedTrack]] = {}
     for track in tracks:
         by_vehicle.setdefault(track.vehicle, []).append(track)
@@ -152,30 +154,33 @@ def overlaps(tracks: Sequence[TimedTrack], footprint: Any, step: float = 0.05) -
     t0 = min(float(t[0]) for t, _ in lines)
     t1 = max(float(t[-1]) for t, _ in lines)
     samples = t0 + step * np.arange(int(np.floor((t1 - t0) / step + 1e-9)) + 1)
-    hits: dict[tuple[int, int], list[tuple[int, tuple]]] = {}
-    first_sample = 0
+    rows: list[np.ndarray] = []  # (sample, i, j, xa, ya, xb, yb) of every overlapping pair and sample
     for lo in range(0, len(samples), CHUNK):
-        when = samples[lo : lo + CHUNK]
-        at = np.stack([poses_at(t, p, when) for t, p in lines], axis=1)  # (S, V, 3)
-        d = np.hypot(at[:, :, None, 0] - at[:, None, :, 0], at[:, :, None, 1] - at[:, None, :, 1])
-        s_idx, i_idx, j_idx = np.nonzero(np.triu(d <= 2 * radius + 1e-9, k=1))
+        at = np.stack([poses_at(t, p, samples[lo : lo + CHUNK]) for t, p in lines], axis=1)  # (S, V, 3)
+        c, s = np.cos(at[..., 2]), np.sin(at[..., 2])
+        cx = at[..., 0] + c * centre[0] - s * centre[1]
+        cy = at[..., 1] + s * centre[0] + c * centre[1]
+        near = np.hypot(cx[:, :, None] - cx[:, None, :], cy[:, :, None] - cy[:, None, :]) <= 2 * radius + 1e-9
+        s_idx, i_idx, j_idx = np.nonzero(np.triu(near, k=1))
         if len(s_idx):
             pa, pb = at[s_idx, i_idx], at[s_idx, j_idx]
             hit = polygons_overlap(placed(polygon, pa), placed(polygon, pb))
-            for s, i, j, a, b in zip(s_idx[hit], i_idx[hit], j_idx[hit], pa[hit], pb[hit], strict=True):
-                where = ((float(a[0]), float(a[1])), (float(b[0]), float(b[1])))
-                hits.setdefault((int(i), int(j)), []).append((first_sample + int(s), where))
-        first_sample += len(when)
+            rows.append(np.column_stack([lo + s_idx[hit], i_idx[hit], j_idx[hit], pa[hit, :2], pb[hit, :2]]))
     found: list[Overlap] = []
-    for (i, j), rows in hits.items():
-        rows.sort(key=lambda r: r[0])
-        run_start, run_where, prev = rows[0][0], rows[0][1], rows[0][0]
-        for s, where in rows[1:] + [(None, None)]:
-            if s is not None and s == prev + 1:
-                prev = s
-                continue
-            found.append(Overlap(names[i], names[j], float(samples[run_start]), float(samples[prev]), run_where))
-            if s is not None:
-                run_start, run_where, prev = s, where, s
+    if not rows:
+        return found
+    table = np.concatenate(rows)
+    if len(table) == 0:
+        return found
+    order = np.lexsort((table[:, 0], table[:, 2], table[:, 1]))
+    table = table[order]
+    sample, pair = table[:, 0].astype(np.int64), table[:, 1] * len(names) + table[:, 2]
+    starts = np.flatnonzero(np.r_[True, (np.diff(pair) != 0) | (np.diff(sample) != 1)])
+    ends = np.r_[starts[1:], len(table)] - 1
+    for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+        row = table[a]
+        where = ((float(row[3]), float(row[4])), (float(row[5]), float(row[6])))
+        found.append(Overlap(names[int(row[1])], names[int(row[2])], float(samples[sample[a]]),
+                             float(samples[sample[b]]), where))
     found.sort(key=lambda o: (o.start, o.a, o.b))
     return found
