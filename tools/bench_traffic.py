@@ -107,8 +107,11 @@ def run_traffic(plant_name: str, vehicle_counts: list[int], minutes: float, seed
                                                                                    delays)})
             if log:
                 r = rows[-1]
-                log(f"  {r['missions']} missions, {r['conflicts']} conflicts, {r['deadlocks']} deadlocks "
-                    f"(sim {r['sim_wall_s']:.1f} s, check {r['check_wall_s']:.1f} s)")
+                log(f"  {r['missions']} missions ({r['missions_per_hour']:.0f}/h), "
+                    f"delay mean {_num(r['delay_mean_s'])} "
+                    f"p95 {_num(r['delay_p95_s'])} s, {r['conflicts']} conflicts, {r['deadlocks']} deadlocks, "
+                    f"{r['blocked_requests']} blocked, latency p50 {_num(r['latency_p50_ms'], 2)} p99 "
+                    f"{_num(r['latency_p99_ms'], 2)} ms (sim {r['sim_wall_s']:.1f} s, check {r['check_wall_s']:.1f} s)")
         planned += book.plan_ms
     return {"plant": plant.name, "minutes": minutes, "seed": seed, "delays": delays, "rows": rows,
             "route_plans": len(planned), "route_plan_p50_ms": percentile(planned, 0.5),
