@@ -34,7 +34,10 @@ SHARED_MEANINGS = {
     "--format": "CHOICE (str)",
 }
 #: Known, documented variations of one meaning: (flag, command) -> signature there.
-VARIATIONS = {("--plant-id", "health"): "ID (plant_or_any)"}  # health also asks any plant ('*')
+VARIATIONS = {
+    ("--plant-id", "health"): "ID (plant_or_any)",  # health also asks any plant ('*')
+    ("--vehicles", "bench traffic"): "LIST (counts)",  # several fleet sizes, one run each
+}
 
 
 def _walk() -> list[tuple[str, argparse.ArgumentParser]]:

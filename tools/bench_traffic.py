@@ -177,10 +177,11 @@ def run_traffic_bench(args: argparse.Namespace) -> int:
         print(text, file=sys.stderr, flush=True)
 
     counts = [int(v) for v in str(args.vehicles).split(",")]
-    for name in str(args.plant).split(","):
+    plants = args.plant or ["warehouse", "default"]
+    for name in plants:
         plant_file(name)  # every --plant refused up front, not after the first plant's run
     results = [run_traffic(name, counts, args.minutes, args.seed, args.delays, log=log)
-               for name in str(args.plant).split(",")]
+               for name in plants]
     command = "corridor " + " ".join(sys.argv[1:])
     text = markdown(results, command)
     if args.json:

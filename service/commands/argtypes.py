@@ -60,14 +60,6 @@ def counts(text: str) -> str:
     return ",".join(str(v) for v in values)
 
 
-def plant_names(text: str) -> str:
-    """Comma-separated plants for a benchmark: ``default``, ``warehouse`` or plant files."""
-    names = [part.strip() for part in text.split(",")]
-    if not all(names):
-        raise _refuse(text, "must be comma-separated plants: default, warehouse or plant files")
-    return ",".join(names)
-
-
 def key_chunk(text: str) -> str:
     """A plant or instance id: one literal Zenoh key chunk, so not empty and without ``/``,
     wildcards (``*``, ``**``, ``$*``) or ``?``, ``#``, ``;``, ``=``."""

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from .argtypes import counts, plant_names, positive_int, seconds, seed
+from .argtypes import counts, positive_int, seconds, seed
 from .files import require_report_file
 from .parsers import add_actions, add_command
 
@@ -173,10 +173,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     draft.add_argument("--print-pairs", action="store_true", help="print every pose pair")
     traffic = _kind(kinds, "traffic", _run_traffic, "a simulated fleet in simulated time: reservations vs none vs "
                     "a corridor mutex (issue 25)", progress=False)
-    traffic.add_argument("--vehicles", type=counts, default="10,30,60", help="comma-separated fleet sizes "
-                         "(default 10,30,60)")
-    traffic.add_argument("--plant", type=plant_names, default="warehouse,default", help="comma-separated plants: "
-                         "default, warehouse or a plant file (default warehouse,default)")
+    traffic.add_argument("--vehicles", type=counts, default="10,30,60", metavar="LIST",
+                         help="comma-separated fleet sizes (default 10,30,60)")
+    traffic.add_argument("--plant", action="append", default=None, metavar="FILE",
+                         help="a plant file, or default / warehouse for the shipped plants; repeatable "
+                         "(default: warehouse and default)")
     traffic.add_argument("--minutes", type=seconds, default=30.0, help="simulated minutes per run (default 30)")
     traffic.add_argument("--delays", action="store_true", help="half the missions pause a random 0-5 s once")
     traffic.add_argument("--seed", type=seed, default=7, help="seed of the sites and missions (default 7)")
