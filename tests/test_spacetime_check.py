@@ -103,3 +103,44 @@ def test_bad_tracks_are_refused_naming_the_vehicle():
         TimedTrack("v7", np.zeros((3, 4)), np.array([0.0, 2.0, 1.0]))
     with pytest.raises(ValueError, match="v8"):
         TimedTrack("v8", np.zeros((3, 4)), np.zeros(2))
+
+
+def test_the_issue_target_seven_vehicles_there_and_back_reserved_never_overlap():
+    """Issue 25's first target, through this check: seven vehicles at seven stations of the default
+    plant depart at once to the seven others, each sent back from its goal 1 s after its arrival."""
+    from corridor.core.plant import default_plant_path, load_plant
+    from corridor.core.traffic.cells import CellGrid
+    from corridor.core.traffic.schedule import TrafficSettings, schedule, standing_windows
+    from corridor.tools.traffic_reserved import WindowTable, timeline_of
+    from corridor.tools.traffic_routes import RouteBook, sites_for
+
+    plant = load_plant(default_plant_path())
+    book = RouteBook(plant, sites_for(plant, 7, 0))
+    index = {site.target: i for i, site in enumerate(book.sites)}
+    missions = {f"v{k}": (index[str(11 + k)], index[str(18 + k)]) for k in range(7)}
+    settings = TrafficSettings()
+    grid = CellGrid.of_plant(plant, settings.cell)
+    table = WindowTable()
+    for v, (a, _) in missions.items():
+        table.grant(v, list(standing_windows(grid, book.profile, book.sites[a].pose, 0.0, v, settings)), 0.0)
+    reserved: list[TimedTrack] = []
+    plain: list[TimedTrack] = []
+
+    def drive(v: str, a: int, b: int, depart: float) -> float:
+        route = book.route(a, b)
+        plan = schedule(grid, book.profile, route.poses, route.parts, depart, v, table.lookup_for(v), settings)
+        table.grant(v, plan.windows, depart)
+        t, poses = timeline_of(plan, route.poses)
+        reserved.append(TimedTrack(v, poses, t))
+        return plan.arrive_at
+
+    arrivals = {v: drive(v, a, b, 10.0) for v, (a, b) in missions.items()}
+    for v in sorted(missions, key=arrivals.get):
+        a, b = missions[v]
+        drive(v, b, a, arrivals[v] + 1.0)
+        there = book.route(a, b)
+        plain.append(TimedTrack(v, there.poses, 10.0 + there.tau))
+        back = book.route(b, a)
+        plain.append(TimedTrack(v, back.poses, 10.0 + there.duration + 1.0 + back.tau))
+    assert overlaps(reserved, plant.profile().vehicle) == []
+    assert overlaps(plain, plant.profile().vehicle), "plain plans overlap there (else this test cannot fail)"
