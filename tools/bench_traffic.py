@@ -128,12 +128,13 @@ def markdown(results: list[dict[str, Any]], command: str) -> str:
     """The report section: one table row per plant, vehicle count and mode, then the mutex ratio."""
     from .benchmark_report import machine_description
 
+    delays = bool(results and results[0]["delays"])
     lines = [
-        "## Traffic (`corridor bench traffic`, issue 25)", "",
+        f"## Traffic (`corridor bench traffic`, issue 25){', random delays' if delays else ''}", "",
         f"`{command}`", "",
         f"Machine: {machine_description()}. Simulated time, seed {results[0]['seed'] if results else '-'}, "
         f"{results[0]['minutes'] if results else '-'} simulated minutes per row"
-        f"{', random delays (half the missions pause 0-5 s once)' if results and results[0]['delays'] else ''}. "
+        f"{', random delays (half the missions pause 0-5 s once)' if delays else ''}. "
         "Sites: the stations, plus parking poses when there are more vehicles than stations can keep "
         "moving. Delay: arrival minus (ready + unconstrained plan time). Conflicts: runs of overlapping "
         "footprints found by the outside check (`corridor.tools.spacetime_check`, every 0.05 s). Latency: "
@@ -188,7 +189,7 @@ def run_traffic_bench(args: argparse.Namespace) -> int:
         print(json.dumps({"command": command, "results": results}, indent=1))
     else:
         print(text)
-    path = write_report("issue25-traffic", text, args)
+    path = write_report("issue25-traffic-delays" if args.delays else "issue25-traffic", text, args)
     if path is not None:
         log(f"written to {path}")
     return 0
