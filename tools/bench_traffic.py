@@ -154,7 +154,7 @@ def markdown(results: list[dict[str, Any]], command: str) -> str:
             lines.append(
                 f"| {r['plant']} | {r['vehicles']} | {r['sites']} | {r['mode']} | {r['missions_per_hour']:.0f} | "
                 f"{_num(r['delay_mean_s'])} | {_num(r['delay_p95_s'])} | {r['conflicts']} | {r['deadlocks']} | "
-                f"{r['blocked_requests']} | {r['retimed']} | {_num(r['latency_p50_ms'], 2)} | "
+                f"{r['blocked_requests']} | {_num(r.get('retimed'), 0)} | {_num(r['latency_p50_ms'], 2)} | "
                 f"{_num(r['latency_p99_ms'], 2)} |"
             )
         for (count, mode), r in sorted(by.items()):
