@@ -33,15 +33,15 @@ RUN set -eu; \
         wheels="/src/$WHEELHOUSE"; \
     else \
         wheels=/tmp/wheels; \
-        "$pip" wheel --wheel-dir "$wheels" /src; \
+        "$pip" wheel --wheel-dir "$wheels" "/src[reservations]"; \
     fi; \
-    "$pip" install --no-index --find-links "$wheels" --only-binary=:all: corridor; \
+    "$pip" install --no-index --find-links "$wheels" --only-binary=:all: "corridor[reservations]"; \
     "$pip" uninstall --yes pip setuptools wheel >/dev/null 2>&1 || true; \
     rm -rf /tmp/wheels; \
     site=$(/opt/corridor/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])'); \
     find "$site" -mindepth 2 -type d -name tests -prune -exec rm -rf {} +; \
     find /opt/corridor -name '__pycache__' -type d -prune -exec rm -rf {} +; \
-    /opt/corridor/bin/python -c "import corridor.service.cli"
+    /opt/corridor/bin/python -c "import corridor.service.cli, psycopg"
 
 # ---- runtime: the venv, a non-root user, a warm numba cache ------------------------------------
 FROM ${BASE} AS runtime

@@ -43,9 +43,8 @@ x-planner-env: &planner-env
   # prometheus service below scrapes them. The endpoint has no authentication (docs/security.md).
   CORRIDOR_METRICS_PORT: "9464"
   CORRIDOR_METRICS_HOST: 0.0.0.0
-  # The planners share one reservations store (timed, reserved plans: docs/fleet.md). The image
-  # needs the `reservations` extra (psycopg 3), which the Dockerfile does not install yet: build
-  # one that does before relying on this. Change the password for a real site.
+  # The planners share one reservations store (timed, reserved plans: docs/fleet.md); the image
+  # installs the `reservations` extra (psycopg 3). Change the password for a real site.
   CORRIDOR_RESERVATIONS: postgresql://corridor:corridor@postgres:5432/corridor
 
 services:
