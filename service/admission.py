@@ -51,8 +51,10 @@ if TYPE_CHECKING:
 log = logging.getLogger("corridor.service")
 
 
-#: Run short plans (``PlanAdmission._short``) on the Zenoh thread when a worker is free.
-INLINE_PLANS = True
+#: Run short plans (``PlanAdmission._short``) on the Zenoh thread when a worker is free. Off: a
+#: plan on Zenoh's callback thread holds up that session's other traffic (liveliness, the shares
+#: probe, other queries); the hostile-fleet spread test failed with it on (docs/service.md).
+INLINE_PLANS = False
 
 
 def _ms(seconds: float) -> float:

@@ -12,13 +12,23 @@ import time
 
 import pytest
 from support.service import client_for, running_service
+from support.slow_plant import slow_search_plant_file
 
 from corridor.clients.plan_call import PlanCall
 from corridor.schemas.wire import PlanReply
+from corridor.service.plant_backend import PlantBackend, load_backend
 
 pytestmark = pytest.mark.service
 
-#: A free-pose Hybrid A* query on the default plant whose search runs ~3-4 s (re-picked for issue 10).
+
+@pytest.fixture(scope="module")
+def slow_backends(tmp_path_factory) -> list[PlantBackend]:
+    """The default plant without the stall fallback: the slow query below searches for seconds."""
+    return [load_backend(slow_search_plant_file(tmp_path_factory.mktemp("slow")))]
+
+
+#: A free-pose Hybrid A* query on the default plant whose search runs ~2-4 s without the stall fallback
+#: (re-picked for issue 10; with the fallback it ends in ~0.1 s, hence ``slow_backends``).
 SLOW_START, SLOW_GOAL = (21.93, 19.38, -2.392), (53.73, 39.18, 2.983)
 LATE_MARGIN_S = 0.5  # loaded 2-core CI machines; `corridor bench deadlines` quotes the real distribution
 
@@ -29,8 +39,8 @@ def _timed_plan(client, **kwargs) -> tuple[PlanReply, float]:
     return reply, time.perf_counter() - t0
 
 
-def test_timeouts_arrive_at_the_deadline_with_32_concurrent_clients():
-    with running_service(workers=2, queue_size=64) as (_svc, endpoint):
+def test_timeouts_arrive_at_the_deadline_with_32_concurrent_clients(slow_backends):
+    with running_service(slow_backends, workers=2, queue_size=64) as (_svc, endpoint):
         clients = [client_for(endpoint) for _ in range(4)]
         results: list[tuple[float, PlanReply, float]] = []
         lock = threading.Lock()
@@ -72,9 +82,9 @@ def test_timeouts_arrive_at_the_deadline_with_32_concurrent_clients():
     assert late[-1] <= LATE_MARGIN_S, f"timeout replies late by p50 {late[len(late) // 2]:.3f} s, max {late[-1]:.3f} s"
 
 
-def test_single_flight_followers_keep_their_own_deadlines():
+def test_single_flight_followers_keep_their_own_deadlines(slow_backends):
     for short_first in (False, True):
-        with running_service(workers=2) as (_svc, endpoint), client_for(endpoint) as c:
+        with running_service(slow_backends, workers=2) as (_svc, endpoint), client_for(endpoint) as c:
             replies: dict[float, tuple[PlanReply, float]] = {}
 
             def ask(timeout: float, replies: dict = replies) -> None:
@@ -99,8 +109,8 @@ def test_single_flight_followers_keep_their_own_deadlines():
             assert long.status == "ok" or own_limit, (short_first, long.error, long_took)
 
 
-def test_drain_answers_waiting_and_running_plans():
-    with running_service(workers=2, drain_timeout=0.5) as (svc, endpoint), client_for(endpoint) as c:
+def test_drain_answers_waiting_and_running_plans(slow_backends):
+    with running_service(slow_backends, workers=2, drain_timeout=0.5) as (svc, endpoint), client_for(endpoint) as c:
         got: list[int] = []
         lock = threading.Lock()
         payloads = []

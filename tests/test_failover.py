@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 from support.fleet import zenoh_router
 from support.service import free_port
+from support.slow_plant import slow_search_plant_file
 
 from corridor.clients.client import PlannerClient
 from corridor.schemas.wire import PlanReply
@@ -170,8 +171,11 @@ def test_kill_behind_a_router_fails_over(pair):
     print(f"kill -9 failover: {len(replies)} plan queries, {len(unanswered)} without a reply")
 
 
-def test_drain_answers_every_accepted_request_and_exits_cleanly():
-    served = _serve("fo-drain", env={"CORRIDOR_DRAIN_TIMEOUT": "2"})
+def test_drain_answers_every_accepted_request_and_exits_cleanly(tmp_path):
+    # the default plant without the stall fallback: these goals search for seconds (with it they
+    # end in ~0.1 s, found unreachable)
+    plant = slow_search_plant_file(tmp_path)
+    served = _serve("fo-drain", "--plant", str(plant), env={"CORRIDOR_DRAIN_TIMEOUT": "2"})
     try:
         _wait_ready(served)
         client = PlannerClient(connect=served.listen, multicast_scouting=False)

@@ -11,6 +11,10 @@ import time
 import msgspec
 import pytest
 from support.service import client_for, running_service
+from support.slow_plant import slow_search_plant_file
+
+from corridor.service import admission
+from corridor.service.plant_backend import load_backend
 
 pytestmark = pytest.mark.service
 
@@ -22,8 +26,10 @@ def _content(reply) -> bytes:
     return msgspec.json.encode(msgspec.structs.replace(reply, timing=None, instance=None))
 
 
-def test_short_plans_skip_the_queue_only_while_a_worker_is_free():
-    with running_service(prepare="before_ready", workers=1) as (svc, endpoint), client_for(endpoint) as c:
+def test_short_plans_skip_the_queue_only_while_a_worker_is_free(tmp_path, monkeypatch):
+    monkeypatch.setattr(admission, "INLINE_PLANS", True)  # opt-in (off by default: docs/service.md)
+    slow = [load_backend(slow_search_plant_file(tmp_path))]  # no stall fallback: the slow search runs
+    with running_service(slow, prepare="before_ready", workers=1) as (svc, endpoint), client_for(endpoint) as c:
         inline = c.plan(13, 19, algorithm="roadmap", use_cache=False, poses="none")
         assert inline.status == "ok" and inline.timing.queue_ms == 0.0
         assert set(inline.timing.phases) >= {"admit", "dispatch", "reply_build", "hand_back", "reply_fields"}

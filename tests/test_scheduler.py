@@ -6,7 +6,7 @@ from __future__ import annotations
 import threading
 import time
 
-from support.service import default_backend
+from support.slow_plant import slow_search_plant_file
 
 from corridor.core.planners import plan_route
 from corridor.core.request import route_request
@@ -147,10 +147,11 @@ def test_pool_gives_a_second_client_workers_while_one_floods():
 SLOW_START, SLOW_GOAL = (21.93, 19.38, -2.392), (53.73, 39.18, 2.983)
 
 
-def test_cut_searches_stops_running_and_later_kernels_of_a_thread():
+def test_cut_searches_stops_running_and_later_kernels_of_a_thread(tmp_path):
+    from corridor.core.plant import load_plant
     from corridor.core.search import PlanStatus, cut_searches, release_cut
 
-    plant = default_backend().plant
+    plant = load_plant(slow_search_plant_file(tmp_path))  # no stall fallback: the search runs for seconds
     results: list = []
     started = threading.Event()
     go_on = threading.Event()
