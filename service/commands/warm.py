@@ -4,7 +4,7 @@ next ``corridor serve``/``plan`` loads them in about a second instead of compili
 It loads the plant (the map kernels), then plans between the plant's first two stations (or
 ``--from``/``--to``) with each algorithm and once with a request obstacle (the search,
 Reeds-Shepp, collision and heuristic kernels of every code path), building each reply as the
-service does. On an empty cache a helper process compiles the search kernel meanwhile, as for
+service does, and warms the traffic scheduler's cell kernels. On an empty cache a helper process compiles the search kernel meanwhile, as for
 ``serve`` (``service/precompile.py``). A first search compiles outside its time limit; a plan that
 still times out is tried again (up to three times). Exit 0 when every plan ran."""
 
@@ -100,6 +100,9 @@ def run_warm(args: argparse.Namespace) -> int:
             else:
                 failed.append(label)
         precompile.complete_field_kernels()  # prepared fixed goals complete their fields at once
+        from corridor.core.traffic.schedule import warm as warm_traffic
+
+        warm_traffic()  # the traffic scheduler's cell kernels (reserved plans; serve's warm-up loads them)
     log.info(summary(compiled, time.perf_counter() - began, "warm"))
     if failed:
         print(f"error: timeout: warm-up plans timed out {TRIES} times: {', '.join(failed)}", file=sys.stderr)
