@@ -5,8 +5,9 @@ It loads the plant (the map kernels), then plans between the plant's first two s
 ``--from``/``--to``) with each algorithm and once with a request obstacle (the search,
 Reeds-Shepp, collision and heuristic kernels of every code path), building each reply as the
 service does, and warms the traffic scheduler's cell kernels. On an empty cache a helper
-process compiles the search kernel meanwhile, as for ``serve`` (``service/precompile.py``). A first search compiles outside its time limit; a plan that
-still times out is tried again (up to three times). Exit 0 when every plan ran."""
+process compiles the search kernel meanwhile, as for ``serve`` (``service/precompile.py``). A
+first search compiles outside its time limit; a plan that still times out is tried again (up to
+three times). Exit 0 when every plan ran."""
 
 from __future__ import annotations
 
