@@ -18,7 +18,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from support.postgres import REQUIRE_VAR, Server, missing_parts, postgres_server
+from support.postgres import Server, required_postgres_server
 from support.reservation_worker import random_windows
 
 from corridor.core.traffic.windows import Window
@@ -34,13 +34,7 @@ PLANT = "plant-x"  # the worker's
 
 @pytest.fixture(scope="module")
 def server() -> Iterator[Server]:
-    missing = missing_parts()
-    if missing:
-        reason = f"not installed: {', '.join(missing)} (run scripts/install-test-deps)"
-        if os.environ.get(REQUIRE_VAR):
-            pytest.fail(f"{REQUIRE_VAR} is set and the PostgreSQL test parts are {reason}", pytrace=False)
-        pytest.skip(reason)
-    with postgres_server() as running:
+    with required_postgres_server() as running:
         yield running
 
 

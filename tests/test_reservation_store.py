@@ -7,7 +7,6 @@ embedded store keeps every window across a restart."""
 from __future__ import annotations
 
 import math
-import os
 import random
 import sys
 import threading
@@ -16,7 +15,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from support.postgres import REQUIRE_VAR, Server, missing_parts, postgres_server
+from support.postgres import Server, required_postgres_server
 
 from corridor.core.errors import InputError
 from corridor.core.traffic.windows import Window
@@ -28,13 +27,7 @@ INF = math.inf
 
 @pytest.fixture(scope="module")
 def server() -> Iterator[Server]:
-    missing = missing_parts()
-    if missing:
-        reason = f"not installed: {', '.join(missing)} (run scripts/install-test-deps)"
-        if os.environ.get(REQUIRE_VAR):
-            pytest.fail(f"{REQUIRE_VAR} is set and the PostgreSQL test parts are {reason}", pytrace=False)
-        pytest.skip(reason)
-    with postgres_server() as running:
+    with required_postgres_server() as running:
         yield running
 
 

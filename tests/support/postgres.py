@@ -100,3 +100,19 @@ def postgres_server() -> Iterator[Server]:
                 server.stop()
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def required_postgres_server() -> Iterator[Server]:
+    """``postgres_server()``, or a skip naming the missing parts (a failure under ``CORRIDOR_CI``,
+    where scripts/install-test-deps must have installed them)."""
+    import pytest
+
+    missing = missing_parts()
+    if missing:
+        reason = f"not installed: {', '.join(missing)} (run scripts/install-test-deps)"
+        if os.environ.get(REQUIRE_VAR):
+            pytest.fail(f"{REQUIRE_VAR} is set and the PostgreSQL test parts are {reason}", pytrace=False)
+        pytest.skip(reason)
+    with postgres_server() as running:
+        yield running
