@@ -90,7 +90,9 @@ def run_steps(ctx: Context, detach: Pose, steps: Sequence[Step], attach: Pose) -
         legs.append((len(pieces), step))
         start = detach if step.start is None else step.start
         goal = attach if step.goal is None else step.goal
-        pieces.append(leg_or_fail(ctx, start, goal, 0.0, step.label, len(legs) - 1, step.corridor))
+        # (a leg to a free attachment pose that stalls gives way to Hybrid A*'s own plan: zoned.plan_zoned)
+        exhaustive = step.goal is not None or not ctx.free_goal_gives_way or ctx.inputs.plant.is_fixed_pose(attach)
+        pieces.append(leg_or_fail(ctx, start, goal, 0.0, step.label, len(legs) - 1, step.corridor, 0.0, exhaustive))
     return pieces, legs
 
 

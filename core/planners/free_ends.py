@@ -2,15 +2,20 @@
 a station. Its leg to or from the roadmap is a fresh search, so the fewest-manoeuvres
 alternatives that would re-plan it (other lane entries, other zone routes, one free stretch) are
 replaced by one bounded alternative: Hybrid A*'s own plan from the start to the goal pose, taken
-when it has fewer cusps."""
+when it has fewer cusps. A reverse arrival at a free goal is a forced cusp; a leg to a free goal
+that stalls twice gives way to Hybrid A*'s own plan."""
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from ..path import Path
 from ..reeds_shepp import all_paths
 from ..reeds_shepp_path import SEG_S
 from ..request import Pose
+from ..search.runs import STALLED
 from .context import Context
 from .endpoints import Endpoint
 from .fewest import NO_ENDS, Ends, forced_cusps, gear_sequence_cusps, plan_cost
@@ -74,21 +79,49 @@ def free_start_plan(ctx: Context, s: Endpoint, g: Endpoint, route) -> Plan | Non
     to the roadmap turns the vehicle round (``start_leg_turns``): one search instead of the start
     leg and then this search. None when that search finds nothing (the roadmap plan follows)."""
     try:
-        free = [run_leg(ctx, s.pose, g.pose, 0.0, FREE_LEG_LABEL, 0)]
+        return hybrid_astar_plan(ctx, s, g, route, "the start leg turns round")
     except LegFailedError:
         return None
+
+
+def hybrid_astar_plan(ctx: Context, s: Endpoint, g: Endpoint, route, why: str) -> Plan:
+    """Hybrid A*'s own plan from the start to the goal pose (the search ``hybrid_astar`` runs for
+    this request), a note saying ``why`` it is the plan; raises LegFailedError."""
+    free = [run_leg(ctx, s.pose, g.pose, 0.0, FREE_LEG_LABEL, 0)]
     _, cusps = plan_cost(ctx, free, NO_ENDS)
-    ctx.log.notes.append(f"fewest manoeuvres: {FREE_START_TO_GOAL} ({cusps} cusps; the start leg turns round)")
+    ctx.log.notes.append(f"fewest manoeuvres: {FREE_START_TO_GOAL} ({cusps} cusps; {why})")
     return Plan(free, FREE_START_TO_GOAL, (), route)
+
+
+def stalled_free_goal(ctx: Context, g: Endpoint, fail: LegFailedError) -> bool:
+    """True when ``fail`` is a leg to the free goal pose that gave way after its stall fallback
+    stalled too (``Context.free_goal_gives_way``): the goal is one only a few exact poses reach,
+    and Hybrid A*'s own plan, searched from the start (``hybrid_astar_plan``), replaces the plan
+    rather than the leg searching on from a lane end to the iteration limit."""
+    return ctx.free_goal_gives_way and g.station is None and fail.result.reason == STALLED
+
+
+def reverse_arrival_cusps(ctx: Context, g: Endpoint, pieces: list[Path]) -> int:
+    """1 when the plan drives forward somewhere and then arrives at a free goal pose reversing
+    (its last leg ends in reverse gear): the cusp that arrival forces, counted like the one a
+    reverse entry path forces at a station (``fewest.forced_cusps``), so that it alone does not
+    cost the request a second, whole-distance search for Hybrid A*'s plan; else 0."""
+    if g.station is not None or not free_pose(ctx, g.pose) or not pieces or len(pieces[-1].poses) < 2:
+        return 0
+    if pieces[-1].poses[-2, 3] >= 0:
+        return 0
+    return int(any(bool(np.any(p.poses[:-1, 3] > 0)) for p in pieces if len(p.poses) > 1))
 
 
 def hybrid_astar_if_fewer_cusps(ctx: Context, s: Endpoint, g: Endpoint, plan: Plan, ends: Ends) -> Plan:
     """The fewest-manoeuvres alternative of a request with a free end: when ``plan`` has more
-    cusps than its fixed ends force, one Hybrid A* search from the start to the goal pose (the
+    cusps than its fixed ends (and a reverse arrival at a free goal, ``reverse_arrival_cusps``)
+    force, one Hybrid A* search from the start to the goal pose (the
     search ``hybrid_astar`` runs for this request, so the leg cache shares it), taken when it has
     fewer cusps. Its cost is one plain Hybrid A* plan, where re-planning the free leg for every
     lane entry and zone route cost several."""
-    if not ctx.inputs.plant.fewest_manoeuvres or gear_sequence_cusps(plan.pieces) <= forced_cusps(ends):
+    forced = forced_cusps(ends) + reverse_arrival_cusps(ctx, g, plan.pieces)
+    if not ctx.inputs.plant.fewest_manoeuvres or gear_sequence_cusps(plan.pieces) <= forced:
         return plan
     try:
         free = [run_leg(ctx, s.pose, g.pose, 0.0, FREE_LEG_LABEL, 0)]

@@ -32,9 +32,11 @@ class LegFailedError(Exception):
     corridor: str | None = None
 
 
-def run_leg(ctx: Context, start: Pose, goal: Pose, tol: float, label: str, index: int, pos_tol: float = 0.0) -> Path:
+def run_leg(ctx: Context, start: Pose, goal: Pose, tol: float, label: str, index: int, pos_tol: float = 0.0,
+            exhaustive: bool = True) -> Path:
     """One Hybrid A* leg (or its cached result); raises LegFailedError. ``pos_tol`` > 0 makes the
-    goal a disc of that radius (with the heading window ``tol``)."""
+    goal a disc of that radius (with the heading window ``tol``). ``exhaustive`` False: a search
+    whose stall fallback stalls too fails (reason ``stalled``) instead of searching on."""
     start, goal = pose3(start), pose3(goal)  # Python floats: the leg key, set lookups and the search take them
     if same_pose(start, goal):
         geometry = PartGeometry(start)
@@ -75,6 +77,7 @@ def run_leg(ctx: Context, start: Pose, goal: Pose, tol: float, label: str, index
             checked_ends=inp.ends_checked(start, goal, start_fixed, goal_fixed),
             tight_goals=log.tight_goals,
             fields=(lambda pose: prof.obstacle_field(digest, inp.planner, pose)) if digest else prof.field,
+            exhaustive=exhaustive,
         )
         if result.ok and leg_cache is not None:
             leg_cache.put(key, result)
@@ -143,11 +146,11 @@ def geometry_of_leg(inp: RouteInputs, poses: np.ndarray, planner: HybridAStar | 
 
 
 def leg_or_fail(ctx: Context, start: Pose, goal: Pose, tol: float, label: str, index: int, corridor: str | None,
-                pos_tol: float = 0.0) -> Path:
+                pos_tol: float = 0.0, exhaustive: bool = True) -> Path:
     """``run_leg``; a failure names the corridor next to the leg: ``corridor``, else the one a
     ``<corridor>>attachment`` leg leaves."""
     try:
-        return run_leg(ctx, start, goal, tol, label, index, pos_tol)
+        return run_leg(ctx, start, goal, tol, label, index, pos_tol, exhaustive)
     except LegFailedError as fail:
         if corridor is not None:
             fail.corridor = corridor

@@ -118,5 +118,6 @@ def waypoint_legs(
         reached.append(waypoints[k])
     label = f"{cursor_name}>attachment"
     last_corridor = zones[-2] if len(zones) > 1 and plant.zones[zones[-2]].kind == "corridor" else None
-    pieces.append(leg_or_fail(ctx, cursor, attach, 0.0, label, len(keep), last_corridor))
+    exhaustive = not ctx.free_goal_gives_way or plant.is_fixed_pose(attach)  # (else: zoned.plan_zoned)
+    pieces.append(leg_or_fail(ctx, cursor, attach, 0.0, label, len(keep), last_corridor, 0.0, exhaustive))
     return pieces, reached

@@ -6,6 +6,7 @@ fewest-manoeuvre alternatives over the whole plan."""
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 from ..errors import UNREACHABLE, InputError, NoPathError
 from ..path import Path
@@ -16,7 +17,14 @@ from .alternatives import dock_to_dock_if_cheaper, other_routes_if_cheaper, plan
 from .context import Context
 from .endpoints import Endpoint, find_entry_path, find_exit_path
 from .fewest import Ends, cusp_price, forced_cusps
-from .free_ends import free_start_plan, has_free_end, hybrid_astar_if_fewer_cusps, start_leg_turns
+from .free_ends import (
+    free_start_plan,
+    has_free_end,
+    hybrid_astar_if_fewer_cusps,
+    hybrid_astar_plan,
+    stalled_free_goal,
+    start_leg_turns,
+)
 from .legs import LegFailedError
 from .results import Plan
 from .roadmap import route_plan
@@ -37,6 +45,7 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, rou
     inp, log = ctx.inputs, ctx.log
     plant = inp.plant
     phases, notes = log.phases, log.notes
+    ctx = replace(ctx, free_goal_gives_way=not route_rank)  # a ranked route stays that route
     t0 = time.perf_counter()
     exit_path, detach = find_exit_path(ctx, s)
     entry_path, attach = find_entry_path(ctx, g)
@@ -105,6 +114,10 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, rou
         try:
             middle = plan_between(ctx, algorithm, route, detach, attach, replace_by_ha, ends)
         except LegFailedError as fail:
+            if stalled_free_goal(ctx, g, fail):
+                plan = hybrid_astar_plan(ctx, s, g, log.tried_route, f"leg {fail.label!r} stalled")
+                keep_records_of(ctx, plan.pieces)
+                return plan
             last_failure = fail
             culprit = fail.corridor
             if not inp.digest or culprit is None:

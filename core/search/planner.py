@@ -221,6 +221,7 @@ class HybridAStar:
         checked_ends: bool = False,
         tight_goals: set | None = None,
         fields: Callable[[tuple[float, float, float]], HeuristicField] | None = None,
+        exhaustive: bool = True,
     ) -> SearchResult:
         """Plan from ``start`` to ``goal`` (world poses). With a heading (and position) tolerance
         the goal is a region: any pose within it ends the search. ``deadline`` is an absolute
@@ -228,7 +229,8 @@ class HybridAStar:
         ``checked_ends``: the caller vouches that both poses passed ``check_pose`` on this
         planner's checker (they are not tested again). ``tight_goals``: goals known to stall a
         forward search (``_searched``), kept by the caller; a goal that does is added. ``fields``:
-        where a reversed search gets its field towards ``start`` (a shared cache), else built anew."""
+        where a reversed search gets its field towards ``start`` (a shared cache), else built anew.
+        ``exhaustive`` False: a search whose reversed fallback stalls too ends there (no path)."""
         t0 = time.perf_counter()
         start = _pose_floats("start", start)
         goal = _pose_floats("goal", goal)
@@ -259,13 +261,14 @@ class HybridAStar:
                 heuristic.at(-1.0, -1.0)  # compiles (or loads) the backward search on a cell outside the field
                 compiling += time.perf_counter() - began
             return self._plan(t0, start, goal, local_start, ls, lg, heuristic, compiling, deadline, workspace,
-                              goal_heading_tolerance, goal_position_tolerance, tight_goals, fields)
+                              goal_heading_tolerance, goal_position_tolerance, tight_goals, fields, exhaustive)
         finally:
             if held:
                 heuristic.lock.release()
 
     def _plan(self, t0, start, goal, local_start, ls, lg, heuristic, compiling, deadline, workspace,
-              goal_heading_tolerance, goal_position_tolerance, tight_goals=None, fields=None) -> SearchResult:
+              goal_heading_tolerance, goal_position_tolerance, tight_goals=None, fields=None,
+              exhaustive=True) -> SearchResult:
         """``plan`` once the field is held: the kernel runs (and its fallbacks)."""
         params = self.params
         lat = self.lattice
@@ -281,7 +284,7 @@ class HybridAStar:
             return unreachable(0, t0)
         with contextlib.ExitStack() as held:  # the locks of the reversed searches' fields
             run, result = self._searched(SearchRun(ls, lg, goal, kp, heuristic, False), start, state_node, t0,
-                                         tight_goals, (fields, held))
+                                         tight_goals, (fields, held), exhaustive)
             run = run._replace(kp=run.kp._replace(stall_expansions=0))  # retries as before: no stall ends them
             touches = result.path is not None and not result.swept_clear  # the validator's sweep, by finish_leg
             for fallback in self._fallbacks:
@@ -299,13 +302,13 @@ class HybridAStar:
         return result
 
     def _searched(self, run: SearchRun, start, state_node, t0: float,
-                  tight_goals: set | None, fields: tuple) -> tuple[SearchRun, SearchResult]:
+                  tight_goals: set | None, fields: tuple, exhaustive: bool = True) -> tuple[SearchRun, SearchResult]:
         """The forward search and its fallbacks when it stalls (``stall_expansions`` without
         heuristic progress: typically a goal only a few exact poses reach, pressed against a wall
         or against the lane, that the search floods around). First a reversed search from the goal
         to the start (the tight end is then its start, which it leaves with primitives instead of
         hitting it with an analytic shot), its path driven the other way; an exhausted reversed
-        search proves the goal unreachable. If that stalls too, the forward search runs again
+        search proves the goal unreachable. If that stalls too (and ``exhaustive``), the forward search runs again
         without the stall limit (until the iteration limit or the deadline, as without stall
         detection). A goal in ``tight_goals`` (a set the caller keeps, such as one request's:
         its goals that stalled a forward search which the reversed one then solved) is searched
@@ -337,6 +340,8 @@ class HybridAStar:
                     tight_goals.add(run.goal)
                 return back, reversed_result
             result = reversed_result
+        if not exhaustive:
+            return run, result
         again = run._replace(kp=kp._replace(stall_expansions=0))
         final = self._search(again, state_node, self._exact, t0)
         final.expansions += result.expansions
