@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from ..path import Path
 from ..reeds_shepp import all_paths
 from ..reeds_shepp_path import SEG_S
@@ -102,15 +100,16 @@ def stalled_free_goal(ctx: Context, g: Endpoint, fail: LegFailedError) -> bool:
 
 
 def reverse_arrival_cusps(ctx: Context, g: Endpoint, pieces: list[Path]) -> int:
-    """1 when the plan drives forward somewhere and then arrives at a free goal pose reversing
-    (its last leg ends in reverse gear): the cusp that arrival forces, counted like the one a
-    reverse entry path forces at a station (``fewest.forced_cusps``), so that it alone does not
-    cost the request a second, whole-distance search for Hybrid A*'s plan; else 0."""
+    """1 when the plan drives a corridor lane (forward, as lanes are driven) and then arrives at
+    a free goal pose reversing (its last leg ends in reverse gear): the cusp the lanes and that
+    arrival force, counted like the one a reverse entry path forces at a station
+    (``fewest.forced_cusps``), so that it alone does not cost the request a second,
+    whole-distance search for Hybrid A*'s plan; else 0 (waypoint's plans drive no lanes)."""
     if g.station is not None or not free_pose(ctx, g.pose) or not pieces or len(pieces[-1].poses) < 2:
         return 0
     if pieces[-1].poses[-2, 3] >= 0:
         return 0
-    return int(any(bool(np.any(p.poses[:-1, 3] > 0)) for p in pieces if len(p.poses) > 1))
+    return int(any(p.parts and p.parts[0].kind == "corridor" for p in pieces[:-1]))
 
 
 def hybrid_astar_if_fewer_cusps(ctx: Context, s: Endpoint, g: Endpoint, plan: Plan, ends: Ends) -> Plan:
