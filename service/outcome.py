@@ -83,7 +83,9 @@ class PlanOutcome:
 
     @property
     def poses(self) -> int:
-        return len(self.plan.reply.path) if self.plan is not None else 0
+        if self.plan is None:
+            return 0
+        return len(self.plan.reply.path) or len(self.plan.path_poses)  # a reply built without columns
 
 
 def _timing(pq: PlanQuery, outcome: PlanOutcome, source: Timing | None) -> Timing:

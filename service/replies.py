@@ -23,7 +23,7 @@ import numpy as np
 from corridor.core.errors import CorridorError
 from corridor.core.part_geometry import PartGeometry as CorePartGeometry
 from corridor.core.path import PathPart as CorePathPart
-from corridor.core.path import path_metrics, path_steps, step_lengths
+from corridor.core.path import step_lengths
 from corridor.core.planners import LegRecord, RouteResult
 from corridor.core.plant import Plant, VehicleProfile
 from corridor.core.request import Target
@@ -55,8 +55,6 @@ from .reply_parts import reply_parts
 log = logging.getLogger("corridor.service")
 
 _CODES = frozenset(get_args(ErrorCode))
-#: The path measures of a reply (besides ``cusps``); a measure that is not finite reads 0.
-_MEASURES = ("length", "max_curvature", "heading_change", "min_clearance")
 
 
 # -- core -> wire: a plan --------------------------------------------------------------------------
@@ -107,9 +105,13 @@ def _leg_timing(index: int, leg: LegRecord) -> LegTiming:
     )
 
 
-def reply_from_route(result: RouteResult, plant: Plant, max_poses: int | None = None) -> PlanReply:
+def reply_from_route(
+    result: RouteResult, plant: Plant, max_poses: int | None = None, columns: bool = True
+) -> PlanReply:
     """A PlanReply for a RouteResult: the path, parts, metrics and timing, or the leg failure; a
-    path of more than ``max_poses`` poses is the error ``bad_request`` naming ``path``."""
+    path of more than ``max_poses`` poses is the error ``bad_request`` naming ``path``. Without
+    ``columns`` its ``path`` is empty (``path_columns`` of the planner's poses when needed: a
+    reply that sends no poses and is not kept)."""
     algorithm = result.algorithm.value
     path = result.path
     if max_poses is not None and result.ok and path is not None and len(path.poses) > max_poses:
@@ -129,7 +131,6 @@ def reply_from_route(result: RouteResult, plant: Plant, max_poses: int | None = 
     profile = plant.profile(result.vehicle)
     spacing = float(profile.params.path_spacing)
     speeds = profile.speeds
-    steps = path_steps(poses)  # once for the metrics and every part's time profile
     prepared = {leg.label for leg in result.legs if leg.prepared}
     checker = result.checker
 
@@ -138,11 +139,11 @@ def reply_from_route(result: RouteResult, plant: Plant, max_poses: int | None = 
             return None
         return plant_segment_widths(plant, result.vehicle, segment, checker)
 
-    parts, clearance = reply_parts(path.parts, poses, plant, profile, checker,
-                                   lambda part, rows: wire_part(part, rows, speeds, steps, widths), prepared)
-    m = path_metrics(poses, None, steps)  # its clearance by parts (``reply_parts``): the same value
-    measured = {name: float(getattr(m, name)) for name in _MEASURES}
-    measured["min_clearance"] = float(clearance)
+    # metrics by parts (``reply_parts``): a fixed part's measures and clearance are kept with it
+    parts, clearance, m = reply_parts(path.parts, poses, plant, profile, checker,
+                                      lambda part, rows: wire_part(part, rows, speeds, None, widths), prepared)
+    measured = {"length": m.length, "max_curvature": m.max_curvature, "heading_change": m.heading_change,
+                "min_clearance": float(clearance)}
     metrics = PathMetrics(cusps=int(m.cusps), **{k: v if math.isfinite(v) else 0.0 for k, v in measured.items()})
     return PlanReply(
         status="ok",
@@ -150,7 +151,7 @@ def reply_from_route(result: RouteResult, plant: Plant, max_poses: int | None = 
         plant=plant.name,
         plant_version=plant.version,
         vehicle=result.vehicle,
-        path=path_columns(poses, spacing),
+        path=path_columns(poses, spacing) if columns else PathColumns(),
         parts=parts,
         metrics=metrics,
         timing=timing,
@@ -162,12 +163,13 @@ def reply_from_route(result: RouteResult, plant: Plant, max_poses: int | None = 
 
 def plan_reply(
     plant: Plant, algorithm: str, plan: Callable[[], RouteResult], max_poses: int | None = None,
-    marks: dict[str, float] | None = None,
+    marks: dict[str, float] | None = None, columns: bool = True,
 ) -> tuple[PlanReply, np.ndarray | None]:
     """The reply to one plan (``plan()``, e.g. ``PlantBackend.plan``; input the core refuses,
     a CorridorError, is an error reply of ``algorithm``) and, for an ok reply, the planner's
     poses of its path (what the plan cache keeps for invalidation; else None). ``marks`` gets
-    the ``perf_counter`` times ``plan_start``, ``plan_end`` and ``reply_end`` (the reply built)."""
+    the ``perf_counter`` times ``plan_start``, ``plan_end`` and ``reply_end`` (the reply built);
+    ``columns`` as in ``reply_from_route``."""
     started = time.perf_counter()
     try:
         result = plan()
@@ -176,7 +178,7 @@ def plan_reply(
         planned = time.perf_counter()
     else:
         planned = time.perf_counter()
-        reply = reply_from_route(result, plant, max_poses)
+        reply = reply_from_route(result, plant, max_poses, columns)
         poses = result.path.poses if reply.status == "ok" and result.path is not None else None
     if marks is not None:
         marks.update(plan_start=started, plan_end=planned, reply_end=time.perf_counter())

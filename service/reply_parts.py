@@ -6,23 +6,28 @@ A fixed part is recognised by its PartGeometry (built once per plant and shared 
 that drives the piece; a prepared leg's is kept in the leg store), its pose count and the exact
 end rows of its slice of the path; its wire part (length, geometry, time profile) and the
 clearance of its poses (with the profile's own checker) are kept in the plant's
-``fixed_part_memo``. The clearance of the path is the minimum over its parts (they partition the
+``fixed_part_memo``, with its own measures (``path_measures``: length, gear changes, curvature,
+heading change). The clearance of the path is the minimum over its parts (they partition the
 poses, so the value is the one of ``CollisionChecker.clearance`` on the whole path); a searched
 leg's is computed with the smallest value so far as the bound. With request obstacles (another
-checker) every clearance is computed.
+checker) every clearance is computed. The path's measures are its parts' combined with the joints
+(``combined_measures``); parts that do not partition the path are measured whole.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import msgspec
 import numpy as np
 
 from corridor.core.lru import LRUCache
 from corridor.core.path import PathPart as CorePathPart
+from corridor.core.path import path_metrics
 from corridor.schemas.wire import PathPart
+
+from .path_measures import NO_STEPS, Measures, combined_measures, piece_measures
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -39,12 +44,22 @@ _MEMO_KEY = ("reply_parts",)
 
 class FixedPart(msgspec.Struct, frozen=True):
     """A fixed part as a reply shows it: its wire part (``start``/``end`` of the plan it was first
-    built for), the clearance of its poses with its profile's checker, and the geometry it is of
-    (kept so a recycled ``id`` never matches)."""
+    built for), the clearance of its poses with its profile's checker, its own measures
+    (``piece_measures``), and the geometry it is of (kept so a recycled ``id`` never matches)."""
 
     geometry: object
     wire: PathPart
     clearance: float
+    measures: Measures
+
+
+class ReplyParts(NamedTuple):
+    """What ``reply_parts`` gives: the wire parts, the clearance (nan without a checker) and the
+    measures of the whole path."""
+
+    wires: list[PathPart]
+    clearance: float
+    measures: Measures
 
 
 def fixed_part_memo(plant: Plant) -> LRUCache:
@@ -60,7 +75,7 @@ def _key(profile: str, part: CorePathPart, poses: np.ndarray) -> tuple:
     joint row before it (the time profile starts there) and its last row."""
     first = max(part.start - 1, 0)
     return (profile, part.kind, part.label, id(part.geometry), part.end - part.start, part.start == 0,
-            tuple(poses[first].tolist()), tuple(poses[part.end - 1, :3].tolist()))
+            poses[first].tobytes(), poses[part.end - 1, :3].tobytes())
 
 
 def _nbytes(wire: PathPart) -> int:
@@ -77,15 +92,16 @@ def reply_parts(
     checker: CollisionChecker | None,
     wire_part: Callable[[CorePathPart, np.ndarray], PathPart],
     prepared: frozenset[str] | set[str] = frozenset(),
-) -> tuple[list[PathPart], float]:
-    """The wire parts of a path (``wire_part(part, poses)`` for a part not kept yet) and its
-    clearance (nan without a checker): fixed parts, and the legs labelled in ``prepared`` (the
-    profile's prepared legs, whose geometry is kept with them), from the plant's memo; other
-    legs, and every part under request or fleet-state obstacles (``checker`` not the profile's),
-    computed."""
+) -> ReplyParts:
+    """The wire parts of a path (``wire_part(part, poses)`` for a part not kept yet), its
+    clearance (nan without a checker) and its measures: fixed parts, and the legs labelled in
+    ``prepared`` (the profile's prepared legs, whose geometry is kept with them), from the
+    plant's memo; other legs, and every part under request or fleet-state obstacles (``checker``
+    not the profile's), computed."""
     memo = fixed_part_memo(plant)
     own = checker is profile.checker  # no request obstacles: the memo's clearances hold
     wires: list[PathPart | None] = [None] * len(path_parts)
+    measured: list[Measures] = [NO_STEPS] * len(path_parts)
     legs: list[int] = []
     best = math.inf
     for i, part in enumerate(path_parts):
@@ -100,24 +116,32 @@ def reply_parts(
         if kept is None or kept.geometry is not part.geometry:
             rows = poses[part.start : part.end]
             clearance = profile.checker.clearance(rows)
-            kept = FixedPart(part.geometry, wire_part(part, poses), clearance)
+            measures = piece_measures(poses, part.start, part.end)
+            kept = FixedPart(part.geometry, wire_part(part, poses), clearance, measures)
             memo.put(key, kept, _nbytes(kept.wire))
         wire = kept.wire
         if wire.start != part.start or wire.end != part.end:
             wire = msgspec.structs.replace(wire, start=int(part.start), end=int(part.end))
         wires[i] = wire
+        measured[i] = kept.measures
         best = min(best, kept.clearance)
     for i in legs:
         part = path_parts[i]
         if wires[i] is None:
             wires[i] = wire_part(part, poses)
+        measured[i] = piece_measures(poses, part.start, part.end)
         if checker is not None and part.end > part.start:
             best = checker.clearance(poses[part.start : part.end], best)
+    if _partition(path_parts, len(poses)):
+        measures = combined_measures(poses, path_parts, measured)
+    else:  # parts that do not cover the path one after another: the whole path measured
+        m = path_metrics(poses, None)
+        measures = Measures(m.length, m.cusps, m.max_curvature, m.heading_change)
+        if checker is not None:
+            best = checker.clearance(poses)
     if checker is None:
         best = math.nan
-    elif not _partition(path_parts, len(poses)):
-        best = checker.clearance(poses)  # parts that do not cover the path one after another: the whole sweep
-    return [w for w in wires if w is not None], best
+    return ReplyParts([w for w in wires if w is not None], best, measures)
 
 
 def _partition(parts: list[CorePathPart], n: int) -> bool:

@@ -1,7 +1,9 @@
-"""A reply's metrics and parts built where they are cheap (``service.reply_parts``: fixed parts
-once per plant, legs' clearance bounded) equal the full computation on both shipped plants, for
-station pairs and pose requests; the bounded clearance kernel equals the full sweep; the service
-names its phases so that they add up to ``total_ms``."""
+"""A reply's metrics and parts built where they are cheap (``service.reply_parts``: fixed parts'
+clearance and measures once per plant, legs' clearance bounded, the path's measures combined from
+its parts and joints, ``service.path_measures``) equal the full computation on both shipped
+plants, for station pairs and pose requests (cusps, max curvature and clearance exactly; length
+and heading change, sums in another order, to ``REL_TOL``); the bounded clearance kernel equals
+the full sweep; the service names its phases so that they add up to ``total_ms``."""
 
 from __future__ import annotations
 
@@ -28,6 +30,8 @@ from corridor.service.replies import reply_from_route, wire_part
 from corridor.tools.bench_uncached import free_area_poses
 
 WAREHOUSE = Path(__file__).resolve().parents[1] / "maps" / "warehouse_plant.yaml"
+#: How far a combined sum (length, heading change) may be from the whole path's, relative.
+REL_TOL = 1e-9
 
 
 @pytest.fixture(scope="module")
@@ -50,6 +54,34 @@ def _queries(plant: Plant, count: int, seed: int) -> list[tuple]:
     return chosen + poses
 
 
+def _assert_measures_equal(metrics, full) -> None:
+    assert metrics.cusps == full.cusps and metrics.max_curvature == full.max_curvature
+    assert metrics.length == pytest.approx(full.length, rel=REL_TOL, abs=1e-12)
+    assert metrics.heading_change == pytest.approx(full.heading_change, rel=REL_TOL, abs=1e-12)
+
+
+@pytest.mark.parametrize("which", ["default", "warehouse"])
+def test_combined_measures_equal_the_whole_paths_on_many_requests(which, default_plant, warehouse) -> None:
+    """Roadmap station pairs (fixed parts and prepared legs from the memo) and pose requests
+    (a searched free leg), each reply's measures twice (the second from the memo) against
+    ``path_metrics`` of the whole path; a reply without columns is the same reply apart from
+    its ``path``."""
+    plant = default_plant if which == "default" else warehouse
+    checked = 0
+    for start, goal in _queries(plant, 30, 23)[:45]:
+        result = plan_route(plant, route_request(start, goal, "roadmap"))
+        if not result.ok:
+            continue
+        full = path_metrics(result.path.poses, None)
+        for _ in range(2):
+            reply = reply_from_route(result, plant)
+            _assert_measures_equal(reply.metrics, full)
+        bare = reply_from_route(result, plant, columns=False)
+        assert len(bare.path) == 0 and msgspec.structs.replace(bare, path=reply.path) == reply
+        checked += 1
+    assert checked >= 40
+
+
 @pytest.mark.parametrize("which", ["default", "warehouse"])
 def test_reply_metrics_and_parts_equal_the_full_computation(which, default_plant, warehouse) -> None:
     plant = default_plant if which == "default" else warehouse
@@ -65,9 +97,7 @@ def test_reply_metrics_and_parts_equal_the_full_computation(which, default_plant
                 full = path_metrics(poses, None)
                 speeds = plant.profile(result.vehicle).speeds
                 assert reply.metrics.min_clearance == _full_clearance(result.checker, poses)
-                assert reply.metrics.length == full.length and reply.metrics.cusps == full.cusps
-                assert reply.metrics.max_curvature == full.max_curvature
-                assert reply.metrics.heading_change == full.heading_change
+                _assert_measures_equal(reply.metrics, full)
                 checker = result.checker
 
                 def widths(segment: str, result=result, checker=checker):
