@@ -361,11 +361,12 @@ class PlanAdmission:
             assert key is not None
             self.share(key, entry, planning.seq)
 
-    def _needs_columns(self, request: PlanRequest, key: PlanKey | None) -> bool:
+    @staticmethod
+    def _needs_columns(request: PlanRequest, key: PlanKey | None) -> bool:
         """The reply's sampled poses are read: the plan is cached (a later request may ask for
         them), the request asks for them, or it is timed, reserved or a VDA 5050 order."""
         return (key is not None or request.poses != "none" or request.vda5050 is not None or request.reserve
-                or request.depart_at is not None or self.traffic is not None)
+                or request.depart_at is not None)
 
     def _stop(self, pq: PlanQuery, key: PlanKey | None, reason: StopReason, waited: float, running: bool) -> None:
         """A job ends without its own result (workers.StopReason). A running job's worker goes on

@@ -38,6 +38,7 @@ _UNKNOWN_RE = re.compile(r"unknown field `([^`]*)`")
 _MISSING_RE = re.compile(r"missing required field `([^`]*)`")
 _UTF8_BOM = b"\xef\xbb\xbf"
 _JSON_LEAD = re.compile(rb"(?:\xef\xbb\xbf)?[ \t\r\n]*")  # what may precede a JSON payload's '{'
+_JSON_FIRST = frozenset(b"{ \t\r\n\xef")  # the bytes a JSON payload may start with
 
 
 class ServiceError(Exception):
@@ -59,6 +60,8 @@ def detect_format(payload: bytes | None, encoding: str | None = None, parameters
     if encoding and "json" in encoding.lower():
         return "json"
     if payload:
+        if payload[0] not in _JSON_FIRST:  # a MessagePack map (0x80-0x8f, 0xde, 0xdf): no scan
+            return "msgpack"
         lead = _JSON_LEAD.match(payload)
         first = lead.end() if lead is not None else 0
         return "json" if payload[first : first + 1] == b"{" else "msgpack"

@@ -14,6 +14,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import logging
+import math
 import threading
 import time
 from collections import OrderedDict, deque
@@ -39,16 +40,24 @@ class TimerEntry:
         self.cancelled = True
 
 
+#: Longest the timer thread sleeps (s) even with nothing due sooner: a new deadline after its
+#: planned wake-up then needs no wake-up call (``DeadlineTimer.schedule``).
+TIMER_NAP_S = 0.5
+
+
 class DeadlineTimer:
     """Runs callbacks at their deadlines on one thread (``name``). Callbacks must be short and
     must not raise (an exception is logged). ``close`` stops the thread; callbacks not yet due
-    are dropped."""
+    are dropped. The thread sleeps until the earliest deadline or ``TIMER_NAP_S``, whichever is
+    sooner; ``schedule`` wakes it only for a deadline before that (a plan request's deadline,
+    seconds away, usually is not: no thread hand-off per request)."""
 
     def __init__(self, name: str = "planner-timer") -> None:
         self._heap: list[TimerEntry] = []
         self._seq = itertools.count()
         self._cond = threading.Condition()
         self._stopped = False
+        self._wake_at = -math.inf  # when the thread wakes next by itself (perf_counter; -inf: awake)
         self._thread = threading.Thread(target=self._loop, name=name)
         self._thread.start()
 
@@ -57,7 +66,8 @@ class DeadlineTimer:
         entry = TimerEntry(at, next(self._seq), callback)
         with self._cond:
             heapq.heappush(self._heap, entry)
-            if self._heap[0] is entry:
+            if at < self._wake_at:
+                self._wake_at = -math.inf  # one wake-up call is enough
                 self._cond.notify()
         return entry
 
@@ -70,10 +80,12 @@ class DeadlineTimer:
                 while not self._stopped:
                     while self._heap and self._heap[0].cancelled:
                         heapq.heappop(self._heap)
-                    if self._heap and self._heap[0].at <= time.perf_counter():
+                    now = time.perf_counter()
+                    if self._heap and self._heap[0].at <= now:
                         break
-                    wait = self._heap[0].at - time.perf_counter() if self._heap else None
-                    self._cond.wait(wait)
+                    self._wake_at = min(self._heap[0].at, now + TIMER_NAP_S) if self._heap else now + TIMER_NAP_S
+                    self._cond.wait(self._wake_at - now)
+                    self._wake_at = -math.inf
                 if self._stopped:
                     return
                 entry = heapq.heappop(self._heap)

@@ -1,7 +1,9 @@
 """The planning worker pool: a fair, bounded queue feeding threads sized to the cores, and a
 deadline timer.
 
-Numba kernels release the GIL, so threads plan in parallel. ``submit`` never blocks: a refused
+Numba kernels release the GIL, so threads plan in parallel. An idle worker waits on a
+``SimpleQueue`` of wake-up tokens (one per queued job), not on the queue's condition: waking it
+takes no lock back from the submitting thread. ``submit`` never blocks: a refused
 job returns the reason at once and the caller answers ``overloaded``. Waiting jobs are kept per
 client (``FairQueue``): a worker takes the next job of the client with the fewest running jobs,
 and one client holds at most its share of the queue. Every job's deadline is on the
@@ -20,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import queue
 import threading
 import time
 from collections.abc import Callable
@@ -83,7 +86,8 @@ class WorkerPool:
         self.queue_size = queue_size
         self._queue: FairQueue[Job] = FairQueue(queue_size, queue_per_client)
         self._running: dict[int, Job] = {}  # thread ident -> job
-        self._cond = threading.Condition()
+        self._cond = threading.Condition()  # guards the queue and ``_running``; ``close`` waits on it
+        self._wake: queue.SimpleQueue[None] = queue.SimpleQueue()  # one token per queued job (and per worker at close)
         self._accepting = True
         self._stopping = False
         self._own_timer = timer is None
@@ -122,7 +126,7 @@ class WorkerPool:
                 evicted.state = "done"
                 if evicted.timer is not None:
                     evicted.timer.cancel()
-            self._cond.notify()
+        self._wake.put(None)
         if evicted is not None:
             self._stop(evicted, "evicted", running=False)
         return None
@@ -185,13 +189,13 @@ class WorkerPool:
         _lower_priority()
         try:
             while True:
+                self._wake.get()  # a job was queued (or the pool stops): no lock to take back on waking
                 with self._cond:
-                    while not len(self._queue) and not self._stopping:
-                        self._cond.wait()
                     if self._stopping:
                         return
                     taken = self._queue.pop()
-                    assert taken is not None
+                    if taken is None:  # its job left the queue first (deadline, eviction, drain)
+                        continue
                     _client, job = taken
                     job.state = "running"
                     self._running[ident] = job
@@ -224,7 +228,8 @@ class WorkerPool:
                 self._cond.wait(max(0.0, end - time.perf_counter()))
             left = dict(self._running)
             self._stopping = True
-            self._cond.notify_all()
+        for _ in self._threads:
+            self._wake.put(None)
         for job in left.values():
             self._stop(job, "drained", running=True)
         if left:

@@ -10,7 +10,7 @@ from support.slow_plant import slow_search_plant_file
 
 from corridor.core.planners import plan_route
 from corridor.core.request import route_request
-from corridor.service.scheduler import DeadlineTimer, FairQueue
+from corridor.service.scheduler import TIMER_NAP_S, DeadlineTimer, FairQueue
 from corridor.service.workers import Job, WorkerPool
 
 
@@ -35,6 +35,28 @@ def test_timer_calls_back_in_deadline_order_at_the_deadline():
             names = [name for name, _ in fired]
         assert names == ["late", "a", "b", "c"]
         assert all(lateness < 0.05 for _, lateness in fired[1:]), fired
+    finally:
+        timer.close()
+    assert not timer._thread.is_alive()
+
+
+def test_timer_sleeps_through_later_deadlines_and_wakes_for_an_earlier_one():
+    """A deadline after the timer thread's planned wake-up does not wake it (a request's
+    deadline, seconds away); one before it does, and fires at its time."""
+    timer = DeadlineTimer("test-timer")
+    calls: list[int] = []
+    notify = timer._cond.notify
+    timer._cond.notify = lambda n=1: calls.append(n) or notify(n)  # count the wake-up calls
+    fired = threading.Event()
+    try:
+        now = time.perf_counter()
+        for offset in (60.0, 30.0, 45.0, TIMER_NAP_S + 5.0):
+            timer.schedule(now + offset, lambda: None)
+        assert calls == []  # each after the thread's planned wake-up (or it is awake and looks itself)
+        soon = time.perf_counter() + 0.05
+        timer.schedule(soon, fired.set)
+        assert fired.wait(TIMER_NAP_S * 4)
+        assert time.perf_counter() >= soon
     finally:
         timer.close()
     assert not timer._thread.is_alive()
