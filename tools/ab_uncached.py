@@ -6,12 +6,15 @@ for each shipped plant one service of each build (each build's own Python, e.g. 
 goes first flips each time), so both see the same load. Without ``--roadmap-pairs`` the queries
 are ``corridor bench service --uncached --quick``'s (station pairs and pose -> station, three
 algorithms); with it, N roadmap station pairs only. Prints per-phase medians of each build and
-how many replies are equal in content (every field but ``timing`` and ``instance``).
+how many replies are equal in content (every field but ``timing`` and ``instance``): byte for
+byte, and with the metrics' sums (``length``, ``heading_change``) to ``SUM_REL_TOL`` (a build
+that adds them up in another order, e.g. by parts, differs in their last bits).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import subprocess
@@ -28,6 +31,8 @@ from .bench_uncached import ALGORITHMS, SERVICE_PHASES, _one, _queries, _split, 
 from .processes import free_port, stop_process
 
 COLUMNS = ("total", "plan", "overhead", "decode", "queue", *SERVICE_PHASES, "remainder")
+#: How far the metrics' sums of two equal replies may be apart, relative.
+SUM_REL_TOL = 1e-9
 
 
 def _start(python: str, endpoint: str, plant: Path) -> subprocess.Popen:
@@ -45,6 +50,18 @@ def _start(python: str, endpoint: str, plant: Path) -> subprocess.Popen:
 
 def _content(reply: Any) -> bytes:
     return msgspec.json.encode(msgspec.structs.replace(reply, timing=None, instance=None))
+
+
+def _close(a: Any, b: Any) -> bool:
+    """Equal in content but for the metrics' sums, which are within ``SUM_REL_TOL``."""
+    ma, mb = a.metrics, b.metrics
+    if ma is None or mb is None:
+        return _content(a) == _content(b)
+    sums = ("length", "heading_change")
+    if not all(math.isclose(getattr(ma, n), getattr(mb, n), rel_tol=SUM_REL_TOL, abs_tol=1e-12) for n in sums):
+        return False
+    same = msgspec.structs.replace(mb, length=ma.length, heading_change=ma.heading_change)
+    return _content(a) == _content(msgspec.structs.replace(b, metrics=same))
 
 
 def _plant_ab(builds: dict[str, str], label: str, path: Path, roadmap_pairs: int) -> None:
@@ -81,9 +98,12 @@ def _plant_ab(builds: dict[str, str], label: str, path: Path, roadmap_pairs: int
         for proc in procs.values():
             stop_process(proc)
     first, second = list(builds)
-    same = sum(_content(a) == _content(b) for k in rows if k[0] == first
-               for (_, a), (_, b) in zip(rows[k], rows[(second, *k[1:])], strict=True))
-    print(f"\n{label}: {same} of {len(queries)} replies equal in content; load average {os.getloadavg()[0]:.2f}")
+    paired = [(a, b) for k in rows if k[0] == first for (_, a), (_, b) in zip(rows[k], rows[(second, *k[1:])],
+                                                                              strict=True)]
+    same = sum(_content(a) == _content(b) for a, b in paired)
+    close = sum(_close(a, b) for a, b in paired)
+    print(f"\n{label}: {same} of {len(queries)} replies equal in content byte for byte, {close} with the metrics' "
+          f"sums to {SUM_REL_TOL:g} relative; load average {os.getloadavg()[0]:.2f}")
     print("| build | requests | algorithm | ok | " + " | ".join(COLUMNS) + " | overhead p99 |")
     print("|---|---|---|---:|" + "---:|" * (len(COLUMNS) + 1))
     for (name, kind, algorithm), got in sorted(rows.items(), key=lambda kv: (kv[0][1], kv[0][2], kv[0][0])):
