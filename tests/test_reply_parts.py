@@ -166,3 +166,37 @@ def test_service_phases_add_up_to_total_ms() -> None:
                 assert t.total_ms - named < 0.5, t
         finally:
             session.close()
+
+
+@pytest.mark.service
+def test_uncached_replies_carry_pose_columns_only_when_asked() -> None:
+    """A reply built without columns (uncached, no poses asked) sends the same parts and metrics;
+    an uncached request asking for poses, and a cached plan's later hit asking for them, get
+    every pose."""
+    import zenoh
+
+    def plan(session, **fields) -> PlanReply:
+        payload = msgspec.msgpack.encode({"start": 13, "goal": 19, "algorithm": "roadmap", **fields})
+        data = next(iter(session.get("corridor/default/plan", payload=payload, timeout=60))).ok.payload
+        reply = msgspec.msgpack.decode(data.to_bytes(), type=PlanReply)
+        assert reply.status == "ok", reply.error
+        return reply
+
+    with running_service() as (_svc, endpoint):
+        config = zenoh.Config()
+        config.insert_json5("mode", '"client"')
+        config.insert_json5("connect/endpoints", f'["{endpoint}"]')
+        config.insert_json5("scouting/multicast/enabled", "false")
+        session = zenoh.open(config)
+        try:
+            bare = plan(session, use_cache=False)
+            sampled = plan(session, use_cache=False, poses="sampled")
+            cached = plan(session, use_cache=True)
+            hit = plan(session, use_cache=True, poses="sampled")
+        finally:
+            session.close()
+    assert len(bare.path) == 0 and len(cached.path) == 0
+    assert len(sampled.path) > 100 and hit.cache_hit and hit.path == sampled.path
+    assert bare.metrics == sampled.metrics == hit.metrics
+    assert [(p.label, p.length, p.geometry) for p in bare.parts] == [(p.label, p.length, p.geometry)
+                                                                      for p in sampled.parts]
