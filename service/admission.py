@@ -36,7 +36,7 @@ from .cache import CachedPlan, PlanKey, plan_key
 from .codec import Format, ServiceError, decode_plan_request, detect_format, request_from_parameters
 from .hit_template import HitTemplate, hit_template
 from .outcome import PlanOutcome, encode_outcome, request_record
-from .plan_query import PlanQuery
+from .plan_query import PlanQuery, columns_read
 from .replies import error_reply, internal_error, plan_reply
 from .route_memo import KnownPayload, RouteMemo, with_deadline
 from .telemetry import Telemetry, phase_times
@@ -330,7 +330,7 @@ class PlanAdmission:
                 lambda: backend.plan(planning.route, planning.legs),
                 self.settings.max_poses_per_reply,
                 marks,
-                self._needs_columns(request, key),
+                columns_read(request, key is not None),
             )
         except Exception as exc:  # noqa: BLE001
             log.exception("internal error while planning")
@@ -360,13 +360,6 @@ class PlanAdmission:
         if shared:
             assert key is not None
             self.share(key, entry, planning.seq)
-
-    @staticmethod
-    def _needs_columns(request: PlanRequest, key: PlanKey | None) -> bool:
-        """The reply's sampled poses are read: the plan is cached (a later request may ask for
-        them), the request asks for them, or it is timed, reserved or a VDA 5050 order."""
-        return (key is not None or request.poses != "none" or request.vda5050 is not None or request.reserve
-                or request.depart_at is not None)
 
     def _stop(self, pq: PlanQuery, key: PlanKey | None, reason: StopReason, waited: float, running: bool) -> None:
         """A job ends without its own result (workers.StopReason). A running job's worker goes on

@@ -86,3 +86,10 @@ def client_key(query: Any, request: PlanRequest | None) -> str:
         if request.vehicle:
             return "vehicle:" + request.vehicle
     return ANONYMOUS
+
+
+def columns_read(request: PlanRequest, cached: bool) -> bool:
+    """A reply's sampled poses (``path``) are read: the plan is ``cached`` (a later request may
+    ask for them), the request asks for them, or it is timed, reserved or a VDA 5050 order."""
+    return (cached or request.poses != "none" or request.vda5050 is not None or request.reserve
+            or request.depart_at is not None)
