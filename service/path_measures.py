@@ -55,6 +55,7 @@ def combined_measures(poses: np.ndarray, parts: list[PathPart], own: list[Measur
     n = len(poses)
     if n < 2:
         return Measures(0.0, 0, 0.0, 0.0)
+    parts = [p for p in parts if p.end > p.start]  # an empty part has no rows and adds no joint
     wanted = sorted({r for p in parts for r in (p.start - 1, p.start, p.end - 2, p.end - 1) if 0 <= r < n})
     row = dict(zip(wanted, poses[wanted].tolist(), strict=True))
     dxs, dys, turns = [], [], []

@@ -200,3 +200,23 @@ def test_uncached_replies_carry_pose_columns_only_when_asked() -> None:
     assert bare.metrics == sampled.metrics == hit.metrics
     assert [(p.label, p.length, p.geometry) for p in bare.parts] == [(p.label, p.length, p.geometry)
                                                                       for p in sampled.parts]
+
+
+def test_combined_measures_of_any_partition_equal_path_metrics() -> None:
+    """Random poses with gear changes, cut into parts of every size (empty, one pose, many):
+    the combined measures are the whole path's."""
+    from corridor.core.path import PathPart as CorePart
+    from corridor.service.path_measures import combined_measures, piece_measures
+
+    rng = np.random.default_rng(7)
+    for n in (2, 3, 5, 40, 301):
+        poses = np.column_stack((np.cumsum(rng.uniform(0.0, 0.1, n)), rng.uniform(-1, 1, n),
+                                 rng.uniform(-4, 4, n), rng.choice([-1.0, 1.0], n)))
+        poses[rng.random(n) < 0.1, :3] = poses[0, :3]  # a few turns on the spot and repeated rows
+        for _ in range(5):
+            cuts = sorted(rng.integers(0, n + 1, rng.integers(0, 6)).tolist())
+            bounds = [0, *cuts, n]
+            parts = [CorePart("hybrid_astar", a, b) for a, b in zip(bounds, bounds[1:], strict=False)]
+            own = [piece_measures(poses, p.start, p.end) for p in parts]
+            got, full = combined_measures(poses, parts, own), path_metrics(poses, None)
+            _assert_measures_equal(got, full)
