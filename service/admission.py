@@ -36,7 +36,7 @@ from .cache import CachedPlan, PlanKey, plan_key
 from .codec import Format, ServiceError, decode_plan_request, detect_format, request_from_parameters
 from .hit_template import HitTemplate, hit_template
 from .outcome import PlanOutcome, encode_outcome, request_record
-from .plan_query import PlanQuery
+from .plan_query import PlanQuery, columns_read
 from .replies import error_reply, internal_error, plan_reply
 from .route_memo import KnownPayload, RouteMemo, with_deadline
 from .telemetry import Telemetry, phase_times
@@ -330,6 +330,7 @@ class PlanAdmission:
                 lambda: backend.plan(planning.route, planning.legs),
                 self.settings.max_poses_per_reply,
                 marks,
+                columns_read(request, key is not None),
             )
         except Exception as exc:  # noqa: BLE001
             log.exception("internal error while planning")
