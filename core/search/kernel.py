@@ -110,7 +110,7 @@ def _drop(closed, state, idx, state_node) -> None:
 def search_kernel(start, goal, kp_values, field_values, exact_values, coarse_values, tables_values, state_node,
                   cutoff):
     """The Hybrid A* search in the grid's local frame towards ``goal`` with the 2D heuristic
-    field (a backward search it expands as far as it asks, ``field_search``). ``kp_values``,
+    field (a backward search it expands as far as it asks, aimed at its first ask, ``field_search``). ``kp_values``,
     ``field_values``, ``exact_values``, ``coarse_values`` and ``tables_values`` are the fields of
     the KernelParams, the FieldState, the exact and coarse Footprints and the GridTables as plain tuples
     (numba's dispatcher types a plain tuple's items in C; a NamedTuple argument it types in

@@ -94,6 +94,7 @@ class _Lattice:
     prim_len: float
     field_size: float
     weights: np.ndarray = field(repr=False)  # field cell weights, 0 = not traversable
+    top_weight: int = 0  # weights.max(), once (a new goal's field sizes its bucket ring by it)
 
 
 class HybridAStar:
@@ -152,7 +153,8 @@ class HybridAStar:
             math.ceil(ny / FIELD_CELL_LATTICES), threshold, float(circles[0, 2]),
             float(self.params.inflation_radius), float(self.params.cost_penalty),
         )
-        return _Lattice(size, nx, ny, bins, prim_dth, prim_len, field_size, weights)
+        return _Lattice(size, nx, ny, bins, prim_dth, prim_len, field_size, weights,
+                        int(weights.max()) if weights.size else 0)
 
     # -- heuristics ---------------------------------------------------------------------------
     def heuristic_field(self, goal: tuple[float, float, float], complete: bool = False) -> HeuristicField:
@@ -163,7 +165,7 @@ class HybridAStar:
         lat = self.lattice
         cell = lat.field_size
         found = HeuristicField((float(goal[0]), float(goal[1]), float(goal[2])), cell,
-                               new_state(lat.weights, int(cx / cell), int(cy / cell), cell))
+                               new_state(lat.weights, int(cx / cell), int(cy / cell), cell, lat.top_weight))
         return found.complete_now() if complete else found
 
     def _inscribed_centre(self, x: float, y: float, th: float) -> tuple[float, float]:
