@@ -27,6 +27,7 @@ import networkx as nx
 import numpy as np
 
 from ..zones import Opening, Zone
+from .route_search import route_arrays, shortest_route
 
 ChainKey = tuple[str, str, str]
 Openings = Mapping[frozenset, Opening]  # an opening per pair of touching zones
@@ -61,12 +62,12 @@ def zone_route(route_graph: nx.DiGraph, topology: nx.Graph, openings: Openings, 
     heading when given); ``banned`` nodes are not used."""
     if start_area == goal_area:
         return [start_area]
-    graph, weight = _graph_for(route_graph, topology, openings, chains, zones, start_area, goal_area, banned,
-                               start_heading, goal_heading)
-    try:
-        return nx.dijkstra_path(graph, start_area, goal_area, weight=weight)
-    except (nx.NetworkXNoPath, nx.NodeNotFound):
-        return None
+    stamp = _stamp(route_graph, topology, openings)
+    if start_area in route_graph and goal_area in route_graph:  # the arrays' Dijkstra: networkx's route, faster
+        return shortest_route(route_arrays(route_graph, stamp), start_area, goal_area, banned)
+    graph, virtual = _companion(route_graph, topology, openings, chains, zones)
+    turns = _turns(topology, openings, virtual, start_area, goal_area, start_heading, goal_heading)
+    return shortest_route(route_arrays(graph, stamp, virtual), start_area, goal_area, banned, True, *turns)
 
 
 def zone_routes(route_graph: nx.DiGraph, topology: nx.Graph, openings: Openings, chains: Chains, zones: Zones,
@@ -122,9 +123,18 @@ def turn_side_of(mouths: Iterable[tuple[str, float, float]], end: EndHeading, ro
 
 
 def prepare_companion(route_graph, topology, openings, chains, zones) -> None:
-    """Build the route graph's companion now (``Plant.prepare_routing``), not on the first
-    request whose start or goal lies in a chained corridor."""
-    _companion(route_graph, topology, openings, chains, zones)
+    """Build the route graph's companion and both graphs' arrays (``route_search``) now
+    (``Plant.prepare_routing``), not on the first request that needs them."""
+    graph, virtual = _companion(route_graph, topology, openings, chains, zones)
+    stamp = _stamp(route_graph, topology, openings)
+    route_arrays(route_graph, stamp)
+    route_arrays(graph, stamp, virtual)
+
+
+def _stamp(route_graph, topology, openings) -> tuple[int, int, int]:
+    """What tells a rebuilt plant's graphs from the ones a companion or arrays were made of, in O(1)
+    (as ``Plant._heading_key``; the graphs are not changed after the plant is built)."""
+    return len(route_graph), len(topology), len(openings)
 
 
 _COMPANIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -135,7 +145,7 @@ def _companion(route_graph, topology, openings, chains, zones) -> tuple[nx.DiGra
     """The route graph plus every chained corridor with its leave and enter edges (built once per
     route graph and size; edge data ``weight``, ``role`` 'leave' or 'enter' and ``via`` the
     neighbour zone)."""
-    stamp = (route_graph.number_of_nodes(), route_graph.number_of_edges())
+    stamp = _stamp(route_graph, topology, openings)
     with _LOCK:
         found = _COMPANIONS.get(route_graph)
     if found is not None and found[0] == stamp:
@@ -179,14 +189,8 @@ def _graph_for(route_graph: nx.DiGraph, topology: nx.Graph, openings: Openings, 
 
         return route_graph, plain
     graph, virtual = _companion(route_graph, topology, openings, chains, zones)
-    start_turn = goal_turn = frozenset()
-    start_price = goal_price = 0.0
-    if start_heading is not None and start_area in virtual:
-        start_turn = turn_side(openings, start_area, topology.neighbors(start_area), start_heading, "start")
-        start_price = start_heading.turn_price
-    if goal_heading is not None and goal_area in virtual:
-        goal_turn = turn_side(openings, goal_area, topology.neighbors(goal_area), goal_heading, "goal")
-        goal_price = goal_heading.turn_price
+    start_turn, start_price, goal_turn, goal_price = _turns(topology, openings, virtual, start_area, goal_area,
+                                                            start_heading, goal_heading)
 
     def weight(u, v, data):
         if v in banned or u in banned:
@@ -202,3 +206,17 @@ def _graph_for(route_graph: nx.DiGraph, topology: nx.Graph, openings: Openings, 
         return data["weight"]
 
     return graph, weight
+
+
+def _turns(topology, openings, virtual, start_area, goal_area, start_heading, goal_heading):
+    """(start turn-round mouths, their price, goal turn-round mouths, their price) of a request
+    whose start or goal is a chained corridor (``virtual``); empty and 0.0 where no heading applies."""
+    start_turn = goal_turn = frozenset()
+    start_price = goal_price = 0.0
+    if start_heading is not None and start_area in virtual:
+        start_turn = turn_side(openings, start_area, topology.neighbors(start_area), start_heading, "start")
+        start_price = start_heading.turn_price
+    if goal_heading is not None and goal_area in virtual:
+        goal_turn = turn_side(openings, goal_area, topology.neighbors(goal_area), goal_heading, "goal")
+        goal_price = goal_heading.turn_price
+    return start_turn, start_price, goal_turn, goal_price
