@@ -13,8 +13,8 @@ focus and runs as plain Dial's.
 
 The state is a :class:`FieldState` of arrays. ``reached`` holds a cell's integer distance + 1
 (0: not reached yet) and ``values`` a settled cell's value in metres (0.0: not known yet, and
-the goal cell), so a fresh state is ``np.zeros`` (calloc: pages the search never touches are
-never written). A lookup reads ``values`` first, as it read the whole-map array
+the goal cell), so a fresh state is all zeros (:func:`zeroed`: pages the search never touches
+are never written). A lookup reads ``values`` first, as it read the whole-map array
 (``heuristics._field_at``), and calls :func:`field_value` only for a cell not known yet. A
 A cell is settled once every bucket up to its key (distance + :func:`to_focus`) is processed
 (``meta[CURRENT]`` > it); its value (m) is then exactly what the whole-map field
@@ -29,6 +29,7 @@ Not thread-safe: one thread expands a state at a time (``HeuristicField`` holds 
 from __future__ import annotations
 
 import math
+import mmap
 from typing import NamedTuple
 
 import numpy as np
@@ -39,6 +40,23 @@ from numba import njit
 CURRENT, PENDING, MASK, FOCUS, GOAL = 0, 1, 2, 3, 4
 UNFOCUSED, NO_FOCUS = -2, -1
 WEIGHT_SCALE = 4  # as heuristic.WEIGHT_SCALE (cell weights in units of 1 / WEIGHT_SCALE; the least is WEIGHT_SCALE)
+
+
+ZEROED_MAP_BYTES = 1 << 18  # arrays this large come from their own anonymous mapping (see ``zeroed``)
+
+
+def zeroed(shape, dtype) -> np.ndarray:
+    """An all-zero array of which nothing is written yet: a large one is backed by its own private
+    anonymous mapping (the kernel's zero pages, faulted in only where the search writes, unmapped
+    when the array goes). ``np.zeros`` gives that only while glibc serves the size by mmap: once a
+    freed field has raised its dynamic mmap threshold, calloc takes the next field from the heap
+    and clears all of it (a whole-map pass per new goal, 0.4-0.8 ms on a 600 x 600 field)."""
+    dtype = np.dtype(dtype)
+    count = int(np.prod(shape))
+    if count * dtype.itemsize < ZEROED_MAP_BYTES or not hasattr(mmap, "MAP_ANONYMOUS"):
+        return np.zeros(shape, dtype)
+    buf = mmap.mmap(-1, count * dtype.itemsize, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+    return np.frombuffer(buf, dtype=dtype, count=count).reshape(shape)
 
 
 class FieldState(NamedTuple):
@@ -58,7 +76,7 @@ def new_state(weights: np.ndarray, goal_ix: int, goal_iy: int, lattice: float, t
     """A backward search from field cell (goal_ix, goal_iy) of cells ``lattice`` m wide; nothing
     expanded yet, no focus yet (the first ask sets it). ``top``: the largest weight (``weights.max()``,
     a pass over the map when not given). A goal cell outside the grid gives a complete search that
-    reached nothing. The arrays are calloc'd or left empty: a new goal writes only the cells it reaches."""
+    reached nothing. The arrays are ``zeroed`` or left empty: a new goal writes only the cells it reaches."""
     ny, nx = weights.shape
     n = ny * nx
     if top is None:
@@ -66,7 +84,7 @@ def new_state(weights: np.ndarray, goal_ix: int, goal_iy: int, lattice: float, t
     n_buckets = 8  # > the largest key step 7 * top + 7 * WEIGHT_SCALE (edge cost + focus estimate), a power of 2
     while n_buckets <= 7 * (top + WEIGHT_SCALE):
         n_buckets *= 2
-    state = FieldState(np.zeros((ny, nx)), weights, np.zeros(n, dtype=np.int64), np.empty(n, dtype=np.int32),
+    state = FieldState(zeroed((ny, nx), np.float64), weights, zeroed(n, np.int64), np.empty(n, dtype=np.int32),
                        np.empty(n, dtype=np.int32), np.full(n_buckets, -1, dtype=np.int32),
                        np.array([0, 0, n_buckets - 1, UNFOCUSED, -1], dtype=np.int64),
                        float(lattice / (5.0 * WEIGHT_SCALE)))

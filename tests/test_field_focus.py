@@ -96,3 +96,29 @@ def test_plans_on_a_fresh_field_equal_plans_on_the_complete_field_on_the_shipped
         full = distance_field(planner.lattice.weights, *_goal_cell(planner, goal), planner.lattice.field_size)
         assert np.array_equal(lazy.state.values[settled], full[settled])
         assert lazy.values.tolist() == full.tolist()  # completed later (the focus kept): still the same field
+
+
+def _owner(array: np.ndarray):
+    """The object that owns an array's memory (numpy's base chain, through a memoryview)."""
+    while isinstance(array, np.ndarray) and array.base is not None:
+        array = array.base
+    return array.obj if isinstance(array, memoryview) else array
+
+
+def test_a_new_goals_large_arrays_are_fresh_zero_pages_not_a_cleared_heap_block() -> None:
+    import mmap
+
+    from corridor.core.field_search import ZEROED_MAP_BYTES, zeroed
+
+    big = zeroed((600, 600), np.float64)
+    assert big.nbytes >= ZEROED_MAP_BYTES and isinstance(_owner(big), mmap.mmap)
+    assert big.flags.writeable and big.flags.c_contiguous and not big.any()
+    big[3, 4] = 1.5
+    assert big.sum() == 1.5
+    small = zeroed(16, np.int64)
+    assert small.dtype == np.int64 and not small.any()
+    profile = load_plant(ROOT / "maps" / "warehouse_plant.yaml").profile()
+    state = profile.planner.heuristic_field((5.0, 5.0, 0.0)).state
+    assert not state.values.any() and np.count_nonzero(state.reached) == 1  # only the goal cell is seeded
+    for array in (state.values, state.reached):
+        assert array.nbytes < ZEROED_MAP_BYTES or isinstance(_owner(array), mmap.mmap)
