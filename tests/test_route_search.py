@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from corridor.core.draft.output import draft_to_file
-from corridor.core.plant import EndHeading, load_plant
+from corridor.core.plant import EndHeading, load_plant, route_search
 from corridor.core.plant.routing import _graph_for, zone_route
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -55,8 +55,11 @@ def _compare(plant, pairs: int, seed: int) -> int:
     return compared
 
 
+@pytest.mark.parametrize("queue_nodes", [0, 10**9], ids=["numba-kernel", "python-queue"])
 @pytest.mark.parametrize("name", ["default_plant.yaml", "warehouse_plant.yaml"])
-def test_array_routes_equal_networkx_routes_on_the_shipped_plants(name: str) -> None:
+def test_array_routes_equal_networkx_routes_on_the_shipped_plants(name: str, queue_nodes: int,
+                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(route_search, "PURE_PYTHON_NODES", queue_nodes)
     plant = load_plant(ROOT / "maps" / name)
     assert _compare(plant, 400, 23) > 100
 

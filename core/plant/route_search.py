@@ -1,4 +1,5 @@
-"""Zone-route Dijkstra on arrays (numba), built once per route graph (``Plant.prepare_routing``):
+"""Zone-route Dijkstra on adjacency arrays (plain Python up to ``PURE_PYTHON_NODES`` nodes, numba
+above), built once per route graph (``Plant.prepare_routing``):
 what ``networkx.dijkstra_path`` with ``routing``'s edge-weight functions returns, without a
 Python call per edge, so a new pair of areas costs microseconds per zone reached, not a Python
 weight callback per edge (tens of milliseconds on a drafted plant of a thousand zones).
@@ -10,6 +11,8 @@ sum of the same floats (an edge's weight plus a turn-round price or 0.0)."""
 
 from __future__ import annotations
 
+import heapq
+import math
 import threading
 import weakref
 from dataclasses import dataclass
@@ -35,6 +38,7 @@ class RouteArrays:
     weights: np.ndarray
     via: np.ndarray
     virtual: np.ndarray
+    adjacency: tuple = ()  # per node: ((target, weight, via), ...) in adjacency order, for the pure-Python queue
 
 
 def build_route_arrays(graph: nx.DiGraph, virtual: frozenset = frozenset()) -> RouteArrays:
@@ -54,10 +58,16 @@ def build_route_arrays(graph: nx.DiGraph, virtual: frozenset = frozenset()) -> R
     for node in virtual:
         if node in index:
             flags[index[node]] = 1
+    adjacency = tuple(tuple(zip(targets[indptr[i]:indptr[i + 1]], weights[indptr[i]:indptr[i + 1]],
+                                via[indptr[i]:indptr[i + 1]], strict=True)) for i in range(len(nodes)))
     return RouteArrays(nodes, index, via_index, indptr, np.array(targets, dtype=np.int64),
-                       np.array(weights, dtype=np.float64), np.array(via, dtype=np.int64), flags)
+                       np.array(weights, dtype=np.float64), np.array(via, dtype=np.int64), flags, adjacency)
 
 
+PURE_PYTHON_NODES = 400
+"""Route graphs up to this many nodes use the plain-Python queue: as fast there (0.09 ms against
+0.13 ms per route on the default plant) and nothing to compile before a small plant is ``ready``;
+bigger (drafted) graphs use the numba kernel (1.6 ms against 17 ms per route at 1,104 areas)."""
 _ARRAYS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _LOCK = threading.Lock()
 
@@ -94,9 +104,15 @@ def shortest_route(arrays: RouteArrays, source: Any, target: Any, banned=(), com
         return out
 
     vias = arrays.via_index
-    parent = _dijkstra(arrays.indptr, arrays.targets, arrays.weights, arrays.via, arrays.virtual, mask(banned, index),
-                       index[source], index[target], companion, mask(start_turn, vias), float(start_price),
-                       mask(goal_turn, vias), float(goal_price))
+    if len(arrays.nodes) <= PURE_PYTHON_NODES:
+        names = set(banned)
+        parent = _dijkstra_lists(arrays, {index[n] for n in names if n in index}, index[source], index[target],
+                                 companion, {vias[n] for n in start_turn if n in vias}, float(start_price),
+                                 {vias[n] for n in goal_turn if n in vias}, float(goal_price))
+    else:
+        parent = _dijkstra(arrays.indptr, arrays.targets, arrays.weights, arrays.via, arrays.virtual,
+                           mask(banned, index), index[source], index[target], companion,
+                           mask(start_turn, vias), float(start_price), mask(goal_turn, vias), float(goal_price))
     if parent[index[target]] == -2:
         return None
     route, at = [], index[target]
@@ -183,5 +199,53 @@ def _dijkstra(indptr, targets, weights, via, virtual, banned, source, target, co
                     keys[i], order[i], items[i] = keys[p], order[p], items[p]
                     i = p
                 keys[i], order[i], items[i] = vu, pushed, u
+                pushed += 1
+    return parent
+
+
+def _dijkstra_lists(arrays: RouteArrays, banned: set[int], source: int, target: int, companion: bool,
+                    start_turn: set[int], start_price: float, goal_turn: set[int], goal_price: float) -> list[int]:
+    """``_dijkstra`` in plain Python over ``arrays.adjacency``: a zone graph has hundreds to a few
+    thousand nodes, so a heap of (distance, push count, node) tuples costs about a millisecond
+    and nothing to compile before ``ready``."""
+    parent = [-2] * len(arrays.nodes)
+    seen = [math.inf] * len(arrays.nodes)
+    done = bytearray(len(arrays.nodes))
+    virtual = arrays.virtual.tobytes()
+    adjacency = arrays.adjacency
+    parent[source] = -1
+    seen[source] = 0.0
+    queue = [(0.0, 0, source)]
+    pushed = 1
+    pop, push = heapq.heappop, heapq.heappush
+    while queue:
+        d, _, v = pop(queue)
+        if done[v]:
+            continue
+        done[v] = 1
+        if v == target:
+            break
+        if v in banned:
+            continue
+        left_virtual = companion and virtual[v]
+        if left_virtual and v != source:
+            continue
+        for u, cost, via in adjacency[v]:
+            if u in banned:
+                continue
+            if companion:
+                if left_virtual:
+                    cost = cost + (start_price if via >= 0 and via in start_turn else 0.0)
+                elif virtual[u]:
+                    if u != target:
+                        continue
+                    cost = cost + (goal_price if via >= 0 and via in goal_turn else 0.0)
+            if done[u]:
+                continue
+            vu = d + cost
+            if vu < seen[u]:
+                seen[u] = vu
+                parent[u] = v
+                push(queue, (vu, pushed, u))
                 pushed += 1
     return parent
