@@ -11,11 +11,11 @@ from corridor.core.plant import default_plant_path, load_plant
 from corridor.service.cli import main
 from corridor.tools.bench_traffic import run_mode
 from corridor.tools.spacetime_check import overlaps
-from corridor.tools.traffic_routes import RouteBook, sites_for
-from corridor.tools.traffic_sim import Simulation
+from corridor.tools.traffic_routes import RouteBook, corridor_runs, sites_for
+from corridor.tools.traffic_sim import MutexSimulation, Simulation
 
 #: A seed whose plain plans (mode none) overlap within the 2 minutes.
-SEED = 3
+SEED = 7
 
 
 @pytest.fixture(scope="module")
@@ -31,6 +31,39 @@ def test_none_counts_the_conflicts_the_outside_check_finds(book):
     row = run_mode(book, "none", 3, 120.0, SEED, False)
     assert row["conflicts"] == len(found)
     assert row["missions"] == out.missions and row["delay_p95_s"] == pytest.approx(0.0, abs=1e-6)
+
+
+def _in_corridor(book, track, zone):
+    """The times of ``track`` (poses and t) its footprint touches corridor ``zone``, as closed intervals."""
+    runs = corridor_runs(book.plant, book.profile, track.poses)
+    return [(float(track.t[a + 1] if a + 1 < len(track.t) else track.t[a]), float(track.t[b - 1]))
+            for a, b, zones in runs if zone in zones and b - a >= 2]
+
+
+@pytest.mark.parametrize("delays", [False, True])
+def test_mutex_lets_one_vehicle_at_a_time_into_a_corridor(delays):
+    plant = load_plant(default_plant_path())
+    book = RouteBook(plant, sites_for(plant, 6, SEED))
+    out = MutexSimulation(book, 6, 240.0, SEED, delays).run()
+    assert out.missions > 0
+    corridors = [z.id for z in plant.zones.values() if z.kind == "corridor"]
+    seen = 0
+    for zone in corridors:
+        spans = sorted((s, e, tr.vehicle) for tr in out.tracks for s, e in _in_corridor(book, tr, zone))
+        seen += len(spans)
+        for (s0, e0, v0), (s1, e1, v1) in zip(spans, spans[1:], strict=False):
+            assert v0 == v1 or s1 > e0, f"{v0} and {v1} both in corridor {zone}: {s0:.2f}-{e0:.2f}, {s1:.2f}-{e1:.2f}"
+    assert seen > 0  # vehicles did drive through corridors
+
+
+def test_every_mode_draws_the_same_missions(book):
+    """Each vehicle draws its site orders from its own stream: the modes want the same missions."""
+    firsts = set()
+    for cls in (Simulation, MutexSimulation):
+        sim = cls(book, 3, 0.0, SEED, False)
+        sim.run()
+        firsts.add(tuple(tuple(c.order) for c in sim.cars))
+    assert len(firsts) == 1
 
 
 @pytest.mark.parametrize("delays", [False, True])

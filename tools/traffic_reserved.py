@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 import time
 from dataclasses import replace
 from typing import Any
@@ -11,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from .traffic_routes import Route
-from .traffic_sim import Car, Simulation
+from .traffic_sim import RETRY_S, Car, Simulation
 
 #: Windows ending this long (s) before now are dropped.
 EXPIRE_AFTER_S = 5.0
@@ -89,6 +90,9 @@ class ReservedSimulation(Simulation):
         self.table = WindowTable()
         self.plan_ids = itertools.count(1)
         self.last_expire = 0.0
+        self.blocker: dict[str, tuple[str, str]] = {}  # car -> (holder, resource) of its last Blocked
+        self.waiters: dict[str, set[str]] = {}  # holder -> cars retrying when it departs
+        self.poked_at: dict[str, float] = {}
         self._warm_up()
         for car in self.cars:  # each vehicle stands at its start, open-ended, until its first plan
             pose = self.book.sites[car.site].pose
@@ -117,17 +121,40 @@ class ReservedSimulation(Simulation):
         try:
             plan = schedule(self.grid, self.book.profile, route.poses, route.parts, now, car.name,
                             self.table.lookup_for(car.name), self.settings, f"p{next(self.plan_ids)}")
-        except Blocked:
+        except Blocked as blocked:
             self.out.latency_ms.append((time.perf_counter() - t0) * 1000.0)
             self.out.blocked += 1
+            self.blocker[car.name] = (blocked.vehicle, blocked.resource)
             return False
         self.table.grant(car.name, plan.windows, now)
         self.out.latency_ms.append((time.perf_counter() - t0) * 1000.0)
+        self.blocker.pop(car.name, None)
+        by_name = {c.name: c for c in self.cars}
+        for name in sorted(self.waiters.pop(car.name, ())):  # what its stand blocked may fit now
+            self.retry(by_name[name], now)
         t, poses = timeline_of(plan, route.poses)
         self.begin(car, dest, route, t, poses)
         car.wake_at = float(plan.arrive_at)
         self.push(car.wake_at, car, "wake")
         return True
+
+    def retry_time(self, car: Car, now: float) -> float:
+        """At the end of the window that blocked the last try; when that is a vehicle standing in
+        the way, when it departs (it is sent on first: it tries its own mission now), at the latest
+        ``RETRY_S`` later."""
+        holder, resource = self.blocker.get(car.name, ("", ""))
+        ends = [w.end for w in self.table.by_resource.get(resource, ()) if w.vehicle == holder]
+        end = max(ends, default=math.nan)
+        if math.isfinite(end) and end > now:
+            return min(end + self.settings.margin_s, now + RETRY_S)
+        if holder:
+            self.waiters.setdefault(holder, set()).add(car.name)
+            other = next((c for c in self.cars if c.name == holder), None)
+            if other is not None and other.dest is None and other.ready_at <= now \
+                    and self.poked_at.get(holder) != now:
+                self.poked_at[holder] = now
+                self.retry(other, now)
+        return now + RETRY_S
 
     def pause(self, car: Car, at: float, seconds: float) -> None:
         """Re-time: the late vehicle and every vehicle its moved windows meet pause ``seconds``."""

@@ -34,8 +34,8 @@ class Site:
 @dataclass(frozen=True)
 class Route:
     """One planned site-to-site path: poses (N, 4), parts ``(kind, start, end, PartTiming)``,
-    free-running pose times from 0 (``tau``), its duration and the corridor runs: per maximal run
-    of consecutive corridor parts, (first pose, last pose, corridor zone ids)."""
+    free-running pose times from 0 (``tau``), its duration and the corridor runs (``corridor_runs``:
+    the stretches where the footprint touches a corridor zone, as the mutex baseline holds them)."""
 
     poses: np.ndarray
     parts: tuple[tuple[str, int, int, Any], ...]
@@ -115,23 +115,40 @@ class RouteBook:
             parts.append((part.kind, part.start, part.end, part_timing(poses[first : part.end], part.kind,
                                                                        self.profile.speeds)))
         tau = time_path(poses, [p[:3] for p in parts], [p[3] for p in parts], 0.0)
-        return Route(poses, tuple(parts), tau, float(tau[-1]), _corridor_runs(result.path.parts))
+        return Route(poses, tuple(parts), tau, float(tau[-1]), corridor_runs(self.plant, self.profile, poses))
 
 
-def _corridor_runs(parts: list[Any]) -> tuple[tuple[int, int, tuple[str, ...]], ...]:
-    """(first pose, last pose, zone ids) per maximal run of consecutive corridor parts."""
-    runs: list[list] = []
-    previous_end = -1
-    for part in parts:
-        if part.kind != "corridor":
-            continue
-        zone = part.label.split()[0] if part.label else "corridor"
-        first = max(part.start - 1, 0)
-        if runs and first <= previous_end:
-            runs[-1][1] = part.end - 1
-            if zone not in runs[-1][2]:
-                runs[-1][2].append(zone)
-        else:
-            runs.append([first, part.end - 1, [zone]])
-        previous_end = part.end - 1
-    return tuple((a, b, tuple(z)) for a, b, z in runs)
+def corridor_runs(plant: Any, profile: Any, poses: np.ndarray) -> tuple[tuple[int, int, tuple[str, ...]], ...]:
+    """Per maximal run of poses whose footprint (the profile's, unpadded) touches a corridor zone's
+    rectangle: (the last pose before the run, the first pose after it, the corridor zone ids the run
+    touches). The mutex baseline acquires those zones at the first pose and releases them at the
+    second, so a holder is the only vehicle whose footprint is in the corridor, whichever the
+    direction, entering and leaving included. A run at the path's start (a site beside a corridor)
+    begins at pose 0, one at its end ends at the last pose."""
+    zones = [(z.id, z.outer) for z in plant.zones.values() if z.kind == "corridor"]
+    if not zones or len(poses) == 0:
+        return ()
+    corners = placed(np.asarray(profile.vehicle.footprint, dtype=np.float64), np.asarray(poses)[:, :3])
+    touching = np.zeros((len(poses), len(zones)), dtype=bool)
+    for j, (_, outer) in enumerate(zones):
+        rect = np.asarray(outer, dtype=np.float64)
+        if _signed_area(rect) < 0:
+            rect = rect[::-1]
+        lo, hi = rect.min(axis=0), rect.max(axis=0)
+        near = np.flatnonzero((corners[:, :, 0].max(axis=1) >= lo[0]) & (corners[:, :, 0].min(axis=1) <= hi[0])
+                              & (corners[:, :, 1].max(axis=1) >= lo[1]) & (corners[:, :, 1].min(axis=1) <= hi[1]))
+        if len(near):
+            touching[near, j] = polygons_overlap(corners[near], np.repeat(rect[None], len(near), axis=0))
+    inside = touching.any(axis=1)
+    runs = []
+    last = len(poses) - 1
+    edges = np.flatnonzero(np.diff(np.r_[0, inside.astype(np.int8), 0]))
+    for first, end in zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True):
+        ids = tuple(zones[j][0] for j in np.flatnonzero(touching[first:end].any(axis=0)).tolist())
+        runs.append((max(first - 1, 0), min(end, last), ids))
+    return tuple(runs)
+
+
+def _signed_area(polygon: np.ndarray) -> float:
+    x, y = polygon[:, 0], polygon[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))

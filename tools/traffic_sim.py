@@ -1,15 +1,20 @@
 """The simulated fleet of ``corridor bench traffic``: one event loop in simulated time, three modes.
 
-Every vehicle starts at its own site, and at a site picks another free one (neither held by a
-standing vehicle nor the goal of another) with a fixed seed, drives there, stands ``DWELL_S`` and
-picks again; after the run no mission starts, and one under way that has not ended ``DRAIN_S``
-later counts as a deadlock. Modes:
+Every vehicle starts at its own site. When it wants a mission it draws an order of all sites from
+its own seeded stream (one draw per mission, so every mode draws the same orders) and takes the
+first free site in that order (neither held by a standing vehicle nor the goal of another), drives
+there, stands ``DWELL_S`` and wants the next; after the run no mission starts, and one under way
+that has not ended ``DRAIN_S`` later counts as a deadlock. Modes:
 
 - ``none``: the plain route timed at the profile's speeds, no reservations;
-- ``mutex``: one vehicle per corridor zone: a vehicle waits at a corridor's first pose until no
-  other vehicle is in that corridor, holds it to the corridor's last pose;
+- ``mutex``: one vehicle per corridor at a time, both directions: a vehicle waits at the last pose
+  before its footprint touches a corridor zone's rectangle until no other vehicle holds any
+  corridor that stretch touches, holds them all until its footprint has left (``corridor_runs``);
+  nothing else is coordinated (vehicles may still meet in machine areas and at stations);
 - ``reserved``: ``corridor.core.traffic.schedule`` against an in-memory window table, the route's
-  windows granted before it departs (a blocked request retries ``RETRY_S`` later).
+  windows granted before it departs. A blocked request tries the next free sites of its draw
+  (up to ``CANDIDATES``), then retries when what blocked it is released: at the blocking window's
+  end, or when the vehicle standing in the way departs (at the latest ``RETRY_S`` later).
 
 With delays, a vehicle pauses a random 0-``MAX_DELAY_S`` s at a random point of a mission (with
 probability ``DELAY_P``); reserved vehicles are then re-timed: the late vehicle's windows after
@@ -32,6 +37,8 @@ from .traffic_routes import Route, RouteBook
 
 DWELL_S = 1.0
 RETRY_S = 5.0
+#: Free sites of its draw a vehicle tries per attempt.
+CANDIDATES = 3
 DELAY_P = 0.5
 MAX_DELAY_S = 5.0
 MODES = ("none", "mutex", "reserved")
@@ -56,6 +63,9 @@ class Car:
     steps: list = field(default_factory=list)  # mutex: remaining steps
     holding: tuple[str, ...] = ()
     delay: tuple[float, float] | None = None  # (at, seconds) of a pending pause
+    rng: random.Random = field(default_factory=random.Random)  # its own mission draws
+    order: list[int] = field(default_factory=list)  # the current mission's site order
+    retry_at: float = math.inf  # the pending "ready" event that counts
 
 
 @dataclass
@@ -95,14 +105,13 @@ class Simulation:
     def __init__(self, book: RouteBook, vehicles: int, seconds: float, seed: int, delays: bool,
                  drain: float = DRAIN_S):
         self.book = book
-        self.rng = random.Random(seed)
         self.delay_rng = random.Random(seed + 1)
         self.seconds = seconds
         self.delays = delays
         self.drain = drain
         order = list(range(len(book.sites)))
         random.Random(seed).shuffle(order)
-        self.cars = [Car(f"v{i:02d}", order[i]) for i in range(vehicles)]
+        self.cars = [Car(f"v{i:02d}", order[i], rng=random.Random(seed * 1000 + i)) for i in range(vehicles)]
         self.out = Outcome(self.mode)
         self._events: list[tuple[float, int, int, str]] = []
         self._seq = 0
@@ -119,13 +128,14 @@ class Simulation:
         self.setup()
         for i, car in enumerate(self.cars):
             car.ready_at = 0.01 * i
-            self.push(car.ready_at, car, "ready")
+            self.want(car, car.ready_at)
         while self._events and self._events[0][0] <= self.seconds + self.drain:
             at, _, index, kind = heapq.heappop(self._events)
             car = self.cars[index]
-            if kind == "ready" and at > self.seconds:
-                continue  # no new missions after the run, the drain only lets missions under way end
+            if kind == "ready" and (at > self.seconds or at != car.retry_at or car.dest is not None):
+                continue  # no new missions after the run (the drain only lets missions under way end), stale
             if kind == "ready":
+                car.retry_at = math.inf
                 self.start(car, at)
             elif kind == "wake" and at == car.wake_at:
                 self.wake(car, at)
@@ -145,18 +155,34 @@ class Simulation:
         """Before the first event."""
 
     def free_sites(self, car: Car) -> list[int]:
+        """The free sites in the order of the car's current draw."""
         taken = {c.site for c in self.cars if c.dest is None} | {c.dest for c in self.cars if c.dest is not None}
-        return [s for s in range(len(self.book.sites)) if s not in taken and s != car.site]
+        return [s for s in car.order if s not in taken and s != car.site]
+
+    def want(self, car: Car, at: float) -> None:
+        """The car wants its next mission at ``at``: one draw of its site order."""
+        car.order = list(range(len(self.book.sites)))
+        car.rng.shuffle(car.order)
+        car.retry_at = math.inf
+        self.retry(car, at)
+
+    def retry(self, car: Car, at: float) -> None:
+        """(Re)try the car's wanted mission at ``at`` (an earlier pending try stays; none while it drives)."""
+        if car.dest is None and at < car.retry_at:
+            car.retry_at = at
+            self.push(at, car, "ready")
 
     def start(self, car: Car, now: float) -> None:
-        """The car wants a new mission: try up to three free sites, else retry later."""
-        candidates = self.free_sites(car)
-        self.rng.shuffle(candidates)
-        for dest in candidates[:3]:
+        """The car wants a new mission: try the first ``CANDIDATES`` free sites of its draw, else retry."""
+        for dest in self.free_sites(car)[:CANDIDATES]:
             route = self.book.route(car.site, dest)
             if route is not None and self.depart(car, dest, route, now):
                 return
-        self.push(now + RETRY_S, car, "ready")
+        self.retry(car, self.retry_time(car, now))
+
+    def retry_time(self, car: Car, now: float) -> float:
+        """When a car none of whose candidates departed tries again."""
+        return now + RETRY_S
 
     def begin(self, car: Car, dest: int, route: Route, t: np.ndarray, poses: np.ndarray) -> None:
         """Record a departing mission's timeline and draw its pause (with delays)."""
@@ -178,7 +204,7 @@ class Simulation:
         car.site, car.dest, car.route, car.t, car.poses, car.delay = car.dest, None, None, None, None, None
         car.wake_at = math.inf
         car.ready_at = now + DWELL_S
-        self.push(now + DWELL_S, car, "ready")
+        self.want(car, car.ready_at)
 
     def depart(self, car: Car, dest: int, route: Route, now: float) -> bool:
         t0 = time.perf_counter()
