@@ -111,8 +111,9 @@ def test_the_issue_target_seven_vehicles_there_and_back_reserved_never_overlap()
     from corridor.core.plant import default_plant_path, load_plant
     from corridor.core.traffic.cells import CellGrid
     from corridor.core.traffic.schedule import TrafficSettings, schedule, standing_windows
-    from corridor.tools.traffic_reserved import WindowTable, timeline_of
+    from corridor.tools.traffic_reserved import timeline_of
     from corridor.tools.traffic_routes import RouteBook, sites_for
+    from corridor.tools.traffic_windows import WindowTable
 
     plant = load_plant(default_plant_path())
     book = RouteBook(plant, sites_for(plant, 7, 0))

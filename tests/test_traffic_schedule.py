@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from support.spacetime import TimedTrack, cells_under, overlaps, poses_at, world_polygon
-from support.traffic_scenario import SEVEN, WindowDict, default_grid, planned
+from support.traffic_scenario import SEVEN, WindowTable, default_grid, planned
 
 from corridor.core.errors import InputError
 from corridor.core.path import validate_path
@@ -29,7 +29,7 @@ T0 = 1_800_000_000.0
 SETTINGS = TrafficSettings()
 
 
-def _plan(store: WindowDict, vehicle: str, start: str, goal: str, depart_at: float,
+def _plan(store: WindowTable, vehicle: str, start: str, goal: str, depart_at: float,
           settings: TrafficSettings = SETTINGS) -> TimedPlan:
     path, parts = planned(start, goal)
     from support.service import default_backend
@@ -66,7 +66,7 @@ def _assert_timed(start: str, goal: str, timed: TimedPlan, depart_at: float) -> 
         assert all(a[1] < b[0] for a, b in zip(rows, rows[1:], strict=False))
 
 
-def _stand_at_starts(store: WindowDict, missions, since: float) -> None:
+def _stand_at_starts(store: WindowTable, missions, since: float) -> None:
     from support.service import default_backend
 
     plant = default_backend().plant
@@ -77,13 +77,13 @@ def _stand_at_starts(store: WindowDict, missions, since: float) -> None:
 
 def test_head_on_in_one_corridor_waits_until_the_corridor_is_free(default_plant):
     missions = {"a": ("11", "15"), "b": ("14", "12")}  # A1 -> A2 and A2 -> A1: corridor C1 both ways
-    store = WindowDict()
+    store = WindowTable()
     _stand_at_starts(store, missions, T0 - 5)
     timed = {v: _plan(store, v, s, g, T0) for v, (s, g) in missions.items()}
     for v, (s, g) in missions.items():
         _assert_timed(s, g, timed[v], T0)
     assert not timed["a"].waits and timed["b"].waits and sum(w.duration for w in timed["b"].waits) > 1.0
-    assert store.clashes() == []
+    assert store.overlapping() == []
     polygon = default_plant.profile(None).vehicle.footprint
     tracks = {v: [_track(s, g, timed[v])] for v, (s, g) in missions.items()}
     assert overlaps(tracks, polygon) == []
@@ -107,7 +107,7 @@ def _assert_windows_hold_the_footprint(vehicle: str, tracks: list[TimedTrack], t
 
 def test_seven_vehicles_there_and_on_again_never_overlap(default_plant):
     missions = {f"v{i}": pair for i, pair in enumerate(SEVEN)}
-    store = WindowDict()
+    store = WindowTable()
     _stand_at_starts(store, missions, T0 - 5)
     tracks: dict[str, list[TimedTrack]] = {v: [] for v in missions}
     plain: dict[str, list[TimedTrack]] = {v: [] for v in missions}
@@ -125,14 +125,14 @@ def test_seven_vehicles_there_and_on_again_never_overlap(default_plant):
         _assert_timed(goal, start, timed, arrivals[v] + 1.0)
         tracks[v].append(_track(goal, start, timed))
         plain[v].append(_plain(goal, start, plain[v][0].t[-1] + 1.0))
-    assert store.clashes() == []
+    assert store.overlapping() == []
     polygon = default_plant.profile(None).vehicle.footprint
     assert overlaps(tracks, polygon, step=0.05) == []
     assert overlaps(plain, polygon, step=0.05), "the plain plans should overlap (else this test cannot fail)"
 
 
 def test_a_goal_held_open_ended_is_blocked_naming_the_holder(default_plant):
-    store = WindowDict()
+    store = WindowTable()
     _stand_at_starts(store, {"parked": ("20", "20")}, T0 - 5)
     with pytest.raises(Blocked) as caught:
         _plan(store, "mover", "11", "20", T0)
@@ -143,7 +143,7 @@ def test_a_goal_held_open_ended_is_blocked_naming_the_holder(default_plant):
 
 
 def test_no_schedule_within_the_horizon_is_blocked(default_plant):
-    store = WindowDict()
+    store = WindowTable()
     _plan(store, "a", "11", "15", T0)
     short = TrafficSettings(horizon_s=1.0)
     with pytest.raises(Blocked) as caught:
@@ -152,7 +152,7 @@ def test_no_schedule_within_the_horizon_is_blocked(default_plant):
 
 
 def test_zone_route_alternatives_are_valid_paths_and_the_earliest_arrival_wins(default_plant):
-    store = WindowDict()
+    store = WindowTable()
     _plan(store, "a", "11", "15", T0)  # holds corridor C1 A1 -> A2
     results = zone_route_paths(default_plant, route_request("14", "12", "roadmap"), 3)
     assert len(results) >= 2 and len({tuple(r.route) for r in results}) == len(results)
@@ -168,7 +168,7 @@ def test_zone_route_alternatives_are_valid_paths_and_the_earliest_arrival_wins(d
 
 
 def test_a_vehicle_whose_start_another_plan_drives_through_is_blocked(default_plant):
-    store = WindowDict()
+    store = WindowTable()
     first = _plan(store, "a", "11", "15", T0)
     path, _ = planned("11", "15")
     mid = len(path.poses) // 2
@@ -205,7 +205,7 @@ def test_a_part_given_as_a_duration_is_driven_at_one_speed(default_plant):
 
 
 def test_a_one_pose_plan_stands_where_it_is(default_plant):
-    store = WindowDict()
+    store = WindowTable()
     pose = np.array([[*default_plant.stations["20"].pose, 1.0]])
     timed = schedule(default_grid(), default_plant.profile(None), pose, [], T0, "c", store.lookup_for("c"), SETTINGS)
     assert timed.t.tolist() == [T0] and timed.arrive_at == T0 and all(w.end == float("inf") for w in timed.windows)

@@ -2,14 +2,15 @@
 ``python -m corridor.tools.bench_traffic_schedule [--quick]``.
 
 ``--vehicles`` N random station-to-station missions (seeded; roadmap paths) depart every
-``--spacing`` s; the first N - 1 are scheduled and granted one after the other into an in-memory
-window index, each one's goal stand ending ``--dwell`` s after its arrival (as if its next plan
-left then, so later goals are not held for ever); a mission that cannot be scheduled (another
-plan drives through its start: the bench's vehicles stand nowhere before they depart) is redrawn.
-Then the N-th mission is scheduled ``--repeats`` times against the N - 1 granted plans (nothing
-granted): p50 / p99 of that latency, with the number of windows it was checked against. The
-scheduler alone is timed (no planning, no store I/O); the thread's CPU time is printed beside the
-wall time, and the load average, since a shared machine stretches the wall time.
+``--spacing`` s; the first N - 1 are scheduled and granted one after the other into the tools'
+in-memory window index (``traffic_windows.WindowTable``), each one's goal stand ending
+``--dwell`` s after its arrival (as if its next plan left then, so later goals are not held for
+ever); a mission that cannot be scheduled (another plan drives through its start: the bench's
+vehicles stand nowhere before they depart) is redrawn. Then the N-th mission is scheduled
+``--repeats`` times against the N - 1 granted plans (nothing granted): p50 / p99 of that
+latency, with the number of windows it was checked against. The scheduler alone is timed (no
+planning, no store I/O); the thread's CPU time is printed beside the wall time, and the load
+average, since a shared machine stretches the wall time.
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ import math
 import os
 import statistics
 import time
-from collections.abc import Iterable
 
 import numpy as np
 
@@ -30,32 +30,7 @@ from corridor.core.traffic.schedule import Blocked, TrafficSettings, schedule
 from corridor.core.traffic.timeline import path_parts
 from corridor.core.traffic.windows import Window
 
-
-class _Index:
-    """Granted windows per resource (what a reservation store answers, in process)."""
-
-    def __init__(self) -> None:
-        self.rows: dict[str, list[Window]] = {}
-
-    def lookup_for(self, vehicle: str):
-        def lookup(resources: Iterable[str], after: float) -> dict[str, list[Window]]:
-            out = {}
-            for r in resources:
-                found = self.rows.get(r)
-                if found:
-                    mine = [w for w in found if w.vehicle != vehicle and w.end > after]
-                    if mine:
-                        out[r] = mine
-            return out
-        return lookup
-
-    def grant(self, windows: Iterable[Window], goal_until: float) -> None:
-        for w in windows:
-            if math.isinf(w.end):
-                w = Window(w.vehicle, w.resource, w.start, max(goal_until, w.start), w.plan_id)
-            self.rows.setdefault(w.resource, []).append(w)
-        for rows in self.rows.values():
-            rows.sort(key=lambda w: w.start)
+from .traffic_windows import WindowTable
 
 
 class _Legs(dict):
@@ -91,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
             if result.ok:
                 return a, b, result.path, path_parts(result.path, profile.speeds)
 
-    index = _Index()
+    index = WindowTable()
     t0 = 1_800_000_000.0
     redrawn = 0
     began = time.perf_counter()
@@ -105,8 +80,10 @@ def main(argv: list[str] | None = None) -> int:
                 break
             except Blocked:  # another plan drives through its start (the bench's vehicles stand nowhere before)
                 redrawn += 1
-        if i < args.vehicles - 1:
-            index.grant(timed.windows, timed.arrive_at + args.dwell)
+        if i < args.vehicles - 1:  # its goal stand ends --dwell s after arrival
+            until = timed.arrive_at + args.dwell
+            index.grant(vehicle, [Window(w.vehicle, w.resource, w.start, max(until, w.start), w.plan_id)
+                                  if math.isinf(w.end) else w for w in timed.windows], depart)
     print(f"planned and scheduled {args.vehicles} missions in {time.perf_counter() - began:.1f} s "
           f"(seed {args.seed}, {redrawn} redrawn because blocked at their start)")
     lookup = index.lookup_for(vehicle)
@@ -116,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
         timed = schedule(grid, profile, path.poses, parts, depart, vehicle, lookup, settings, vehicle)
         times.append((time.perf_counter() - start) * 1000.0)
         cpu.append((time.thread_time() - start_cpu) * 1000.0)
-    windows = sum(len(r) for r in index.rows.values())
+    windows = index.count()
     times.sort()
     p99 = times[min(len(times) - 1, math.ceil(0.99 * len(times)) - 1)]
     print(f"{args.vehicles - 1} granted plans, {windows} windows")

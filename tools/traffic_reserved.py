@@ -1,5 +1,6 @@
 """The ``reserved`` mode of ``corridor bench traffic``: helper A's scheduler
-(``corridor.core.traffic.schedule``) against an in-memory window table, in process."""
+(``corridor.core.traffic.schedule``) against the tools' in-memory window index
+(``traffic_windows.WindowTable``), in process."""
 
 from __future__ import annotations
 
@@ -13,58 +14,12 @@ import numpy as np
 
 from .traffic_routes import Route
 from .traffic_sim import RETRY_S, Car, Simulation
+from .traffic_windows import WindowTable
+
+__all__ = ["ReservedSimulation", "WindowTable", "shifted", "timeline_of"]
 
 #: Windows ending this long (s) before now are dropped.
 EXPIRE_AFTER_S = 5.0
-
-
-class WindowTable:
-    """Granted windows per resource and per vehicle (the bench's in-memory reservation store)."""
-
-    def __init__(self) -> None:
-        self.by_resource: dict[str, list[Any]] = {}
-        self.by_vehicle: dict[str, list[Any]] = {}
-
-    def lookup_for(self, vehicle: str):
-        """The ``WindowLookup`` of ``vehicle``: other vehicles' windows ending after ``after``."""
-
-        def lookup(resources, after: float) -> dict[str, list[Any]]:
-            found = {}
-            for r in resources:
-                rows = [w for w in self.by_resource.get(r, ()) if w.vehicle != vehicle and w.end > after]
-                if rows:
-                    found[r] = sorted(rows, key=lambda w: w.start)
-            return found
-
-        return lookup
-
-    def replace_windows(self, vehicle: str, windows: list[Any]) -> None:
-        """``vehicle``'s windows become ``windows``."""
-        for w in self.by_vehicle.get(vehicle, ()):
-            self.by_resource[w.resource].remove(w)
-        self.by_vehicle[vehicle] = list(windows)
-        for w in windows:
-            self.by_resource.setdefault(w.resource, []).append(w)
-
-    def grant(self, vehicle: str, windows: Any, truncate_at: float) -> None:
-        """Contract 2's ``grant`` without the conflict check: own windows cut at ``truncate_at``."""
-        kept = [w if w.end <= truncate_at else replace(w, end=truncate_at)
-                for w in self.by_vehicle.get(vehicle, ()) if w.start < truncate_at]
-        self.replace_windows(vehicle, kept + list(windows))
-
-    def clashes(self, vehicle: str, skip: set[str]) -> set[str]:
-        """Vehicles (not in ``skip``) holding a window that overlaps one of ``vehicle``'s."""
-        found = set()
-        for w in self.by_vehicle.get(vehicle, ()):
-            for o in self.by_resource.get(w.resource, ()):
-                if o.vehicle != vehicle and o.vehicle not in skip and o.start < w.end and w.start < o.end:
-                    found.add(o.vehicle)
-        return found
-
-    def expire(self, before: float) -> None:
-        for vehicle, windows in list(self.by_vehicle.items()):
-            if any(w.end < before for w in windows):
-                self.replace_windows(vehicle, [w for w in windows if w.end >= before])
 
 
 def shifted(w: Any, at: float, seconds: float) -> Any:
