@@ -1,8 +1,7 @@
-"""An independent space-time check of timed plans for the traffic tests: no cells, no margins.
-Each vehicle stands at its start until its first timed pose, follows its timed poses (linearly
-interpolated, standing through each wait), stands at each goal until its next plan's first pose
-time (for ever after its last plan); every pair of exact footprints is tested every ``step`` s
-with a separating-axis test written here."""
+"""The traffic tests' view of the outside space-time check (``corridor.tools.spacetime_check``, no
+cells, no margins, no code of the scheduler): plans as the wire returns them (times per pose and
+waits ``(index, start, duration)``), turned into the check's timelines; and ``cells_under``, the
+cells a footprint covers found with the check's separating-axis test, for the cell model's tests."""
 
 from __future__ import annotations
 
@@ -11,6 +10,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
+from corridor.tools import spacetime_check
+from corridor.tools.spacetime_check import Overlap, polygons_overlap
+
+__all__ = ["Overlap", "TimedTrack", "cells_under", "overlaps", "poses_at", "world_polygon"]
 
 
 @dataclass(frozen=True)
@@ -21,92 +25,54 @@ class TimedTrack:
     t: np.ndarray
     waits: tuple[tuple[int, float, float], ...] = ()
 
+    def knots(self) -> tuple[np.ndarray, np.ndarray]:
+        """Times and poses the vehicle passes, a wait pose twice (arrival, then departure)."""
+        times, poses = list(self.t), list(np.asarray(self.poses)[:, :3])
+        for index, start, _duration in sorted(self.waits, reverse=True):
+            times.insert(index, start)
+            poses.insert(index, np.asarray(self.poses)[index, :3])
+        return np.array(times, dtype=np.float64), np.array(poses, dtype=np.float64)
 
-def _knots(track: TimedTrack) -> tuple[np.ndarray, np.ndarray]:
-    """Times and poses the vehicle passes, a wait pose twice (arrival, then departure)."""
-    times, poses = list(track.t), list(np.asarray(track.poses)[:, :3])
-    for index, start, _duration in sorted(track.waits, reverse=True):
-        times.insert(index, start)
-        poses.insert(index, np.asarray(track.poses)[index, :3])
-    xyz = np.array(poses, dtype=np.float64)
-    xyz[:, 2] = np.unwrap(xyz[:, 2])
-    return np.array(times, dtype=np.float64), xyz
+    def checked(self, vehicle: str) -> spacetime_check.TimedTrack:
+        """The plan as the outside check's track of ``vehicle``."""
+        t, poses = self.knots()
+        return spacetime_check.TimedTrack(vehicle, poses, t)
 
 
 def poses_at(tracks: Sequence[TimedTrack], times: np.ndarray) -> np.ndarray:
-    """(len(times), 3) poses of one vehicle driving ``tracks`` one after the other."""
-    out = np.empty((len(times), 3))
-    knots = [_knots(tr) for tr in tracks]
-    out[:] = knots[0][1][0]
-    for kt, kp in knots:
-        inside = times >= kt[0]
-        for c in range(3):
-            out[inside, c] = np.interp(times[inside], kt, kp[:, c])
-    return out
+    """(len(times), 3) poses of one vehicle driving ``tracks`` one after the other (standing at
+    each goal until the next plan's first time), as the outside check places it."""
+    knots = [tr.knots() for tr in tracks]
+    t = np.concatenate([k[0] for k in knots])
+    poses = np.concatenate([k[1] for k in knots])
+    return spacetime_check.poses_at(t, poses, np.asarray(times, dtype=np.float64))
 
 
 def world_polygon(polygon: np.ndarray, pose: np.ndarray) -> np.ndarray:
     """A vehicle-frame polygon placed at ``pose`` (x, y, theta)."""
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    return np.column_stack((pose[0] + c * polygon[:, 0] - s * polygon[:, 1],
-                            pose[1] + s * polygon[:, 0] + c * polygon[:, 1]))
-
-
-def convex_polygons_overlap(a: np.ndarray, b: np.ndarray) -> bool:
-    """Separating-axis test of two convex polygons (touching counts as overlapping)."""
-    for poly in (a, b):
-        edges = np.roll(poly, -1, axis=0) - poly
-        for nx, ny in np.column_stack((edges[:, 1], -edges[:, 0])):
-            pa, pb = a @ (nx, ny), b @ (nx, ny)
-            if pa.max() < pb.min() or pb.max() < pa.min():
-                return False
-    return True
-
-
-@dataclass(frozen=True)
-class Overlap:
-    a: str
-    b: str
-    t: float
+    row = np.asarray(pose, dtype=np.float64)[None, :3]
+    return spacetime_check.placed(np.asarray(polygon, dtype=np.float64), row)[0]
 
 
 def overlaps(vehicles: dict[str, Sequence[TimedTrack]], polygon: np.ndarray, step: float = 0.05) -> list[Overlap]:
-    """Every (pair, time) on the ``step`` grid at which two vehicles' footprints overlap."""
-    names = sorted(vehicles)
-    begin = min(tr[0].t[0] for tr in vehicles.values())
-    end = max(tr[-1].t[-1] for tr in vehicles.values()) + 1.0
-    times = np.arange(begin, end, step)
-    at = {v: poses_at(vehicles[v], times) for v in names}
-    centre = polygon.mean(axis=0)
-    reach = float(np.max(np.hypot(*(polygon - centre).T)))
-    found = []
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
-            ca = _centres(at[a], centre)
-            cb = _centres(at[b], centre)
-            near = np.flatnonzero(np.hypot(*(ca - cb).T) <= 2 * reach)
-            for n in near.tolist():
-                if convex_polygons_overlap(world_polygon(polygon, at[a][n]), world_polygon(polygon, at[b][n])):
-                    found.append(Overlap(a, b, float(times[n])))
-    return found
-
-
-def _centres(poses: np.ndarray, centre: np.ndarray) -> np.ndarray:
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    return np.column_stack((poses[:, 0] + c * centre[0] - s * centre[1], poses[:, 1] + s * centre[0] + c * centre[1]))
+    """Every run of samples (every ``step`` s) at which two vehicles' footprints overlap."""
+    tracks = [tr.checked(name) for name, plans in vehicles.items() for tr in plans]
+    return spacetime_check.overlaps(tracks, polygon, step)
 
 
 def cells_under(polygon: np.ndarray, grid) -> list[str]:
     """Names (``"<zone>/<i>,<j>"``) of the grid cells whose squares the world polygon overlaps,
-    found with the separating-axis test here (no code of the cell model but the naming rule)."""
+    found with the separating-axis test of the outside check (no code of the cell model but the
+    naming rule)."""
     (x0, y0), (x1, y1) = polygon.min(axis=0), polygon.max(axis=0)
     size = grid.size
+    hull = spacetime_check.convex_hull(polygon)
     out = []
     for i in range(math.floor((x0 - grid.origin_x) / size), math.floor((x1 - grid.origin_x) / size) + 1):
         for j in range(math.floor((y0 - grid.origin_y) / size), math.floor((y1 - grid.origin_y) / size) + 1):
             sx, sy = grid.origin_x + i * size, grid.origin_y + j * size
             square = np.array([[sx, sy], [sx + size, sy], [sx + size, sy + size], [sx, sy + size]])
-            if convex_polygons_overlap(polygon, square):
+            if polygons_overlap(hull[None], square[None])[0]:
                 zone = grid.area_of(sx + size / 2, sy + size / 2) if grid.area_of else None
                 out.append(f"{zone or 'free'}/{i},{j}")
     return out
