@@ -4,7 +4,7 @@ Simulated time (faster than real time), a fixed seed, ``--vehicles`` (e.g. 10,30
 for ``--minutes`` on ``--plant``; each drives random site-to-site missions (``traffic_sim``:
 stations, plus parking poses when there are more vehicles than stations can keep moving), with
 ``--delays`` random pauses. Modes: ``none`` (plain plans at profile speeds, no reservations),
-``mutex`` (one vehicle per corridor zone at a time) and ``reserved`` (``corridor.core.traffic``'s
+``mutex`` (one vehicle at a time in each corridor its footprint touches) and ``reserved`` (``corridor.core.traffic``'s
 scheduler, in process). Per mode: missions per hour, mean and p95 delay against the unconstrained
 plan time, conflicts (``spacetime_check``: overlapping footprints at the same time, every 0.05 s),
 deadlocks (vehicles short of their goal 600 s after the run, no mission started meanwhile), the reserved
@@ -118,6 +118,13 @@ def run_traffic(plant_name: str, vehicle_counts: list[int], minutes: float, seed
             "route_plan_p99_ms": percentile(planned, 0.99)}
 
 
+def _ratio(row: dict[str, Any], base: dict[str, Any] | None) -> str:
+    """``row``'s missions per hour over ``base``'s, "-" without a base row."""
+    if not base or base["missions_per_hour"] <= 0:
+        return "-"
+    return f"{row['missions_per_hour'] / base['missions_per_hour']:.2f}"
+
+
 def _num(value: Any, digits: int = 1) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "-"
@@ -139,9 +146,13 @@ def markdown(results: list[dict[str, Any]], command: str) -> str:
         "moving. Delay: arrival minus (ready + unconstrained plan time). Conflicts: runs of overlapping "
         "footprints found by the outside check (`corridor.tools.spacetime_check`, every 0.05 s). Latency: "
         "the in-process `schedule` call (paths are planned once per site pair and reused). Deadlocks: vehicles "
-        "short of their goal 600 s after the run (no mission starts after it). Blocked requests: `Blocked` "
-        "replies (the vehicle tries again 5 s later); re-timed: vehicles paused because a late one's moved "
-        "windows met theirs.", "",
+        "short of their goal 600 s after the run (no mission starts after it). Mutex: one vehicle at a time in "
+        "the corridors its footprint touches, from the last pose before it touches one to the first after it "
+        "has left (both directions; nothing else coordinated, so it still has conflicts in machine areas). "
+        "Every mode draws the same missions (per-vehicle seeded site orders, the first free site). Blocked "
+        "requests: `Blocked` replies (the next free sites of the draw are tried, up to 3, then the vehicle "
+        "tries again when the blocking window ends or the vehicle standing in the way departs, at the latest "
+        "5 s later); re-timed: vehicles paused because a late one's moved windows met theirs.", "",
         "| plant | vehicles | sites | mode | missions/h | delay mean s | delay p95 s | conflicts | deadlocks | "
         "blocked requests | re-timed | latency p50 ms | latency p99 ms |",
         "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
@@ -158,10 +169,10 @@ def markdown(results: list[dict[str, Any]], command: str) -> str:
                 f"{_num(r['latency_p99_ms'], 2)} |"
             )
         for (count, mode), r in sorted(by.items()):
-            mutex = by.get((count, "mutex"))
-            if mode == "reserved" and mutex and mutex["missions_per_hour"] > 0:
+            if mode == "reserved":
                 ratios.append(f"{res['plant']} at {count} vehicles: reserved / mutex missions per hour = "
-                              f"{r['missions_per_hour'] / mutex['missions_per_hour']:.2f}")
+                              f"{_ratio(r, by.get((count, 'mutex')))}, reserved / none = "
+                              f"{_ratio(r, by.get((count, 'none')))}")
         lines.append("")
         lines.append(f"Route plans ({res['plant']}): {res['route_plans']}, p50 {_num(res['route_plan_p50_ms'], 2)} ms, "
                      f"p99 {_num(res['route_plan_p99_ms'], 2)} ms.")
