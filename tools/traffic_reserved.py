@@ -1,9 +1,11 @@
 """The ``reserved`` mode of ``corridor bench traffic``: helper A's scheduler
-(``corridor.core.traffic.schedule``) against an in-memory window table, in process."""
+(``corridor.core.traffic.schedule``) against the tools' in-memory window index
+(``traffic_windows.WindowTable``), in process."""
 
 from __future__ import annotations
 
 import itertools
+import math
 import time
 from dataclasses import replace
 from typing import Any
@@ -11,59 +13,13 @@ from typing import Any
 import numpy as np
 
 from .traffic_routes import Route
-from .traffic_sim import Car, Simulation
+from .traffic_sim import RETRY_S, Car, Simulation
+from .traffic_windows import WindowTable
+
+__all__ = ["ReservedSimulation", "WindowTable", "shifted", "timeline_of"]
 
 #: Windows ending this long (s) before now are dropped.
 EXPIRE_AFTER_S = 5.0
-
-
-class WindowTable:
-    """Granted windows per resource and per vehicle (the bench's in-memory reservation store)."""
-
-    def __init__(self) -> None:
-        self.by_resource: dict[str, list[Any]] = {}
-        self.by_vehicle: dict[str, list[Any]] = {}
-
-    def lookup_for(self, vehicle: str):
-        """The ``WindowLookup`` of ``vehicle``: other vehicles' windows ending after ``after``."""
-
-        def lookup(resources, after: float) -> dict[str, list[Any]]:
-            found = {}
-            for r in resources:
-                rows = [w for w in self.by_resource.get(r, ()) if w.vehicle != vehicle and w.end > after]
-                if rows:
-                    found[r] = sorted(rows, key=lambda w: w.start)
-            return found
-
-        return lookup
-
-    def replace_windows(self, vehicle: str, windows: list[Any]) -> None:
-        """``vehicle``'s windows become ``windows``."""
-        for w in self.by_vehicle.get(vehicle, ()):
-            self.by_resource[w.resource].remove(w)
-        self.by_vehicle[vehicle] = list(windows)
-        for w in windows:
-            self.by_resource.setdefault(w.resource, []).append(w)
-
-    def grant(self, vehicle: str, windows: Any, truncate_at: float) -> None:
-        """Contract 2's ``grant`` without the conflict check: own windows cut at ``truncate_at``."""
-        kept = [w if w.end <= truncate_at else replace(w, end=truncate_at)
-                for w in self.by_vehicle.get(vehicle, ()) if w.start < truncate_at]
-        self.replace_windows(vehicle, kept + list(windows))
-
-    def clashes(self, vehicle: str, skip: set[str]) -> set[str]:
-        """Vehicles (not in ``skip``) holding a window that overlaps one of ``vehicle``'s."""
-        found = set()
-        for w in self.by_vehicle.get(vehicle, ()):
-            for o in self.by_resource.get(w.resource, ()):
-                if o.vehicle != vehicle and o.vehicle not in skip and o.start < w.end and w.start < o.end:
-                    found.add(o.vehicle)
-        return found
-
-    def expire(self, before: float) -> None:
-        for vehicle, windows in list(self.by_vehicle.items()):
-            if any(w.end < before for w in windows):
-                self.replace_windows(vehicle, [w for w in windows if w.end >= before])
 
 
 def shifted(w: Any, at: float, seconds: float) -> Any:
@@ -89,6 +45,9 @@ class ReservedSimulation(Simulation):
         self.table = WindowTable()
         self.plan_ids = itertools.count(1)
         self.last_expire = 0.0
+        self.blocker: dict[str, tuple[str, str]] = {}  # car -> (holder, resource) of its last Blocked
+        self.waiters: dict[str, set[str]] = {}  # holder -> cars retrying when it departs
+        self.poked_at: dict[str, float] = {}
         self._warm_up()
         for car in self.cars:  # each vehicle stands at its start, open-ended, until its first plan
             pose = self.book.sites[car.site].pose
@@ -117,17 +76,40 @@ class ReservedSimulation(Simulation):
         try:
             plan = schedule(self.grid, self.book.profile, route.poses, route.parts, now, car.name,
                             self.table.lookup_for(car.name), self.settings, f"p{next(self.plan_ids)}")
-        except Blocked:
+        except Blocked as blocked:
             self.out.latency_ms.append((time.perf_counter() - t0) * 1000.0)
             self.out.blocked += 1
+            self.blocker[car.name] = (blocked.vehicle, blocked.resource)
             return False
         self.table.grant(car.name, plan.windows, now)
         self.out.latency_ms.append((time.perf_counter() - t0) * 1000.0)
+        self.blocker.pop(car.name, None)
+        by_name = {c.name: c for c in self.cars}
+        for name in sorted(self.waiters.pop(car.name, ())):  # what its stand blocked may fit now
+            self.retry(by_name[name], now)
         t, poses = timeline_of(plan, route.poses)
         self.begin(car, dest, route, t, poses)
         car.wake_at = float(plan.arrive_at)
         self.push(car.wake_at, car, "wake")
         return True
+
+    def retry_time(self, car: Car, now: float) -> float:
+        """At the end of the window that blocked the last try; when that is a vehicle standing in
+        the way, when it departs (it is sent on first: it tries its own mission now), at the latest
+        ``RETRY_S`` later."""
+        holder, resource = self.blocker.get(car.name, ("", ""))
+        ends = [w.end for w in self.table.by_resource.get(resource, ()) if w.vehicle == holder]
+        end = max(ends, default=math.nan)
+        if math.isfinite(end) and end > now:
+            return min(end + self.settings.margin_s, now + RETRY_S)
+        if holder:
+            self.waiters.setdefault(holder, set()).add(car.name)
+            other = next((c for c in self.cars if c.name == holder), None)
+            if other is not None and other.dest is None and other.ready_at <= now \
+                    and self.poked_at.get(holder) != now:
+                self.poked_at[holder] = now
+                self.retry(other, now)
+        return now + RETRY_S
 
     def pause(self, car: Car, at: float, seconds: float) -> None:
         """Re-time: the late vehicle and every vehicle its moved windows meet pause ``seconds``."""
