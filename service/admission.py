@@ -40,7 +40,8 @@ from .plan_query import PlanQuery
 from .replies import error_reply, internal_error, plan_reply
 from .route_memo import KnownPayload, RouteMemo, with_deadline
 from .telemetry import Telemetry, phase_times
-from .traffic.reserved import TrafficDesk, alternative_plans, reserved_outcome
+from .traffic.admitting import claim_and_reserve, hit_job
+from .traffic.reserved import TrafficDesk, needs_reserving
 from .vda_settings import chord_check, vda_settings
 from .workers import Job, StopReason
 
@@ -140,7 +141,7 @@ class PlanAdmission:
         pq = PlanQuery(query, known.fmt, arrived, time.time(), request=request, route=known.route, plan_key=known.key)
         pq.decode_ms = _ms(time.perf_counter() - arrived)
         if entry is not None:
-            self._guarded(pq, self.answer, pq, PlanOutcome.planned(entry, "hit"))
+            self._guarded(pq, self._hit, pq, entry)
             if known.fmt == "msgpack":
                 try:
                     made = hit_template(entry, request, self.instance.id)
@@ -249,7 +250,7 @@ class PlanAdmission:
             key = pq.plan_key if pq.plan_key is not None else plan_key(self.plant.backend, route)
             entry = None if looked_up else instance.cache.get(key)
             if entry is not None:
-                self.answer(pq, PlanOutcome.planned(entry, "hit"))
+                self._hit(pq, entry)
                 return
             if instance.flights.join(key, pq):
                 instance.timer.schedule(pq.deadline, lambda: self._follower_deadline(pq))
@@ -266,6 +267,13 @@ class PlanAdmission:
         if refused is not None:
             self.fail(pq, ErrorInfo(code="overloaded", message=f"{refused}; retry later or ask another instance"))
             self._readmit_followers(key)
+
+    def _hit(self, pq: PlanQuery, entry: CachedPlan) -> None:
+        """Answer a cache hit: here, or a reserved one (a schedule to compute) on a worker."""
+        if self.traffic is None or pq.request is None or not pq.request.reserve:
+            self.answer(pq, PlanOutcome.planned(entry, "hit"))
+        elif (refused := self.instance.pool.submit(hit_job(pq, entry, self.answer, self._stop))) is not None:
+            self.fail(pq, ErrorInfo(code="overloaded", message=f"{refused}; retry later or ask another instance"))
 
     def _short(self, route: RouteRequest) -> bool:
         """A plan of ``route`` is short enough to run on the Zenoh thread when the pool is idle
@@ -413,17 +421,16 @@ class PlanAdmission:
             return False
         instance = self.instance
         settings = self.settings
-        if self.traffic is not None:  # a reserved request: scheduled and granted here
-            backend = self.plant.backend
-            outcome = reserved_outcome(self.traffic, pq, outcome, backend,
-                                       lambda: alternative_plans(backend, self.fleet, pq.route))
+        claimed = (desk := self.traffic) is not None and needs_reserving(pq, outcome)  # claimed before its grant:
+        if claimed and (outcome := claim_and_reserve(desk, self.fleet, self.plant.backend, pq, outcome)) is None:
+            return False  # no timeout reply can follow a grant (none is made past the deadline)
         vda = None
         if pq.request is not None and pq.request.vda5050 is not None and outcome.plan is not None:
             backend, request = self.plant.backend, pq.request
             vda = vda_settings(settings, instance.vda_headers, lambda v: chord_check(backend, v, request),
                                outcome.plan.reply.vehicle)
         data = encode_outcome(pq, outcome, instance.id, vda)
-        if not pq.claim():
+        if not claimed and not pq.claim():
             return False
         telemetry = self.telemetry
         assert telemetry is not None

@@ -76,6 +76,10 @@ def _run_draft(args: argparse.Namespace) -> int:
 
 
 def _run_traffic(args: argparse.Namespace) -> int:
+    if args.service:
+        from corridor.tools.bench_traffic_service import run_traffic_service_bench
+
+        return run_traffic_service_bench(args)
     from corridor.tools.bench_traffic import run_traffic_bench
 
     return run_traffic_bench(args)
@@ -205,6 +209,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     traffic.add_argument("--delays", action="store_true", help="half the missions pause a random 0-5 s once")
     traffic.add_argument("--seed", type=seed, default=7, help="seed of the sites and missions (default 7)")
     traffic.add_argument("--json", action="store_true", help="print the results as JSON instead of markdown")
+    traffic.add_argument("--service", action="store_true", help="reserved-plan latency through a real corridor serve: "
+                         "each mission asked reserved and unreserved over Zenoh (default plant unless --plant)")
+    traffic.add_argument("--missions", type=positive_int, default=300,
+                         help="with --service: missions (reserved requests) per fleet size (default 300)")
+    traffic.add_argument("--workers", type=positive_int, default=None,
+                         help="with --service: the service's planning threads (default: its own)")
     startup = add_command(
         kinds, "startup", "serve start-up to the first answered plan, cold and warm numba cache",
         "Time 'corridor serve' from spawn to its first answered plan, with an empty and with a filled numba\n"

@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import math
 import secrets
+import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -26,14 +27,13 @@ from corridor.service.reservations import GrantConflict, ReservationStore, open_
 from ..codec import ServiceError
 from ..outcome import PlanOutcome
 from ..replies import error_reply
+from .alternatives import AlternativesBook
 from .timed import DriveWait, TimedFields
 
 if TYPE_CHECKING:
-    from corridor.core.request import RouteRequest
     from corridor.schemas.wire import PathPart, PlanRequest
 
     from ..cache import CachedPlan
-    from ..fleet_state import FleetStateHolder
     from ..plan_query import PlanQuery
     from ..plant_backend import PlantBackend
     from ..settings import ServiceSettings
@@ -92,6 +92,7 @@ class TrafficDesk:
         self.settings = traffic_settings(settings)
         self.store = store if store is not None else store_of(settings, plant)
         self._grids: dict[str, CellGrid] = {}
+        self.alternatives = AlternativesBook()  # zone-route alternatives per pair, planned in the background
         #: called with (vehicle, plan_id, poses' x y, their times) after each grant
         self.granted: Callable[[str, str, np.ndarray, np.ndarray], None] | None = None
 
@@ -120,14 +121,20 @@ class TrafficDesk:
             )
 
     def reserve(self, request: PlanRequest, entry: CachedPlan, backend: PlantBackend, depart_at: float,
-                others: Callable[[], list[CachedPlan]] | None = None) -> tuple[TimedFields, CachedPlan]:
+                others: Callable[[], list[CachedPlan]] | None = None, deadline: float = math.inf,
+                phases: dict[str, float] | None = None) -> tuple[TimedFields, CachedPlan]:
         """Schedule the cached plan ``entry`` for ``request.vehicle`` from ``depart_at`` and grant
         its windows (again, up to GRANT_ATTEMPTS times, when another instance granted in between).
-        When it would wait, ``others()`` (the zone-route alternatives) are scheduled too and the
-        earliest arrival is granted. Returns the schedule and the plan granted. ServiceError:
-        ``blocked`` naming the vehicle and resource, ``bad_request`` on ``start``."""
+        When it would wait, ``others()`` (the zone-route alternatives planned so far) are scheduled
+        too and the earliest arrival is granted. Nothing is granted once ``deadline``
+        (``time.perf_counter``) has passed: ServiceError ``timeout`` then. ``phases`` gets the
+        milliseconds of ``traffic_schedule`` and ``traffic_grant``. Returns the schedule and the
+        plan granted. ServiceError: ``blocked`` naming the vehicle and resource, ``bad_request`` on
+        ``start``."""
         vehicle = request.vehicle
         assert vehicle is not None
+        phases = phases if phases is not None else {}
+        t0 = time.perf_counter()
         first = candidate(entry)
         self.check_start(vehicle, first[1][0])
         profile = backend.plant.profile(entry.reply.vehicle)
@@ -160,13 +167,21 @@ class TrafficDesk:
                         best, timed = option, other
             if timed is None or best is None:
                 raise blocked_error(vehicle, failed)
+            t1 = time.perf_counter()
+            phases["traffic_schedule"] = phases.get("traffic_schedule", 0.0) + (t1 - t0) * 1000.0
+            if t1 > deadline:
+                raise ServiceError("timeout", "timeout", f"the request's deadline passed while scheduling vehicle "
+                                   f"{vehicle!r}; nothing was reserved")
             try:
                 self.store.grant(self.plant, vehicle, timed.windows, truncate_at=timed.depart_at)
             except GrantConflict as exc:
                 conflict = exc
                 log.info("traffic: grant of %s conflicted with vehicle %s on %s; rescheduling",
                          vehicle, exc.vehicle, exc.resource)
+                t0 = time.perf_counter()
                 continue
+            finally:
+                phases["traffic_grant"] = phases.get("traffic_grant", 0.0) + (time.perf_counter() - t1) * 1000.0
             chosen, poses, parts = best
             plan_id = timed.windows[0].plan_id if timed.windows else plan_id_for(poses[-1, :3])
             if self.granted is not None:
@@ -200,50 +215,29 @@ def drive_waits(timed: TimedPlan, poses: np.ndarray, parts: list[tuple[str, int,
     return tuple(DriveWait(float(tau[w.index]), float(w.duration)) for w in timed.waits)
 
 
+def needs_reserving(pq: PlanQuery, outcome: PlanOutcome) -> bool:
+    """``outcome`` is a plan of a reserved request that is not scheduled yet."""
+    request = pq.request
+    return request is not None and request.reserve and outcome.plan is not None and outcome.timed is None
+
+
 def reserved_outcome(desk: TrafficDesk, pq: PlanQuery, outcome: PlanOutcome, backend: PlantBackend,
                      others: Callable[[], list[CachedPlan]] | None = None) -> PlanOutcome:
     """``outcome`` of a reserved request (``pq.request.reserve``) with its schedule granted (its
     plan the zone-route alternative ``others()`` gives when that arrives earlier), or the error
-    outcome the schedule ended in; any other outcome as it is."""
-    request = pq.request
-    if request is None or not request.reserve or outcome.plan is None or outcome.timed is not None:
+    outcome the schedule ended in (``timeout``, nothing granted, past the query's deadline); any
+    other outcome as it is. The caller has claimed the query (no other reply can follow)."""
+    if not needs_reserving(pq, outcome):
         return outcome
+    request = pq.request
+    assert request is not None and outcome.plan is not None
     depart_at = request.depart_at if request.depart_at is not None else pq.received_at
+    phases: dict[str, float] = {}
     try:
-        outcome.timed, outcome.plan = desk.reserve(request, outcome.plan, backend, depart_at, others)
+        outcome.timed, outcome.plan = desk.reserve(request, outcome.plan, backend, depart_at, others,
+                                                   pq.deadline, phases)
     except ServiceError as exc:
         failed = error_reply(exc.info(), pq.algorithm, backend.plant, vehicle=outcome.plan.reply.vehicle)
-        return PlanOutcome.failed(failed, outcome.queue_ms, outcome.plan_ms)
+        outcome = PlanOutcome.failed(failed, outcome.queue_ms, outcome.plan_ms)
+    outcome.service = {**(outcome.service or {}), **phases}
     return outcome
-
-
-def alternative_plans(backend: PlantBackend, fleet: FleetStateHolder, route: RouteRequest | None,
-                      count: int = 3) -> list[CachedPlan]:
-    """The plans of ``route`` along the next ``count - 1`` shortest zone routes (under the fleet
-    state, as any plan), for the scheduler to compare; none for ``hybrid_astar`` or a plant
-    without zones. Never cached: only the plain plan is."""
-    from corridor.core.errors import CorridorError
-    from corridor.core.planners import plan_route
-    from corridor.core.request import Algorithm
-
-    from ..cache import CachedPlan  # noqa: F811 - at run time (the module's is for typing)
-    from ..replies import reply_from_route
-
-    plant = backend.plant
-    if route is None or route.algorithm is Algorithm.HYBRID_ASTAR or not plant.has_zones:
-        return []
-    planned = fleet.planning(route, None).route
-    found: list[CachedPlan] = []
-    for rank in range(1, count):
-        try:
-            result = plan_route(plant, planned, route_rank=rank)
-        except CorridorError:
-            break
-        if not result.ok or result.path is None:
-            if result.error is not None and getattr(result.error, "field", None) == "route_rank":
-                break
-            continue
-        reply = reply_from_route(result, plant)
-        if reply.status == "ok":
-            found.append(CachedPlan(reply, 0, result.path.poses))
-    return found
