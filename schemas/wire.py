@@ -330,8 +330,10 @@ class PlanReply(msgspec.Struct, omit_defaults=False):
     """The answer to a PlanRequest; also what ``corridor plan --json`` prints. ``parts`` carry
     the exact geometry; ``path`` the sampled poses the request asked for (none by default);
     ``spacing`` is the planner's path spacing (sampling the geometry at it gives its poses);
-    ``vda5050_order`` the VDA 5050 order when the request asked for one; ``vehicle`` the vehicle
-    profile planned for. A timed plan (request ``depart_at`` or ``reserve``) carries ``depart_at``,
+    ``vda5050_order`` the VDA 5050 order when the request asked for one; ``vehicle`` the request's
+    vehicle id (the profile's name when the request gave no id, as before ids existed), ``profile``
+    the vehicle profile planned for (empty in a reply of an older service: its ``vehicle`` is the
+    profile). A timed plan (request ``depart_at`` or ``reserve``) carries ``depart_at``,
     ``arrive_at`` (s since the epoch), its ``waits`` and ``path.t``; a reserved one ``reserved``
     true and the ``plan_id`` its windows are held under."""
 
@@ -359,6 +361,7 @@ class PlanReply(msgspec.Struct, omit_defaults=False):
     waits: list[WaitInfo] = []
     reserved: bool = False
     plan_id: str = ""
+    profile: str = ""
 
 
 # ---------------------------------------------------------------------------------------------

@@ -19,6 +19,7 @@ from corridor.schemas.wire import PlanRequest, RequestRecord, Timing
 
 from .cache import CachedPlan
 from .codec import encode
+from .replies import vehicle_fields
 
 #: Distinct doubles no timing can take, so each occurs once in the encoded reply.
 _SENTINELS = (-1.2345678901234567e-300, -2.3456789012345678e-300, -3.4567890123456789e-300)
@@ -70,6 +71,7 @@ def hit_template(entry: CachedPlan, request: PlanRequest, instance: str) -> HitT
         request_id=request.request_id,
         instance=instance,
         timing=timing,
+        **vehicle_fields(request, entry.reply.profile or entry.reply.vehicle),
     )
     data = encode(shell, "msgpack")
     offsets = []

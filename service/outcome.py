@@ -20,7 +20,7 @@ from corridor.schemas.wire import ErrorInfo, PlanReply, RequestRecord, Timing, V
 from .cache import CachedPlan
 from .codec import encode
 from .plan_query import PlanQuery
-from .replies import target_text
+from .replies import target_text, vehicle_fields
 from .traffic.timed import TimedFields, timed_shell
 from .vda_settings import VdaSettings
 
@@ -183,7 +183,8 @@ def encode_outcome(
                 failed = ValueError(f"the order could not be built from this plan ({type(exc).__name__}: {exc})")
                 return _encode_failure(pq, _order_failure(outcome, entry.reply, failed), instance)
     per_request = dict(vda5050_order=order, cache_hit=not computed, shared=cache == "shared",
-                       request_id=pq.request_id, instance=instance, timing=timing)
+                       request_id=pq.request_id, instance=instance, timing=timing,
+                       **vehicle_fields(request, entry.reply.profile or entry.reply.vehicle))
     if fields is not None:
         shell = timed_shell(entry, fields, poses, spacing, **per_request)
     else:
@@ -234,7 +235,8 @@ def _encode_failure(pq: PlanQuery, outcome: PlanOutcome, instance: str) -> bytes
     t0 = time.perf_counter()
     if outcome.ready:
         timing.phases["hand_back"] = _ms(t0 - outcome.ready)
-    reply = msgspec.structs.replace(base, request_id=pq.request_id, instance=instance, timing=timing)
+    reply = msgspec.structs.replace(base, request_id=pq.request_id, instance=instance, timing=timing,
+                                    **vehicle_fields(pq.request, base.profile or base.vehicle))
     timing.total_ms = _ms(t0 - pq.arrived)
     data = encode(reply, pq.fmt)
     t1 = time.perf_counter()

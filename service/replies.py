@@ -41,6 +41,7 @@ from corridor.schemas.wire import (
     PathMetrics,
     PathPart,
     PlanReply,
+    PlanRequest,
     PlantSummary,
     SpeedPiece,
     StationInfo,
@@ -83,8 +84,19 @@ def status_code(status: PlanStatus) -> str:
     return "timeout" if status is PlanStatus.TIMEOUT else "no_path"
 
 
+def vehicle_fields(request: PlanRequest | None, profile: str) -> dict[str, str]:
+    """A reply's ``vehicle`` and ``profile``: the request's vehicle id (the profile when it gave
+    none, as before the id existed, so old readers keep reading the profile there) and the
+    profile planned for."""
+    vehicle = request.vehicle if request is not None and request.vehicle is not None else profile
+    return {"vehicle": vehicle, "profile": profile}
+
+
 def error_reply(error: ErrorInfo, algorithm: str, plant: Plant, **fields: object) -> PlanReply:
-    """An error PlanReply of ``plant`` (with more reply ``fields``, e.g. the planner's timing)."""
+    """An error PlanReply of ``plant`` (with more reply ``fields``, e.g. the planner's timing;
+    ``profile`` defaults to a given ``vehicle``, the profile)."""
+    if "vehicle" in fields and "profile" not in fields:
+        fields["profile"] = fields["vehicle"]
     return PlanReply(
         status="error", algorithm=str(algorithm), plant=plant.name, plant_version=plant.version, error=error, **fields
     )  # type: ignore[arg-type]
@@ -150,6 +162,7 @@ def reply_from_route(result: RouteResult, plant: Plant, max_poses: int | None = 
         plant=plant.name,
         plant_version=plant.version,
         vehicle=result.vehicle,
+        profile=result.vehicle,
         path=path_columns(poses, spacing),
         parts=parts,
         metrics=metrics,

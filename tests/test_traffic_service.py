@@ -49,7 +49,7 @@ def _assert_timed_and_valid(reply, depart_at: float) -> None:
     assert reply.depart_at == pytest.approx(t[0]) and reply.arrive_at == pytest.approx(t[-1])
     for part in reply.parts:
         assert part.start_t is not None and part.end_t is not None and part.end_t >= part.start_t >= depart_at - 1e-9
-    profile = default_backend().plant.profile(reply.vehicle)
+    profile = default_backend().plant.profile(reply.profile)
     poses = np.column_stack([reply.path.x, reply.path.y, reply.path.theta, reply.path.gear]).astype(float)
     assert len(profile.checker.path_collisions(poses)) == 0
     assert motion_problems(poses, reply.spacing * 1.6, profile.vehicle.max_curvature) == []
@@ -86,6 +86,9 @@ def test_a_timed_plan_carries_times_from_its_departure(served):
     assert reply.arrive_at - reply.depart_at == pytest.approx(reply.duration, rel=1e-6)
     plain = client.plan(13, 19, poses="sampled")  # the cached plan, untimed
     assert plain.path.t == [] and plain.depart_at is None and plain.parts[0].start_t is None
+    assert (plain.vehicle, plain.profile) == ("forklift", "forklift")  # no id: the profile, as old readers read it
+    named = client.plan(13, 19, vehicle="agv9")  # a cache hit, with this request's id echoed
+    assert named.cache_hit and (named.vehicle, named.profile) == ("agv9", "forklift")
 
 
 @pytest.mark.parametrize(
@@ -109,9 +112,10 @@ def test_two_reserved_vehicles_head_on_never_overlap(served):
     a = client.plan("11", "15", vehicle="head-a", reserve=True, depart_at=depart, poses="sampled", timeout=30.0)
     b = client.plan("14", "12", vehicle="head-b", reserve=True, depart_at=depart, poses="sampled", timeout=30.0,
                     vda5050={})
-    for reply in (a, b):
+    for reply, vehicle in ((a, "head-a"), (b, "head-b")):
         _assert_timed_and_valid(reply, depart)
         assert reply.reserved and "@" in reply.plan_id
+        assert (reply.vehicle, reply.profile) == (vehicle, "forklift")  # the id echoed, the profile beside it
     assert not a.waits and b.waits and sum(w.duration for w in b.waits) > 1.0
     _assert_base_ends_before_the_first_wait(b)
     polygon = np.asarray(default_backend().plant.profile(None).vehicle.footprint)
@@ -126,6 +130,7 @@ def test_two_reserved_vehicles_head_on_never_overlap(served):
     c = client.plan("13", "15", vehicle="head-c", reserve=True, depart_at=depart, poses="sampled", timeout=30.0)
     assert c.status == "error" and c.error.code == "blocked"
     assert "head-a" in c.error.message and "/" in c.error.message
+    assert (c.vehicle, c.profile) == ("head-c", "forklift")
 
     # a's next reserved plan must start where it stands (15), not at 13
     away = client.plan("13", "19", vehicle="head-a", reserve=True, depart_at=a.arrive_at + 1.0, poses="sampled",

@@ -20,9 +20,10 @@ import numpy as np
 from corridor.core.geometry import wrap_angle
 from corridor.core.timing import PartTiming
 from corridor.core.traffic.cells import CellGrid
-from corridor.core.traffic.schedule import TimedPlan, TrafficSettings, schedule, time_path
+from corridor.core.traffic.schedule import TimedPlan, TrafficSettings, schedule, standing_windows, time_path
 from corridor.core.traffic.windows import Blocked, Window
 from corridor.service.reservations import GrantConflict, ReservationStore, open_store
+from corridor.service.reservations.embedded import EmbeddedStore
 
 from ..codec import ServiceError
 from ..outcome import PlanOutcome
@@ -42,6 +43,8 @@ log = logging.getLogger("corridor.service")
 
 #: How far (m, rad) a reserved plan's start may be from where its vehicle stands.
 START_REACH_M, START_REACH_RAD = 0.5, 0.3
+#: ``windows_on(..., after=OPEN_ENDED_AFTER)`` answers the open-ended windows only.
+OPEN_ENDED_AFTER = 1e300
 #: Schedule-and-grant attempts when another instance granted in between (GrantConflict).
 GRANT_ATTEMPTS = 4
 
@@ -92,6 +95,10 @@ class TrafficDesk:
         self.settings = traffic_settings(settings)
         self.store = store if store is not None else store_of(settings, plant)
         self._grids: dict[str, CellGrid] = {}
+        #: the store is this process's alone (embedded): only this desk's grants add windows to it
+        self._in_process = isinstance(self.store, EmbeddedStore)
+        #: vehicles the (in-process) store held no window of, and this desk granted none since
+        self._nowhere: set[str] = set()
         self.alternatives = AlternativesBook()  # zone-route alternatives per pair, planned in the background
         #: called with (vehicle, plan_id, poses' x y, their times) after each grant
         self.granted: Callable[[str, str, np.ndarray, np.ndarray], None] | None = None
@@ -103,10 +110,20 @@ class TrafficDesk:
             grid = self._grids[backend.version] = CellGrid.of_plant(backend.plant, self.settings.cell)
         return grid
 
-    def check_start(self, vehicle: str, start: np.ndarray) -> None:
+    def check_start(self, vehicle: str, start: np.ndarray, grid: CellGrid | None = None, profile=None) -> None:
         """bad_request naming ``start`` unless the plan starts where ``vehicle`` stands (when it
-        stands somewhere by a reserved plan)."""
-        last = self.store.vehicles(self.plant).get(vehicle)
+        stands somewhere by a reserved plan). With the ``grid`` and ``profile``, the open-ended
+        windows on the start pose's cells are asked first (a vehicle standing there holds them);
+        only when none is the vehicle's are all vehicles' last windows read."""
+        last = None
+        if grid is not None and profile is not None:
+            cells = [w.resource for w in standing_windows(grid, profile, start[:3], 0.0, vehicle, self.settings)]
+            held = self.store.windows_on(self.plant, cells, OPEN_ENDED_AFTER)
+            last = next((w for ws in held.values() for w in ws if w.vehicle == vehicle), None)
+        if last is None and vehicle not in self._nowhere:
+            last = self.store.vehicles(self.plant).get(vehicle)
+            if last is None and self._in_process:
+                self._nowhere.add(vehicle)
         stands = standing_pose(last.plan_id) if last is not None and math.isinf(last.end) else None
         if stands is None:
             return
@@ -136,9 +153,9 @@ class TrafficDesk:
         phases = phases if phases is not None else {}
         t0 = time.perf_counter()
         first = candidate(entry)
-        self.check_start(vehicle, first[1][0])
-        profile = backend.plant.profile(entry.reply.vehicle)
+        profile = backend.plant.profile(entry.reply.profile or entry.reply.vehicle)
         grid = self.grid(backend)
+        self.check_start(vehicle, first[1][0], grid, profile)
 
         def lookup(resources: Iterable[str], after: float) -> dict[str, list[Window]]:
             return self.store.windows_on(self.plant, resources, after, exclude_vehicle=vehicle)
@@ -173,6 +190,7 @@ class TrafficDesk:
                 raise ServiceError("timeout", "timeout", f"the request's deadline passed while scheduling vehicle "
                                    f"{vehicle!r}; nothing was reserved")
             try:
+                self._nowhere.discard(vehicle)
                 self.store.grant(self.plant, vehicle, timed.windows, truncate_at=timed.depart_at)
             except GrantConflict as exc:
                 conflict = exc
