@@ -2,7 +2,8 @@
 
 A real ``corridor serve`` (subprocess, Zenoh TCP on loopback, multicast scouting off, embedded
 reservation store) and ``--vehicles`` simulated vehicles at the sites of ``corridor bench traffic``
-(the plant's stations, plus parking poses when there are more vehicles than stations). Simulated
+(the plant's stations, plus parking poses when there are more vehicles than stations); each first
+holds where it stands (a reserved plan from its site to itself, not measured). Simulated
 time runs faster than real time: whenever a vehicle's mission ends (the earliest first) it asks
 for a reserved plan to a random free site, ``depart_at`` = the simulated clock mapped onto the
 epoch, and drives it until the reply's ``arrive_at``; a ``blocked`` vehicle tries another site
@@ -46,6 +47,7 @@ class Latencies:
 
     ms: list[float] = field(default_factory=list)
     hit_ms: list[float] = field(default_factory=list)
+    ok_ms: list[float] = field(default_factory=list)
     codes: dict[str, int] = field(default_factory=dict)
     phases: dict[str, list[float]] = field(default_factory=dict)
 
@@ -57,6 +59,8 @@ class Latencies:
         if reply.get("cache_hit"):
             self.hit_ms.append(ms)
         code = reply["error"]["code"] if reply.get("status") != "ok" else "ok"
+        if code == "ok":
+            self.ok_ms.append(ms)
         if code != "ok" and os.environ.get("CORRIDOR_BENCH_VERBOSE"):
             print(reply["error"], file=sys.stderr)
         self.codes[code] = self.codes.get(code, 0) + 1
@@ -64,7 +68,8 @@ class Latencies:
     def row(self, name: str) -> dict[str, Any]:
         return {"requests": name, "count": len(self.ms), "p50_ms": percentile(self.ms, 0.5),
                 "p99_ms": percentile(self.ms, 0.99), "path_cached": len(self.hit_ms),
-                "cached_p99_ms": percentile(self.hit_ms, 0.99), "codes": dict(sorted(self.codes.items())),
+                "cached_p99_ms": percentile(self.hit_ms, 0.99), "ok_p50_ms": percentile(self.ok_ms, 0.5),
+                "ok_p99_ms": percentile(self.ok_ms, 0.99), "codes": dict(sorted(self.codes.items())),
                 "phases_p50_ms": {k: percentile(v, 0.5) for k, v in sorted(self.phases.items())},
                 "phases_p99_ms": {k: percentile(v, 0.99) for k, v in sorted(self.phases.items())}}
 
@@ -137,6 +142,10 @@ def run_fleet(session: Any, key: str, sites: list[Site], vehicles: int, missions
     events = [(0.01 * v, v) for v in range(vehicles)]  # (simulated time its mission ends, vehicle)
     heapq.heapify(events)
     reserved, plain = Latencies(), Latencies()
+    for v in range(vehicles):  # every vehicle first holds where it stands (a plan from its site to itself)
+        here = target(sites[at[v]])
+        ask(session, key, {"start": here, "goal": here, "vehicle": f"agv{v}", "reserve": True, "depart_at": epoch,
+                           "timeout": 20.0})
     driven = 0
     for n in range(missions):
         now, v = heapq.heappop(events)
@@ -188,13 +197,14 @@ def run_one(plant_name: str, vehicles: int, missions: int, seed: int, workers: i
 
 
 def markdown(results: list[dict[str, Any]]) -> str:
-    lines = ["| plant | vehicles | requests | count | p50 ms | p99 ms | path cached | p99 of those ms | replies |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| plant | vehicles | requests | count | p50 ms | p99 ms | ok p50/p99 ms | path cached | p99 of those ms "
+             "| replies |", "|---|---|---|---|---|---|---|---|---|---|"]
     for res in results:
         for row in res["rows"]:
             codes = ", ".join(f"{k} {v}" for k, v in row["codes"].items())
             lines.append(f"| {res['plant']} | {res['vehicles']} | {row['requests']} | {row['count']} | "
-                         f"{row['p50_ms']:.1f} | {row['p99_ms']:.1f} | {row['path_cached']} | "
+                         f"{row['p50_ms']:.1f} | {row['p99_ms']:.1f} | {row['ok_p50_ms']:.1f}/{row['ok_p99_ms']:.1f} | "
+                         f"{row['path_cached']} | "
                          f"{row['cached_p99_ms']:.1f} | {codes} |")
     lines.append("")
     for res in results:

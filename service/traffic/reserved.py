@@ -97,8 +97,9 @@ class TrafficDesk:
         self._grids: dict[str, CellGrid] = {}
         #: the store is this process's alone (embedded): only this desk's grants add windows to it
         self._in_process = isinstance(self.store, EmbeddedStore)
-        #: vehicles the (in-process) store held no window of, and this desk granted none since
-        self._nowhere: set[str] = set()
+        #: the vehicles holding windows in the in-process store (read once, then this desk's grants
+        #: add to it); a vehicle not in it stands nowhere. None: unknown (or a shared store)
+        self._holders: set[str] | None = None
         self.alternatives = AlternativesBook()  # zone-route alternatives per pair, planned in the background
         #: called with (vehicle, plan_id, poses' x y, their times) after each grant
         self.granted: Callable[[str, str, np.ndarray, np.ndarray], None] | None = None
@@ -120,10 +121,11 @@ class TrafficDesk:
             cells = [w.resource for w in standing_windows(grid, profile, start[:3], 0.0, vehicle, self.settings)]
             held = self.store.windows_on(self.plant, cells, OPEN_ENDED_AFTER)
             last = next((w for ws in held.values() for w in ws if w.vehicle == vehicle), None)
-        if last is None and vehicle not in self._nowhere:
-            last = self.store.vehicles(self.plant).get(vehicle)
-            if last is None and self._in_process:
-                self._nowhere.add(vehicle)
+        if last is None and (self._holders is None or vehicle in self._holders):
+            held_by = self.store.vehicles(self.plant)
+            last = held_by.get(vehicle)
+            if self._in_process:
+                self._holders = set(held_by)
         stands = standing_pose(last.plan_id) if last is not None and math.isinf(last.end) else None
         if stands is None:
             return
@@ -190,7 +192,8 @@ class TrafficDesk:
                 raise ServiceError("timeout", "timeout", f"the request's deadline passed while scheduling vehicle "
                                    f"{vehicle!r}; nothing was reserved")
             try:
-                self._nowhere.discard(vehicle)
+                if self._holders is not None:
+                    self._holders.add(vehicle)
                 self.store.grant(self.plant, vehicle, timed.windows, truncate_at=timed.depart_at)
             except GrantConflict as exc:
                 conflict = exc
