@@ -5,7 +5,9 @@ time. A request scheduled before its pair's alternatives are ready uses the plai
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
 import queue
 import threading
 from collections import OrderedDict
@@ -25,6 +27,8 @@ log = logging.getLogger("corridor.service")
 COUNT = 3
 #: Pairs kept (least recently used dropped beyond).
 MAX_PAIRS = 4096
+#: Nice increment of the background thread (its CPU time yields to the workers').
+BACKGROUND_NICE = 10
 
 PairKey = tuple[str, int, str, str, str, str]
 
@@ -116,6 +120,9 @@ class AlternativesBook:
         return False
 
     def _work(self) -> None:
+        with contextlib.suppress(AttributeError, OSError):  # Linux: a thread's own nice value
+            tid = threading.get_native_id()
+            os.setpriority(os.PRIO_PROCESS, tid, min(os.getpriority(os.PRIO_PROCESS, tid) + BACKGROUND_NICE, 19))
         while True:
             key, backend, fleet, route = self._jobs.get()
             try:
