@@ -10,7 +10,8 @@ epoch, and drives it until the reply's ``arrive_at``; a ``blocked`` vehicle trie
 10 simulated seconds later. Each mission's request is also sent unreserved (same start and goal,
 no ``vehicle`` id), alternately before and after the reserved one, so both see the same mix of
 plan-cache hits and misses. Latency is measured client side (query sent to reply decoded), one
-request at a time.
+request at a time. ``CORRIDOR_BENCH_SERVE_PYTHON`` (another checkout's venv python) serves with
+that checkout's code instead, for a before/after in one session.
 """
 
 from __future__ import annotations
@@ -85,7 +86,8 @@ def start_serve(plant: str, endpoint: str, state_dir: str, workers: int | None) 
     ``state_dir``), returned once it logged ``ready``."""
     import subprocess
 
-    command = [sys.executable, "-m", "corridor.service.cli", "serve", "--plant", plant, "--listen", endpoint,
+    python = os.environ.get("CORRIDOR_BENCH_SERVE_PYTHON") or sys.executable  # A/B: another checkout's venv
+    command = [python, "-m", "corridor.service.cli", "serve", "--plant", plant, "--listen", endpoint,
                "--no-multicast-scouting", "--state-dir", state_dir, "--instance-id", "bench-traffic",
                "--no-progress"]
     if workers is not None:
