@@ -40,8 +40,8 @@ from .plan_query import PlanQuery
 from .replies import error_reply, internal_error, plan_reply
 from .route_memo import KnownPayload, RouteMemo, with_deadline
 from .telemetry import Telemetry, phase_times
-from .traffic.admitting import claim_and_reserve, hit_job
-from .traffic.reserved import TrafficDesk, needs_reserving
+from .traffic.admitting import claim_and_encode, hit_job
+from .traffic.reserved import TrafficDesk
 from .vda_settings import chord_check, vda_settings
 from .workers import Job, StopReason
 
@@ -421,17 +421,16 @@ class PlanAdmission:
             return False
         instance = self.instance
         settings = self.settings
-        claimed = (desk := self.traffic) is not None and needs_reserving(pq, outcome)  # claimed before its grant:
-        if claimed and (outcome := claim_and_reserve(desk, self.fleet, self.plant.backend, pq, outcome)) is None:
-            return False  # no timeout reply can follow a grant (none is made past the deadline)
         vda = None
         if pq.request is not None and pq.request.vda5050 is not None and outcome.plan is not None:
             backend, request = self.plant.backend, pq.request
             vda = vda_settings(settings, instance.vda_headers, lambda v: chord_check(backend, v, request),
                                outcome.plan.reply.vehicle)
-        data = encode_outcome(pq, outcome, instance.id, vda)
-        if not claimed and not pq.claim():
-            return False
+        done = claim_and_encode(self.traffic, self.fleet, self.plant.backend, pq, outcome,
+                                lambda o: encode_outcome(pq, o, instance.id, vda))
+        if done is None:
+            return False  # answered already (a reserved query is claimed before its grant: no timeout after it)
+        outcome, data = done
         telemetry = self.telemetry
         assert telemetry is not None
         telemetry.account(

@@ -227,7 +227,7 @@ def run_traffic_service_bench(args: argparse.Namespace) -> int:
     from corridor.core.errors import InputError
 
     try:
-        results = [run_one(p, v, args.missions, args.seed, args.workers)
+        results = [run_one(p, v, args.missions, args.seed, None)
                    for p in (args.plant or ["default"]) for v in (int(n) for n in args.vehicles.split(","))]
     except (InputError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -213,8 +213,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                          "each mission asked reserved and unreserved over Zenoh (default plant unless --plant)")
     traffic.add_argument("--missions", type=positive_int, default=300,
                          help="with --service: missions (reserved requests) per fleet size (default 300)")
-    traffic.add_argument("--workers", type=positive_int, default=None,
-                         help="with --service: the service's planning threads (default: its own)")
     startup = add_command(
         kinds, "startup", "serve start-up to the first answered plan, cold and warm numba cache",
         "Time 'corridor serve' from spawn to its first answered plan, with an empty and with a filled numba\n"

@@ -4,12 +4,14 @@ claimed before its schedule is granted, so no ``timeout`` reply can follow a gra
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from ..outcome import PlanOutcome
+from ..replies import error_reply, internal_error
 from ..workers import Job
-from .reserved import reserved_outcome
+from .reserved import needs_reserving, reserved_outcome
 
 if TYPE_CHECKING:
     from ..cache import CachedPlan
@@ -17,6 +19,8 @@ if TYPE_CHECKING:
     from ..plan_query import PlanQuery
     from ..plant_backend import PlantBackend
     from .reserved import TrafficDesk
+
+log = logging.getLogger("corridor.service")
 
 
 def hit_job(pq: PlanQuery, entry: CachedPlan, answer: Callable[[PlanQuery, PlanOutcome], Any],
@@ -28,11 +32,25 @@ def hit_job(pq: PlanQuery, entry: CachedPlan, answer: Callable[[PlanQuery, PlanO
                deadline=pq.deadline, client=pq.client)
 
 
-def claim_and_reserve(desk: TrafficDesk, fleet: FleetStateHolder, backend: PlantBackend, pq: PlanQuery,
-                      outcome: PlanOutcome) -> PlanOutcome | None:
-    """Claim ``pq`` (None when another reply claimed it: nothing is scheduled), then schedule and
-    grant its plan (the zone-route alternatives ``desk.alternatives`` holds for its pair compared when it would
-    wait); nothing is granted past the query's deadline (a ``timeout`` error outcome instead)."""
+def claim_and_encode(desk: TrafficDesk | None, fleet: FleetStateHolder, backend: PlantBackend, pq: PlanQuery,
+                     outcome: PlanOutcome, encode: Callable[[PlanOutcome], bytes]) -> tuple[PlanOutcome, bytes] | None:
+    """The outcome and reply bytes of ``pq``, which the caller then sends; None when another
+    reply claimed the query. Any query: encoded, then claimed. A reserved plan to schedule (with
+    a ``desk``): claimed first (nothing is scheduled when that fails), then scheduled and granted
+    (the zone-route alternatives ``desk.alternatives`` holds for its pair compared when it would
+    wait) and encoded; nothing is granted past the query's deadline (a ``timeout`` error outcome
+    instead), and a fault in scheduling or encoding is answered as an ``internal`` error."""
+    if desk is None or not needs_reserving(pq, outcome):
+        data = encode(outcome)
+        return (outcome, data) if pq.claim() else None
     if not pq.claim():
         return None
-    return reserved_outcome(desk, pq, outcome, backend, lambda: desk.alternatives.ready(backend, fleet, pq.route))
+    try:
+        others = lambda: desk.alternatives.ready(backend, fleet, pq.route)  # noqa: E731
+        outcome = reserved_outcome(desk, pq, outcome, backend, others)
+        return outcome, encode(outcome)
+    except Exception as exc:  # noqa: BLE001 - the claimed query still gets one reply
+        log.exception("internal error scheduling a reserved plan")
+        failed = PlanOutcome.failed(error_reply(internal_error(exc), pq.algorithm, backend.plant),
+                                    outcome.queue_ms, outcome.plan_ms)
+        return failed, encode(failed)
