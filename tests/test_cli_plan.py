@@ -73,6 +73,12 @@ def test_plan_depart_at_times_the_poses_and_a_profile_named_by_vehicle_still_wor
     assert reply.arrive_at == pytest.approx(1000.0 + reply.duration) == pytest.approx(reply.path.t[-1])
 
 
+def test_plan_echoes_a_vehicle_id_and_names_the_profile(small: Path, capsys) -> None:
+    assert main(["plan", "--plant", str(small), "--from", "1", "--to", "2", "--json", "--vehicle", "agv1"]) == 0
+    reply = msgspec.json.decode(capsys.readouterr().out, type=PlanReply)
+    assert reply.status == "ok" and (reply.vehicle, reply.profile) == ("agv1", "forklift")
+
+
 @pytest.mark.parametrize("args", [["--reserve", "--vehicle", "agv1"], ["--depart-at", "nan"], ["--depart-at", "-5"],
                                   ["--depart-at", "now-3"]])
 def test_plan_refuses_a_reservation_and_bad_departures(small: Path, capsys, args) -> None:

@@ -174,6 +174,8 @@ def _plan_and_print(args: argparse.Namespace) -> int:
     result = plan_route(plant, request)
     poses = "sampled" if args.emit == "nav_msgs" else pose_choice(args)  # a nav_msgs/Path is poses
     reply = with_pose_choice(reply_from_route(result, plant), poses, args.spacing)
+    if args.vehicle is not None and reply.profile:  # the vehicle id echoed, as the service does (docs/wire.md)
+        reply = msgspec.structs.replace(reply, vehicle=args.vehicle)
     if args.depart_at is not None and reply.status == "ok":
         from corridor.service.traffic.timed import timed_reply
 
@@ -225,7 +227,7 @@ def _local_order(args: argparse.Namespace, reply: Any, plant: Any, release: Any,
 
     from corridor.schemas.vda5050 import default_order_id, order_from_reply, update_order
 
-    checker = plant.profile(reply.vehicle).checker
+    checker = plant.profile(reply.profile or reply.vehicle).checker
     options: dict[str, Any] = {
         "release": release,
         "node_to_node": args.node_to_node,
