@@ -46,7 +46,7 @@ def claim_and_encode(desk: TrafficDesk | None, fleet: FleetStateHolder, backend:
     if not pq.claim():
         return None
     try:
-        others = lambda: desk.alternatives.ready(backend, fleet, pq.route)  # noqa: E731
+        others = lambda now: desk.alternatives.ready(backend, fleet, pq.route, now)  # noqa: E731
         outcome = reserved_outcome(desk, pq, outcome, backend, others)
         return outcome, encode(outcome)
     except Exception as exc:  # noqa: BLE001 - the claimed query still gets one reply

@@ -1,7 +1,9 @@
 """The zone-route alternatives a reserved plan is compared with (docs/traffic.md, *Service*):
 planned in the background after the first reserved request for a (start, goal) pair, kept per
 (plant version, fleet-state seq, profile, algorithm, start, goal, rank), never on a request's own
-time. A request scheduled before its pair's alternatives are ready uses the plain plan alone."""
+time when its plain plan would merely wait: such a request scheduled before its pair's
+alternatives are ready uses the plain plan alone. A plain plan that is ``Blocked`` on its way
+(not at its start or goal, which every route shares) has them planned at once instead."""
 
 from __future__ import annotations
 
@@ -86,10 +88,10 @@ class AlternativesBook:
         self._jobs: queue.SimpleQueue = queue.SimpleQueue()
         self._thread: threading.Thread | None = None
 
-    def ready(self, backend: PlantBackend, fleet: FleetStateHolder, route: RouteRequest | None
-              ) -> list[CachedPlan]:
-        """The pair's alternatives when they are planned already, else none (and they are queued
-        for the background thread)."""
+    def ready(self, backend: PlantBackend, fleet: FleetStateHolder, route: RouteRequest | None,
+              now: bool = False) -> list[CachedPlan]:
+        """The pair's alternatives when they are planned already; else none, and they are queued
+        for the background thread, or with ``now`` planned here (and kept) instead."""
         if route is None:
             return []
         key = pair_key(backend, fleet.seq, route)
@@ -98,14 +100,26 @@ class AlternativesBook:
             if found is not None:
                 self._ready.move_to_end(key)
                 return found
-            if key in self._pending:
-                return []
-            self._pending.add(key)
-            if self._thread is None:
-                self._thread = threading.Thread(target=self._work, name="corridor-alternatives", daemon=True)
-                self._thread.start()
-        self._jobs.put((key, backend, fleet, route))
+            queued = key in self._pending
+            if not queued and not now:
+                self._pending.add(key)
+                if self._thread is None:
+                    self._thread = threading.Thread(target=self._work, name="corridor-alternatives", daemon=True)
+                    self._thread.start()
+        if now:
+            found = self._plan(backend, fleet, route)
+            self._keep(key, found)
+            return found
+        if not queued:
+            self._jobs.put((key, backend, fleet, route))
         return []
+
+    def _keep(self, key: PairKey, found: list[CachedPlan]) -> None:
+        with self._lock:
+            self._pending.discard(key)
+            self._ready[key] = found
+            while len(self._ready) > MAX_PAIRS:
+                self._ready.popitem(last=False)
 
     def wait_idle(self, timeout: float = 30.0) -> bool:
         """True once no pair is pending (for tests and benchmarks)."""
@@ -130,8 +144,4 @@ class AlternativesBook:
             except Exception:  # noqa: BLE001 - a failed pair stays without alternatives
                 log.exception("traffic: planning the zone-route alternatives failed")
                 found = []
-            with self._lock:
-                self._pending.discard(key)
-                self._ready[key] = found
-                while len(self._ready) > MAX_PAIRS:
-                    self._ready.popitem(last=False)
+            self._keep(key, found)

@@ -140,12 +140,13 @@ class TrafficDesk:
             )
 
     def reserve(self, request: PlanRequest, entry: CachedPlan, backend: PlantBackend, depart_at: float,
-                others: Callable[[], list[CachedPlan]] | None = None, deadline: float = math.inf,
+                others: Callable[[bool], list[CachedPlan]] | None = None, deadline: float = math.inf,
                 phases: dict[str, float] | None = None) -> tuple[TimedFields, CachedPlan]:
         """Schedule the cached plan ``entry`` for ``request.vehicle`` from ``depart_at`` and grant
         its windows (again, up to GRANT_ATTEMPTS times, when another instance granted in between).
-        When it would wait, ``others()`` (the zone-route alternatives planned so far) are scheduled
-        too and the earliest arrival is granted. Nothing is granted once ``deadline``
+        When it would wait, ``others(False)`` (the zone-route alternatives planned so far), when it
+        is blocked on its way ``others(True)`` (planned now if need be) are scheduled too and the
+        earliest arrival is granted. Nothing is granted once ``deadline``
         (``time.perf_counter``) has passed: ServiceError ``timeout`` then. ``phases`` gets the
         milliseconds of ``traffic_schedule`` and ``traffic_grant``. Returns the schedule and the
         plan granted. ServiceError: ``blocked`` naming the vehicle and resource, ``bad_request`` on
@@ -175,8 +176,9 @@ class TrafficDesk:
             except Blocked as blocked:
                 best, timed, failed = None, None, blocked  # an alternative may still get through
             if timed is None or timed.waits:
-                if extra is None:
-                    extra = [candidate(e) for e in others()] if others is not None else []
+                if extra is None:  # blocked on its way: another route may pass, so they are planned now
+                    now = timed is None and not at_an_end(failed)
+                    extra = [candidate(e) for e in others(now)] if others is not None else []
                 for option in extra:
                     try:
                         other = timed_of(option)
@@ -222,6 +224,11 @@ def candidate(entry: CachedPlan) -> tuple[CachedPlan, np.ndarray, list[tuple[str
     return entry, poses, schedule_parts(list(reply.parts))
 
 
+def at_an_end(blocked: Blocked) -> bool:
+    """The block is at the plan's start or goal, which every zone route shares."""
+    return "goal" in blocked.reason or "its start" in blocked.reason
+
+
 def blocked_error(vehicle: str, blocked: Blocked) -> ServiceError:
     """The ``blocked`` error reply of a Blocked schedule."""
     field = "goal" if "goal" in blocked.reason else "depart_at"
@@ -243,7 +250,7 @@ def needs_reserving(pq: PlanQuery, outcome: PlanOutcome) -> bool:
 
 
 def reserved_outcome(desk: TrafficDesk, pq: PlanQuery, outcome: PlanOutcome, backend: PlantBackend,
-                     others: Callable[[], list[CachedPlan]] | None = None) -> PlanOutcome:
+                     others: Callable[[bool], list[CachedPlan]] | None = None) -> PlanOutcome:
     """``outcome`` of a reserved request (``pq.request.reserve``) with its schedule granted (its
     plan the zone-route alternative ``others()`` gives when that arrives earlier), or the error
     outcome the schedule ended in (``timeout``, nothing granted, past the query's deadline); any
