@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import math
 import secrets
+import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -19,21 +20,21 @@ import numpy as np
 from corridor.core.geometry import wrap_angle
 from corridor.core.timing import PartTiming
 from corridor.core.traffic.cells import CellGrid
-from corridor.core.traffic.schedule import TimedPlan, TrafficSettings, schedule, time_path
+from corridor.core.traffic.schedule import TimedPlan, TrafficSettings, schedule, standing_windows, time_path
 from corridor.core.traffic.windows import Blocked, Window
 from corridor.service.reservations import GrantConflict, ReservationStore, open_store
+from corridor.service.reservations.embedded import EmbeddedStore
 
 from ..codec import ServiceError
 from ..outcome import PlanOutcome
 from ..replies import error_reply
+from .alternatives import AlternativesBook
 from .timed import DriveWait, TimedFields
 
 if TYPE_CHECKING:
-    from corridor.core.request import RouteRequest
     from corridor.schemas.wire import PathPart, PlanRequest
 
     from ..cache import CachedPlan
-    from ..fleet_state import FleetStateHolder
     from ..plan_query import PlanQuery
     from ..plant_backend import PlantBackend
     from ..settings import ServiceSettings
@@ -42,6 +43,8 @@ log = logging.getLogger("corridor.service")
 
 #: How far (m, rad) a reserved plan's start may be from where its vehicle stands.
 START_REACH_M, START_REACH_RAD = 0.5, 0.3
+#: ``windows_on(..., after=OPEN_ENDED_AFTER)`` answers the open-ended windows only.
+OPEN_ENDED_AFTER = 1e300
 #: Schedule-and-grant attempts when another instance granted in between (GrantConflict).
 GRANT_ATTEMPTS = 4
 
@@ -92,6 +95,12 @@ class TrafficDesk:
         self.settings = traffic_settings(settings)
         self.store = store if store is not None else store_of(settings, plant)
         self._grids: dict[str, CellGrid] = {}
+        #: the store is this process's alone (embedded): only this desk's grants add windows to it
+        self._in_process = isinstance(self.store, EmbeddedStore)
+        #: the vehicles holding windows in the in-process store (read once, then this desk's grants
+        #: add to it); a vehicle not in it stands nowhere. None: unknown (or a shared store)
+        self._holders: set[str] | None = None
+        self.alternatives = AlternativesBook()  # zone-route alternatives per pair, planned in the background
         #: called with (vehicle, plan_id, poses' x y, their times) after each grant
         self.granted: Callable[[str, str, np.ndarray, np.ndarray], None] | None = None
 
@@ -102,10 +111,21 @@ class TrafficDesk:
             grid = self._grids[backend.version] = CellGrid.of_plant(backend.plant, self.settings.cell)
         return grid
 
-    def check_start(self, vehicle: str, start: np.ndarray) -> None:
+    def check_start(self, vehicle: str, start: np.ndarray, grid: CellGrid | None = None, profile=None) -> None:
         """bad_request naming ``start`` unless the plan starts where ``vehicle`` stands (when it
-        stands somewhere by a reserved plan)."""
-        last = self.store.vehicles(self.plant).get(vehicle)
+        stands somewhere by a reserved plan). With the ``grid`` and ``profile``, the open-ended
+        windows on the start pose's cells are asked first (a vehicle standing there holds them);
+        only when none is the vehicle's are all vehicles' last windows read."""
+        last = None
+        if grid is not None and profile is not None:
+            cells = [w.resource for w in standing_windows(grid, profile, start[:3], 0.0, vehicle, self.settings)]
+            held = self.store.windows_on(self.plant, cells, OPEN_ENDED_AFTER)
+            last = next((w for ws in held.values() for w in ws if w.vehicle == vehicle), None)
+        if last is None and (self._holders is None or vehicle in self._holders):
+            held_by = self.store.vehicles(self.plant)
+            last = held_by.get(vehicle)
+            if self._in_process:
+                self._holders = set(held_by)
         stands = standing_pose(last.plan_id) if last is not None and math.isinf(last.end) else None
         if stands is None:
             return
@@ -120,18 +140,25 @@ class TrafficDesk:
             )
 
     def reserve(self, request: PlanRequest, entry: CachedPlan, backend: PlantBackend, depart_at: float,
-                others: Callable[[], list[CachedPlan]] | None = None) -> tuple[TimedFields, CachedPlan]:
+                others: Callable[[bool], list[CachedPlan]] | None = None, deadline: float = math.inf,
+                phases: dict[str, float] | None = None) -> tuple[TimedFields, CachedPlan]:
         """Schedule the cached plan ``entry`` for ``request.vehicle`` from ``depart_at`` and grant
         its windows (again, up to GRANT_ATTEMPTS times, when another instance granted in between).
-        When it would wait, ``others()`` (the zone-route alternatives) are scheduled too and the
-        earliest arrival is granted. Returns the schedule and the plan granted. ServiceError:
-        ``blocked`` naming the vehicle and resource, ``bad_request`` on ``start``."""
+        When it would wait, ``others(False)`` (the zone-route alternatives planned so far), when it
+        is blocked on its way ``others(True)`` (planned now if need be) are scheduled too and the
+        earliest arrival is granted. Nothing is granted once ``deadline``
+        (``time.perf_counter``) has passed: ServiceError ``timeout`` then. ``phases`` gets the
+        milliseconds of ``traffic_schedule`` and ``traffic_grant``. Returns the schedule and the
+        plan granted. ServiceError: ``blocked`` naming the vehicle and resource, ``bad_request`` on
+        ``start``."""
         vehicle = request.vehicle
         assert vehicle is not None
+        phases = phases if phases is not None else {}
+        t0 = time.perf_counter()
         first = candidate(entry)
-        self.check_start(vehicle, first[1][0])
-        profile = backend.plant.profile(entry.reply.vehicle)
+        profile = backend.plant.profile(entry.reply.profile or entry.reply.vehicle)
         grid = self.grid(backend)
+        self.check_start(vehicle, first[1][0], grid, profile)
 
         def lookup(resources: Iterable[str], after: float) -> dict[str, list[Window]]:
             return self.store.windows_on(self.plant, resources, after, exclude_vehicle=vehicle)
@@ -149,8 +176,9 @@ class TrafficDesk:
             except Blocked as blocked:
                 best, timed, failed = None, None, blocked  # an alternative may still get through
             if timed is None or timed.waits:
-                if extra is None:
-                    extra = [candidate(e) for e in others()] if others is not None else []
+                if extra is None:  # blocked on its way: another route may pass, so they are planned now
+                    now = timed is None and not at_an_end(failed)
+                    extra = [candidate(e) for e in others(now)] if others is not None else []
                 for option in extra:
                     try:
                         other = timed_of(option)
@@ -160,13 +188,23 @@ class TrafficDesk:
                         best, timed = option, other
             if timed is None or best is None:
                 raise blocked_error(vehicle, failed)
+            t1 = time.perf_counter()
+            phases["traffic_schedule"] = phases.get("traffic_schedule", 0.0) + (t1 - t0) * 1000.0
+            if t1 > deadline:
+                raise ServiceError("timeout", "timeout", f"the request's deadline passed while scheduling vehicle "
+                                   f"{vehicle!r}; nothing was reserved")
             try:
+                if self._holders is not None:
+                    self._holders.add(vehicle)
                 self.store.grant(self.plant, vehicle, timed.windows, truncate_at=timed.depart_at)
             except GrantConflict as exc:
                 conflict = exc
                 log.info("traffic: grant of %s conflicted with vehicle %s on %s; rescheduling",
                          vehicle, exc.vehicle, exc.resource)
+                t0 = time.perf_counter()
                 continue
+            finally:
+                phases["traffic_grant"] = phases.get("traffic_grant", 0.0) + (time.perf_counter() - t1) * 1000.0
             chosen, poses, parts = best
             plan_id = timed.windows[0].plan_id if timed.windows else plan_id_for(poses[-1, :3])
             if self.granted is not None:
@@ -186,6 +224,11 @@ def candidate(entry: CachedPlan) -> tuple[CachedPlan, np.ndarray, list[tuple[str
     return entry, poses, schedule_parts(list(reply.parts))
 
 
+def at_an_end(blocked: Blocked) -> bool:
+    """The block is at the plan's start or goal, which every zone route shares."""
+    return "goal" in blocked.reason or "its start" in blocked.reason
+
+
 def blocked_error(vehicle: str, blocked: Blocked) -> ServiceError:
     """The ``blocked`` error reply of a Blocked schedule."""
     field = "goal" if "goal" in blocked.reason else "depart_at"
@@ -200,50 +243,29 @@ def drive_waits(timed: TimedPlan, poses: np.ndarray, parts: list[tuple[str, int,
     return tuple(DriveWait(float(tau[w.index]), float(w.duration)) for w in timed.waits)
 
 
+def needs_reserving(pq: PlanQuery, outcome: PlanOutcome) -> bool:
+    """``outcome`` is a plan of a reserved request that is not scheduled yet."""
+    request = pq.request
+    return request is not None and request.reserve and outcome.plan is not None and outcome.timed is None
+
+
 def reserved_outcome(desk: TrafficDesk, pq: PlanQuery, outcome: PlanOutcome, backend: PlantBackend,
-                     others: Callable[[], list[CachedPlan]] | None = None) -> PlanOutcome:
+                     others: Callable[[bool], list[CachedPlan]] | None = None) -> PlanOutcome:
     """``outcome`` of a reserved request (``pq.request.reserve``) with its schedule granted (its
     plan the zone-route alternative ``others()`` gives when that arrives earlier), or the error
-    outcome the schedule ended in; any other outcome as it is."""
-    request = pq.request
-    if request is None or not request.reserve or outcome.plan is None or outcome.timed is not None:
+    outcome the schedule ended in (``timeout``, nothing granted, past the query's deadline); any
+    other outcome as it is. The caller has claimed the query (no other reply can follow)."""
+    if not needs_reserving(pq, outcome):
         return outcome
+    request = pq.request
+    assert request is not None and outcome.plan is not None
     depart_at = request.depart_at if request.depart_at is not None else pq.received_at
+    phases: dict[str, float] = {}
     try:
-        outcome.timed, outcome.plan = desk.reserve(request, outcome.plan, backend, depart_at, others)
+        outcome.timed, outcome.plan = desk.reserve(request, outcome.plan, backend, depart_at, others,
+                                                   pq.deadline, phases)
     except ServiceError as exc:
         failed = error_reply(exc.info(), pq.algorithm, backend.plant, vehicle=outcome.plan.reply.vehicle)
-        return PlanOutcome.failed(failed, outcome.queue_ms, outcome.plan_ms)
+        outcome = PlanOutcome.failed(failed, outcome.queue_ms, outcome.plan_ms)
+    outcome.service = {**(outcome.service or {}), **phases}
     return outcome
-
-
-def alternative_plans(backend: PlantBackend, fleet: FleetStateHolder, route: RouteRequest | None,
-                      count: int = 3) -> list[CachedPlan]:
-    """The plans of ``route`` along the next ``count - 1`` shortest zone routes (under the fleet
-    state, as any plan), for the scheduler to compare; none for ``hybrid_astar`` or a plant
-    without zones. Never cached: only the plain plan is."""
-    from corridor.core.errors import CorridorError
-    from corridor.core.planners import plan_route
-    from corridor.core.request import Algorithm
-
-    from ..cache import CachedPlan  # noqa: F811 - at run time (the module's is for typing)
-    from ..replies import reply_from_route
-
-    plant = backend.plant
-    if route is None or route.algorithm is Algorithm.HYBRID_ASTAR or not plant.has_zones:
-        return []
-    planned = fleet.planning(route, None).route
-    found: list[CachedPlan] = []
-    for rank in range(1, count):
-        try:
-            result = plan_route(plant, planned, route_rank=rank)
-        except CorridorError:
-            break
-        if not result.ok or result.path is None:
-            if result.error is not None and getattr(result.error, "field", None) == "route_rank":
-                break
-            continue
-        reply = reply_from_route(result, plant)
-        if reply.status == "ok":
-            found.append(CachedPlan(reply, 0, result.path.poses))
-    return found
