@@ -213,3 +213,54 @@ def test_postgres_url_without_psycopg_is_a_clear_error(monkeypatch: pytest.Monke
     with pytest.raises(InputError) as bad:
         open_store("postgresql://corridor@127.0.0.1:5432/corridor", None)
     assert bad.value.field == "reservations" and "corridor[reservations]" in bad.value.message
+
+
+def test_progress_trims_the_windows_a_vehicle_left(store: ReservationStore, plant: str):
+    store.grant(plant, "agv-1", [w("agv-1", "A/0,0", 0, 10, "p"), w("agv-1", "A/1,0", 5, 15, "p"),
+                                 w("agv-1", "A/2,0", 12, INF, "p")], 0)
+    store.grant(plant, "agv-2", [w("agv-2", "B/0,0", 0, 8, "q")], 0)
+    assert store.trim(plant, "agv-1", 10) == 1  # it passed the point planned at 10: A/0,0 is free
+    assert store.windows_on(plant, ["A/0,0", "A/1,0", "A/2,0", "B/0,0"], 0) == {
+        "A/0,0": [], "A/1,0": [w("agv-1", "A/1,0", 5, 15, "p")], "A/2,0": [w("agv-1", "A/2,0", 12, INF, "p")],
+        "B/0,0": [w("agv-2", "B/0,0", 0, 8, "q")]}  # another vehicle's window stays
+    store.grant(plant, "agv-3", [w("agv-3", "A/0,0", 1, 9, "r")], 1)  # the freed window is grantable
+    assert store.trim(plant, "agv-1", 1e12) == 1  # its open-ended stand is never trimmed
+    assert store.trim(plant, "nobody", 100) == 0
+
+
+def test_a_grant_checks_where_the_vehicle_stands(store: ReservationStore, plant: str):
+    from corridor.service.reservations import StaleGrant
+
+    store.grant(plant, "agv-1", [w("agv-1", "A/0,0", 0, INF, "p1")], 0, standing=None)
+    with pytest.raises(StaleGrant) as refused:  # a re-sent request scheduled before p1 went in
+        store.grant(plant, "agv-1", [w("agv-1", "A/0,0", 0, 5, "p2"), w("agv-1", "A/1,0", 5, INF, "p2")], 0,
+                    standing=None)
+    assert (refused.value.expected, refused.value.found) == (None, "p1")
+    assert store.active(plant, 0) == [w("agv-1", "A/0,0", 0, INF, "p1")]  # nothing changed
+    store.grant(plant, "agv-1", [w("agv-1", "A/0,0", 2, 5, "p2"), w("agv-1", "A/1,0", 5, INF, "p2")], 2,
+                standing="p1")
+    assert {x.plan_id for x in store.active(plant, 0)} == {"p1", "p2"}
+
+
+def test_two_grants_for_one_vehicle_from_one_stand_only_one_goes_in(store: ReservationStore, plant: str):
+    from corridor.service.reservations import StaleGrant
+
+    store.grant(plant, "agv-1", [w("agv-1", "S/0,0", 0, INF, "p0")], 0)
+    outcomes: list[str] = []
+
+    def one(k: int) -> None:
+        try:
+            plan = [w("agv-1", "S/0,0", 10, 12, f"p{k}"), w("agv-1", f"G/{k},0", 12, INF, f"p{k}")]
+            store.grant(plant, "agv-1", plan, 10, standing="p0")
+            outcomes.append(f"p{k}")
+        except StaleGrant:
+            outcomes.append("stale")
+
+    threads = [threading.Thread(target=one, args=(k,)) for k in range(1, 7)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(30)
+    granted = [o for o in outcomes if o != "stale"]
+    assert len(outcomes) == 6 and len(granted) == 1
+    assert {x.plan_id for x in store.active(plant, 11)} == {granted[0]}

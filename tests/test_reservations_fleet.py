@@ -172,7 +172,8 @@ def _outside_overlaps(vehicles: list[Vehicle], polygon: np.ndarray, step: float 
         for b in moving[i + 1:]:
             gap = np.hypot(*(_centres(at[a.name], centre) - _centres(at[b.name], centre)).T)
             for n in np.flatnonzero((gap <= 2 * reach) & known[a.name] & known[b.name]).tolist():
-                if convex_polygons_overlap(world_polygon(polygon, at[a.name][n]), world_polygon(polygon, at[b.name][n])):
+                pa, pb = world_polygon(polygon, at[a.name][n]), world_polygon(polygon, at[b.name][n])
+                if convex_polygons_overlap(pa, pb):
                     found.append((a.name, b.name, float(times[n])))
     return found
 
@@ -281,7 +282,8 @@ def test_two_instances_on_one_postgres_never_double_grant(tmp_path):
                   f"by instance {_by_instance(ok)}")
             for (how, name, at, _), survivor in zip(stops, ("pg-b", "pg-a"), strict=True):
                 trip, outside, flying = _restore(asked, at, survivor)
-                print(f"{how} of {name}: the first request sent after it answered by {survivor} in {trip * 1000:.0f} ms "
+                print(f"{how} of {name}: the first request sent after it answered by {survivor} "
+                      f"in {trip * 1000:.0f} ms "
                       f"({outside * 1000:.0f} ms of it outside the instance); requests in flight then spent up to "
                       f"{flying * 1000:.0f} ms outside an instance (re-sent)")
                 assert outside < RESTORE_S and flying < RESTORE_S

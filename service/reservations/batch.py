@@ -4,7 +4,7 @@ the granting vehicle's own windows ends once the grant is in (pure functions, no
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import replace
 
 from corridor.core.errors import InputError
@@ -65,6 +65,11 @@ def released(own: Window, after: float | None) -> Window | None:
     if own.end <= after:
         return own
     return replace(own, end=after)
+
+
+def standing_plan(own: Iterable[Window]) -> str | None:
+    """The plan id of a vehicle's open-ended windows (where it stands), None without any."""
+    return next((w.plan_id for w in own if math.isinf(w.end)), None)
 
 
 def checked_shift(after: float, by: float) -> None:

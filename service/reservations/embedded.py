@@ -20,8 +20,9 @@ from corridor.service.reservations.batch import (
     first_starts,
     released,
     shifted,
+    standing_plan,
 )
-from corridor.service.reservations.conflict import GrantConflict
+from corridor.service.reservations.conflict import UNCHECKED, GrantConflict, StaleGrant, Unchecked
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS reservations (
@@ -127,12 +128,17 @@ class EmbeddedStore:
                 found[r] = [w for w in lst[i:] if w.vehicle != exclude_vehicle]
             return found
 
-    def grant(self, plant: str, vehicle: str, windows: Sequence[Window], truncate_at: float) -> None:
+    def grant(self, plant: str, vehicle: str, windows: Sequence[Window], truncate_at: float,
+              standing: str | None | Unchecked = UNCHECKED) -> None:
         ordered = checked_batch(vehicle, windows)
         firsts = first_starts(ordered)
         with self._lock:
             state = self._plant(plant)
             own = state.by_vehicle.get(vehicle, set())
+            if not isinstance(standing, Unchecked):
+                found = standing_plan(own)
+                if found != standing:
+                    raise StaleGrant(vehicle, standing, found)
             changed = {w: cut_own(w, truncate_at, firsts) for w in own}
             changed = {w: c for w, c in changed.items() if c != w}
             for w in ordered:
@@ -177,6 +183,16 @@ class EmbeddedStore:
                 self._write(plant, {vehicle: [moved.get(w, w) for w in own]})
                 self._apply(state, dropped, moved.values())
             return sorted(moved.values(), key=lambda w: (w.start, w.resource))
+
+    def trim(self, plant: str, vehicle: str, before: float) -> int:
+        with self._lock:
+            state = self._plant(plant)
+            own = state.by_vehicle.get(vehicle, set())
+            left = [w for w in own if w.end <= before]
+            if left:
+                self._write(plant, {vehicle: [w for w in own if w.end > before]})
+                self._apply(state, dict.fromkeys(left), ())
+            return len(left)
 
     def expire(self, plant: str, before: float) -> int:
         with self._lock:

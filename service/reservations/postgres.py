@@ -16,7 +16,7 @@ from typing import Any, TypeVar
 from corridor.core.errors import InputError
 from corridor.core.traffic.windows import Window
 from corridor.service.reservations.batch import checked_batch, checked_shift, first_starts
-from corridor.service.reservations.conflict import GrantConflict
+from corridor.service.reservations.conflict import UNCHECKED, GrantConflict, StaleGrant, Unchecked
 
 TABLE = "corridor_reservations"
 RANGE = "corridor_timerange"  # a range of float8 seconds since the epoch, '[)'
@@ -150,13 +150,22 @@ class PostgresStore:
             found[row[1]].append(_window(row))
         return found
 
-    def grant(self, plant: str, vehicle: str, windows: Sequence[Window], truncate_at: float) -> None:
+    def grant(self, plant: str, vehicle: str, windows: Sequence[Window], truncate_at: float,
+              standing: str | None | Unchecked = UNCHECKED) -> None:
         ordered = checked_batch(vehicle, windows)
         firsts = first_starts(ordered)
         cut_resources, cut_at = list(firsts), list(firsts.values())
 
         def work(conn: Any) -> None:
             own = "plant = %s AND vehicle = %s"
+            if not isinstance(standing, Unchecked):
+                # one grant per vehicle at a time (until commit), then where it stands now
+                conn.execute("SELECT pg_advisory_xact_lock(hashtext(%s))", (f"{plant}\x1f{vehicle}",))
+                row = conn.execute(f"SELECT plan_id FROM {TABLE} WHERE {own} AND end_t = 'infinity'::float8 LIMIT 1",
+                                   (plant, vehicle)).fetchone()
+                found = row[0] if row is not None else None
+                if found != standing:
+                    raise StaleGrant(vehicle, standing, found)
             conn.execute(f"DELETE FROM {TABLE} WHERE {own} AND start_t >= %s", (plant, vehicle, truncate_at))
             conn.execute(f"UPDATE {TABLE} SET end_t = %s WHERE {own} AND end_t > %s",
                          (truncate_at, plant, vehicle, truncate_at))
@@ -211,6 +220,11 @@ class PostgresStore:
         return [_window(r) for r in self._run(lambda conn: conn.execute(
             f"SELECT {COLUMNS} FROM {TABLE} WHERE plant = %s AND vehicle = %s ORDER BY start_t, resource",
             (plant, vehicle)).fetchall())]
+
+    def trim(self, plant: str, vehicle: str, before: float) -> int:
+        return self._run(lambda conn: conn.execute(
+            f"DELETE FROM {TABLE} WHERE plant = %s AND vehicle = %s AND end_t <= %s",
+            (plant, vehicle, before)).rowcount)
 
     def expire(self, plant: str, before: float) -> int:
         return self._run(lambda conn: conn.execute(

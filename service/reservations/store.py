@@ -13,9 +13,9 @@ from typing import Protocol
 
 from corridor.core.errors import InputError
 from corridor.core.traffic.windows import Window
-from corridor.service.reservations.conflict import GrantConflict
+from corridor.service.reservations.conflict import UNCHECKED, GrantConflict, StaleGrant, Unchecked
 
-__all__ = ["GrantConflict", "ReservationStore", "open_store"]
+__all__ = ["UNCHECKED", "GrantConflict", "ReservationStore", "StaleGrant", "open_store"]
 
 
 class ReservationStore(Protocol):
@@ -28,11 +28,15 @@ class ReservationStore(Protocol):
         sorted by start, without ``exclude_vehicle``'s."""
         ...
 
-    def grant(self, plant: str, vehicle: str, windows: Sequence[Window], truncate_at: float) -> None:
+    def grant(self, plant: str, vehicle: str, windows: Sequence[Window], truncate_at: float,
+              standing: str | None | Unchecked = UNCHECKED) -> None:
         """One transaction: ``vehicle``'s own windows ending after ``truncate_at`` end there (deleted
         when they start at or after it), and its own windows on a resource of ``windows`` end where
         its first new window there starts; then ``windows`` are inserted. Raises ``GrantConflict``
-        naming the holder, changing nothing, when a window overlaps another vehicle's."""
+        naming the holder, changing nothing, when a window overlaps another vehicle's. With
+        ``standing`` (a plan id, or None: nowhere), raises ``StaleGrant``, changing nothing, unless
+        the vehicle's open-ended windows are that plan's (checked in the same transaction, one
+        grant per vehicle at a time: a re-sent request's second grant never replaces the first)."""
         ...
 
     def release(self, plant: str, vehicle: str, after: float | None = None) -> int:
@@ -44,6 +48,11 @@ class ReservationStore(Protocol):
         """Re-time a late vehicle: its windows starting at or after ``after`` move ``by`` seconds
         later, one spanning ``after`` ends ``by`` later; returns the changed windows. Raises
         ``GrantConflict`` (nothing changed) when a moved window overlaps another vehicle's."""
+        ...
+
+    def trim(self, plant: str, vehicle: str, before: float) -> int:
+        """Progress: drop ``vehicle``'s windows ending at or before ``before`` (the planned time of
+        the point it reported: it has left those resources); returns how many."""
         ...
 
     def expire(self, plant: str, before: float) -> int:

@@ -21,7 +21,7 @@ from corridor.core.timing import PartTiming
 from corridor.core.traffic.cells import CellGrid
 from corridor.core.traffic.schedule import TimedPlan, TrafficSettings, schedule, time_path
 from corridor.core.traffic.windows import Blocked, Window
-from corridor.service.reservations import GrantConflict, ReservationStore, open_store
+from corridor.service.reservations import GrantConflict, ReservationStore, StaleGrant, open_store
 
 from ..codec import ServiceError
 from ..outcome import PlanOutcome
@@ -102,13 +102,13 @@ class TrafficDesk:
             grid = self._grids[backend.version] = CellGrid.of_plant(backend.plant, self.settings.cell)
         return grid
 
-    def check_start(self, vehicle: str, start: np.ndarray) -> None:
+    def check_start(self, vehicle: str, start: np.ndarray) -> str | None:
         """bad_request naming ``start`` unless the plan starts where ``vehicle`` stands (when it
-        stands somewhere by a reserved plan)."""
+        stands somewhere by a reserved plan). Returns the plan id it stands by (None: nowhere)."""
         last = self.store.vehicles(self.plant).get(vehicle)
         stands = standing_pose(last.plan_id) if last is not None and math.isinf(last.end) else None
         if stands is None:
-            return
+            return last.plan_id if last is not None and math.isinf(last.end) else None
         far = math.hypot(start[0] - stands[0], start[1] - stands[1])
         turn = abs(float(wrap_angle(float(start[2]) - stands[2])))
         if far > START_REACH_M or turn > START_REACH_RAD:
@@ -118,6 +118,7 @@ class TrafficDesk:
                 f"({stands[0]:.3f}, {stands[1]:.3f}, {stands[2]:.3f}) by its plan {last.plan_id.partition('@')[0]}; "
                 f"a reserved plan starts there (within {START_REACH_M} m and {START_REACH_RAD} rad)",
             )
+        return last.plan_id
 
     def reserve(self, request: PlanRequest, entry: CachedPlan, backend: PlantBackend, depart_at: float,
                 others: Callable[[], list[CachedPlan]] | None = None) -> tuple[TimedFields, CachedPlan]:
@@ -129,7 +130,7 @@ class TrafficDesk:
         vehicle = request.vehicle
         assert vehicle is not None
         first = candidate(entry)
-        self.check_start(vehicle, first[1][0])
+        standing = self.check_start(vehicle, first[1][0])
         profile = backend.plant.profile(entry.reply.vehicle)
         grid = self.grid(backend)
 
@@ -161,7 +162,10 @@ class TrafficDesk:
             if timed is None or best is None:
                 raise blocked_error(vehicle, failed)
             try:
-                self.store.grant(self.plant, vehicle, timed.windows, truncate_at=timed.depart_at)
+                self.store.grant(self.plant, vehicle, timed.windows, truncate_at=timed.depart_at, standing=standing)
+            except StaleGrant as exc:
+                raise ServiceError("bad_request", "start", f"vehicle {vehicle!r} left the stand this plan starts "
+                                   f"from while it was scheduled ({exc}): ask again from where it stands") from None
             except GrantConflict as exc:
                 conflict = exc
                 log.info("traffic: grant of %s conflicted with vehicle %s on %s; rescheduling",
