@@ -1,7 +1,8 @@
 """The traffic keys of one plant (docs/wire.md, *Traffic keys*): ``corridor/<plant>/reservations``
 (the active windows, a JSON list), ``traffic/cancel`` (a query ``{vehicle}``: its windows freed),
-``traffic/progress/<vehicle>`` (a put: where it is; a vehicle late beyond the margin has its later
-windows re-timed and the vehicles that touches get a notice on ``traffic/notice/<vehicle>``), and
+``traffic/progress/<vehicle>`` (a put: where it is, acted on by every instance: the windows it
+left are freed; a vehicle late beyond the margin has its later windows re-timed and every vehicle
+that touches gets a notice on ``traffic/notice/<vehicle>``), and
 the sweep that drops windows that ended (every ``SWEEP_S`` seconds)."""
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from corridor.core.traffic.cells import KEY_OFFSET, KEY_SPAN
 from corridor.core.traffic.windows import Window
 from corridor.schemas.keys import JSON_ENCODING, notice_key
 from corridor.service.reservations import GrantConflict
@@ -129,16 +131,38 @@ class TrafficKeys:
 
     # -- progress ------------------------------------------------------------------------------
     def _on_progress(self, sample: Any) -> None:
+        """Where a vehicle is: its windows ending before that point's planned time plus the margin
+        are freed (cells its footprint left before it got there; any instance does it: the store
+        is shared), and when it is later than the margin its later windows are re-timed."""
         vehicle = str(sample.key_expr).rsplit("/", 1)[-1]
-        xy = self._reported_xy(json.loads(sample.payload.to_bytes()))
-        timeline = self.timelines.get(vehicle)
-        if xy is None or timeline is None or len(timeline.t) == 0:
+        body = json.loads(sample.payload.to_bytes())
+        planned = self.planned_time(vehicle, body)
+        if planned is None:
             return
-        i = int(np.argmin(np.hypot(*(timeline.xy - xy).T)))
-        planned = float(timeline.t[i])
+        self.desk.store.trim(self.desk.plant, vehicle, planned + self.desk.settings.margin_s)
         late = time.time() - planned
         if late > self.desk.settings.margin_s:
             self.retime(vehicle, planned, late)
+
+    def planned_time(self, vehicle: str, body: Any) -> float | None:
+        """The planned time of the point a progress report names: ``{t}`` (its ``path.t``) as it
+        is; a pose or node: from this instance's timeline of the vehicle's plan (the nearest
+        pose), else from the shared store (the start of the vehicle's first window on the cell
+        under the point, plus the margin)."""
+        if isinstance(body, dict) and isinstance(body.get("t"), (int, float)) and math.isfinite(body["t"]):
+            return float(body["t"])
+        xy = self._reported_xy(body)
+        if xy is None:
+            return None
+        timeline = self.timelines.get(vehicle)
+        if timeline is not None and len(timeline.t) > 0:
+            i = int(np.argmin(np.hypot(*(timeline.xy - xy).T)))
+            return float(timeline.t[i])
+        grid = self.desk.grid(self.backend_of())
+        i, j = (int(math.floor((v - o) / grid.size)) for v, o in ((xy[0], grid.origin_x), (xy[1], grid.origin_y)))
+        cell = grid.name((i + KEY_OFFSET) * KEY_SPAN + (j + KEY_OFFSET))
+        held = [w for w in self.desk.store.windows_on(self.desk.plant, [cell], -math.inf)[cell] if w.vehicle == vehicle]
+        return held[0].start + self.desk.settings.margin_s if held else None
 
     def _reported_xy(self, body: Any) -> np.ndarray | None:
         """(x, y) of a progress report: ``{x, y, theta}``, ``{node}`` (a plant node) or a VDA 5050 state."""
@@ -161,20 +185,35 @@ class TrafficKeys:
         return np.array([float(target[0]), float(target[1])])
 
     def retime(self, vehicle: str, after: float, late: float) -> list[str]:
-        """Shift ``vehicle``'s windows from ``after`` on by ``late`` seconds; the vehicles whose
-        windows that meets (the store refuses the shift then) get a notice, and so does the late
-        vehicle itself (it re-plans). Returns the vehicles told."""
+        """Shift ``vehicle``'s windows from ``after`` on by ``late`` seconds and tell every vehicle
+        whose plan that touches (it holds a window on a moved resource starting after the late
+        vehicle's old start there and before its new end plus its lateness and the margin: it
+        follows closely now, and the late vehicle may fall further behind),
+        and when the store refuses the shift (it meets another vehicle's window) that vehicle and
+        the late one (they re-plan). Returns the vehicles told."""
         plan_id = self.timelines[vehicle].plan_id if vehicle in self.timelines else ""
-        told: list[str] = []
+        plant, margin = self.desk.plant, self.desk.settings.margin_s
         try:
-            self.desk.store.shift(self.desk.plant, vehicle, after, late)
-            self.timelines[vehicle] = _shifted(self.timelines[vehicle], after, late)
+            moved = self.desk.store.shift(plant, vehicle, after, late)
         except GrantConflict as exc:
             told = [exc.vehicle, vehicle]
             for who in told:
                 self.notice(who, f"vehicle {vehicle!r} is {late:.1f} s late and its re-timed windows meet "
                                  f"vehicle {exc.vehicle!r}'s on {exc.resource}: re-plan", plan_id)
-        return told
+            return told
+        if vehicle in self.timelines:
+            self.timelines[vehicle] = _shifted(self.timelines[vehicle], after, late)
+        touched: dict[str, str] = {}
+        others = self.desk.store.windows_on(plant, {w.resource for w in moved}, after, exclude_vehicle=vehicle)
+        for w in moved:
+            old_start = w.start - late if w.start - late >= after else w.start
+            for other in others.get(w.resource, []):
+                if old_start <= other.start <= w.end + late + margin and other.vehicle not in touched:
+                    touched[other.vehicle] = w.resource
+        for who, resource in sorted(touched.items()):
+            self.notice(who, f"vehicle {vehicle!r} is {late:.1f} s late: its windows were re-timed and now end "
+                             f"closer to yours on {resource}: re-plan if you follow it", plan_id)
+        return sorted(touched)
 
     def notice(self, vehicle: str, reason: str, plan_id: str) -> None:
         """Put a notice on ``traffic/notice/<vehicle>``."""
