@@ -1,7 +1,7 @@
 """Two ``corridor serve --reservations postgresql://...`` instances behind a Zenoh router, sharing
 one real PostgreSQL: concurrent reserved requests from several client threads (200; the issue's
-1,000 with ``CORRIDOR_PG_FLEET_REQUESTS=1000``) (vehicles
-chaining random station-to-station missions on the default plant), one instance killed with
+1,000 with ``CORRIDOR_PG_FLEET_REQUESTS=1000``), vehicles chaining random station-to-station
+missions on the default plant; one instance killed with
 SIGKILL mid-run and restarted, the other stopped with SIGTERM later and restarted. Checked: no two
 windows on a resource overlap in the table (a SQL self-join), every ok reply's plan holds windows
 there, an independent space-time footprint check of every granted plan finds no overlap, and the
