@@ -147,21 +147,21 @@ class TrafficKeys:
     def planned_time(self, vehicle: str, body: Any) -> float | None:
         """The planned time of the point a progress report names: ``{t}`` (its ``path.t``) as it
         is; a pose or node: from this instance's timeline of the vehicle's plan (the nearest
-        pose), else from the shared store (the start of the vehicle's first window on the cell
-        under the point, plus the margin)."""
+        pose) when that plan still holds the cell under the point, else from the shared store
+        (the start of the vehicle's first window on that cell, plus the margin: never later)."""
         if isinstance(body, dict) and isinstance(body.get("t"), (int, float)) and math.isfinite(body["t"]):
             return float(body["t"])
         xy = self._reported_xy(body)
         if xy is None:
             return None
-        timeline = self.timelines.get(vehicle)
-        if timeline is not None and len(timeline.t) > 0:
-            i = int(np.argmin(np.hypot(*(timeline.xy - xy).T)))
-            return float(timeline.t[i])
         grid = self.desk.grid(self.backend_of())
         i, j = (int(math.floor((v - o) / grid.size)) for v, o in ((xy[0], grid.origin_x), (xy[1], grid.origin_y)))
         cell = grid.name((i + KEY_OFFSET) * KEY_SPAN + (j + KEY_OFFSET))
         held = [w for w in self.desk.store.windows_on(self.desk.plant, [cell], -math.inf)[cell] if w.vehicle == vehicle]
+        timeline = self.timelines.get(vehicle)
+        if timeline is not None and len(timeline.t) > 0 and any(w.plan_id == timeline.plan_id for w in held):
+            k = int(np.argmin(np.hypot(*(timeline.xy - xy).T)))
+            return float(timeline.t[k])
         return held[0].start + self.desk.settings.margin_s if held else None
 
     def _reported_xy(self, body: Any) -> np.ndarray | None:
