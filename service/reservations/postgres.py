@@ -3,11 +3,13 @@ exclusion constraint (``btree_gist``: ``EXCLUDE USING gist (resource WITH =, pla
 &&)``; resource first: a GiST index splits on its first column, and a site has few plants) makes
 the database refuse any overlapping window on a resource, whichever instance asks and whatever
 dies mid-grant; each grant is one transaction. Needs ``psycopg`` 3 (the ``reservations``
-extra), imported only when such a store is opened. One connection per thread, opened again after
-the server restarts or the connection breaks (an operation is retried once on a new connection)."""
+extra), imported only when such a store is opened. A pool of at most ``POOL_SIZE`` connections
+(each operation borrows one), opened again after the server restarts or the connection breaks
+(an operation is retried once on a new connection)."""
 
 from __future__ import annotations
 
+import queue
 import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -37,6 +39,9 @@ CREATE INDEX IF NOT EXISTS {TABLE}_vehicle ON {TABLE} (plant, vehicle);
 CREATE INDEX IF NOT EXISTS {TABLE}_resource ON {TABLE} (plant, resource, end_t);
 """
 COLUMNS = "vehicle, resource, start_t, end_t, plan_id"
+#: Connections one store (one instance) keeps open at most: threads beyond wait for one. The
+#: server's limit (max_connections, 100 by default) is shared by every instance.
+POOL_SIZE = 8
 #: How often a grant or shift is tried when the database breaks a deadlock between two grants or
 #: the holder of a refused window is gone before it could be named.
 ATTEMPTS = 5
@@ -63,41 +68,85 @@ class PostgresStore:
         self._pg = _psycopg()
         self._url = url
         self._options = {"connect_timeout": max(1, round(connect_timeout)), "application_name": application_name}
-        self._local = threading.local()
+        self._idle: queue.LifoQueue[Any] = queue.LifoQueue()
         self._all: list[Any] = []
         self._lock = threading.Lock()
         try:
-            with self._connection().transaction():
-                self._connection().execute(SCHEMA)
+            self._run(lambda conn: conn.execute(SCHEMA), in_transaction=True)
         except self._pg.OperationalError as exc:
             raise InputError("reservations", url, f"cannot open the PostgreSQL store: {exc}") from exc
 
-    def _connection(self) -> Any:
-        conn = getattr(self._local, "conn", None)
-        if conn is None or conn.closed:
+    def _borrow(self) -> Any:
+        """An idle connection, a new one while fewer than POOL_SIZE are open, else the next one
+        given back (the server's connection limit is shared by every instance)."""
+        try:
+            return self._idle.get_nowait()
+        except queue.Empty:
+            pass
+        with self._lock:
+            opened = len(self._all) < POOL_SIZE
+            if opened:
+                self._all.append(None)  # a slot, filled below
+        if not opened:
+            return self._idle.get(timeout=self._options["connect_timeout"] * 6)
+        try:
             conn = self._pg.connect(self._url, autocommit=True, **self._options)
-            self._local.conn = conn
+        except BaseException:
             with self._lock:
-                self._all.append(conn)
+                self._all.remove(None)
+            raise
+        with self._lock:
+            self._all[self._all.index(None)] = conn
         return conn
 
-    def _run(self, work: Callable[[Any], T]) -> T:
-        """``work(connection)``, again on a new connection when this one broke (server restart)."""
-        try:
-            return work(self._connection())
-        except self._pg.OperationalError:
-            conn = getattr(self._local, "conn", None)
-            if conn is not None and not conn.closed and not conn.broken:
-                raise
-            self._local.conn = None
-            return work(self._connection())
+    def _give_back(self, conn: Any) -> None:
+        if conn.closed or conn.broken:
+            with self._lock:
+                if conn in self._all:
+                    self._all.remove(conn)
+            conn.close()
+            return
+        self._idle.put(conn)
 
-    def _retried(self, work: Callable[[Any], T]) -> T:
+    def _drop_idle(self) -> None:
+        """Close the idle connections (new ones are opened as needed)."""
+        while True:
+            try:
+                conn = self._idle.get_nowait()
+            except queue.Empty:
+                return
+            with self._lock:
+                self._all.remove(conn)
+            conn.close()
+
+    def _run(self, work: Callable[[Any], T], in_transaction: bool = False) -> T:
+        """``work(connection)`` on a pooled connection (in one transaction with
+        ``in_transaction``), again on a new connection when that one broke (server restart)."""
+        def call(conn: Any) -> T:
+            if not in_transaction:
+                return work(conn)
+            with conn.transaction():
+                return work(conn)
+
+        conn = self._borrow()
+        try:
+            return call(conn)
+        except self._pg.OperationalError:
+            if not conn.closed and not conn.broken:
+                raise
+            self._give_back(conn)
+            self._drop_idle()  # after a server restart every idle one is broken too
+            conn = self._borrow()
+            return call(conn)
+        finally:
+            self._give_back(conn)
+
+    def _retried(self, work: Callable[[Any], T], in_transaction: bool = False) -> T:
         """``work`` retried when the database aborts it to break a deadlock."""
         errors = self._pg.errors
         for attempt in range(ATTEMPTS):
             try:
-                return self._run(work)
+                return self._run(work, in_transaction)
             except (errors.DeadlockDetected, errors.SerializationFailure):
                 if attempt == ATTEMPTS - 1:
                     raise
@@ -123,13 +172,9 @@ class PostgresStore:
         holder (the work is tried again when the holder is gone by the time it is looked up)."""
         violation = self._pg.errors.ExclusionViolation
 
-        def attempt(conn: Any) -> T:
-            with conn.transaction():
-                return work(conn)
-
         for _ in range(ATTEMPTS):
             try:
-                return self._retried(attempt)
+                return self._retried(work, in_transaction=True)
             except violation:
                 conflict = self._run(lambda conn: self._holder(conn, plant, vehicle, windows))
                 if conflict is not None:
@@ -186,16 +231,15 @@ class PostgresStore:
 
     def release(self, plant: str, vehicle: str, after: float | None = None) -> int:
         def work(conn: Any) -> int:
-            with conn.transaction():
-                if after is None:
-                    return conn.execute(f"DELETE FROM {TABLE} WHERE plant = %s AND vehicle = %s",
-                                        (plant, vehicle)).rowcount
-                gone = conn.execute(f"DELETE FROM {TABLE} WHERE plant = %s AND vehicle = %s AND start_t >= %s",
-                                    (plant, vehicle, after)).rowcount
-                return gone + conn.execute(f"UPDATE {TABLE} SET end_t = %s WHERE plant = %s AND vehicle = %s"
-                                           " AND end_t > %s", (after, plant, vehicle, after)).rowcount
+            if after is None:
+                return conn.execute(f"DELETE FROM {TABLE} WHERE plant = %s AND vehicle = %s",
+                                    (plant, vehicle)).rowcount
+            gone = conn.execute(f"DELETE FROM {TABLE} WHERE plant = %s AND vehicle = %s AND start_t >= %s",
+                                (plant, vehicle, after)).rowcount
+            return gone + conn.execute(f"UPDATE {TABLE} SET end_t = %s WHERE plant = %s AND vehicle = %s"
+                                       " AND end_t > %s", (after, plant, vehicle, after)).rowcount
 
-        return self._run(work)
+        return self._run(work, in_transaction=True)
 
     def shift(self, plant: str, vehicle: str, after: float, by: float) -> list[Window]:
         checked_shift(after, by)
@@ -244,5 +288,6 @@ class PostgresStore:
     def close(self) -> None:
         with self._lock:
             for conn in self._all:
-                conn.close()
+                if conn is not None:
+                    conn.close()
             self._all.clear()
