@@ -253,6 +253,11 @@ def test_two_instances_on_one_postgres_never_double_grant(tmp_path):
                              for a in asked if a.reply.status != "ok" and a.reply.error.code != "blocked"})
             print(f"\nerrors other than blocked: {errors[:6]}")
             assert len(asked) == REQUESTS and len(ok) > REQUESTS // 3, codes
+            # besides blocked: a re-sent request whose first grant went in (bad_request on start),
+            # or one lost with its instance (timeout / overloaded); nothing else, and few of them
+            lost = [a for a in asked if a.reply.status != "ok" and a.reply.error.code != "blocked"]
+            assert {a.reply.error.code for a in lost} <= {"bad_request", "timeout", "overloaded"}, errors
+            assert len(lost) <= max(4, REQUESTS // 50), errors
             assert stops[0][3] == -signal.SIGKILL and stops[1][3] == 0, stops
 
             doubled = db.execute(
