@@ -22,7 +22,7 @@ from corridor.core.timing import PartTiming
 from corridor.core.traffic.cells import CellGrid
 from corridor.core.traffic.schedule import TimedPlan, TrafficSettings, schedule, standing_windows, time_path
 from corridor.core.traffic.windows import Blocked, Window
-from corridor.service.reservations import GrantConflict, ReservationStore, open_store
+from corridor.service.reservations import GrantConflict, ReservationStore, StaleGrant, open_store
 from corridor.service.reservations.embedded import EmbeddedStore
 
 from ..codec import ServiceError
@@ -111,11 +111,13 @@ class TrafficDesk:
             grid = self._grids[backend.version] = CellGrid.of_plant(backend.plant, self.settings.cell)
         return grid
 
-    def check_start(self, vehicle: str, start: np.ndarray, grid: CellGrid | None = None, profile=None) -> None:
+    def check_start(self, vehicle: str, start: np.ndarray, grid: CellGrid | None = None,
+                    profile=None) -> str | None:
         """bad_request naming ``start`` unless the plan starts where ``vehicle`` stands (when it
         stands somewhere by a reserved plan). With the ``grid`` and ``profile``, the open-ended
         windows on the start pose's cells are asked first (a vehicle standing there holds them);
-        only when none is the vehicle's are all vehicles' last windows read."""
+        only when none is the vehicle's are all vehicles' last windows read. Returns the plan id
+        it stands by (None: nowhere)."""
         last = None
         if grid is not None and profile is not None:
             cells = [w.resource for w in standing_windows(grid, profile, start[:3], 0.0, vehicle, self.settings)]
@@ -128,7 +130,7 @@ class TrafficDesk:
                 self._holders = set(held_by)
         stands = standing_pose(last.plan_id) if last is not None and math.isinf(last.end) else None
         if stands is None:
-            return
+            return last.plan_id if last is not None and math.isinf(last.end) else None
         far = math.hypot(start[0] - stands[0], start[1] - stands[1])
         turn = abs(float(wrap_angle(float(start[2]) - stands[2])))
         if far > START_REACH_M or turn > START_REACH_RAD:
@@ -138,6 +140,7 @@ class TrafficDesk:
                 f"({stands[0]:.3f}, {stands[1]:.3f}, {stands[2]:.3f}) by its plan {last.plan_id.partition('@')[0]}; "
                 f"a reserved plan starts there (within {START_REACH_M} m and {START_REACH_RAD} rad)",
             )
+        return last.plan_id
 
     def reserve(self, request: PlanRequest, entry: CachedPlan, backend: PlantBackend, depart_at: float,
                 others: Callable[[bool], list[CachedPlan]] | None = None, deadline: float = math.inf,
@@ -158,7 +161,7 @@ class TrafficDesk:
         first = candidate(entry)
         profile = backend.plant.profile(entry.reply.profile or entry.reply.vehicle)
         grid = self.grid(backend)
-        self.check_start(vehicle, first[1][0], grid, profile)
+        standing = self.check_start(vehicle, first[1][0], grid, profile)
 
         def lookup(resources: Iterable[str], after: float) -> dict[str, list[Window]]:
             return self.store.windows_on(self.plant, resources, after, exclude_vehicle=vehicle)
@@ -196,7 +199,10 @@ class TrafficDesk:
             try:
                 if self._holders is not None:
                     self._holders.add(vehicle)
-                self.store.grant(self.plant, vehicle, timed.windows, truncate_at=timed.depart_at)
+                self.store.grant(self.plant, vehicle, timed.windows, truncate_at=timed.depart_at, standing=standing)
+            except StaleGrant as exc:
+                raise ServiceError("bad_request", "start", f"vehicle {vehicle!r} left the stand this plan starts "
+                                   f"from while it was scheduled ({exc}): ask again from where it stands") from None
             except GrantConflict as exc:
                 conflict = exc
                 log.info("traffic: grant of %s conflicted with vehicle %s on %s; rescheduling",
