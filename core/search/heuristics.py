@@ -16,7 +16,7 @@ from ..field_search import field_value
 from ..reeds_shepp import rs_distance
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)  # a call, not inlined: the search kernel calls it twice (compile time)
 def heuristic_cost(x, y, th, gx, gy, gt, field, kp) -> float:
     """Estimated cost from local pose (x, y, th) to the goal (gx, gy, gt); inf when the 2D field
     (a ``field_search.FieldState``, expanded here as far as needed) says the goal cannot be reached from here."""
