@@ -56,9 +56,8 @@ def warm_kernels(backend: PlantBackend) -> float:
         try:
             # the reply too: its path metrics kernels would otherwise load inside a request
             reply_from_route(plan_route(plant, RouteRequest(ids[0], ids[1], algorithm)), plant)
-            from corridor.core.traffic.schedule import warm
-
-            warm()  # the traffic scheduler's cell kernels (reserved plans)
+            if not precompile.compiles_in_background():  # else the helper caches them after ready
+                precompile.traffic_kernels()  # the traffic scheduler's cell kernels (reserved plans)
         except Exception:  # noqa: BLE001 - a warm-up failure must not stop the service
             log.warning("kernel warm-up plan %s -> %s failed", ids[0], ids[1], exc_info=True)
     return time.perf_counter() - began

@@ -16,9 +16,9 @@ before the step that calls it, so it loads it instead of compiling it too. ``joi
 for the helper, and the first plan loads every kernel from the cache. ``serve`` joins with
 ``first_plan=True``: it goes on as soon as the search kernel is cached, while the helper compiles
 the kernels no first plan needs (:func:`background_kernels`: the complete backward search of the
-prepared fixed goals) into the cache in the background; the background preparation joins the
-helper before it starts. With a filled cache nothing is spawned. ``CORRIDOR_PRECOMPILE=0`` turns
-it off. ``tests/test_startup.py`` checks the split.
+prepared fixed goals, the traffic scheduler's cell kernels) into the cache in the background; the
+background preparation joins the helper before it starts. With a filled cache nothing is
+spawned. ``CORRIDOR_PRECOMPILE=0`` turns it off. ``tests/test_startup.py`` checks the split.
 """
 
 from __future__ import annotations
@@ -108,8 +108,23 @@ def other_plan_kernels() -> None:
 
 def background_kernels() -> None:
     """The kernels no first plan needs, which the helper compiles after the search kernel while
-    the service answers: the complete backward search of the prepared fixed goals."""
+    the service answers: the complete backward search of the prepared fixed goals and the traffic
+    scheduler's cell kernels (reserved plans)."""
     complete_field_kernels()
+    traffic_kernels()
+
+
+def traffic_kernels() -> None:
+    """Compile (or load) the traffic scheduler's cell kernels: one tiny schedule."""
+    from corridor.core.traffic.schedule import warm
+
+    warm()
+
+
+def compiles_in_background() -> bool:
+    """True while a helper runs that will cache :func:`background_kernels` (``serve`` then leaves
+    them to it instead of compiling them before ready)."""
+    return _helper is not None and _helper.poll() is None
 
 
 def complete_field_kernels() -> None:

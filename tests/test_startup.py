@@ -185,6 +185,7 @@ def test_precompile_splits_the_kernels_between_two_processes(tmp_path) -> None:
             "corridor.core.search.trace.trace_path"} <= main_names
     assert "corridor.core.search.kernel.search_kernel" not in main_names
     assert "corridor.core.field_search.expand_all" not in main_names  # no first plan needs it: the helper's, later
+    assert not any(name.startswith("corridor.core.traffic.") for name in main_names)
     stamps = {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*.nbi")}
 
     helper = _compiled_in_a_fresh_process("compile_search_kernel", env)
@@ -193,6 +194,8 @@ def test_precompile_splits_the_kernels_between_two_processes(tmp_path) -> None:
     assert kernel in {name for name, _by in ours}
     names_in_order = [name for name, by in ours if by is None]
     assert names_in_order.index("corridor.core.field_search.expand_all") > names_in_order.index(kernel)
+    # the traffic scheduler's cell kernels: no first plan needs them, the helper's after the search kernel
+    assert names_in_order.index("corridor.core.traffic.cells._touched") > names_in_order.index(kernel)
     assert not main_names & {name for name, _by in ours}, "compiled in both processes"
     assert [name for name, by in ours if by == kernel] == [], "the search kernel compiled kernels it calls"
     assert all(p.stat().st_mtime_ns == stamp for p, stamp in stamps.items())  # loaded, not compiled again

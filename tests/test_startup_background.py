@@ -17,6 +17,30 @@ import pytest
 CORRIDOR = Path(sys.executable).with_name("corridor")
 
 
+_TRAFFIC_COMPILES = """
+from numba.core import event
+names = []
+class Compiles(event.Listener):
+    def on_start(self, ev):
+        names.append(ev.data["dispatcher"].py_func.__module__)
+    def on_end(self, ev):
+        pass
+event.register("numba:compile", Compiles())
+from corridor.core.traffic.schedule import warm
+warm()
+print(sum(name.startswith("corridor.core.traffic") for name in names))
+"""
+
+
+def helper_traffic_kernels_load(env: dict[str, str]) -> bool:
+    """True when a fresh process loads the traffic scheduler's cell kernels from the numba cache
+    of ``env`` (compiles none of them)."""
+    result = subprocess.run([sys.executable, "-c", _TRAFFIC_COMPILES], capture_output=True, text=True, env=env,
+                            timeout=300)
+    assert result.returncode == 0, result.stderr
+    return result.stdout.strip().splitlines()[-1] == "0"
+
+
 def _poses(reply) -> np.ndarray:
     return np.column_stack([reply.path.x, reply.path.y, reply.path.theta, reply.path.gear])
 
@@ -53,6 +77,8 @@ def test_cold_serve_answers_before_the_background_compile_and_the_same_after(tmp
         text = "".join(lines)
         background = text.find("compiles the kernels no first plan needs in the background")
         assert 0 <= background < text.find(" ready in "), text  # ready without waiting for the helper
+        before_ready = text[: text.find(" ready in ")]
+        assert "compiling numba kernel core.traffic." not in before_ready, before_ready  # the helper's, later
         client = PlannerClient("default", connect=endpoint, multicast_scouting=False, timeout=120.0)
         first = client.plan(13, 19, algorithm="roadmap", timeout=30.0)
         assert first.status == "ok", first.error
@@ -65,6 +91,7 @@ def test_cold_serve_answers_before_the_background_compile_and_the_same_after(tmp
         assert not any("compiling numba kernel core.field_search.expand_all" in line for line in lines), (
             "the background preparation compiled the complete backward search the helper caches"
         )
+        assert helper_traffic_kernels_load(env), "the helper left the traffic kernels uncached"
     finally:
         if client is not None:
             client.close()
