@@ -1,7 +1,8 @@
 """Measure ``corridor serve`` start-up as a user sees it: seconds from spawn to the first log line,
 to the ready line and to the first answered plan (13 -> 19, roadmap), and the CPU seconds (user +
 sys of the service's process tree: its helper processes, waited for or still running) spent until
-that answer, with an empty numba cache (cold) and then with the cache that start left (warm).
+that answer, with an empty numba cache (cold) and then with the cache that start left (warm; the
+cold service is stopped once its compile helper has also cached the kernels no first plan needs).
 
 ``--clone`` measures a fresh ``git clone`` of the checkout (no ``__pycache__``) installed with
 ``pip install -e . --no-deps`` into a new venv that takes its dependencies from this one;
@@ -55,12 +56,19 @@ def _cpu_seconds(pid: int) -> float:
     return ticks / os.sysconf("SC_CLK_TCK")
 
 
+_HELPER_STARTED = "compiling the search kernel in helper process"
+_HELPER_ENDED = ("helper compiled its kernels", "kernel compile helper failed")
+
+
 def measure(
-    cache_dir: str, *, corridor: str | None = None, timeout: float = 600.0, echo: bool = False
+    cache_dir: str, *, corridor: str | None = None, timeout: float = 600.0, echo: bool = False,
+    settle: bool = False,
 ) -> dict[str, float]:
     """One start of ``corridor serve`` (``corridor``: the executable, default this venv's) with
     NUMBA_CACHE_DIR=cache_dir: seconds from spawn to the first log line, the ready line and the
-    first ok plan reply (13 -> 19, roadmap), and ``cpu_s``, the service's CPU seconds until then."""
+    first ok plan reply (13 -> 19, roadmap), and ``cpu_s``, the service's CPU seconds until then.
+    With ``settle``, the service is stopped only once its compile helper (if one started) has
+    finished the kernels it compiles after ready, so the next start finds a full numba cache."""
     from corridor.clients.client import PlannerClient
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
@@ -75,6 +83,7 @@ def measure(
         env=env,
     )
     marks: dict[str, float] = {}
+    helper_started, helper_ended = threading.Event(), threading.Event()
 
     def pump() -> None:
         assert proc.stdout is not None
@@ -83,6 +92,10 @@ def measure(
             marks.setdefault("first_line_s", now)
             if " ready in " in line:
                 marks.setdefault("ready_s", now)
+            if _HELPER_STARTED in line:
+                helper_started.set()
+            if any(text in line for text in _HELPER_ENDED):
+                helper_ended.set()
             if echo:
                 sys.stderr.write(f"[{now:6.2f}] {line}")
 
@@ -105,6 +118,8 @@ def measure(
                 marks["plan_call_s"] = marks["first_plan_s"] - (sent - began)
                 break
             time.sleep(0.05)
+        if settle and helper_started.is_set():
+            helper_ended.wait(max(0.0, timeout - (time.perf_counter() - began)))
     finally:
         if client is not None:
             client.close()
@@ -142,7 +157,7 @@ def _start_pair(corridor_rev: str | None, clone: bool, echo: bool) -> dict:
         corridor = fresh_clone(_checkout(), Path(tmp), corridor_rev) if clone or corridor_rev else None
         cache = str(Path(tmp) / "numba-cache")
         load = os.getloadavg()[0]
-        cold = measure(cache, corridor=corridor, echo=echo)
+        cold = measure(cache, corridor=corridor, echo=echo, settle=True)  # the warm start: a full cache
         cold["load"] = load
         load = os.getloadavg()[0]
         warm = measure(cache, corridor=corridor, echo=echo)
