@@ -27,11 +27,12 @@ from support.fleet import zenoh_router
 from support.logged_process import LoggedProcess, start_logged
 from support.postgres import required_postgres_server
 from support.service import default_backend
-from support.spacetime import TimedTrack, _centres, convex_polygons_overlap, poses_at, world_polygon
+from support.spacetime import TimedTrack, poses_at, world_polygon
 
 from corridor.clients.client import PlannerClient
 from corridor.service.reservations.postgres import TABLE
 from corridor.tools.processes import free_port
+from corridor.tools.spacetime_check import polygons_overlap
 
 pytestmark = pytest.mark.service
 
@@ -157,6 +158,12 @@ def _resync(fleet: Fleet, vehicle: Vehicle, goal: str, db, poses) -> None:
     fleet.settle(vehicle, goal, moved=at == goal)
 
 
+def _centres(poses: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """World positions of the vehicle-frame point ``centre`` at each pose (K, 3)."""
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    return np.column_stack((poses[:, 0] + c * centre[0] - s * centre[1], poses[:, 1] + s * centre[0] + c * centre[1]))
+
+
 def _outside_overlaps(vehicles: list[Vehicle], polygon: np.ndarray, step: float = 0.05) -> list[tuple]:
     """Pairs of footprints overlapping at one time (every ``step`` s), each vehicle standing at its
     start before its first plan and at each goal until its next; spans a lost grant covers skipped."""
@@ -178,7 +185,7 @@ def _outside_overlaps(vehicles: list[Vehicle], polygon: np.ndarray, step: float 
             gap = np.hypot(*(_centres(at[a.name], centre) - _centres(at[b.name], centre)).T)
             for n in np.flatnonzero((gap <= 2 * reach) & known[a.name] & known[b.name]).tolist():
                 pa, pb = world_polygon(polygon, at[a.name][n]), world_polygon(polygon, at[b.name][n])
-                if convex_polygons_overlap(pa, pb):
+                if polygons_overlap(pa[None], pb[None])[0]:
                     found.append((a.name, b.name, float(times[n])))
     return found
 
