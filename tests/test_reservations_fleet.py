@@ -5,9 +5,9 @@ missions on the default plant; one instance killed with
 SIGKILL mid-run and restarted, the other stopped with SIGTERM later and restarted. Checked: no two
 windows on a resource overlap in the table (a SQL self-join), every ok reply's plan holds windows
 there, an independent space-time footprint check of every granted plan finds no overlap, and the
-first request sent after each stop is answered by the other instance, the time it spent outside
-an instance (re-routing) printed with the grant latencies (``pytest -s``; docs/benchmarks.md,
-*issue25-postgres*)."""
+first request sent after each stop is answered by the other instance. The time it spent outside
+an instance (re-routing) is printed with the grant latencies, not asserted (speed is measured,
+not timed in tests: ``pytest -s``; docs/benchmarks.md, *issue25-postgres*)."""
 
 from __future__ import annotations
 
@@ -39,10 +39,6 @@ CORRIDOR = Path(sys.executable).with_name("corridor")
 REQUESTS = int(os.environ.get("CORRIDOR_PG_FLEET_REQUESTS", "200"))
 THREADS, VEHICLES_PER_THREAD = int(os.environ.get("CORRIDOR_PG_FLEET_THREADS", "4")), 2
 KILL_AT, TERM_AT = 0.3, 0.65  # fractions of REQUESTS sent when an instance is stopped
-#: The longest a request may spend outside an instance after a stop: the issue's target is 1 s
-#: (printed); asserted is that the survivor takes over well before the requests' 20 s timeout, as
-#: on a loaded 2-core machine (load ~20) re-routing took up to ~5 s (docs/benchmarks.md).
-RESTORE_S = 10.0
 #: How far ahead the missions start: no window the test checks ends (and expires) during the run.
 AHEAD_S = 3600.0
 
@@ -289,7 +285,6 @@ def test_two_instances_on_one_postgres_never_double_grant(tmp_path):
                       f"in {trip * 1000:.0f} ms "
                       f"({outside * 1000:.0f} ms of it outside the instance); requests in flight then spent up to "
                       f"{flying * 1000:.0f} ms outside an instance (re-sent)")
-                assert outside < RESTORE_S and flying < RESTORE_S
             print(f"load: {os.getloadavg()}")
         finally:
             client.close()
