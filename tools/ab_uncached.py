@@ -6,7 +6,8 @@ for each shipped plant one service of each build (each build's own Python, e.g. 
 goes first flips each time), so both see the same load. Without ``--roadmap-pairs`` the queries
 are ``corridor bench service --uncached --quick``'s (station pairs and pose -> station, three
 algorithms); with it, N roadmap station pairs only. Prints per-phase medians of each build and
-how many replies are equal in content (every field but ``timing`` and ``instance``): byte for
+how many replies are equal in content (every field but ``timing`` and ``instance``; an empty
+``profile`` read as ``vehicle``): byte for
 byte, and with the metrics' sums (``length``, ``heading_change``) to ``SUM_REL_TOL`` (a build
 that adds them up in another order, e.g. by parts, differs in their last bits).
 """
@@ -49,7 +50,10 @@ def _start(python: str, endpoint: str, plant: Path) -> subprocess.Popen:
 
 
 def _content(reply: Any) -> bytes:
-    return msgspec.json.encode(msgspec.structs.replace(reply, timing=None, instance=None))
+    """The reply without ``timing`` and ``instance``; an older service's empty ``profile`` read as
+    its ``vehicle`` (docs/wire.md), so a build before the field compares equal."""
+    return msgspec.json.encode(msgspec.structs.replace(reply, timing=None, instance=None,
+                                                       profile=reply.profile or reply.vehicle))
 
 
 def _close(a: Any, b: Any) -> bool:
