@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from support.service import running_service
 
+from corridor.clients.client import make_config
 from corridor.core.collision import CollisionChecker, outline_clearance
 from corridor.core.grid_map import GridMap
 from corridor.core.path import path_metrics
@@ -148,11 +149,7 @@ def test_service_phases_add_up_to_total_ms() -> None:
     import zenoh
 
     with running_service() as (_svc, endpoint):
-        config = zenoh.Config()
-        config.insert_json5("mode", '"client"')
-        config.insert_json5("connect/endpoints", f'["{endpoint}"]')
-        config.insert_json5("scouting/multicast/enabled", "false")
-        session = zenoh.open(config)
+        session = zenoh.open(make_config(connect=endpoint, mode="client", multicast_scouting=False))
         try:
             for algorithm in ("roadmap", "hybrid_astar", "roadmap"):
                 payload = msgspec.msgpack.encode({"start": 13, "goal": 19, "algorithm": algorithm, "use_cache": False})
@@ -183,11 +180,7 @@ def test_uncached_replies_carry_pose_columns_only_when_asked() -> None:
         return reply
 
     with running_service() as (_svc, endpoint):
-        config = zenoh.Config()
-        config.insert_json5("mode", '"client"')
-        config.insert_json5("connect/endpoints", f'["{endpoint}"]')
-        config.insert_json5("scouting/multicast/enabled", "false")
-        session = zenoh.open(config)
+        session = zenoh.open(make_config(connect=endpoint, mode="client", multicast_scouting=False))
         try:
             bare = plan(session, use_cache=False)
             sampled = plan(session, use_cache=False, poses="sampled")

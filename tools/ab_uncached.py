@@ -27,7 +27,7 @@ import msgspec
 
 from corridor.schemas.keys import plant_key
 
-from .bench_service import _percentile, _session
+from .bench_service import _percentile, client_session
 from .bench_uncached import ALGORITHMS, SERVICE_PHASES, _one, _queries, _split, shipped_plants
 from .processes import free_port, stop_process
 
@@ -84,7 +84,7 @@ def _plant_ab(builds: dict[str, str], label: str, path: Path, roadmap_pairs: int
         for name, python in builds.items():
             endpoint = f"tcp/127.0.0.1:{free_port()}"
             procs[name] = _start(python, endpoint, path)
-            sessions[name] = _session(endpoint)
+            sessions[name] = client_session(endpoint)
         key = plant_key(plant.name, "plan")
         for _kind, start, goal, algorithm in queries[:5]:  # warm-up, not counted
             for name in builds:

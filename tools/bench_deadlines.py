@@ -22,7 +22,7 @@ import msgspec
 from corridor.schemas.keys import plant_key
 from corridor.schemas.wire import PlanReply
 
-from .bench_service import _percentile, _session, _start_service
+from .bench_service import _percentile, _start_service, client_session
 from .benchmark_report import progress_of
 from .processes import free_port, stop_process
 
@@ -72,7 +72,7 @@ def _request(rng: random.Random, client: int, n: int) -> tuple[bytes, float]:
 
 def run_load(endpoint: str, clients: int, seconds: float, seed: int = 1) -> LoadResult:
     """``clients`` concurrent clients for ``seconds`` against the service at ``endpoint``."""
-    sessions = [_session(endpoint) for _ in range(min(clients, 8))]
+    sessions = [client_session(endpoint) for _ in range(min(clients, 8))]
     key = plant_key("default", "plan")
     result = LoadResult(clients)
     lock = threading.Lock()

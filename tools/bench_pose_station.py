@@ -26,7 +26,7 @@ import msgspec
 from corridor.schemas.keys import plant_key
 from corridor.schemas.wire import PlanReply
 
-from .bench_service import _percentile, _session, _start_service
+from .bench_service import _percentile, _start_service, client_session
 from .bench_uncached import ALGORITHMS, shipped_plants
 from .processes import free_port, stop_process
 
@@ -97,7 +97,7 @@ def measure_plant(path: Path, count: int, seed: int, bar: Any) -> list[dict[str,
     service, _, _ = _start_service(endpoint, extra=["--plant", str(path)])
     rows: list[dict[str, Any]] = []
     try:
-        session = _session(endpoint)
+        session = client_session(endpoint)
         key = plant_key(plant.name, "plan")
         for _kind, start, goal in requests[:3]:  # warm-up, not counted
             for algorithm in ALGORITHMS:

@@ -80,13 +80,14 @@ def _row(name: str, values_ms: list[float], note: str = "") -> Row:
     return Row(name, len(values_ms), p50, p95, p99, note)
 
 
-def _session(endpoint: str) -> Any:
+def client_session(endpoint: str) -> Any:
+    """A Zenoh client session on ``endpoint`` (multicast scouting off), retried while the
+    service's listener comes up."""
     import zenoh
 
-    config = zenoh.Config()
-    config.insert_json5("mode", '"client"')
-    config.insert_json5("connect/endpoints", f'["{endpoint}"]')
-    config.insert_json5("scouting/multicast/enabled", "false")
+    from corridor.clients.client import make_config
+
+    config = make_config(connect=endpoint, mode="client", multicast_scouting=False)
     for _ in range(100):
         try:
             return zenoh.open(config)
@@ -195,7 +196,7 @@ def run_service_bench(args: argparse.Namespace) -> int:
     rows: list[Row] = []
     notes: list[str] = []
     try:
-        session = _session(service_ep)
+        session = client_session(service_ep)
         plan_key = plant_key("default", "plan")
         request = msgspec.msgpack.encode({"start": 13, "goal": 19})
         first = next(iter(session.get(plan_key, payload=request, timeout=60))).ok.payload.to_bytes()
@@ -209,8 +210,8 @@ def run_service_bench(args: argparse.Namespace) -> int:
         echo = _start_echo(echo_ep, 0)
         echo_big = _start_echo(echo_big_ep, reply_size)
         procs += [(echo, True), (echo_big, True)]
-        echo_session = _session(echo_ep)
-        echo_big_session = _session(echo_big_ep)
+        echo_session = client_session(echo_ep)
+        echo_big_session = client_session(echo_big_ep)
 
         print("round trips ...", file=sys.stderr)
         # interleave them in small chunks so machine noise (other work's load changes within
@@ -272,8 +273,8 @@ def run_service_bench(args: argparse.Namespace) -> int:
 
         print("throughput ...", file=sys.stderr)
         rates: list[tuple[int, float, int, float]] = []
-        clients = [session] + [_session(service_ep) for _ in range(15)]
-        echo_clients = [echo_big_session] + [_session(echo_big_ep) for _ in range(15)]
+        clients = [session] + [client_session(service_ep) for _ in range(15)]
+        echo_clients = [echo_big_session] + [client_session(echo_big_ep) for _ in range(15)]
         for n in bar((1, 4, 16), desc="throughput", unit="run"):
             rate, errors = _throughput(clients[:n], plan_key, request, n, seconds)
             bare_rate, _ = _throughput(echo_clients[:n], "bench/echo", None, n, seconds / 2)

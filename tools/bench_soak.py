@@ -31,7 +31,7 @@ import msgspec
 from corridor.schemas.keys import plant_key
 from corridor.schemas.wire import PlanReply, TelemetrySummary
 
-from .bench_service import _percentile, _session, _start_service
+from .bench_service import _percentile, _start_service, client_session
 from .benchmark_report import progress_of
 from .processes import free_port, stop_process
 
@@ -155,7 +155,7 @@ def memory_phase(goals: int, seed: int, bar: Any = None) -> dict[str, Any]:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     proc, _startup, _line = _start_service(endpoint, "background")
     try:
-        session = _session(endpoint)
+        session = client_session(endpoint)
         key = plant_key("default", "plan")
         poses = free_goal_poses(goals + 20, seed)
         for pose in poses[:20]:  # warm-up: kernels, the first fields
@@ -242,7 +242,7 @@ def clients_phase(counts: list[int], seconds: float, seed: int, bar: Any = None)
     proc, _startup, _line = _start_service(endpoint, "before_ready")
     results: list[tuple[int, Tally]] = []
     try:
-        sessions = [_session(endpoint) for _ in range(min(16, max(counts)))]
+        sessions = [client_session(endpoint) for _ in range(min(16, max(counts)))]
         key = plant_key("default", "plan")
         poses = free_goal_poses(400, seed + 1)
         for count in bar(counts, desc="clients", unit="run"):

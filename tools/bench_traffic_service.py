@@ -30,6 +30,7 @@ from typing import Any
 
 import msgspec
 
+from .bench_service import client_session
 from .bench_traffic import percentile, plant_file
 from .processes import drain_output, stop_process
 from .traffic_routes import Site, sites_for
@@ -103,20 +104,6 @@ def start_serve(plant: str, endpoint: str, state_dir: str, workers: int | None) 
             return proc
     raise RuntimeError(f"corridor serve exited with {proc.wait()} before 'ready':\n{''.join(lines[-20:])}")
 
-
-def client_session(endpoint: str) -> Any:
-    import zenoh
-
-    config = zenoh.Config()
-    config.insert_json5("mode", '"client"')
-    config.insert_json5("connect/endpoints", json.dumps([endpoint]))
-    config.insert_json5("scouting/multicast/enabled", "false")
-    for _ in range(100):
-        try:
-            return zenoh.open(config)
-        except zenoh.ZError:
-            time.sleep(0.05)
-    return zenoh.open(config)
 
 
 def ask(session: Any, key: str, request: dict[str, Any]) -> tuple[float, dict[str, Any]]:

@@ -26,7 +26,7 @@ import msgspec
 from corridor.schemas.keys import plant_key
 from corridor.schemas.wire import PlanReply
 
-from .bench_service import _percentile, _session, _start_service
+from .bench_service import _percentile, _start_service, client_session
 from .processes import free_port, stop_process
 
 ALGORITHMS = ("roadmap", "waypoint", "hybrid_astar")
@@ -106,7 +106,7 @@ def _measure(label: str, path: Path, quick: bool, seed: int, bar: Any) -> dict[t
     service, _, _ = _start_service(endpoint, extra=["--plant", str(path)])
     rows: dict[tuple[str, str], list[dict]] = {}
     try:
-        session = _session(endpoint)
+        session = client_session(endpoint)
         key = plant_key(plant.name, "plan")
         for _kind, start, goal in queries[:3]:  # warm-up, not counted
             for algorithm in ALGORITHMS:
