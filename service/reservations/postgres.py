@@ -10,6 +10,7 @@ extra), imported only when such a store is opened. A pool of at most ``POOL_SIZE
 from __future__ import annotations
 
 import queue
+import random
 import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -44,7 +45,7 @@ COLUMNS = "vehicle, resource, start_t, end_t, plan_id"
 POOL_SIZE = 8
 #: How often a grant or shift is tried when the database breaks a deadlock between two grants or
 #: the holder of a refused window is gone before it could be named.
-ATTEMPTS = 5
+ATTEMPTS = 8
 T = TypeVar("T")
 
 
@@ -142,7 +143,10 @@ class PostgresStore:
             self._give_back(conn)
 
     def _retried(self, work: Callable[[Any], T], in_transaction: bool = False) -> T:
-        """``work`` retried when the database aborts it to break a deadlock."""
+        """``work`` retried when the database aborts it to break a deadlock: every write, since a
+        grant's exclusion check waits on any transaction that inserted or deleted a row it overlaps
+        (an expiry or a release of another vehicle included) while that one may wait on the grant's
+        rows. The back-off is jittered so the two do not meet again in step."""
         errors = self._pg.errors
         for attempt in range(ATTEMPTS):
             try:
@@ -150,7 +154,7 @@ class PostgresStore:
             except (errors.DeadlockDetected, errors.SerializationFailure):
                 if attempt == ATTEMPTS - 1:
                     raise
-                time.sleep(0.005 * (attempt + 1))
+                time.sleep(random.uniform(0.002, 0.01) * (attempt + 1))
         raise AssertionError("unreachable")
 
     def _holder(self, conn: Any, plant: str, vehicle: str, windows: Sequence[Window]) -> GrantConflict | None:
@@ -239,7 +243,7 @@ class PostgresStore:
             return gone + conn.execute(f"UPDATE {TABLE} SET end_t = %s WHERE plant = %s AND vehicle = %s"
                                        " AND end_t > %s", (after, plant, vehicle, after)).rowcount
 
-        return self._run(work, in_transaction=True)
+        return self._retried(work, in_transaction=True)
 
     def shift(self, plant: str, vehicle: str, after: float, by: float) -> list[Window]:
         checked_shift(after, by)
@@ -266,12 +270,12 @@ class PostgresStore:
             (plant, vehicle)).fetchall())]
 
     def trim(self, plant: str, vehicle: str, before: float) -> int:
-        return self._run(lambda conn: conn.execute(
+        return self._retried(lambda conn: conn.execute(
             f"DELETE FROM {TABLE} WHERE plant = %s AND vehicle = %s AND end_t <= %s",
             (plant, vehicle, before)).rowcount)
 
     def expire(self, plant: str, before: float) -> int:
-        return self._run(lambda conn: conn.execute(
+        return self._retried(lambda conn: conn.execute(
             f"DELETE FROM {TABLE} WHERE plant = %s AND end_t <= %s", (plant, before)).rowcount)
 
     def active(self, plant: str, now: float) -> list[Window]:
