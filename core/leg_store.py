@@ -60,6 +60,10 @@ class LegStore:
     def __len__(self) -> int:
         return len(self._lru)
 
+    def items(self) -> list[tuple[LegKey, PreparedLeg]]:
+        """Every stored (key, leg), least recently used first (a copy)."""
+        return self._lru.snapshot()
+
     @property
     def nbytes(self) -> int:
         """Bytes held now."""

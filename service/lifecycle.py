@@ -24,6 +24,7 @@ from corridor.schemas.keys import QUERYABLES
 from . import precompile
 from .cache import new_leg_cache, plan_key, warm_up
 from .codec import ServiceError
+from .first_answer import hold_searches
 from .instance import Instance
 from .plant_backend import PlantBackend, load_backends
 from .queryables import PlantEndpoint
@@ -118,8 +119,12 @@ class PlanService:
                 self.endpoints[backend.id] = endpoint
             if self.settings.warm_kernels:
                 # the search kernel a helper compiles on an empty numba cache (it goes on with the
-                # kernels no first plan needs while this process gets ready and answers)
-                precompile.join(log, first_plan=True)
+                # kernels no first plan needs while this process gets ready and answers); with
+                # prepared legs, searches wait for it at the gate and station pairs are answered now
+                if precompile.first_answer_mode():
+                    hold_searches(log)
+                else:
+                    precompile.join(log, first_plan=True)
                 for endpoint in self.endpoints.values():
                     log.info(
                         "plant %s: numba kernels: one plan to compile them or load them from the numba cache "

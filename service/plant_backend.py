@@ -153,7 +153,24 @@ def load_backend(path: str | Path | None, cache_limits: CacheLimits | None = Non
     backend = PlantBackend(plant, str(source))
     log.info("plant %s loaded in %.2f s from %s (zone lookups %.2f s)", backend.id, time.perf_counter() - began,
              source, routing_s)
+    if plant.has_zones:
+        load_leg_snapshot(backend)
     return backend
+
+
+def load_leg_snapshot(backend: PlantBackend) -> int:
+    """Store the prepared legs of the snapshot beside the plant file (``corridor plant prepare``),
+    each one checked (``corridor.service.leg_snapshot``); logs what it read. Returns the legs stored."""
+    from corridor.service.leg_snapshot import load_snapshot, snapshot_path
+
+    began = time.perf_counter()
+    read = load_snapshot(backend.plant, snapshot_path(backend.source or backend.plant.path))
+    if read.skipped is not None:
+        log.info("plant %s: no prepared-leg snapshot used (%s: %s)", backend.id, read.path.name, read.skipped)
+        return 0
+    log.info("plant %s: %d prepared legs read from %s in %.2f s%s", backend.id, read.legs, read.path.name,
+             time.perf_counter() - began, f"; {read.refused} refused, e.g. {read.reasons[0]}" if read.refused else "")
+    return read.legs
 
 
 def load_backends(paths: list[str], cache_limits: CacheLimits | None = None) -> list[PlantBackend]:

@@ -37,6 +37,7 @@ from pathlib import Path
 _KERNEL = "search_kernel"
 _helper: subprocess.Popen | None = None
 _started = 0.0
+_first_answer = False  # the helper runs first_answer's split
 _joining = threading.Event()  # a thread waits in join(): abandon() only kills the helper then
 
 
@@ -56,17 +57,18 @@ def search_kernel_cached() -> bool:
     return any(any(d.rglob(f"*{_KERNEL}-*.nbi")) for d in _cache_dirs() if d.is_dir())
 
 
-def start(log: logging.Logger) -> bool:
+def start(log: logging.Logger, first_answer: bool = False) -> bool:
     """Spawn the helper when the numba cache has no search kernel (and more than one core is
-    there to run it on); True when one was spawned."""
-    global _helper, _started
+    there to run it on); True when one was spawned. ``first_answer``: the plants have prepared-leg
+    snapshots, so the first answers need no search kernel (``corridor.service.first_answer``'s split)."""
+    global _helper, _started, _first_answer
     if _helper is not None or os.environ.get("CORRIDOR_PRECOMPILE", "1") == "0":
         return False
     if (os.cpu_count() or 1) < 2 or search_kernel_cached():
         return False
-    _started = time.perf_counter()
+    _started, _first_answer = time.perf_counter(), first_answer
     _helper = subprocess.Popen(
-        [sys.executable, "-m", "corridor.service.precompile"],
+        [sys.executable, "-m", "corridor.service.first_answer" if first_answer else "corridor.service.precompile"],
         stdin=subprocess.DEVNULL,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
@@ -362,6 +364,11 @@ def main_first(log: logging.Logger) -> None:
             compile_main_share()
     except Exception:  # noqa: BLE001 - only a speed-up: the helper and the first plan compile what is missing
         log.warning("compiling kernels ahead of the helper failed", exc_info=True)
+
+
+def first_answer_mode() -> bool:
+    """True while a helper runs ``corridor.service.first_answer``'s split."""
+    return _first_answer and compiles_in_background()
 
 
 if __name__ == "__main__":

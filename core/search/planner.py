@@ -21,6 +21,7 @@ from ..path import Path, PathPart
 from ..vehicle import pad_polygon
 from .cutoff import cutoff_cell
 from .kernel import search_kernel
+from .kernel_gate import still_compiling, wait_open
 from .params import (
     S_ANALYTIC,
     S_APPROX,
@@ -38,12 +39,10 @@ from .trace import finish_leg
 
 # padding (in cells) of the footprint the search checks primitives with (see kernel)
 COARSE_PAD_CELLS = 2.0
-# re-plans of a path that fails the validator's samples: exact tests every FINE_SPACING_CELLS,
-# then a footprint padded by SWEEP_PAD_CELLS tested every half cell (which covers the sweep)
+# re-plans after the validator's samples fail: exact tests every FINE_SPACING_CELLS, then padded (SWEEP_PAD_CELLS)
 FINE_SPACING_CELLS = 0.125
 SWEEP_PAD_CELLS = 0.25
-# within this many footprint reaches of the start or goal (in cost / heuristic), a primitive or
-# analytic expansion the padded test rejects is retried with exact tests, so tight docking works
+# within this many reaches of start or goal, an expansion the padded test rejects is retried exactly (docking)
 FINE_RADIUS_REACH = 3.0
 # the 2D heuristic field's cells are this many lattice cells wide (4x fewer cells to fill per goal)
 FIELD_CELL_LATTICES = 2
@@ -277,8 +276,11 @@ class HybridAStar:
         ws = workspace or self._own_workspace
         state_node = ws.ensure(lat.nx * lat.ny * lat.bins)
         if not compiled(search_kernel):
-            compiling += self._first_kernel_run(ls, lg, heuristic, state_node, goal_heading_tolerance,
-                                                goal_position_tolerance)
+            waited = wait_open(deadline)  # a cold serve: the helper compiles the kernel
+            if waited is None:
+                return still_compiling(t0)
+            compiling += waited + self._first_kernel_run(ls, lg, heuristic, state_node, goal_heading_tolerance,
+                                                         goal_position_tolerance)
         limit = t0 + compiling + params.max_planning_time
         deadline = limit if deadline is None else min(deadline, limit)
         kp = self._kernel_params(deadline, goal_heading_tolerance, goal_position_tolerance)
@@ -368,10 +370,8 @@ class HybridAStar:
 
     def _first_kernel_run(self, ls, lg, heuristic: HeuristicField, state_node, heading_tolerance: float,
                           position_tolerance: float) -> float:
-        """Seconds of one kernel run that stops at its first expansion: on the first search of a
-        process it compiles the kernel (an empty numba cache: seconds) or loads it from the cache,
-        so that this does not count against ``max_planning_time`` (a first ``corridor plan`` on a
-        fresh clone timed out after 64 expansions)."""
+        """Seconds of one kernel run that stops at its first expansion: it compiles the kernel or
+        loads it from the numba cache outside ``max_planning_time``."""
         began = time.perf_counter()
         kp = self._kernel_params(began + 3600.0, heading_tolerance, position_tolerance)._replace(max_iterations=0)
         search_kernel(ls, lg, tuple(kp), tuple(heuristic.state), tuple(self._exact), tuple(self._coarse),

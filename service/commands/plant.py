@@ -124,9 +124,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     from corridor.service.commands.plan import add_plant_arguments
 
     kinds = add_actions(
-        sub, "plant", "inspect, export, import or draft a plant", "plant_command",
+        sub, "plant", "inspect, export, import, draft or prepare a plant", "plant_command",
         description="Inspect a plant (show), write it in another format (export), make one from a LIF or\n"
-        "GeoJSON layout (import) or from a ROS map (draft).",
+        "GeoJSON layout (import) or from a ROS map (draft); write its prepared legs beside it (prepare).",
         examples=["corridor plant show --json", "corridor plant export --format lif --output plant.lif.json",
                   "corridor plant draft map.yaml --footprint '[[0,-0.3],[0.6,-0.3],[0.6,0.3],[0,0.3]]' "
                   "--turning-radius 0.6 --output plant.yaml"],
@@ -147,3 +147,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     from corridor.service.commands.draft import add_draft_parser
 
     add_draft_parser(kinds)
+    from corridor.service.commands.prepare import add_prepare_parser
+
+    add_prepare_parser(kinds)

@@ -88,8 +88,12 @@ def run_serve(args: argparse.Namespace) -> int:
     from corridor.service import precompile
 
     # an empty numba cache: a helper compiles the search kernel on the other core meanwhile
-    if settings.warm_kernels and precompile.start(log):
-        precompile.main_first(log)
+    if settings.warm_kernels:
+        from corridor.service import first_answer
+
+        answers_first = first_answer.snapshots_for(settings.plants)  # prepared legs: no search for station pairs
+        if precompile.start(log, first_answer=answers_first):
+            (first_answer.main_first if answers_first else precompile.main_first)(log)
     import zenoh
 
     from corridor.service.lifecycle import PlanService
