@@ -1,6 +1,6 @@
 """Prepared legs on disk: a plant's prepared legs (``corridor.core.leg_store``) written once and
 read at the next load, so that station pairs are answered without searching (and so without
-compiling the search kernel on a cold start: docs/service.md, "Cold start").
+compiling the search kernel on a cold start: docs/service.md, "Cold start with prepared legs").
 
 A snapshot is a gzip-compressed JSON document beside the plant file (``<plant>.legs.json.gz``,
 ``corridor.service.leg_snapshot_file``; ``corridor plant prepare`` writes it). It names the plant

@@ -45,18 +45,35 @@ def _poses(reply) -> np.ndarray:
     return np.column_stack([reply.path.x, reply.path.y, reply.path.theta, reply.path.gear])
 
 
+def _plant_without_snapshot(tmp_path: Path) -> Path:
+    """The default plant copied (its map by absolute path) where no prepared-leg snapshot is."""
+    import yaml
+
+    from corridor.core.plant.load import default_plant_path
+
+    source = default_plant_path()
+    doc = yaml.safe_load(source.read_text())
+    doc["map"] = str(source.parent / doc["map"])
+    plant = tmp_path / "plant.yaml"
+    plant.write_text(yaml.safe_dump(doc))
+    return plant
+
+
 @pytest.mark.service
-def test_cold_serve_answers_before_the_background_compile_and_the_same_after(tmp_path) -> None:
+@pytest.mark.parametrize("snapshot", [True, False], ids=["prepared-legs", "no-snapshot"])
+def test_cold_serve_answers_before_the_background_compile_and_the_same_after(tmp_path, snapshot: bool) -> None:
+    """With the shipped prepared-leg snapshot the service is ready before the search kernel is
+    compiled (``first_answer``); without one, once the helper has cached it (``precompile``)."""
     from support.service import free_port
 
     from corridor.clients.client import PlannerClient
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
-    proc = subprocess.Popen(
-        [str(CORRIDOR), "serve", "-l", endpoint, "--no-multicast-scouting"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
-    )
+    argv = [str(CORRIDOR), "serve", "-l", endpoint, "--no-multicast-scouting"]
+    if not snapshot:
+        argv += ["--plant", str(_plant_without_snapshot(tmp_path))]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     lines: list[str] = []
     ready, helper_done = threading.Event(), threading.Event()
 
@@ -75,8 +92,8 @@ def test_cold_serve_answers_before_the_background_compile_and_the_same_after(tmp
     try:
         assert ready.wait(900), "".join(lines)[-3000:]
         text = "".join(lines)
-        background = text.find("compiles the kernels no first plan needs in the background")
-        assert 0 <= background < text.find(" ready in "), text  # ready without waiting for the helper
+        split = "prepared legs beside every plant" if snapshot else "compiles the kernels no first plan needs"
+        assert 0 <= text.find(split) < text.find(" ready in "), text  # ready without waiting for the whole helper
         before_ready = text[: text.find(" ready in ")]
         assert "compiling numba kernel core.traffic." not in before_ready, before_ready  # the helper's, later
         client = PlannerClient("default", connect=endpoint, multicast_scouting=False, timeout=120.0)
