@@ -19,6 +19,8 @@ the kernels no first plan needs (:func:`background_kernels`: the complete backwa
 prepared fixed goals, the traffic scheduler's cell kernels) into the cache in the background; the
 background preparation joins the helper before it starts. With a filled cache nothing is
 spawned. ``CORRIDOR_PRECOMPILE=0`` turns it off. ``tests/test_startup.py`` checks the split.
+When every plant has a prepared-leg snapshot, ``start(first_answer=True)`` spawns
+``corridor.service.first_answer``'s helper instead: station pairs need no search kernel then.
 """
 
 from __future__ import annotations
