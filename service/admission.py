@@ -16,7 +16,8 @@ single-flight table, timer, pool, state), the ``ServedPlant`` (backend and leg c
 reload), the plant's ``FleetStateHolder``, and the endpoint's ``send`` (a reply on the key it was
 asked on), ``share`` (a computed plan to the other instances) and ``telemetry``.
 
-Threads: ``on_plan`` runs on a Zenoh thread (short: no planning); ``_run`` on a worker thread;
+Threads: ``on_plan`` runs on a Zenoh thread (short: it plans only a short plan that
+``inline_plans`` lets run there); ``_run`` on a worker thread (or that Zenoh thread);
 ``_stop`` and ``_follower_deadline`` on the timer thread (or the closing thread).
 """
 
@@ -29,12 +30,12 @@ from typing import TYPE_CHECKING, Any
 
 import msgspec
 
-from corridor.core.request import Algorithm, RouteRequest
 from corridor.schemas.wire import ErrorInfo, PlanRequest, RequestRecord, Timing
 
 from .cache import CachedPlan, PlanKey, plan_key
 from .codec import Format, ServiceError, decode_plan_request, detect_format, request_from_parameters
 from .hit_template import HitTemplate, hit_template
+from .inline_plans import InlineGate
 from .outcome import PlanOutcome, encode_outcome, request_record
 from .plan_query import PlanQuery, columns_read
 from .replies import error_reply, internal_error, plan_reply
@@ -50,12 +51,6 @@ if TYPE_CHECKING:
     from .instance import Instance, ServedPlant
 
 log = logging.getLogger("corridor.service")
-
-
-#: Run short plans (``PlanAdmission._short``) on the Zenoh thread when a worker is free. Off: a
-#: plan on Zenoh's callback thread holds up that session's other traffic (liveliness, the shares
-#: probe, other queries); the hostile-fleet spread test failed with it on (docs/service.md).
-INLINE_PLANS = False
 
 
 def _ms(seconds: float) -> float:
@@ -105,6 +100,7 @@ class PlanAdmission:
         self.telemetry: Telemetry | None = None  # the endpoint's, set when the endpoint is declared
         self.routes = RouteMemo(instance.settings, plan_key)
         self.traffic: TrafficDesk | None = None  # the plant's reserved plans (set by the endpoint)
+        self.inline = InlineGate()  # which short plans run on the Zenoh thread (inline_plans)
 
     # -- arrival -----------------------------------------------------------------------------
     def on_plan(self, query: Any) -> None:
@@ -121,12 +117,14 @@ class PlanAdmission:
             if known is not None and self.instance.taking_plans:
                 try:
                     self._known(query, known, arrived)  # a payload accepted before: no decoding, no checks
+                    self.inline.ended()
                     return
                 except Exception:  # noqa: BLE001 - nothing was sent: answered the ordinary way below
                     log.exception("the cache-hit fast path failed on a plan query")
         parameters = "" if payload else str(query.parameters)
         pq = PlanQuery(query, detect_format(payload, encoding, parameters), arrived, time.time())
         self._guarded(pq, self._accept, pq, payload, encoding, parameters)
+        self.inline.ended()
 
     def _known(self, query: Any, known: KnownPayload, arrived: float) -> None:
         """A remembered payload: a hit answered from its pre-encoded reply when it has one for
@@ -261,7 +259,7 @@ class PlanAdmission:
             deadline=pq.deadline,
             client=pq.client,
         )
-        if self._short(route) and instance.pool.run_inline(job):
+        if self.inline.allows(route, self.fleet, self.plant.backend, pq.arrived) and instance.pool.run_inline(job):
             return  # answered on this thread: no hand-off to a worker for a plan this short
         refused = instance.pool.submit(job)
         if refused is not None:
@@ -274,20 +272,6 @@ class PlanAdmission:
             self.answer(pq, PlanOutcome.planned(entry, "hit"))
         elif (refused := self.instance.pool.submit(hit_job(pq, entry, self.answer, self._stop))) is not None:
             self.fail(pq, ErrorInfo(code="overloaded", message=f"{refused}; retry later or ask another instance"))
-
-    def _short(self, route: RouteRequest) -> bool:
-        """A plan of ``route`` is short enough to run on the Zenoh thread when the pool is idle
-        (``INLINE_PLANS``): a roadmap station pair of a prepared plant (its legs are kept), no
-        obstacles of the request or the fleet state (nothing to search around)."""
-        return (
-            INLINE_PLANS
-            and route.algorithm is Algorithm.ROADMAP
-            and isinstance(route.start, str)
-            and isinstance(route.goal, str)
-            and not route.obstacles
-            and not self.fleet.obstacles
-            and self.plant.backend.prepared
-        )
 
     def _readmit(self, pq: PlanQuery) -> None:
         """Admit a follower again whose leader ended without a plan for the leader's own reason."""

@@ -132,13 +132,13 @@ class WorkerPool:
         return None
 
     def run_inline(self, job: Job) -> bool:
-        """Run ``job`` on the calling thread, now, when a worker would take it at once (the pool
-        accepts, nothing waits, fewer jobs run than there are workers); False, with nothing done,
+        """Run ``job`` on the calling thread, now, when the pool is idle (it accepts, nothing waits,
+        nothing runs: so at most one job runs this way at a time); False, with nothing done,
         otherwise (``submit`` it then). It counts as running (deadline timer, ``busy``, drain),
         without the hand-off to a worker thread: for short plans, answered on the Zenoh thread."""
         ident = threading.get_ident()
         with self._cond:
-            if not self._accepting or len(self._queue) or len(self._running) >= self.workers or ident in self._running:
+            if not self._accepting or len(self._queue) or self._running or not self.workers:
                 return False
             job.state = "running"
             job.enqueued_at = time.perf_counter()

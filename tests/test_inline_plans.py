@@ -1,4 +1,4 @@
-"""Short plans on the Zenoh thread (``PlanAdmission._short``, ``WorkerPool.run_inline``): an
+"""Short plans on the Zenoh thread (``inline_plans``, ``WorkerPool.run_inline``): an
 uncached roadmap station pair of a prepared plant is answered without waiting for a worker when
 one is free, with the same reply as through the pool; a search, or any plan while every worker
 is busy, goes through the queue."""
@@ -13,7 +13,7 @@ import pytest
 from support.service import client_for, running_service
 from support.slow_plant import slow_search_plant_file
 
-from corridor.service import admission
+from corridor.service import inline_plans
 from corridor.service.plant_backend import load_backend
 
 pytestmark = pytest.mark.service
@@ -27,7 +27,7 @@ def _content(reply) -> bytes:
 
 
 def test_short_plans_skip_the_queue_only_while_a_worker_is_free(tmp_path, monkeypatch):
-    monkeypatch.setattr(admission, "INLINE_PLANS", True)  # opt-in (off by default: docs/service.md)
+    monkeypatch.setattr(inline_plans, "INLINE_PLANS", True)  # the default (docs/service.md); set for clarity
     slow = [load_backend(slow_search_plant_file(tmp_path))]  # no stall fallback: the slow search runs
     with running_service(slow, prepare="before_ready", workers=1) as (svc, endpoint), client_for(endpoint) as c:
         inline = c.plan(13, 19, algorithm="roadmap", use_cache=False, poses="none")
