@@ -48,6 +48,27 @@ def piece_measures(poses: np.ndarray, start: int, end: int) -> Measures:
     return Measures(float(ds.sum()), changes, float(kappa.max()), float(dth.sum()))
 
 
+def edge_index(parts: list[PathPart], n: int) -> list[int]:
+    """The rows of ``n`` poses that ``combined_from_edges`` reads, four per part (clipped to the
+    poses): the row before the part's first, its first, the row before its last, its last; all
+    the firsts' predecessors first, then the firsts, then the rows before the last, then the lasts."""
+    top = n - 1
+    before, first, penult, last = [], [], [], []
+    for p in parts:
+        start, end = p.start, p.end
+        if 1 <= start and end <= n and end - start >= 2:  # the usual part: nothing to clip
+            before.append(start - 1)
+            first.append(start)
+            penult.append(end - 2)
+            last.append(end - 1)
+            continue
+        before.append(min(max(start - 1, 0), top))
+        first.append(min(max(start, 0), top))
+        penult.append(min(max(end - 2, 0), top))
+        last.append(min(max(end - 1, 0), top))
+    return before + first + penult + last
+
+
 def combined_measures(poses: np.ndarray, parts: list[PathPart], own: list[Measures]) -> Measures:
     """The measures of the whole path from its parts' own measures (``own[i]`` of ``parts[i]``,
     which partition ``poses``) and the joints between them: ``path_metrics``' values. The joints
@@ -55,12 +76,17 @@ def combined_measures(poses: np.ndarray, parts: list[PathPart], own: list[Measur
     n = len(poses)
     if n < 2:
         return Measures(0.0, 0, 0.0, 0.0)
-    parts = [p for p in parts if p.end > p.start]  # an empty part has no rows and adds no joint
-    wanted = sorted({r for p in parts for r in (p.start - 1, p.start, p.end - 2, p.end - 1) if 0 <= r < n})
-    row = dict(zip(wanted, poses[wanted].tolist(), strict=True))
+    return combined_from_edges(n, parts, own, poses[edge_index(parts, n)].tolist())
+
+
+def combined_from_edges(n: int, parts: list[PathPart], own: list[Measures], edges: list[list[float]]) -> Measures:
+    """``combined_measures`` of a path of ``n`` (>= 2) poses from the rows ``edge_index`` names
+    (``edges``, as lists of floats), which are all it reads of the poses."""
+    count = len(parts)
+    kept = [k for k, p in enumerate(parts) if p.end > p.start]  # an empty part has no rows and adds no joint
     dxs, dys, turns = [], [], []
-    for part in parts[1:]:
-        (x0, y0, th0, _), (x1, y1, th1, _) = row[part.start - 1], row[part.start]
+    for k in kept[1:]:
+        (x0, y0, th0, *_), (x1, y1, th1, *_) = edges[k], edges[count + k]
         dxs.append(x1 - x0)
         dys.append(y1 - y0)
         turns.append(abs((th1 - th0 + math.pi) % TWO_PI - math.pi))
@@ -70,7 +96,13 @@ def combined_measures(poses: np.ndarray, parts: list[PathPart], own: list[Measur
         kappa = dth / ds if ds > CURVATURE_EPS else (math.inf if dth > 1e-9 else 0.0)
         top = max(top, kappa)
     cusps = sum(m.cusps for m in own)
-    for i in {i for p in parts for i in (p.start, p.end - 1) if 1 <= i <= n - 2}:
-        cusps += row[i][3] != row[i - 1][3]
+    changes: dict[int, bool] = {}  # row i -> its gear differs from row i - 1's
+    for k in kept:
+        start, end = parts[k].start, parts[k].end
+        if 1 <= start <= n - 2:
+            changes[start] = edges[count + k][3] != edges[k][3]
+        if 1 <= end - 1 <= n - 2:
+            changes[end - 1] = edges[3 * count + k][3] != edges[2 * count + k][3]
+    cusps += sum(changes.values())
     length = sum(m.length for m in own) + sum(steps)
     return Measures(length, cusps, top, sum(m.heading_change for m in own) + sum(turns))

@@ -27,7 +27,7 @@ from corridor.core.path import PathPart as CorePathPart
 from corridor.core.path import path_metrics
 from corridor.schemas.wire import PathPart
 
-from .path_measures import NO_STEPS, Measures, combined_measures, piece_measures
+from .path_measures import NO_STEPS, Measures, combined_from_edges, edge_index, piece_measures
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -70,12 +70,11 @@ def fixed_part_memo(plant: Plant) -> LRUCache:
     return memo
 
 
-def _key(profile: str, part: CorePathPart, poses: np.ndarray) -> tuple:
+def _key(profile: str, part: CorePathPart, joint: bytes, last: bytes) -> tuple:
     """What identifies a fixed part in a path: profile, kind, label, geometry, pose count, the
-    joint row before it (the time profile starts there) and its last row."""
-    first = max(part.start - 1, 0)
-    return (profile, part.kind, part.label, id(part.geometry), part.end - part.start, part.start == 0,
-            poses[first].tobytes(), poses[part.end - 1, :3].tobytes())
+    joint row before it (``joint``: the time profile starts there; its first row for the first
+    part) and its last row (``last``: x, y, theta), as bytes."""
+    return (profile, part.kind, part.label, id(part.geometry), part.end - part.start, part.start == 0, joint, last)
 
 
 def _nbytes(wire: PathPart) -> int:
@@ -100,10 +99,15 @@ def reply_parts(
     not the profile's), computed."""
     memo = fixed_part_memo(plant)
     own = checker is profile.checker  # no request obstacles: the memo's clearances hold
-    wires: list[PathPart | None] = [None] * len(path_parts)
-    measured: list[Measures] = [NO_STEPS] * len(path_parts)
+    count = len(path_parts)
+    wires: list[PathPart | None] = [None] * count
+    measured: list[Measures] = [NO_STEPS] * count
     legs: list[int] = []
     best = math.inf
+    n = len(poses)
+    # the few rows the memo keys and the joints read, fetched at once (path_measures.edge_index)
+    edge_rows = poses[edge_index(path_parts, n)] if n else poses[:0]
+    blob, row_bytes, xyt_bytes = edge_rows.tobytes(), poses.shape[1] * poses.itemsize, 3 * poses.itemsize
     for i, part in enumerate(path_parts):
         shared = part.kind in FIXED_KINDS or part.label in prepared
         # under request or fleet-state obstacles nothing is read from or written to the memo: a
@@ -111,7 +115,8 @@ def reply_parts(
         if not own or not shared or part.geometry is None or part.end <= part.start:
             legs.append(i)
             continue
-        key = _key(profile.name, part, poses)
+        last = (3 * count + i) * row_bytes
+        key = _key(profile.name, part, blob[i * row_bytes : (i + 1) * row_bytes], blob[last : last + xyt_bytes])
         kept = memo.get(key)
         if kept is None or kept.geometry is not part.geometry:
             rows = poses[part.start : part.end]
@@ -132,8 +137,9 @@ def reply_parts(
         measured[i] = piece_measures(poses, part.start, part.end)
         if checker is not None and part.end > part.start:
             best = checker.clearance(poses[part.start : part.end], best)
-    if _partition(path_parts, len(poses)):
-        measures = combined_measures(poses, path_parts, measured)
+    if _partition(path_parts, n):
+        measures = combined_from_edges(n, path_parts, measured, edge_rows.tolist()) if n >= 2 else Measures(
+            0.0, 0, 0.0, 0.0)
     else:  # parts that do not cover the path one after another: the whole path measured
         m = path_metrics(poses, None)
         measures = Measures(m.length, m.cusps, m.max_curvature, m.heading_change)
