@@ -31,6 +31,7 @@ from corridor.schemas.wire import PathColumns, PlanReply
 
 from .codec import Format, encode
 from .path_outline import OUTLINE_STRIDE, PathOutline, _Outlined  # noqa: F401 - re-exported
+from .reply_parts import KeptParts
 
 if TYPE_CHECKING:
     from .plant_backend import PlantBackend
@@ -152,7 +153,9 @@ class CachedPlan(_Outlined):
         if raw is None:
             parts = self.reply.parts
             columns = None
-            if at is None:
+            if at is None and fmt == "msgpack" and isinstance(parts, KeptParts):
+                parts = msgspec.Raw(parts.none_msgpack)  # encoded once per kept path (reply_parts)
+            elif at is None:
                 parts = [msgspec.structs.replace(p, start=0, end=0) for p in parts]
             elif not native:
                 rows, ranges = bounded_sample(parts, at)  # once: the columns and the parts' ranges

@@ -12,6 +12,13 @@ poses, so the value is the one of ``CollisionChecker.clearance`` on the whole pa
 leg's is computed with the smallest value so far as the bound. With request obstacles (another
 checker) every clearance is computed. The path's measures are its parts' combined with the joints
 (``combined_measures``); parts that do not partition the path are measured whole.
+
+A path made of kept parts only (a roadmap station pair of a prepared plant: fixed pieces and
+prepared legs) is kept whole too, in the plant's ``path_memo``, keyed by its parts (kind, label,
+geometry, pose range) and the rows the keys and joints read: its ``ReplyParts`` (wire parts at
+their pose ranges, clearance, measures) come back in one lookup, its parts as ``KeptParts``
+holding their MessagePack bytes without poses (every ``start`` and ``end`` 0: what a reply
+without sampled poses sends), so such a reply joins bytes instead of encoding its parts.
 """
 
 from __future__ import annotations
@@ -39,8 +46,21 @@ if TYPE_CHECKING:
 FIXED_KINDS = frozenset(("exit", "corridor", "entry"))
 #: Bounds of one plant's memo of fixed parts (the pieces are a finite set; joints add variants).
 MEMO_ENTRIES, MEMO_BYTES = 8192, 32 * 1024 * 1024
-#: Where the memo lives on its plant (``Plant.geometry_memo``: dropped with the plant).
-_MEMO_KEY = ("reply_parts",)
+#: Bounds of one plant's memo of whole paths of kept parts (a station pair's path is one entry).
+PATH_ENTRIES, PATH_BYTES = 4096, 32 * 1024 * 1024
+#: Where the memos live on their plant (``Plant.geometry_memo``: dropped with the plant).
+_MEMO_KEY, _PATH_MEMO_KEY = ("reply_parts",), ("reply_paths",)
+
+
+class KeptParts(list):
+    """The wire parts of a kept path (a list, shared by its replies: read only), with
+    ``none_msgpack``: the MessagePack of the list with every part's ``start`` and ``end`` 0."""
+
+    __slots__ = ("none_msgpack",)
+
+    def __init__(self, wires: list[PathPart]) -> None:
+        super().__init__(wires)
+        self.none_msgpack = msgspec.msgpack.encode([msgspec.structs.replace(w, start=0, end=0) for w in wires])
 
 class FixedPart(msgspec.Struct, frozen=True):
     """A fixed part as a reply shows it: its wire part (``start``/``end`` of the plan it was first
@@ -67,6 +87,14 @@ def fixed_part_memo(plant: Plant) -> LRUCache:
     memo = plant.geometry_memo.get(_MEMO_KEY)
     if memo is None:
         memo = plant.geometry_memo.setdefault(_MEMO_KEY, LRUCache(MEMO_ENTRIES, MEMO_BYTES))
+    return memo
+
+
+def path_memo(plant: Plant) -> LRUCache:
+    """The plant's memo of whole paths of kept parts, made on first use."""
+    memo = plant.geometry_memo.get(_PATH_MEMO_KEY)
+    if memo is None:
+        memo = plant.geometry_memo.setdefault(_PATH_MEMO_KEY, LRUCache(PATH_ENTRIES, PATH_BYTES))
     return memo
 
 
@@ -108,6 +136,15 @@ def reply_parts(
     # the few rows the memo keys and the joints read, fetched at once (path_measures.edge_index)
     edge_rows = poses[edge_index(path_parts, n)] if n else poses[:0]
     blob, row_bytes, xyt_bytes = edge_rows.tobytes(), poses.shape[1] * poses.itemsize, 3 * poses.itemsize
+    whole = own and n >= 2 and _partition(path_parts, n) and all(
+        (p.kind in FIXED_KINDS or p.label in prepared) and p.geometry is not None and p.end > p.start
+        for p in path_parts)
+    if whole:  # every part kept: the whole path may be known
+        paths = path_memo(plant)
+        path_key = (profile.name, tuple((p.kind, p.label, id(p.geometry), p.start, p.end) for p in path_parts), blob)
+        known = paths.get(path_key)
+        if known is not None and all(g is p.geometry for g, p in zip(known[0], path_parts, strict=True)):
+            return known[1]
     for i, part in enumerate(path_parts):
         shared = part.kind in FIXED_KINDS or part.label in prepared
         # under request or fleet-state obstacles nothing is read from or written to the memo: a
@@ -147,7 +184,13 @@ def reply_parts(
             best = checker.clearance(poses)
     if checker is None:
         best = math.nan
-    return ReplyParts([w for w in wires if w is not None], best, measures)
+    kept_wires = [w for w in wires if w is not None]
+    if not whole:
+        return ReplyParts(kept_wires, best, measures)
+    made = ReplyParts(KeptParts(kept_wires), best, measures)
+    nbytes = 256 * len(kept_wires) + len(made.wires.none_msgpack) + len(blob)  # the parts themselves are the memo's
+    paths.put(path_key, (tuple(p.geometry for p in path_parts), made), nbytes)
+    return made
 
 
 def _partition(parts: list[CorePathPart], n: int) -> bool:
