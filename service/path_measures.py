@@ -56,7 +56,7 @@ def edge_index(parts: list[PathPart], n: int) -> list[int]:
     before, first, penult, last = [], [], [], []
     for p in parts:
         start, end = p.start, p.end
-        if 1 <= start and end <= n and end - start >= 2:  # the usual part: nothing to clip
+        if start >= 1 and end <= n and end - start >= 2:  # the usual part: nothing to clip
             before.append(start - 1)
             first.append(start)
             penult.append(end - 2)
