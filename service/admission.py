@@ -259,7 +259,9 @@ class PlanAdmission:
             deadline=pq.deadline,
             client=pq.client,
         )
-        if self.inline.allows(route, self.fleet, self.plant.backend, pq.arrived) and instance.pool.run_inline(job):
+        # a reserved plan's schedule and grant (the reservation store) stay on a worker
+        inline = not request.reserve and self.inline.allows(route, self.fleet, self.plant.backend, pq.arrived)
+        if inline and instance.pool.run_inline(job):
             return  # answered on this thread: no hand-off to a worker for a plan this short
         refused = instance.pool.submit(job)
         if refused is not None:

@@ -10,7 +10,9 @@ probe, other queries), so it is allowed only when that costs at most one short p
   of the request or the fleet state (its legs are the prepared ones: nothing is searched);
 - no plan runs or waits in the pool (``WorkerPool.run_inline``): at most one Zenoh thread plans;
 - the query did not come right after the previous plan callback ended (``IDLE_GAP_S``): a query
-  that did was most likely queued on Zenoh's thread behind it, a burst, and goes to a worker.
+  that did was most likely queued on Zenoh's thread behind it, a burst, and goes to a worker;
+- the request reserves nothing (``PlanAdmission._admit``): a reserved plan's schedule and grant
+  (the reservation store) stay on a worker, as a reserved cache hit's do.
 """
 
 from __future__ import annotations
