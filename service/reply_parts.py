@@ -12,6 +12,13 @@ poses, so the value is the one of ``CollisionChecker.clearance`` on the whole pa
 leg's is computed with the smallest value so far as the bound. With request obstacles (another
 checker) every clearance is computed. The path's measures are its parts' combined with the joints
 (``combined_measures``); parts that do not partition the path are measured whole.
+
+A path made of kept parts only (a roadmap station pair of a prepared plant: fixed pieces and
+prepared legs) is kept whole too, in the plant's ``path_memo``, keyed by its parts (kind, label,
+geometry, pose range) and the rows the keys and joints read: its ``ReplyParts`` (wire parts at
+their pose ranges, clearance, measures) come back in one lookup, its parts as ``KeptParts``
+holding their MessagePack bytes without poses (every ``start`` and ``end`` 0: what a reply
+without sampled poses sends), so such a reply joins bytes instead of encoding its parts.
 """
 
 from __future__ import annotations
@@ -27,7 +34,7 @@ from corridor.core.path import PathPart as CorePathPart
 from corridor.core.path import path_metrics
 from corridor.schemas.wire import PathPart
 
-from .path_measures import NO_STEPS, Measures, combined_measures, piece_measures
+from .path_measures import NO_STEPS, Measures, combined_from_edges, edge_index, piece_measures
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -39,8 +46,21 @@ if TYPE_CHECKING:
 FIXED_KINDS = frozenset(("exit", "corridor", "entry"))
 #: Bounds of one plant's memo of fixed parts (the pieces are a finite set; joints add variants).
 MEMO_ENTRIES, MEMO_BYTES = 8192, 32 * 1024 * 1024
-#: Where the memo lives on its plant (``Plant.geometry_memo``: dropped with the plant).
-_MEMO_KEY = ("reply_parts",)
+#: Bounds of one plant's memo of whole paths of kept parts (a station pair's path is one entry).
+PATH_ENTRIES, PATH_BYTES = 4096, 32 * 1024 * 1024
+#: Where the memos live on their plant (``Plant.geometry_memo``: dropped with the plant).
+_MEMO_KEY, _PATH_MEMO_KEY = ("reply_parts",), ("reply_paths",)
+
+
+class KeptParts(list):
+    """The wire parts of a kept path (a list, shared by its replies: read only), with
+    ``none_msgpack``: the MessagePack of the list with every part's ``start`` and ``end`` 0."""
+
+    __slots__ = ("none_msgpack",)
+
+    def __init__(self, wires: list[PathPart]) -> None:
+        super().__init__(wires)
+        self.none_msgpack = msgspec.msgpack.encode([msgspec.structs.replace(w, start=0, end=0) for w in wires])
 
 class FixedPart(msgspec.Struct, frozen=True):
     """A fixed part as a reply shows it: its wire part (``start``/``end`` of the plan it was first
@@ -70,12 +90,19 @@ def fixed_part_memo(plant: Plant) -> LRUCache:
     return memo
 
 
-def _key(profile: str, part: CorePathPart, poses: np.ndarray) -> tuple:
+def path_memo(plant: Plant) -> LRUCache:
+    """The plant's memo of whole paths of kept parts, made on first use."""
+    memo = plant.geometry_memo.get(_PATH_MEMO_KEY)
+    if memo is None:
+        memo = plant.geometry_memo.setdefault(_PATH_MEMO_KEY, LRUCache(PATH_ENTRIES, PATH_BYTES))
+    return memo
+
+
+def _key(profile: str, part: CorePathPart, joint: bytes, last: bytes) -> tuple:
     """What identifies a fixed part in a path: profile, kind, label, geometry, pose count, the
-    joint row before it (the time profile starts there) and its last row."""
-    first = max(part.start - 1, 0)
-    return (profile, part.kind, part.label, id(part.geometry), part.end - part.start, part.start == 0,
-            poses[first].tobytes(), poses[part.end - 1, :3].tobytes())
+    joint row before it (``joint``: the time profile starts there; its first row for the first
+    part) and its last row (``last``: x, y, theta), as bytes."""
+    return (profile, part.kind, part.label, id(part.geometry), part.end - part.start, part.start == 0, joint, last)
 
 
 def _nbytes(wire: PathPart) -> int:
@@ -100,10 +127,24 @@ def reply_parts(
     not the profile's), computed."""
     memo = fixed_part_memo(plant)
     own = checker is profile.checker  # no request obstacles: the memo's clearances hold
-    wires: list[PathPart | None] = [None] * len(path_parts)
-    measured: list[Measures] = [NO_STEPS] * len(path_parts)
+    count = len(path_parts)
+    wires: list[PathPart | None] = [None] * count
+    measured: list[Measures] = [NO_STEPS] * count
     legs: list[int] = []
     best = math.inf
+    n = len(poses)
+    # the few rows the memo keys and the joints read, fetched at once (path_measures.edge_index)
+    edge_rows = poses[edge_index(path_parts, n)] if n else poses[:0]
+    blob, row_bytes, xyt_bytes = edge_rows.tobytes(), poses.shape[1] * poses.itemsize, 3 * poses.itemsize
+    whole = own and n >= 2 and _partition(path_parts, n) and all(
+        (p.kind in FIXED_KINDS or p.label in prepared) and p.geometry is not None and p.end > p.start
+        for p in path_parts)
+    if whole:  # every part kept: the whole path may be known
+        paths = path_memo(plant)
+        path_key = (profile.name, tuple((p.kind, p.label, id(p.geometry), p.start, p.end) for p in path_parts), blob)
+        known = paths.get(path_key)
+        if known is not None and all(g is p.geometry for g, p in zip(known[0], path_parts, strict=True)):
+            return known[1]
     for i, part in enumerate(path_parts):
         shared = part.kind in FIXED_KINDS or part.label in prepared
         # under request or fleet-state obstacles nothing is read from or written to the memo: a
@@ -111,7 +152,8 @@ def reply_parts(
         if not own or not shared or part.geometry is None or part.end <= part.start:
             legs.append(i)
             continue
-        key = _key(profile.name, part, poses)
+        last = (3 * count + i) * row_bytes
+        key = _key(profile.name, part, blob[i * row_bytes : (i + 1) * row_bytes], blob[last : last + xyt_bytes])
         kept = memo.get(key)
         if kept is None or kept.geometry is not part.geometry:
             rows = poses[part.start : part.end]
@@ -132,8 +174,9 @@ def reply_parts(
         measured[i] = piece_measures(poses, part.start, part.end)
         if checker is not None and part.end > part.start:
             best = checker.clearance(poses[part.start : part.end], best)
-    if _partition(path_parts, len(poses)):
-        measures = combined_measures(poses, path_parts, measured)
+    if _partition(path_parts, n):
+        measures = combined_from_edges(n, path_parts, measured, edge_rows.tolist()) if n >= 2 else Measures(
+            0.0, 0, 0.0, 0.0)
     else:  # parts that do not cover the path one after another: the whole path measured
         m = path_metrics(poses, None)
         measures = Measures(m.length, m.cusps, m.max_curvature, m.heading_change)
@@ -141,7 +184,13 @@ def reply_parts(
             best = checker.clearance(poses)
     if checker is None:
         best = math.nan
-    return ReplyParts([w for w in wires if w is not None], best, measures)
+    kept_wires = [w for w in wires if w is not None]
+    if not whole:
+        return ReplyParts(kept_wires, best, measures)
+    made = ReplyParts(KeptParts(kept_wires), best, measures)
+    nbytes = 256 * len(kept_wires) + len(made.wires.none_msgpack) + len(blob)  # the parts themselves are the memo's
+    paths.put(path_key, (tuple(p.geometry for p in path_parts), made), nbytes)
+    return made
 
 
 def _partition(parts: list[CorePathPart], n: int) -> bool:
