@@ -1,8 +1,8 @@
 """A free goal pose joined from the roadmap (issue 23 items 2 and 4, docs/planners.md, A free start
 or goal): arriving at it reversing after the forward lanes is the one cusp it forces, so that cusp
-alone costs no second, whole-distance Hybrid A* search; a leg to it whose stall fallback stalls
-too gives way to Hybrid A*'s own plan from the start (the path hybrid_astar returns for the same
-request) instead of searching on to the iteration limit."""
+alone costs no second, whole-distance Hybrid A* search; a leg to it whose forward search stalls
+gives way to Hybrid A*'s own plan from the start (the path hybrid_astar returns for the same
+request) instead of falling back from the lane end."""
 
 from __future__ import annotations
 
@@ -19,6 +19,9 @@ from corridor.core.search import PlanStatus
 
 ISSUE_START = (8.53, 34.38, 1.79)
 ISSUE_GOAL = (56.03, 38.53, 3.125)  # corridor C4, 3 cm off its wall, facing against the lane
+# maps/hard_goals.json, default plant: from station 22 to lane C4's wall, reached reversing from lane
+# C4 (its leg from the lane does not stall)
+REVERSE_STATION, REVERSE_GOAL = "22", (69.441, 26.75, -1.571)
 # maps/hard_goals.json, warehouse plant: from station 21 to lane M, 2 cm off its wall; the leg from
 # lane M's end stalls forward and reversed
 WAREHOUSE_STATION, WAREHOUSE_GOAL = "21", (40.45, 16.8, 1.571)
@@ -55,30 +58,32 @@ def _problems(plant, result, start, goal) -> list[str]:
 
 def test_a_reverse_arrival_at_a_free_goal_runs_no_whole_distance_search(plant) -> None:
     cache = RecordingLegCache()
-    result = plan_route(plant, route_request(ISSUE_START, ISSUE_GOAL, "roadmap"), leg_cache=cache)
+    result = plan_route(plant, route_request(REVERSE_STATION, REVERSE_GOAL, "roadmap"), leg_cache=cache)
     assert result.ok, result.error
     assert result.alternative == PLANNED
     poses = result.path.poses
     assert count_cusps(poses) == 1 and poses[-2, 3] < 0  # forward lanes, then the one reverse arrival
-    whole = [key for key in cache.legs if key.start == ISSUE_START and key.goal == ISSUE_GOAL]
+    start = plant.station(REVERSE_STATION).pose
+    whole = [key for key in cache.legs if key.start == start and key.goal == REVERSE_GOAL]
     assert whole == []  # Hybrid A* from the start to the goal pose was not searched
-    assert _problems(plant, result, ISSUE_START, ISSUE_GOAL) == []
-    ha = plan_route(plant, route_request(ISSUE_START, ISSUE_GOAL, "hybrid_astar"))
+    assert _problems(plant, result, start, REVERSE_GOAL) == []
+    ha = plan_route(plant, route_request(REVERSE_STATION, REVERSE_GOAL, "hybrid_astar"))
     assert count_cusps(poses) <= count_cusps(ha.path.poses)
 
 
-@pytest.mark.parametrize("algorithm", ["roadmap", "waypoint"])
-def test_a_leg_that_stalls_twice_gives_way_to_hybrid_astars_plan(warehouse, algorithm) -> None:
-    request = route_request(WAREHOUSE_STATION, WAREHOUSE_GOAL, algorithm)
-    result = plan_route(warehouse, request)
+@pytest.mark.parametrize(("which", "algorithm"), [("warehouse", "roadmap"), ("warehouse", "waypoint"),
+                                                  ("default", "roadmap"), ("default", "waypoint")])
+def test_a_leg_that_stalls_gives_way_to_hybrid_astars_plan(plant, warehouse, which, algorithm) -> None:
+    on, start, goal = (warehouse, WAREHOUSE_STATION, WAREHOUSE_GOAL) if which == "warehouse" else (
+        plant, ISSUE_START, ISSUE_GOAL)
+    result = plan_route(on, route_request(start, goal, algorithm))
     assert result.ok, result.error
-    ha = plan_route(warehouse, route_request(WAREHOUSE_STATION, WAREHOUSE_GOAL, "hybrid_astar"))
-    if algorithm == "roadmap":  # (waypoint's goal leg starts elsewhere in the lane and need not stall)
-        assert any("stalled" in note for note in result.notes), result.notes
-    if any("stalled" in note for note in result.notes):
-        assert result.alternative == FREE_START_TO_GOAL
-        assert result.path.poses.tobytes() == ha.path.poses.tobytes()  # hybrid_astar's own path
+    ha = plan_route(on, route_request(start, goal, "hybrid_astar"))
+    assert any("stalled" in note for note in result.notes), result.notes
+    assert result.alternative == FREE_START_TO_GOAL
+    assert result.path.poses.tobytes() == ha.path.poses.tobytes()  # hybrid_astar's own path
     assert all(leg.status is PlanStatus.OK for leg in result.legs)
-    start = warehouse.station(WAREHOUSE_STATION).pose
-    assert _problems(warehouse, result, start, WAREHOUSE_GOAL) == []
+    assert [leg.label for leg in result.legs] == ["start>goal (free)"]
+    start = on.station(start).pose if isinstance(start, str) else start
+    assert _problems(on, result, start, goal) == []
 

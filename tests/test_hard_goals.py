@@ -128,3 +128,26 @@ def test_the_hard_goal_file_holds_free_goals_on_both_plants() -> None:
             x, y, th = q["goal"]
             assert any(not checker.pose_free(x - math.sin(th) * side * 0.1, y + math.cos(th) * side * 0.1, th)
                        for side in (1, -1)), (name, q)
+
+
+def test_a_search_next_to_its_goal_stalls_sooner(plant) -> None:
+    """The issue's forward search comes within a turning radius of its goal and floods there: it
+    stalls after a quarter of ``stall_expansions`` without progress (it took 4,518 expansions when
+    the whole budget applied), and a bounded search ends there without a reversed search, the goal
+    kept as tight for the request's next search, which starts reversed."""
+    from corridor.core.search.kernel import NEAR_GOAL_STALL_SHARE
+
+    prof = plant.profile()
+    planner = prof.planner
+    tight: set = set()
+    bounded = planner.plan(ISSUE_START, ISSUE_GOAL, tight_goals=tight, exhaustive=False)
+    assert bounded.status is PlanStatus.NO_PATH and bounded.reason == "stalled"
+    stall = planner.params.stall_expansions
+    assert stall // NEAR_GOAL_STALL_SHARE < bounded.expansions < stall
+    assert tight == {ISSUE_GOAL}
+    again = planner.plan(ISSUE_START, ISSUE_GOAL, tight_goals=tight)
+    assert again.ok and "reversed search" in again.message
+    assert _problems(plant, again.path.poses, ISSUE_START, ISSUE_GOAL) == []
+    whole = planner.plan(ISSUE_START, ISSUE_GOAL)  # forward, stalled, then the same reversed search
+    assert whole.path.poses.tobytes() == again.path.poses.tobytes()
+    assert whole.expansions == bounded.expansions + again.expansions

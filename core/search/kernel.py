@@ -2,8 +2,11 @@
 
 With ``stall_expansions`` > 0 the loop ends with S_STALLED after that many expansions in a row
 that did not lower the least heuristic expanded by a lattice cell (``HybridAStar`` then falls
-back, docs/planners.md *Stalled searches*); ``time_sign`` -1 runs it reversed (real goal to real
-start, each motion priced in the gear it will be driven in).
+back, docs/planners.md *Stalled searches*), or after ``stall_expansions // NEAR_GOAL_STALL_SHARE``
+once a forward search to an exact goal has expanded a pose within a turning radius of it (it
+floods round a goal it cannot shoot into; its reversed fallback keeps the whole budget).
+``time_sign`` -1 runs it reversed (real goal to real start, each motion priced in the gear it will
+be driven in).
 
 Two footprints: ``coarse`` is the exact one padded by two cells, tested every two cells along a
 motion (cheap, valid because the padding covers the sweep between tests); ``exact`` is tested
@@ -44,6 +47,10 @@ from .params import (
     S_TIMEOUT,
     KernelParams,
 )
+
+#: A forward search that came within a turning radius of its exact goal stalls after this share of
+#: ``stall_expansions`` without progress.
+NEAR_GOAL_STALL_SHARE = 4
 
 
 @njit(cache=True, nogil=True)
@@ -163,6 +170,8 @@ def search_kernel(start, goal, kp_values, field_values, exact_values, coarse_val
     best_dist = math.hypot(gx - sx, gy - sy)
     best_h = h0  # stall detection: the least heuristic expanded, and the expansion that lowered it last
     progress_at = 0
+    stall_far = kp.stall_expansions  # ... and the stall limit near the goal (a forward search to an exact goal)
+    stall_near = stall_far // NEAR_GOAL_STALL_SHARE if kp.time_sign > 0.0 and not region else stall_far
 
     while heap_size > 0:
         # 1. pop the cheapest open node and test the motion that reached it
@@ -195,7 +204,7 @@ def search_kernel(start, goal, kp_values, field_values, exact_values, coarse_val
         if h < best_h - kp.lattice:
             best_h = h
             progress_at = expansions
-        elif kp.stall_expansions > 0 and expansions - progress_at > kp.stall_expansions:
+        elif stall_far > 0 and expansions - progress_at > (stall_near if best_dist < kp.radius else stall_far):
             status = S_STALLED
             break
         if countdown <= 0 or h < 2.0 * kp.lattice:

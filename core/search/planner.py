@@ -126,8 +126,7 @@ class HybridAStar:
                            _padded(checker, SWEEP_PAD_CELLS * checker.grid.resolution))
         # the footprint used for primitives, padded so sparse sub-step tests cover the sweep
         self._coarse = _padded(checker, COARSE_PAD_CELLS * checker.grid.resolution)
-        # search_kernel takes plain tuples
-        self._coarse_values, self._tables_values = tuple(self._coarse), tuple(self._tables)
+        self._coarse_values, self._tables_values = tuple(self._coarse), tuple(self._tables)  # the kernel's tuples
 
     def _build_lattice(self) -> _Lattice:
         grid = self.checker.grid
@@ -230,9 +229,9 @@ class HybridAStar:
         ``time.perf_counter()`` value; the earlier of it and ``max_planning_time`` applies.
         ``checked_ends``: the caller vouches that both poses passed ``check_pose`` on this
         planner's checker (they are not tested again). ``tight_goals``: goals known to stall a
-        forward search (``_searched``), kept by the caller; a goal that does is added. ``fields``:
-        where a reversed search gets its field towards ``start`` (a shared cache), else built anew.
-        ``exhaustive`` False: a search whose reversed fallback stalls too ends there (no path)."""
+        forward search (``_searched``), kept by the caller; a goal that does is added. ``fields``: a
+        reversed search's field towards ``start`` (a shared cache), else built anew. ``exhaustive``
+        False: a stalled forward search ends it (reason ``stalled``), the goal kept as tight."""
         t0 = time.perf_counter()
         start = _pose_floats("start", start)
         goal = _pose_floats("goal", goal)
@@ -310,12 +309,11 @@ class HybridAStar:
         or against the lane, that the search floods around). First a reversed search from the goal
         to the start (the tight end is then its start, which it leaves with primitives instead of
         hitting it with an analytic shot), its path driven the other way; an exhausted reversed
-        search proves the goal unreachable. If that stalls too (and ``exhaustive``), the forward search runs again
-        without the stall limit (until the iteration limit or the deadline, as without stall
-        detection). A goal in ``tight_goals`` (a set the caller keeps, such as one request's:
-        its goals that stalled a forward search which the reversed one then solved) is searched
-        reversed first. ``fields``: (``plan``'s ``fields``, the ExitStack that holds their locks).
-        Returns the run that gave the result and the result."""
+        search proves the goal unreachable. If that stalls too, the forward search runs again
+        without the stall limit (as without stall detection); not ``exhaustive``: the stalled
+        forward search ends it. A goal in ``tight_goals`` (kept by the caller: one request's goals
+        that stalled a forward search) is searched reversed first. ``fields``: (``plan``'s
+        ``fields``, the ExitStack holding their locks). Returns the run that gave the result and it."""
         kp = run.kp
         reversible = kp.allow_reverse and kp.goal_position_tolerance == 0.0 and kp.goal_heading_tolerance == 0.0
         spent = 0
@@ -331,6 +329,10 @@ class HybridAStar:
         result.expansions += spent
         if result.reason != STALLED:
             return run, result
+        if not exhaustive:  # the caller gives way at once; its next search towards the goal starts reversed
+            if reversible and tight_goals is not None:
+                tight_goals.add(run.goal)
+            return run, result
         if reversible and time.perf_counter() < min(kp.deadline, cutoff_cell()[0]):  # no new field when late
             back = self._reversed(run, start, *fields)
             if back is None:
@@ -342,8 +344,6 @@ class HybridAStar:
                     tight_goals.add(run.goal)
                 return back, reversed_result
             result = reversed_result
-        if not exhaustive:
-            return run, result
         again = run._replace(kp=kp._replace(stall_expansions=0))
         final = self._search(again, state_node, self._exact, t0)
         final.expansions += result.expansions
