@@ -151,3 +151,16 @@ def test_a_search_next_to_its_goal_stalls_sooner(plant) -> None:
     whole = planner.plan(ISSUE_START, ISSUE_GOAL)  # forward, stalled, then the same reversed search
     assert whole.path.poses.tobytes() == again.path.poses.tobytes()
     assert whole.expansions == bounded.expansions + again.expansions
+
+
+@pytest.mark.service  # (render_hard's machine description runs a child process)
+def test_the_hard_bench_names_each_rows_slowest_plan() -> None:
+    from corridor.tools.bench_hard import render_hard, run_hard_plant
+
+    queries = load_hard_goals()["default"][:2]  # issue 23's query (stalls, then reversed) and a lane wall
+    rows = run_hard_plant("default", queries, algorithms=("hybrid_astar",))
+    (row,) = rows
+    assert (row["solved"], row["invalid"], row["failures"]) == (2, 0, [])
+    assert any(f"-> {q['goal']}:" in row["slowest"] for q in queries) and "start>goal" in row["slowest"]
+    text = render_hard(rows, None)
+    assert "Slowest plan per row" in text and f"- default hybrid_astar: {row['slowest']}" in text

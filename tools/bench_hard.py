@@ -3,6 +3,7 @@ against walls, station fronts, headings against the lane; each proven reachable)
 shipped plants, planned by every algorithm through ``plan_route`` on a prepared plant: solved
 count, p50 / p95 / max wall time per plan (ms), its thread CPU time (less load-sensitive), the
 expansions of the legs the plan kept (load-independent; alternatives tried and dropped not counted),
+each row's slowest plan (its searched legs and the notes on a stalled leg or an alternative taken),
 and the failures' reasons.
 ``--stall-expansions 0`` measures the search without its stall fallback (as before it existed)."""
 
@@ -50,7 +51,7 @@ def run_hard_plant(name: str, queries: list[dict[str, Any]], stall: int | None =
     rows = []
     for algorithm in algorithms:
         plan_route(plant, route_request(ids[0], ids[1], algorithm))  # warm-up: kernels loaded, workspaces
-        times, cpu, expansions, failures, invalid = [], [], [], [], 0
+        times, cpu, expansions, failures, invalid, slowest = [], [], [], [], 0, ""
         for query in queries:
             t0, c0 = time.perf_counter(), time.thread_time()
             request = route_request(_target(plant, query["start"]), _target(plant, query["goal"]), algorithm,
@@ -59,6 +60,8 @@ def run_hard_plant(name: str, queries: list[dict[str, Any]], stall: int | None =
             times.append((time.perf_counter() - t0) * 1000.0)
             cpu.append((time.thread_time() - c0) * 1000.0)
             expansions.append(sum(leg.expansions for leg in result.legs))
+            if cpu[-1] == max(cpu):
+                slowest = slowest_text(query, cpu[-1], result)
             if result.ok:
                 if validate_path(result.path, result.checker, 0.08) or len(result.checker.path_collisions(
                         result.path.poses)):
@@ -70,12 +73,22 @@ def run_hard_plant(name: str, queries: list[dict[str, Any]], stall: int | None =
                      "solved": len(queries) - len(failures), "invalid": invalid,
                      "p50": float(np.median(times)) if times else math.nan,
                      "p95": float(np.percentile(times, 95)) if times else math.nan,
-                     "max": max(times, default=math.nan), "failures": failures,
+                     "max": max(times, default=math.nan), "failures": failures, "slowest": slowest,
                      "cpu_p50": float(np.median(cpu)) if cpu else math.nan,
                      "cpu_p95": float(np.percentile(cpu, 95)) if cpu else math.nan,
                      "exp_p50": float(np.median(expansions)) if expansions else math.nan,
                      "exp_p95": float(np.percentile(expansions, 95)) if expansions else math.nan})
     return rows
+
+
+def slowest_text(query: dict[str, Any], cpu_ms: float, result: Any) -> str:
+    """One line on a plan: its query, CPU time, the legs it kept (label: expansions, ms) and the
+    notes that say why it took the plan it took (a leg that stalled, an alternative taken)."""
+    legs = ", ".join(f"{leg.label} {leg.expansions:,} exp {leg.time_ms:.0f} ms" for leg in result.legs
+                     if not leg.cached and not leg.prepared)
+    notes = "; ".join(n for n in result.notes if "stalled" in n or "fewest manoeuvres" in n)
+    return (f"{query['kind']} {query['start']} -> {query['goal']}: {cpu_ms:.1f} ms CPU; searched legs kept: "
+            f"{legs or 'none'}" + (f"; {notes}" if notes else ""))
 
 
 def render_hard(rows: list[dict[str, Any]], stall: int | None) -> str:
@@ -93,6 +106,8 @@ def render_hard(rows: list[dict[str, Any]], stall: int | None) -> str:
         lines.append(f"| {r['plant']} | {r['algorithm']} | {r['solved']}/{r['queries']} | {r['invalid']} | "
                      f"{r['p50']:.1f} | {r['p95']:.1f} | {r['max']:.1f} | {r['cpu_p50']:.1f} / {r['cpu_p95']:.1f} | "
                      f"{r['exp_p50']:,.0f} / {r['exp_p95']:,.0f} |")
+    lines += ["", "Slowest plan per row (thread CPU):", *(f"- {r['plant']} {r['algorithm']}: {r['slowest']}"
+                                                         for r in rows if r["slowest"])]
     failed = [f"- {r['plant']} {r['algorithm']}: {f}" for r in rows for f in r["failures"]]
     if failed:
         lines += ["", "Failures:", *failed]
