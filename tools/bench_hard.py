@@ -43,13 +43,15 @@ def with_stall_expansions(plant: Plant, stall: int | None) -> None:
 
 def run_hard_plant(name: str, queries: list[dict[str, Any]], stall: int | None = None,
                    algorithms: tuple[str, ...] = tuple(ALGORITHMS)) -> list[dict[str, Any]]:
-    """One row per algorithm: the plant ``name``'s hard queries planned once each."""
-    plant = load_plant(shipped_plant_path(name))
-    plant.prepare()
-    with_stall_expansions(plant, stall)
-    ids = sorted(plant.stations)
+    """One row per algorithm: the plant ``name``'s hard queries planned once each, each algorithm on
+    a plant of its own (loaded and prepared afresh: no algorithm finds the heuristic fields towards
+    the free goals that another's searches expanded, so each pays its cold fields as a request does)."""
     rows = []
     for algorithm in algorithms:
+        plant = load_plant(shipped_plant_path(name))
+        plant.prepare()
+        with_stall_expansions(plant, stall)
+        ids = sorted(plant.stations)
         plan_route(plant, route_request(ids[0], ids[1], algorithm))  # warm-up: kernels loaded, workspaces
         times, cpu, expansions, failures, invalid, slowest = [], [], [], [], 0, ""
         for query in queries:
