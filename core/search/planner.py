@@ -33,7 +33,7 @@ from .params import (
     SearchParams,
     SearchResult,
 )
-from .runs import STALLED, SearchRun, reversed_motions, reversed_poses, stop_reason, unreachable
+from .runs import STALLED, SearchRun, reversed_motions, reversed_poses, reversible, stop_reason, unreachable
 from .trace import finish_leg
 
 # padding (in cells) of the footprint the search checks primitives with (see kernel)
@@ -281,7 +281,8 @@ class HybridAStar:
         limit = t0 + compiling + params.max_planning_time
         deadline = limit if deadline is None else min(deadline, limit)
         kp = self._kernel_params(deadline, goal_heading_tolerance, goal_position_tolerance)
-        if heuristic.at(*self._inscribed_centre(*local_start)) == math.inf:
+        first_reversed = tight_goals is not None and goal in tight_goals and reversible(kp)  # its field proves it
+        if not first_reversed and heuristic.at(*self._inscribed_centre(*local_start)) == math.inf:
             return unreachable(0, t0)
         with contextlib.ExitStack() as held:  # the locks of the reversed searches' fields
             run, result = self._searched(SearchRun(ls, lg, goal, kp, heuristic, False), start, state_node, t0,
@@ -315,25 +316,24 @@ class HybridAStar:
         that stalled a forward search) is searched reversed first. ``fields``: (``plan``'s
         ``fields``, the ExitStack holding their locks). Returns the run that gave the result and it."""
         kp = run.kp
-        reversible = kp.allow_reverse and kp.goal_position_tolerance == 0.0 and kp.goal_heading_tolerance == 0.0
-        spent = 0
-        if reversible and tight_goals is not None and run.goal in tight_goals:
+        can_reverse, spent = reversible(kp), 0
+        if can_reverse and tight_goals is not None and run.goal in tight_goals:
             back = self._reversed(run, start, *fields)
             if back is None:
                 return run, unreachable(0, t0)
             result = self._search(back, state_node, self._exact, t0)
             if result.path is not None or result.reason != STALLED:
                 return back, result
-            spent, reversible = result.expansions, False
+            spent, can_reverse = result.expansions, False
         result = self._search(run, state_node, self._exact, t0)
         result.expansions += spent
         if result.reason != STALLED:
             return run, result
         if not exhaustive:  # the caller gives way at once; its next search towards the goal starts reversed
-            if reversible and tight_goals is not None:
+            if can_reverse and tight_goals is not None:
                 tight_goals.add(run.goal)
             return run, result
-        if reversible and time.perf_counter() < min(kp.deadline, cutoff_cell()[0]):  # no new field when late
+        if can_reverse and time.perf_counter() < min(kp.deadline, cutoff_cell()[0]):  # no new field when late
             back = self._reversed(run, start, *fields)
             if back is None:
                 return run, unreachable(result.expansions, t0)

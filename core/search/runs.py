@@ -35,6 +35,11 @@ class SearchRun(NamedTuple):
     reversed: bool
 
 
+def reversible(kp: KernelParams) -> bool:
+    """True when a run with ``kp`` has a reversed fallback: reverse gear allowed, an exact goal."""
+    return kp.allow_reverse and kp.goal_position_tolerance == 0.0 and kp.goal_heading_tolerance == 0.0
+
+
 def stop_reason(status: int) -> str:
     """The ``SearchResult.reason`` of a kernel outcome without a path."""
     return _REASONS[status]
