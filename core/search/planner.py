@@ -34,7 +34,7 @@ from .params import (
     SearchParams,
     SearchResult,
 )
-from .runs import STALLED, SearchRun, reversed_motions, reversed_poses, stop_reason, unreachable
+from .runs import STALLED, SearchRun, reversed_motions, reversed_poses, reversible, stop_reason, unreachable
 from .trace import finish_leg
 
 # padding (in cells) of the footprint the search checks primitives with (see kernel)
@@ -125,8 +125,7 @@ class HybridAStar:
                            _padded(checker, SWEEP_PAD_CELLS * checker.grid.resolution))
         # the footprint used for primitives, padded so sparse sub-step tests cover the sweep
         self._coarse = _padded(checker, COARSE_PAD_CELLS * checker.grid.resolution)
-        # search_kernel takes plain tuples
-        self._coarse_values, self._tables_values = tuple(self._coarse), tuple(self._tables)
+        self._coarse_values, self._tables_values = tuple(self._coarse), tuple(self._tables)  # the kernel's tuples
 
     def _build_lattice(self) -> _Lattice:
         grid = self.checker.grid
@@ -229,9 +228,9 @@ class HybridAStar:
         ``time.perf_counter()`` value; the earlier of it and ``max_planning_time`` applies.
         ``checked_ends``: the caller vouches that both poses passed ``check_pose`` on this
         planner's checker (they are not tested again). ``tight_goals``: goals known to stall a
-        forward search (``_searched``), kept by the caller; a goal that does is added. ``fields``:
-        where a reversed search gets its field towards ``start`` (a shared cache), else built anew.
-        ``exhaustive`` False: a search whose reversed fallback stalls too ends there (no path)."""
+        forward search (``_searched``), kept by the caller; a goal that does is added. ``fields``: a
+        reversed search's field towards ``start`` (a shared cache), else built anew. ``exhaustive``
+        False: a stalled forward search ends it (reason ``stalled``), the goal kept as tight."""
         t0 = time.perf_counter()
         start = _pose_floats("start", start)
         goal = _pose_floats("goal", goal)
@@ -284,7 +283,8 @@ class HybridAStar:
         limit = t0 + compiling + params.max_planning_time
         deadline = limit if deadline is None else min(deadline, limit)
         kp = self._kernel_params(deadline, goal_heading_tolerance, goal_position_tolerance)
-        if heuristic.at(*self._inscribed_centre(*local_start)) == math.inf:
+        first_reversed = tight_goals is not None and goal in tight_goals and reversible(kp)  # its field proves it
+        if not first_reversed and heuristic.at(*self._inscribed_centre(*local_start)) == math.inf:
             return unreachable(0, t0)
         with contextlib.ExitStack() as held:  # the locks of the reversed searches' fields
             run, result = self._searched(SearchRun(ls, lg, goal, kp, heuristic, False), start, state_node, t0,
@@ -312,28 +312,30 @@ class HybridAStar:
         or against the lane, that the search floods around). First a reversed search from the goal
         to the start (the tight end is then its start, which it leaves with primitives instead of
         hitting it with an analytic shot), its path driven the other way; an exhausted reversed
-        search proves the goal unreachable. If that stalls too (and ``exhaustive``), the forward search runs again
-        without the stall limit (until the iteration limit or the deadline, as without stall
-        detection). A goal in ``tight_goals`` (a set the caller keeps, such as one request's:
-        its goals that stalled a forward search which the reversed one then solved) is searched
-        reversed first. ``fields``: (``plan``'s ``fields``, the ExitStack that holds their locks).
-        Returns the run that gave the result and the result."""
+        search proves the goal unreachable. If that stalls too, the forward search runs again
+        without the stall limit (as without stall detection); not ``exhaustive``: the stalled
+        forward search ends it. A goal in ``tight_goals`` (kept by the caller: one request's goals
+        that stalled a forward search) is searched reversed first. ``fields``: (``plan``'s
+        ``fields``, the ExitStack holding their locks). Returns the run that gave the result and it."""
         kp = run.kp
-        reversible = kp.allow_reverse and kp.goal_position_tolerance == 0.0 and kp.goal_heading_tolerance == 0.0
-        spent = 0
-        if reversible and tight_goals is not None and run.goal in tight_goals:
+        can_reverse, spent = reversible(kp), 0
+        if can_reverse and tight_goals is not None and run.goal in tight_goals:
             back = self._reversed(run, start, *fields)
             if back is None:
                 return run, unreachable(0, t0)
             result = self._search(back, state_node, self._exact, t0)
             if result.path is not None or result.reason != STALLED:
                 return back, result
-            spent, reversible = result.expansions, False
+            spent, can_reverse = result.expansions, False
         result = self._search(run, state_node, self._exact, t0)
         result.expansions += spent
         if result.reason != STALLED:
             return run, result
-        if reversible and time.perf_counter() < min(kp.deadline, cutoff_cell()[0]):  # no new field when late
+        if not exhaustive:  # the caller gives way at once; its next search towards the goal starts reversed
+            if can_reverse and tight_goals is not None:
+                tight_goals.add(run.goal)
+            return run, result
+        if can_reverse and time.perf_counter() < min(kp.deadline, cutoff_cell()[0]):  # no new field when late
             back = self._reversed(run, start, *fields)
             if back is None:
                 return run, unreachable(result.expansions, t0)
@@ -344,8 +346,6 @@ class HybridAStar:
                     tight_goals.add(run.goal)
                 return back, reversed_result
             result = reversed_result
-        if not exhaustive:
-            return run, result
         again = run._replace(kp=kp._replace(stall_expansions=0))
         final = self._search(again, state_node, self._exact, t0)
         final.expansions += result.expansions
