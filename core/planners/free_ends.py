@@ -41,17 +41,24 @@ def preferred_gears(ctx: Context, a: Pose, b: Pose) -> tuple[float, ...]:
     """The signed segment lengths (negative: reverse) of the Reeds-Shepp path from ``a`` to ``b``
     that the search's own costs prefer (the profile's reverse, turning and cusp penalties;
     obstacles ignored); empty when there is none."""
+    return reeds_shepp_summary(ctx, a, b)[1]
+
+
+def reeds_shepp_summary(ctx: Context, a: Pose, b: Pose) -> tuple[float, tuple[float, ...]]:
+    """(the shortest Reeds-Shepp length from ``a`` to ``b``, a lower bound of any path the search
+    drives between them; ``preferred_gears``), from one enumeration of the candidates."""
     prof = ctx.inputs.profile
     params = prof.params
-    best_cost, best = math.inf, ()
+    best_cost, best, shortest = math.inf, (), math.inf
     for rs in all_paths(a, b, prof.vehicle.min_turning_radius):
+        shortest = min(shortest, rs.length)
         cost = params.cusp_penalty * rs.cusps
         for seg, length in zip(rs.types, rs.lengths, strict=True):
             cost += abs(length) * (params.reverse_penalty if length < 0 else 1.0) * (
                 1.0 if seg == SEG_S else params.non_straight_penalty)
         if cost < best_cost:
             best_cost, best = cost, rs.lengths
-    return best
+    return (0.0 if shortest == math.inf else shortest), best
 
 
 def start_leg_turns(ctx: Context, detach: Pose, joins: Pose, goal: Pose, forced: int) -> bool:

@@ -18,6 +18,7 @@ from .context import Context
 from .endpoints import Endpoint, find_entry_path, find_exit_path
 from .fewest import Ends, cusp_price, forced_cusps
 from .free_ends import (
+    FREE_START_TO_GOAL,
     free_start_plan,
     has_free_end,
     hybrid_astar_if_fewer_cusps,
@@ -25,6 +26,7 @@ from .free_ends import (
     stalled_free_goal,
     start_leg_turns,
 )
+from .join import joined_plan, joins_at_best_entry
 from .legs import LegFailedError
 from .results import Plan
 from .roadmap import route_plan
@@ -99,8 +101,10 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, rou
                 UNREACHABLE,
             )
         log.tried_route = zone_sequence(route)
+        joins = joins_at_best_entry(ctx, s, g, algorithm is Algorithm.ROADMAP, route_rank, replace_by_ha)
         if (
-            not route_rank
+            not joins
+            and not route_rank
             and s.station is None
             and plant.fewest_manoeuvres
             and start_leg_turns(
@@ -112,7 +116,10 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, rou
                 keep_records_of(ctx, plan.pieces)
                 return plan
         try:
-            middle = plan_between(ctx, algorithm, route, detach, attach, replace_by_ha, ends)
+            if joins:  # (join.py: the best lane entry, or Hybrid A*'s own plan)
+                middle = joined_plan(ctx, s, g, route, detach, attach, ends, log.tried_route)
+            else:
+                middle = plan_between(ctx, algorithm, route, detach, attach, replace_by_ha, ends)
         except LegFailedError as fail:
             if stalled_free_goal(ctx, g, fail):
                 plan = hybrid_astar_plan(ctx, s, g, log.tried_route, f"leg {fail.label!r} stalled")
@@ -125,6 +132,9 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, rou
             banned |= {key for key in plant.chains if key[0] == culprit}
             notes.append(f"leg {fail.label!r} failed; re-routing around corridor {culprit}")
             continue
+        if middle.alternative == FREE_START_TO_GOAL:  # the whole path already
+            keep_records_of(ctx, middle.pieces)
+            return middle
         pieces = ([exit_path] if exit_path else []) + middle.pieces + ([entry_path] if entry_path else [])
         plan = Plan(pieces, middle.alternative, middle.waypoints, log.tried_route)
         if route_rank or has_free_end(s, g):

@@ -1,0 +1,206 @@
+"""Joining the roadmap from a free start pose at the best lane entry (docs/planners.md, *Joining
+the roadmap from a free start*): the candidate entries are the first lane of the zone route
+entered at its first node or one or two nodes later; each costs its start leg plus its prepared
+rest (lanes, legs between fixed poses, the entry path), priced like every fewest-manoeuvres
+comparison (length + a cusp price per cusp, ``fewest.plan_cost``). Candidates are searched in
+the order of a cheap lower bound (the obstacle-free Reeds-Shepp length of the start leg plus the
+rest), and the search stops once no remaining candidate can beat the best found, or the best has
+no more cusps than its ends force. A route without lanes, and a start whose leg to every entry
+would turn the vehicle round, take Hybrid A*'s own plan at once (one search)."""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..errors import ITERATION_LIMIT
+from ..path import Path
+from ..request import Pose
+from ..search import HybridAStar
+from .assembly import LegStep, PieceStep, Step, assembly_steps, run_steps
+from .context import Context
+from .endpoints import Endpoint
+from .fewest import COST_TOL, Ends, forced_cusps, plan_cost
+from .free_ends import hybrid_astar_plan, preferred_gears, reeds_shepp_summary
+from .legs import LegFailedError, leg_or_fail
+from .poses import pose3
+from .results import PLANNED, Plan
+from .roadmap import ITEM_BYTES, ROUTE_PLAN_BYTES, RoutePlan, route_plan
+from .route_nodes import RouteNode
+
+#: Entries of the first lane tried besides its first node: one and two nodes later.
+LATER_NODES = 2
+#: At most this many start legs are searched for one request.
+MAX_JOIN_SEARCHES = 3
+#: A start leg that needs more expansions than this manoeuvres (a start leg that joins a lane
+#: straight away needs 1-260 on the shipped plants, most fewer than 200): the search stops there and
+#: Hybrid A*'s own plan, which such a request needs to compare cusps anyway, is the plan.
+START_LEG_EXPANSIONS = 200
+
+#: A driven path is priced by the chords between its poses, a little shorter than its arcs: the
+#: Reeds-Shepp length in a bound is scaled by this (a chord of 1/10 of the turning radius is
+#: 0.04 % shorter than its arc).
+CHORD_FACTOR = 0.995
+
+#: The planner of each request planner with ``START_LEG_EXPANSIONS`` as its iteration limit.
+_CAPPED: weakref.WeakKeyDictionary[HybridAStar, HybridAStar] = weakref.WeakKeyDictionary()
+
+
+@dataclass(slots=True)
+class Entry:
+    """One way to join the roadmap: the first lane entered at its node ``k0``, the lane entry
+    ``pose`` (the start leg's goal), ``bound`` (a lower bound of the whole plan's price: the
+    shortest Reeds-Shepp length to ``pose`` plus the price of the rest) and whether the preferred
+    Reeds-Shepp path to ``pose`` drives in reverse (``turns``: the vehicle would meet the forward
+    lane reversing, a cusp). ``rest`` (the pieces after the start leg) is planned when needed."""
+
+    k0: int
+    pose: Pose
+    bound: float
+    turns: bool
+    rest: list[Path] | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Joined:
+    """The plan's pieces between the fixed ends, its price and cusps, and the entry taken."""
+
+    pieces: list[Path]
+    cost: float
+    cusps: int
+    entry: Entry
+
+
+def joins_at_best_entry(ctx: Context, s: Endpoint, g: Endpoint, roadmap: bool, route_rank: int,
+                        replace_by_ha: set) -> bool:
+    """True for the requests this module plans: roadmap, from a free start pose to a station,
+    on the shortest zone route with no corridor replaced, with fewest manoeuvres on."""
+    return (roadmap and not route_rank and not replace_by_ha and s.station is None and g.station is not None
+            and ctx.inputs.plant.fewest_manoeuvres)
+
+
+def joined_plan(ctx: Context, s: Endpoint, g: Endpoint, route: list[RouteNode], detach: Pose, attach: Pose,
+                ends: Ends, tried_route: list[str]) -> Plan:
+    """The roadmap plan from the free start ``s`` joining the route's first lane at its best entry
+    (pieces between the fixed ``ends``), or Hybrid A*'s own plan (alternative
+    ``free_ends.FREE_START_TO_GOAL``, pieces the whole path) when the route has no lanes or the
+    start leg to every entry turns the vehicle round. Raises LegFailedError (every start leg, or
+    a leg of the rest, failed)."""
+    forced = forced_cusps(ends)
+    straight = preferred_gears(ctx, detach, g.pose)
+    if forced > 0 and straight and all(x < 0 for x in straight):
+        return hybrid_astar_plan(ctx, s, g, tried_route, "the start leg turns round")  # (backs into the dock)
+    plan = route_plan(ctx.inputs.plant, route, set())
+    first = plan.steps[0]
+    if not isinstance(first, LegStep) or first.goal is None or not plan.slices:
+        return hybrid_astar_plan(ctx, s, g, tried_route, "the zone route has no lanes")
+    entries, rest_of = entry_candidates(ctx, route, plan, detach, attach, ends)
+    if all(e.turns for e in entries):
+        return hybrid_astar_plan(ctx, s, g, tried_route, "the start leg turns round")
+    best = best_entry(ctx, entries, detach, ends, rest_of)
+    if best is None:
+        return hybrid_astar_plan(ctx, s, g, tried_route,
+                                 f"the start leg needs more than {START_LEG_EXPANSIONS} expansions")
+    alternative = PLANNED
+    if best.entry.k0 > plan.slices[0].k0:
+        alternative = f"joins the roadmap at {_steps(ctx, route, plan, best.entry.k0)[0].label.split('>', 1)[1]}"
+        ctx.log.notes.append(f"fewest manoeuvres: {alternative} ({best.cusps} cusps, cost {best.cost:.1f} m)")
+    return Plan(best.pieces, alternative)
+
+
+def best_entry(ctx: Context, entries: list[Entry], detach: Pose, ends: Ends, rest_of) -> Joined | None:
+    """The cheapest plan over ``entries`` (length + cusp price x cusps), searched in the order of
+    their bounds, entries whose start leg turns round last; stops once the best has no more cusps
+    than the ends force, no remaining bound is below its price, or ``MAX_JOIN_SEARCHES`` legs
+    were searched (``rest_of(entry)``: the pieces after its start leg). None when a start leg
+    needed more than ``START_LEG_EXPANSIONS`` expansions before any was found; raises the first
+    entry's LegFailedError when every start leg failed."""
+    forced = forced_cusps(ends)
+    capped = replace(ctx, inputs=replace(ctx.inputs, planner=capped_planner(ctx.inputs.planner)))
+    best: Joined | None = None
+    failure: LegFailedError | None = None
+    searched = 0
+    for entry in sorted(entries, key=lambda e: (e.turns, e.bound)):
+        if best is not None and (best.cusps <= forced or entry.bound >= best.cost - COST_TOL):
+            continue  # (a later entry that turns may still have a lower bound)
+        if searched >= MAX_JOIN_SEARCHES:
+            break
+        step, rest = rest_of(entry)
+        searched += 1
+        try:
+            leg = leg_or_fail(capped, detach, entry.pose, 0.0, step.label, 0, step.corridor)
+        except LegFailedError as fail:
+            if fail.result.reason == ITERATION_LIMIT:
+                if best is None:
+                    return None
+                continue
+            failure = failure or fail
+            continue
+        pieces = [leg, *rest]
+        cost, cusps = plan_cost(ctx, pieces, ends)
+        if best is None or cost < best.cost - COST_TOL:
+            best = Joined(pieces, cost, cusps, entry)
+    if best is None:
+        assert failure is not None
+        raise failure
+    return best
+
+
+def entry_candidates(ctx: Context, route: list[RouteNode], plan: RoutePlan, detach: Pose, attach: Pose,
+                     ends: Ends):
+    """The entries of the route's first lane (its first node, then up to ``LATER_NODES`` later),
+    their bounds from the price of the rest after the first entry (a later entry skips that much
+    lane: the same legs and cusps after it), and ``rest_of(entry)``: (its start leg step, the
+    pieces after it), planned once (prepared legs)."""
+    sl = plan.slices[0]
+    lane = sl.chain.poses
+    steps = np.hypot(np.diff(lane[:, 0]), np.diff(lane[:, 1]))
+    along = np.concatenate(([0.0], np.cumsum(steps)))
+    first_rest, _ = run_steps(ctx, plan.steps[0].goal, plan.steps[1:], attach)
+    rest_cost, _ = plan_cost(ctx, first_rest, (None, ends[1]))
+    entries = []
+    for k0 in range(sl.k0, min(sl.k0 + LATER_NODES, sl.k1 - 1) + 1):
+        pose = pose3(lane[sl.bounds[k0]])
+        shortest, gears = reeds_shepp_summary(ctx, detach, pose)
+        skipped = float(along[sl.bounds[k0]] - along[sl.bounds[sl.k0]])
+        bound = CHORD_FACTOR * shortest + max(rest_cost - skipped, 0.0)
+        entries.append(Entry(k0, pose, bound, any(x < 0 for x in gears)))
+    entries[0].rest = first_rest
+
+    def rest_of(entry: Entry) -> tuple[LegStep, list[Path]]:
+        later = _steps(ctx, route, plan, entry.k0)
+        if entry.rest is None:
+            entry.rest, _ = run_steps(ctx, entry.pose, later[1:], attach)
+        head = later[0]
+        assert isinstance(head, LegStep)
+        return head, entry.rest
+
+    return entries, rest_of
+
+
+def _steps(ctx: Context, route: list[RouteNode], plan: RoutePlan, k0: int) -> tuple[Step, ...]:
+    """The assembly of the route with its first lane entered at node ``k0`` (kept per plant)."""
+    sl = plan.slices[0]
+    if k0 == sl.k0:
+        return plan.steps
+    plant = ctx.inputs.plant
+    memo = plant.route_chains_memo
+    key = ("join", tuple(route), k0)
+    steps = memo.get(key)
+    if steps is None:
+        steps = assembly_steps(plant, [sl.trimmed(k0, sl.k1), *plan.slices[1:]])
+        pieces = sum(int(step.piece.poses.nbytes) for step in steps if isinstance(step, PieceStep))
+        memo.put(key, steps, ROUTE_PLAN_BYTES + ITEM_BYTES * len(steps) + pieces)
+    return steps
+
+
+def capped_planner(planner: HybridAStar) -> HybridAStar:
+    """``planner`` with ``START_LEG_EXPANSIONS`` as its iteration limit (built once per planner):
+    a search it completes is the one ``planner`` runs (same kernel, same path)."""
+    capped = _CAPPED.get(planner)
+    if capped is None:
+        capped = _CAPPED[planner] = HybridAStar(planner.checker, replace(planner.params,
+                                                                          max_iterations=START_LEG_EXPANSIONS))
+    return capped
