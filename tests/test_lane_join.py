@@ -60,6 +60,9 @@ def test_every_bound_is_a_lower_bound_and_the_entry_chosen_is_the_cheapest(plant
     for ctx, s, _g, route, attach, ends in _joins(plant):
         plan = route_plan(plant, route, set())
         entries, rest_of = entry_candidates(ctx, route, plan, s.pose, attach, ends)
+        if rest_of is None:
+            assert all(e.turns for e in entries)
+            continue  # (every start leg turns round: Hybrid A*'s own plan)
         prices = []
         for entry in entries:
             step, rest = rest_of(entry)
@@ -142,3 +145,17 @@ def test_the_joined_plan_joins_at_one_of_the_entries(plant) -> None:
         entries, _ = entry_candidates(ctx, route, route_plan(plant, route, set()), s.pose, attach, ends)
         joined_at = tuple(float(v) for v in plan.pieces[0].poses[-1, :3])
         assert any(max(abs(a - b) for a, b in zip(joined_at, e.pose, strict=True)) < 1e-6 for e in entries)
+
+
+@pytest.mark.parametrize("algorithm", ["roadmap", "waypoint"])
+def test_a_start_leg_that_manoeuvres_gives_hybrid_astars_own_path(plant, algorithm) -> None:
+    taken = 0
+    for _, start, goal in pose_station_requests(plant, REQUESTS, 23):
+        r = plan_route(plant, route_request(start, goal, algorithm))
+        if not r.ok or not any("expansions" in n or "the start leg manoeuvres" in n for n in r.notes):
+            continue
+        taken += 1
+        ha = plan_route(plant, route_request(start, goal, "hybrid_astar"))
+        assert r.alternative == FREE_START_TO_GOAL and [leg.label for leg in r.legs] == ["start>goal (free)"]
+        assert ha.ok and (r.path.poses == ha.path.poses).all()
+    assert taken >= 1

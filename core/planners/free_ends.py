@@ -64,27 +64,25 @@ def reeds_shepp_summary(ctx: Context, a: Pose, b: Pose) -> tuple[float, tuple[fl
 def start_leg_turns(ctx: Context, detach: Pose, joins: Pose, goal: Pose, forced: int) -> bool:
     """The cheap cusp decision for a free start: True when the preferred Reeds-Shepp path
     (``preferred_gears``) from ``detach`` to the pose ``joins`` where the plan joins the roadmap
-    changes gear (obstacles only add manoeuvres: the start leg turns the vehicle round, and the
-    plan would have more cusps than its ends force; a mere reverse start is no cusp), or when
-    the ends force a cusp and the preferred one from ``detach`` straight to ``goal`` is driven in
-    reverse all the way (the vehicle stands to back into the dock at once). Then Hybrid A*'s own
-    plan is the plan (``free_start_plan``)."""
-    if _gear_changes(preferred_gears(ctx, detach, joins)) > 0:
+    drives in reverse (obstacles only add manoeuvres: the start leg turns the vehicle round, or
+    arrives reversing where the plan goes on forward, and the plan would have more cusps than its
+    ends force), or when the ends force a cusp and the preferred one from ``detach`` straight to
+    ``goal`` is driven in reverse all the way (the vehicle stands to back into the dock at once).
+    Then Hybrid A*'s own plan is the plan (``free_start_plan``)."""
+    if any(length < 0 for length in preferred_gears(ctx, detach, joins)):
         return True
     straight = preferred_gears(ctx, detach, goal)
     return forced > 0 and bool(straight) and all(length < 0 for length in straight)
 
 
-def _gear_changes(lengths: tuple[float, ...]) -> int:
-    return sum(1 for a, b in zip(lengths, lengths[1:], strict=False) if (a > 0) != (b > 0))
-
-
-def free_start_plan(ctx: Context, s: Endpoint, g: Endpoint, route) -> Plan | None:
+def free_start_plan(ctx: Context, s: Endpoint, g: Endpoint, route,
+                    why: str = "the start leg turns round") -> Plan | None:
     """Hybrid A*'s own plan from the start to the goal pose, taken at once for a start whose leg
-    to the roadmap turns the vehicle round (``start_leg_turns``): one search instead of the start
-    leg and then this search. None when that search finds nothing (the roadmap plan follows)."""
+    to the roadmap turns the vehicle round (``start_leg_turns``) or whose route has no lanes or
+    waypoints (its one leg is that search): one search instead of the start leg and then this
+    search. None when that search finds nothing (the roadmap plan follows)."""
     try:
-        return hybrid_astar_plan(ctx, s, g, route, "the start leg turns round")
+        return hybrid_astar_plan(ctx, s, g, route, why)
     except LegFailedError:
         return None
 

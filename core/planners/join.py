@@ -18,11 +18,11 @@ import numpy as np
 from ..errors import ITERATION_LIMIT
 from ..path import Path
 from ..request import Pose
-from ..search import HybridAStar
+from ..search import HybridAStar, PlanStatus, SearchResult
 from .assembly import LegStep, PieceStep, Step, assembly_steps, run_steps
 from .context import Context
 from .endpoints import Endpoint
-from .fewest import COST_TOL, Ends, forced_cusps, plan_cost
+from .fewest import COST_TOL, Ends, forced_cusps, gear_changes, plan_cost
 from .free_ends import hybrid_astar_plan, preferred_gears, reeds_shepp_summary
 from .legs import LegFailedError, leg_or_fail
 from .poses import pose3
@@ -153,20 +153,24 @@ def entry_candidates(ctx: Context, route: list[RouteNode], plan: RoutePlan, deta
     """The entries of the route's first lane (its first node, then up to ``LATER_NODES`` later),
     their bounds from the price of the rest after the first entry (a later entry skips that much
     lane: the same legs and cusps after it), and ``rest_of(entry)``: (its start leg step, the
-    pieces after it), planned once (prepared legs)."""
+    pieces after it), planned once (prepared legs); when every entry turns, entries without
+    bounds and no ``rest_of``."""
     sl = plan.slices[0]
     lane = sl.chain.poses
+    nodes = range(sl.k0, min(sl.k0 + LATER_NODES, sl.k1 - 1) + 1)
+    poses = [pose3(lane[sl.bounds[k0]]) for k0 in nodes]
+    summaries = [reeds_shepp_summary(ctx, detach, pose) for pose in poses]
+    turns = [any(x < 0 for x in gears) for _, gears in summaries]
+    if all(turns):  # (Hybrid A*'s own plan: no rest needed)
+        return [Entry(k0, pose, 0.0, True) for k0, pose in zip(nodes, poses, strict=True)], None
     steps = np.hypot(np.diff(lane[:, 0]), np.diff(lane[:, 1]))
     along = np.concatenate(([0.0], np.cumsum(steps)))
     first_rest, _ = run_steps(ctx, plan.steps[0].goal, plan.steps[1:], attach)
     rest_cost, _ = plan_cost(ctx, first_rest, (None, ends[1]))
     entries = []
-    for k0 in range(sl.k0, min(sl.k0 + LATER_NODES, sl.k1 - 1) + 1):
-        pose = pose3(lane[sl.bounds[k0]])
-        shortest, gears = reeds_shepp_summary(ctx, detach, pose)
+    for k0, pose, (shortest, _), turn in zip(nodes, poses, summaries, turns, strict=True):
         skipped = float(along[sl.bounds[k0]] - along[sl.bounds[sl.k0]])
-        bound = CHORD_FACTOR * shortest + max(rest_cost - skipped, 0.0)
-        entries.append(Entry(k0, pose, bound, any(x < 0 for x in gears)))
+        entries.append(Entry(k0, pose, CHORD_FACTOR * shortest + max(rest_cost - skipped, 0.0), turn))
     entries[0].rest = first_rest
 
     def rest_of(entry: Entry) -> tuple[LegStep, list[Path]]:
@@ -194,6 +198,35 @@ def _steps(ctx: Context, route: list[RouteNode], plan: RoutePlan, k0: int) -> tu
         pieces = sum(int(step.piece.poses.nbytes) for step in steps if isinstance(step, PieceStep))
         memo.put(key, steps, ROUTE_PLAN_BYTES + ITEM_BYTES * len(steps) + pieces)
     return steps
+
+
+@dataclass
+class StartLegManoeuvresError(LegFailedError):
+    """Waypoint's first leg from a free start pose manoeuvres (it needs more than
+    ``START_LEG_EXPANSIONS`` expansions, or has a cusp or a reverse start): the plan would have
+    more cusps than its ends force, so Hybrid A*'s own plan, which that plan would be compared
+    with anyway, is the plan at once (``zoned.plan_zoned``), its other legs not searched."""
+
+    why: str = ""
+
+
+def first_free_leg(ctx: Context, start: Pose, goal: Pose, tol: float, label: str, corridor: str | None,
+                   pos_tol: float) -> Path:
+    """Waypoint's first leg from the free start pose ``start`` (``legs.leg_or_fail`` with the
+    expansions capped); raises ``StartLegManoeuvresError`` when it manoeuvres, LegFailedError when it
+    fails otherwise."""
+    capped = replace(ctx, inputs=replace(ctx.inputs, planner=capped_planner(ctx.inputs.planner)))
+    try:
+        path = leg_or_fail(capped, start, goal, tol, label, 0, corridor, pos_tol)
+    except LegFailedError as fail:
+        if fail.result.reason != ITERATION_LIMIT:
+            raise
+        raise StartLegManoeuvresError(label, fail.result, 0, corridor,
+                                 f"the start leg needs more than {START_LEG_EXPANSIONS} expansions") from None
+    if gear_changes(path.poses, into_lane=False):
+        raise StartLegManoeuvresError(label, SearchResult(PlanStatus.OK, None, 0, 0.0), 0, corridor,
+                                 "the start leg manoeuvres")
+    return path
 
 
 def capped_planner(planner: HybridAStar) -> HybridAStar:

@@ -26,7 +26,7 @@ from .free_ends import (
     stalled_free_goal,
     start_leg_turns,
 )
-from .join import joined_plan, joins_at_best_entry
+from .join import StartLegManoeuvresError, joined_plan, joins_at_best_entry
 from .legs import LegFailedError
 from .results import Plan
 from .roadmap import route_plan
@@ -102,16 +102,13 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, rou
             )
         log.tried_route = zone_sequence(route)
         joins = joins_at_best_entry(ctx, s, g, algorithm is Algorithm.ROADMAP, route_rank, replace_by_ha)
-        if (
-            not joins
-            and not route_rank
-            and s.station is None
-            and plant.fewest_manoeuvres
-            and start_leg_turns(
-                ctx, detach, _join_pose(ctx, algorithm, route, replace_by_ha, attach), g.pose, forced_cusps(ends)
-            )
+        joins_at = None if joins or route_rank or s.station is not None or not plant.fewest_manoeuvres else (
+            _join_pose(ctx, algorithm, route, replace_by_ha, attach))
+        if joins_at is not None and (
+            joins_at is attach or start_leg_turns(ctx, detach, joins_at, g.pose, forced_cusps(ends))
         ):
-            plan = free_start_plan(ctx, s, g, log.tried_route)
+            why = "the zone route has no lanes or waypoints" if joins_at is attach else "the start leg turns round"
+            plan = free_start_plan(ctx, s, g, log.tried_route, why)
             if plan is not None:
                 keep_records_of(ctx, plan.pieces)
                 return plan
@@ -121,6 +118,10 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, rou
             else:
                 middle = plan_between(ctx, algorithm, route, detach, attach, replace_by_ha, ends)
         except LegFailedError as fail:
+            if isinstance(fail, StartLegManoeuvresError):  # (waypoint's first leg from a free start)
+                plan = hybrid_astar_plan(ctx, s, g, log.tried_route, fail.why)
+                keep_records_of(ctx, plan.pieces)
+                return plan
             if stalled_free_goal(ctx, g, fail):
                 plan = hybrid_astar_plan(ctx, s, g, log.tried_route, f"leg {fail.label!r} stalled")
                 keep_records_of(ctx, plan.pieces)
