@@ -5,8 +5,10 @@ rest (lanes, legs between fixed poses, the entry path), priced like every fewest
 comparison (length + a cusp price per cusp, ``fewest.plan_cost``). Candidates are searched in
 the order of a cheap lower bound (the obstacle-free Reeds-Shepp length of the start leg plus the
 rest), and the search stops once no remaining candidate can beat the best found, or the best has
-no more cusps than its ends force. A route without lanes, and a start whose leg to every entry
-would turn the vehicle round, take Hybrid A*'s own plan at once (one search)."""
+no more cusps than its ends force. Start legs are searched with at most ``START_LEG_EXPANSIONS``
+expansions. A route without lanes, a start whose leg to every entry would drive in reverse, and a
+start leg cut off by that cap take Hybrid A*'s own plan at once (one search); so does waypoint's
+first leg from a free start when it is cut off or manoeuvres (``first_free_leg``)."""
 
 from __future__ import annotations
 
