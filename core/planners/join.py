@@ -28,8 +28,8 @@ from .fewest import COST_TOL, Ends, forced_cusps, gear_changes, plan_cost
 from .free_ends import hybrid_astar_plan, preferred_gears, reeds_shepp_summary
 from .legs import LegFailedError, leg_or_fail
 from .poses import pose3
-from .results import PLANNED, Plan
-from .roadmap import ITEM_BYTES, ROUTE_PLAN_BYTES, RoutePlan, route_plan
+from .results import PLANNED, LegKey, Plan
+from .roadmap import ITEM_BYTES, ROUTE_PLAN_BYTES, RoutePlan, roadmap_middle, route_plan
 from .route_nodes import RouteNode
 
 #: Entries of the first lane tried besides its first node: one and two nodes later.
@@ -92,24 +92,42 @@ def joined_plan(ctx: Context, s: Endpoint, g: Endpoint, route: list[RouteNode], 
     a leg of the rest, failed)."""
     forced = forced_cusps(ends)
     straight = preferred_gears(ctx, detach, g.pose)
-    if forced > 0 and straight and all(x < 0 for x in straight):
-        return hybrid_astar_plan(ctx, s, g, tried_route, "the start leg turns round")  # (backs into the dock)
     plan = route_plan(ctx.inputs.plant, route, set())
     first = plan.steps[0]
-    if not isinstance(first, LegStep) or first.goal is None or not plan.slices:
-        return hybrid_astar_plan(ctx, s, g, tried_route, "the zone route has no lanes")
+    why = ""
+    if forced > 0 and straight and all(x < 0 for x in straight):
+        why = "the start leg turns round"  # (the vehicle stands to back into the dock)
+    elif not isinstance(first, LegStep) or first.goal is None or not plan.slices:
+        why = "the zone route has no lanes"
+    if why:
+        return _hybrid_astar_or_paper(ctx, s, g, route, detach, attach, ends, tried_route, why)
     entries, rest_of = entry_candidates(ctx, route, plan, detach, attach, ends)
-    if all(e.turns for e in entries):
-        return hybrid_astar_plan(ctx, s, g, tried_route, "the start leg turns round")
+    if rest_of is None:
+        return _hybrid_astar_or_paper(ctx, s, g, route, detach, attach, ends, tried_route,
+                                      "the start leg turns round")
     best = best_entry(ctx, entries, detach, ends, rest_of)
     if best is None:
-        return hybrid_astar_plan(ctx, s, g, tried_route,
-                                 f"the start leg needs more than {START_LEG_EXPANSIONS} expansions")
+        return _hybrid_astar_or_paper(ctx, s, g, route, detach, attach, ends, tried_route,
+                                      f"the start leg needs more than {START_LEG_EXPANSIONS} expansions")
     alternative = PLANNED
     if best.entry.k0 > plan.slices[0].k0:
         alternative = f"joins the roadmap at {_steps(ctx, route, plan, best.entry.k0)[0].label.split('>', 1)[1]}"
         ctx.log.notes.append(f"fewest manoeuvres: {alternative} ({best.cusps} cusps, cost {best.cost:.1f} m)")
     return Plan(best.pieces, alternative)
+
+
+def _hybrid_astar_or_paper(ctx: Context, s: Endpoint, g: Endpoint, route: list[RouteNode], detach: Pose,
+                           attach: Pose, ends: Ends, tried_route: list[str], why: str) -> Plan:
+    """Hybrid A*'s own plan (``why`` it is the plan in a note); when that search finds nothing,
+    the paper's plan of the route (``roadmap.roadmap_middle``), Hybrid A*'s failed search kept in
+    the request's memo so that no alternative runs it again."""
+    try:
+        return hybrid_astar_plan(ctx, s, g, tried_route, why)
+    except LegFailedError as fail:
+        inp = ctx.inputs
+        key = LegKey(inp.plant.version, inp.profile.name, pose3(s.pose), pose3(g.pose), 0.0, inp.digest, 0.0)
+        ctx.memo[key] = fail.result  # (``legs.run_leg`` answers a later ask from it: the same failure)
+    return roadmap_middle(ctx, route, detach, attach, set(), ends)
 
 
 def best_entry(ctx: Context, entries: list[Entry], detach: Pose, ends: Ends, rest_of) -> Joined | None:
