@@ -18,7 +18,8 @@ from .context import Context
 from .endpoints import Endpoint
 from .fewest import NO_ENDS, Ends, forced_cusps, gear_sequence_cusps, plan_cost
 from .legs import LegFailedError, run_leg
-from .results import Plan
+from .poses import pose3
+from .results import LegKey, Plan
 
 #: The alternative of a plan replaced by Hybrid A*'s own plan.
 FREE_START_TO_GOAL = "free Hybrid A* from the start to the goal pose (hybrid_astar's plan)"
@@ -83,8 +84,18 @@ def free_start_plan(ctx: Context, s: Endpoint, g: Endpoint, route,
     search. None when that search finds nothing (the roadmap plan follows)."""
     try:
         return hybrid_astar_plan(ctx, s, g, route, why)
-    except LegFailedError:
+    except LegFailedError as fail:
+        remember_failure(ctx, s, g, fail)
         return None
+
+
+def remember_failure(ctx: Context, s: Endpoint, g: Endpoint, fail: LegFailedError) -> None:
+    """Keep Hybrid A*'s failed search from the start to the goal pose in the request's memo:
+    ``legs.run_leg`` answers a later ask for it (``hybrid_astar_if_fewer_cusps``) with the same
+    failure instead of searching it again."""
+    inp = ctx.inputs
+    key = LegKey(inp.plant.version, inp.profile.name, pose3(s.pose), pose3(g.pose), 0.0, inp.digest, 0.0)
+    ctx.memo[key] = fail.result
 
 
 def hybrid_astar_plan(ctx: Context, s: Endpoint, g: Endpoint, route, why: str) -> Plan:

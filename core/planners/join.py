@@ -25,10 +25,10 @@ from .assembly import LegStep, PieceStep, Step, assembly_steps, run_steps
 from .context import Context
 from .endpoints import Endpoint
 from .fewest import COST_TOL, Ends, forced_cusps, gear_changes, plan_cost
-from .free_ends import hybrid_astar_plan, preferred_gears, reeds_shepp_summary
+from .free_ends import free_start_plan, preferred_gears, reeds_shepp_summary
 from .legs import LegFailedError, leg_or_fail
 from .poses import pose3
-from .results import PLANNED, LegKey, Plan
+from .results import PLANNED, Plan
 from .roadmap import ITEM_BYTES, ROUTE_PLAN_BYTES, RoutePlan, roadmap_middle, route_plan
 from .route_nodes import RouteNode
 
@@ -121,13 +121,8 @@ def _hybrid_astar_or_paper(ctx: Context, s: Endpoint, g: Endpoint, route: list[R
     """Hybrid A*'s own plan (``why`` it is the plan in a note); when that search finds nothing,
     the paper's plan of the route (``roadmap.roadmap_middle``), Hybrid A*'s failed search kept in
     the request's memo so that no alternative runs it again."""
-    try:
-        return hybrid_astar_plan(ctx, s, g, tried_route, why)
-    except LegFailedError as fail:
-        inp = ctx.inputs
-        key = LegKey(inp.plant.version, inp.profile.name, pose3(s.pose), pose3(g.pose), 0.0, inp.digest, 0.0)
-        ctx.memo[key] = fail.result  # (``legs.run_leg`` answers a later ask from it: the same failure)
-    return roadmap_middle(ctx, route, detach, attach, set(), ends)
+    plan = free_start_plan(ctx, s, g, tried_route, why)  # (a failure is kept in the memo)
+    return plan if plan is not None else roadmap_middle(ctx, route, detach, attach, set(), ends)
 
 
 def best_entry(ctx: Context, entries: list[Entry], detach: Pose, ends: Ends, rest_of) -> Joined | None:

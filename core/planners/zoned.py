@@ -117,11 +117,14 @@ def plan_zoned(ctx: Context, s: Endpoint, g: Endpoint, algorithm: Algorithm, rou
                 middle = joined_plan(ctx, s, g, route, detach, attach, ends, log.tried_route)
             else:
                 middle = plan_between(ctx, algorithm, route, detach, attach, replace_by_ha, ends)
-        except LegFailedError as fail:
-            if isinstance(fail, StartLegManoeuvresError):  # (waypoint's first leg from a free start)
-                plan = hybrid_astar_plan(ctx, s, g, log.tried_route, fail.why)
+        except StartLegManoeuvresError as manoeuvres:  # (waypoint's first leg from a free start)
+            plan = free_start_plan(ctx, s, g, log.tried_route, manoeuvres.why)
+            if plan is not None:
                 keep_records_of(ctx, plan.pieces)
-                return plan
+                return plan  # (else: the waypoint plan, its first leg uncapped)
+            middle = plan_between(replace(ctx, free_goal_gives_way=False), algorithm, route, detach, attach,
+                                  replace_by_ha, ends)
+        except LegFailedError as fail:
             if stalled_free_goal(ctx, g, fail):
                 plan = hybrid_astar_plan(ctx, s, g, log.tried_route, f"leg {fail.label!r} stalled")
                 keep_records_of(ctx, plan.pieces)
