@@ -6,13 +6,15 @@ start leg is the uncapped search's leg, and station pairs never take the join.""
 
 from __future__ import annotations
 
+import time
+
 import pytest
 
 from corridor.core.planners import plan_route, route_request
 from corridor.core.planners.context import Context, PlanLog, RouteInputs
 from corridor.core.planners.endpoints import find_entry_path, resolve_endpoint
 from corridor.core.planners.fewest import COST_TOL, forced_cusps, plan_cost
-from corridor.core.planners.free_ends import FREE_START_TO_GOAL
+from corridor.core.planners.free_ends import FREE_START_TO_GOAL, free_start_plan
 from corridor.core.planners.join import best_entry, capped_planner, entry_candidates, joined_plan
 from corridor.core.planners.legs import LegFailedError, run_leg
 from corridor.core.planners.roadmap import route_plan
@@ -31,10 +33,10 @@ def plant(request):
     return p
 
 
-def _context(plant, start, goal) -> Context:
+def _context(plant, start, goal, deadline=None) -> Context:
     """The context ``plan_route`` builds for a request without obstacles."""
     prof = plant.profile()
-    inputs = RouteInputs(plant, prof, prof.checker, prof.planner, "", None, None, use_prepared=True,
+    inputs = RouteInputs(plant, prof, prof.checker, prof.planner, "", deadline, None, use_prepared=True,
                          checked=frozenset((start, goal)), fixed_free=True)
     return Context(inputs, PlanLog(), {})
 
@@ -159,3 +161,15 @@ def test_a_start_leg_that_manoeuvres_gives_hybrid_astars_own_path(plant, algorit
         assert r.alternative == FREE_START_TO_GOAL and [leg.label for leg in r.legs] == ["start>goal (free)"]
         assert ha.ok and (r.path.poses == ha.path.poses).all()
     assert taken >= 1
+
+
+def test_a_failed_hybrid_astar_plan_is_not_searched_again(plant) -> None:
+    _, start, goal = pose_station_requests(plant, 1, 23)[0]
+    req = route_request(start, goal)
+    s, g = resolve_endpoint(plant, req.start, "start"), resolve_endpoint(plant, req.goal, "goal")
+    ctx = _context(plant, s.pose, g.pose, deadline=time.perf_counter() - 1.0)  # already late: the search fails
+    assert free_start_plan(ctx, s, g, []) is None
+    with pytest.raises(LegFailedError):
+        run_leg(ctx, s.pose, g.pose, 0.0, "start>goal (free)", 0)
+    assert [(rec.label, rec.cached) for rec in ctx.log.legs] == [("start>goal (free)", False),
+                                                                  ("start>goal (free)", True)]
