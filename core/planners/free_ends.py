@@ -18,7 +18,8 @@ from .context import Context
 from .endpoints import Endpoint
 from .fewest import NO_ENDS, Ends, forced_cusps, gear_sequence_cusps, plan_cost
 from .legs import LegFailedError, run_leg
-from .results import Plan
+from .poses import pose3
+from .results import LegKey, Plan
 
 #: The alternative of a plan replaced by Hybrid A*'s own plan.
 FREE_START_TO_GOAL = "free Hybrid A* from the start to the goal pose (hybrid_astar's plan)"
@@ -41,45 +42,60 @@ def preferred_gears(ctx: Context, a: Pose, b: Pose) -> tuple[float, ...]:
     """The signed segment lengths (negative: reverse) of the Reeds-Shepp path from ``a`` to ``b``
     that the search's own costs prefer (the profile's reverse, turning and cusp penalties;
     obstacles ignored); empty when there is none."""
+    return reeds_shepp_summary(ctx, a, b)[1]
+
+
+def reeds_shepp_summary(ctx: Context, a: Pose, b: Pose) -> tuple[float, tuple[float, ...]]:
+    """(the shortest Reeds-Shepp length from ``a`` to ``b``, a lower bound of any path the search
+    drives between them; ``preferred_gears``), from one enumeration of the candidates."""
     prof = ctx.inputs.profile
     params = prof.params
-    best_cost, best = math.inf, ()
+    best_cost, best, shortest = math.inf, (), math.inf
     for rs in all_paths(a, b, prof.vehicle.min_turning_radius):
+        shortest = min(shortest, rs.length)
         cost = params.cusp_penalty * rs.cusps
         for seg, length in zip(rs.types, rs.lengths, strict=True):
             cost += abs(length) * (params.reverse_penalty if length < 0 else 1.0) * (
                 1.0 if seg == SEG_S else params.non_straight_penalty)
         if cost < best_cost:
             best_cost, best = cost, rs.lengths
-    return best
+    return (0.0 if shortest == math.inf else shortest), best
 
 
 def start_leg_turns(ctx: Context, detach: Pose, joins: Pose, goal: Pose, forced: int) -> bool:
     """The cheap cusp decision for a free start: True when the preferred Reeds-Shepp path
     (``preferred_gears``) from ``detach`` to the pose ``joins`` where the plan joins the roadmap
-    changes gear (obstacles only add manoeuvres: the start leg turns the vehicle round, and the
-    plan would have more cusps than its ends force; a mere reverse start is no cusp), or when
-    the ends force a cusp and the preferred one from ``detach`` straight to ``goal`` is driven in
-    reverse all the way (the vehicle stands to back into the dock at once). Then Hybrid A*'s own
-    plan is the plan (``free_start_plan``)."""
-    if _gear_changes(preferred_gears(ctx, detach, joins)) > 0:
+    drives in reverse (obstacles only add manoeuvres: the start leg turns the vehicle round, or
+    arrives reversing where the plan goes on forward, and the plan would have more cusps than its
+    ends force), or when the ends force a cusp and the preferred one from ``detach`` straight to
+    ``goal`` is driven in reverse all the way (the vehicle stands to back into the dock at once).
+    Then Hybrid A*'s own plan is the plan (``free_start_plan``)."""
+    if any(length < 0 for length in preferred_gears(ctx, detach, joins)):
         return True
     straight = preferred_gears(ctx, detach, goal)
     return forced > 0 and bool(straight) and all(length < 0 for length in straight)
 
 
-def _gear_changes(lengths: tuple[float, ...]) -> int:
-    return sum(1 for a, b in zip(lengths, lengths[1:], strict=False) if (a > 0) != (b > 0))
-
-
-def free_start_plan(ctx: Context, s: Endpoint, g: Endpoint, route) -> Plan | None:
+def free_start_plan(ctx: Context, s: Endpoint, g: Endpoint, route,
+                    why: str = "the start leg turns round") -> Plan | None:
     """Hybrid A*'s own plan from the start to the goal pose, taken at once for a start whose leg
-    to the roadmap turns the vehicle round (``start_leg_turns``): one search instead of the start
-    leg and then this search. None when that search finds nothing (the roadmap plan follows)."""
+    to the roadmap turns the vehicle round (``start_leg_turns``) or whose route has no lanes or
+    waypoints (its one leg is that search): one search instead of the start leg and then this
+    search. None when that search finds nothing (the roadmap plan follows)."""
     try:
-        return hybrid_astar_plan(ctx, s, g, route, "the start leg turns round")
-    except LegFailedError:
+        return hybrid_astar_plan(ctx, s, g, route, why)
+    except LegFailedError as fail:
+        remember_failure(ctx, s, g, fail)
         return None
+
+
+def remember_failure(ctx: Context, s: Endpoint, g: Endpoint, fail: LegFailedError) -> None:
+    """Keep Hybrid A*'s failed search from the start to the goal pose in the request's memo:
+    ``legs.run_leg`` answers a later ask for it (``hybrid_astar_if_fewer_cusps``) with the same
+    failure instead of searching it again."""
+    inp = ctx.inputs
+    key = LegKey(inp.plant.version, inp.profile.name, pose3(s.pose), pose3(g.pose), 0.0, inp.digest, 0.0)
+    ctx.memo[key] = fail.result
 
 
 def hybrid_astar_plan(ctx: Context, s: Endpoint, g: Endpoint, route, why: str) -> Plan:
