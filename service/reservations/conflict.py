@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from corridor.core.traffic.windows import Window
 
 
@@ -37,3 +39,12 @@ class Unchecked:
 
 
 UNCHECKED = Unchecked()
+
+
+class AlreadyGranted(StaleGrant):
+    """A grant refused because the vehicle stands by the plan this very request was granted
+    before (``receipt``: a re-sent request whose first reply was lost). Nothing was changed."""
+
+    def __init__(self, vehicle: str, expected: str | None, receipt: Any) -> None:
+        super().__init__(vehicle, expected, receipt.plan_id)
+        self.receipt = receipt

@@ -22,7 +22,8 @@ from corridor.service.reservations.batch import (
     shifted,
     standing_plan,
 )
-from corridor.service.reservations.conflict import UNCHECKED, GrantConflict, StaleGrant, Unchecked
+from corridor.service.reservations.conflict import UNCHECKED, AlreadyGranted, GrantConflict, StaleGrant, Unchecked
+from corridor.service.reservations.receipts import Receipt
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS reservations (
@@ -30,6 +31,9 @@ CREATE TABLE IF NOT EXISTS reservations (
     start_t REAL NOT NULL, end_t REAL NOT NULL
 );
 CREATE INDEX IF NOT EXISTS reservations_vehicle ON reservations (plant, vehicle);
+CREATE TABLE IF NOT EXISTS receipts (
+    plant TEXT NOT NULL, vehicle TEXT NOT NULL, receipt TEXT NOT NULL, PRIMARY KEY (plant, vehicle)
+);
 """
 COLUMNS = "plant, resource, vehicle, plan_id, start_t, end_t"
 
@@ -90,19 +94,28 @@ class EmbeddedStore:
         self._plants: dict[str, _Plant] = {}
         for plant, resource, vehicle, plan_id, start, end in self._db.execute(f"SELECT {COLUMNS} FROM reservations"):
             self._plant(plant).add(Window(vehicle, resource, float(start), float(end), plan_id))
+        self._receipts: dict[tuple[str, str], Receipt] = {}
+        for plant, vehicle, text in self._db.execute("SELECT plant, vehicle, receipt FROM receipts"):
+            if (kept := Receipt.from_json(text)) is not None:
+                self._receipts[(plant, vehicle)] = kept
 
     def _plant(self, plant: str) -> _Plant:
         if plant not in self._plants:
             self._plants[plant] = _Plant()
         return self._plants[plant]
 
-    def _write(self, plant: str, vehicles: dict[str, Iterable[Window]]) -> None:
-        """One transaction: each of ``vehicles``' rows replaced by the windows given."""
+    def _write(self, plant: str, vehicles: dict[str, Iterable[Window]], receipt: Receipt | None = None) -> None:
+        """One transaction: each of ``vehicles``' rows replaced by the windows given (and the
+        receipt of the one vehicle's grant, when given)."""
         rows = [(plant, w.resource, v, w.plan_id, w.start, w.end) for v, ws in vehicles.items() for w in ws]
         with self._transaction():
             self._db.executemany("DELETE FROM reservations WHERE plant = ? AND vehicle = ?",
                                  [(plant, v) for v in vehicles])
             self._db.executemany(f"INSERT INTO reservations ({COLUMNS}) VALUES (?, ?, ?, ?, ?, ?)", rows)
+            if receipt is not None:
+                (vehicle,) = vehicles
+                self._db.execute("INSERT OR REPLACE INTO receipts (plant, vehicle, receipt) VALUES (?, ?, ?)",
+                                 (plant, vehicle, receipt.to_json()))
 
     @contextlib.contextmanager
     def _transaction(self) -> Iterator[None]:
@@ -129,7 +142,7 @@ class EmbeddedStore:
             return found
 
     def grant(self, plant: str, vehicle: str, windows: Sequence[Window], truncate_at: float,
-              standing: str | None | Unchecked = UNCHECKED) -> None:
+              standing: str | None | Unchecked = UNCHECKED, receipt: Receipt | None = None) -> None:
         ordered = checked_batch(vehicle, windows)
         firsts = first_starts(ordered)
         with self._lock:
@@ -138,6 +151,10 @@ class EmbeddedStore:
             if not isinstance(standing, Unchecked):
                 found = standing_plan(own)
                 if found != standing:
+                    earlier = self._receipts.get((plant, vehicle))
+                    if receipt is not None and earlier is not None and earlier.request == receipt.request \
+                            and earlier.plan_id == found:
+                        raise AlreadyGranted(vehicle, standing, earlier)
                     raise StaleGrant(vehicle, standing, found)
             changed = {w: cut_own(w, truncate_at, firsts) for w in own}
             changed = {w: c for w, c in changed.items() if c != w}
@@ -146,8 +163,14 @@ class EmbeddedStore:
                 if holder is not None:
                     raise GrantConflict(holder.vehicle, holder.resource, holder, w)
             kept = [changed.get(w, w) for w in own]
-            self._write(plant, {vehicle: [w for w in kept if w is not None] + ordered})
+            self._write(plant, {vehicle: [w for w in kept if w is not None] + ordered}, receipt)
             self._apply(state, changed, ordered)
+            if receipt is not None:
+                self._receipts[(plant, vehicle)] = receipt
+
+    def receipt(self, plant: str, vehicle: str) -> Receipt | None:
+        with self._lock:
+            return self._receipts.get((plant, vehicle))
 
     @staticmethod
     def _apply(state: _Plant, changed: dict[Window, Window | None], added: Iterable[Window]) -> None:

@@ -19,9 +19,11 @@ from typing import Any, TypeVar
 from corridor.core.errors import InputError
 from corridor.core.traffic.windows import Window
 from corridor.service.reservations.batch import checked_batch, checked_shift, first_starts
-from corridor.service.reservations.conflict import UNCHECKED, GrantConflict, StaleGrant, Unchecked
+from corridor.service.reservations.conflict import UNCHECKED, AlreadyGranted, GrantConflict, StaleGrant, Unchecked
+from corridor.service.reservations.receipts import Receipt
 
 TABLE = "corridor_reservations"
+RECEIPTS = "corridor_receipts"  # each vehicle's last grant (receipts.Receipt as JSON)
 RANGE = "corridor_timerange"  # a range of float8 seconds since the epoch, '[)'
 SCHEMA = f"""
 SELECT pg_advisory_xact_lock(25250025);
@@ -38,6 +40,9 @@ CREATE TABLE IF NOT EXISTS {TABLE} (
 );
 CREATE INDEX IF NOT EXISTS {TABLE}_vehicle ON {TABLE} (plant, vehicle);
 CREATE INDEX IF NOT EXISTS {TABLE}_resource ON {TABLE} (plant, resource, end_t);
+CREATE TABLE IF NOT EXISTS {RECEIPTS} (
+    plant text NOT NULL, vehicle text NOT NULL, receipt text NOT NULL, PRIMARY KEY (plant, vehicle)
+);
 """
 COLUMNS = "vehicle, resource, start_t, end_t, plan_id"
 #: Connections one store (one instance) keeps open at most: threads beyond wait for one. The
@@ -200,7 +205,7 @@ class PostgresStore:
         return found
 
     def grant(self, plant: str, vehicle: str, windows: Sequence[Window], truncate_at: float,
-              standing: str | None | Unchecked = UNCHECKED) -> None:
+              standing: str | None | Unchecked = UNCHECKED, receipt: Receipt | None = None) -> None:
         ordered = checked_batch(vehicle, windows)
         firsts = first_starts(ordered)
         cut_resources, cut_at = list(firsts), list(firsts.values())
@@ -214,6 +219,10 @@ class PostgresStore:
                                    (plant, vehicle)).fetchone()
                 found = row[0] if row is not None else None
                 if found != standing:
+                    earlier = self._receipt(conn, plant, vehicle)
+                    if receipt is not None and earlier is not None and earlier.request == receipt.request \
+                            and earlier.plan_id == found:
+                        raise AlreadyGranted(vehicle, standing, earlier)
                     raise StaleGrant(vehicle, standing, found)
             conn.execute(f"DELETE FROM {TABLE} WHERE {own} AND start_t >= %s", (plant, vehicle, truncate_at))
             conn.execute(f"UPDATE {TABLE} SET end_t = %s WHERE {own} AND end_t > %s",
@@ -230,8 +239,21 @@ class PostgresStore:
             ) as copy:
                 for w in ordered:
                     copy.write_row((plant, w.resource, vehicle, w.plan_id, w.start, w.end))
+            if receipt is not None:
+                conn.execute(f"INSERT INTO {RECEIPTS} (plant, vehicle, receipt) VALUES (%s, %s, %s)"
+                             " ON CONFLICT (plant, vehicle) DO UPDATE SET receipt = EXCLUDED.receipt",
+                             (plant, vehicle, receipt.to_json()))
 
         self._refusing(plant, vehicle, ordered, work)
+
+    @staticmethod
+    def _receipt(conn: Any, plant: str, vehicle: str) -> Receipt | None:
+        row = conn.execute(f"SELECT receipt FROM {RECEIPTS} WHERE plant = %s AND vehicle = %s",
+                           (plant, vehicle)).fetchone()
+        return Receipt.from_json(row[0]) if row is not None else None
+
+    def receipt(self, plant: str, vehicle: str) -> Receipt | None:
+        return self._run(lambda conn: self._receipt(conn, plant, vehicle))
 
     def release(self, plant: str, vehicle: str, after: float | None = None) -> int:
         def work(conn: Any) -> int:

@@ -13,9 +13,10 @@ from typing import Protocol
 
 from corridor.core.errors import InputError
 from corridor.core.traffic.windows import Window
-from corridor.service.reservations.conflict import UNCHECKED, GrantConflict, StaleGrant, Unchecked
+from corridor.service.reservations.conflict import UNCHECKED, AlreadyGranted, GrantConflict, StaleGrant, Unchecked
+from corridor.service.reservations.receipts import Receipt
 
-__all__ = ["UNCHECKED", "GrantConflict", "ReservationStore", "StaleGrant", "open_store"]
+__all__ = ["UNCHECKED", "AlreadyGranted", "GrantConflict", "Receipt", "ReservationStore", "StaleGrant", "open_store"]
 
 
 class ReservationStore(Protocol):
@@ -29,14 +30,21 @@ class ReservationStore(Protocol):
         ...
 
     def grant(self, plant: str, vehicle: str, windows: Sequence[Window], truncate_at: float,
-              standing: str | None | Unchecked = UNCHECKED) -> None:
+              standing: str | None | Unchecked = UNCHECKED, receipt: Receipt | None = None) -> None:
         """One transaction: ``vehicle``'s own windows ending after ``truncate_at`` end there (deleted
         when they start at or after it), and its own windows on a resource of ``windows`` end where
         its first new window there starts; then ``windows`` are inserted. Raises ``GrantConflict``
         naming the holder, changing nothing, when a window overlaps another vehicle's. With
         ``standing`` (a plan id, or None: nowhere), raises ``StaleGrant``, changing nothing, unless
         the vehicle's open-ended windows are that plan's (checked in the same transaction, one
-        grant per vehicle at a time: a re-sent request's second grant never replaces the first)."""
+        grant per vehicle at a time: a re-sent request's second grant never replaces the first).
+        With ``receipt``, it is kept as the vehicle's last grant in the same transaction, and a
+        stand check that fails because the vehicle stands by the plan of an earlier grant of the
+        same request (``receipt.request``) raises ``AlreadyGranted`` carrying that receipt."""
+        ...
+
+    def receipt(self, plant: str, vehicle: str) -> Receipt | None:
+        """The receipt of ``vehicle``'s last grant made with one (None: none kept)."""
         ...
 
     def release(self, plant: str, vehicle: str, after: float | None = None) -> int:

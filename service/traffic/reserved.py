@@ -22,7 +22,16 @@ from corridor.core.timing import PartTiming
 from corridor.core.traffic.cells import CellGrid
 from corridor.core.traffic.schedule import TimedPlan, TrafficSettings, schedule, standing_windows, time_path
 from corridor.core.traffic.windows import Blocked, Window
-from corridor.service.reservations import GrantConflict, ReservationStore, StaleGrant, open_store
+from corridor.service.reservations import (
+    AlreadyGranted,
+    GrantConflict,
+    Receipt,
+    ReservationStore,
+    StaleGrant,
+    open_store,
+    path_digest,
+    request_digest,
+)
 from corridor.service.reservations.embedded import EmbeddedStore
 
 from ..codec import ServiceError
@@ -161,7 +170,14 @@ class TrafficDesk:
         first = candidate(entry)
         profile = backend.plant.profile(entry.reply.profile or entry.reply.vehicle)
         grid = self.grid(backend)
-        standing = self.check_start(vehicle, first[1][0], grid, profile)
+        key = request_digest(request)
+        try:
+            standing = self.check_start(vehicle, first[1][0], grid, profile)
+        except ServiceError:  # it stands elsewhere: by this very request's earlier grant?
+            replayed = self.replay(vehicle, key, entry, others)
+            if replayed is None:
+                raise
+            return replayed
 
         def lookup(resources: Iterable[str], after: float) -> dict[str, list[Window]]:
             return self.store.windows_on(self.plant, resources, after, exclude_vehicle=vehicle)
@@ -196,10 +212,21 @@ class TrafficDesk:
             if t1 > deadline:
                 raise ServiceError("timeout", "timeout", f"the request's deadline passed while scheduling vehicle "
                                    f"{vehicle!r}; nothing was reserved")
+            chosen, poses, parts = best
+            plan_id = timed.windows[0].plan_id if timed.windows else plan_id_for(poses[-1, :3])
+            waits = drive_waits(timed, poses, parts)
+            receipt = Receipt(key, plan_id, depart_at, tuple((w.drive_s, w.duration) for w in waits),
+                              path_digest(chosen.reply.parts))
             try:
                 if self._holders is not None:
                     self._holders.add(vehicle)
-                self.store.grant(self.plant, vehicle, timed.windows, truncate_at=timed.depart_at, standing=standing)
+                self.store.grant(self.plant, vehicle, timed.windows, truncate_at=timed.depart_at, standing=standing,
+                                 receipt=receipt)
+            except AlreadyGranted as exc:  # granted by another instance meanwhile: its reply, again
+                replayed = self.replayed(exc.receipt, entry, others)
+                if replayed is None:
+                    raise ServiceError("blocked", "vehicle", lost_path(vehicle, exc.receipt)) from None
+                return replayed
             except StaleGrant as exc:
                 raise ServiceError("bad_request", "start", f"vehicle {vehicle!r} left the stand this plan starts "
                                    f"from while it was scheduled ({exc}): ask again from where it stands") from None
@@ -211,14 +238,50 @@ class TrafficDesk:
                 continue
             finally:
                 phases["traffic_grant"] = phases.get("traffic_grant", 0.0) + (time.perf_counter() - t1) * 1000.0
-            chosen, poses, parts = best
-            plan_id = timed.windows[0].plan_id if timed.windows else plan_id_for(poses[-1, :3])
             if self.granted is not None:
                 self.granted(vehicle, plan_id, poses[:, :2], timed.t)
-            return TimedFields(depart_at, drive_waits(timed, poses, parts), reserved=True, plan_id=plan_id), chosen
+            return TimedFields(depart_at, waits, reserved=True, plan_id=plan_id), chosen
         assert conflict is not None
         raise ServiceError("blocked", "vehicle", f"vehicle {vehicle!r}: every grant conflicted, last with vehicle "
                            f"{conflict.vehicle!r} on {conflict.resource}; retry")
+
+
+    def replay(self, vehicle: str, key: str, entry: CachedPlan,
+               others: Callable[[bool], list[CachedPlan]] | None) -> tuple[TimedFields, CachedPlan] | None:
+        """The earlier grant of the request ``key`` (a re-sent request whose reply was lost) when
+        the vehicle still stands by it: the same schedule on the same path; else None. A
+        ServiceError ``blocked`` when it does but the path is not known here."""
+        earlier = self.store.receipt(self.plant, vehicle)
+        if earlier is None or earlier.request != key:
+            return None
+        held = self.store.vehicles(self.plant).get(vehicle)
+        if held is None or not math.isinf(held.end) or held.plan_id != earlier.plan_id:
+            return None
+        replayed = self.replayed(earlier, entry, others)
+        if replayed is None:
+            raise ServiceError("blocked", "vehicle", lost_path(vehicle, earlier))
+        return replayed
+
+    @staticmethod
+    def replayed(receipt: Receipt, entry: CachedPlan,
+                 others: Callable[[bool], list[CachedPlan]] | None) -> tuple[TimedFields, CachedPlan] | None:
+        """The timed fields of ``receipt`` on the plan it scheduled (``entry`` or one of the
+        zone-route alternatives), None when none of them is that path."""
+        options = [entry]
+        if path_digest(entry.reply.parts) != receipt.path and others is not None:
+            options = others(True)
+        for option in options:
+            if path_digest(option.reply.parts) == receipt.path:
+                waits = tuple(DriveWait(a, b) for a, b in receipt.waits)
+                return TimedFields(receipt.depart_at, waits, reserved=True, plan_id=receipt.plan_id), option
+        return None
+
+
+def lost_path(vehicle: str, receipt: Receipt) -> str:
+    """The message of a re-sent request whose earlier grant stands but whose path is not known here."""
+    return (f"vehicle {vehicle!r} holds plan {receipt.plan_id.partition('@')[0]}, granted for this same request "
+            f"before (its reply was lost), on a path this instance does not hold: the vehicle stands at its goal "
+            f"from then on; cancel it or plan on from there")
 
 
 def candidate(entry: CachedPlan) -> tuple[CachedPlan, np.ndarray, list[tuple[str, int, int, PartTiming]]]:
