@@ -38,7 +38,10 @@ CREATE TABLE IF NOT EXISTS {TABLE} (
     CONSTRAINT {TABLE}_no_overlap EXCLUDE USING gist (resource WITH =, plant WITH =, span WITH &&)
         DEFERRABLE INITIALLY IMMEDIATE  -- checked per statement: a shift moves a vehicle's windows together
 );
-CREATE INDEX IF NOT EXISTS {TABLE}_vehicle ON {TABLE} (plant, vehicle);
+-- a vehicle's windows by end: a grant, trim or release touches only those ending after its time,
+-- not every window the vehicle ever held (the plain (plant, vehicle) index made grants scan them all)
+CREATE INDEX IF NOT EXISTS {TABLE}_vehicle_end ON {TABLE} (plant, vehicle, end_t);
+DROP INDEX IF EXISTS {TABLE}_vehicle;
 CREATE INDEX IF NOT EXISTS {TABLE}_resource ON {TABLE} (plant, resource, end_t);
 CREATE TABLE IF NOT EXISTS {RECEIPTS} (
     plant text NOT NULL, vehicle text NOT NULL, receipt text NOT NULL, PRIMARY KEY (plant, vehicle)
@@ -224,16 +227,20 @@ class PostgresStore:
                             and earlier.plan_id == found:
                         raise AlreadyGranted(vehicle, standing, earlier)
                     raise StaleGrant(vehicle, standing, found)
-            conn.execute(f"DELETE FROM {TABLE} WHERE {own} AND start_t >= %s", (plant, vehicle, truncate_at))
+            conn.execute(f"DELETE FROM {TABLE} WHERE {own} AND end_t > %s AND start_t >= %s",
+                         (plant, vehicle, truncate_at, truncate_at))
             conn.execute(f"UPDATE {TABLE} SET end_t = %s WHERE {own} AND end_t > %s",
                          (truncate_at, plant, vehicle, truncate_at))
             if not ordered:
                 return
             cuts = "unnest(%s::text[], %s::float8[]) AS f(resource, s)"
-            conn.execute(f"DELETE FROM {TABLE} r USING {cuts} WHERE r.plant = %s AND r.vehicle = %s"
-                         " AND r.resource = f.resource AND r.start_t >= f.s", (cut_resources, cut_at, plant, vehicle))
+            earliest = min(cut_at)  # every row either statement touches ends after it (the index's range)
+            conn.execute(f"DELETE FROM {TABLE} r USING {cuts} WHERE r.plant = %s AND r.vehicle = %s AND r.end_t > %s"
+                         " AND r.resource = f.resource AND r.start_t >= f.s",
+                         (cut_resources, cut_at, plant, vehicle, earliest))
             conn.execute(f"UPDATE {TABLE} r SET end_t = f.s FROM {cuts} WHERE r.plant = %s AND r.vehicle = %s"
-                         " AND r.resource = f.resource AND r.end_t > f.s", (cut_resources, cut_at, plant, vehicle))
+                         " AND r.end_t > %s AND r.resource = f.resource AND r.end_t > f.s",
+                         (cut_resources, cut_at, plant, vehicle, earliest))
             with conn.cursor() as cur, cur.copy(
                 f"COPY {TABLE} (plant, resource, vehicle, plan_id, start_t, end_t) FROM STDIN"
             ) as copy:
@@ -260,8 +267,8 @@ class PostgresStore:
             if after is None:
                 return conn.execute(f"DELETE FROM {TABLE} WHERE plant = %s AND vehicle = %s",
                                     (plant, vehicle)).rowcount
-            gone = conn.execute(f"DELETE FROM {TABLE} WHERE plant = %s AND vehicle = %s AND start_t >= %s",
-                                (plant, vehicle, after)).rowcount
+            gone = conn.execute(f"DELETE FROM {TABLE} WHERE plant = %s AND vehicle = %s AND end_t > %s"
+                                " AND start_t >= %s", (plant, vehicle, after, after)).rowcount
             return gone + conn.execute(f"UPDATE {TABLE} SET end_t = %s WHERE plant = %s AND vehicle = %s"
                                        " AND end_t > %s", (after, plant, vehicle, after)).rowcount
 
@@ -271,7 +278,10 @@ class PostgresStore:
         checked_shift(after, by)
         if by == 0:
             return []
-        moved = [w for w in self.windows_on_vehicle(plant, vehicle) if w.end > after]
+        moved = [_window(r) for r in self._run(lambda conn: conn.execute(
+            f"SELECT {COLUMNS} FROM {TABLE} WHERE plant = %s AND vehicle = %s AND end_t > %s"
+            " ORDER BY start_t, resource",
+            (plant, vehicle, after)).fetchall())]
         asked = [Window(vehicle, w.resource, w.start + by if w.start >= after else w.start, w.end + by, w.plan_id)
                  for w in moved]
 
