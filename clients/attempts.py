@@ -142,6 +142,13 @@ class PlanAttempts(Generic[R]):
         decoded = decode_reply(event.reply, self._kind)
         error = getattr(decoded, "error", None)
         retry = error is not None and error.code in RETRY_CODES
+        if retry and event.attempt != current:
+            # ``overloaded`` (a draining instance) to an attempt already sent again elsewhere (its
+            # token went first): wait for the later attempt, which may hold the grant, and keep this
+            # as the fallback in case it gets nothing (returning it lost reserved grants)
+            if self.fallback is None:
+                self.fallback = decoded
+            return Step(done=True, reply=self.fallback) if current in self.ended else Step()
         if retry and event.attempt == current and self.fallback is None and len(self.tried) < self._limit():
             self.fallback = decoded
             instance = getattr(decoded, "instance", None)

@@ -11,12 +11,16 @@ import math
 import time
 import uuid
 from collections.abc import Iterator
+from types import SimpleNamespace
 
+import msgspec
 import pytest
 from support.postgres import required_postgres_server
 from support.service import client_for, running_service
 
+from corridor.clients.attempts import Answered, Ended, Lost, PlanAttempts
 from corridor.core.traffic.windows import Window
+from corridor.schemas.wire import ErrorInfo, PlanReply
 from corridor.service.reservations import AlreadyGranted, Receipt, ReservationStore, StaleGrant, open_store
 
 pytestmark = pytest.mark.service  # a real PostgreSQL and real Zenoh sessions
@@ -98,3 +102,43 @@ def test_a_reserved_request_sent_again_gets_the_same_grant(shared):
                 client.close()
 
 
+
+
+def _zenoh_reply(reply: PlanReply):
+    payload = SimpleNamespace(to_bytes=lambda: msgspec.msgpack.encode(reply))
+    return SimpleNamespace(ok=SimpleNamespace(payload=payload, encoding="application/msgpack"), err=None)
+
+
+def _attempts() -> PlanAttempts[PlanReply]:
+    live = ["a", "b"]
+    return PlanAttempts(lambda exclude: next((i for i in live if i not in exclude), None), lambda left: b"r",
+                        PlanReply, 10.0)
+
+
+SHUTTING = PlanReply(status="error", instance="a", error=ErrorInfo(code="overloaded", message="shutting down"))
+
+
+def test_overloaded_from_a_draining_instance_after_the_resend_waits_for_the_resent_attempt():
+    """SIGTERM: the token goes first (the client re-sends to b), then the draining instance answers
+    its queue ``overloaded``; the call waits for b, which may have granted it (seen in the
+    two-instance test: the client returned ``overloaded`` while b granted the plan)."""
+    attempts = _attempts()
+    assert attempts.start().send.instance == "a"
+    resent = attempts.on_event(Lost("a"))
+    assert resent.send is not None and resent.send.instance == "b"
+    assert not attempts.on_event(Answered(0, _zenoh_reply(SHUTTING))).done
+    assert not attempts.on_event(Ended(0)).done
+    ok = PlanReply(status="ok", instance="b")
+    done = attempts.on_event(Answered(1, _zenoh_reply(ok)))
+    assert done.done and done.reply == ok
+
+
+def test_overloaded_after_the_resend_is_the_answer_when_the_resent_attempt_gets_nothing():
+    attempts = _attempts()
+    attempts.start()
+    attempts.on_event(Lost("a"))
+    attempts.on_event(Answered(0, _zenoh_reply(SHUTTING)))
+    attempts.on_event(Ended(0))
+    attempts._clock = lambda: attempts.end + 1.0  # b's query ran out of time: no further attempt
+    done = attempts.on_event(Ended(1))
+    assert done.done and done.reply.error.code == "overloaded"
