@@ -4,10 +4,13 @@ one real PostgreSQL: concurrent reserved requests from several client threads (2
 missions on the default plant; one instance killed with
 SIGKILL mid-run and restarted, the other stopped with SIGTERM later and restarted. Checked: no two
 windows on a resource overlap in the table (a SQL self-join), every ok reply's plan holds windows
-there, an independent space-time footprint check of every granted plan finds no overlap, and the
-first request sent after each stop is answered by the other instance. The time it spent outside
-an instance (re-routing) is printed with the grant latencies, not asserted (speed is measured,
-not timed in tests: ``pytest -s``; docs/benchmarks.md, *issue25-postgres*)."""
+there, an independent space-time footprint check of every granted plan finds no overlap, the
+first request sent after each stop is answered by the other instance, and a request re-sent after
+its reply was lost gets its grant again (never ``bad_request``). The restore time (from the
+signal to the first ok reply from the survivor to a request sent after it) is printed and only
+bounded loosely (< 5 s, or 5 reserved round trips at p50 on a loaded machine): speed is
+measured in ``python -m corridor.tools.bench_failover``, not timed in tests (``pytest -s``;
+docs/benchmarks.md, *issue25-postgres*)."""
 
 from __future__ import annotations
 
@@ -192,16 +195,18 @@ def _outside(a: Asked) -> float:
     return a.done - a.sent - a.reply.timing.total_ms / 1000.0
 
 
-def _restore(asked: list[Asked], stopped_at: float, survivor: str) -> tuple[float, float, float]:
-    """After a stop: the round trip of the first request sent after it (answered by
+def _restore(asked: list[Asked], stopped_at: float, survivor: str) -> tuple[float, float, float, float]:
+    """After a stop: the restore time (from the stop to the first ok reply from ``survivor`` to a
+    request sent after it), the round trip of the first request sent after it (answered by
     ``survivor``), the part of that spent outside the survivor, and the longest time outside an
     instance of any request sent before the stop and answered after it (re-sent to the survivor)."""
     after = sorted((a for a in asked if a.sent >= stopped_at and a.reply.instance), key=lambda a: a.sent)
     assert after, "no request was answered after the stop"
     first = after[0]
     assert first.reply.instance == survivor, (first.reply.instance, first.reply.error)
+    served = [a.done for a in after if a.reply.instance == survivor and a.reply.status == "ok"]
     flying = [_outside(a) for a in asked if a.sent < stopped_at < a.done and a.reply.instance]
-    return first.done - first.sent, _outside(first), max(flying, default=0.0)
+    return min(served) - stopped_at, first.done - first.sent, _outside(first), max(flying, default=0.0)
 
 
 def test_two_instances_on_one_postgres_never_double_grant(tmp_path):
@@ -256,10 +261,18 @@ def test_two_instances_on_one_postgres_never_double_grant(tmp_path):
                              for a in asked if a.reply.status != "ok" and a.reply.error.code != "blocked"})
             print(f"\nerrors other than blocked: {errors[:6]}")
             assert len(asked) == REQUESTS and len(ok) > REQUESTS // 3, codes
-            # besides blocked: a re-sent request whose first grant went in (bad_request on start),
-            # or one lost with its instance (timeout / overloaded); nothing else, and few of them
+            # besides blocked: one lost with its instance (timeout / overloaded); nothing else, and
+            # few of them. A re-sent request whose first grant went in gets that grant again (the
+            # store's receipt), never bad_request on start
             lost = [a for a in asked if a.reply.status != "ok" and a.reply.error.code != "blocked"]
-            assert {a.reply.error.code for a in lost} <= {"bad_request", "timeout", "overloaded"}, errors
+            refused = [a for a in lost if a.reply.error.code == "bad_request"]
+            history = [[(b.start, b.goal, round(b.sent - begun, 2), round(b.done - begun, 2), b.reply.status,
+                         b.reply.instance, b.reply.plan_id if b.reply.status == "ok" else b.reply.error.code)
+                        for b in asked if b.vehicle == a.vehicle and b.sent <= a.sent][-3:] for a in refused[:2]]
+            stopped = [(how, name, round(at - begun, 2)) for how, name, at, _ in stops]
+            if refused:
+                print(f"refused on start (none expected), the vehicle's last requests: {history}; stops {stopped}")
+            assert {a.reply.error.code for a in lost} <= {"timeout", "overloaded"}, (errors, history, stopped)
             assert len(lost) <= max(4, REQUESTS // 50), errors
             assert stops[0][3] == -signal.SIGKILL and stops[1][3] == 0, stops
 
@@ -286,13 +299,20 @@ def test_two_instances_on_one_postgres_never_double_grant(tmp_path):
             print(f"grant latency through the service: p50 {np.percentile(latency, 50):.0f} ms, "
                   f"p99 {np.percentile(latency, 99):.0f} ms, max {latency.max():.0f} ms; "
                   f"by instance {_by_instance(ok)}")
+            restores = []
             for (how, name, at, _), survivor in zip(stops, ("pg-b", "pg-a"), strict=True):
-                trip, outside, flying = _restore(asked, at, survivor)
-                print(f"{how} of {name}: the first request sent after it answered by {survivor} "
+                restore, trip, outside, flying = _restore(asked, at, survivor)
+                restores.append(restore)
+                print(f"{how} of {name}: restored (first ok reply from {survivor} to a request sent after it) "
+                      f"{restore * 1000:.0f} ms after the signal; the first request sent after it answered "
                       f"in {trip * 1000:.0f} ms "
                       f"({outside * 1000:.0f} ms of it outside the instance); requests in flight then spent up to "
                       f"{flying * 1000:.0f} ms outside an instance (re-sent)")
             print(f"load: {os.getloadavg()}")
+            # loose on purpose (the bench measures it): a stop must not leave the client unserved
+            # for longer than a few reserved round trips (the load sets those: 1.5 s at p50 at load 15)
+            bound = max(5.0, 5.0 * float(np.percentile(latency, 50)) / 1000.0)
+            assert max(restores) < bound, (restores, bound)
         finally:
             client.close()
             db.close()
