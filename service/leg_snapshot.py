@@ -72,7 +72,7 @@ def snapshot_document(plant) -> dict:
             legs.append({
                 "from": list(start), "to": list(goal), "start": list(geometry.start),
                 "motions": _run_length(geometry.motions), "analytic_from": geometry.analytic_from,
-                "expansions": leg.expansions, "search_ms": round(leg.search_ms, 3),
+                "expansions": leg.expansions,  # no search time: the same legs give the same bytes
             })
         profiles[name] = {"legs": legs}
     return {"format": FORMAT, "plant": plant.name, "plant_version": plant.version,
@@ -163,7 +163,7 @@ def load_snapshot(plant, path: str | Path) -> SnapshotLoad:
                     reasons.append(f"{name} leg {key}: {problem}")
                 continue
             prof.legs.put(key, PreparedLeg(poses, geometry, int(item.get("expansions", 0)),
-                                           float(item.get("search_ms", 0.0))))
+                                           0.0))
             count += 1
         stored[name] = count
     return SnapshotLoad(path, stored, refused, tuple(reasons))
