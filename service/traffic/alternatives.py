@@ -114,6 +114,11 @@ class AlternativesBook:
             self._jobs.put((key, backend, fleet, route))
         return []
 
+    def asked(self) -> int:
+        """How many pairs' alternatives were asked for (planned, or queued)."""
+        with self._lock:
+            return len(self._ready.keys() | self._pending)
+
     def _keep(self, key: PairKey, found: list[CachedPlan]) -> None:
         with self._lock:
             self._pending.discard(key)

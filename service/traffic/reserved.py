@@ -111,17 +111,21 @@ class TrafficDesk:
             grid = self._grids[backend.version] = CellGrid.of_plant(backend.plant, self.settings.cell)
         return grid
 
+    def pose_cells(self, grid: CellGrid, profile, pose: np.ndarray) -> list[str]:
+        """The cells a vehicle standing at ``pose`` holds (every plan from or to it holds them)."""
+        return [w.resource for w in standing_windows(grid, profile, pose[:3], 0.0, "", self.settings)]
+
     def check_start(self, vehicle: str, start: np.ndarray, grid: CellGrid | None = None,
-                    profile=None) -> str | None:
+                    profile=None, held: dict[str, list[Window]] | None = None) -> str | None:
         """bad_request naming ``start`` unless the plan starts where ``vehicle`` stands (when it
-        stands somewhere by a reserved plan). With the ``grid`` and ``profile``, the open-ended
-        windows on the start pose's cells are asked first (a vehicle standing there holds them);
-        only when none is the vehicle's are all vehicles' last windows read. Returns the plan id
-        it stands by (None: nowhere)."""
+        stands somewhere by a reserved plan). With the ``grid`` and ``profile`` (or ``held``, read
+        already), the open-ended windows on the start pose's cells are asked first (a vehicle
+        standing there holds them); only when none is the vehicle's are all vehicles' last windows
+        read. Returns the plan id it stands by (None: nowhere)."""
         last = None
-        if grid is not None and profile is not None:
-            cells = [w.resource for w in standing_windows(grid, profile, start[:3], 0.0, vehicle, self.settings)]
-            held = self.store.windows_on(self.plant, cells, OPEN_ENDED_AFTER)
+        if held is None and grid is not None and profile is not None:
+            held = self.store.windows_on(self.plant, self.pose_cells(grid, profile, start), OPEN_ENDED_AFTER)
+        if held is not None:
             last = next((w for ws in held.values() for w in ws if w.vehicle == vehicle), None)
         if last is None and (self._holders is None or vehicle in self._holders):
             held_by = self.store.vehicles(self.plant)
@@ -161,7 +165,10 @@ class TrafficDesk:
         first = candidate(entry)
         profile = backend.plant.profile(entry.reply.profile or entry.reply.vehicle)
         grid = self.grid(backend)
-        standing = self.check_start(vehicle, first[1][0], grid, profile)
+        start_cells, goal_cells = (self.pose_cells(grid, profile, first[1][i]) for i in (0, -1))
+        held = self.store.windows_on(self.plant, {*start_cells, *goal_cells}, OPEN_ENDED_AFTER)
+        standing = self.check_start(vehicle, first[1][0], held={c: held.get(c, []) for c in start_cells})
+        shut = ends_shut(vehicle, held, start_cells, goal_cells, depart_at + self.settings.margin_s)
 
         def lookup(resources: Iterable[str], after: float) -> dict[str, list[Window]]:
             return self.store.windows_on(self.plant, resources, after, exclude_vehicle=vehicle)
@@ -177,6 +184,8 @@ class TrafficDesk:
             try:
                 best, timed = first, timed_of(first)
             except Blocked as blocked:
+                if shut:  # every zone route shares the start and the goal: none gets through
+                    raise blocked_error(vehicle, blocked) from None
                 best, timed, failed = None, None, blocked  # an alternative may still get through
             if timed is None or timed.waits:
                 if extra is None:  # blocked on its way: another route may pass, so they are planned now
@@ -228,6 +237,18 @@ def candidate(entry: CachedPlan) -> tuple[CachedPlan, np.ndarray, list[tuple[str
     if poses.ndim != 2 or poses.shape[1] < 4:  # a shared plan's poses carry no gear: the reply's columns do
         poses = np.column_stack([reply.path.x, reply.path.y, reply.path.theta, reply.path.gear]).astype(float)
     return entry, poses, schedule_parts(list(reply.parts))
+
+
+def ends_shut(vehicle: str, held: dict[str, list[Window]], start_cells: list[str], goal_cells: list[str],
+              since: float) -> bool:
+    """Another vehicle holds the goal pose's cells open-ended (``held``: the open-ended windows on
+    the start's and goal's cells), or has stood on the start pose's cells since before ``since``
+    (the departure plus the time margin) with no plan to leave: no zone route can be scheduled
+    then, since every one starts and ends on those cells."""
+    def others(cells: list[str]) -> list[Window]:
+        return [w for c in cells for w in held.get(c, ()) if w.vehicle != vehicle]
+
+    return bool(others(goal_cells)) or any(w.start <= since for w in others(start_cells))
 
 
 def at_an_end(blocked: Blocked) -> bool:
