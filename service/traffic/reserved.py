@@ -29,6 +29,7 @@ from ..codec import ServiceError
 from ..outcome import PlanOutcome
 from ..replies import error_reply
 from .alternatives import AlternativesBook
+from .pruning import body_points, crosses_a_stand, free_running_s
 from .timed import DriveWait, TimedFields
 
 if TYPE_CHECKING:
@@ -191,7 +192,13 @@ class TrafficDesk:
                 if extra is None:  # blocked on its way: another route may pass, so they are planned now
                     now = timed is None and not at_an_end(failed)
                     extra = [candidate(e) for e in others(now)] if others is not None else []
+                points = body_points(profile, self.settings.margin_m) if extra else None
                 for option in extra:
+                    if timed is not None and depart_at + free_running_s(option[2]) - 1e-7 >= timed.arrive_at - 1e-6:
+                        continue  # even without a wait it arrives no earlier
+                    if crosses_a_stand(grid, option[1], points, lookup, depart_at + self.settings.margin_s,
+                                       OPEN_ENDED_AFTER):
+                        continue  # its schedule would be Blocked by a vehicle standing in its way
                     try:
                         other = timed_of(option)
                     except Blocked:

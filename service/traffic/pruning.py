@@ -1,0 +1,61 @@
+"""Which zone-route alternatives of a reserved plan need no schedule (docs/traffic.md, *Service*):
+one that cannot arrive before the best schedule found so far even without a wait, and one whose
+body crosses a cell another vehicle has stood on since before the departure with no plan to
+leave (its schedule would be ``Blocked``). Both tests are exact: nothing is skipped that could
+have been granted earlier."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Sequence
+
+import numpy as np
+
+from corridor.core.traffic.cells import KEY_OFFSET, KEY_SPAN, CellGrid, convex_hull
+from corridor.core.traffic.schedule import footprint_polygon
+from corridor.core.traffic.windows import Window
+
+#: resources, after -> windows on them ending after ``after`` (the store's, other vehicles').
+Lookup = Callable[[Iterable[str], float], dict[str, list[Window]]]
+
+
+def free_running_s(parts: Sequence[tuple]) -> float:
+    """The plan's duration without a wait: the sum of its parts' durations (s)."""
+    return float(sum(p[3].duration if hasattr(p[3], "duration") else float(p[3]) for p in parts))
+
+
+def body_points(footprint, margin_m: float) -> np.ndarray:
+    """Vehicle-frame points the cell model always counts as covered: the hull's corners (the cells
+    touching the hull inflated by ``margin_m`` > 0 hold them) and the reference point when it lies
+    inside the hull."""
+    hull = convex_hull(footprint_polygon(footprint))
+    points = [hull] if margin_m > 0 else []
+    edges = np.roll(hull, -1, axis=0) - hull
+    if len(hull) >= 3 and np.all(edges[:, 0] * -hull[:, 1] - edges[:, 1] * -hull[:, 0] > 0):
+        points.append(np.zeros((1, 2)))  # counter-clockwise hull, origin strictly left of every edge
+    return np.vstack(points) if points else np.zeros((0, 2))
+
+
+def covered_cells(grid: CellGrid, poses: np.ndarray, points: np.ndarray) -> list[str]:
+    """The names of the cells holding ``points`` (vehicle frame) at every pose of the path: cells
+    the path's windows certainly include (docs/traffic.md, *Cells*: a cell holding a point the
+    footprint covers at some time is in the window at that time)."""
+    if len(points) == 0:
+        return []
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    x = poses[:, 0:1] + c * points[None, :, 0] - s * points[None, :, 1]
+    y = poses[:, 1:2] + s * points[None, :, 0] + c * points[None, :, 1]
+    i = np.floor((x - grid.origin_x) / grid.size).astype(np.int64)
+    j = np.floor((y - grid.origin_y) / grid.size).astype(np.int64)
+    keys = np.unique((i + KEY_OFFSET) * KEY_SPAN + (j + KEY_OFFSET))
+    known, name = grid.names_known(), grid.name
+    return [known.get(k) or name(k) for k in keys.tolist()]
+
+
+def crosses_a_stand(grid: CellGrid, poses: np.ndarray, points: np.ndarray, lookup: Lookup, since: float,
+                    open_ended_after: float) -> bool:
+    """Whether the path's body covers a cell another vehicle holds open-ended from ``since`` (the
+    departure plus the time margin) or earlier: no departure passes before such a stand began, so
+    the path's schedule is ``Blocked`` whatever else it meets."""
+    held = lookup(covered_cells(grid, poses, points), open_ended_after)
+    return any(math.isinf(w.end) and w.start <= since for ws in held.values() for w in ws)
