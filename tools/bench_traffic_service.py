@@ -121,25 +121,49 @@ def target(site: Site) -> Any:
     return site.target if isinstance(site.target, str) else [float(v) for v in site.target]
 
 
-def run_fleet(session: Any, key: str, sites: list[Site], vehicles: int, missions: int, seed: int
-              ) -> tuple[Latencies, Latencies, int]:
-    """The simulated fleet: ``missions`` reserved requests (and as many unreserved ones);
-    returns the reserved and unreserved latencies and the number of missions driven."""
+#: Mission policies: ``random`` (a blocked vehicle tries another random free site later) and
+#: ``dispatch`` (fleet-manager-like: the vehicle a blocked request names, when it stands with no
+#: plan, is sent on first, on its own next mission at once; the blocked one asks for the same goal
+#: again later, another if that was taken meanwhile).
+POLICIES = ("random", "dispatch")
+
+
+def blocker_of(reply: dict[str, Any]) -> str | None:
+    """The vehicle a ``blocked`` reply names (None for any other reply)."""
+    error = reply.get("error") or {}
+    if error.get("code") != "blocked":
+        return None
+    _, found, rest = str(error.get("message", "")).partition("blocked by vehicle '")
+    return rest.partition("'")[0] if found else None
+
+
+def run_fleet(session: Any, key: str, sites: list[Site], vehicles: int, missions: int, seed: int,
+              policy: str = "random") -> tuple[Latencies, Latencies, int, int]:
+    """The simulated fleet: ``missions`` reserved requests (and as many unreserved ones) under the
+    mission ``policy``; returns the reserved and unreserved latencies, the number of missions
+    driven and of vehicles sent on (``dispatch``)."""
     rng = random.Random(seed)
     epoch = time.time() + EPOCH_LEAD_S
     at = list(range(vehicles))  # the site index each vehicle stands at (or drives to)
-    events = [(0.01 * v, v) for v in range(vehicles)]  # (simulated time its mission ends, vehicle)
+    due = [0.01 * v for v in range(vehicles)]  # simulated time each vehicle asks next
+    busy_until = [0.0] * vehicles  # simulated time each vehicle's current plan arrives
+    wanted: dict[int, int] = {}  # dispatch: the goal a blocked vehicle asks for again
+    events = [(due[v], v) for v in range(vehicles)]  # (due time, vehicle); stale when due[v] moved
     heapq.heapify(events)
     reserved, plain = Latencies(), Latencies()
     for v in range(vehicles):  # every vehicle first holds where it stands (a plan from its site to itself)
         here = target(sites[at[v]])
         ask(session, key, {"start": here, "goal": here, "vehicle": f"agv{v}", "reserve": True, "depart_at": epoch,
                            "timeout": 20.0})
-    driven = 0
+    driven = sent_on = 0
     for n in range(missions):
         now, v = heapq.heappop(events)
+        while now != due[v]:
+            now, v = heapq.heappop(events)
         taken = set(at)
-        goal = rng.choice([i for i in range(len(sites)) if i not in taken])
+        goal = wanted.pop(v, None)
+        if goal is None or goal in taken:
+            goal = rng.choice([i for i in range(len(sites)) if i not in taken])
         base = {"start": target(sites[at[v]]), "goal": target(sites[goal]), "timeout": 20.0}
         timed = dict(base, vehicle=f"agv{v}", reserve=True, depart_at=epoch + now)
         order = [(timed, reserved), (base, plain)] if n % 2 == 0 else [(base, plain), (timed, reserved)]
@@ -152,14 +176,25 @@ def run_fleet(session: Any, key: str, sites: list[Site], vehicles: int, missions
         if outcome.get("status") == "ok":
             at[v] = goal
             driven += 1
-            heapq.heappush(events, (float(outcome["arrive_at"]) - epoch + DWELL_S, v))
+            busy_until[v] = float(outcome["arrive_at"]) - epoch
+            due[v] = busy_until[v] + DWELL_S
         else:
-            heapq.heappush(events, (now + RETRY_S, v))
-    return reserved, plain, driven
+            due[v] = now + RETRY_S
+            holder = blocker_of(outcome)
+            if policy == "dispatch" and holder is not None:
+                wanted[v] = goal
+                k = int(holder[3:]) if holder.startswith("agv") and holder[3:].isdigit() else -1
+                if 0 <= k < vehicles and k != v and busy_until[k] <= now and due[k] > now:
+                    due[k] = now  # it stands with no plan: sent on first
+                    heapq.heappush(events, (now, k))
+                    sent_on += 1
+        heapq.heappush(events, (due[v], v))
+    return reserved, plain, driven, sent_on
 
 
-def run_one(plant_name: str, vehicles: int, missions: int, seed: int, workers: int | None) -> dict[str, Any]:
-    """One serve, one fleet: the two latency rows and their ratio."""
+def run_one(plant_name: str, vehicles: int, missions: int, seed: int, workers: int | None,
+            policy: str = "random") -> dict[str, Any]:
+    """One serve, one fleet under the mission ``policy``: the two latency rows and their ratio."""
     from corridor.core.plant import load_plant
 
     path = plant_file(plant_name)
@@ -173,38 +208,41 @@ def run_one(plant_name: str, vehicles: int, missions: int, seed: int, workers: i
             session = client_session(endpoint)
             key = f"corridor/{plant.name}/plan"
             t0 = time.perf_counter()
-            reserved, plain, driven = run_fleet(session, key, sites, vehicles, missions, seed)
+            reserved, plain, driven, sent_on = run_fleet(session, key, sites, vehicles, missions, seed, policy)
             wall = time.perf_counter() - t0
         finally:
             if session is not None:
                 session.close()
             stop_process(proc)
     r, p = reserved.row("reserved"), plain.row("unreserved")
-    return {"plant": plant.name, "vehicles": vehicles, "sites": len(sites), "missions": driven, "wall_s": wall,
+    return {"plant": plant.name, "policy": policy, "vehicles": vehicles, "sites": len(sites), "missions": driven,
+            "sent_on": sent_on, "wall_s": wall,
             "rows": [r, p], "p99_ratio": r["p99_ms"] / p["p99_ms"] if p["p99_ms"] > 0 else float("nan"),
             "load": os.getloadavg()[0]}
 
 
 def markdown(results: list[dict[str, Any]]) -> str:
-    lines = ["| plant | vehicles | requests | count | p50 ms | p99 ms | ok p50/p99 ms | path cached | p99 of those ms "
-             "| replies |", "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| plant | policy | vehicles | requests | count | p50 ms | p99 ms | ok p50/p99 ms | path cached "
+             "| p99 of those ms | replies |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for res in results:
         for row in res["rows"]:
             codes = ", ".join(f"{k} {v}" for k, v in row["codes"].items())
-            lines.append(f"| {res['plant']} | {res['vehicles']} | {row['requests']} | {row['count']} | "
-                         f"{row['p50_ms']:.1f} | {row['p99_ms']:.1f} | {row['ok_p50_ms']:.1f}/{row['ok_p99_ms']:.1f} | "
-                         f"{row['path_cached']} | "
+            lines.append(f"| {res['plant']} | {res['policy']} | {res['vehicles']} | {row['requests']} | "
+                         f"{row['count']} | {row['p50_ms']:.1f} | {row['p99_ms']:.1f} | "
+                         f"{row['ok_p50_ms']:.1f}/{row['ok_p99_ms']:.1f} | {row['path_cached']} | "
                          f"{row['cached_p99_ms']:.1f} | {codes} |")
     lines.append("")
     for res in results:
         for row in res["rows"]:
             if row["phases_p50_ms"]:
-                lines.append(f"- {res['plant']}, {res['vehicles']} vehicles, {row['requests']}: phases p50/p99 ms "
+                lines.append(f"- {res['plant']}, {res['policy']}, {res['vehicles']} vehicles, {row['requests']}: "
+                             "phases p50/p99 ms "
                              + ", ".join(f"{k} {row['phases_p50_ms'][k]:.1f}/{row['phases_p99_ms'][k]:.1f}"
                                          for k in row["phases_p50_ms"]))
     for res in results:
-        lines.append(f"- {res['plant']}, {res['vehicles']} vehicles ({res['sites']} sites): {res['missions']} missions "
-                     f"driven, reserved p99 / unreserved p99 = {res['p99_ratio']:.2f}, {res['wall_s']:.1f} s wall, "
+        lines.append(f"- {res['plant']}, {res['policy']}, {res['vehicles']} vehicles ({res['sites']} sites): "
+                     f"{res['missions']} missions driven, {res['sent_on']} vehicles sent on, reserved p99 / "
+                     f"unreserved p99 = {res['p99_ratio']:.2f}, {res['wall_s']:.1f} s wall, "
                      f"load {res['load']:.1f}")
     return "\n".join(lines)
 
@@ -214,8 +252,13 @@ def run_traffic_service_bench(args: argparse.Namespace) -> int:
     from corridor.core.errors import InputError
 
     try:
-        results = [run_one(p, v, args.missions, args.seed, None)
-                   for p in (args.plant or ["default"]) for v in (int(n) for n in args.vehicles.split(","))]
+        policies = [name.strip() for name in args.policy.split(",")]
+        bad = [name for name in policies if name not in POLICIES]
+        if bad or not policies:
+            raise ValueError(f"policy={args.policy!r}: each must be one of {', '.join(POLICIES)}")
+        results = [run_one(p, v, args.missions, args.seed, None, policy)
+                   for p in (args.plant or ["default"]) for policy in policies
+                   for v in (int(n) for n in args.vehicles.split(","))]
     except (InputError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -213,6 +213,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                          "each mission asked reserved and unreserved over Zenoh (default plant unless --plant)")
     traffic.add_argument("--missions", type=positive_int, default=300,
                          help="with --service: missions (reserved requests) per fleet size (default 300)")
+    traffic.add_argument("--policy", default="random,dispatch", metavar="LIST",
+                         help="with --service: comma-separated mission policies, one row each: random (a blocked "
+                         "vehicle tries another free site later), dispatch (the standing vehicle a blocked request "
+                         "names is sent on first; the same goal asked again later) (default random,dispatch)")
     startup = add_command(
         kinds, "startup", "serve start-up to the first answered plan, cold and warm numba cache",
         "Time 'corridor serve' from spawn to its first answered plan, with an empty and with a filled numba\n"
