@@ -41,6 +41,8 @@ def test_a_goal_or_start_held_by_a_standing_vehicle_is_blocked_at_once(served):
     _stand(client, "holder", "15", depart)
     to_goal = client.plan("11", "15", vehicle="to-goal", reserve=True, depart_at=depart, timeout=30.0)
     assert _blocked_by(to_goal, "holder") == "goal"
+    phases = to_goal.timing.phases or {}
+    assert "traffic_schedule" in phases and "traffic_alternatives" not in phases
     from_start = client.plan("15", "11", vehicle="from-start", reserve=True, depart_at=depart, timeout=30.0)
     _blocked_by(from_start, "holder")
     assert desk.alternatives.asked() == 0  # neither planned nor queued: no other route can help
@@ -57,6 +59,7 @@ def test_a_vehicle_standing_on_the_way_still_has_the_alternatives_planned(served
     _stand(client, "in-the-way", on_the_way, depart)
     before = desk.alternatives.asked()
     reply = client.plan("12", "14", vehicle="passer", reserve=True, depart_at=depart, timeout=30.0)
+    assert "traffic_alternatives" in (reply.timing.phases or {})
     if reply.status != "ok":  # no other zone route gets past it
         assert _blocked_by(reply, "in-the-way") == "depart_at"
     assert desk.alternatives.asked() == before + 1  # planned at once: another route may get through

@@ -186,12 +186,18 @@ class TrafficDesk:
                 best, timed = first, timed_of(first)
             except Blocked as blocked:
                 if shut:  # every zone route shares the start and the goal: none gets through
+                    spent = (time.perf_counter() - t0) * 1000.0
+                    phases["traffic_schedule"] = phases.get("traffic_schedule", 0.0) + spent
                     raise blocked_error(vehicle, blocked) from None
                 best, timed, failed = None, None, blocked  # an alternative may still get through
             if timed is None or timed.waits:
                 if extra is None:  # blocked on its way: another route may pass, so they are planned now
                     now = timed is None and not at_an_end(failed)
+                    t_plan = time.perf_counter()
                     extra = [candidate(e) for e in others(now)] if others is not None else []
+                    planning = time.perf_counter() - t_plan
+                    phases["traffic_alternatives"] = planning * 1000.0
+                    t0 += planning  # traffic_schedule leaves the planning out
                 points = body_points(profile, self.settings.margin_m) if extra else None
                 for option in extra:
                     if timed is not None and depart_at + free_running_s(option[2]) - 1e-7 >= timed.arrive_at - 1e-6:
@@ -206,6 +212,7 @@ class TrafficDesk:
                     if timed is None or other.arrive_at < timed.arrive_at - 1e-6:
                         best, timed = option, other
             if timed is None or best is None:
+                phases["traffic_schedule"] = phases.get("traffic_schedule", 0.0) + (time.perf_counter() - t0) * 1000.0
                 raise blocked_error(vehicle, failed)
             t1 = time.perf_counter()
             phases["traffic_schedule"] = phases.get("traffic_schedule", 0.0) + (t1 - t0) * 1000.0
