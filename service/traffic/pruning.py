@@ -52,10 +52,20 @@ def covered_cells(grid: CellGrid, poses: np.ndarray, points: np.ndarray) -> list
     return [known.get(k) or name(k) for k in keys.tolist()]
 
 
+def sparse(poses: np.ndarray, spacing: float) -> np.ndarray:
+    """Every k-th pose (and the last), k such that the median step is about ``spacing`` m: fewer
+    cells to look up; any subset of the poses still only finds cells the path certainly holds."""
+    if len(poses) < 3:
+        return poses
+    step = float(np.median(np.hypot(*np.diff(poses[:, :2], axis=0).T)))
+    stride = max(1, int(spacing / step)) if step > 0 else 1
+    return poses[np.r_[np.arange(0, len(poses) - 1, stride), len(poses) - 1]]
+
+
 def crosses_a_stand(grid: CellGrid, poses: np.ndarray, points: np.ndarray, lookup: Lookup, since: float,
                     open_ended_after: float) -> bool:
     """Whether the path's body covers a cell another vehicle holds open-ended from ``since`` (the
     departure plus the time margin) or earlier: no departure passes before such a stand began, so
     the path's schedule is ``Blocked`` whatever else it meets."""
-    held = lookup(covered_cells(grid, poses, points), open_ended_after)
+    held = lookup(covered_cells(grid, sparse(poses, 0.5 * grid.size), points), open_ended_after)
     return any(math.isinf(w.end) and w.start <= since for ws in held.values() for w in ws)
