@@ -11,7 +11,7 @@ import pytest
 from support.traffic_scenario import WindowTable, default_grid, planned
 
 from corridor.core.traffic.schedule import Blocked, TrafficSettings, schedule, standing_windows, time_path
-from corridor.service.traffic.pruning import body_points, covered_cells, crosses_a_stand, free_running_s
+from corridor.service.traffic.pruning import body_points, covered_cells, free_running_s, stand_blocked, stand_in_the_way
 
 T0 = 1_800_000_000.0
 SETTINGS = TrafficSettings()
@@ -35,7 +35,13 @@ def test_a_path_crossing_a_standing_vehicle_is_one_the_scheduler_blocks(default_
             pose[:2] += rng.uniform(-2.5, 2.5), rng.uniform(-2.5, 2.5)
             store.grant("standing", standing_windows(grid, profile, pose, T0 - 5.0, "standing", SETTINGS), T0 - 5.0)
             lookup = store.lookup_for("mover")
-            crosses = crosses_a_stand(grid, path.poses, points, lookup, T0 + SETTINGS.margin_s, 1e300)
+            stand = stand_in_the_way(grid, path.poses, points, lookup, T0 + SETTINGS.margin_s, 1e300)
+            crosses = stand is not None
+            if crosses:  # named as the scheduler names a vehicle standing in the way
+                assert stand.vehicle == "standing" and stand.resource in store.by_resource
+                said = stand_blocked("mover", stand)
+                assert (said.vehicle, said.resource) == (stand.vehicle, stand.resource)
+                assert "stands on" in said.reason and "'mover'" in said.reason
             try:
                 schedule(grid, profile, path.poses, parts, T0, "mover", lookup, SETTINGS)
                 blocked = False
@@ -47,7 +53,7 @@ def test_a_path_crossing_a_standing_vehicle_is_one_the_scheduler_blocks(default_
     assert crossing and passing, "the poses should both cross and miss some paths (else this test cannot fail)"
 
 
-def test_a_stand_that_begins_after_the_departure_is_not_a_skip(default_plant):
+def test_a_stand_that_begins_after_the_departure_is_not_in_the_way(default_plant):
     profile = default_plant.profile(None)
     path, _ = planned("11", "15")
     pose = path.poses[len(path.poses) // 2, :3]
@@ -55,10 +61,11 @@ def test_a_stand_that_begins_after_the_departure_is_not_a_skip(default_plant):
     later = T0 + 3600.0  # a vehicle that will stand there an hour after: the path may pass first
     store.grant("later", standing_windows(default_grid(), profile, pose, later, "later", SETTINGS), later)
     points = body_points(profile, SETTINGS.margin_m)
-    assert set(covered_cells(default_grid(), path.poses[len(path.poses) // 2:][:1], points)) & set(
+    assert set(covered_cells(default_grid(), path.poses[len(path.poses) // 2:][:1], points)[0]) & set(
         store.by_resource)
-    assert not crosses_a_stand(default_grid(), path.poses, points, store.lookup_for("m"), T0 + 1.0, 1e300)
-    assert crosses_a_stand(default_grid(), path.poses, points, store.lookup_for("m"), later + 1.0, 1e300)
+    assert stand_in_the_way(default_grid(), path.poses, points, store.lookup_for("m"), T0 + 1.0, 1e300) is None
+    found = stand_in_the_way(default_grid(), path.poses, points, store.lookup_for("m"), later + 1.0, 1e300)
+    assert found is not None and found.vehicle == "later"
 
 
 @pytest.mark.parametrize(("start", "goal"), PAIRS)

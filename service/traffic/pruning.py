@@ -13,7 +13,7 @@ import numpy as np
 
 from corridor.core.traffic.cells import KEY_OFFSET, KEY_SPAN, CellGrid, convex_hull
 from corridor.core.traffic.schedule import footprint_polygon
-from corridor.core.traffic.windows import Window
+from corridor.core.traffic.windows import Blocked, Window
 
 #: resources, after -> windows on them ending after ``after`` (the store's, other vehicles').
 Lookup = Callable[[Iterable[str], float], dict[str, list[Window]]]
@@ -36,20 +36,21 @@ def body_points(footprint, margin_m: float) -> np.ndarray:
     return np.vstack(points) if points else np.zeros((0, 2))
 
 
-def covered_cells(grid: CellGrid, poses: np.ndarray, points: np.ndarray) -> list[str]:
-    """The names of the cells holding ``points`` (vehicle frame) at every pose of the path: cells
-    the path's windows certainly include (docs/traffic.md, *Cells*: a cell holding a point the
-    footprint covers at some time is in the window at that time)."""
+def covered_cells(grid: CellGrid, poses: np.ndarray, points: np.ndarray) -> list[list[str]]:
+    """Per pose, the names of the cells holding ``points`` (vehicle frame) there: cells the path's
+    windows certainly include (docs/traffic.md, *Cells*: a cell holding a point the footprint
+    covers at some time is in the window at that time)."""
     if len(points) == 0:
-        return []
+        return [[] for _ in range(len(poses))]
     c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
     x = poses[:, 0:1] + c * points[None, :, 0] - s * points[None, :, 1]
     y = poses[:, 1:2] + s * points[None, :, 0] + c * points[None, :, 1]
     i = np.floor((x - grid.origin_x) / grid.size).astype(np.int64)
     j = np.floor((y - grid.origin_y) / grid.size).astype(np.int64)
-    keys = np.unique((i + KEY_OFFSET) * KEY_SPAN + (j + KEY_OFFSET))
+    keys = (i + KEY_OFFSET) * KEY_SPAN + (j + KEY_OFFSET)
     known, name = grid.names_known(), grid.name
-    return [known.get(k) or name(k) for k in keys.tolist()]
+    names = {k: known.get(k) or name(k) for k in np.unique(keys).tolist()}
+    return [[names[k] for k in row] for row in keys.tolist()]
 
 
 def sparse(poses: np.ndarray, spacing: float) -> np.ndarray:
@@ -62,10 +63,21 @@ def sparse(poses: np.ndarray, spacing: float) -> np.ndarray:
     return poses[np.r_[np.arange(0, len(poses) - 1, stride), len(poses) - 1]]
 
 
-def crosses_a_stand(grid: CellGrid, poses: np.ndarray, points: np.ndarray, lookup: Lookup, since: float,
-                    open_ended_after: float) -> bool:
-    """Whether the path's body covers a cell another vehicle holds open-ended from ``since`` (the
-    departure plus the time margin) or earlier: no departure passes before such a stand began, so
-    the path's schedule is ``Blocked`` whatever else it meets."""
-    held = lookup(covered_cells(grid, sparse(poses, 0.5 * grid.size), points), open_ended_after)
-    return any(math.isinf(w.end) and w.start <= since for ws in held.values() for w in ws)
+def stand_in_the_way(grid: CellGrid, poses: np.ndarray, points: np.ndarray, lookup: Lookup, since: float,
+                     open_ended_after: float) -> Window | None:
+    """The open-ended window, from ``since`` (the departure plus the time margin) or earlier, of
+    another vehicle on a cell the path's body covers, the first along the path (None: no such
+    stand). No departure passes before such a stand began, so the path's schedule is ``Blocked``
+    whatever else it meets."""
+    per_pose = covered_cells(grid, sparse(poses, 0.5 * grid.size), points)
+    held = lookup({c for row in per_pose for c in row}, open_ended_after)
+    standing = {c: w for c, ws in held.items() for w in ws if math.isinf(w.end) and w.start <= since}
+    if not standing:
+        return None
+    return next(standing[c] for row in per_pose for c in row if c in standing)
+
+
+def stand_blocked(vehicle: str, stand: Window) -> Blocked:
+    """The ``Blocked`` of a path that meets ``stand`` (as the scheduler words it)."""
+    return Blocked(stand.vehicle, stand.resource, f"vehicle {stand.vehicle!r} stands on {stand.resource} with no "
+                   f"plan to leave, in the way of vehicle {vehicle!r}")

@@ -29,7 +29,7 @@ from ..codec import ServiceError
 from ..outcome import PlanOutcome
 from ..replies import error_reply
 from .alternatives import AlternativesBook
-from .pruning import body_points, crosses_a_stand, free_running_s
+from .pruning import body_points, free_running_s, stand_blocked, stand_in_the_way
 from .timed import DriveWait, TimedFields
 
 if TYPE_CHECKING:
@@ -179,10 +179,15 @@ class TrafficDesk:
             return schedule(grid, profile, poses, parts, depart_at, vehicle, lookup, self.settings,
                             plan_id_for(poses[-1, :3]))
 
+        points = body_points(profile, self.settings.margin_m)
         conflict: GrantConflict | None = None
         extra: list[tuple[CachedPlan, np.ndarray, list]] | None = None
         for _ in range(GRANT_ATTEMPTS):
             try:
+                stand = None if shut else stand_in_the_way(grid, first[1], points, lookup,
+                                                           depart_at + self.settings.margin_s, OPEN_ENDED_AFTER)
+                if stand is not None:  # Blocked on its way for certain: no need to schedule it
+                    raise stand_blocked(vehicle, stand)
                 best, timed = first, timed_of(first)
             except Blocked as blocked:
                 if shut:  # every zone route shares the start and the goal: none gets through
@@ -198,12 +203,11 @@ class TrafficDesk:
                     planning = time.perf_counter() - t_plan
                     phases["traffic_alternatives"] = planning * 1000.0
                     t0 += planning  # traffic_schedule leaves the planning out
-                points = body_points(profile, self.settings.margin_m) if extra else None
                 for option in extra:
                     if timed is not None and depart_at + free_running_s(option[2]) - 1e-7 >= timed.arrive_at - 1e-6:
                         continue  # even without a wait it arrives no earlier
-                    if crosses_a_stand(grid, option[1], points, lookup, depart_at + self.settings.margin_s,
-                                       OPEN_ENDED_AFTER):
+                    if stand_in_the_way(grid, option[1], points, lookup, depart_at + self.settings.margin_s,
+                                        OPEN_ENDED_AFTER) is not None:
                         continue  # its schedule would be Blocked by a vehicle standing in its way
                     try:
                         other = timed_of(option)
