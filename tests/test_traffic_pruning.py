@@ -61,7 +61,7 @@ def test_a_stand_that_begins_after_the_departure_is_not_in_the_way(default_plant
     later = T0 + 3600.0  # a vehicle that will stand there an hour after: the path may pass first
     store.grant("later", standing_windows(default_grid(), profile, pose, later, "later", SETTINGS), later)
     points = body_points(profile, SETTINGS.margin_m)
-    assert set(covered_cells(default_grid(), path.poses[len(path.poses) // 2:][:1], points)[0]) & set(
+    assert set(covered_cells(default_grid(), path.poses[len(path.poses) // 2:][:1], points)) & set(
         store.by_resource)
     assert stand_in_the_way(default_grid(), path.poses, points, store.lookup_for("m"), T0 + 1.0, 1e300) is None
     found = stand_in_the_way(default_grid(), path.poses, points, store.lookup_for("m"), later + 1.0, 1e300)

@@ -36,29 +36,30 @@ def body_points(footprint, margin_m: float) -> np.ndarray:
     return np.vstack(points) if points else np.zeros((0, 2))
 
 
-def covered_cells(grid: CellGrid, poses: np.ndarray, points: np.ndarray) -> list[list[str]]:
-    """Per pose, the names of the cells holding ``points`` (vehicle frame) there: cells the path's
-    windows certainly include (docs/traffic.md, *Cells*: a cell holding a point the footprint
-    covers at some time is in the window at that time)."""
-    if len(points) == 0:
-        return [[] for _ in range(len(poses))]
+def covered_keys(grid: CellGrid, poses: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(poses, points) cell keys of the cells holding ``points`` (vehicle frame) at each pose:
+    cells the path's windows certainly include (docs/traffic.md, *Cells*: a cell holding a point
+    the footprint covers at some time is in the window at that time)."""
     c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
     x = poses[:, 0:1] + c * points[None, :, 0] - s * points[None, :, 1]
     y = poses[:, 1:2] + s * points[None, :, 0] + c * points[None, :, 1]
     i = np.floor((x - grid.origin_x) / grid.size).astype(np.int64)
     j = np.floor((y - grid.origin_y) / grid.size).astype(np.int64)
-    keys = (i + KEY_OFFSET) * KEY_SPAN + (j + KEY_OFFSET)
+    return (i + KEY_OFFSET) * KEY_SPAN + (j + KEY_OFFSET)
+
+
+def covered_cells(grid: CellGrid, poses: np.ndarray, points: np.ndarray) -> list[str]:
+    """The names of the cells ``covered_keys`` gives, once each."""
     known, name = grid.names_known(), grid.name
-    names = {k: known.get(k) or name(k) for k in np.unique(keys).tolist()}
-    return [[names[k] for k in row] for row in keys.tolist()]
+    return [known.get(k) or name(k) for k in np.unique(covered_keys(grid, poses, points)).tolist()]
 
 
 def sparse(poses: np.ndarray, spacing: float) -> np.ndarray:
-    """Every k-th pose (and the last), k such that the median step is about ``spacing`` m: fewer
+    """Every k-th pose (and the last), k such that the mean step is about ``spacing`` m: fewer
     cells to look up; any subset of the poses still only finds cells the path certainly holds."""
     if len(poses) < 3:
         return poses
-    step = float(np.median(np.hypot(*np.diff(poses[:, :2], axis=0).T)))
+    step = float(np.hypot(*np.diff(poses[:, :2], axis=0).T).mean())
     stride = max(1, int(spacing / step)) if step > 0 else 1
     return poses[np.r_[np.arange(0, len(poses) - 1, stride), len(poses) - 1]]
 
@@ -69,12 +70,19 @@ def stand_in_the_way(grid: CellGrid, poses: np.ndarray, points: np.ndarray, look
     another vehicle on a cell the path's body covers, the first along the path (None: no such
     stand). No departure passes before such a stand began, so the path's schedule is ``Blocked``
     whatever else it meets."""
-    per_pose = covered_cells(grid, sparse(poses, 0.5 * grid.size), points)
-    held = lookup({c for row in per_pose for c in row}, open_ended_after)
+    if len(points) == 0:
+        return None
+    keys = covered_keys(grid, sparse(poses, 0.5 * grid.size), points)
+    cells = np.unique(keys)
+    known, name = grid.names_known(), grid.name
+    names = [known.get(k) or name(k) for k in cells.tolist()]
+    held = lookup(names, open_ended_after)
     standing = {c: w for c, ws in held.items() for w in ws if math.isinf(w.end) and w.start <= since}
     if not standing:
         return None
-    return next(standing[c] for row in per_pose for c in row if c in standing)
+    hit = np.array([n in standing for n in names])
+    first = np.flatnonzero(hit[np.searchsorted(cells, keys.ravel())])[0]  # row-major: by pose, then point
+    return standing[names[int(np.searchsorted(cells, keys.ravel()[first]))]]
 
 
 def stand_blocked(vehicle: str, stand: Window) -> Blocked:
