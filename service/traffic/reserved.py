@@ -154,9 +154,12 @@ class TrafficDesk:
         its windows (again, up to GRANT_ATTEMPTS times, when another instance granted in between).
         When it would wait, ``others(False)`` (the zone-route alternatives planned so far), when it
         is blocked on its way ``others(True)`` (planned now if need be) are scheduled too and the
-        earliest arrival is granted. Nothing is granted once ``deadline``
-        (``time.perf_counter``) has passed: ServiceError ``timeout`` then. ``phases`` gets the
-        milliseconds of ``traffic_schedule`` and ``traffic_grant``. Returns the schedule and the
+        earliest arrival is granted. A start or goal another vehicle stands on (``ends_shut``) is
+        ``blocked`` from the plain schedule alone; a path crossing a vehicle standing since before
+        the departure (``pruning.stand_in_the_way``) is Blocked without a schedule. Nothing is
+        granted once ``deadline`` (``time.perf_counter``) has passed: ServiceError ``timeout``
+        then. ``phases`` gets the milliseconds of ``traffic_schedule``, ``traffic_alternatives``
+        and ``traffic_grant``. Returns the schedule and the
         plan granted. ServiceError: ``blocked`` naming the vehicle and resource, ``bad_request`` on
         ``start``."""
         vehicle = request.vehicle
