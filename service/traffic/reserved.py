@@ -156,7 +156,8 @@ class TrafficDesk:
         is blocked on its way ``others(True)`` (planned now if need be) are scheduled too and the
         earliest arrival is granted. A start or goal another vehicle stands on (``ends_shut``) is
         ``blocked`` from the plain schedule alone; a path crossing a vehicle standing since before
-        the departure (``pruning.stand_in_the_way``) is Blocked without a schedule. Nothing is
+        the departure (``pruning.stand_in_the_way``; with the in-process store only, where that
+        read costs no round trip) is Blocked without a schedule. Nothing is
         granted once ``deadline`` (``time.perf_counter``) has passed: ServiceError ``timeout``
         then. ``phases`` gets the milliseconds of ``traffic_schedule``, ``traffic_alternatives``
         and ``traffic_grant``. Returns the schedule and the
@@ -183,12 +184,18 @@ class TrafficDesk:
                             plan_id_for(poses[-1, :3]))
 
         points = body_points(profile, self.settings.margin_m)
+
+        def in_the_way(poses: np.ndarray) -> Window | None:
+            """A vehicle standing in the path's way since before it departs (in-process store only:
+            a shared store's read costs a round trip, and the schedule reads the windows anyway)."""
+            if not self._in_process:
+                return None
+            return stand_in_the_way(grid, poses, points, lookup, depart_at + self.settings.margin_s, OPEN_ENDED_AFTER)
         conflict: GrantConflict | None = None
         extra: list[tuple[CachedPlan, np.ndarray, list]] | None = None
         for _ in range(GRANT_ATTEMPTS):
             try:
-                stand = None if shut else stand_in_the_way(grid, first[1], points, lookup,
-                                                           depart_at + self.settings.margin_s, OPEN_ENDED_AFTER)
+                stand = None if shut else in_the_way(first[1])
                 if stand is not None:  # Blocked on its way for certain: no need to schedule it
                     raise stand_blocked(vehicle, stand)
                 best, timed = first, timed_of(first)
@@ -209,8 +216,7 @@ class TrafficDesk:
                 for option in extra:
                     if timed is not None and depart_at + free_running_s(option[2]) - 1e-7 >= timed.arrive_at - 1e-6:
                         continue  # even without a wait it arrives no earlier
-                    if stand_in_the_way(grid, option[1], points, lookup, depart_at + self.settings.margin_s,
-                                        OPEN_ENDED_AFTER) is not None:
+                    if in_the_way(option[1]) is not None:
                         continue  # its schedule would be Blocked by a vehicle standing in its way
                     try:
                         other = timed_of(option)
