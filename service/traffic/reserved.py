@@ -38,6 +38,7 @@ from ..codec import ServiceError
 from ..outcome import PlanOutcome
 from ..replies import error_reply
 from .alternatives import AlternativesBook
+from .pruning import body_points, free_running_s, stand_blocked, stand_in_the_way
 from .timed import DriveWait, TimedFields
 
 if TYPE_CHECKING:
@@ -120,17 +121,21 @@ class TrafficDesk:
             grid = self._grids[backend.version] = CellGrid.of_plant(backend.plant, self.settings.cell)
         return grid
 
+    def pose_cells(self, grid: CellGrid, profile, pose: np.ndarray) -> list[str]:
+        """The cells a vehicle standing at ``pose`` holds (every plan from or to it holds them)."""
+        return [w.resource for w in standing_windows(grid, profile, pose[:3], 0.0, "", self.settings)]
+
     def check_start(self, vehicle: str, start: np.ndarray, grid: CellGrid | None = None,
-                    profile=None) -> str | None:
+                    profile=None, held: dict[str, list[Window]] | None = None) -> str | None:
         """bad_request naming ``start`` unless the plan starts where ``vehicle`` stands (when it
-        stands somewhere by a reserved plan). With the ``grid`` and ``profile``, the open-ended
-        windows on the start pose's cells are asked first (a vehicle standing there holds them);
-        only when none is the vehicle's are all vehicles' last windows read. Returns the plan id
-        it stands by (None: nowhere)."""
+        stands somewhere by a reserved plan). With the ``grid`` and ``profile`` (or ``held``, read
+        already), the open-ended windows on the start pose's cells are asked first (a vehicle
+        standing there holds them); only when none is the vehicle's are all vehicles' last windows
+        read. Returns the plan id it stands by (None: nowhere)."""
         last = None
-        if grid is not None and profile is not None:
-            cells = [w.resource for w in standing_windows(grid, profile, start[:3], 0.0, vehicle, self.settings)]
-            held = self.store.windows_on(self.plant, cells, OPEN_ENDED_AFTER)
+        if held is None and grid is not None and profile is not None:
+            held = self.store.windows_on(self.plant, self.pose_cells(grid, profile, start), OPEN_ENDED_AFTER)
+        if held is not None:
             last = next((w for ws in held.values() for w in ws if w.vehicle == vehicle), None)
         if last is None and (self._holders is None or vehicle in self._holders):
             held_by = self.store.vehicles(self.plant)
@@ -158,9 +163,13 @@ class TrafficDesk:
         its windows (again, up to GRANT_ATTEMPTS times, when another instance granted in between).
         When it would wait, ``others(False)`` (the zone-route alternatives planned so far), when it
         is blocked on its way ``others(True)`` (planned now if need be) are scheduled too and the
-        earliest arrival is granted. Nothing is granted once ``deadline``
-        (``time.perf_counter``) has passed: ServiceError ``timeout`` then. ``phases`` gets the
-        milliseconds of ``traffic_schedule`` and ``traffic_grant``. Returns the schedule and the
+        earliest arrival is granted. A start or goal another vehicle stands on (``ends_shut``) is
+        ``blocked`` from the plain schedule alone; a path crossing a vehicle standing since before
+        the departure (``pruning.stand_in_the_way``; with the in-process store only, where that
+        read costs no round trip) is Blocked without a schedule. Nothing is
+        granted once ``deadline`` (``time.perf_counter``) has passed: ServiceError ``timeout``
+        then. ``phases`` gets the milliseconds of ``traffic_schedule``, ``traffic_alternatives``
+        and ``traffic_grant``. Returns the schedule and the
         plan granted. ServiceError: ``blocked`` naming the vehicle and resource, ``bad_request`` on
         ``start``."""
         vehicle = request.vehicle
@@ -171,13 +180,16 @@ class TrafficDesk:
         profile = backend.plant.profile(entry.reply.profile or entry.reply.vehicle)
         grid = self.grid(backend)
         key = request_digest(request)
+        start_cells, goal_cells = (self.pose_cells(grid, profile, first[1][i]) for i in (0, -1))
+        held = self.store.windows_on(self.plant, {*start_cells, *goal_cells}, OPEN_ENDED_AFTER)
         try:
-            standing = self.check_start(vehicle, first[1][0], grid, profile)
+            standing = self.check_start(vehicle, first[1][0], held={c: held.get(c, []) for c in start_cells})
         except ServiceError:  # it stands elsewhere: by this very request's earlier grant?
             replayed = self.replay(vehicle, key, entry, others)
             if replayed is None:
                 raise
             return replayed
+        shut = ends_shut(vehicle, held, start_cells, goal_cells, depart_at + self.settings.margin_s)
 
         def lookup(resources: Iterable[str], after: float) -> dict[str, list[Window]]:
             return self.store.windows_on(self.plant, resources, after, exclude_vehicle=vehicle)
@@ -187,18 +199,41 @@ class TrafficDesk:
             return schedule(grid, profile, poses, parts, depart_at, vehicle, lookup, self.settings,
                             plan_id_for(poses[-1, :3]))
 
+        points = body_points(profile, self.settings.margin_m)
+
+        def in_the_way(poses: np.ndarray) -> Window | None:
+            """A vehicle standing in the path's way since before it departs (in-process store only:
+            a shared store's read costs a round trip, and the schedule reads the windows anyway)."""
+            if not self._in_process:
+                return None
+            return stand_in_the_way(grid, poses, points, lookup, depart_at + self.settings.margin_s, OPEN_ENDED_AFTER)
         conflict: GrantConflict | None = None
         extra: list[tuple[CachedPlan, np.ndarray, list]] | None = None
         for _ in range(GRANT_ATTEMPTS):
             try:
+                stand = None if shut else in_the_way(first[1])
+                if stand is not None:  # Blocked on its way for certain: no need to schedule it
+                    raise stand_blocked(vehicle, stand)
                 best, timed = first, timed_of(first)
             except Blocked as blocked:
+                if shut:  # every zone route shares the start and the goal: none gets through
+                    spent = (time.perf_counter() - t0) * 1000.0
+                    phases["traffic_schedule"] = phases.get("traffic_schedule", 0.0) + spent
+                    raise blocked_error(vehicle, blocked) from None
                 best, timed, failed = None, None, blocked  # an alternative may still get through
             if timed is None or timed.waits:
                 if extra is None:  # blocked on its way: another route may pass, so they are planned now
                     now = timed is None and not at_an_end(failed)
+                    t_plan = time.perf_counter()
                     extra = [candidate(e) for e in others(now)] if others is not None else []
+                    planning = time.perf_counter() - t_plan
+                    phases["traffic_alternatives"] = planning * 1000.0
+                    t0 += planning  # traffic_schedule leaves the planning out
                 for option in extra:
+                    if timed is not None and depart_at + free_running_s(option[2]) - 1e-7 >= timed.arrive_at - 1e-6:
+                        continue  # even without a wait it arrives no earlier
+                    if in_the_way(option[1]) is not None:
+                        continue  # its schedule would be Blocked by a vehicle standing in its way
                     try:
                         other = timed_of(option)
                     except Blocked:
@@ -206,6 +241,7 @@ class TrafficDesk:
                     if timed is None or other.arrive_at < timed.arrive_at - 1e-6:
                         best, timed = option, other
             if timed is None or best is None:
+                phases["traffic_schedule"] = phases.get("traffic_schedule", 0.0) + (time.perf_counter() - t0) * 1000.0
                 raise blocked_error(vehicle, failed)
             t1 = time.perf_counter()
             phases["traffic_schedule"] = phases.get("traffic_schedule", 0.0) + (t1 - t0) * 1000.0
@@ -291,6 +327,18 @@ def candidate(entry: CachedPlan) -> tuple[CachedPlan, np.ndarray, list[tuple[str
     if poses.ndim != 2 or poses.shape[1] < 4:  # a shared plan's poses carry no gear: the reply's columns do
         poses = np.column_stack([reply.path.x, reply.path.y, reply.path.theta, reply.path.gear]).astype(float)
     return entry, poses, schedule_parts(list(reply.parts))
+
+
+def ends_shut(vehicle: str, held: dict[str, list[Window]], start_cells: list[str], goal_cells: list[str],
+              since: float) -> bool:
+    """Another vehicle holds the goal pose's cells open-ended (``held``: the open-ended windows on
+    the start's and goal's cells), or has stood on the start pose's cells since before ``since``
+    (the departure plus the time margin) with no plan to leave: no zone route can be scheduled
+    then, since every one starts and ends on those cells."""
+    def others(cells: list[str]) -> list[Window]:
+        return [w for c in cells for w in held.get(c, ()) if w.vehicle != vehicle]
+
+    return bool(others(goal_cells)) or any(w.start <= since for w in others(start_cells))
 
 
 def at_an_end(blocked: Blocked) -> bool:
