@@ -48,6 +48,7 @@ class ReservedSimulation(Simulation):
         self.blocker: dict[str, tuple[str, str]] = {}  # car -> (holder, resource) of its last Blocked
         self.waiters: dict[str, set[str]] = {}  # holder -> cars retrying when it departs
         self.poked_at: dict[str, float] = {}
+        self._prepared: dict[int, Any] = {}
         self._warm_up()
         for car in self.cars:  # each vehicle stands at its start, open-ended, until its first plan
             pose = self.book.sites[car.site].pose
@@ -75,7 +76,8 @@ class ReservedSimulation(Simulation):
         t0 = time.perf_counter()
         try:
             plan = schedule(self.grid, self.book.profile, route.poses, route.parts, now, car.name,
-                            self.table.lookup_for(car.name), self.settings, f"p{next(self.plan_ids)}")
+                            self.table.lookup_for(car.name), self.settings, f"p{next(self.plan_ids)}",
+                            self.prepared(route))
         except Blocked as blocked:
             self.out.latency_ms.append((time.perf_counter() - t0) * 1000.0)
             self.out.blocked += 1
@@ -92,6 +94,16 @@ class ReservedSimulation(Simulation):
         car.wake_at = float(plan.arrive_at)
         self.push(car.wake_at, car, "wake")
         return True
+
+    def prepared(self, route: Route) -> Any:
+        """The route's departure-independent scheduling work (``schedule.prepare``), done once per route:
+        the plan ``schedule`` returns with it is the one it computes without."""
+        from corridor.core.traffic.schedule import prepare
+
+        key = id(route)  # routes live as long as the book, which outlives the run
+        if key not in self._prepared:
+            self._prepared[key] = prepare(self.grid, self.book.profile, route.poses, route.parts, self.settings)
+        return self._prepared[key]
 
     def retry_time(self, car: Car, now: float) -> float:
         """At the end of the window that blocked the last try; when that is a vehicle standing in

@@ -10,6 +10,10 @@ from dataclasses import replace
 from typing import Any
 
 
+def _start(window: Any) -> float:
+    return window.start
+
+
 class WindowTable:
     """Granted windows per resource and per vehicle, no conflict check of its own (the callers
     grant what the scheduler returned; ``overlapping`` and ``clashes`` find any overlap)."""
@@ -23,10 +27,13 @@ class WindowTable:
 
         def lookup(resources: Iterable[str], after: float) -> dict[str, list[Any]]:
             found = {}
+            held = self.by_resource
             for r in resources:
-                rows = [w for w in self.by_resource.get(r, ()) if w.vehicle != vehicle and w.end > after]
+                rows = held.get(r)
                 if rows:
-                    found[r] = sorted(rows, key=lambda w: w.start)
+                    rows = [w for w in rows if w.vehicle != vehicle and w.end > after]
+                    if rows:
+                        found[r] = sorted(rows, key=_start)
             return found
 
         return lookup
@@ -34,7 +41,10 @@ class WindowTable:
     def replace_windows(self, vehicle: str, windows: Iterable[Any]) -> None:
         """``vehicle``'s windows become ``windows``."""
         for w in self.by_vehicle.get(vehicle, ()):
-            self.by_resource[w.resource].remove(w)
+            rows = self.by_resource[w.resource]
+            rows.remove(w)
+            if not rows:  # no empty lists: lookups skip unheld resources at one dict probe
+                del self.by_resource[w.resource]
         self.by_vehicle[vehicle] = list(windows)
         for w in self.by_vehicle[vehicle]:
             self.by_resource.setdefault(w.resource, []).append(w)

@@ -16,7 +16,8 @@ from .cells import CellGrid, Samples, cell_spans, convex_hull, merge_sorted, sam
 from .timeline import time_path, wait_points
 from .windows import Blocked, Window
 
-__all__ = ["Blocked", "TimedPlan", "TrafficSettings", "Wait", "Window", "WindowLookup", "schedule", "time_path"]
+__all__ = ["Blocked", "PreparedPath", "TimedPlan", "TrafficSettings", "Wait", "Window", "WindowLookup", "prepare",
+           "schedule", "time_path"]
 
 #: resources, after -> other vehicles' windows on them ending after ``after``, sorted by start.
 WindowLookup = Callable[[Iterable[str], float], Mapping[str, Sequence[Window]]]
@@ -87,10 +88,7 @@ class _Others:
     """Other vehicles' windows on the plan's cells, flat and grouped by cell key (``keys``,
     ``offsets`` into ``starts``, ``ends``, ``wins``)."""
 
-    def __init__(self, grid: CellGrid, keys: np.ndarray, lookup: WindowLookup, after: float, vehicle: str):
-        name, known = grid.name, grid.names_known()
-        cells = keys.tolist()
-        names = [known.get(k) or name(k) for k in cells]
+    def __init__(self, cells: list[int], names: list[str], lookup: WindowLookup, after: float, vehicle: str):
         found = lookup(names, after)
         with_rows, offsets, wins = [], [0], []
         for key, resource in zip(cells, names, strict=True):
@@ -191,29 +189,56 @@ def schedule(
     lookup: WindowLookup,
     settings: TrafficSettings,
     plan_id: str = "",
+    prepared: PreparedPath | None = None,
 ) -> TimedPlan:
     """The earliest timed plan of ``poses`` (parts ``(kind, start, end, PartTiming or duration)``)
     leaving no earlier than ``depart_at`` whose windows meet no other vehicle's (``lookup``);
-    raises ``Blocked`` when the goal is held open-ended or nothing fits within the horizon."""
+    raises ``Blocked`` when the goal is held open-ended or nothing fits within the horizon.
+    ``prepared``: this path's ``prepare`` (same grid, footprint and settings), reused when given."""
+    path = prepared if prepared is not None else prepare(plant_geometry, footprint, poses, parts, settings)
+    m = settings.margin_s
+    others = _Others(path.cells, path.names, lookup, depart_at - m, vehicle)
+    _goal_not_held(plant_geometry, others, path.goal_keys, vehicle)
+    forbid = [others.forbidden(sg.keys, sg.lo, sg.hi, m) for sg in path.segs]
+    depart, arrive = _sipp(plant_geometry, path.segs, forbid, others, path.goal_keys, depart_at, settings, vehicle)
+    return _timed_plan(plant_geometry, path.poses, path.bounds, path.tau, path.segs, depart, arrive, path.goal_keys,
+                       depart_at, settings, vehicle, plan_id)
+
+
+@dataclass(frozen=True)
+class PreparedPath:
+    """What ``schedule`` derives from a path alone (no windows, no departure time): poses, part
+    bounds, free-running pose times, the stretches between wait points with their cells, and the
+    path's cells (keys and resource names) and goal cells."""
+
+    poses: np.ndarray
+    bounds: list[tuple[str, int, int]]
+    tau: np.ndarray
+    segs: list[_Segment]
+    cells: list[int]
+    names: list[str]
+    goal_keys: np.ndarray
+
+
+def prepare(plant_geometry: CellGrid, footprint, poses: np.ndarray, parts: Sequence[Part],
+            settings: TrafficSettings) -> PreparedPath:
+    """The departure-independent part of ``schedule`` for one path, to schedule it repeatedly."""
     poses = np.asarray(poses, dtype=np.float64)
     n = len(poses)
     if n == 0:
         raise InputError("poses", "[]", "the path to schedule is empty")
-    m = settings.margin_s
     bounds = [(kind, int(a), int(b)) for kind, a, b, _ in parts]
     tau = time_path(poses, bounds, [p[3] for p in parts], 0.0)
     waits = wait_points(bounds, n)
     polygon = footprint_polygon(footprint)
     samples = sample_poses(poses, convex_hull(polygon), settings.margin_m, waits)
     k, prev, nxt, keys = plant_geometry.touched(poses, polygon, samples)
-    others = _Others(plant_geometry, np.unique(keys), lookup, depart_at - m, vehicle)
+    cells = np.unique(keys).tolist()
+    name, known = plant_geometry.name, plant_geometry.names_known()
+    names = [known.get(c) or name(c) for c in cells]
     goal_keys = np.unique(keys[k == n - 1])
-    _goal_not_held(plant_geometry, others, goal_keys, vehicle)
     segs = _segments(tau, waits, samples, k, prev, nxt, keys)
-    forbid = [others.forbidden(sg.keys, sg.lo, sg.hi, m) for sg in segs]
-    depart, arrive = _sipp(plant_geometry, segs, forbid, others, goal_keys, depart_at, settings, vehicle)
-    return _timed_plan(plant_geometry, poses, bounds, tau, segs, depart, arrive, goal_keys, depart_at, settings,
-                       vehicle, plan_id)
+    return PreparedPath(poses, bounds, tau, segs, cells, names, goal_keys)
 
 
 def _goal_not_held(grid: CellGrid, others: _Others, goal_keys: np.ndarray, vehicle: str) -> None:
