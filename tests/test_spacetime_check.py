@@ -145,3 +145,41 @@ def test_the_issue_target_seven_vehicles_there_and_back_reserved_never_overlap()
         plain.append(TimedTrack(v, back.poses, 10.0 + there.duration + 1.0 + back.tau))
     assert overlaps(reserved, plant.profile().vehicle) == []
     assert overlaps(plain, plant.profile().vehicle), "plain plans overlap there (else this test cannot fail)"
+
+
+def _standing(name: str, x: float, y: float, theta: float, t0: float = 0.0, t1: float = 30.0) -> TimedTrack:
+    return TimedTrack(name, np.array([[x, y, theta], [x, y, theta]]), np.array([t0, t1]))
+
+
+@pytest.mark.parametrize("kernel", ["numba", "numpy"])
+def test_a_planted_overlap_in_a_crowd_is_found_by_both_kernels(kernel):
+    """40 vehicles standing 4 m apart (no overlap: 1.5 m reach each), one driving along a row:
+    exactly the vehicles it passes over are found, each once, while it is on them."""
+    crowd = [_standing(f"s{i:02d}", 4.0 * (i % 8), 4.0 * (i // 8), 0.3 * i) for i in range(40)]
+    assert overlaps(crowd, FORKLIFT, kernel=kernel) == []
+    runner = straight("r", (-5.0, 4.0), (34.0, 4.0), 0.0, 39.0, n=391)  # along row 1 at 1 m/s
+    found = overlaps([*crowd, runner], FORKLIFT, kernel=kernel)
+    assert sorted(o.b for o in found) == [f"s{i:02d}" for i in range(8, 16)]  # pairs by name: ("r", "s..")
+    for o in found:
+        x = 4.0 * (int(o.b[1:]) % 8)
+        assert o.a == "r" and o.start - 5.0 - 3.0 < x < o.end - 5.0 + 3.0  # the runner at x = t - 5
+
+
+def test_the_kernels_agree_on_a_simulated_fleet():
+    """The numba kernel (sort and sweep) and the numpy reference (every pair) find the same runs
+    on plain plans of a simulated fleet, which do overlap."""
+    from corridor.core.plant import default_plant_path, load_plant
+    from corridor.tools.traffic_routes import RouteBook, sites_for
+    from corridor.tools.traffic_sim import Simulation
+
+    plant = load_plant(default_plant_path())
+    book = RouteBook(plant, sites_for(plant, 8, 7))
+    out = Simulation(book, 8, 180.0, 7, True).run()
+    fast = overlaps(out.tracks, book.profile.vehicle, kernel="numba")
+    assert fast, "plain plans of this fleet overlap (else this test cannot fail)"
+    assert fast == overlaps(out.tracks, book.profile.vehicle, kernel="numpy")
+
+
+def test_an_unknown_kernel_is_refused_by_name():
+    with pytest.raises(ValueError, match="kernel"):
+        overlaps([_standing("a", 0, 0, 0), _standing("b", 9, 0, 0)], FORKLIFT, kernel="gpu")

@@ -5,20 +5,26 @@ plan's start from the check's first instant until that plan's first timed pose, 
 timed poses (positions interpolated linearly, the heading the short way round), and stands at
 each goal until its next plan's first pose time (after its last plan: to the check's end). Every
 pair of footprints is tested every ``step`` seconds: a broad phase by bounding circles (about the
-footprint corners' mean), then an
-exact separating-axis test of the two convex footprints (closed sets: touching counts).
+footprint corners' mean; per sample a sort and sweep of the circles along x), then an exact
+separating-axis test of the two convex footprints (closed sets: touching counts). The pair tests
+run in a numba kernel of this module (``kernel="numba"``, the default) or in numpy over every
+pair (``kernel="numpy"``, the reference the kernel is tested against); both find the same pairs.
+Nothing here uses the scheduler's cell model.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 
-#: Samples per chunk of the pairwise broad phase (bounds the memory: chunk x vehicles^2 distances).
+#: Samples per chunk (bounds the memory: chunk x vehicles poses; numpy: chunk x vehicles^2 distances).
 CHUNK = 512
+KERNELS = ("numba", "numpy")
 
 
 @dataclass(frozen=True)
@@ -135,12 +141,16 @@ def polygons_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return ~separated.any(axis=1)
 
 
-def overlaps(tracks: Sequence[TimedTrack], footprint: Any, step: float = 0.05) -> list[Overlap]:
+def overlaps(tracks: Sequence[TimedTrack], footprint: Any, step: float = 0.05, kernel: str = "numba"
+             ) -> list[Overlap]:
     """Every run of samples (every ``step`` s from the first to the last timed pose of all
     tracks) at which two vehicles' footprints overlap; tracks of one vehicle are its plans, taken
-    in order of their first time. ``footprint``: a ``Vehicle`` or (M, 2) points, one for all."""
+    in order of their first time. ``footprint``: a ``Vehicle`` or (M, 2) points, one for all.
+    ``kernel``: ``numba`` (sort and sweep per sample) or ``numpy`` (every pair), same result."""
     if not step > 0:
         raise ValueError(f"step: must be > 0, got {step}")
+    if kernel not in KERNELS:
+        raise ValueError(f"kernel: must be one of {', '.join(KERNELS)}, got {kernel!r}")
     polygon = footprint_polygon(footprint)
     centre = polygon.mean(axis=0)  # bounding circles about the corners' mean, not the reference point
     radius = float(np.max(np.hypot(polygon[:, 0] - centre[0], polygon[:, 1] - centre[1])))
@@ -154,18 +164,14 @@ def overlaps(tracks: Sequence[TimedTrack], footprint: Any, step: float = 0.05) -
     t0 = min(float(t[0]) for t, _ in lines)
     t1 = max(float(t[-1]) for t, _ in lines)
     samples = t0 + step * np.arange(int(np.floor((t1 - t0) / step + 1e-9)) + 1)
+    pair_hits = _hits_numba if kernel == "numba" else _hits_numpy
     rows: list[np.ndarray] = []  # (sample, i, j, xa, ya, xb, yb) of every overlapping pair and sample
     for lo in range(0, len(samples), CHUNK):
         at = np.stack([poses_at(t, p, samples[lo : lo + CHUNK]) for t, p in lines], axis=1)  # (S, V, 3)
-        c, s = np.cos(at[..., 2]), np.sin(at[..., 2])
-        cx = at[..., 0] + c * centre[0] - s * centre[1]
-        cy = at[..., 1] + s * centre[0] + c * centre[1]
-        near = np.hypot(cx[:, :, None] - cx[:, None, :], cy[:, :, None] - cy[:, None, :]) <= 2 * radius + 1e-9
-        s_idx, i_idx, j_idx = np.nonzero(np.triu(near, k=1))
+        s_idx, i_idx, j_idx = pair_hits(at, polygon, centre, radius)
         if len(s_idx):
             pa, pb = at[s_idx, i_idx], at[s_idx, j_idx]
-            hit = polygons_overlap(placed(polygon, pa), placed(polygon, pb))
-            rows.append(np.column_stack([lo + s_idx[hit], i_idx[hit], j_idx[hit], pa[hit, :2], pb[hit, :2]]))
+            rows.append(np.column_stack([lo + s_idx, i_idx, j_idx, pa[:, :2], pb[:, :2]]))
     found: list[Overlap] = []
     if not rows:
         return found
@@ -184,3 +190,100 @@ def overlaps(tracks: Sequence[TimedTrack], footprint: Any, step: float = 0.05) -
                              float(samples[sample[b]]), where))
     found.sort(key=lambda o: (o.start, o.a, o.b))
     return found
+
+
+def _hits_numpy(at: np.ndarray, polygon: np.ndarray, centre: np.ndarray, radius: float
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(sample, i, j), i < j, of every overlapping pair of the poses ``at`` (S, V, 3): bounding
+    circles of every pair, then the separating-axis test of the near ones (numpy, all pairs)."""
+    c, s = np.cos(at[..., 2]), np.sin(at[..., 2])
+    cx = at[..., 0] + c * centre[0] - s * centre[1]
+    cy = at[..., 1] + s * centre[0] + c * centre[1]
+    near = np.hypot(cx[:, :, None] - cx[:, None, :], cy[:, :, None] - cy[:, None, :]) <= 2 * radius + 1e-9
+    s_idx, i_idx, j_idx = np.nonzero(np.triu(near, k=1))
+    if len(s_idx) == 0:
+        return s_idx, i_idx, j_idx
+    hit = polygons_overlap(placed(polygon, at[s_idx, i_idx]), placed(polygon, at[s_idx, j_idx]))
+    return s_idx[hit], i_idx[hit], j_idx[hit]
+
+
+def _hits_numba(at: np.ndarray, polygon: np.ndarray, centre: np.ndarray, radius: float
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """As ``_hits_numpy``, in the numba kernel (sort and sweep of the circles per sample)."""
+    found = _pair_kernel(np.ascontiguousarray(at, dtype=np.float64), np.ascontiguousarray(polygon, dtype=np.float64),
+                         float(centre[0]), float(centre[1]), float(radius))
+    order = np.lexsort((found[:, 2], found[:, 1], found[:, 0]))  # the numpy kernel's order
+    found = found[order]
+    return found[:, 0], found[:, 1], found[:, 2]
+
+
+@njit(cache=True, nogil=True)
+def _separated(a: np.ndarray, b: np.ndarray, m: int) -> bool:
+    """Whether an edge normal of convex polygon ``a`` (m, 2) separates the projections of ``a`` and
+    ``b`` (strictly: touching is not separated)."""
+    for v in range(m):
+        w = (v + 1) % m
+        nx = a[w, 1] - a[v, 1]
+        ny = -(a[w, 0] - a[v, 0])
+        amin = amax = a[0, 0] * nx + a[0, 1] * ny
+        bmin = bmax = b[0, 0] * nx + b[0, 1] * ny
+        for u in range(1, m):
+            pa = a[u, 0] * nx + a[u, 1] * ny
+            pb = b[u, 0] * nx + b[u, 1] * ny
+            amin, amax = min(amin, pa), max(amax, pa)
+            bmin, bmax = min(bmin, pb), max(bmax, pb)
+        if amax < bmin or bmax < amin:
+            return True
+    return False
+
+
+@njit(cache=True, nogil=True)
+def _place(pose: np.ndarray, polygon: np.ndarray, into: np.ndarray) -> None:
+    """``polygon`` placed at ``pose`` (x, y, theta), written to ``into`` (as ``placed``)."""
+    c, sn = math.cos(pose[2]), math.sin(pose[2])
+    for u in range(polygon.shape[0]):
+        into[u, 0] = pose[0] + c * polygon[u, 0] - sn * polygon[u, 1]
+        into[u, 1] = pose[1] + sn * polygon[u, 0] + c * polygon[u, 1]
+
+
+@njit(cache=True, nogil=True)
+def _pair_kernel(at: np.ndarray, polygon: np.ndarray, ox: float, oy: float, radius: float) -> np.ndarray:
+    """(sample, i, j) rows, i < j, of the overlapping footprints at each sample of ``at`` (S, V, 3):
+    the bounding circles sorted by x and swept (pairs within 2 radius + 1e-9 along x, then by
+    distance), then both polygons placed and tested on every edge normal of either."""
+    n_s, n_v = at.shape[0], at.shape[1]
+    m = polygon.shape[0]
+    reach = 2.0 * radius + 1e-9
+    cx = np.empty(n_v)
+    cy = np.empty(n_v)
+    out = np.empty((1024, 3), dtype=np.int64)
+    count = 0
+    pa = np.empty((m, 2))
+    pb = np.empty((m, 2))
+    for s in range(n_s):
+        for v in range(n_v):
+            c, sn = math.cos(at[s, v, 2]), math.sin(at[s, v, 2])
+            cx[v] = at[s, v, 0] + c * ox - sn * oy
+            cy[v] = at[s, v, 1] + sn * ox + c * oy
+        order = np.argsort(cx)
+        for p in range(n_v):
+            i = order[p]
+            for q in range(p + 1, n_v):
+                j = order[q]
+                if cx[j] - cx[i] > reach:
+                    break
+                if math.hypot(cx[i] - cx[j], cy[i] - cy[j]) > reach:
+                    continue
+                _place(at[s, i], polygon, pa)
+                _place(at[s, j], polygon, pb)
+                if _separated(pa, pb, m) or _separated(pb, pa, m):
+                    continue
+                if count == out.shape[0]:
+                    grown = np.empty((2 * count, 3), dtype=np.int64)
+                    grown[:count] = out
+                    out = grown
+                out[count, 0] = s
+                out[count, 1] = min(i, j)
+                out[count, 2] = max(i, j)
+                count += 1
+    return out[:count]
