@@ -158,6 +158,7 @@ def markdown(results: list[dict[str, Any]], command: str) -> str:
         "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     ratios = []
+    plans: list[str] = []
     for res in results:
         by = {}
         for r in res["rows"]:
@@ -173,9 +174,9 @@ def markdown(results: list[dict[str, Any]], command: str) -> str:
                 ratios.append(f"{res['plant']} at {count} vehicles: reserved / mutex missions per hour = "
                               f"{_ratio(r, by.get((count, 'mutex')))}, reserved / none = "
                               f"{_ratio(r, by.get((count, 'none')))}")
-        lines.append("")
-        lines.append(f"Route plans ({res['plant']}): {res['route_plans']}, p50 {_num(res['route_plan_p50_ms'], 2)} ms, "
-                     f"p99 {_num(res['route_plan_p99_ms'], 2)} ms.")
+        plans.append(f"Route plans ({res['plant']}): {res['route_plans']}, p50 {_num(res['route_plan_p50_ms'], 2)} "
+                     f"ms, p99 {_num(res['route_plan_p99_ms'], 2)} ms.")
+    lines += [""] + plans  # after the table: a line inside it would end it
     if ratios:
         lines += [""] + [f"- {text}" for text in ratios]
     return "\n".join(lines) + "\n"
