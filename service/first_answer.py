@@ -7,14 +7,14 @@ an empty numba cache the compile is then split differently from ``corridor.servi
 default split (which makes the first answer wait for the search kernel):
 
 - this process (:func:`main_load_kernels`): the map kernels of loading a plant (obstacle
-  distance, footprint prefix rows, lattice weights, grid frame) on a tiny map and the path kernels
-  of an answer (motion and joint checks, cusps, timing, clearance), then it waits for the helper's
-  continuous footprint check before it loads the plants (a plant's validation and the snapshot's
-  leg checks run it);
-- the helper (:func:`helper_chain`): the continuous footprint check first (its longest kernel,
-  once this process has cached the map kernels it needs), then the whole search chain
-  (Reeds-Shepp words, motion test, analytic expansion, heuristic, the search kernel) and the
-  background kernels.
+  distance, footprint prefix rows, lattice weights, grid frame) on a tiny map and the path checks
+  of an answer (motion and joint checks, cusps), then it waits for the helper's continuous
+  footprint check before it loads the plants (a plant's validation and the snapshot's leg checks
+  run it), and for the helper's timing and clearance kernels before its warm-up plan;
+- the helper (:func:`helper_chain`): the continuous footprint check first (its longest kernel, on
+  arrays of a checker's types: it needs no map kernel), the timing and clearance kernels, then the
+  whole search chain (Reeds-Shepp words, motion test, analytic expansion, heuristic, the search
+  kernel) and the background kernels.
 
 Meanwhile searches wait at ``corridor.core.search.kernel_gate`` (:func:`hold_searches`), so this
 process never compiles the search kernel too; the gate opens once the kernel is in the cache.
@@ -33,7 +33,8 @@ from . import precompile
 
 #: numba cache index names of what each side waits for from the other
 _FOOTPRINT_CHECK = ("collision_path.path_segment_collisions",)
-_LOAD_MAP_KERNELS = ("distance.obstacle_distance", "collision._row_prefix")
+_LOAD_MAP_KERNELS = ("distance.obstacle_distance", "collision._row_prefix", "heuristic.lattice_weights")
+_ANSWER_TAIL = ("collision_path.bounded_outline_clearance", "timing._merge_runs", "timing._speed_runs")
 
 
 def snapshots_for(plants: Iterable[str]) -> bool:
@@ -61,17 +62,26 @@ def _tiny_checker():
 
 
 def main_load_kernels(wait: float = 60.0) -> None:
-    """This process's share before it loads the plants: the map kernels of a plant's load, then
-    (at most ``wait`` s) the helper's continuous footprint check."""
+    """This process's share before it loads the plants: the map kernels of a plant's load and the
+    path checks of an answer, then (at most ``wait`` s) the helper's continuous footprint check."""
     import numpy as np
 
+    from corridor.core.path import count_cusps, joints_within, motion_problems
     from corridor.core.search import HybridAStar, SearchParams
 
     checker = _tiny_checker()
     HybridAStar(checker, SearchParams(max_iterations=50, max_planning_time=60.0))  # the lattice weights
     checker.grid.poses_world_to_local(np.zeros((1, 4)))  # the frame kernel of a plant's load
-    answer_kernels()
+    motion_problems(np.zeros((2, 4)), 0.1, 1.0)
+    joints_within(np.zeros((2, 4)), np.array([1]), 0.1, 0.1)
+    count_cusps(np.zeros((3, 4)))
     precompile._wait_cached(_FOOTPRINT_CHECK, wait)  # noqa: SLF001 - the split's own wait
+
+
+def await_answer_kernels(wait: float = 60.0) -> bool:
+    """Wait (at most ``wait`` s) until the helper has cached the timing and clearance kernels of
+    an answer, so the warm-up plan loads them instead of compiling them here too."""
+    return precompile._wait_cached(_ANSWER_TAIL, wait)  # noqa: SLF001
 
 
 def main_first(log: logging.Logger) -> None:
@@ -90,32 +100,38 @@ def main_first(log: logging.Logger) -> None:
         log.warning("compiling kernels ahead of the helper failed", exc_info=True)
 
 
-def answer_kernels() -> None:
-    """Compile (or load) the kernels that check, time and measure an answer built from prepared
-    legs and fixed parts, on trivial inputs of the service's argument types."""
+def _footprint_check() -> None:
+    """Compile the continuous footprint check on arrays of a checker's types (no map kernel needed)."""
+    import numpy as np
+
+    from corridor.core.collision_path import path_segment_collisions
+
+    path_segment_collisions(np.zeros((2, 3)), np.zeros((4, 2)), np.zeros((60, 61), dtype=np.int32),
+                            np.zeros((60, 60)), 0.05, np.zeros((3, 3)), 0.5)
+
+
+def answer_tail_kernels() -> None:
+    """Compile (or load) the kernels that time and measure an answer (its clearance), on trivial
+    inputs of the service's argument types."""
     import numpy as np
 
     from corridor.core.collision import bounded_outline_clearance
-    from corridor.core.path import count_cusps, joints_within, motion_problems
     from corridor.core.timing import _merge_runs, _speed_runs
 
-    motion_problems(np.zeros((2, 4)), 0.1, 1.0)
-    joints_within(np.zeros((2, 4)), np.array([1]), 0.1, 0.1)
-    count_cusps(np.zeros((3, 4)))
+    bounded_outline_clearance(np.zeros((1, 3)), np.zeros((4, 2)), np.zeros((2, 3)), 1.0, np.ones((2, 2)), 1.0, 0.5)
     _merge_runs(np.zeros(2), np.ones(2))
     _speed_runs(np.ones(2), np.zeros(2), np.ones(2), 0.3, 1.0, 0.5)
-    bounded_outline_clearance(np.zeros((1, 3)), np.zeros((4, 2)), np.zeros((2, 3)), 1.0, np.ones((2, 2)), 1.0, 0.5)
 
 
 def helper_chain(wait: float = 60.0) -> None:
-    """The helper's work: the continuous footprint check (once this process has cached the map
-    kernels, at most ``wait`` s), then the search chain and the background kernels
-    (``precompile``'s, each compiled here: the main process compiles none of them)."""
-    import numpy as np
-
+    """The helper's work: the continuous footprint check, the timing and clearance kernels of an
+    answer, then (once this process has cached the map kernels, at most ``wait`` s) the search
+    chain and the background kernels (``precompile``'s, each compiled here: the main process
+    compiles none of them)."""
+    _footprint_check()
+    answer_tail_kernels()
+    precompile._tiny_rs_candidates()  # noqa: SLF001 - needs no map
     precompile._wait_cached(_LOAD_MAP_KERNELS, wait)  # noqa: SLF001
-    _tiny_checker().path_collisions(np.zeros((2, 4)))
-    precompile._tiny_rs_candidates()  # noqa: SLF001
     planner = precompile._tiny_search()[0]  # noqa: SLF001 - the field kernels
     precompile._motion_test(planner)  # noqa: SLF001
     precompile.compile_analytic()

@@ -24,7 +24,7 @@ from corridor.schemas.keys import QUERYABLES
 from . import precompile
 from .cache import new_leg_cache, plan_key, warm_up
 from .codec import ServiceError
-from .first_answer import hold_searches
+from .first_answer import await_answer_kernels, hold_searches
 from .instance import Instance
 from .plant_backend import PlantBackend, load_backends
 from .queryables import PlantEndpoint
@@ -123,6 +123,7 @@ class PlanService:
                 # prepared legs, searches wait for it at the gate and station pairs are answered now
                 if precompile.first_answer_mode():
                     hold_searches(log)
+                    await_answer_kernels()
                 else:
                     precompile.join(log, first_plan=True)
                 for endpoint in self.endpoints.values():
