@@ -8,11 +8,11 @@ default split (which makes the first answer wait for the search kernel):
 
 - this process (:func:`main_load_kernels`): the map kernels of loading a plant (obstacle
   distance, footprint prefix rows, lattice weights, grid frame) on a tiny map and the path checks
-  of an answer (motion and joint checks, cusps), then it waits for the helper's continuous
-  footprint check before it loads the plants (a plant's validation and the snapshot's leg checks
-  run it), and for the helper's timing and clearance kernels before its warm-up plan;
+  and time profile of an answer (motion and joint checks, cusps, speed runs), then it waits for
+  the helper's continuous footprint check before it loads the plants (a plant's validation and
+  the snapshot's leg checks run it), and for the helper's clearance kernel before its warm-up plan;
 - the helper (:func:`helper_chain`): the continuous footprint check first (its longest kernel, on
-  arrays of a checker's types: it needs no map kernel), the timing and clearance kernels, then the
+  arrays of a checker's types: it needs no map kernel), the clearance kernel, then the
   whole search chain (Reeds-Shepp words, motion test, analytic expansion, heuristic, the search
   kernel) and the background kernels.
 
@@ -34,7 +34,7 @@ from . import precompile
 #: numba cache index names of what each side waits for from the other
 _FOOTPRINT_CHECK = ("collision_path.path_segment_collisions",)
 _LOAD_MAP_KERNELS = ("distance.obstacle_distance", "collision._row_prefix", "heuristic.lattice_weights")
-_ANSWER_TAIL = ("collision_path.bounded_outline_clearance", "timing._merge_runs", "timing._speed_runs")
+_ANSWER_TAIL = ("collision_path.bounded_outline_clearance",)
 
 
 def snapshots_for(plants: Iterable[str]) -> bool:
@@ -68,6 +68,7 @@ def main_load_kernels(wait: float = 60.0) -> None:
 
     from corridor.core.path import count_cusps, joints_within, motion_problems
     from corridor.core.search import HybridAStar, SearchParams
+    from corridor.core.timing import _merge_runs, _speed_runs
 
     checker = _tiny_checker()
     HybridAStar(checker, SearchParams(max_iterations=50, max_planning_time=60.0))  # the lattice weights
@@ -75,12 +76,14 @@ def main_load_kernels(wait: float = 60.0) -> None:
     motion_problems(np.zeros((2, 4)), 0.1, 1.0)
     joints_within(np.zeros((2, 4)), np.array([1]), 0.1, 0.1)
     count_cusps(np.zeros((3, 4)))
+    _merge_runs(np.zeros(2), np.ones(2))  # the time profile of an answer
+    _speed_runs(np.ones(2), np.zeros(2), np.ones(2), 0.3, 1.0, 0.5)
     precompile._wait_cached(_FOOTPRINT_CHECK, wait)  # noqa: SLF001 - the split's own wait
 
 
 def await_answer_kernels(wait: float = 60.0) -> bool:
-    """Wait (at most ``wait`` s) until the helper has cached the timing and clearance kernels of
-    an answer, so the warm-up plan loads them instead of compiling them here too."""
+    """Wait (at most ``wait`` s) until the helper has cached the clearance kernel of an answer,
+    so the warm-up plan loads it instead of compiling it here too."""
     return precompile._wait_cached(_ANSWER_TAIL, wait)  # noqa: SLF001
 
 
@@ -111,23 +114,20 @@ def _footprint_check() -> None:
 
 
 def answer_tail_kernels() -> None:
-    """Compile (or load) the kernels that time and measure an answer (its clearance), on trivial
-    inputs of the service's argument types."""
+    """Compile (or load) the kernel that measures an answer's clearance, on trivial inputs of
+    the service's argument types."""
     import numpy as np
 
     from corridor.core.collision import bounded_outline_clearance
-    from corridor.core.timing import _merge_runs, _speed_runs
 
     bounded_outline_clearance(np.zeros((1, 3)), np.zeros((4, 2)), np.zeros((2, 3)), 1.0, np.ones((2, 2)), 1.0, 0.5)
-    _merge_runs(np.zeros(2), np.ones(2))
-    _speed_runs(np.ones(2), np.zeros(2), np.ones(2), 0.3, 1.0, 0.5)
 
 
 def helper_chain(wait: float = 60.0) -> None:
-    """The helper's work: the continuous footprint check, the timing and clearance kernels of an
-    answer, then (once this process has cached the map kernels, at most ``wait`` s) the search
-    chain and the background kernels (``precompile``'s, each compiled here: the main process
-    compiles none of them)."""
+    """The helper's work: the continuous footprint check, the clearance kernel of an answer,
+    then (once this process has cached the map kernels, at most ``wait`` s) the search chain and
+    the background kernels (``precompile``'s, each compiled here: the main process compiles none
+    of them)."""
     _footprint_check()
     answer_tail_kernels()
     precompile._tiny_rs_candidates()  # noqa: SLF001 - needs no map

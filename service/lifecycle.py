@@ -26,7 +26,7 @@ from .cache import new_leg_cache, plan_key, warm_up
 from .codec import ServiceError
 from .first_answer import await_answer_kernels, hold_searches
 from .instance import Instance
-from .plant_backend import PlantBackend, load_backends
+from .plant_backend import PlantBackend, load_backends, load_leg_snapshot
 from .queryables import PlantEndpoint
 from .replies import plan_reply, reply_from_route
 from .router_watch import RouterWatch
@@ -121,8 +121,10 @@ class PlanService:
                 # the search kernel a helper compiles on an empty numba cache (it goes on with the
                 # kernels no first plan needs while this process gets ready and answers); with
                 # prepared legs, searches wait for it at the gate and station pairs are answered now
-                if precompile.first_answer_mode():
+                if precompile.first_answer_mode():  # station pairs from the snapshots' legs, no search kernel
                     hold_searches(log)
+                    for endpoint in self.endpoints.values():
+                        load_leg_snapshot(endpoint.backend)
                     await_answer_kernels()
                 else:
                     precompile.join(log, first_plan=True)

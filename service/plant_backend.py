@@ -35,6 +35,7 @@ class PlantBackend:
         self.id = plant.name
         self.version = plant.version
         self.prepared = False
+        self.snapshot_read = False  # the prepared-leg snapshot beside the plant file (load_leg_snapshot)
         self.leg_reports: list[LegPreparation] = []
 
     # -- vehicles ----------------------------------------------------------------------------
@@ -74,8 +75,9 @@ class PlantBackend:
 
     def prepare(self, threads: int = 1, stop: threading.Event | None = None) -> float:
         """Compute the 2D heuristic field of every fixed leg goal for every vehicle profile (what
-        ``Plant.prepare`` does; ``load_backend`` built the zone routing's lookups), then the
-        prepared legs between fixed roadmap poses (``corridor.core.leg_preparation``), on
+        ``Plant.prepare`` does; ``load_backend`` built the zone routing's lookups), then reads the
+        prepared-leg snapshot (``load_leg_snapshot``: a cold start read it before ready) and
+        prepares the legs it lacks between fixed roadmap poses (``corridor.core.leg_preparation``), on
         ``threads`` threads (the kernels release the GIL), and move what now exists out of the
         garbage collector's sight (``freeze_long_lived``).
         Returns the seconds taken. Fields and legs a request needs before this finishes are
@@ -101,6 +103,7 @@ class PlantBackend:
             with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="prepare") as pool:
                 list(pool.map(field, jobs))
         fields_s = time.perf_counter() - began
+        load_leg_snapshot(self)  # legs read from the snapshot are not searched again
         self.leg_reports = prepare_legs(plant, threads=threads, stop=stop, on_plan=self._warm_reply)
         self.prepared = stop is None or not stop.is_set()
         if self.prepared:
@@ -153,16 +156,18 @@ def load_backend(path: str | Path | None, cache_limits: CacheLimits | None = Non
     backend = PlantBackend(plant, str(source))
     log.info("plant %s loaded in %.2f s from %s (zone lookups %.2f s)", backend.id, time.perf_counter() - began,
              source, routing_s)
-    if plant.has_zones:
-        load_leg_snapshot(backend)
     return backend
 
 
 def load_leg_snapshot(backend: PlantBackend) -> int:
     """Store the prepared legs of the snapshot beside the plant file (``corridor plant prepare``),
-    each one checked (``corridor.service.leg_snapshot``); logs what it read. Returns the legs stored."""
+    each one checked (``corridor.service.leg_snapshot``), once per backend; logs what it read.
+    Returns the legs stored (0 on a later call, or for a plant without zones)."""
     from corridor.service.leg_snapshot import load_snapshot, snapshot_path
 
+    if backend.snapshot_read or not backend.plant.has_zones:
+        return 0
+    backend.snapshot_read = True
     began = time.perf_counter()
     read = load_snapshot(backend.plant, snapshot_path(backend.source or backend.plant.path))
     if read.skipped is not None:
