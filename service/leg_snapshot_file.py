@@ -41,11 +41,15 @@ def write_document(document: dict, path: str | Path) -> None:
 
 
 def written_here(plant_path: str | Path) -> bool:
-    """True when the plant file has a snapshot beside it written by this corridor version (its
-    plant version is checked when it is loaded with the plant)."""
+    """True when the plant file has a snapshot beside it with legs, written by this corridor
+    version (its plant version is checked when it is loaded with the plant)."""
     try:
         document = read_document(snapshot_path(plant_path))
     except (OSError, EOFError, ValueError):
         return False
-    return isinstance(document, dict) and document.get("format") == FORMAT \
-        and document.get("corridor_version") == package_version()
+    if not isinstance(document, dict) or document.get("format") != FORMAT:
+        return False
+    profiles = document.get("profiles")
+    if not isinstance(profiles, dict) or not any(isinstance(p, dict) and p.get("legs") for p in profiles.values()):
+        return False
+    return document.get("corridor_version") == package_version()

@@ -165,3 +165,16 @@ def test_a_search_waits_at_the_closed_gate_within_its_deadline(prepared: Plant) 
     finally:
         kernel_gate.release()
     assert not kernel_gate.held() and kernel_gate.wait_open(None) == 0.0
+
+
+def test_a_snapshot_without_legs_does_not_count_as_one(tmp_path: Path) -> None:
+    """A plant whose preparation stored no leg gets no first-answer start (its first plan would
+    wait for the search kernel): ``written_here`` needs legs, and `plant prepare` writes none."""
+    from corridor.service.leg_snapshot_file import FORMAT, package_version, write_document
+
+    plant_path = tmp_path / "p.yaml"
+    empty = {"format": FORMAT, "corridor_version": package_version(), "profiles": {"v": {"legs": []}}}
+    write_document(empty, snapshot_path(plant_path))
+    assert not written_here(plant_path)
+    write_document({**empty, "profiles": {"v": {"legs": [{"from": [0, 0, 0]}]}}}, snapshot_path(plant_path))
+    assert written_here(plant_path)

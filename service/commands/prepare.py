@@ -31,6 +31,9 @@ def run_prepare(args: argparse.Namespace) -> int:
         for goal in plant.fixed_goals():
             prof.field(goal, complete=True)
     reports = prepare_legs(plant)
+    if not any(len(prof.legs) for prof in plant.profiles.values()):
+        print(f"no prepared legs (the plant has {len(plant.stations)} station(s)): nothing written to {out}")
+        return 0
     try:
         written = write_snapshot(plant, out)
     except OSError as exc:
