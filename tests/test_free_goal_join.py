@@ -1,8 +1,9 @@
 """A free goal pose joined from the roadmap (issue 23 items 2 and 4, docs/planners.md, A free start
 or goal): arriving at it reversing after the forward lanes is the one cusp it forces, so that cusp
 alone costs no second, whole-distance Hybrid A* search; a leg to it whose forward search stalls
-gives way to Hybrid A*'s own plan from the start (the path hybrid_astar returns for the same
-request) instead of falling back from the lane end."""
+searches reversed with a quarter of the stall budget, and when that stalls too gives way to Hybrid
+A*'s own plan from the start (the path hybrid_astar returns for the same request) instead of
+searching on from the lane end."""
 
 from __future__ import annotations
 
@@ -71,12 +72,10 @@ def test_a_reverse_arrival_at_a_free_goal_runs_no_whole_distance_search(plant) -
     assert count_cusps(poses) <= count_cusps(ha.path.poses)
 
 
-@pytest.mark.parametrize(("which", "algorithm"), [("warehouse", "roadmap"), ("warehouse", "waypoint"),
-                                                  ("default", "roadmap"), ("default", "waypoint")])
-def test_a_leg_that_stalls_gives_way_to_hybrid_astars_plan(plant, warehouse, which, algorithm) -> None:
-    on, start, goal = (warehouse, WAREHOUSE_STATION, WAREHOUSE_GOAL) if which == "warehouse" else (
-        plant, ISSUE_START, ISSUE_GOAL)
-    result = plan_route(on, route_request(start, goal, algorithm))
+def test_a_leg_that_stalls_gives_way_to_hybrid_astars_plan(warehouse) -> None:
+    """Lane M's end to the goal 2 cm off its wall: forward and bounded reversed searches stall."""
+    on, start, goal = warehouse, WAREHOUSE_STATION, WAREHOUSE_GOAL
+    result = plan_route(on, route_request(start, goal, "roadmap"))
     assert result.ok, result.error
     ha = plan_route(on, route_request(start, goal, "hybrid_astar"))
     assert any("stalled" in note for note in result.notes), result.notes
@@ -84,6 +83,26 @@ def test_a_leg_that_stalls_gives_way_to_hybrid_astars_plan(plant, warehouse, whi
     assert result.path.poses.tobytes() == ha.path.poses.tobytes()  # hybrid_astar's own path
     assert all(leg.status is PlanStatus.OK for leg in result.legs)
     assert [leg.label for leg in result.legs] == ["start>goal (free)"]
+    assert _problems(on, result, on.station(start).pose, goal) == []
+
+
+@pytest.mark.parametrize(("which", "algorithm"), [("warehouse", "waypoint"), ("default", "roadmap"),
+                                                  ("default", "waypoint")])
+def test_a_leg_whose_bounded_reversed_search_arrives_keeps_the_roadmap(plant, warehouse, which, algorithm) -> None:
+    """The leg to the free goal stalls forward, and its reversed search (a quarter of the stall
+    budget) reaches it: the leg is kept (no give-way, no 'stalled' note) and the plan has no more
+    cusps than Hybrid A*'s own (the fewest-manoeuvres rule may still pick that one)."""
+    on, start, goal = (warehouse, WAREHOUSE_STATION, WAREHOUSE_GOAL) if which == "warehouse" else (
+        plant, ISSUE_START, ISSUE_GOAL)
+    result = plan_route(on, route_request(start, goal, algorithm))
+    assert result.ok, result.error
+    assert not any("stalled" in note for note in result.notes), result.notes
+    assert all(leg.status is PlanStatus.OK for leg in result.legs)
+    ha = plan_route(on, route_request(start, goal, "hybrid_astar"))
+    assert count_cusps(result.path.poses) <= count_cusps(ha.path.poses)
+    if which == "warehouse":  # waypoint through lane M: 3 cusps against hybrid_astar's 7
+        assert result.alternative == PLANNED and result.legs[-1].label.endswith(">attachment")
+        assert count_cusps(result.path.poses) < count_cusps(ha.path.poses)
     start = on.station(start).pose if isinstance(start, str) else start
     assert _problems(on, result, start, goal) == []
 

@@ -133,8 +133,9 @@ def test_the_hard_goal_file_holds_free_goals_on_both_plants() -> None:
 def test_a_search_next_to_its_goal_stalls_sooner(plant) -> None:
     """The issue's forward search comes within a turning radius of its goal and floods there: it
     stalls after a quarter of ``stall_expansions`` without progress (it took 4,518 expansions when
-    the whole budget applied), and a bounded search ends there without a reversed search, the goal
-    kept as tight for the request's next search, which starts reversed."""
+    the whole budget applied); a bounded search then searches reversed with a quarter of the budget
+    (here that stalls too: the search ends ``stalled``), the goal kept as tight for the request's
+    next search, which starts reversed with the whole budget."""
     from corridor.core.search.kernel import NEAR_GOAL_STALL_SHARE
 
     prof = plant.profile()
@@ -150,7 +151,8 @@ def test_a_search_next_to_its_goal_stalls_sooner(plant) -> None:
     assert _problems(plant, again.path.poses, ISSUE_START, ISSUE_GOAL) == []
     whole = planner.plan(ISSUE_START, ISSUE_GOAL)  # forward, stalled, then the same reversed search
     assert whole.path.poses.tobytes() == again.path.poses.tobytes()
-    assert whole.expansions == bounded.expansions + again.expansions
+    forward = whole.expansions - again.expansions
+    assert stall // NEAR_GOAL_STALL_SHARE < forward < bounded.expansions  # the bounded one searched reversed too
 
 
 @pytest.mark.service  # (render_hard's machine description runs a child process)

@@ -78,7 +78,7 @@ class PlanLog:
 @dataclass(frozen=True, slots=True)
 class Context:
     """One request being planned: ``inputs``, ``log`` and ``memo``; ``free_goal_gives_way``: a
-    leg to a free goal pose whose forward search stalls fails at once (``legs.run_leg``'s
+    leg to a free goal pose whose forward and bounded reversed searches stall fails (``legs.run_leg``'s
     ``exhaustive``), Hybrid A*'s own plan replacing the plan (``zoned.plan_zoned``)."""
 
     inputs: RouteInputs

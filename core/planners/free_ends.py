@@ -3,7 +3,7 @@ a station. Its leg to or from the roadmap is a fresh search, so the fewest-manoe
 alternatives that would re-plan it (other lane entries, other zone routes, one free stretch) are
 replaced by one bounded alternative: Hybrid A*'s own plan from the start to the goal pose, taken
 when it has fewer cusps. A reverse arrival at a free goal is a forced cusp; a leg to a free goal
-that stalls gives way to Hybrid A*'s own plan."""
+that stalls forward and reversed gives way to Hybrid A*'s own plan."""
 
 from __future__ import annotations
 
@@ -109,9 +109,10 @@ def hybrid_astar_plan(ctx: Context, s: Endpoint, g: Endpoint, route, why: str) -
 
 def stalled_free_goal(ctx: Context, g: Endpoint, fail: LegFailedError) -> bool:
     """True when ``fail`` is a leg to the free goal pose that gave way when its forward search
-    stalled (``Context.free_goal_gives_way``): the goal is one only a few exact poses reach,
-    and Hybrid A*'s own plan, searched from the start (``hybrid_astar_plan``), replaces the plan
-    rather than the leg searching on from a lane end to the iteration limit."""
+    and its bounded reversed search stalled (``Context.free_goal_gives_way``): the goal is one
+    only a few exact poses reach, and Hybrid A*'s own plan, searched from the start
+    (``hybrid_astar_plan``), replaces the plan rather than the leg searching on from a lane end to
+    the iteration limit."""
     return ctx.free_goal_gives_way and g.station is None and fail.result.reason == STALLED
 
 

@@ -36,7 +36,7 @@ def run_leg(ctx: Context, start: Pose, goal: Pose, tol: float, label: str, index
             exhaustive: bool = True) -> Path:
     """One Hybrid A* leg (or its cached result); raises LegFailedError. ``pos_tol`` > 0 makes the
     goal a disc of that radius (with the heading window ``tol``). ``exhaustive`` False: a search
-    whose forward search stalls fails (reason ``stalled``) instead of falling back."""
+    whose forward and bounded reversed searches stall fails (reason ``stalled``)."""
     start, goal = pose3(start), pose3(goal)  # Python floats: the leg key, set lookups and the search take them
     if same_pose(start, goal):
         geometry = PartGeometry(start)

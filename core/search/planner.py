@@ -20,7 +20,7 @@ from ..part_geometry import search_motions
 from ..path import Path, PathPart
 from ..vehicle import pad_polygon
 from .cutoff import cutoff_cell
-from .kernel import search_kernel
+from .kernel import NEAR_GOAL_STALL_SHARE, search_kernel
 from .kernel_gate import still_compiling, wait_open
 from .params import (
     S_ANALYTIC,
@@ -313,8 +313,9 @@ class HybridAStar:
         to the start (the tight end is then its start, which it leaves with primitives instead of
         hitting it with an analytic shot), its path driven the other way; an exhausted reversed
         search proves the goal unreachable. If that stalls too, the forward search runs again
-        without the stall limit (as without stall detection); not ``exhaustive``: the stalled
-        forward search ends it. A goal in ``tight_goals`` (kept by the caller: one request's goals
+        without the stall limit (as without stall detection); not ``exhaustive``: the reversed
+        search has a quarter of the stall budget (``NEAR_GOAL_STALL_SHARE``), and when it stalls too
+        the search ends (reason ``stalled``). A goal in ``tight_goals`` (kept by the caller: one request's goals
         that stalled a forward search) is searched reversed first. ``fields``: (``plan``'s
         ``fields``, the ExitStack holding their locks). Returns the run that gave the result and it."""
         kp = run.kp
@@ -331,7 +332,19 @@ class HybridAStar:
         result.expansions += spent
         if result.reason != STALLED:
             return run, result
-        if not exhaustive:  # the caller gives way at once; its next search towards the goal starts reversed
+        if not exhaustive:  # one bounded reversed search, then the caller gives way (its next search starts reversed)
+            if can_reverse and time.perf_counter() < min(kp.deadline, cutoff_cell()[0]):
+                bounded = kp._replace(stall_expansions=max(1, kp.stall_expansions // NEAR_GOAL_STALL_SHARE))
+                back = self._reversed(run._replace(kp=bounded), start, *fields)
+                if back is None:
+                    return run, unreachable(result.expansions, t0)
+                reversed_result = self._search(back, state_node, self._exact, t0)
+                reversed_result.expansions += result.expansions
+                if reversed_result.path is not None or reversed_result.reason != STALLED:
+                    if reversed_result.path is not None and tight_goals is not None:
+                        tight_goals.add(run.goal)
+                    return back, reversed_result
+                result = reversed_result
             if can_reverse and tight_goals is not None:
                 tight_goals.add(run.goal)
             return run, result
