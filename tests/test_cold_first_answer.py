@@ -5,13 +5,12 @@ waits at the gate (or times out saying so) and is answered once the kernel is ca
 from __future__ import annotations
 
 import os
-import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import pytest
+from support.logged_process import start_logged
 from support.service import free_port
 
 from corridor.clients.client import PlannerClient
@@ -24,28 +23,15 @@ GATE_OPEN = "search kernel cached by the helper"
 def test_a_cold_serve_answers_a_station_pair_before_the_search_kernel_exists(tmp_path: Path) -> None:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba-cache"), CORRIDOR_PRECOMPILE="1")
-    proc = subprocess.Popen([str(CORRIDOR), "serve", "-l", endpoint, "--no-multicast-scouting"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
-    lines: list[str] = []
-    ready = threading.Event()
-
-    def pump() -> None:
-        assert proc.stdout is not None
-        for line in proc.stdout:
-            lines.append(line)
-            if " ready in " in line:
-                ready.set()
-
-    reader = threading.Thread(target=pump, daemon=True)
-    reader.start()
+    served = start_logged([str(CORRIDOR), "serve", "-l", endpoint, "--no-multicast-scouting"], env)
     client = None
     try:
-        assert ready.wait(600), "".join(lines[-30:])
-        log = "".join(lines)
+        assert served.ready.wait(600), served.output()[-3000:]
+        log = served.output()
         assert "prepared legs beside every plant" in log and "120 prepared legs read" in log, log
         client = PlannerClient("default", connect=endpoint, multicast_scouting=False, timeout=60)
         pair = client.plan("13", "19", algorithm="roadmap", timeout=30)
-        gate_was_closed = not any(GATE_OPEN in line for line in lines)
+        gate_was_closed = not served.seen(GATE_OPEN)
         assert pair.status == "ok", pair
         assert gate_was_closed, "the helper cached the search kernel before the first answer: nothing shown"
         searched, waits = None, []
@@ -59,11 +45,9 @@ def test_a_cold_serve_answers_a_station_pair_before_the_search_kernel_exists(tmp
             assert "still being compiled" in error.message or "deadline passed" in error.message, searched
             waits.append(searched)
         assert searched is not None and searched.status == "ok", searched
-        assert any(GATE_OPEN in line for line in lines), "".join(lines[-20:])
-        assert not any("Traceback" in line for line in lines)
+        assert served.seen(GATE_OPEN), served.output()[-2000:]
+        assert not served.seen("Traceback")
     finally:
         if client is not None:
             client.close()
-        proc.terminate()
-        proc.wait(60)
-        reader.join(5)
+        served.stop(60)

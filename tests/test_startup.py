@@ -53,25 +53,16 @@ def test_warm_fills_the_numba_cache_and_logs_each_plan() -> None:
 
 @pytest.mark.service
 def test_serve_logs_each_slow_phase_with_elapsed_seconds() -> None:
+    from support.logged_process import start_logged
     from support.service import free_port
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    proc = subprocess.Popen(
-        [str(CORRIDOR), "serve", "-l", endpoint, "--no-multicast-scouting"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    lines: list[str] = []
+    served = start_logged([str(CORRIDOR), "serve", "-l", endpoint, "--no-multicast-scouting"], dict(os.environ))
     try:
-        assert proc.stdout is not None
-        for line in proc.stdout:
-            lines.append(line)
-            if " ready in " in line:
-                break
+        served.ready.wait(600)
     finally:
-        proc.terminate()
-        proc.wait(30)
+        served.stop(30)
+    lines = list(served.lines)
     text = "".join(lines)
     assert " ready in " in text, text[-2000:]
     phases = ["starting: importing zenoh", "loading plant default_plant.yaml", "numba kernels: one plan", "warm in"]

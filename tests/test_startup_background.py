@@ -7,12 +7,12 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from support.logged_process import start_logged
 
 CORRIDOR = Path(sys.executable).with_name("corridor")
 
@@ -73,25 +73,11 @@ def test_cold_serve_answers_before_the_background_compile_and_the_same_after(tmp
     argv = [str(CORRIDOR), "serve", "-l", endpoint, "--no-multicast-scouting"]
     if not snapshot:
         argv += ["--plant", str(_plant_without_snapshot(tmp_path))]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
-    lines: list[str] = []
-    ready, helper_done = threading.Event(), threading.Event()
-
-    def pump() -> None:
-        assert proc.stdout is not None
-        for line in proc.stdout:
-            lines.append(line)
-            if " ready in " in line:
-                ready.set()
-            if "helper compiled its kernels" in line:
-                helper_done.set()
-
-    reader = threading.Thread(target=pump, daemon=True)
-    reader.start()
+    served = start_logged(argv, env)
     client = None
     try:
-        assert ready.wait(900), "".join(lines)[-3000:]
-        text = "".join(lines)
+        assert served.ready.wait(900), served.output()[-3000:]
+        text = served.output()
         split = "prepared legs beside every plant" if snapshot else "compiles the kernels no first plan needs"
         assert 0 <= text.find(split) < text.find(" ready in "), text  # ready without waiting for the whole helper
         before_ready = text[: text.find(" ready in ")]
@@ -99,20 +85,18 @@ def test_cold_serve_answers_before_the_background_compile_and_the_same_after(tmp
         client = PlannerClient("default", connect=endpoint, multicast_scouting=False, timeout=120.0)
         first = client.plan(13, 19, algorithm="roadmap", timeout=30.0)
         assert first.status == "ok", first.error
-        assert helper_done.wait(600), "".join(lines)[-3000:]
+        assert served.wait_for("helper compiled its kernels", 600), served.output()[-3000:]
         time.sleep(0.5)  # the background preparation loads the complete backward search now
         again = client.plan(13, 19, algorithm="roadmap", timeout=30.0, use_cache=False)
         assert again.status == "ok", again.error
         assert not again.cache_hit and len(first.path.x) > 10
         assert np.array_equal(_poses(first), _poses(again))
-        assert not any("compiling numba kernel core.field_search.expand_all" in line for line in lines), (
+        assert not served.seen("compiling numba kernel core.field_search.expand_all"), (
             "the background preparation compiled the complete backward search the helper caches"
         )
         assert helper_traffic_kernels_load(env), "the helper left the traffic kernels uncached"
     finally:
         if client is not None:
             client.close()
-        proc.terminate()
-        proc.wait(30)
-        reader.join(5)
-    assert "Traceback" not in "".join(lines)
+        served.stop(30)
+    assert not served.seen("Traceback")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import threading
+import time
 from dataclasses import dataclass, field
 
 from corridor.tools.processes import stop_process
@@ -25,6 +26,22 @@ class LoggedProcess:
     def output(self) -> str:
         """Everything it wrote so far."""
         return "".join(self.lines)
+
+    def seen(self, text: str) -> bool:
+        """Whether a line written so far holds ``text``."""
+        return any(text in line for line in list(self.lines))
+
+    def wait_for(self, text: str, timeout: float) -> bool:
+        """Wait up to ``timeout`` seconds for a line holding ``text`` (False: none came, or the
+        process ended without one)."""
+        until = time.monotonic() + timeout
+        while time.monotonic() < until:
+            if self.seen(text):
+                return True
+            if self.proc.poll() is not None and (self.reader is None or not self.reader.is_alive()):
+                return self.seen(text)
+            time.sleep(0.05)
+        return self.seen(text)
 
     def stop(self, grace: float | None) -> None:
         """SIGTERM and ``grace`` seconds to end, then SIGKILL (None: SIGKILL at once); then the
