@@ -15,7 +15,13 @@ from corridor.core.planners.context import Context, PlanLog, RouteInputs
 from corridor.core.planners.endpoints import find_entry_path, resolve_endpoint
 from corridor.core.planners.fewest import COST_TOL, forced_cusps, plan_cost
 from corridor.core.planners.free_ends import FREE_START_TO_GOAL, free_start_plan
-from corridor.core.planners.join import best_entry, capped_planner, entry_candidates, joined_plan
+from corridor.core.planners.join import (
+    NO_FREE_ENTRY,
+    best_entry,
+    capped_planner,
+    entry_candidates,
+    joined_plan,
+)
 from corridor.core.planners.legs import LegFailedError, run_leg
 from corridor.core.planners.roadmap import route_plan
 from corridor.core.planners.route_nodes import zone_sequence
@@ -63,7 +69,7 @@ def test_every_bound_is_a_lower_bound_and_the_entry_chosen_is_the_cheapest(plant
         plan = route_plan(plant, route, set())
         entries, rest_of = entry_candidates(ctx, route, plan, s.pose, attach, ends)
         if rest_of is None:
-            assert all(e.turns for e in entries)
+            assert all(e.turns or not e.free for e in entries)
             continue  # (every start leg turns round: Hybrid A*'s own plan)
         prices = []
         for entry in entries:
@@ -154,12 +160,33 @@ def test_a_start_leg_that_manoeuvres_gives_hybrid_astars_own_path(plant, algorit
     taken = 0
     for _, start, goal in pose_station_requests(plant, REQUESTS, 23):
         r = plan_route(plant, route_request(start, goal, algorithm))
-        if not r.ok or not any("expansions" in n or "the start leg manoeuvres" in n for n in r.notes):
+        if not r.ok or not any("expansions" in n or "manoeuvr" in n for n in r.notes):
             continue
         taken += 1
         ha = plan_route(plant, route_request(start, goal, "hybrid_astar"))
         assert r.alternative == FREE_START_TO_GOAL and [leg.label for leg in r.legs] == ["start>goal (free)"]
         assert ha.ok and (r.path.poses == ha.path.poses).all()
+    assert taken >= 1
+
+
+def test_no_entry_in_reach_takes_hybrid_astars_plan_before_any_start_leg_is_searched(plant) -> None:
+    """When no entry's preferred Reeds-Shepp path is free (``NO_FREE_ENTRY``), the one search is
+    Hybrid A*'s own plan: no capped start leg and no rest are searched first."""
+    taken = 0
+    for ctx, s, g, route, attach, ends in _joins(plant):
+        entries, rest_of = entry_candidates(ctx, route, route_plan(plant, route, set()), s.pose, attach, ends)
+        if rest_of is not None or all(e.turns for e in entries):
+            assert rest_of is None or any(e.free for e in entries)
+            continue
+        assert not any(e.free for e in entries)
+        try:
+            plan = joined_plan(ctx, s, g, route, s.pose, attach, ends, zone_sequence(route))
+        except LegFailedError:
+            continue
+        taken += 1
+        assert plan.alternative == FREE_START_TO_GOAL
+        assert [rec.label for rec in ctx.log.legs] == ["start>goal (free)"]
+        assert any(NO_FREE_ENTRY in n for n in ctx.log.notes)
     assert taken >= 1
 
 

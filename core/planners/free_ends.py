@@ -11,7 +11,7 @@ import math
 
 from ..path import Path
 from ..reeds_shepp import all_paths
-from ..reeds_shepp_path import SEG_S
+from ..reeds_shepp_path import SEG_S, ReedsSheppPath, sample_path
 from ..request import Pose
 from ..search.runs import STALLED
 from .context import Context
@@ -48,9 +48,16 @@ def preferred_gears(ctx: Context, a: Pose, b: Pose) -> tuple[float, ...]:
 def reeds_shepp_summary(ctx: Context, a: Pose, b: Pose) -> tuple[float, tuple[float, ...]]:
     """(the shortest Reeds-Shepp length from ``a`` to ``b``, a lower bound of any path the search
     drives between them; ``preferred_gears``), from one enumeration of the candidates."""
+    shortest, best = preferred_reeds_shepp(ctx, a, b)
+    return shortest, (best.lengths if best is not None else ())
+
+
+def preferred_reeds_shepp(ctx: Context, a: Pose, b: Pose) -> tuple[float, ReedsSheppPath | None]:
+    """(the shortest Reeds-Shepp length from ``a`` to ``b``, the candidate the search's own costs
+    prefer: reverse, turning and cusp penalties, obstacles ignored; None when there is none)."""
     prof = ctx.inputs.profile
     params = prof.params
-    best_cost, best, shortest = math.inf, (), math.inf
+    best_cost, best, shortest = math.inf, None, math.inf
     for rs in all_paths(a, b, prof.vehicle.min_turning_radius):
         shortest = min(shortest, rs.length)
         cost = params.cusp_penalty * rs.cusps
@@ -58,8 +65,19 @@ def reeds_shepp_summary(ctx: Context, a: Pose, b: Pose) -> tuple[float, tuple[fl
             cost += abs(length) * (params.reverse_penalty if length < 0 else 1.0) * (
                 1.0 if seg == SEG_S else params.non_straight_penalty)
         if cost < best_cost:
-            best_cost, best = cost, rs.lengths
+            best_cost, best = cost, rs
     return (0.0 if shortest == math.inf else shortest), best
+
+
+def reeds_shepp_free(ctx: Context, a: Pose, path: ReedsSheppPath | None) -> bool:
+    """True when the Reeds-Shepp ``path`` from ``a`` (sampled every ``path_spacing``) is
+    collision-free for the request's checker: the search's analytic expansion can join there
+    at once or after a few expansions."""
+    if path is None:
+        return False
+    prof = ctx.inputs.profile
+    poses = sample_path(a, path, prof.vehicle.min_turning_radius, prof.params.path_spacing)
+    return bool(ctx.inputs.checker.path_free(poses))
 
 
 def start_leg_turns(ctx: Context, detach: Pose, joins: Pose, goal: Pose, forced: int) -> bool:

@@ -25,7 +25,7 @@ from .assembly import LegStep, PieceStep, Step, assembly_steps, run_steps
 from .context import Context
 from .endpoints import Endpoint
 from .fewest import COST_TOL, Ends, forced_cusps, gear_changes, plan_cost
-from .free_ends import free_start_plan, preferred_gears, reeds_shepp_summary
+from .free_ends import free_start_plan, preferred_gears, preferred_reeds_shepp, reeds_shepp_free
 from .legs import LegFailedError, leg_or_fail
 from .poses import pose3
 from .results import PLANNED, Plan
@@ -40,6 +40,12 @@ MAX_JOIN_SEARCHES = 3
 #: straight away needs 1-260 on the shipped plants, most fewer than 200): the search stops there and
 #: Hybrid A*'s own plan, which such a request needs to compare cusps anyway, is the plan.
 START_LEG_EXPANSIONS = 200
+#: Why Hybrid A*'s own plan is taken when no entry's preferred Reeds-Shepp path is free: on the
+#: shipped plants' bench poses most such start legs needed more than ``START_LEG_EXPANSIONS``
+#: expansions (the capped search, the rest and then that plan were all paid).
+NO_FREE_ENTRY = "no lane entry is in reach without manoeuvring (its Reeds-Shepp path is blocked)"
+#: Likewise for waypoint's first leg (its preferred Reeds-Shepp path to the first waypoint).
+NO_FREE_WAYPOINT = "the first waypoint is not in reach without manoeuvring (its Reeds-Shepp path is blocked)"
 
 #: A driven path is priced by the chords between its poses, a little shorter than its arcs: the
 #: Reeds-Shepp length in a bound is scaled by this (a chord of 1/10 of the turning radius is
@@ -56,12 +62,14 @@ class Entry:
     ``pose`` (the start leg's goal), ``bound`` (a lower bound of the whole plan's price: the
     shortest Reeds-Shepp length to ``pose`` plus the price of the rest) and whether the preferred
     Reeds-Shepp path to ``pose`` drives in reverse (``turns``: the vehicle would meet the forward
-    lane reversing, a cusp). ``rest`` (the pieces after the start leg) is planned when needed."""
+    lane reversing, a cusp); ``free``: that path is collision-free (``free_ends.reeds_shepp_free``).
+    ``rest`` (the pieces after the start leg) is planned when needed."""
 
     k0: int
     pose: Pose
     bound: float
     turns: bool
+    free: bool = True
     rest: list[Path] | None = None
 
 
@@ -103,8 +111,8 @@ def joined_plan(ctx: Context, s: Endpoint, g: Endpoint, route: list[RouteNode], 
         return _hybrid_astar_or_paper(ctx, s, g, route, detach, attach, ends, tried_route, why)
     entries, rest_of = entry_candidates(ctx, route, plan, detach, attach, ends)
     if rest_of is None:
-        return _hybrid_astar_or_paper(ctx, s, g, route, detach, attach, ends, tried_route,
-                                      "the start leg turns round")
+        why = "the start leg turns round" if all(e.turns for e in entries) else NO_FREE_ENTRY
+        return _hybrid_astar_or_paper(ctx, s, g, route, detach, attach, ends, tried_route, why)
     best = best_entry(ctx, entries, detach, ends, rest_of)
     if best is None:
         return _hybrid_astar_or_paper(ctx, s, g, route, detach, attach, ends, tried_route,
@@ -127,7 +135,8 @@ def _hybrid_astar_or_paper(ctx: Context, s: Endpoint, g: Endpoint, route: list[R
 
 def best_entry(ctx: Context, entries: list[Entry], detach: Pose, ends: Ends, rest_of) -> Joined | None:
     """The cheapest plan over ``entries`` (length + cusp price x cusps), searched in the order of
-    their bounds, entries whose start leg turns round last; stops once the best has no more cusps
+    their bounds, entries whose start leg turns round last (then those whose Reeds-Shepp path is
+    blocked); stops once the best has no more cusps
     than the ends force, no remaining bound is below its price, or ``MAX_JOIN_SEARCHES`` legs
     were searched (``rest_of(entry)``: the pieces after its start leg). None when a start leg
     needed more than ``START_LEG_EXPANSIONS`` expansions before any was found; raises the first
@@ -137,7 +146,7 @@ def best_entry(ctx: Context, entries: list[Entry], detach: Pose, ends: Ends, res
     best: Joined | None = None
     failure: LegFailedError | None = None
     searched = 0
-    for entry in sorted(entries, key=lambda e: (e.turns, e.bound)):
+    for entry in sorted(entries, key=lambda e: (e.turns, not e.free, e.bound)):
         if best is not None and (best.cusps <= forced or entry.bound >= best.cost - COST_TOL):
             continue  # (a later entry that turns may still have a lower bound)
         if searched >= MAX_JOIN_SEARCHES:
@@ -174,18 +183,20 @@ def entry_candidates(ctx: Context, route: list[RouteNode], plan: RoutePlan, deta
     lane = sl.chain.poses
     nodes = range(sl.k0, min(sl.k0 + LATER_NODES, sl.k1 - 1) + 1)
     poses = [pose3(lane[sl.bounds[k0]]) for k0 in nodes]
-    summaries = [reeds_shepp_summary(ctx, detach, pose) for pose in poses]
-    turns = [any(x < 0 for x in gears) for _, gears in summaries]
-    if all(turns):  # (Hybrid A*'s own plan: no rest needed)
-        return [Entry(k0, pose, 0.0, True) for k0, pose in zip(nodes, poses, strict=True)], None
+    preferred = [preferred_reeds_shepp(ctx, detach, pose) for pose in poses]
+    turns = [rs is None or any(x < 0 for x in rs.lengths) for _, rs in preferred]
+    free = [not turn and reeds_shepp_free(ctx, detach, rs) for turn, (_, rs) in zip(turns, preferred, strict=True)]
+    if all(turns) or not any(free):  # (Hybrid A*'s own plan: no rest needed)
+        flags = zip(nodes, poses, turns, free, strict=True)
+        return [Entry(k0, pose, 0.0, turn, ok) for k0, pose, turn, ok in flags], None
     steps = np.hypot(np.diff(lane[:, 0]), np.diff(lane[:, 1]))
     along = np.concatenate(([0.0], np.cumsum(steps)))
     first_rest, _ = run_steps(ctx, plan.steps[0].goal, plan.steps[1:], attach)
     rest_cost, _ = plan_cost(ctx, first_rest, (None, ends[1]))
     entries = []
-    for k0, pose, (shortest, _), turn in zip(nodes, poses, summaries, turns, strict=True):
+    for k0, pose, (shortest, _), turn, ok in zip(nodes, poses, preferred, turns, free, strict=True):
         skipped = float(along[sl.bounds[k0]] - along[sl.bounds[sl.k0]])
-        entries.append(Entry(k0, pose, CHORD_FACTOR * shortest + max(rest_cost - skipped, 0.0), turn))
+        entries.append(Entry(k0, pose, CHORD_FACTOR * shortest + max(rest_cost - skipped, 0.0), turn, ok))
     entries[0].rest = first_rest
 
     def rest_of(entry: Entry) -> tuple[LegStep, list[Path]]:
@@ -218,9 +229,10 @@ def _steps(ctx: Context, route: list[RouteNode], plan: RoutePlan, k0: int) -> tu
 @dataclass
 class StartLegManoeuvresError(LegFailedError):
     """Waypoint's first leg from a free start pose manoeuvres (it needs more than
-    ``START_LEG_EXPANSIONS`` expansions, or has a cusp or a reverse start): the plan would have
-    more cusps than its ends force, so Hybrid A*'s own plan, which that plan would be compared
-    with anyway, is the plan at once (``zoned.plan_zoned``), its other legs not searched."""
+    ``START_LEG_EXPANSIONS`` expansions, has a cusp or a reverse start, or its preferred
+    Reeds-Shepp path is blocked), or a later waypoint leg of such a request has a cusp: the plan
+    would have more cusps than its ends force, so Hybrid A*'s own plan, which that plan would be
+    compared with anyway, is the plan at once (``zoned.plan_zoned``), its other legs not searched."""
 
     why: str = ""
 
@@ -228,8 +240,11 @@ class StartLegManoeuvresError(LegFailedError):
 def first_free_leg(ctx: Context, start: Pose, goal: Pose, tol: float, label: str, corridor: str | None,
                    pos_tol: float) -> Path:
     """Waypoint's first leg from the free start pose ``start`` (``legs.leg_or_fail`` with the
-    expansions capped); raises ``StartLegManoeuvresError`` when it manoeuvres, LegFailedError when it
-    fails otherwise."""
+    expansions capped); raises ``StartLegManoeuvresError`` when it manoeuvres, or before searching
+    when the preferred Reeds-Shepp path to the waypoint is blocked (``NO_FREE_WAYPOINT``),
+    LegFailedError when it fails otherwise."""
+    if not reeds_shepp_free(ctx, start, preferred_reeds_shepp(ctx, start, goal)[1]):
+        raise StartLegManoeuvresError(label, SearchResult(PlanStatus.OK, None, 0, 0.0), 0, corridor, NO_FREE_WAYPOINT)
     capped = replace(ctx, inputs=replace(ctx.inputs, planner=capped_planner(ctx.inputs.planner)))
     try:
         path = leg_or_fail(capped, start, goal, tol, label, 0, corridor, pos_tol)

@@ -10,10 +10,11 @@ import numpy as np
 
 from ..path import Path
 from ..request import Pose
+from ..search import PlanStatus, SearchResult
 from .context import Context
 from .fewest import IMPROVEMENT_ROUNDS, Candidate, Ends, better, forced_cusps, gear_changes, plan_cost
 from .free_ends import free_pose
-from .join import first_free_leg
+from .join import StartLegManoeuvresError, first_free_leg
 from .legs import LegFailedError, leg_or_fail
 from .poses import pose3
 from .results import Plan
@@ -113,10 +114,14 @@ def waypoint_legs(
         a, b = pairs[k]
         label = f"{cursor_name}>waypoint {a}|{b}"
         corridor = b if plant.zones[b].kind == "corridor" else a if plant.zones[a].kind == "corridor" else None
-        if i == 0 and ctx.free_goal_gives_way and free_pose(ctx, detach):  # (not on a ranked zone route)
+        free_start = ctx.free_goal_gives_way and free_pose(ctx, detach)  # (not on a ranked zone route)
+        if i == 0 and free_start:
             path = first_free_leg(ctx, cursor, waypoints[k], tol, label, corridor, waypoint_radius(ctx, a, b))
         else:
             path = leg_or_fail(ctx, cursor, waypoints[k], tol, label, i, corridor, waypoint_radius(ctx, a, b))
+            if free_start and gear_changes(path.poses, into_lane=False):
+                raise StartLegManoeuvresError(label, SearchResult(PlanStatus.OK, None, 0, 0.0), i, corridor,
+                                              f"leg {label!r} manoeuvres")
         pieces.append(path)
         cursor, cursor_name = pose3(path.poses[-1]), f"waypoint {a}|{b}"
         reached.append(waypoints[k])
