@@ -29,6 +29,8 @@ from corridor.core.plant import default_plant_path, load_plant, shipped_plant_pa
 from corridor.tools.bench_pose_station import pose_station_requests
 
 REQUESTS = 24
+#: The notes of a plan that is Hybrid A*'s own because a start leg (or a later waypoint leg) manoeuvres.
+MANOEUVRES = ("expansions", "the start leg manoeuvres", "without manoeuvring", "' manoeuvres")
 
 
 @pytest.fixture(scope="module", params=["default", "warehouse"])
@@ -160,7 +162,7 @@ def test_a_start_leg_that_manoeuvres_gives_hybrid_astars_own_path(plant, algorit
     taken = 0
     for _, start, goal in pose_station_requests(plant, REQUESTS, 23):
         r = plan_route(plant, route_request(start, goal, algorithm))
-        if not r.ok or not any("expansions" in n or "manoeuvr" in n for n in r.notes):
+        if not r.ok or not any(why in n for n in r.notes for why in MANOEUVRES):
             continue
         taken += 1
         ha = plan_route(plant, route_request(start, goal, "hybrid_astar"))

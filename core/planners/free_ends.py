@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ..path import Path
 from ..reeds_shepp import all_paths
 from ..reeds_shepp_path import SEG_S, ReedsSheppPath, sample_path
@@ -25,6 +27,9 @@ from .results import LegKey, Plan
 FREE_START_TO_GOAL = "free Hybrid A* from the start to the goal pose (hybrid_astar's plan)"
 #: The label of that leg.
 FREE_LEG_LABEL = "start>goal (free)"
+#: The reach test (``blocked_stretch``) samples its Reeds-Shepp path every this many metres: a
+#: coarser look than the search's (it only decides which search to run, no path is returned).
+REACH_STEP = 0.2
 
 
 def free_pose(ctx: Context, pose: Pose) -> bool:
@@ -70,14 +75,27 @@ def preferred_reeds_shepp(ctx: Context, a: Pose, b: Pose) -> tuple[float, ReedsS
 
 
 def reeds_shepp_free(ctx: Context, a: Pose, path: ReedsSheppPath | None) -> bool:
-    """True when the Reeds-Shepp ``path`` from ``a`` (sampled every ``path_spacing``) is
-    collision-free for the request's checker: the search's analytic expansion can join there
-    at once or after a few expansions."""
+    """True when the Reeds-Shepp ``path`` from ``a`` is collision-free for the request's checker
+    (``blocked_stretch`` 0): the search's analytic expansion can join there at once or after a
+    few expansions."""
+    return blocked_stretch(ctx, a, path) == 0.0
+
+
+def blocked_stretch(ctx: Context, a: Pose, path: ReedsSheppPath | None) -> float:
+    """How much of the Reeds-Shepp ``path`` from ``a`` (sampled every ``REACH_STEP``) lies
+    between its first and last pose in collision for the request's checker, in metres of arc:
+    0 when it is free, infinite when there is no path. A short stretch is passed by a small
+    deviation; a long one (the vehicle faces a wall, or the path cuts through a machine) needs
+    a manoeuvre."""
     if path is None:
-        return False
+        return float("inf")
     prof = ctx.inputs.profile
-    poses = sample_path(a, path, prof.vehicle.min_turning_radius, prof.params.path_spacing)
-    return bool(ctx.inputs.checker.path_free(poses))
+    poses = sample_path(a, path, prof.vehicle.min_turning_radius, REACH_STEP)
+    hits = ctx.inputs.checker.path_collisions(poses)
+    if not len(hits):
+        return 0.0
+    span = poses[int(hits[0]): int(hits[-1]) + 1]
+    return float(np.hypot(np.diff(span[:, 0]), np.diff(span[:, 1])).sum())
 
 
 def start_leg_turns(ctx: Context, detach: Pose, joins: Pose, goal: Pose, forced: int) -> bool:

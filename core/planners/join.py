@@ -25,7 +25,7 @@ from .assembly import LegStep, PieceStep, Step, assembly_steps, run_steps
 from .context import Context
 from .endpoints import Endpoint
 from .fewest import COST_TOL, Ends, forced_cusps, gear_changes, plan_cost
-from .free_ends import free_start_plan, preferred_gears, preferred_reeds_shepp, reeds_shepp_free
+from .free_ends import blocked_stretch, free_start_plan, preferred_gears, preferred_reeds_shepp, reeds_shepp_free
 from .legs import LegFailedError, leg_or_fail
 from .poses import pose3
 from .results import PLANNED, Plan
@@ -40,9 +40,13 @@ MAX_JOIN_SEARCHES = 3
 #: straight away needs 1-260 on the shipped plants, most fewer than 200): the search stops there and
 #: Hybrid A*'s own plan, which such a request needs to compare cusps anyway, is the plan.
 START_LEG_EXPANSIONS = 200
-#: Why Hybrid A*'s own plan is taken when no entry's preferred Reeds-Shepp path is free: on the
-#: shipped plants' bench poses most such start legs needed more than ``START_LEG_EXPANSIONS``
-#: expansions (the capped search, the rest and then that plan were all paid).
+#: An entry is in reach when the stretch of its preferred Reeds-Shepp path that is blocked
+#: (``free_ends.blocked_stretch``) is at most this many minimum turning radii long: on the shipped
+#: plants' bench poses most start legs past a blocked stretch up to 4 R_min (6.4 m) joined within
+#: ``START_LEG_EXPANSIONS`` expansions, most past a longer one did not (docs/planners.md).
+REACH_RADII = 4.0
+#: Why Hybrid A*'s own plan is taken when no entry is in reach (then the capped search, the rest
+#: and that plan were all paid).
 NO_FREE_ENTRY = "no lane entry is in reach without manoeuvring (its Reeds-Shepp path is blocked)"
 #: Likewise for waypoint's first leg (its preferred Reeds-Shepp path to the first waypoint).
 NO_FREE_WAYPOINT = "the first waypoint is not in reach without manoeuvring (its Reeds-Shepp path is blocked)"
@@ -62,7 +66,8 @@ class Entry:
     ``pose`` (the start leg's goal), ``bound`` (a lower bound of the whole plan's price: the
     shortest Reeds-Shepp length to ``pose`` plus the price of the rest) and whether the preferred
     Reeds-Shepp path to ``pose`` drives in reverse (``turns``: the vehicle would meet the forward
-    lane reversing, a cusp); ``free``: that path is collision-free (``free_ends.reeds_shepp_free``).
+    lane reversing, a cusp); ``free``: that path is in reach (at most ``REACH_RADII`` turning radii
+    of it blocked, ``free_ends.blocked_stretch``).
     ``rest`` (the pieces after the start leg) is planned when needed."""
 
     k0: int
@@ -185,7 +190,9 @@ def entry_candidates(ctx: Context, route: list[RouteNode], plan: RoutePlan, deta
     poses = [pose3(lane[sl.bounds[k0]]) for k0 in nodes]
     preferred = [preferred_reeds_shepp(ctx, detach, pose) for pose in poses]
     turns = [rs is None or any(x < 0 for x in rs.lengths) for _, rs in preferred]
-    free = [not turn and reeds_shepp_free(ctx, detach, rs) for turn, (_, rs) in zip(turns, preferred, strict=True)]
+    reach = REACH_RADII * ctx.inputs.profile.vehicle.min_turning_radius
+    free = [not turn and blocked_stretch(ctx, detach, rs) <= reach
+            for turn, (_, rs) in zip(turns, preferred, strict=True)]
     if all(turns) or not any(free):  # (Hybrid A*'s own plan: no rest needed)
         flags = zip(nodes, poses, turns, free, strict=True)
         return [Entry(k0, pose, 0.0, turn, ok) for k0, pose, turn, ok in flags], None
