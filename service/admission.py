@@ -223,9 +223,9 @@ class PlanAdmission:
         pq.route, pq.plan_key = self.routes.route(request, backend, pq.arrived)
         pq.decode_ms = _ms(time.perf_counter() - pq.arrived)
         self._check_taking_plans()
-        if payload:
-            self.routes.remember(payload, encoding, pq.fmt, request, pq.route, pq.arrived, pq.plan_key)
         self._admit(pq)
+        if payload:  # after admitting (a short plan is answered by now): off the reply's latency
+            self.routes.remember(payload, encoding, pq.fmt, request, pq.route, pq.arrived, pq.plan_key)
 
     def _check_taking_plans(self) -> None:
         """ServiceError(overloaded) naming the state while the instance takes no plans."""

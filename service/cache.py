@@ -154,8 +154,10 @@ class CachedPlan(_Outlined):
             parts = self.reply.parts
             columns = None
             if at is None and fmt == "msgpack" and isinstance(parts, KeptParts):
-                parts = msgspec.Raw(parts.none_msgpack)  # encoded once per kept path (reply_parts)
-            elif at is None:
+                raw = parts.none_raw  # encoded once per kept path (reply_parts)
+                self._raw[(fmt, at)] = raw
+                return raw
+            if at is None:
                 parts = [msgspec.structs.replace(p, start=0, end=0) for p in parts]
             elif not native:
                 rows, ranges = bounded_sample(parts, at)  # once: the columns and the parts' ranges

@@ -51,7 +51,8 @@ from corridor.schemas.wire import (
 )
 
 from .lane_widths import plant_segment_widths
-from .reply_parts import reply_parts
+from .path_measures import Measures
+from .reply_parts import KeptParts, reply_parts
 
 log = logging.getLogger("corridor.service")
 
@@ -154,9 +155,12 @@ def reply_from_route(
     # metrics by parts (``reply_parts``): a fixed part's measures and clearance are kept with it
     parts, clearance, m = reply_parts(path.parts, poses, plant, profile, checker,
                                       lambda part, rows: wire_part(part, rows, speeds, None, widths), prepared)
-    measured = {"length": m.length, "max_curvature": m.max_curvature, "heading_change": m.heading_change,
-                "min_clearance": float(clearance)}
-    metrics = PathMetrics(cusps=int(m.cusps), **{k: v if math.isfinite(v) else 0.0 for k, v in measured.items()})
+    summary = parts.summary if isinstance(parts, KeptParts) else None
+    if summary is None:  # a kept path's metrics and duration are made once, with its parts
+        summary = _summary(parts, clearance, m)
+        if isinstance(parts, KeptParts):
+            parts.summary = summary
+    metrics, duration = summary  # type: ignore[misc]
     return PlanReply(
         status="ok",
         algorithm=algorithm,
@@ -169,9 +173,18 @@ def reply_from_route(
         metrics=metrics,
         timing=timing,
         spacing=spacing,
-        duration=float(sum(p.duration for p in parts)),
+        duration=duration,
         alternative=None if result.algorithm.value == "hybrid_astar" else result.alternative,
     )
+
+
+def _summary(parts: list[PathPart], clearance: float, m: Measures) -> tuple[PathMetrics, float]:
+    """A reply's metrics (its path's measures and clearance, a non-finite value sent as 0) and
+    duration (its parts')."""
+    measured = {"length": m.length, "max_curvature": m.max_curvature, "heading_change": m.heading_change,
+                "min_clearance": float(clearance)}
+    metrics = PathMetrics(cusps=int(m.cusps), **{k: v if math.isfinite(v) else 0.0 for k, v in measured.items()})
+    return metrics, float(sum(p.duration for p in parts))
 
 
 def plan_reply(

@@ -15,7 +15,8 @@ checker) every clearance is computed. The path's measures are its parts' combine
 
 A path made of kept parts only (a roadmap station pair of a prepared plant: fixed pieces and
 prepared legs) is kept whole too, in the plant's ``path_memo``, keyed by its parts (kind, label,
-geometry, pose range) and the rows the keys and joints read: its ``ReplyParts`` (wire parts at
+geometry, pose range) and checked against the rows the keys and joints read (their index and
+bytes kept with the entry): its ``ReplyParts`` (wire parts at
 their pose ranges, clearance, measures) come back in one lookup, its parts as ``KeptParts``
 holding their MessagePack bytes without poses (every ``start`` and ``end`` 0: what a reply
 without sampled poses sends), so such a reply joins bytes instead of encoding its parts.
@@ -32,7 +33,7 @@ import numpy as np
 from corridor.core.lru import LRUCache
 from corridor.core.path import PathPart as CorePathPart
 from corridor.core.path import path_metrics
-from corridor.schemas.wire import PathPart
+from corridor.schemas.wire import PathColumns, PathPart
 
 from .path_measures import NO_STEPS, Measures, combined_from_edges, edge_index, piece_measures
 
@@ -50,17 +51,24 @@ MEMO_ENTRIES, MEMO_BYTES = 8192, 32 * 1024 * 1024
 PATH_ENTRIES, PATH_BYTES = 4096, 32 * 1024 * 1024
 #: Where the memos live on their plant (``Plant.geometry_memo``: dropped with the plant).
 _MEMO_KEY, _PATH_MEMO_KEY = ("reply_parts",), ("reply_paths",)
+#: The MessagePack of a reply's ``path`` without sampled poses.
+_NO_COLUMNS = msgspec.Raw(msgspec.msgpack.encode(PathColumns()))
 
 
 class KeptParts(list):
     """The wire parts of a kept path (a list, shared by its replies: read only), with
-    ``none_msgpack``: the MessagePack of the list with every part's ``start`` and ``end`` 0."""
+    ``none_msgpack``: the MessagePack of the list with every part's ``start`` and ``end`` 0,
+    ``none_raw``: a reply's ``(path, parts)`` without sampled poses as Raw MessagePack
+    (``CachedPlan.raw_parts``), and ``summary``: what a reply derives from the parts alone
+    (``replies`` fills it on first use)."""
 
-    __slots__ = ("none_msgpack",)
+    __slots__ = ("none_msgpack", "none_raw", "summary")
 
     def __init__(self, wires: list[PathPart]) -> None:
         super().__init__(wires)
         self.none_msgpack = msgspec.msgpack.encode([msgspec.structs.replace(w, start=0, end=0) for w in wires])
+        self.summary: object = None
+        self.none_raw = (_NO_COLUMNS, msgspec.Raw(self.none_msgpack))
 
 class FixedPart(msgspec.Struct, frozen=True):
     """A fixed part as a reply shows it: its wire part (``start``/``end`` of the plan it was first
@@ -125,26 +133,24 @@ def reply_parts(
     ``prepared`` (the profile's prepared legs, whose geometry is kept with them), from the
     plant's memo; other legs, and every part under request or fleet-state obstacles (``checker``
     not the profile's), computed."""
-    memo = fixed_part_memo(plant)
     own = checker is profile.checker  # no request obstacles: the memo's clearances hold
+    n = len(poses)
+    if own and n >= 2 and path_parts and path_parts[-1].end == n:
+        known = _known_path(path_parts, poses, profile.name, path_memo(plant), prepared)
+        if known is not None:
+            return known
+    memo = fixed_part_memo(plant)
     count = len(path_parts)
     wires: list[PathPart | None] = [None] * count
     measured: list[Measures] = [NO_STEPS] * count
     legs: list[int] = []
     best = math.inf
-    n = len(poses)
     # the few rows the memo keys and the joints read, fetched at once (path_measures.edge_index)
     edge_rows = poses[edge_index(path_parts, n)] if n else poses[:0]
     blob, row_bytes, xyt_bytes = edge_rows.tobytes(), poses.shape[1] * poses.itemsize, 3 * poses.itemsize
     whole = own and n >= 2 and _partition(path_parts, n) and all(
         (p.kind in FIXED_KINDS or p.label in prepared) and p.geometry is not None and p.end > p.start
         for p in path_parts)
-    if whole:  # every part kept: the whole path may be known
-        paths = path_memo(plant)
-        path_key = (profile.name, tuple((p.kind, p.label, id(p.geometry), p.start, p.end) for p in path_parts), blob)
-        known = paths.get(path_key)
-        if known is not None and all(g is p.geometry for g, p in zip(known[0], path_parts, strict=True)):
-            return known[1]
     for i, part in enumerate(path_parts):
         shared = part.kind in FIXED_KINDS or part.label in prepared
         # under request or fleet-state obstacles nothing is read from or written to the memo: a
@@ -188,9 +194,33 @@ def reply_parts(
     if not whole:
         return ReplyParts(kept_wires, best, measures)
     made = ReplyParts(KeptParts(kept_wires), best, measures)
-    nbytes = 256 * len(kept_wires) + len(made.wires.none_msgpack) + len(blob)  # the parts themselves are the memo's
-    paths.put(path_key, (tuple(p.geometry for p in path_parts), made), nbytes)
+    index = np.asarray(edge_index(path_parts, n), dtype=np.intp)
+    # the parts themselves are the memo's
+    nbytes = 256 * len(kept_wires) + len(made.wires.none_msgpack) + len(blob) + index.nbytes
+    kept_path = (tuple(p.geometry for p in path_parts), index, blob, made)
+    path_memo(plant).put(_path_key(profile.name, path_parts), kept_path, nbytes)
     return made
+
+
+def _path_key(profile: str, parts: list[CorePathPart]) -> tuple:
+    """What identifies a path of kept parts in the path memo besides its rows: the profile and
+    each part's kind, label, geometry and pose range."""
+    return (profile, tuple((p.kind, p.label, id(p.geometry), p.start, p.end) for p in parts))
+
+
+def _known_path(parts: list[CorePathPart], poses: np.ndarray, profile: str, paths: LRUCache,
+                prepared: frozenset[str] | set[str]) -> ReplyParts | None:
+    """The kept ReplyParts of a path of kept parts seen before: the same parts (kind, label, the
+    very geometry objects, pose ranges) and the same rows where the keys and joints read them
+    (``edge_index``, kept with the entry), else None."""
+    known = paths.get(_path_key(profile, parts))
+    if known is None:
+        return None
+    geometries, index, blob, made = known
+    for g, p in zip(geometries, parts, strict=True):
+        if g is not p.geometry or not (p.kind in FIXED_KINDS or p.label in prepared):
+            return None
+    return made if poses[index].tobytes() == blob else None
 
 
 def _partition(parts: list[CorePathPart], n: int) -> bool:
