@@ -213,3 +213,36 @@ def test_combined_measures_of_any_partition_equal_path_metrics() -> None:
             own = [piece_measures(poses, p.start, p.end) for p in parts]
             got, full = combined_measures(poses, parts, own), path_metrics(poses, None)
             _assert_measures_equal(got, full)
+
+
+def test_a_kept_path_comes_back_from_the_path_memo_only_with_its_own_rows() -> None:
+    """A roadmap station pair of a prepared plant (fixed pieces and prepared legs) is kept whole:
+    its second reply takes the kept parts, metrics and duration, equal to the first and to the
+    whole path's measures; the same parts with a joint row moved are measured anew."""
+    from corridor.core.leg_preparation import prepare_legs
+    from corridor.core.path import Path as CorePath
+    from corridor.core.plant import default_plant_path
+    from corridor.service.reply_parts import KeptParts, reply_parts
+
+    plant = load_plant(default_plant_path())
+    ids = list(plant.stations)
+    pairs = [(ids[0], ids[3]), (ids[5], ids[1])]
+    prepare_legs(plant, pairs=pairs)
+    for start, goal in pairs:
+        result = plan_route(plant, route_request(start, goal, "roadmap"))
+        assert result.ok and any(leg.prepared for leg in result.legs)
+        first, second = reply_from_route(result, plant), reply_from_route(result, plant)
+        assert isinstance(second.parts, KeptParts) and second.parts is first.parts and second == first
+        poses = result.path.poses
+        _assert_measures_equal(second.metrics, path_metrics(poses, None))
+        assert second.metrics.min_clearance == _full_clearance(result.checker, poses)
+        moved = poses.copy()
+        joint = result.path.parts[1].start - 1  # the last row of the first part, a joint the measures read
+        moved[joint, :2] += 0.05
+        profile = plant.profile(result.vehicle)
+        prepared = {leg.label for leg in result.legs if leg.prepared}
+        speeds = profile.speeds
+        anew = reply_parts(CorePath(moved, result.path.parts).parts, moved, plant, profile, result.checker,
+                           lambda part, rows: wire_part(part, rows, speeds), prepared)
+        assert anew.wires is not second.parts
+        _assert_measures_equal(anew.measures, path_metrics(moved, None))
