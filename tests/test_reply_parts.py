@@ -243,6 +243,6 @@ def test_a_kept_path_comes_back_from_the_path_memo_only_with_its_own_rows() -> N
         prepared = {leg.label for leg in result.legs if leg.prepared}
         speeds = profile.speeds
         anew = reply_parts(CorePath(moved, result.path.parts).parts, moved, plant, profile, result.checker,
-                           lambda part, rows: wire_part(part, rows, speeds), prepared)
+                           lambda part, rows, speeds=speeds: wire_part(part, rows, speeds), prepared)
         assert anew.wires is not second.parts
         _assert_measures_equal(anew.measures, path_metrics(moved, None))
