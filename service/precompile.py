@@ -230,12 +230,13 @@ def compile_analytic() -> None:
 
     from corridor.core.collision import new_scratch
     from corridor.core.reeds_shepp import MAX_SEGMENTS
-    from corridor.core.search.analytic import analytic_completion
+    from corridor.core.search.analytic import analytic_completion, tight_goal_completion
 
     planner, goal, _field = _tiny_search()
     exact = planner._exact  # noqa: SLF001
-    analytic_completion(0.5, 1.5, 0.0, 1, *goal, _kernel_params(planner), exact, planner._tables,  # noqa: SLF001
-                        new_scratch(exact.polygon), np.zeros(MAX_SEGMENTS, dtype=np.int64), np.zeros(MAX_SEGMENTS))
+    for shot in (analytic_completion, tight_goal_completion):  # the kernel's shots (tight: towards a pressed goal)
+        shot(0.5, 1.5, 0.0, 1, *goal, _kernel_params(planner), exact, planner._tables,  # noqa: SLF001
+             new_scratch(exact.polygon), np.zeros(MAX_SEGMENTS, dtype=np.int64), np.zeros(MAX_SEGMENTS))
 
 
 def _search_callees(planner, wait: float) -> None:
@@ -277,7 +278,7 @@ def _search_callees(planner, wait: float) -> None:
 _MAP_KERNELS = ("distance.obstacle_distance", "collision._row_prefix", "heuristic.lattice_weights",
                 "field_search.field_value")
 _RS_CANDIDATES = ("reeds_shepp.rs_candidates",)
-_ANALYTIC = ("analytic.analytic_completion",)
+_ANALYTIC = ("analytic.analytic_completion", "analytic.tight_goal_completion")
 _MOTION_TEST = ("collision.motion_free",)
 
 

@@ -156,13 +156,15 @@ def test_a_search_next_to_its_goal_stalls_sooner(plant) -> None:
 
 
 @pytest.mark.service  # (render_hard's machine description runs a child process)
-def test_the_hard_bench_names_each_rows_slowest_plan() -> None:
+def test_the_hard_bench_names_each_rows_slowest_plans_with_their_kernel_runs() -> None:
     from corridor.tools.bench_hard import render_hard, run_hard_plant
 
     queries = load_hard_goals()["default"][:2]  # issue 23's query (stalls, then reversed) and a lane wall
     rows = run_hard_plant("default", queries, algorithms=("hybrid_astar",))
     (row,) = rows
     assert (row["solved"], row["invalid"], row["failures"]) == (2, 0, [])
-    assert any(f"-> {q['goal']}:" in row["slowest"] for q in queries) and "start>goal" in row["slowest"]
+    assert len(row["slowest"]) == 2 and all(any(f"-> {q['goal']}:" in t for t in row["slowest"]) for q in queries)
+    issue = next(t for t in row["slowest"] if f"-> {queries[0]['goal']}:" in t)
+    assert "start>goal" in issue and "kernel runs: F " in issue and " stalled " in issue and ", R " in issue
     text = render_hard(rows, None)
-    assert "Slowest plan per row" in text and f"- default hybrid_astar: {row['slowest']}" in text
+    assert "Slowest 3 plans per row" in text and all(f"- default hybrid_astar: {t}" in text for t in row["slowest"])

@@ -22,11 +22,13 @@ import numpy as np
 from corridor.core.path import validate_path
 from corridor.core.planners import ALGORITHMS, plan_route, route_request
 from corridor.core.plant import Plant, load_plant, shipped_plant_path
+from corridor.core.search.runs import KernelRun, traced_runs
 
 from .benchmark_report import machine_description, write_report
 from .hard_goals import load_hard_goals
 
 QUERY_SECONDS = 10.0  # each query's deadline
+SLOWEST = 3  # plans per row described with their kernel runs
 
 
 def _target(plant: Plant, value: Any) -> Any:
@@ -53,17 +55,17 @@ def run_hard_plant(name: str, queries: list[dict[str, Any]], stall: int | None =
         with_stall_expansions(plant, stall)
         ids = sorted(plant.stations)
         plan_route(plant, route_request(ids[0], ids[1], algorithm))  # warm-up: kernels loaded, workspaces
-        times, cpu, expansions, failures, invalid, slowest = [], [], [], [], 0, ""
+        times, cpu, expansions, failures, invalid, described = [], [], [], [], 0, []
         for query in queries:
             t0, c0 = time.perf_counter(), time.thread_time()
             request = route_request(_target(plant, query["start"]), _target(plant, query["goal"]), algorithm,
                                     deadline=t0 + QUERY_SECONDS)
-            result = plan_route(plant, request)
+            with traced_runs() as kernel_runs:
+                result = plan_route(plant, request)
             times.append((time.perf_counter() - t0) * 1000.0)
             cpu.append((time.thread_time() - c0) * 1000.0)
             expansions.append(sum(leg.expansions for leg in result.legs))
-            if cpu[-1] == max(cpu):
-                slowest = slowest_text(query, cpu[-1], result)
+            described.append((cpu[-1], slowest_text(query, cpu[-1], result, kernel_runs)))
             if result.ok:
                 if validate_path(result.path, result.checker, 0.08) or len(result.checker.path_collisions(
                         result.path.poses)):
@@ -75,7 +77,8 @@ def run_hard_plant(name: str, queries: list[dict[str, Any]], stall: int | None =
                      "solved": len(queries) - len(failures), "invalid": invalid,
                      "p50": float(np.median(times)) if times else math.nan,
                      "p95": float(np.percentile(times, 95)) if times else math.nan,
-                     "max": max(times, default=math.nan), "failures": failures, "slowest": slowest,
+                     "max": max(times, default=math.nan), "failures": failures,
+                     "slowest": [text for _ms, text in sorted(described, key=lambda d: -d[0])[:SLOWEST]],
                      "cpu_p50": float(np.median(cpu)) if cpu else math.nan,
                      "cpu_p95": float(np.percentile(cpu, 95)) if cpu else math.nan,
                      "exp_p50": float(np.median(expansions)) if expansions else math.nan,
@@ -83,14 +86,23 @@ def run_hard_plant(name: str, queries: list[dict[str, Any]], stall: int | None =
     return rows
 
 
-def slowest_text(query: dict[str, Any], cpu_ms: float, result: Any) -> str:
-    """One line on a plan: its query, CPU time, the legs it kept (label: expansions, ms) and the
-    notes that say why it took the plan it took (a leg that stalled, an alternative taken)."""
+def slowest_text(query: dict[str, Any], cpu_ms: float, result: Any, kernel_runs: list[KernelRun] = ()) -> str:
+    """One line on a plan: its query, CPU time, the legs it kept (label: expansions, ms), its
+    kernel runs in order (``timeline``) and the notes that say why it took the plan it took (a
+    leg that stalled, an alternative taken)."""
     legs = ", ".join(f"{leg.label} {leg.expansions:,} exp {leg.time_ms:.0f} ms" for leg in result.legs
                      if not leg.cached and not leg.prepared)
     notes = "; ".join(n for n in result.notes if "stalled" in n or "fewest manoeuvres" in n)
+    runs = f"; kernel runs: {timeline(kernel_runs)}" if kernel_runs else ""
     return (f"{query['kind']} {query['start']} -> {query['goal']}: {cpu_ms:.1f} ms CPU; searched legs kept: "
-            f"{legs or 'none'}" + (f"; {notes}" if notes else ""))
+            f"{legs or 'none'}{runs}" + (f"; {notes}" if notes else ""))
+
+
+def timeline(kernel_runs: list[KernelRun]) -> str:
+    """The kernel runs of one plan in order: F (forward) or R (reversed), expansions, outcome
+    (``ok`` or why it stopped) and thread CPU ms, then the share of the plan's CPU they took."""
+    return ", ".join(f"{'R' if r.reversed else 'F'} {r.expansions:,} {r.outcome} {r.cpu_ms:.1f} ms"
+                     for r in kernel_runs) + f" (kernel {sum(r.cpu_ms for r in kernel_runs):.1f} ms)"
 
 
 def render_hard(rows: list[dict[str, Any]], stall: int | None) -> str:
@@ -108,8 +120,8 @@ def render_hard(rows: list[dict[str, Any]], stall: int | None) -> str:
         lines.append(f"| {r['plant']} | {r['algorithm']} | {r['solved']}/{r['queries']} | {r['invalid']} | "
                      f"{r['p50']:.1f} | {r['p95']:.1f} | {r['max']:.1f} | {r['cpu_p50']:.1f} / {r['cpu_p95']:.1f} | "
                      f"{r['exp_p50']:,.0f} / {r['exp_p95']:,.0f} |")
-    lines += ["", "Slowest plan per row (thread CPU):", *(f"- {r['plant']} {r['algorithm']}: {r['slowest']}"
-                                                         for r in rows if r["slowest"])]
+    lines += ["", f"Slowest {SLOWEST} plans per row (thread CPU; kernel runs F forward / R reversed):",
+              *(f"- {r['plant']} {r['algorithm']}: {text}" for r in rows for text in r["slowest"])]
     failed = [f"- {r['plant']} {r['algorithm']}: {f}" for r in rows for f in r["failures"]]
     if failed:
         lines += ["", "Failures:", *failed]

@@ -18,6 +18,22 @@ def analytic_completion(x, y, th, arrive_dir, gx, gy, gt, kp, fp, grid, scratch,
     """The cheapest collision-free Reeds-Shepp completion among the ``analytic_candidates``
     cheapest words, each segment checked with :func:`motion_free` for footprint ``fp``. Writes
     the word into ``out_types`` / ``out_lengths``; returns (nseg, cost), nseg 0 if none."""
+    return _completion(x, y, th, arrive_dir, gx, gy, gt, kp, fp, grid, scratch, out_types, out_lengths, False)
+
+
+@njit(cache=True, nogil=True)
+def tight_goal_completion(x, y, th, arrive_dir, gx, gy, gt, kp, fp, grid, scratch, out_types, out_lengths):
+    """:func:`analytic_completion` towards a goal pressed against an obstacle (the padded
+    footprint collides there): each word's last segment, the one that docks, is tested first.
+    The same words pass (a word passes when every segment does, in any order), but a failing
+    shot, which near such a goal fails where it docks, stops there instead of after sweeping
+    the words' other segments (issue 23, docs/planners.md *Stalled searches*)."""
+    return _completion(x, y, th, arrive_dir, gx, gy, gt, kp, fp, grid, scratch, out_types, out_lengths, True)
+
+
+@njit(cache=True, nogil=True)
+def _completion(x, y, th, arrive_dir, gx, gy, gt, kp, fp, grid, scratch, out_types, out_lengths, end_first):
+    """The shot of :func:`analytic_completion` (``end_first``: of :func:`tight_goal_completion`)."""
     types = np.empty((MAX_CANDIDATES, MAX_SEGMENTS), dtype=np.int64)
     lengths = np.empty((MAX_CANDIDATES, MAX_SEGMENTS), dtype=np.float64)
     nsegs = np.empty(MAX_CANDIDATES, dtype=np.int64)
@@ -41,7 +57,7 @@ def analytic_completion(x, y, th, arrive_dir, gx, gy, gt, kp, fp, grid, scratch,
             break
         costs_i = costs[i]
         costs[i] = math.inf  # taken: the next round picks the next cheapest
-        if _word_free(x, y, th, types[i], lengths[i], nsegs[i], kp.radius, fp, grid, scratch):
+        if _word_free(x, y, th, types[i], lengths[i], nsegs[i], kp.radius, fp, grid, scratch, end_first):
             for k in range(MAX_SEGMENTS):
                 out_types[k] = types[i, k]
                 out_lengths[k] = lengths[i, k]
@@ -65,14 +81,30 @@ def _cheapest(costs, count) -> int:
 
 
 @njit(cache=True, nogil=True)
-def _word_free(x, y, th, types, lengths, nseg, radius, fp, grid, scratch) -> bool:
-    """True when every segment of a Reeds-Shepp word from (x, y, th) passes :func:`motion_free`."""
+def _word_free(x, y, th, types, lengths, nseg, radius, fp, grid, scratch, end_first) -> bool:
+    """True when every segment of a Reeds-Shepp word from (x, y, th) passes :func:`motion_free`
+    (``end_first``: the last segment tested first, then the others in order; the same answer)."""
+    last = nseg - 1
+    if end_first and last > 0:
+        lx, ly, lth = x, y, th  # the last segment's start: the same advances as the loop below
+        for k in range(last):
+            lx, ly, lth = advance(lx, ly, lth, _turn(types[k]), lengths[k], radius)
+        if not motion_free(lx, ly, lth, _turn(types[last]), lengths[last], radius, fp, grid, scratch):
+            return False
     for k in range(nseg):
-        turn = 0 if types[k] == SEG_S else (1 if types[k] == SEG_L else -1)
+        if end_first and k == last and last > 0:
+            break  # tested first
+        turn = _turn(types[k])
         if not motion_free(x, y, th, turn, lengths[k], radius, fp, grid, scratch):
             return False
         x, y, th = advance(x, y, th, turn, lengths[k], radius)
     return True
+
+
+@njit(cache=True, nogil=True)
+def _turn(seg_type) -> int:
+    """The turn (-1 right, 0 straight, +1 left) of a Reeds-Shepp segment type."""
+    return 0 if seg_type == SEG_S else (1 if seg_type == SEG_L else -1)
 
 
 @njit(cache=True, nogil=True)

@@ -33,7 +33,7 @@ from ..field_search import FieldState
 from ..geometry import TWO_PI, wrap_angle_scalar
 from ..heap import heap_pop, heap_push
 from ..reeds_shepp import MAX_SEGMENTS
-from .analytic import analytic_completion, analytic_countdown
+from .analytic import analytic_completion, analytic_countdown, tight_goal_completion
 from .costs import primitive_cost, proximity
 from .heuristics import heuristic_cost
 from .nodes import TESTED, UNTESTED, UNTESTED_NEAR, grown, new_nodes, primitive_of
@@ -172,6 +172,10 @@ def search_kernel(start, goal, kp_values, field_values, exact_values, coarse_val
     progress_at = 0
     stall_far = kp.stall_expansions  # ... and the stall limit near the goal (a forward search to an exact goal)
     stall_near = stall_far // NEAR_GOAL_STALL_SHARE if kp.time_sign > 0.0 and not region else stall_far
+    # an exact goal the padded footprint collides at (pressed against an obstacle): a shot tested
+    # with that footprint ends there and fails, so only exact shots are tried, docking segment first
+    goal_tight = not region and pose_collides(gx, gy, gt, coarse.polygon, grid.prefix, grid.distance,
+                                              grid.resolution, coarse.circles, scratch)
 
     while heap_size > 0:
         # 1. pop the cheapest open node and test the motion that reached it
@@ -209,12 +213,16 @@ def search_kernel(start, goal, kp_values, field_values, exact_values, coarse_val
             break
         if countdown <= 0 or h < 2.0 * kp.lattice:
             nseg = 0
-            if fine == 0:
+            if fine == 0 and not goal_tight:
                 nseg, _cost = analytic_completion(x, y, th, arrive_dir, gx, gy, gt, kp, coarse, grid, scratch,
                                                   rs_types, rs_lengths)
             if nseg == 0 and (fine != 0 or h < kp.fine_radius):
-                nseg, _cost = analytic_completion(x, y, th, arrive_dir, gx, gy, gt, kp, exact, grid, scratch,
-                                                  rs_types, rs_lengths)
+                if goal_tight:
+                    nseg, _cost = tight_goal_completion(x, y, th, arrive_dir, gx, gy, gt, kp, exact, grid, scratch,
+                                                        rs_types, rs_lengths)
+                else:
+                    nseg, _cost = analytic_completion(x, y, th, arrive_dir, gx, gy, gt, kp, exact, grid, scratch,
+                                                      rs_types, rs_lengths)
             if nseg > 0:
                 status = S_ANALYTIC
                 goal_node = cur

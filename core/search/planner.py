@@ -12,14 +12,17 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..collision import CollisionChecker, Footprint, footprint_circles
-from ..errors import InCollisionError, InputError, OutOfMapError, require_finite
+from ..errors import InCollisionError, OutOfMapError
 from ..field_search import field_value, new_state
 from ..geometry import TWO_PI
 from ..heuristic import HeuristicField, lattice_weights
 from ..part_geometry import search_motions
 from ..path import Path, PathPart
 from ..vehicle import pad_polygon
+from . import runs
 from .cutoff import cutoff_cell
+from .inputs import pose_floats as _pose_floats
+from .inputs import pose_triple as _triple  # noqa: F401 - the names tests import from here
 from .kernel import NEAR_GOAL_STALL_SHARE, search_kernel
 from .kernel_gate import still_compiling, wait_open
 from .params import (
@@ -396,9 +399,12 @@ class HybridAStar:
         (a reversed run's path driven from the real start to the real goal)."""
         params, lat = self.params, self.lattice
         ls, lg, goal, kp = run.ls, run.lg, run.goal, run.kp
+        trace, began = runs.run_trace(), time.thread_time()
         status, goal_node, expansions, node_pose, node_parent, node_prim, _n, rs_types, rs_lengths = search_kernel(
             ls, lg, tuple(kp), tuple(run.heuristic.state), tuple(exact), self._coarse_values, self._tables_values,
             state_node, cutoff_cell())
+        if trace is not None:
+            trace.append(runs.kernel_run(run, int(expansions), int(status), goal_node >= 0, began))
         elapsed = time.perf_counter() - t0
         if goal_node < 0:
             message = {
@@ -441,23 +447,3 @@ def _padded(checker: CollisionChecker, pad: float) -> Footprint:
     polygon = np.ascontiguousarray(pad_polygon(checker.polygon, pad))
     reach = float(np.max(np.hypot(polygon[:, 0], polygon[:, 1])))
     return Footprint(polygon, footprint_circles(polygon), reach, 2.0 * pad)
-
-
-def _pose_floats(field_name: str, pose) -> tuple[float, float, float]:
-    """``pose`` as three finite floats (a tuple of three finite Python floats as it is), else
-    InputError naming ``field_name`` and the component (``require_finite``)."""
-    if type(pose) is tuple and len(pose) == 3:
-        x, y, t = pose
-        if type(x) is float and type(y) is float and type(t) is float and math.isfinite(x + y + t):
-            return pose
-    return tuple(require_finite(f"{field_name}.{n}", v) for n, v in zip("xyt", _triple(field_name, pose), strict=True))
-
-
-def _triple(field_name: str, pose) -> tuple:
-    try:
-        values = tuple(pose)
-    except TypeError:
-        raise InputError(field_name, pose, "must be a pose (x, y, theta)") from None
-    if len(values) != 3:
-        raise InputError(field_name, pose, "must have exactly three numbers x, y, theta")
-    return values

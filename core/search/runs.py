@@ -8,7 +8,10 @@ sweep) and flips each motion's gear."""
 
 from __future__ import annotations
 
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import NamedTuple
 
 import numpy as np
@@ -33,6 +36,45 @@ class SearchRun(NamedTuple):
     kp: KernelParams
     heuristic: HeuristicField
     reversed: bool
+
+
+class KernelRun(NamedTuple):
+    """One kernel run as ``traced_runs`` records it: which way, its expansions, how it ended
+    (``SearchResult.reason``, or ``ok``), its thread CPU time and its stall budget."""
+
+    reversed: bool
+    expansions: int
+    outcome: str
+    cpu_ms: float
+    stall_expansions: int
+
+
+_TRACE = threading.local()  # .runs: the list ``traced_runs`` fills on this thread
+
+
+@contextmanager
+def traced_runs() -> Iterator[list[KernelRun]]:
+    """Record every kernel run of this thread's plans while the block runs (benchmarks:
+    ``corridor bench core --hard``'s timeline of the slowest plans)."""
+    runs: list[KernelRun] = []
+    before = getattr(_TRACE, "runs", None)
+    _TRACE.runs = runs
+    try:
+        yield runs
+    finally:
+        _TRACE.runs = before
+
+
+def run_trace() -> list[KernelRun] | None:
+    """The list ``traced_runs`` fills on this thread, None when no block traces."""
+    return getattr(_TRACE, "runs", None)
+
+
+def kernel_run(run: SearchRun, expansions: int, status: int, found: bool, began: float) -> KernelRun:
+    """The ``KernelRun`` record of ``run``, which ended with kernel ``status`` (``found``: a path)
+    after ``expansions``; ``began``: ``time.thread_time()`` before it."""
+    return KernelRun(run.reversed, expansions, "ok" if found else stop_reason(status),
+                     (time.thread_time() - began) * 1000.0, int(run.kp.stall_expansions))
 
 
 def reversible(kp: KernelParams) -> bool:
