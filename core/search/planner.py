@@ -23,7 +23,7 @@ from . import runs
 from .cutoff import cutoff_cell
 from .inputs import pose_floats as _pose_floats
 from .inputs import pose_triple as _triple  # noqa: F401 - the names tests import from here
-from .kernel import NEAR_GOAL_STALL_SHARE, search_kernel
+from .kernel import search_kernel
 from .kernel_gate import still_compiling, wait_open
 from .params import (
     S_ANALYTIC,
@@ -49,6 +49,8 @@ SWEEP_PAD_CELLS = 0.25
 FINE_RADIUS_REACH = 3.0
 # the 2D heuristic field's cells are this many lattice cells wide (4x fewer cells to fill per goal)
 FIELD_CELL_LATTICES = 2
+#: The share of ``stall_expansions`` a bounded search's reversed fallback (``exhaustive=False``) gets.
+BOUNDED_REVERSED_SHARE = 8
 
 
 _COMPILED: set = set()  # kernels seen compiled in this process (numba never drops an overload)
@@ -317,7 +319,7 @@ class HybridAStar:
         hitting it with an analytic shot), its path driven the other way; an exhausted reversed
         search proves the goal unreachable. If that stalls too, the forward search runs again
         without the stall limit (as without stall detection); not ``exhaustive``: the reversed
-        search has a quarter of the stall budget (``NEAR_GOAL_STALL_SHARE``), and when it stalls too
+        search has an eighth of the stall budget (``BOUNDED_REVERSED_SHARE``), and when it stalls too
         the search ends (reason ``stalled``). A goal in ``tight_goals`` (kept by the caller: one request's goals
         that stalled a forward search) is searched reversed first. ``fields``: (``plan``'s
         ``fields``, the ExitStack holding their locks). Returns the run that gave the result and it."""
@@ -337,7 +339,7 @@ class HybridAStar:
             return run, result
         if not exhaustive:  # one bounded reversed search, then the caller gives way (its next search starts reversed)
             if can_reverse and time.perf_counter() < min(kp.deadline, cutoff_cell()[0]):
-                bounded = kp._replace(stall_expansions=max(1, kp.stall_expansions // NEAR_GOAL_STALL_SHARE))
+                bounded = kp._replace(stall_expansions=max(1, kp.stall_expansions // BOUNDED_REVERSED_SHARE))
                 back = self._reversed(run._replace(kp=bounded), start, *fields)
                 if back is None:
                     return run, unreachable(result.expansions, t0)
@@ -435,8 +437,7 @@ class HybridAStar:
                             motions=motions, swept_clear=clear)
 
     def _driven(self, prims: np.ndarray, rs_types, rs_lengths, rs_nseg: int) -> tuple:
-        """The motions of the traced path (``part_geometry.search_motions``): the driven primitives,
-        then the first ``rs_nseg`` segments of the shot."""
+        """The traced path's motions (``search_motions``): the primitives, the shot's first ``rs_nseg`` segments."""
         lat, radius = self.lattice, self.checker.vehicle.min_turning_radius
         return search_motions(prims.tolist(), rs_types[:rs_nseg].tolist(), rs_lengths[:rs_nseg].tolist(), radius,
                               lat.prim_len, lat.prim_dth * radius)
