@@ -3,8 +3,9 @@ against walls, station fronts, headings against the lane; each proven reachable)
 shipped plants, planned by every algorithm through ``plan_route`` on a prepared plant: solved
 count, p50 / p95 / max wall time per plan (ms), its thread CPU time (less load-sensitive), the
 expansions of the legs the plan kept (load-independent; alternatives tried and dropped not counted),
-each row's slowest plan (its searched legs and the notes on a stalled leg or an alternative taken),
-and the failures' reasons.
+each row's three slowest plans (their searched legs, their kernel runs in order from
+``search.runs.traced_runs`` and the notes on a stalled leg or an alternative taken), and the
+failures' reasons.
 ``--stall-expansions 0`` measures the search without its stall fallback (as before it existed)."""
 
 from __future__ import annotations
