@@ -1,7 +1,7 @@
 """A free goal pose joined from the roadmap (issue 23 items 2 and 4, docs/planners.md, A free start
 or goal): arriving at it reversing after the forward lanes is the one cusp it forces, so that cusp
 alone costs no second, whole-distance Hybrid A* search; a leg to it whose forward search stalls
-searches reversed with a quarter of the stall budget, and when that stalls too gives way to Hybrid
+searches reversed with an eighth of the stall budget, and when that stalls too gives way to Hybrid
 A*'s own plan from the start (the path hybrid_astar returns for the same request) instead of
 searching on from the lane end."""
 
@@ -89,7 +89,7 @@ def test_a_leg_that_stalls_gives_way_to_hybrid_astars_plan(warehouse) -> None:
 @pytest.mark.parametrize(("which", "algorithm"), [("warehouse", "waypoint"), ("default", "roadmap"),
                                                   ("default", "waypoint")])
 def test_a_leg_whose_bounded_reversed_search_arrives_keeps_the_roadmap(plant, warehouse, which, algorithm) -> None:
-    """The leg to the free goal stalls forward, and its reversed search (a quarter of the stall
+    """The leg to the free goal stalls forward, and its reversed search (an eighth of the stall
     budget) reaches it: the leg is kept (no give-way, no 'stalled' note) and the plan has no more
     cusps than Hybrid A*'s own (the fewest-manoeuvres rule may still pick that one)."""
     on, start, goal = (warehouse, WAREHOUSE_STATION, WAREHOUSE_GOAL) if which == "warehouse" else (

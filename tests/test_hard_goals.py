@@ -133,7 +133,7 @@ def test_the_hard_goal_file_holds_free_goals_on_both_plants() -> None:
 def test_a_search_next_to_its_goal_stalls_sooner(plant) -> None:
     """The issue's forward search comes within a turning radius of its goal and floods there: it
     stalls after a quarter of ``stall_expansions`` without progress (it took 4,518 expansions when
-    the whole budget applied); a bounded search then searches reversed with a quarter of the budget
+    the whole budget applied); a bounded search then searches reversed with an eighth of the budget
     (here that stalls too: the search ends ``stalled``), the goal kept as tight for the request's
     next search, which starts reversed with the whole budget."""
     from corridor.core.search.kernel import NEAR_GOAL_STALL_SHARE
