@@ -12,15 +12,18 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..collision import CollisionChecker, Footprint, footprint_circles
-from ..errors import InCollisionError, InputError, OutOfMapError, require_finite
+from ..errors import InCollisionError, OutOfMapError
 from ..field_search import field_value, new_state
 from ..geometry import TWO_PI
 from ..heuristic import HeuristicField, lattice_weights
 from ..part_geometry import search_motions
 from ..path import Path, PathPart
 from ..vehicle import pad_polygon
+from . import runs
 from .cutoff import cutoff_cell
-from .kernel import NEAR_GOAL_STALL_SHARE, search_kernel
+from .inputs import pose_floats as _pose_floats
+from .inputs import pose_triple as _triple  # noqa: F401 - the names tests import from here
+from .kernel import search_kernel
 from .kernel_gate import still_compiling, wait_open
 from .params import (
     S_ANALYTIC,
@@ -46,6 +49,8 @@ SWEEP_PAD_CELLS = 0.25
 FINE_RADIUS_REACH = 3.0
 # the 2D heuristic field's cells are this many lattice cells wide (4x fewer cells to fill per goal)
 FIELD_CELL_LATTICES = 2
+#: The share of ``stall_expansions`` a bounded search's reversed fallback (``exhaustive=False``) gets.
+BOUNDED_REVERSED_SHARE = 8
 
 
 _COMPILED: set = set()  # kernels seen compiled in this process (numba never drops an overload)
@@ -314,7 +319,7 @@ class HybridAStar:
         hitting it with an analytic shot), its path driven the other way; an exhausted reversed
         search proves the goal unreachable. If that stalls too, the forward search runs again
         without the stall limit (as without stall detection); not ``exhaustive``: the reversed
-        search has a quarter of the stall budget (``NEAR_GOAL_STALL_SHARE``), and when it stalls too
+        search has an eighth of the stall budget (``BOUNDED_REVERSED_SHARE``), and when it stalls too
         the search ends (reason ``stalled``). A goal in ``tight_goals`` (kept by the caller: one request's goals
         that stalled a forward search) is searched reversed first. ``fields``: (``plan``'s
         ``fields``, the ExitStack holding their locks). Returns the run that gave the result and it."""
@@ -334,7 +339,7 @@ class HybridAStar:
             return run, result
         if not exhaustive:  # one bounded reversed search, then the caller gives way (its next search starts reversed)
             if can_reverse and time.perf_counter() < min(kp.deadline, cutoff_cell()[0]):
-                bounded = kp._replace(stall_expansions=max(1, kp.stall_expansions // NEAR_GOAL_STALL_SHARE))
+                bounded = kp._replace(stall_expansions=max(1, kp.stall_expansions // BOUNDED_REVERSED_SHARE))
                 back = self._reversed(run._replace(kp=bounded), start, *fields)
                 if back is None:
                     return run, unreachable(result.expansions, t0)
@@ -396,9 +401,12 @@ class HybridAStar:
         (a reversed run's path driven from the real start to the real goal)."""
         params, lat = self.params, self.lattice
         ls, lg, goal, kp = run.ls, run.lg, run.goal, run.kp
+        trace, began = runs.run_trace(), time.thread_time()
         status, goal_node, expansions, node_pose, node_parent, node_prim, _n, rs_types, rs_lengths = search_kernel(
             ls, lg, tuple(kp), tuple(run.heuristic.state), tuple(exact), self._coarse_values, self._tables_values,
             state_node, cutoff_cell())
+        if trace is not None:
+            trace.append(runs.kernel_run(run, int(expansions), int(status), goal_node >= 0, began))
         elapsed = time.perf_counter() - t0
         if goal_node < 0:
             message = {
@@ -429,8 +437,7 @@ class HybridAStar:
                             motions=motions, swept_clear=clear)
 
     def _driven(self, prims: np.ndarray, rs_types, rs_lengths, rs_nseg: int) -> tuple:
-        """The motions of the traced path (``part_geometry.search_motions``): the driven primitives,
-        then the first ``rs_nseg`` segments of the shot."""
+        """The traced path's motions (``search_motions``): the primitives, the shot's first ``rs_nseg`` segments."""
         lat, radius = self.lattice, self.checker.vehicle.min_turning_radius
         return search_motions(prims.tolist(), rs_types[:rs_nseg].tolist(), rs_lengths[:rs_nseg].tolist(), radius,
                               lat.prim_len, lat.prim_dth * radius)
@@ -441,23 +448,3 @@ def _padded(checker: CollisionChecker, pad: float) -> Footprint:
     polygon = np.ascontiguousarray(pad_polygon(checker.polygon, pad))
     reach = float(np.max(np.hypot(polygon[:, 0], polygon[:, 1])))
     return Footprint(polygon, footprint_circles(polygon), reach, 2.0 * pad)
-
-
-def _pose_floats(field_name: str, pose) -> tuple[float, float, float]:
-    """``pose`` as three finite floats (a tuple of three finite Python floats as it is), else
-    InputError naming ``field_name`` and the component (``require_finite``)."""
-    if type(pose) is tuple and len(pose) == 3:
-        x, y, t = pose
-        if type(x) is float and type(y) is float and type(t) is float and math.isfinite(x + y + t):
-            return pose
-    return tuple(require_finite(f"{field_name}.{n}", v) for n, v in zip("xyt", _triple(field_name, pose), strict=True))
-
-
-def _triple(field_name: str, pose) -> tuple:
-    try:
-        values = tuple(pose)
-    except TypeError:
-        raise InputError(field_name, pose, "must be a pose (x, y, theta)") from None
-    if len(values) != 3:
-        raise InputError(field_name, pose, "must have exactly three numbers x, y, theta")
-    return values
