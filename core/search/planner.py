@@ -319,9 +319,9 @@ class HybridAStar:
         hitting it with an analytic shot), its path driven the other way; an exhausted reversed
         search proves the goal unreachable. If that stalls too, the forward search runs again
         without the stall limit (as without stall detection); not ``exhaustive``: the reversed
-        search has an eighth of the stall budget (``BOUNDED_REVERSED_SHARE``), and when it stalls too
-        the search ends (reason ``stalled``). A goal in ``tight_goals`` (kept by the caller: one request's goals
-        that stalled a forward search) is searched reversed first. ``fields``: (``plan``'s
+        search has an eighth of the stall budget (``BOUNDED_REVERSED_SHARE``), and when it stalls
+        too the search ends (reason ``stalled``). A goal in ``tight_goals`` (kept by the caller: one
+        request's goals that stalled a forward search) is searched reversed first. ``fields``: (``plan``'s
         ``fields``, the ExitStack holding their locks). Returns the run that gave the result and it."""
         kp = run.kp
         can_reverse, spent = reversible(kp), 0
@@ -337,24 +337,9 @@ class HybridAStar:
         result.expansions += spent
         if result.reason != STALLED:
             return run, result
-        if not exhaustive:  # one bounded reversed search, then the caller gives way (its next search starts reversed)
-            if can_reverse and time.perf_counter() < min(kp.deadline, cutoff_cell()[0]):
-                bounded = kp._replace(stall_expansions=max(1, kp.stall_expansions // BOUNDED_REVERSED_SHARE))
-                back = self._reversed(run._replace(kp=bounded), start, *fields)
-                if back is None:
-                    return run, unreachable(result.expansions, t0)
-                reversed_result = self._search(back, state_node, self._exact, t0)
-                reversed_result.expansions += result.expansions
-                if reversed_result.path is not None or reversed_result.reason != STALLED:
-                    if reversed_result.path is not None and tight_goals is not None:
-                        tight_goals.add(run.goal)
-                    return back, reversed_result
-                result = reversed_result
-            if can_reverse and tight_goals is not None:
-                tight_goals.add(run.goal)
-            return run, result
+        stall = kp.stall_expansions if exhaustive else max(1, kp.stall_expansions // BOUNDED_REVERSED_SHARE)
         if can_reverse and time.perf_counter() < min(kp.deadline, cutoff_cell()[0]):  # no new field when late
-            back = self._reversed(run, start, *fields)
+            back = self._reversed(run._replace(kp=kp._replace(stall_expansions=stall)), start, *fields)
             if back is None:
                 return run, unreachable(result.expansions, t0)
             reversed_result = self._search(back, state_node, self._exact, t0)
@@ -364,6 +349,10 @@ class HybridAStar:
                     tight_goals.add(run.goal)
                 return back, reversed_result
             result = reversed_result
+        if not exhaustive:  # the caller gives way; its next search towards the goal starts reversed
+            if can_reverse and tight_goals is not None:
+                tight_goals.add(run.goal)
+            return run, result
         again = run._replace(kp=kp._replace(stall_expansions=0))
         final = self._search(again, state_node, self._exact, t0)
         final.expansions += result.expansions
