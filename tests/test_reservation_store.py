@@ -264,3 +264,35 @@ def test_two_grants_for_one_vehicle_from_one_stand_only_one_goes_in(store: Reser
     granted = [o for o in outcomes if o != "stale"]
     assert len(outcomes) == 6 and len(granted) == 1
     assert {x.plan_id for x in store.active(plant, 11)} == {granted[0]}
+
+
+def test_windows_on_matches_every_window_held_as_stands_come_and_go(store: ReservationStore, plant: str):
+    """Reads of the open-ended windows only (``after`` past every finite end: the stand check) and
+    of all windows answer what the store holds, as vehicles come to stand, plan on and leave."""
+    rng = random.Random(5)
+    cells = [f"A/{i},0" for i in range(12)]
+    t, granted, refused = 0.0, 0, 0
+    for step in range(60):
+        vehicle = f"agv{rng.randrange(4)}"
+        t += 5.0
+        if step % 7 == 6:
+            store.release(plant, vehicle)
+        else:
+            lo = rng.randrange(len(cells) - 2)
+            path = cells[lo:lo + 3]
+            plan = [w(vehicle, c, t + i, t + i + 1.5, f"p{step}") for i, c in enumerate(path[:-1])]
+            plan.append(w(vehicle, path[-1], t + 2, INF, f"p{step}"))
+            try:
+                store.grant(plant, vehicle, plan, truncate_at=t)
+                granted += 1
+            except GrantConflict:
+                refused += 1
+        held = store.active(plant, -1e308)
+        for after in (0.0, t, t + 3.0, t + 1e6, 1e300):
+            for exclude in (None, vehicle):
+                want = {c: sorted((x for x in held if x.resource == c and x.end > after and x.vehicle != exclude),
+                                  key=lambda x: x.start) for c in cells}
+                assert store.windows_on(plant, cells, after, exclude_vehicle=exclude) == want, (step, after)
+    assert granted > 20 and refused > 0
+    if isinstance(store, EmbeddedStore):
+        assert store.windows_on(plant, cells, INF) == {c: [] for c in cells}

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import bisect
 import contextlib
+import math
 import sqlite3
 import threading
 from collections.abc import Iterable, Iterator, Sequence
@@ -43,15 +44,33 @@ def _start(w: Window) -> float:
 
 
 class _Plant:
-    """One plant's windows: per resource sorted by start (disjoint), per vehicle a set."""
+    """One plant's windows: per resource sorted by start (disjoint), per vehicle a set; and per
+    resource its open-ended window (at most one: they are disjoint), with an upper bound of every
+    finite window's end, so a read of the open-ended windows alone (a stand check) needs no
+    search of the lists."""
 
     def __init__(self) -> None:
         self.by_resource: dict[str, list[Window]] = {}
         self.by_vehicle: dict[str, set[Window]] = {}
+        self.open_ended: dict[str, Window] = {}
+        self.finite_ends_below = -math.inf  # no finite window ends after it (never lowered)
 
     def add(self, w: Window) -> None:
         bisect.insort(self.by_resource.setdefault(w.resource, []), w, key=_start)
         self.by_vehicle.setdefault(w.vehicle, set()).add(w)
+        if math.isinf(w.end):
+            self.open_ended[w.resource] = w
+        elif w.end > self.finite_ends_below:
+            self.finite_ends_below = w.end
+
+    def open_ended_on(self, resources: Iterable[str], exclude_vehicle: str | None) -> dict[str, list[Window]]:
+        """Per resource (each one a key), its open-ended window unless ``exclude_vehicle``'s."""
+        found: dict[str, list[Window]] = {r: [] for r in resources}
+        held = self.open_ended
+        for r in held.keys() & found.keys():
+            if held[r].vehicle != exclude_vehicle:
+                found[r] = [held[r]]
+        return found
 
     def remove(self, w: Window) -> None:
         lst = self.by_resource[w.resource]
@@ -61,6 +80,8 @@ class _Plant:
         del lst[i]
         if not lst:
             del self.by_resource[w.resource]
+        if math.isinf(w.end) and self.open_ended.get(w.resource) == w:
+            del self.open_ended[w.resource]
         own = self.by_vehicle[w.vehicle]
         own.discard(w)
         if not own:
@@ -133,6 +154,10 @@ class EmbeddedStore:
     ) -> dict[str, list[Window]]:
         with self._lock:
             state = self._plant(plant)
+            if math.isinf(after):
+                return {r: [] for r in resources}
+            if after >= state.finite_ends_below:  # only open-ended windows end after it
+                return state.open_ended_on(resources, exclude_vehicle)
             found: dict[str, list[Window]] = {}
             for r in resources:
                 lst = state.by_resource.get(r, [])

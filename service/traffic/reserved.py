@@ -38,6 +38,7 @@ from ..codec import ServiceError
 from ..outcome import PlanOutcome
 from ..replies import error_reply
 from .alternatives import AlternativesBook
+from .prepared import PreparedPaths
 from .pruning import body_points, free_running_s, stand_blocked, stand_in_the_way
 from .timed import DriveWait, TimedFields
 
@@ -111,6 +112,7 @@ class TrafficDesk:
         #: add to it); a vehicle not in it stands nowhere. None: unknown (or a shared store)
         self._holders: set[str] | None = None
         self.alternatives = AlternativesBook()  # zone-route alternatives per pair, planned in the background
+        self.prepared = PreparedPaths()  # each path's departure-independent part of its schedule
         #: called with (vehicle, plan_id, poses' x y, their times) after each grant
         self.granted: Callable[[str, str, np.ndarray, np.ndarray], None] | None = None
 
@@ -177,7 +179,8 @@ class TrafficDesk:
         phases = phases if phases is not None else {}
         t0 = time.perf_counter()
         first = candidate(entry)
-        profile = backend.plant.profile(entry.reply.profile or entry.reply.vehicle)
+        profile_key = entry.reply.profile or entry.reply.vehicle
+        profile = backend.plant.profile(profile_key)
         grid = self.grid(backend)
         key = request_digest(request)
         start_cells, goal_cells = (self.pose_cells(grid, profile, first[1][i]) for i in (0, -1))
@@ -196,8 +199,9 @@ class TrafficDesk:
 
         def timed_of(option: tuple[CachedPlan, np.ndarray, list]) -> TimedPlan:
             _, poses, parts = option
+            prepared = self.prepared.get(backend.version, str(profile_key), grid, profile, poses, parts, self.settings)
             return schedule(grid, profile, poses, parts, depart_at, vehicle, lookup, self.settings,
-                            plan_id_for(poses[-1, :3]))
+                            plan_id_for(poses[-1, :3]), prepared)
 
         points = body_points(profile, self.settings.margin_m)
 
