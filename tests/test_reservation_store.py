@@ -6,6 +6,7 @@ embedded store keeps every window across a restart."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import random
 import sys
@@ -288,7 +289,7 @@ def test_windows_on_matches_every_window_held_as_stands_come_and_go(store: Reser
             except GrantConflict:
                 refused += 1
         held = store.active(plant, -1e308)
-        for after in (0.0, t, t + 3.0, t + 1e6, 1e300):
+        for after in (-INF, 0.0, t, t + 3.0, t + 1e6, 1e300):
             for exclude in (None, vehicle):
                 want = {c: sorted((x for x in held if x.resource == c and x.end > after and x.vehicle != exclude),
                                   key=lambda x: x.start) for c in cells}
@@ -296,3 +297,37 @@ def test_windows_on_matches_every_window_held_as_stands_come_and_go(store: Reser
     assert granted > 20 and refused > 0
     if isinstance(store, EmbeddedStore):
         assert store.windows_on(plant, cells, INF) == {c: [] for c in cells}
+
+
+def test_embedded_restart_keeps_every_window_after_grants_shifts_trims_and_releases(tmp_path: Path):
+    """Each change writes only the rows it changes; a restart (and a kill: every change is its
+    own committed transaction before the call returns) reads back exactly the windows held."""
+    path = tmp_path / "reservations.db"
+    store = EmbeddedStore(path)
+    rng = random.Random(11)
+    cells = [f"A/{i},0" for i in range(10)]
+    t = 0.0
+    for step in range(80):
+        vehicle = f"agv{rng.randrange(3)}"
+        t += 4.0
+        action = step % 9
+        if action == 8:
+            store.release(plant="p", vehicle=vehicle, after=t + 1.0 if step % 2 else None)
+        elif action == 7:
+            with contextlib.suppress(GrantConflict):
+                store.shift("p", vehicle, t, 0.5)
+        elif action == 6:
+            store.trim("p", vehicle, t)
+        else:
+            lo = rng.randrange(len(cells) - 3)
+            plan = [w(vehicle, c, t + i, t + i + 1.5, f"p{step}") for i, c in enumerate(cells[lo:lo + 3])]
+            plan.append(w(vehicle, cells[lo + 3], t + 3, INF, f"p{step}"))
+            with contextlib.suppress(GrantConflict):
+                store.grant("p", vehicle, plan, truncate_at=t)
+        if step % 20 == 19:
+            held = store.active("p", -INF)
+            store.close()
+            store = EmbeddedStore(path)
+            assert store.active("p", -INF) == held, step
+    assert store.active("p", -INF)
+    store.close()

@@ -32,6 +32,7 @@ CREATE TABLE IF NOT EXISTS reservations (
     start_t REAL NOT NULL, end_t REAL NOT NULL
 );
 CREATE INDEX IF NOT EXISTS reservations_vehicle ON reservations (plant, vehicle);
+CREATE INDEX IF NOT EXISTS reservations_row ON reservations (plant, vehicle, resource, start_t);
 CREATE TABLE IF NOT EXISTS receipts (
     plant TEXT NOT NULL, vehicle TEXT NOT NULL, receipt TEXT NOT NULL, PRIMARY KEY (plant, vehicle)
 );
@@ -125,16 +126,17 @@ class EmbeddedStore:
             self._plants[plant] = _Plant()
         return self._plants[plant]
 
-    def _write(self, plant: str, vehicles: dict[str, Iterable[Window]], receipt: Receipt | None = None) -> None:
-        """One transaction: each of ``vehicles``' rows replaced by the windows given (and the
-        receipt of the one vehicle's grant, when given)."""
-        rows = [(plant, w.resource, v, w.plan_id, w.start, w.end) for v, ws in vehicles.items() for w in ws]
+    def _write(self, plant: str, vehicle: str, removed: Iterable[Window], added: Iterable[Window],
+               receipt: Receipt | None = None) -> None:
+        """One transaction: the rows of ``vehicle``'s windows ``removed`` deleted (a vehicle's
+        windows on one resource are disjoint: vehicle, resource and start name a row), ``added``
+        inserted, and the receipt of its grant (when given) kept."""
         with self._transaction():
-            self._db.executemany("DELETE FROM reservations WHERE plant = ? AND vehicle = ?",
-                                 [(plant, v) for v in vehicles])
-            self._db.executemany(f"INSERT INTO reservations ({COLUMNS}) VALUES (?, ?, ?, ?, ?, ?)", rows)
+            self._db.executemany("DELETE FROM reservations WHERE plant = ? AND vehicle = ? AND resource = ? "
+                                 "AND start_t = ?", [(plant, vehicle, w.resource, w.start) for w in removed])
+            self._db.executemany(f"INSERT INTO reservations ({COLUMNS}) VALUES (?, ?, ?, ?, ?, ?)",
+                                 [(plant, w.resource, vehicle, w.plan_id, w.start, w.end) for w in added])
             if receipt is not None:
-                (vehicle,) = vehicles
                 self._db.execute("INSERT OR REPLACE INTO receipts (plant, vehicle, receipt) VALUES (?, ?, ?)",
                                  (plant, vehicle, receipt.to_json()))
 
@@ -154,7 +156,7 @@ class EmbeddedStore:
     ) -> dict[str, list[Window]]:
         with self._lock:
             state = self._plant(plant)
-            if math.isinf(after):
+            if after == math.inf:
                 return {r: [] for r in resources}
             if after >= state.finite_ends_below:  # only open-ended windows end after it
                 return state.open_ended_on(resources, exclude_vehicle)
@@ -187,8 +189,7 @@ class EmbeddedStore:
                 holder = state.holder(w, changed)
                 if holder is not None:
                     raise GrantConflict(holder.vehicle, holder.resource, holder, w)
-            kept = [changed.get(w, w) for w in own]
-            self._write(plant, {vehicle: [w for w in kept if w is not None] + ordered}, receipt)
+            self._write(plant, vehicle, changed, [c for c in changed.values() if c is not None] + ordered, receipt)
             self._apply(state, changed, ordered)
             if receipt is not None:
                 self._receipts[(plant, vehicle)] = receipt
@@ -211,7 +212,7 @@ class EmbeddedStore:
             changed = {w: released(w, after) for w in own}
             changed = {w: c for w, c in changed.items() if c != w}
             if changed:
-                self._write(plant, {vehicle: [changed.get(w, w) for w in own if changed.get(w, w) is not None]})
+                self._write(plant, vehicle, changed, [c for c in changed.values() if c is not None])
                 self._apply(state, changed, ())
             return len(changed)
 
@@ -228,7 +229,7 @@ class EmbeddedStore:
                 if holder is not None:
                     raise GrantConflict(holder.vehicle, holder.resource, holder, new)
             if moved:
-                self._write(plant, {vehicle: [moved.get(w, w) for w in own]})
+                self._write(plant, vehicle, moved, moved.values())
                 self._apply(state, dropped, moved.values())
             return sorted(moved.values(), key=lambda w: (w.start, w.resource))
 
@@ -238,7 +239,7 @@ class EmbeddedStore:
             own = state.by_vehicle.get(vehicle, set())
             left = [w for w in own if w.end <= before]
             if left:
-                self._write(plant, {vehicle: [w for w in own if w.end > before]})
+                self._write(plant, vehicle, left, ())
                 self._apply(state, dict.fromkeys(left), ())
             return len(left)
 
