@@ -11,7 +11,16 @@ import pytest
 from support.traffic_scenario import WindowTable, default_grid, planned
 
 from corridor.core.traffic.schedule import Blocked, TrafficSettings, schedule, standing_windows, time_path
-from corridor.service.traffic.pruning import body_points, covered_cells, free_running_s, stand_blocked, stand_in_the_way
+from corridor.service.reservations.embedded import EmbeddedStore
+from corridor.service.traffic.pruning import (
+    body_cells,
+    body_points,
+    covered_cells,
+    first_stand,
+    free_running_s,
+    stand_blocked,
+    stand_in_the_way,
+)
 
 T0 = 1_800_000_000.0
 SETTINGS = TrafficSettings()
@@ -36,6 +45,14 @@ def test_a_path_crossing_a_standing_vehicle_is_one_the_scheduler_blocks(default_
             store.grant("standing", standing_windows(grid, profile, pose, T0 - 5.0, "standing", SETTINGS), T0 - 5.0)
             lookup = store.lookup_for("mover")
             stand = stand_in_the_way(grid, path.poses, points, lookup, T0 + SETTINGS.margin_s, 1e300)
+            # the service's read: the embedded store's open-ended index, the body's cells kept per path
+            embedded = EmbeddedStore(None)
+            embedded.grant("p", "standing", standing_windows(grid, profile, pose, T0 - 5.0, "standing", SETTINGS),
+                           T0 - 5.0)
+            body = body_cells(grid, path.poses, points)
+            assert first_stand(body, embedded.open_ended("p", body.name_set, "mover"), T0 + SETTINGS.margin_s) == stand
+            assert embedded.open_ended("p", body.name_set, "standing") == {}
+            embedded.close()
             crosses = stand is not None
             if crosses:  # named as the scheduler names a vehicle standing in the way
                 assert stand.vehicle == "standing" and stand.resource in store.by_resource

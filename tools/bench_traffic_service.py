@@ -52,10 +52,15 @@ class Latencies:
     ok_ms: list[float] = field(default_factory=list)
     codes: dict[str, int] = field(default_factory=dict)
     phases: dict[str, list[float]] = field(default_factory=dict)
+    #: per reply: (latency ms, reply code, its ``timing`` total_ms, queue_ms and phases, ms), for the slowest 1 %
+    each: list[tuple[float, str, dict[str, float]]] = field(default_factory=list)
 
     def add(self, ms: float, reply: dict[str, Any]) -> None:
         self.ms.append(ms)
-        for name, value in ((reply.get("timing") or {}).get("phases") or {}).items():
+        timing = reply.get("timing") or {}
+        own = {k: float(timing[k]) for k in ("total_ms", "queue_ms") if isinstance(timing.get(k), (int, float))}
+        for name, value in (timing.get("phases") or {}).items():
+            own[name] = float(value)
             if name.startswith("traffic_") or name in ("total", "queue_ms"):
                 self.phases.setdefault(name, []).append(float(value))
         if reply.get("cache_hit"):
@@ -66,6 +71,12 @@ class Latencies:
         if code != "ok" and os.environ.get("CORRIDOR_BENCH_VERBOSE"):
             print(reply["error"], file=sys.stderr)
         self.codes[code] = self.codes.get(code, 0) + 1
+        self.each.append((ms, code, own))
+
+    def slowest(self, share: float = 0.01) -> list[dict[str, Any]]:
+        """The slowest ``share`` of the replies (at least one): latency, code, phases (ms)."""
+        n = max(1, round(len(self.each) * share))
+        return [{"ms": ms, "code": code, "phases": own} for ms, code, own in sorted(self.each, key=lambda e: -e[0])[:n]]
 
     def row(self, name: str) -> dict[str, Any]:
         return {"requests": name, "count": len(self.ms), "p50_ms": percentile(self.ms, 0.5),
@@ -73,7 +84,8 @@ class Latencies:
                 "cached_p99_ms": percentile(self.hit_ms, 0.99), "ok_p50_ms": percentile(self.ok_ms, 0.5),
                 "ok_p99_ms": percentile(self.ok_ms, 0.99), "codes": dict(sorted(self.codes.items())),
                 "phases_p50_ms": {k: percentile(v, 0.5) for k, v in sorted(self.phases.items())},
-                "phases_p99_ms": {k: percentile(v, 0.99) for k, v in sorted(self.phases.items())}}
+                "phases_p99_ms": {k: percentile(v, 0.99) for k, v in sorted(self.phases.items())},
+                "slowest_1pct": self.slowest()}
 
 
 def free_port() -> int:
@@ -239,6 +251,12 @@ def markdown(results: list[dict[str, Any]]) -> str:
                              "phases p50/p99 ms "
                              + ", ".join(f"{k} {row['phases_p50_ms'][k]:.1f}/{row['phases_p99_ms'][k]:.1f}"
                                          for k in row["phases_p50_ms"]))
+    for res in results:
+        for row in res["rows"]:
+            slow = "; ".join(f"{e['ms']:.1f} ms {e['code']} (" + ", ".join(f"{k} {v:.1f}" for k, v in
+                                                                     sorted(e["phases"].items())) + ")"
+                             for e in row["slowest_1pct"])
+            lines.append(f"- {res['plant']}, {res['policy']}, {row['requests']}: slowest 1 %: {slow}")
     for res in results:
         lines.append(f"- {res['plant']}, {res['policy']}, {res['vehicles']} vehicles ({res['sites']} sites): "
                      f"{res['missions']} missions driven, {res['sent_on']} vehicles sent on, reserved p99 / "

@@ -168,6 +168,14 @@ class EmbeddedStore:
                 found[r] = [w for w in lst[i:] if w.vehicle != exclude_vehicle]
             return found
 
+    def open_ended(self, plant: str, resources: frozenset[str] | set[str],
+                   exclude_vehicle: str | None = None) -> dict[str, Window]:
+        """The open-ended window on each of ``resources`` that has one, but ``exclude_vehicle``'s
+        (the stand check's read: only the held resources are keys)."""
+        with self._lock:
+            held = self._plant(plant).open_ended
+            return {r: held[r] for r in resources.intersection(held) if held[r].vehicle != exclude_vehicle}
+
     def grant(self, plant: str, vehicle: str, windows: Sequence[Window], truncate_at: float,
               standing: str | None | Unchecked = UNCHECKED, receipt: Receipt | None = None) -> None:
         ordered = checked_batch(vehicle, windows)

@@ -7,7 +7,8 @@ have been granted earlier."""
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -64,6 +65,37 @@ def sparse(poses: np.ndarray, spacing: float) -> np.ndarray:
     return poses[np.r_[np.arange(0, len(poses) - 1, stride), len(poses) - 1]]
 
 
+@dataclass(frozen=True)
+class BodyCells:
+    """The cells a path's body certainly covers: per (sparse pose, point) its cell key (row-major:
+    by pose, then point), the distinct keys sorted, their names, and those names as a set."""
+
+    keys: np.ndarray
+    cells: np.ndarray
+    names: list[str]
+    name_set: frozenset[str]
+
+
+def body_cells(grid: CellGrid, poses: np.ndarray, points: np.ndarray) -> BodyCells:
+    """``BodyCells`` of the path ``poses`` (every pose about a quarter cell apart) for ``points``."""
+    keys = covered_keys(grid, sparse(poses, 0.5 * grid.size), points).ravel()
+    cells = np.unique(keys)
+    known, name = grid.names_known(), grid.name
+    names = [known.get(k) or name(k) for k in cells.tolist()]
+    return BodyCells(keys, cells, names, frozenset(names))
+
+
+def first_stand(body: BodyCells, held: Mapping[str, Window], since: float) -> Window | None:
+    """Of ``held`` (open-ended windows of other vehicles by resource, any subset of resources),
+    the stand from ``since`` or earlier on a cell of ``body``, the first along the path."""
+    standing = {c: w for c, w in held.items() if c in body.name_set and math.isinf(w.end) and w.start <= since}
+    if not standing:
+        return None
+    hit = np.array([n in standing for n in body.names])
+    first = np.flatnonzero(hit[np.searchsorted(body.cells, body.keys)])[0]
+    return standing[body.names[int(np.searchsorted(body.cells, body.keys[first]))]]
+
+
 def stand_in_the_way(grid: CellGrid, poses: np.ndarray, points: np.ndarray, lookup: Lookup, since: float,
                      open_ended_after: float) -> Window | None:
     """The open-ended window, from ``since`` (the departure plus the time margin) or earlier, of
@@ -72,17 +104,9 @@ def stand_in_the_way(grid: CellGrid, poses: np.ndarray, points: np.ndarray, look
     whatever else it meets."""
     if len(points) == 0:
         return None
-    keys = covered_keys(grid, sparse(poses, 0.5 * grid.size), points)
-    cells = np.unique(keys)
-    known, name = grid.names_known(), grid.name
-    names = [known.get(k) or name(k) for k in cells.tolist()]
-    held = lookup(names, open_ended_after)
-    standing = {c: w for c, ws in held.items() for w in ws if math.isinf(w.end) and w.start <= since}
-    if not standing:
-        return None
-    hit = np.array([n in standing for n in names])
-    first = np.flatnonzero(hit[np.searchsorted(cells, keys.ravel())])[0]  # row-major: by pose, then point
-    return standing[names[int(np.searchsorted(cells, keys.ravel()[first]))]]
+    body = body_cells(grid, poses, points)
+    held = lookup(body.names, open_ended_after)
+    return first_stand(body, {c: w for c, ws in held.items() for w in ws if math.isinf(w.end)}, since)
 
 
 def stand_blocked(vehicle: str, stand: Window) -> Blocked:

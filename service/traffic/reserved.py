@@ -39,7 +39,7 @@ from ..outcome import PlanOutcome
 from ..replies import error_reply
 from .alternatives import AlternativesBook
 from .prepared import PreparedPaths
-from .pruning import body_points, free_running_s, stand_blocked, stand_in_the_way
+from .pruning import body_points, first_stand, free_running_s, stand_blocked
 from .timed import DriveWait, TimedFields
 
 if TYPE_CHECKING:
@@ -205,17 +205,21 @@ class TrafficDesk:
 
         points = body_points(profile, self.settings.margin_m)
 
-        def in_the_way(poses: np.ndarray) -> Window | None:
+        def in_the_way(option: tuple[CachedPlan, np.ndarray, list]) -> Window | None:
             """A vehicle standing in the path's way since before it departs (in-process store only:
             a shared store's read costs a round trip, and the schedule reads the windows anyway)."""
-            if not self._in_process:
+            if not self._in_process or len(points) == 0:
                 return None
-            return stand_in_the_way(grid, poses, points, lookup, depart_at + self.settings.margin_s, OPEN_ENDED_AFTER)
+            _, poses, parts = option
+            body = self.prepared.body(backend.version, str(profile_key), grid, poses, parts, points)
+            assert isinstance(self.store, EmbeddedStore)
+            held = self.store.open_ended(self.plant, body.name_set, exclude_vehicle=vehicle)
+            return first_stand(body, held, depart_at + self.settings.margin_s)
         conflict: GrantConflict | None = None
         extra: list[tuple[CachedPlan, np.ndarray, list]] | None = None
         for _ in range(GRANT_ATTEMPTS):
             try:
-                stand = None if shut else in_the_way(first[1])
+                stand = None if shut else in_the_way(first)
                 if stand is not None:  # Blocked on its way for certain: no need to schedule it
                     raise stand_blocked(vehicle, stand)
                 best, timed = first, timed_of(first)
@@ -236,7 +240,7 @@ class TrafficDesk:
                 for option in extra:
                     if timed is not None and depart_at + free_running_s(option[2]) - 1e-7 >= timed.arrive_at - 1e-6:
                         continue  # even without a wait it arrives no earlier
-                    if in_the_way(option[1]) is not None:
+                    if in_the_way(option) is not None:
                         continue  # its schedule would be Blocked by a vehicle standing in its way
                     try:
                         other = timed_of(option)
