@@ -179,8 +179,7 @@ class TrafficDesk:
         phases = phases if phases is not None else {}
         t0 = time.perf_counter()
         first = candidate(entry)
-        profile_key = entry.reply.profile or entry.reply.vehicle
-        profile = backend.plant.profile(profile_key)
+        profile = backend.plant.profile(entry.reply.profile or entry.reply.vehicle)
         grid = self.grid(backend)
         key = request_digest(request)
         start_cells, goal_cells = (self.pose_cells(grid, profile, first[1][i]) for i in (0, -1))
@@ -198,8 +197,8 @@ class TrafficDesk:
             return self.store.windows_on(self.plant, resources, after, exclude_vehicle=vehicle)
 
         def timed_of(option: tuple[CachedPlan, np.ndarray, list]) -> TimedPlan:
-            _, poses, parts = option
-            prepared = self.prepared.get(backend.version, str(profile_key), grid, profile, poses, parts, self.settings)
+            plan, poses, parts = option
+            prepared = self.prepared.get(backend.version, plan, grid, profile, poses, parts, self.settings)
             return schedule(grid, profile, poses, parts, depart_at, vehicle, lookup, self.settings,
                             plan_id_for(poses[-1, :3]), prepared)
 
@@ -210,8 +209,8 @@ class TrafficDesk:
             a shared store's read costs a round trip, and the schedule reads the windows anyway)."""
             if not self._in_process or len(points) == 0:
                 return None
-            _, poses, parts = option
-            body = self.prepared.body(backend.version, str(profile_key), grid, poses, parts, points)
+            plan, poses, _ = option
+            body = self.prepared.body(backend.version, plan, grid, poses, points)
             assert isinstance(self.store, EmbeddedStore)
             held = self.store.open_ended(self.plant, body.name_set, exclude_vehicle=vehicle)
             return first_stand(body, held, depart_at + self.settings.margin_s)
