@@ -31,9 +31,7 @@ def test_alternatives_come_from_the_background_and_are_kept_per_pair():
         assert len(profile.checker.path_collisions(poses)) == 0
         assert motion_problems(poses, plan.reply.spacing * 1.6, profile.vehicle.max_curvature) == []
     assert pair_key(backend, 1, route) != pair_key(backend, 0, route)  # another fleet state: planned anew
-    at_once = AlternativesBook()  # a plan blocked on its way: planned on the caller's time (ranks on threads)
+    at_once = AlternativesBook()  # a plan blocked on its way: planned on the caller's thread
     now = at_once.ready(backend, fleet, route, now=True)
     assert [p.reply.duration for p in now] == [p.reply.duration for p in found]
-    # ranks planned on threads at once give the plans planned one after another, in rank order
-    assert all(np.array_equal(a.path_poses, b.path_poses) for a, b in zip(now, found, strict=True))
     assert at_once.ready(backend, fleet, route) is now

@@ -8,15 +8,13 @@ alternatives are ready uses the plain plan alone. A plain plan that is ``Blocked
 from __future__ import annotations
 
 import contextlib
-import functools
 import logging
 import os
 import queue
 import threading
 from collections import OrderedDict
-from collections.abc import Callable, Iterable
-from concurrent.futures import ThreadPoolExecutor
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from corridor.core.request import RouteRequest
@@ -46,26 +44,11 @@ def pair_key(backend: PlantBackend, seq: int, route: RouteRequest) -> PairKey:
             target_text(route.start), target_text(route.goal))
 
 
-#: Threads planning a request's alternatives at once (one per rank; the search kernels release
-#: the GIL), made on first use.
-_NOW_POOL: ThreadPoolExecutor | None = None
-_NOW_POOL_LOCK = threading.Lock()
-
-
-def _now_pool() -> ThreadPoolExecutor:
-    global _NOW_POOL
-    with _NOW_POOL_LOCK:
-        if _NOW_POOL is None:
-            _NOW_POOL = ThreadPoolExecutor(max_workers=COUNT - 1, thread_name_prefix="corridor-alternatives-now")
-        return _NOW_POOL
-
-
 def plan_alternatives(backend: PlantBackend, fleet: FleetStateHolder, route: RouteRequest,
-                      count: int = COUNT, parallel: bool = False) -> list[CachedPlan]:
+                      count: int = COUNT) -> list[CachedPlan]:
     """The plans of ``route`` along the next ``count - 1`` shortest zone routes (under the fleet
     state, as any plan; ``plan_route(..., route_rank=k)``); none for ``hybrid_astar`` or a plant
-    without zones. Never in the plan cache: only the plain plan is. ``parallel``: the ranks are
-    planned on threads at once (a request waiting for them), with the same result."""
+    without zones. Never in the plan cache: only the plain plan is."""
     from corridor.core.errors import CorridorError
     from corridor.core.planners import plan_route
     from corridor.core.request import Algorithm
@@ -77,22 +60,11 @@ def plan_alternatives(backend: PlantBackend, fleet: FleetStateHolder, route: Rou
     if route.algorithm is Algorithm.HYBRID_ASTAR or not plant.has_zones:
         return []
     planned = fleet.planning(route, None).route
-
-    def ranked(rank: int) -> Any:
-        try:
-            return plan_route(plant, planned, route_rank=rank)
-        except CorridorError as exc:
-            return exc
-
-    ranks = range(1, count)
-    if parallel and len(ranks) > 1:
-        futures = [_now_pool().submit(ranked, rank) for rank in ranks]
-        results: Iterable[Any] = (f.result() for f in futures)
-    else:
-        results = (ranked(rank) for rank in ranks)
     found: list[CachedPlan] = []
-    for result in results:  # in rank order, as planned one after another
-        if isinstance(result, CorridorError):
+    for rank in range(1, count):
+        try:
+            result = plan_route(plant, planned, route_rank=rank)
+        except CorridorError:
             break
         if not result.ok or result.path is None:
             if result.error is not None and getattr(result.error, "field", None) == "route_rank":
@@ -110,8 +82,6 @@ class AlternativesBook:
     def __init__(self, plan: Callable[[PlantBackend, FleetStateHolder, RouteRequest], list[CachedPlan]]
                  = plan_alternatives) -> None:
         self._plan = plan
-        #: a request's own planning (``ready(..., now=True)``): the ranks at once
-        self._plan_now = functools.partial(plan_alternatives, parallel=True) if plan is plan_alternatives else plan
         self._ready: OrderedDict[PairKey, list[CachedPlan]] = OrderedDict()
         self._pending: set[PairKey] = set()
         self._lock = threading.Lock()
@@ -137,7 +107,7 @@ class AlternativesBook:
                     self._thread = threading.Thread(target=self._work, name="corridor-alternatives", daemon=True)
                     self._thread.start()
         if now:
-            found = self._plan_now(backend, fleet, route)
+            found = self._plan(backend, fleet, route)
             self._keep(key, found)
             return found
         if not queued:
