@@ -167,8 +167,9 @@ class TrafficDesk:
         is blocked on its way ``others(True)`` (planned now if need be) are scheduled too and the
         earliest arrival is granted. A start or goal another vehicle stands on (``ends_shut``) is
         ``blocked`` from the plain schedule alone; a path crossing a vehicle standing since before
-        the departure (``pruning.stand_in_the_way``; with the in-process store only, where that
-        read costs no round trip) is Blocked without a schedule. Nothing is
+        the departure (``pruning.first_stand`` on the store's open-ended windows; with the
+        in-process store only, where that read costs no round trip) is Blocked without a schedule.
+        Nothing is
         granted once ``deadline`` (``time.perf_counter``) has passed: ServiceError ``timeout``
         then. ``phases`` gets the milliseconds of ``traffic_schedule``, ``traffic_alternatives``
         and ``traffic_grant``. Returns the schedule and the
