@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import bisect
 import contextlib
+import math
 import sqlite3
 import threading
 from collections.abc import Iterable, Iterator, Sequence
@@ -31,6 +32,7 @@ CREATE TABLE IF NOT EXISTS reservations (
     start_t REAL NOT NULL, end_t REAL NOT NULL
 );
 CREATE INDEX IF NOT EXISTS reservations_vehicle ON reservations (plant, vehicle);
+CREATE INDEX IF NOT EXISTS reservations_row ON reservations (plant, vehicle, resource, start_t);
 CREATE TABLE IF NOT EXISTS receipts (
     plant TEXT NOT NULL, vehicle TEXT NOT NULL, receipt TEXT NOT NULL, PRIMARY KEY (plant, vehicle)
 );
@@ -43,15 +45,33 @@ def _start(w: Window) -> float:
 
 
 class _Plant:
-    """One plant's windows: per resource sorted by start (disjoint), per vehicle a set."""
+    """One plant's windows: per resource sorted by start (disjoint), per vehicle a set; and per
+    resource its open-ended window (at most one: they are disjoint), with an upper bound of every
+    finite window's end, so a read of the open-ended windows alone (a stand check) needs no
+    search of the lists."""
 
     def __init__(self) -> None:
         self.by_resource: dict[str, list[Window]] = {}
         self.by_vehicle: dict[str, set[Window]] = {}
+        self.open_ended: dict[str, Window] = {}
+        self.finite_ends_below = -math.inf  # no finite window ends after it (never lowered)
 
     def add(self, w: Window) -> None:
         bisect.insort(self.by_resource.setdefault(w.resource, []), w, key=_start)
         self.by_vehicle.setdefault(w.vehicle, set()).add(w)
+        if math.isinf(w.end):
+            self.open_ended[w.resource] = w
+        elif w.end > self.finite_ends_below:
+            self.finite_ends_below = w.end
+
+    def open_ended_on(self, resources: Iterable[str], exclude_vehicle: str | None) -> dict[str, list[Window]]:
+        """Per resource (each one a key), its open-ended window unless ``exclude_vehicle``'s."""
+        found: dict[str, list[Window]] = {r: [] for r in resources}
+        held = self.open_ended
+        for r in held.keys() & found.keys():
+            if held[r].vehicle != exclude_vehicle:
+                found[r] = [held[r]]
+        return found
 
     def remove(self, w: Window) -> None:
         lst = self.by_resource[w.resource]
@@ -61,6 +81,8 @@ class _Plant:
         del lst[i]
         if not lst:
             del self.by_resource[w.resource]
+        if math.isinf(w.end) and self.open_ended.get(w.resource) == w:
+            del self.open_ended[w.resource]
         own = self.by_vehicle[w.vehicle]
         own.discard(w)
         if not own:
@@ -104,16 +126,17 @@ class EmbeddedStore:
             self._plants[plant] = _Plant()
         return self._plants[plant]
 
-    def _write(self, plant: str, vehicles: dict[str, Iterable[Window]], receipt: Receipt | None = None) -> None:
-        """One transaction: each of ``vehicles``' rows replaced by the windows given (and the
-        receipt of the one vehicle's grant, when given)."""
-        rows = [(plant, w.resource, v, w.plan_id, w.start, w.end) for v, ws in vehicles.items() for w in ws]
+    def _write(self, plant: str, vehicle: str, removed: Iterable[Window], added: Iterable[Window],
+               receipt: Receipt | None = None) -> None:
+        """One transaction: the rows of ``vehicle``'s windows ``removed`` deleted (a vehicle's
+        windows on one resource are disjoint: vehicle, resource and start name a row), ``added``
+        inserted, and the receipt of its grant (when given) kept."""
         with self._transaction():
-            self._db.executemany("DELETE FROM reservations WHERE plant = ? AND vehicle = ?",
-                                 [(plant, v) for v in vehicles])
-            self._db.executemany(f"INSERT INTO reservations ({COLUMNS}) VALUES (?, ?, ?, ?, ?, ?)", rows)
+            self._db.executemany("DELETE FROM reservations WHERE plant = ? AND vehicle = ? AND resource = ? "
+                                 "AND start_t = ?", [(plant, vehicle, w.resource, w.start) for w in removed])
+            self._db.executemany(f"INSERT INTO reservations ({COLUMNS}) VALUES (?, ?, ?, ?, ?, ?)",
+                                 [(plant, w.resource, vehicle, w.plan_id, w.start, w.end) for w in added])
             if receipt is not None:
-                (vehicle,) = vehicles
                 self._db.execute("INSERT OR REPLACE INTO receipts (plant, vehicle, receipt) VALUES (?, ?, ?)",
                                  (plant, vehicle, receipt.to_json()))
 
@@ -133,6 +156,10 @@ class EmbeddedStore:
     ) -> dict[str, list[Window]]:
         with self._lock:
             state = self._plant(plant)
+            if after == math.inf:
+                return {r: [] for r in resources}
+            if after >= state.finite_ends_below:  # only open-ended windows end after it
+                return state.open_ended_on(resources, exclude_vehicle)
             found: dict[str, list[Window]] = {}
             for r in resources:
                 lst = state.by_resource.get(r, [])
@@ -140,6 +167,14 @@ class EmbeddedStore:
                 i = bisect.bisect_right(lst, after, key=lambda w: w.end)
                 found[r] = [w for w in lst[i:] if w.vehicle != exclude_vehicle]
             return found
+
+    def open_ended(self, plant: str, resources: frozenset[str] | set[str],
+                   exclude_vehicle: str | None = None) -> dict[str, Window]:
+        """The open-ended window on each of ``resources`` that has one, but ``exclude_vehicle``'s
+        (the stand check's read: only the held resources are keys)."""
+        with self._lock:
+            held = self._plant(plant).open_ended
+            return {r: held[r] for r in resources.intersection(held) if held[r].vehicle != exclude_vehicle}
 
     def grant(self, plant: str, vehicle: str, windows: Sequence[Window], truncate_at: float,
               standing: str | None | Unchecked = UNCHECKED, receipt: Receipt | None = None) -> None:
@@ -162,8 +197,7 @@ class EmbeddedStore:
                 holder = state.holder(w, changed)
                 if holder is not None:
                     raise GrantConflict(holder.vehicle, holder.resource, holder, w)
-            kept = [changed.get(w, w) for w in own]
-            self._write(plant, {vehicle: [w for w in kept if w is not None] + ordered}, receipt)
+            self._write(plant, vehicle, changed, [c for c in changed.values() if c is not None] + ordered, receipt)
             self._apply(state, changed, ordered)
             if receipt is not None:
                 self._receipts[(plant, vehicle)] = receipt
@@ -186,7 +220,7 @@ class EmbeddedStore:
             changed = {w: released(w, after) for w in own}
             changed = {w: c for w, c in changed.items() if c != w}
             if changed:
-                self._write(plant, {vehicle: [changed.get(w, w) for w in own if changed.get(w, w) is not None]})
+                self._write(plant, vehicle, changed, [c for c in changed.values() if c is not None])
                 self._apply(state, changed, ())
             return len(changed)
 
@@ -203,7 +237,7 @@ class EmbeddedStore:
                 if holder is not None:
                     raise GrantConflict(holder.vehicle, holder.resource, holder, new)
             if moved:
-                self._write(plant, {vehicle: [moved.get(w, w) for w in own]})
+                self._write(plant, vehicle, moved, moved.values())
                 self._apply(state, dropped, moved.values())
             return sorted(moved.values(), key=lambda w: (w.start, w.resource))
 
@@ -213,7 +247,7 @@ class EmbeddedStore:
             own = state.by_vehicle.get(vehicle, set())
             left = [w for w in own if w.end <= before]
             if left:
-                self._write(plant, {vehicle: [w for w in own if w.end > before]})
+                self._write(plant, vehicle, left, ())
                 self._apply(state, dict.fromkeys(left), ())
             return len(left)
 

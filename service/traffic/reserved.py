@@ -38,7 +38,8 @@ from ..codec import ServiceError
 from ..outcome import PlanOutcome
 from ..replies import error_reply
 from .alternatives import AlternativesBook
-from .pruning import body_points, free_running_s, stand_blocked, stand_in_the_way
+from .prepared import PreparedPaths
+from .pruning import body_points, first_stand, free_running_s, stand_blocked
 from .timed import DriveWait, TimedFields
 
 if TYPE_CHECKING:
@@ -111,6 +112,7 @@ class TrafficDesk:
         #: add to it); a vehicle not in it stands nowhere. None: unknown (or a shared store)
         self._holders: set[str] | None = None
         self.alternatives = AlternativesBook()  # zone-route alternatives per pair, planned in the background
+        self.prepared = PreparedPaths()  # each path's departure-independent part of its schedule
         #: called with (vehicle, plan_id, poses' x y, their times) after each grant
         self.granted: Callable[[str, str, np.ndarray, np.ndarray], None] | None = None
 
@@ -165,8 +167,9 @@ class TrafficDesk:
         is blocked on its way ``others(True)`` (planned now if need be) are scheduled too and the
         earliest arrival is granted. A start or goal another vehicle stands on (``ends_shut``) is
         ``blocked`` from the plain schedule alone; a path crossing a vehicle standing since before
-        the departure (``pruning.stand_in_the_way``; with the in-process store only, where that
-        read costs no round trip) is Blocked without a schedule. Nothing is
+        the departure (``pruning.first_stand`` on the store's open-ended windows; with the
+        in-process store only, where that read costs no round trip) is Blocked without a schedule.
+        Nothing is
         granted once ``deadline`` (``time.perf_counter``) has passed: ServiceError ``timeout``
         then. ``phases`` gets the milliseconds of ``traffic_schedule``, ``traffic_alternatives``
         and ``traffic_grant``. Returns the schedule and the
@@ -195,23 +198,28 @@ class TrafficDesk:
             return self.store.windows_on(self.plant, resources, after, exclude_vehicle=vehicle)
 
         def timed_of(option: tuple[CachedPlan, np.ndarray, list]) -> TimedPlan:
-            _, poses, parts = option
+            plan, poses, parts = option
+            prepared = self.prepared.get(backend.version, plan, grid, profile, poses, parts, self.settings)
             return schedule(grid, profile, poses, parts, depart_at, vehicle, lookup, self.settings,
-                            plan_id_for(poses[-1, :3]))
+                            plan_id_for(poses[-1, :3]), prepared)
 
         points = body_points(profile, self.settings.margin_m)
 
-        def in_the_way(poses: np.ndarray) -> Window | None:
+        def in_the_way(option: tuple[CachedPlan, np.ndarray, list]) -> Window | None:
             """A vehicle standing in the path's way since before it departs (in-process store only:
             a shared store's read costs a round trip, and the schedule reads the windows anyway)."""
-            if not self._in_process:
+            if not self._in_process or len(points) == 0:
                 return None
-            return stand_in_the_way(grid, poses, points, lookup, depart_at + self.settings.margin_s, OPEN_ENDED_AFTER)
+            plan, poses, _ = option
+            body = self.prepared.body(backend.version, plan, grid, poses, points)
+            assert isinstance(self.store, EmbeddedStore)
+            held = self.store.open_ended(self.plant, body.name_set, exclude_vehicle=vehicle)
+            return first_stand(body, held, depart_at + self.settings.margin_s)
         conflict: GrantConflict | None = None
         extra: list[tuple[CachedPlan, np.ndarray, list]] | None = None
         for _ in range(GRANT_ATTEMPTS):
             try:
-                stand = None if shut else in_the_way(first[1])
+                stand = None if shut else in_the_way(first)
                 if stand is not None:  # Blocked on its way for certain: no need to schedule it
                     raise stand_blocked(vehicle, stand)
                 best, timed = first, timed_of(first)
@@ -232,7 +240,7 @@ class TrafficDesk:
                 for option in extra:
                     if timed is not None and depart_at + free_running_s(option[2]) - 1e-7 >= timed.arrive_at - 1e-6:
                         continue  # even without a wait it arrives no earlier
-                    if in_the_way(option[1]) is not None:
+                    if in_the_way(option) is not None:
                         continue  # its schedule would be Blocked by a vehicle standing in its way
                     try:
                         other = timed_of(option)
