@@ -41,6 +41,8 @@ class Asked:
     done: float
     ok: bool
     instance: str | None
+    service_ms: float = 0.0  # the reply's timing.total_ms: query arrival to reply on the instance
+    phases: str = ""
 
 
 class Served:
@@ -79,7 +81,11 @@ def _drive(client: PlannerClient, pairs: list[tuple[str, str]], tag: str, asked:
         v = min(vehicles, key=lambda v: v[3])
         sent = time.monotonic()
         reply = client.plan(v[1], v[2], vehicle=v[0], reserve=True, depart_at=v[3], poses="none", timeout=20.0)
-        asked.append(Asked(sent, time.monotonic(), reply.status == "ok", reply.instance))
+        timing = reply.timing
+        phases = " ".join(f"{k}={v:.0f}" for k, v in sorted((timing.phases if timing else {}).items())
+                          if k.startswith(("traffic", "queue")) or v > 20)
+        asked.append(Asked(sent, time.monotonic(), reply.status == "ok", reply.instance,
+                           timing.total_ms if timing else 0.0, phases))
         if reply.status == "ok":
             v[1], v[2], v[3] = v[2], v[1], reply.arrive_at + 1.0
         else:  # start it over somewhere else in time (its windows freed)
@@ -92,6 +98,15 @@ def restore_times(asked: list[Asked], at: float, survivor: str) -> tuple[float, 
     after = [a.done - at for a in asked if a.sent >= at and a.ok and a.instance == survivor]
     flying = [a.done - at for a in asked if a.sent < at < a.done]
     return (min(after) if after else float("nan")), max(flying, default=0.0)
+
+
+def timeline(asked: list[Asked], at: float, before: float = 2.0, after: float = 3.0) -> list[str]:
+    """The requests around a stop at ``at``: sent and done relative to it (ms), where answered, the
+    instance's own time and its traffic phases (the rest of the round trip is outside it)."""
+    rows = sorted((a for a in asked if a.done > at - before and a.sent < at + after), key=lambda a: a.sent)
+    return [f"  sent {(a.sent - at) * 1000:+6.0f} done {(a.done - at) * 1000:+6.0f} {a.instance} ok={a.ok} "
+            f"service {a.service_ms:.0f} outside {(a.done - a.sent) * 1000 - a.service_ms:.0f} {a.phases}"
+            for a in rows]
 
 
 def _prepared(client: PlannerClient, name: str, wait: float = 300.0) -> None:
@@ -113,8 +128,11 @@ def _database(url: str | None) -> Iterator[str]:
         yield server.url
 
 
-def run(repetitions: int, threads: int, settle: float, url: str | None) -> dict[str, list[tuple[float, float]]]:
-    """Measure; returns per stop kind the (restore, in flight) of each repetition."""
+def run(repetitions: int, threads: int, settle: float, url: str | None, trace: bool = False,
+        one_survivor: bool = False) -> dict[str, list[tuple[float, float]]]:
+    """Measure; returns per stop kind the (restore, in flight) of each repetition. With
+    ``one_survivor`` every stop is of ``fo-b`` (``fo-a`` survives each, warm), and the restarted
+    ``fo-b`` is waited for until ready only, not until prepared (it never survives a stop)."""
     found: dict[str, list[tuple[float, float]]] = {"kill -9": [], "SIGTERM": []}
     with _database(url) as db:
         router_proc, router = start_router()
@@ -125,14 +143,16 @@ def run(repetitions: int, threads: int, settle: float, url: str | None) -> dict[
             for s in served.values():
                 s.wait_ready()
             client = PlannerClient(connect=router, multicast_scouting=False, timeout=20.0)
-            client.plan("11", "15", timeout=60.0)
+            for a, b in PAIRS:  # every mission's path planned once (cached and shared) before the traffic
+                client.plan(a, b, timeout=60.0)
+                client.plan(b, a, timeout=60.0)
             asked: list[Asked] = []
             workers = [threading.Thread(target=_drive, args=(client, list(PAIRS[k::threads]), f"fo{k}", asked, stop))
                        for k in range(threads)]
             for w in workers:
                 w.start()
             for rep in range(repetitions):
-                victims = ("fo-a", "fo-b") if rep % 2 == 0 else ("fo-b", "fo-a")
+                victims = ("fo-b", "fo-b") if one_survivor else ("fo-a", "fo-b") if rep % 2 == 0 else ("fo-b", "fo-a")
                 for how, name in zip(("kill -9", "SIGTERM"), victims, strict=True):
                     time.sleep(settle)
                     survivor = next(n for n in served if n != name)
@@ -144,9 +164,12 @@ def run(repetitions: int, threads: int, settle: float, url: str | None) -> dict[
                     r, f = found[how][-1]
                     print(f"rep {rep + 1} {how} of {name}: restore {r * 1000:.0f} ms, in flight {f * 1000:.0f} ms",
                           flush=True)
+                    if trace:
+                        print("\n".join(timeline(asked, at)), flush=True)
                     served[name] = Served(name, router, db)
                     served[name].wait_ready()
-                    _prepared(client, name)  # a fresh instance is no survivor yet: its fields are still computed
+                    if not one_survivor:
+                        _prepared(client, name)  # a fresh instance is no survivor yet: its fields are still computed
             stop.set()
             for w in workers:
                 w.join(60)
@@ -169,10 +192,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repetitions", type=int, default=3, help="kill -9 + SIGTERM pairs (default 3)")
     parser.add_argument("--threads", type=int, default=2, help="client threads (default 2; 6 vehicles in all)")
     parser.add_argument("--settle", type=float, default=4.0, help="seconds of traffic before and after each stop")
+    parser.add_argument("--trace", action="store_true", help="print every request around each stop")
+    parser.add_argument("--one-survivor", action="store_true",
+                        help="stop fo-b each time (fo-a survives, warm); do not wait for fo-b's fields")
     parser.add_argument("--reservations", default=None, help="postgresql://... (default: a scratch server)")
     args = parser.parse_args(argv)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))  # a stopped bench still stops what it started
-    found = run(args.repetitions, args.threads, args.settle, args.reservations)
+    found = run(args.repetitions, args.threads, args.settle, args.reservations, args.trace, args.one_survivor)
     for how, rows in found.items():
         restore = np.array([r for r, _ in rows]) * 1000.0
         flying = np.array([f for _, f in rows]) * 1000.0
