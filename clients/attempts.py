@@ -84,15 +84,17 @@ class Step(Generic[R]):
 class PlanAttempts(Generic[R]):
     """One plan request's attempts: the first query goes to one live instance's own key (the
     client's round robin, ``choose``, which skips suspect instances), and it is sent **once more**
-    within the same wait: to another instance when the first answers ``overloaded`` or when the
-    instance it went to drops (its token goes); to the plant's **shared key** when it ends without
-    any reply before its timeout (nobody serves that instance key: ``suspect(instance)`` is told,
-    and only real instances serve the shared key). A query that ended without any reply does not
-    use up the retry: one more attempt goes out (instance key -> shared key -> another instance,
-    three at most). Without any known instance the query goes to the shared key (twice at most).
-    The first real reply wins; a late reply to an earlier attempt still counts. When no usable
-    reply came, ``unreachable()`` says whether every query ended without any reply (nothing serves
-    the plant's keys) rather than running out of time.
+    within the same wait: to another instance when the first answers ``overloaded``; to the
+    plant's **shared key** when it ends without any reply before its timeout (nobody serves that
+    instance key: ``suspect(instance)`` is told, and only real instances serve the shared key).
+    The loss of the instance asked (its token goes) sends nothing while its query is open (a
+    draining instance still answers it; a killed one's query ends at once, which re-sends it);
+    a loss does re-send an attempt on the shared key, or one whose query has ended. A query that
+    ended without any reply does not use up the retry: one more attempt goes out (instance key ->
+    shared key -> another instance, three at most). Without any known instance the query goes to
+    the shared key (twice at most). The first real reply wins; a late reply to an earlier attempt
+    still counts. When no usable reply came, ``unreachable()`` says whether every query ended
+    without any reply (nothing serves the plant's keys) rather than running out of time.
 
     ``choose(exclude)`` names the next live instance not in ``exclude`` (or None);
     ``payload_for(left)`` encodes the request, ``left`` None for the first attempt, else the
@@ -118,6 +120,7 @@ class PlanAttempts(Generic[R]):
         self.silent: set[int] = set()  # attempts that ended without any reply before their timeout
         self._expires: list[float] = []  # when each attempt's Zenoh query times out
         self._full: list[str] = []  # instances that answered ``overloaded``
+        self.lost: set[int] = set()  # attempts whose instance's token went while their query was open
 
     def remaining(self) -> float:
         """Seconds left of the whole wait (negative once it is over)."""
@@ -134,6 +137,13 @@ class PlanAttempts(Generic[R]):
         current = len(self.tried) - 1
         if isinstance(event, Lost):
             target = self.tried[current] if self.tried else None
+            if target is not None and target == event.instance and current not in self.ended:
+                # its query is still open: a draining instance (SIGTERM) still answers it, and a
+                # killed one's query ends at once (the router drops its routes): re-sent on that end
+                # or on an ``overloaded`` reply, not now (a re-send now had both instances schedule
+                # and grant the same request on the same cores: docs/fleet.md, *Restore after a stop*)
+                self.lost.add(current)
+                return Step()
             return self._send_next() if target is None or target == event.instance else Step()
         if isinstance(event, Ended):
             self._on_end(event.attempt)

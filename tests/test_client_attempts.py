@@ -75,15 +75,15 @@ def test_overloaded_without_another_instance_is_the_reply():
     assert step.done and step.reply.error.code == "overloaded"
 
 
-def test_a_lost_instance_sends_once_more_and_an_empty_end_then_asks_the_shared_key():
+def test_a_lost_instance_is_asked_again_elsewhere_once_its_query_ends_then_the_shared_key():
     attempts, _ = attempts_over(["a", "b"], Clock())
     attempts.start()
     assert attempts.on_event(Lost("b")).send is None  # not the one asked: keep waiting
-    again = attempts.on_event(Lost("a"))
-    assert again.send is not None and again.send.instance == "b"
-    assert not attempts.on_event(Ended(0)).done  # the first attempt's end: the retry may still answer
-    shared = attempts.on_event(Ended(1))  # b's key ended without a reply: nobody serves it
-    assert shared.send is not None and (shared.send.attempt, shared.send.instance) == (2, None)
+    assert attempts.on_event(Lost("a")).send is None  # its query is open: a draining a still answers
+    shared = attempts.on_event(Ended(0))  # it ended without a reply (killed): the shared key
+    assert shared.send is not None and (shared.send.attempt, shared.send.instance) == (1, None)
+    again = attempts.on_event(Ended(1))  # nobody served the shared key either: one more instance
+    assert again.send is not None and (again.send.attempt, again.send.instance) == (2, "b")
     finished = attempts.on_event(Ended(2))
     assert finished.done and finished.reply is None  # no usable reply: the client builds the error
     assert attempts.unreachable()

@@ -118,19 +118,24 @@ def _attempts() -> PlanAttempts[PlanReply]:
 SHUTTING = PlanReply(status="error", instance="a", error=ErrorInfo(code="overloaded", message="shutting down"))
 
 
-def test_overloaded_from_a_draining_instance_after_the_resend_waits_for_the_resent_attempt():
-    """SIGTERM: the token goes first (the client re-sends to b), then the draining instance answers
-    its queue ``overloaded``; the call waits for b, which may have granted it (seen in the
-    two-instance test: the client returned ``overloaded`` while b granted the plan)."""
+def test_a_draining_instance_is_not_asked_twice_its_overloaded_reply_is_sent_on():
+    """SIGTERM: the token goes first while the draining instance still runs the request: nothing
+    is re-sent then (both instances would schedule and grant it), its ``overloaded`` (its queue
+    answered at once) goes on to b; a reply it still gives wins."""
     attempts = _attempts()
     assert attempts.start().send.instance == "a"
-    resent = attempts.on_event(Lost("a"))
+    assert attempts.on_event(Lost("a")).send is None
+    resent = attempts.on_event(Answered(0, _zenoh_reply(SHUTTING)))
     assert resent.send is not None and resent.send.instance == "b"
-    assert not attempts.on_event(Answered(0, _zenoh_reply(SHUTTING))).done
     assert not attempts.on_event(Ended(0)).done
     ok = PlanReply(status="ok", instance="b")
     done = attempts.on_event(Answered(1, _zenoh_reply(ok)))
     assert done.done and done.reply == ok
+    drained = _attempts()
+    drained.start()
+    drained.on_event(Lost("a"))
+    granted = PlanReply(status="ok", instance="a")
+    assert drained.on_event(Answered(0, _zenoh_reply(granted))).reply == granted
 
 
 def test_overloaded_after_the_resend_is_the_answer_when_the_resent_attempt_gets_nothing():
