@@ -215,47 +215,41 @@ class PostgresStore:
 
         def work(conn: Any) -> None:
             own = "plant = %s AND vehicle = %s"
-            cuts = "unnest(%s::text[], %s::float8[]) AS f(resource, s)"
-            with conn.pipeline() as pipeline:  # one round trip for the checks, one for the cuts
-                if not isinstance(standing, Unchecked):
-                    # one grant per vehicle at a time (until commit), then where it stands now
-                    conn.execute("SELECT pg_advisory_xact_lock(hashtext(%s))", (f"{plant}\x1f{vehicle}",))
-                    stand = conn.execute(f"SELECT plan_id FROM {TABLE} WHERE {own} AND end_t = 'infinity'::float8"
-                                         " LIMIT 1", (plant, vehicle))
-                    kept = conn.execute(f"SELECT receipt FROM {RECEIPTS} WHERE {own}", (plant, vehicle))
-                    pipeline.sync()
-                    row = stand.fetchone()
-                    found = row[0] if row is not None else None
-                    if found != standing:
-                        text = kept.fetchone()
-                        earlier = Receipt.from_json(text[0]) if text is not None else None
-                        if receipt is not None and earlier is not None and earlier.request == receipt.request \
-                                and earlier.plan_id == found:
-                            raise AlreadyGranted(vehicle, standing, earlier)
-                        raise StaleGrant(vehicle, standing, found)
-                conn.execute(f"DELETE FROM {TABLE} WHERE {own} AND end_t > %s AND start_t >= %s",
-                             (plant, vehicle, truncate_at, truncate_at))
-                conn.execute(f"UPDATE {TABLE} SET end_t = %s WHERE {own} AND end_t > %s",
-                             (truncate_at, plant, vehicle, truncate_at))
-                if ordered:
-                    earliest = min(cut_at)  # every row either statement touches ends after it (the index's range)
-                    conn.execute(f"DELETE FROM {TABLE} r USING {cuts} WHERE r.plant = %s AND r.vehicle = %s"
-                                 " AND r.end_t > %s AND r.resource = f.resource AND r.start_t >= f.s",
-                                 (cut_resources, cut_at, plant, vehicle, earliest))
-                    conn.execute(f"UPDATE {TABLE} r SET end_t = f.s FROM {cuts} WHERE r.plant = %s"
-                                 " AND r.vehicle = %s AND r.end_t > %s AND r.resource = f.resource AND r.end_t > f.s",
-                                 (cut_resources, cut_at, plant, vehicle, earliest))
-                if ordered and receipt is not None:
-                    conn.execute(f"INSERT INTO {RECEIPTS} (plant, vehicle, receipt) VALUES (%s, %s, %s)"
-                                 " ON CONFLICT (plant, vehicle) DO UPDATE SET receipt = EXCLUDED.receipt",
-                                 (plant, vehicle, receipt.to_json()))
+            if not isinstance(standing, Unchecked):
+                # one grant per vehicle at a time (until commit), then where it stands now
+                conn.execute("SELECT pg_advisory_xact_lock(hashtext(%s))", (f"{plant}\x1f{vehicle}",))
+                row = conn.execute(f"SELECT plan_id FROM {TABLE} WHERE {own} AND end_t = 'infinity'::float8 LIMIT 1",
+                                   (plant, vehicle)).fetchone()
+                found = row[0] if row is not None else None
+                if found != standing:
+                    earlier = self._receipt(conn, plant, vehicle)
+                    if receipt is not None and earlier is not None and earlier.request == receipt.request \
+                            and earlier.plan_id == found:
+                        raise AlreadyGranted(vehicle, standing, earlier)
+                    raise StaleGrant(vehicle, standing, found)
+            conn.execute(f"DELETE FROM {TABLE} WHERE {own} AND end_t > %s AND start_t >= %s",
+                         (plant, vehicle, truncate_at, truncate_at))
+            conn.execute(f"UPDATE {TABLE} SET end_t = %s WHERE {own} AND end_t > %s",
+                         (truncate_at, plant, vehicle, truncate_at))
             if not ordered:
                 return
-            with conn.cursor() as cur, cur.copy(  # COPY cannot run in a pipeline
+            cuts = "unnest(%s::text[], %s::float8[]) AS f(resource, s)"
+            earliest = min(cut_at)  # every row either statement touches ends after it (the index's range)
+            conn.execute(f"DELETE FROM {TABLE} r USING {cuts} WHERE r.plant = %s AND r.vehicle = %s AND r.end_t > %s"
+                         " AND r.resource = f.resource AND r.start_t >= f.s",
+                         (cut_resources, cut_at, plant, vehicle, earliest))
+            conn.execute(f"UPDATE {TABLE} r SET end_t = f.s FROM {cuts} WHERE r.plant = %s AND r.vehicle = %s"
+                         " AND r.end_t > %s AND r.resource = f.resource AND r.end_t > f.s",
+                         (cut_resources, cut_at, plant, vehicle, earliest))
+            with conn.cursor() as cur, cur.copy(
                 f"COPY {TABLE} (plant, resource, vehicle, plan_id, start_t, end_t) FROM STDIN"
             ) as copy:
                 for w in ordered:
                     copy.write_row((plant, w.resource, vehicle, w.plan_id, w.start, w.end))
+            if receipt is not None:
+                conn.execute(f"INSERT INTO {RECEIPTS} (plant, vehicle, receipt) VALUES (%s, %s, %s)"
+                             " ON CONFLICT (plant, vehicle) DO UPDATE SET receipt = EXCLUDED.receipt",
+                             (plant, vehicle, receipt.to_json()))
 
         self._refusing(plant, vehicle, ordered, work)
 
