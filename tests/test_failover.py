@@ -161,14 +161,60 @@ def test_kill_behind_a_router_fails_over(pair):
     replies, victim, other, gone = _failover(pair, lambda proc: proc.kill())
     assert _stop(victim)[0] == -signal.SIGKILL
     unanswered = [round(t - gone, 3) for t, r in replies if not r.instance]
-    # The router had already sent a query or two to the killed process; the client sends such a
-    # query once more when the instance's liveliness token goes, and the other instance answers.
+    # The router had already sent a query or two to the killed process; it ends them without a
+    # reply when the link closes, the client sends each once more, and the other instance answers.
     assert unanswered == [], f"{len(unanswered)} of {len(replies)} plan queries got no reply: {unanswered}"
     slowest = max(t2 - t1 for (t1, _), (t2, _) in zip(replies, replies[2:], strict=False))
     print(f"kill -9: the slowest reply came {slowest:.2f} s after the one two before it")
     after = [r for t, r in replies if t > gone]
     assert after and all(r.status == "ok" and r.instance == other.name for r in after)
     print(f"kill -9 failover: {len(replies)} plan queries, {len(unanswered)} without a reply")
+
+
+def test_sigterm_mid_plan_the_draining_instance_answers_and_the_other_plans_nothing_twice(router, tmp_path):
+    """SIGTERM while slow plans run on the victim: its token goes at once, but the client does not
+    send those requests again (the draining instance answers them, or answers ``overloaded``,
+    which goes on to the other): the other instance gets exactly the requests it answers
+    (before, it planned a copy of each one in flight on the victim: docs/fleet.md)."""
+    plant = slow_search_plant_file(tmp_path)
+    instances = [_serve(name, "--plant", str(plant), "--mode", "peer", "--connect", router,
+                        env={"CORRIDOR_DRAIN_TIMEOUT": "4"}) for name in ("fo-a", "fo-b")]
+    try:
+        _wait_ready(*instances)
+        client = PlannerClient(connect=router, multicast_scouting=False, timeout=5.0)
+        try:
+            seen = {client.plan(13, 19, timeout=30.0).instance for _ in range(6)}
+            assert seen == {"fo-a", "fo-b"}, seen
+            victim, other = instances
+            before = client.telemetry(instance=other.name).requests
+            replies: list[PlanReply] = []
+
+            def slow(goal: tuple[float, float, float]) -> None:
+                replies.append(client.plan(13, goal, algorithm="hybrid_astar", use_cache=False, timeout=8.0))
+
+            threads = [threading.Thread(target=slow, args=(SLOW_GOALS[i % len(SLOW_GOALS)],)) for i in range(6)]
+            for thread in threads:
+                thread.start()
+            time.sleep(1.0)
+            victim.proc.send_signal(signal.SIGTERM)
+            for thread in threads:
+                thread.join(30)
+            asked = client.telemetry(instance=other.name).requests - before
+        finally:
+            client.close()
+        victim.proc.wait(30)
+        rc, stderr = _stop(victim)
+    finally:
+        for served in instances:
+            _stop(served)
+    assert rc == 0, stderr[-2000:]
+    assert len(replies) == 6 and all(r.instance for r in replies), [r.error for r in replies]
+    by_victim = [r for r in replies if r.instance == victim.name]
+    assert by_victim, "no request was in flight on the victim at the SIGTERM"
+    answered = sum(r.instance == other.name for r in replies)
+    assert asked == answered, (asked, answered, [(r.instance, r.error and r.error.code) for r in replies])
+    print(f"SIGTERM mid-plan: {len(by_victim)} answered by the draining {victim.name}, {answered} by "
+          f"{other.name}, which got {asked} plan requests")
 
 
 def test_drain_answers_every_accepted_request_and_exits_cleanly(tmp_path):
