@@ -25,6 +25,11 @@ MIN_RETRY_S = 0.05
 MAX_ATTEMPTS = 2
 #: The shortest Zenoh query timeout a send is given (seconds).
 MIN_QUERY_S = 0.01
+#: Seconds after the loss of the instance asked (its token went while its query was open) before
+#: the request is sent elsewhere anyway: a draining instance answers within its drain (or answers
+#: ``overloaded``), and a router ends a killed instance's queries at once; this bounds the wait when
+#: neither happens (seen once in 780 bench requests after a kill -9: no end for 3 s).
+LOST_GRACE_S = 3.0
 
 R = TypeVar("R")
 
@@ -88,8 +93,9 @@ class PlanAttempts(Generic[R]):
     plant's **shared key** when it ends without any reply before its timeout (nobody serves that
     instance key: ``suspect(instance)`` is told, and only real instances serve the shared key).
     The loss of the instance asked (its token goes) sends nothing while its query is open (a
-    draining instance still answers it; a killed one's query ends at once, which re-sends it);
-    a loss does re-send an attempt on the shared key, or one whose query has ended. A query that
+    draining instance still answers it; a killed one's query ends at once, which re-sends it),
+    for ``LOST_GRACE_S`` at most (the transport waits ``wait_s()``); a loss does re-send at once
+    an attempt on the shared key, or one whose query has ended. A query that
     ended without any reply does not use up the retry: one more attempt goes out (instance key ->
     shared key -> another instance, three at most). Without any known instance the query goes to
     the shared key (twice at most). The first real reply wins; a late reply to an earlier attempt
@@ -121,10 +127,17 @@ class PlanAttempts(Generic[R]):
         self._expires: list[float] = []  # when each attempt's Zenoh query times out
         self._full: list[str] = []  # instances that answered ``overloaded``
         self.lost: set[int] = set()  # attempts whose instance's token went while their query was open
+        self._lost_due: float | None = None  # when such an attempt is sent elsewhere anyway
 
     def remaining(self) -> float:
         """Seconds left of the whole wait (negative once it is over)."""
         return self.end - self._clock()
+
+    def wait_s(self) -> float:
+        """Seconds the transport waits for the next event before it tells ``on_event(None)``: the
+        rest of the whole wait, or less while a lost instance's query is given its grace."""
+        left = self.remaining()
+        return left if self._lost_due is None else min(left, self._lost_due - self._clock())
 
     def start(self) -> Step[R]:
         """The first step: send the first attempt."""
@@ -133,6 +146,8 @@ class PlanAttempts(Generic[R]):
     def on_event(self, event: Event) -> Step[R]:
         """The step after ``event`` (None: nothing came within the wait, so give up)."""
         if event is None:
+            if self._lost_due is not None and self.remaining() >= MIN_RETRY_S:
+                return self._send_next()  # the lost instance's query neither answered nor ended in its grace
             return Step(done=True, reply=self.fallback)
         current = len(self.tried) - 1
         if isinstance(event, Lost):
@@ -143,6 +158,7 @@ class PlanAttempts(Generic[R]):
                 # or on an ``overloaded`` reply, not now (a re-send now had both instances schedule
                 # and grant the same request on the same cores: docs/fleet.md, *Restore after a stop*)
                 self.lost.add(current)
+                self._lost_due = self._clock() + LOST_GRACE_S
                 return Step()
             return self._send_next() if target is None or target == event.instance else Step()
         if isinstance(event, Ended):
@@ -196,6 +212,7 @@ class PlanAttempts(Generic[R]):
         After ``overloaded`` only another live instance is asked (asking the full one again
         would only add to its load); after a loss or no reply, without another known instance,
         the plant's shared key is (a newcomer may serve it)."""
+        self._lost_due = None  # whatever is sent next (or not) settles a lost query's grace
         target = self._next_target()
         if target is None:
             return Step(done=True, reply=self.fallback) if self._finished() else Step()

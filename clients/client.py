@@ -96,7 +96,7 @@ class PlannerClient(ClientBase):
                 if step.send is not None:
                     self._send_plan(step.send, inbox)
                 try:
-                    event = inbox.get(timeout=max(0.0, attempts.remaining()))
+                    event = inbox.get(timeout=max(0.0, attempts.wait_s()))
                 except queue.Empty:
                     event = None
                 step = attempts.on_event(event)
@@ -204,7 +204,7 @@ class AsyncPlannerClient(ClientBase):
                 if step.send is not None:
                     self._send_plan(step.send, inbox, indirect=False)
                 try:
-                    event = await asyncio.wait_for(items.get(), timeout=max(0.0, attempts.remaining()))
+                    event = await asyncio.wait_for(items.get(), timeout=max(0.0, attempts.wait_s()))
                 except TimeoutError:
                     event = None
                 step = attempts.on_event(event)

@@ -178,7 +178,7 @@ def test_sigterm_mid_plan_the_draining_instance_answers_and_the_other_plans_noth
     (before, it planned a copy of each one in flight on the victim: docs/fleet.md)."""
     plant = slow_search_plant_file(tmp_path)
     instances = [_serve(name, "--plant", str(plant), "--mode", "peer", "--connect", router,
-                        env={"CORRIDOR_DRAIN_TIMEOUT": "4"}) for name in ("fo-a", "fo-b")]
+                        env={"CORRIDOR_DRAIN_TIMEOUT": "2"}) for name in ("fo-a", "fo-b")]  # < LOST_GRACE_S
     try:
         _wait_ready(*instances)
         client = PlannerClient(connect=router, multicast_scouting=False, timeout=5.0)
@@ -210,7 +210,8 @@ def test_sigterm_mid_plan_the_draining_instance_answers_and_the_other_plans_noth
     assert rc == 0, stderr[-2000:]
     assert len(replies) == 6 and all(r.instance for r in replies), [r.error for r in replies]
     by_victim = [r for r in replies if r.instance == victim.name]
-    assert by_victim, "no request was in flight on the victim at the SIGTERM"
+    # something was in flight there: it answered a request, or its drain answered some `overloaded`
+    assert by_victim or "drain:" in victim.stdout(), [(r.instance, r.error and r.error.code) for r in replies]
     answered = sum(r.instance == other.name for r in replies)
     assert asked == answered, (asked, answered, [(r.instance, r.error and r.error.code) for r in replies])
     print(f"SIGTERM mid-plan: {len(by_victim)} answered by the draining {victim.name}, {answered} by "

@@ -18,7 +18,7 @@ import pytest
 from support.postgres import required_postgres_server
 from support.service import client_for, running_service
 
-from corridor.clients.attempts import Answered, Ended, Lost, PlanAttempts
+from corridor.clients.attempts import LOST_GRACE_S, Answered, Ended, Lost, PlanAttempts
 from corridor.core.traffic.windows import Window
 from corridor.schemas.wire import ErrorInfo, PlanReply
 from corridor.service.reservations import AlreadyGranted, Receipt, ReservationStore, StaleGrant, open_store
@@ -136,6 +136,23 @@ def test_a_draining_instance_is_not_asked_twice_its_overloaded_reply_is_sent_on(
     drained.on_event(Lost("a"))
     granted = PlanReply(status="ok", instance="a")
     assert drained.on_event(Answered(0, _zenoh_reply(granted))).reply == granted
+
+
+def test_a_lost_instance_whose_query_neither_answers_nor_ends_is_asked_elsewhere_after_the_grace():
+    now = [0.0]
+    live = ["a", "b"]
+    attempts = PlanAttempts(lambda exclude: next((i for i in live if i not in exclude), None), lambda left: b"r",
+                            PlanReply, 10.0, clock=lambda: now[0])
+    attempts.start()
+    now[0] = 1.0
+    assert attempts.on_event(Lost("a")).send is None
+    assert attempts.wait_s() == pytest.approx(LOST_GRACE_S)  # woken for the grace, not the whole wait
+    now[0] = 1.0 + LOST_GRACE_S
+    resent = attempts.on_event(None)  # nothing came within the grace
+    assert resent.send is not None and resent.send.instance == "b" and not resent.done
+    assert attempts.wait_s() == pytest.approx(10.0 - now[0])
+    late = PlanReply(status="ok", instance="a")  # the first reply wins, whichever attempt
+    assert attempts.on_event(Answered(0, _zenoh_reply(late))).reply == late
 
 
 def test_overloaded_after_the_resend_is_the_answer_when_the_resent_attempt_gets_nothing():
