@@ -9,7 +9,11 @@ waiting until it is prepared (``health.prepared``) before the next stop.
 Per stop: **restore**, from the signal to the first ok reply from the survivor to a request sent
 after the signal (what the two-instance test prints); **in flight**, from the signal to the last
 reply to a request sent before it and answered after it (re-sent to the survivor). Printed as
-p50 / max over the repetitions, with the steady round trip of ok replies and the machine load."""
+p50 / max over the repetitions, with the steady round trip of ok replies and the machine load
+(a restore is counted within ``--settle`` seconds of the signal: nan when none came by then).
+``--one-survivor`` stops ``fo-b`` each time (``fo-a`` survives, warm; the restarted ``fo-b`` is
+only waited for until ready); ``--trace`` prints every request around each stop: sent and done
+relative to the signal, the instance, its own time and traffic phases, the time outside it."""
 
 from __future__ import annotations
 
