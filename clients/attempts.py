@@ -25,6 +25,11 @@ MIN_RETRY_S = 0.05
 MAX_ATTEMPTS = 2
 #: The shortest Zenoh query timeout a send is given (seconds).
 MIN_QUERY_S = 0.01
+#: Seconds after the loss of the instance asked (its token went while its query was open) before
+#: the request is sent elsewhere anyway: a draining instance answers within its drain (or answers
+#: ``overloaded``), and a router ends a killed instance's queries at once; this bounds the wait when
+#: neither happens (seen once in 780 bench requests after a kill -9: no end for 3 s).
+LOST_GRACE_S = 3.0
 
 R = TypeVar("R")
 
@@ -84,15 +89,18 @@ class Step(Generic[R]):
 class PlanAttempts(Generic[R]):
     """One plan request's attempts: the first query goes to one live instance's own key (the
     client's round robin, ``choose``, which skips suspect instances), and it is sent **once more**
-    within the same wait: to another instance when the first answers ``overloaded`` or when the
-    instance it went to drops (its token goes); to the plant's **shared key** when it ends without
-    any reply before its timeout (nobody serves that instance key: ``suspect(instance)`` is told,
-    and only real instances serve the shared key). A query that ended without any reply does not
-    use up the retry: one more attempt goes out (instance key -> shared key -> another instance,
-    three at most). Without any known instance the query goes to the shared key (twice at most).
-    The first real reply wins; a late reply to an earlier attempt still counts. When no usable
-    reply came, ``unreachable()`` says whether every query ended without any reply (nothing serves
-    the plant's keys) rather than running out of time.
+    within the same wait: to another instance when the first answers ``overloaded``; to the
+    plant's **shared key** when it ends without any reply before its timeout (nobody serves that
+    instance key: ``suspect(instance)`` is told, and only real instances serve the shared key).
+    The loss of the instance asked (its token goes) sends nothing while its query is open (a
+    draining instance still answers it; a killed one's query ends at once, which re-sends it),
+    for ``LOST_GRACE_S`` at most (the transport waits ``wait_s()``); a loss does re-send at once
+    an attempt on the shared key, or one whose query has ended. A query that
+    ended without any reply does not use up the retry: one more attempt goes out (instance key ->
+    shared key -> another instance, three at most). Without any known instance the query goes to
+    the shared key (twice at most). The first real reply wins; a late reply to an earlier attempt
+    still counts. When no usable reply came, ``unreachable()`` says whether every query ended
+    without any reply (nothing serves the plant's keys) rather than running out of time.
 
     ``choose(exclude)`` names the next live instance not in ``exclude`` (or None);
     ``payload_for(left)`` encodes the request, ``left`` None for the first attempt, else the
@@ -118,10 +126,18 @@ class PlanAttempts(Generic[R]):
         self.silent: set[int] = set()  # attempts that ended without any reply before their timeout
         self._expires: list[float] = []  # when each attempt's Zenoh query times out
         self._full: list[str] = []  # instances that answered ``overloaded``
+        self.lost: set[int] = set()  # attempts whose instance's token went while their query was open
+        self._lost_due: float | None = None  # when such an attempt is sent elsewhere anyway
 
     def remaining(self) -> float:
         """Seconds left of the whole wait (negative once it is over)."""
         return self.end - self._clock()
+
+    def wait_s(self) -> float:
+        """Seconds the transport waits for the next event before it tells ``on_event(None)``: the
+        rest of the whole wait, or less while a lost instance's query is given its grace."""
+        left = self.remaining()
+        return left if self._lost_due is None else min(left, self._lost_due - self._clock())
 
     def start(self) -> Step[R]:
         """The first step: send the first attempt."""
@@ -130,10 +146,20 @@ class PlanAttempts(Generic[R]):
     def on_event(self, event: Event) -> Step[R]:
         """The step after ``event`` (None: nothing came within the wait, so give up)."""
         if event is None:
+            if self._lost_due is not None and self.remaining() >= MIN_RETRY_S:
+                return self._send_next()  # the lost instance's query neither answered nor ended in its grace
             return Step(done=True, reply=self.fallback)
         current = len(self.tried) - 1
         if isinstance(event, Lost):
             target = self.tried[current] if self.tried else None
+            if target is not None and target == event.instance and current not in self.ended:
+                # its query is still open: a draining instance (SIGTERM) still answers it, and a
+                # killed one's query ends at once (the router drops its routes): re-sent on that end
+                # or on an ``overloaded`` reply, not now (a re-send now had both instances schedule
+                # and grant the same request on the same cores: docs/fleet.md, *Restore after a stop*)
+                self.lost.add(current)
+                self._lost_due = self._clock() + LOST_GRACE_S
+                return Step()
             return self._send_next() if target is None or target == event.instance else Step()
         if isinstance(event, Ended):
             self._on_end(event.attempt)
@@ -186,6 +212,7 @@ class PlanAttempts(Generic[R]):
         After ``overloaded`` only another live instance is asked (asking the full one again
         would only add to its load); after a loss or no reply, without another known instance,
         the plant's shared key is (a newcomer may serve it)."""
+        self._lost_due = None  # whatever is sent next (or not) settles a lost query's grace
         target = self._next_target()
         if target is None:
             return Step(done=True, reply=self.fallback) if self._finished() else Step()
