@@ -7,7 +7,8 @@ stations, plus parking poses when there are more vehicles than stations can keep
 ``mutex`` (one vehicle at a time in each corridor its footprint touches) and ``reserved`` (``corridor.core.traffic``'s
 scheduler, in process). Per mode: missions per hour, mean and p95 delay against the unconstrained
 plan time, conflicts (``spacetime_check``: overlapping footprints at the same time, every 0.05 s),
-deadlocks (vehicles short of their goal 600 s after the run, no mission started meanwhile), the reserved
+deadlocks (vehicles short of their goal 600 s after the run, no mission started meanwhile),
+gridlocked vehicles (idle, wanting a mission, none granted for more than 600 s of the run), the reserved
 plan's scheduling latency p50/p99. Paths are planned once per ordered site pair (roadmap, in
 process) and reused.
 """
@@ -64,9 +65,11 @@ def simulation_class(mode: str) -> type[Simulation]:
     return Simulation
 
 
-def run_mode(book: RouteBook, mode: str, vehicles: int, seconds: float, seed: int, delays: bool) -> dict[str, Any]:
-    """One mode's simulation and its outside check, as a row of numbers."""
-    sim = simulation_class(mode)(book, vehicles, seconds, seed, delays)
+def run_mode(book: RouteBook, mode: str, vehicles: int, seconds: float, seed: int, delays: bool,
+             starts: list[int] | None = None) -> dict[str, Any]:
+    """One mode's simulation and its outside check, as a row of numbers (``starts``: the vehicles'
+    start sites, default a seeded shuffle)."""
+    sim = simulation_class(mode)(book, vehicles, seconds, seed, delays, starts=starts)
     out: Outcome = sim.run()
     t0 = time.perf_counter()
     found = overlaps(out.tracks, book.profile.vehicle, CHECK_STEP_S)
@@ -78,6 +81,7 @@ def run_mode(book: RouteBook, mode: str, vehicles: int, seconds: float, seed: in
         "delay_mean_s": float(np.mean(out.delays)) if out.delays else float("nan"),
         "delay_p95_s": percentile(out.delays, 0.95),
         "conflicts": len(found), "conflict_pairs": len(pairs), "deadlocks": out.deadlocks,
+        "gridlocked": out.gridlocked, "longest_idle_s": out.longest_idle_s, "longest_gap_s": out.longest_gap_s,
         "blocked_requests": out.blocked, "retimed": out.retimed,
         "latency_p50_ms": percentile(out.latency_ms, 0.5) if mode == "reserved" else None,
         "latency_p99_ms": percentile(out.latency_ms, 0.99) if mode == "reserved" else None,
@@ -110,6 +114,7 @@ def run_traffic(plant_name: str, vehicle_counts: list[int], minutes: float, seed
                 log(f"  {r['missions']} missions ({r['missions_per_hour']:.0f}/h), "
                     f"delay mean {_num(r['delay_mean_s'])} "
                     f"p95 {_num(r['delay_p95_s'])} s, {r['conflicts']} conflicts, {r['deadlocks']} deadlocks, "
+                    f"{r['gridlocked']} gridlocked (longest idle {r['longest_idle_s']:.0f} s), "
                     f"{r['blocked_requests']} blocked, latency p50 {_num(r['latency_p50_ms'], 2)} p99 "
                     f"{_num(r['latency_p99_ms'], 2)} ms (sim {r['sim_wall_s']:.1f} s, check {r['check_wall_s']:.1f} s)")
         planned += book.plan_ms
@@ -146,7 +151,9 @@ def markdown(results: list[dict[str, Any]], command: str) -> str:
         "moving. Delay: arrival minus (ready + unconstrained plan time). Conflicts: runs of overlapping "
         "footprints found by the outside check (`corridor.tools.spacetime_check`, every 0.05 s). Latency: "
         "the in-process `schedule` call (paths are planned once per site pair and reused). Deadlocks: vehicles "
-        "short of their goal 600 s after the run (no mission starts after it). Mutex: one vehicle at a time in "
+        "short of their goal 600 s after the run (no mission starts after it). Gridlocked: vehicles that "
+        "wanted a mission and had none granted for more than 600 s of the run (standing idle, every site they "
+        "tried refused); longest idle: the longest such wait (s). Mutex: one vehicle at a time in "
         "the corridors its footprint touches, from the last pose before it touches one to the first after it "
         "has left (both directions; nothing else coordinated, so it still has conflicts in machine areas). "
         "Every mode draws the same missions (per-vehicle seeded site orders, the first free site). Blocked "
@@ -154,8 +161,8 @@ def markdown(results: list[dict[str, Any]], command: str) -> str:
         "tries again when the blocking window ends or the vehicle standing in the way departs, at the latest "
         "5 s later); re-timed: vehicles paused because a late one's moved windows met theirs.", "",
         "| plant | vehicles | sites | mode | missions/h | delay mean s | delay p95 s | conflicts | deadlocks | "
-        "blocked requests | re-timed | latency p50 ms | latency p99 ms |",
-        "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "gridlocked | longest idle s | blocked requests | re-timed | latency p50 ms | latency p99 ms |",
+        "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     ratios = []
     plans: list[str] = []
@@ -166,7 +173,8 @@ def markdown(results: list[dict[str, Any]], command: str) -> str:
             lines.append(
                 f"| {r['plant']} | {r['vehicles']} | {r['sites']} | {r['mode']} | {r['missions_per_hour']:.0f} | "
                 f"{_num(r['delay_mean_s'])} | {_num(r['delay_p95_s'])} | {r['conflicts']} | {r['deadlocks']} | "
-                f"{r['blocked_requests']} | {_num(r.get('retimed'), 0)} | {_num(r['latency_p50_ms'], 2)} | "
+                f"{r.get('gridlocked', '-')} | {_num(r.get('longest_idle_s'), 0)} | {r['blocked_requests']} | "
+                f"{_num(r.get('retimed'), 0)} | {_num(r['latency_p50_ms'], 2)} | "
                 f"{_num(r['latency_p99_ms'], 2)} |"
             )
         for (count, mode), r in sorted(by.items()):

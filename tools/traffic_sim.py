@@ -4,7 +4,10 @@ Every vehicle starts at its own site. When it wants a mission it draws an order 
 its own seeded stream (one draw per mission, so every mode draws the same orders) and takes the
 first free site in that order (neither held by a standing vehicle nor the goal of another), drives
 there, stands ``DWELL_S`` and wants the next; after the run no mission starts, and one under way
-that has not ended ``DRAIN_S`` later counts as a deadlock. Modes:
+that has not ended ``DRAIN_S`` later counts as a deadlock. A vehicle that wants a mission and gets
+none for more than ``GRIDLOCK_S`` within the run (it stands idle: every site it tries is refused)
+counts as gridlocked: a gridlock of standing vehicles, which the deadlock count (missions under way
+that never end) does not see. Modes:
 
 - ``none``: the plain route timed at the profile's speeds, no reservations;
 - ``mutex``: one vehicle per corridor at a time, both directions: a vehicle waits at the last pose
@@ -45,6 +48,8 @@ MODES = ("none", "mutex", "reserved")
 #: After the run, missions under way get this long (s, the default traffic horizon) to end;
 #: a vehicle still short of its goal then is a deadlock.
 DRAIN_S = 600.0
+#: A vehicle wanting a mission that none was granted for this long (s, simulated) is gridlocked.
+GRIDLOCK_S = 600.0
 
 
 @dataclass
@@ -79,6 +84,12 @@ class Outcome:
     blocked: int = 0
     retimed: int = 0
     deadlocks: int = 0
+    #: Vehicles that wanted a mission and got none for more than ``GRIDLOCK_S`` within the run.
+    gridlocked: int = 0
+    #: The longest wait (s) of a vehicle for a mission to be granted, within the run.
+    longest_idle_s: float = 0.0
+    #: The longest stretch (s) of the run in which no mission ended fleet-wide.
+    longest_gap_s: float = 0.0
     tracks: list[TimedTrack] = field(default_factory=list)
     sim_s: float = 0.0
     wall_s: float = 0.0
@@ -103,7 +114,8 @@ class Simulation:
     mode = "none"
 
     def __init__(self, book: RouteBook, vehicles: int, seconds: float, seed: int, delays: bool,
-                 drain: float = DRAIN_S):
+                 drain: float = DRAIN_S, starts: list[int] | None = None):
+        """``starts``: the vehicles' start sites (default: a seeded shuffle of the sites)."""
         self.book = book
         self.delay_rng = random.Random(seed + 1)
         self.seconds = seconds
@@ -111,10 +123,13 @@ class Simulation:
         self.drain = drain
         order = list(range(len(book.sites)))
         random.Random(seed).shuffle(order)
+        order = list(starts) if starts is not None else order
         self.cars = [Car(f"v{i:02d}", order[i], rng=random.Random(seed * 1000 + i)) for i in range(vehicles)]
         self.out = Outcome(self.mode)
         self._events: list[tuple[float, int, int, str]] = []
         self._seq = 0
+        self._gridlocked: set[str] = set()
+        self._last_end = 0.0  # when the last mission ended (for the fleet-wide gap)
         for car in self.cars:
             pose = np.array([[*book.sites[car.site].pose, 1.0]])
             car.tracks.append(TimedTrack(car.name, pose, np.array([0.0])))
@@ -144,9 +159,13 @@ class Simulation:
         for car in self.cars:
             if car.t is not None:
                 car.tracks.append(TimedTrack(car.name, car.poses, car.t))
+            if car.dest is None and car.ready_at < self.seconds:  # still waiting for a mission at the end
+                self.idle(car, self.seconds)
             if car.dest is not None:  # its goal not reached within the drain after the run
                 self.out.deadlocks += 1
             self.out.tracks += car.tracks
+        self.out.gridlocked = len(self._gridlocked)
+        self.out.longest_gap_s = max(self.out.longest_gap_s, self.seconds - self._last_end)
         self.out.sim_s = self.seconds
         self.out.wall_s = time.perf_counter() - wall
         return self.out
@@ -174,11 +193,23 @@ class Simulation:
 
     def start(self, car: Car, now: float) -> None:
         """The car wants a new mission: try the first ``CANDIDATES`` free sites of its draw, else retry."""
-        for dest in self.free_sites(car)[:CANDIDATES]:
+        for dest in self.candidates(car):
             route = self.book.route(car.site, dest)
             if route is not None and self.depart(car, dest, route, now):
+                self.idle(car, now)
                 return
         self.retry(car, self.retry_time(car, now))
+
+    def candidates(self, car: Car) -> list[int]:
+        """The sites one attempt of the car tries: the first ``CANDIDATES`` free sites of its draw."""
+        return self.free_sites(car)[:CANDIDATES]
+
+    def idle(self, car: Car, now: float) -> None:
+        """The car waited from ``ready_at`` to ``now`` for a mission: gridlocked past ``GRIDLOCK_S``."""
+        waited = min(now, self.seconds) - car.ready_at
+        self.out.longest_idle_s = max(self.out.longest_idle_s, waited)
+        if waited > GRIDLOCK_S:
+            self._gridlocked.add(car.name)
 
     def retry_time(self, car: Car, now: float) -> float:
         """When a car none of whose candidates departed tries again."""
@@ -199,6 +230,9 @@ class Simulation:
 
     def arrive(self, car: Car, now: float) -> None:
         car.tracks.append(TimedTrack(car.name, car.poses, car.t))
+        if now <= self.seconds:
+            self.out.longest_gap_s = max(self.out.longest_gap_s, now - self._last_end)
+            self._last_end = now
         self.out.missions += now <= self.seconds
         self.out.delays.append(now - car.ready_at - car.route.duration)
         car.site, car.dest, car.route, car.t, car.poses, car.delay = car.dest, None, None, None, None, None
