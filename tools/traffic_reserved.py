@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from .traffic_routes import Route
-from .traffic_sim import RETRY_S, Car, Simulation
+from .traffic_sim import CANDIDATES, RETRY_S, Car, Simulation
 from .traffic_windows import WindowTable
 
 __all__ = ["ReservedSimulation", "WindowTable", "shifted", "timeline_of"]
@@ -35,6 +35,9 @@ class ReservedSimulation(Simulation):
     """Every mission scheduled by ``corridor.core.traffic.schedule`` and granted before it departs."""
 
     mode = "reserved"
+    #: The fleet manager sends a vehicle standing in another's way on (``candidates``); False: the
+    #: blocked vehicle only waits for it (the bench's behaviour before, for a before/after).
+    send_on = True
 
     def setup(self) -> None:
         from corridor.core.traffic.cells import CellGrid
@@ -48,6 +51,9 @@ class ReservedSimulation(Simulation):
         self.blocker: dict[str, tuple[str, str]] = {}  # car -> (holder, resource) of its last Blocked
         self.waiters: dict[str, set[str]] = {}  # holder -> cars retrying when it departs
         self.poked_at: dict[str, float] = {}
+        self.blocked_on: dict[str, Route] = {}  # car -> the route of its last Blocked try
+        self.sent_on: set[str] = set()  # standing vehicles the fleet manager sends on (any free site)
+        self._site_cells: dict[int, frozenset[str]] = {}
         self._prepared: dict[int, Any] = {}
         self._warm_up()
         for car in self.cars:  # each vehicle stands at its start, open-ended, until its first plan
@@ -82,10 +88,13 @@ class ReservedSimulation(Simulation):
             self.out.latency_ms.append((time.perf_counter() - t0) * 1000.0)
             self.out.blocked += 1
             self.blocker[car.name] = (blocked.vehicle, blocked.resource)
+            self.blocked_on[car.name] = route
             return False
         self.table.grant(car.name, plan.windows, now)
         self.out.latency_ms.append((time.perf_counter() - t0) * 1000.0)
         self.blocker.pop(car.name, None)
+        self.blocked_on.pop(car.name, None)
+        self.sent_on.discard(car.name)
         by_name = {c.name: c for c in self.cars}
         for name in sorted(self.waiters.pop(car.name, ())):  # what its stand blocked may fit now
             self.retry(by_name[name], now)
@@ -120,8 +129,33 @@ class ReservedSimulation(Simulation):
             if other is not None and other.dest is None and other.ready_at <= now \
                     and self.poked_at.get(holder) != now:
                 self.poked_at[holder] = now
+                self.sent_on.add(holder)
                 self.retry(other, now)
         return now + RETRY_S
+
+    def candidates(self, car: Car) -> list[int]:
+        """A vehicle standing in another's way with no plan to leave is sent on by the fleet manager:
+        it tries every free site, first those whose stand is off the routes it blocked (out of the
+        way), each in its draw's order; any other vehicle tries the first ``CANDIDATES``."""
+        free = self.free_sites(car)
+        if not self.send_on or car.name not in self.sent_on:
+            return free[:CANDIDATES]
+        blocked = set()
+        for name in self.waiters.get(car.name, ()):
+            route = self.blocked_on.get(name)
+            if route is not None:
+                blocked.update(self.prepared(route).names)
+        return sorted(free, key=lambda s: bool(self.site_cells(s) & blocked))
+
+    def site_cells(self, site: int) -> frozenset[str]:
+        """The cells a vehicle standing at ``site`` holds."""
+        from corridor.core.traffic.schedule import standing_windows
+
+        if site not in self._site_cells:
+            pose = self.book.sites[site].pose
+            self._site_cells[site] = frozenset(w.resource for w in standing_windows(
+                self.grid, self.book.profile, pose, 0.0, "", self.settings))
+        return self._site_cells[site]
 
     def pause(self, car: Car, at: float, seconds: float) -> None:
         """Re-time: the late vehicle and every vehicle its moved windows meet pause ``seconds``."""
