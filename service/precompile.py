@@ -224,19 +224,27 @@ def _motion_test(planner) -> None:
     motion_free(0.5, 1.5, 0.0, 0, 0.1, 0.4, exact, planner._tables, new_scratch(exact.polygon))  # noqa: SLF001
 
 
-def compile_analytic() -> None:
-    """Compile the analytic expansion (Reeds-Shepp candidates, word costs, motion tests) on a tiny map."""
+def compile_analytic(*, tight: bool = True) -> None:
+    """Compile the analytic expansion (Reeds-Shepp candidates, word costs, motion tests) on a tiny
+    map: the kernel's shots, ``tight`` also the one towards a pressed goal (the helper's in the
+    default split, so the main process's share stays shorter than the helper's chain)."""
+    from corridor.core.search.analytic import analytic_completion, tight_goal_completion
+
+    for shot in (analytic_completion, tight_goal_completion) if tight else (analytic_completion,):
+        _tiny_shot(shot)
+
+
+def _tiny_shot(shot) -> None:
+    """One call of an analytic shot kernel with the search kernel's argument types."""
     import numpy as np
 
     from corridor.core.collision import new_scratch
     from corridor.core.reeds_shepp import MAX_SEGMENTS
-    from corridor.core.search.analytic import analytic_completion, tight_goal_completion
 
     planner, goal, _field = _tiny_search()
     exact = planner._exact  # noqa: SLF001
-    for shot in (analytic_completion, tight_goal_completion):  # the kernel's shots (tight: towards a pressed goal)
-        shot(0.5, 1.5, 0.0, 1, *goal, _kernel_params(planner), exact, planner._tables,  # noqa: SLF001
-             new_scratch(exact.polygon), np.zeros(MAX_SEGMENTS, dtype=np.int64), np.zeros(MAX_SEGMENTS))
+    shot(0.5, 1.5, 0.0, 1, *goal, _kernel_params(planner), exact, planner._tables,  # noqa: SLF001
+         new_scratch(exact.polygon), np.zeros(MAX_SEGMENTS, dtype=np.int64), np.zeros(MAX_SEGMENTS))
 
 
 def _search_callees(planner, wait: float) -> None:
@@ -278,7 +286,7 @@ def _search_callees(planner, wait: float) -> None:
 _MAP_KERNELS = ("distance.obstacle_distance", "collision._row_prefix", "heuristic.lattice_weights",
                 "field_search.field_value")
 _RS_CANDIDATES = ("reeds_shepp.rs_candidates",)
-_ANALYTIC = ("analytic.analytic_completion", "analytic.tight_goal_completion")
+_ANALYTIC = ("analytic.analytic_completion",)  # the main process's; the tight shot is the helper's
 _MOTION_TEST = ("collision.motion_free",)
 
 
@@ -312,9 +320,10 @@ def _wait_cached(names: tuple[str, ...], timeout: float) -> bool:
 def compile_search_kernel(wait: float = 60.0) -> None:
     """The helper's work, the longest chain of a cold start: the Reeds-Shepp candidates (no map
     needed), then (once the main process has cached the map kernels) the heuristic cost, then
-    (once it has cached the analytic expansion, at most ``wait`` s each) one run of the search
-    kernel on a tiny map: it compiles around the cached kernels with the service's argument types
-    and stops at its iteration limit; then :func:`background_kernels`."""
+    (once it has cached the analytic expansion, at most ``wait`` s each) the shot towards a
+    pressed goal and one run of the search kernel on a tiny map: it compiles around the cached
+    kernels with the service's argument types and stops at its iteration limit; then
+    :func:`background_kernels`."""
     from corridor.core.search.heuristics import heuristic_cost
 
     _tiny_rs_candidates()
@@ -323,6 +332,9 @@ def compile_search_kernel(wait: float = 60.0) -> None:
     heuristic_cost(0.5, 1.5, 0.0, *goal, field.state, _kernel_params(planner))
     _search_callees(planner, wait)
     _wait_cached(_ANALYTIC, wait)
+    from corridor.core.search.analytic import tight_goal_completion
+
+    _tiny_shot(tight_goal_completion)  # around the main process's cached shot callees
     planner.plan((0.5, 1.5, 0.0), goal, heuristic=field)
     background_kernels()
 
@@ -334,7 +346,7 @@ def compile_main_share(wait: float = 60.0) -> None:
     planner, _goal, _field = _tiny_search()
     _motion_test(planner)
     _wait_cached(_RS_CANDIDATES, wait)
-    compile_analytic()
+    compile_analytic(tight=False)
     other_plan_kernels()
 
 

@@ -187,14 +187,7 @@ def test_sigterm_mid_plan_the_draining_instance_answers_and_the_other_plans_noth
             assert seen == {"fo-a", "fo-b"}, seen
             victim, other = instances
             before = client.telemetry(instance=other.name).requests
-            replies: list[PlanReply] = []
-
-            def slow(goal: tuple[float, float, float]) -> None:
-                replies.append(client.plan(13, goal, algorithm="hybrid_astar", use_cache=False, timeout=8.0))
-
-            threads = [threading.Thread(target=slow, args=(SLOW_GOALS[i % len(SLOW_GOALS)],)) for i in range(6)]
-            for thread in threads:
-                thread.start()
+            replies, threads = _start_slow_plans(client, 6, 8.0)
             time.sleep(1.0)
             victim.proc.send_signal(signal.SIGTERM)
             for thread in threads:
@@ -218,6 +211,21 @@ def test_sigterm_mid_plan_the_draining_instance_answers_and_the_other_plans_noth
           f"{other.name}, which got {asked} plan requests")
 
 
+def _start_slow_plans(client: PlannerClient, count: int,
+                      timeout: float) -> tuple[list[PlanReply], list[threading.Thread]]:
+    """``count`` threads each asking a slow hybrid_astar plan (SLOW_GOALS in turn), started; their
+    replies are appended to the list as they come."""
+    replies: list[PlanReply] = []
+
+    def slow(goal: tuple[float, float, float]) -> None:
+        replies.append(client.plan(13, goal, algorithm="hybrid_astar", use_cache=False, timeout=timeout))
+
+    threads = [threading.Thread(target=slow, args=(SLOW_GOALS[i % len(SLOW_GOALS)],)) for i in range(count)]
+    for thread in threads:
+        thread.start()
+    return replies, threads
+
+
 def test_drain_answers_every_accepted_request_and_exits_cleanly(tmp_path):
     # the default plant without the stall fallback: these goals search for seconds (with it they
     # end in ~0.1 s, found unreachable)
@@ -226,15 +234,8 @@ def test_drain_answers_every_accepted_request_and_exits_cleanly(tmp_path):
     try:
         _wait_ready(served)
         client = PlannerClient(connect=served.listen, multicast_scouting=False)
-        replies: list[PlanReply] = []
-
-        def slow(goal: tuple[float, float, float]) -> None:
-            replies.append(client.plan(13, goal, algorithm="hybrid_astar", use_cache=False, timeout=6.0))
-
-        threads = [threading.Thread(target=slow, args=(SLOW_GOALS[i % len(SLOW_GOALS)],)) for i in range(10)]
         began = time.monotonic()
-        for thread in threads:
-            thread.start()
+        replies, threads = _start_slow_plans(client, 10, 6.0)
         time.sleep(1.0)
         served.proc.send_signal(signal.SIGTERM)
         for thread in threads:

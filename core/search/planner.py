@@ -19,7 +19,6 @@ from ..heuristic import HeuristicField, lattice_weights
 from ..part_geometry import search_motions
 from ..path import Path, PathPart
 from ..vehicle import pad_polygon
-from . import runs
 from .cutoff import cutoff_cell
 from .inputs import pose_floats as _pose_floats
 from .inputs import pose_triple as _triple  # noqa: F401 - the names tests import from here
@@ -37,7 +36,17 @@ from .params import (
     SearchParams,
     SearchResult,
 )
-from .runs import STALLED, SearchRun, reversed_motions, reversed_poses, reversible, stop_reason, unreachable
+from .runs import (
+    STALLED,
+    SearchRun,
+    kernel_run,
+    reversed_motions,
+    reversed_poses,
+    reversible,
+    run_trace,
+    stop_reason,
+    unreachable,
+)
 from .trace import finish_leg
 
 # padding (in cells) of the footprint the search checks primitives with (see kernel)
@@ -390,12 +399,12 @@ class HybridAStar:
         (a reversed run's path driven from the real start to the real goal)."""
         params, lat = self.params, self.lattice
         ls, lg, goal, kp = run.ls, run.lg, run.goal, run.kp
-        trace, began = runs.run_trace(), time.thread_time()
+        trace, began = run_trace(), time.thread_time()
         status, goal_node, expansions, node_pose, node_parent, node_prim, _n, rs_types, rs_lengths = search_kernel(
             ls, lg, tuple(kp), tuple(run.heuristic.state), tuple(exact), self._coarse_values, self._tables_values,
             state_node, cutoff_cell())
         if trace is not None:
-            trace.append(runs.kernel_run(run, int(expansions), int(status), goal_node >= 0, began))
+            trace.append(kernel_run(run, int(expansions), int(status), goal_node >= 0, began))
         elapsed = time.perf_counter() - t0
         if goal_node < 0:
             message = {
