@@ -187,7 +187,7 @@ def test_precompile_splits_the_kernels_between_two_processes(tmp_path) -> None:
     assert names_in_order.index("corridor.core.field_search.expand_all") > names_in_order.index(kernel)
     # the traffic scheduler's cell kernels: no first plan needs them, the helper's after the search kernel
     assert names_in_order.index("corridor.core.traffic.cells._touched") > names_in_order.index(kernel)
-    assert not main_names & {name for name, _by in ours}, "compiled in both processes"
+    assert not main_names & {name for name, _by in ours}, sorted(main_names & {name for name, _by in ours})
     assert [name for name, by in ours if by == kernel] == [], "the search kernel compiled kernels it calls"
     assert all(p.stat().st_mtime_ns == stamp for p, stamp in stamps.items())  # loaded, not compiled again
     names = {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")}

@@ -18,7 +18,7 @@ def analytic_completion(x, y, th, arrive_dir, gx, gy, gt, kp, fp, grid, scratch,
     """The cheapest collision-free Reeds-Shepp completion among the ``analytic_candidates``
     cheapest words, each segment checked with :func:`motion_free` for footprint ``fp``. Writes
     the word into ``out_types`` / ``out_lengths``; returns (nseg, cost), nseg 0 if none."""
-    return _completion(x, y, th, arrive_dir, gx, gy, gt, kp, fp, grid, scratch, out_types, out_lengths, False)
+    return _completion(x, y, th, arrive_dir, gx, gy, gt, kp, fp, grid, scratch, out_types, out_lengths, np.bool_(False))
 
 
 @njit(cache=True, nogil=True)
@@ -27,8 +27,10 @@ def tight_goal_completion(x, y, th, arrive_dir, gx, gy, gt, kp, fp, grid, scratc
     footprint collides there): each word's last segment, the one that docks, is tested first.
     The same words pass (a word passes when every segment does, in any order), but a failing
     shot, which near such a goal fails where it docks, stops there instead of after sweeping
-    the words' other segments (issue 23, docs/planners.md *Stalled searches*)."""
-    return _completion(x, y, th, arrive_dir, gx, gy, gt, kp, fp, grid, scratch, out_types, out_lengths, True)
+    the words' other segments (issue 23, docs/planners.md *Stalled searches*). Both shots pass
+    ``end_first`` as a run-time boolean, so they share one compiled ``_completion`` (a literal
+    ``True`` / ``False`` compiled two, one in each process of the cold-start split)."""
+    return _completion(x, y, th, arrive_dir, gx, gy, gt, kp, fp, grid, scratch, out_types, out_lengths, np.bool_(True))
 
 
 @njit(cache=True, nogil=True)
