@@ -47,19 +47,14 @@ def preferred_gears(ctx: Context, a: Pose, b: Pose) -> tuple[float, ...]:
     """The signed segment lengths (negative: reverse) of the Reeds-Shepp path from ``a`` to ``b``
     that the search's own costs prefer (the profile's reverse, turning and cusp penalties;
     obstacles ignored); empty when there is none."""
-    return reeds_shepp_summary(ctx, a, b)[1]
-
-
-def reeds_shepp_summary(ctx: Context, a: Pose, b: Pose) -> tuple[float, tuple[float, ...]]:
-    """(the shortest Reeds-Shepp length from ``a`` to ``b``, a lower bound of any path the search
-    drives between them; ``preferred_gears``), from one enumeration of the candidates."""
-    shortest, best = preferred_reeds_shepp(ctx, a, b)
-    return shortest, (best.lengths if best is not None else ())
+    best = preferred_reeds_shepp(ctx, a, b)[1]
+    return best.lengths if best is not None else ()
 
 
 def preferred_reeds_shepp(ctx: Context, a: Pose, b: Pose) -> tuple[float, ReedsSheppPath | None]:
-    """(the shortest Reeds-Shepp length from ``a`` to ``b``, the candidate the search's own costs
-    prefer: reverse, turning and cusp penalties, obstacles ignored; None when there is none)."""
+    """(the shortest Reeds-Shepp length from ``a`` to ``b``, a lower bound of any path the search
+    drives between them; the candidate the search's own costs prefer: reverse, turning and cusp
+    penalties, obstacles ignored; None when there is none)."""
     prof = ctx.inputs.profile
     params = prof.params
     best_cost, best, shortest = math.inf, None, math.inf
